@@ -1,0 +1,101 @@
+# triad: build, test, run and benchmark.
+# `make run` and `make test` first install what a fresh Debian 12 machine lacks.
+
+CC      ?= cc
+PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke
+DEBS    := build-essential pkg-config libmicrohttpd-dev libjansson-dev libsqlite3-dev \
+           libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3
+BUILD   := build
+WARN    := -std=c11 -Wall -Wextra -Wstrict-prototypes -Wwrite-strings -pedantic -Werror
+OPT     ?= -O2 -g
+CFLAGS  += $(OPT) $(WARN) -D_POSIX_C_SOURCE=200809L -MMD -MP -Ianalysis -Iserver
+ifdef SANITIZE
+CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
+LDFLAGS += -fsanitize=$(SANITIZE)
+endif
+PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
+PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lpthread -lm
+
+ANALYSIS_SRC := $(wildcard analysis/*.c)
+SERVER_SRC   := $(filter-out server/main.c,$(wildcard server/*.c))
+LIB_OBJ      := $(patsubst %.c,$(BUILD)/obj/%.o,$(ANALYSIS_SRC) $(SERVER_SRC))
+TEST_SRC     := $(wildcard tests/test_*.c)
+TEST_BIN     := $(patsubst tests/%.c,$(BUILD)/%,$(TEST_SRC))
+BENCH_SRC    := $(wildcard tests/bench/bench_*.c)
+BENCH_BIN    := $(patsubst tests/bench/%.c,$(BUILD)/%,$(BENCH_SRC))
+STAMP_DEPS   := $(BUILD)/.deps-installed
+STAMP_NPM    := tests/browser/node_modules/.installed
+
+.PHONY: all deps run test unit integration browser bench clean valgrind
+all: $(BUILD)/triad
+
+# Debian packages: install what is missing as root, otherwise print the command.
+deps: $(STAMP_DEPS)
+$(STAMP_DEPS):
+	@mkdir -p $(BUILD)
+	@missing=""; for p in $(DEBS); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; done; \
+	command -v node >/dev/null || missing="$$missing nodejs npm"; \
+	command -v npm >/dev/null || missing="$$missing npm"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing:$$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing || exit 1; \
+	  else echo "missing Debian packages; run:  sudo apt-get install -y$$missing"; exit 1; fi; \
+	fi
+	@touch $@
+
+$(STAMP_NPM): tests/browser/package.json | $(STAMP_DEPS)
+	cd tests/browser && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+$(BUILD)/obj/%.o: %.c | $(STAMP_DEPS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
+
+$(BUILD)/libtriad.a: $(LIB_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(BUILD)/triad: $(BUILD)/obj/server/main.o $(BUILD)/libtriad.a
+	$(CC) $(LDFLAGS) -o $@ $^ $(PKG_LIBS)
+
+$(BUILD)/test_%: tests/test_%.c $(BUILD)/libtriad.a
+	@mkdir -p $(BUILD)/obj/tests
+	$(CC) $(CFLAGS) $(PKG_CFLAGS) -MF $(BUILD)/obj/tests/test_$*.d -o $@ $< $(BUILD)/libtriad.a $(PKG_LIBS) -lcmocka
+
+$(BUILD)/bench_%: tests/bench/bench_%.c $(BUILD)/libtriad.a
+	@mkdir -p $(BUILD)/obj/tests
+	$(CC) $(CFLAGS) $(PKG_CFLAGS) -MF $(BUILD)/obj/tests/bench_$*.d -o $@ $< $(BUILD)/libtriad.a $(PKG_LIBS)
+
+# Every test: cmocka unit tests, then HTTP integration and browser tests (node:test).
+test: unit integration browser
+
+unit: $(TEST_BIN)
+	@fail=0; for t in $(TEST_BIN); do echo "== $$t"; ./$$t || fail=1; done; exit $$fail
+
+integration: $(BUILD)/triad $(STAMP_NPM)
+	@if ls tests/integration/*.test.mjs >/dev/null 2>&1; then \
+	  TRIAD_BIN=$(CURDIR)/$(BUILD)/triad node --test --test-concurrency=1 tests/integration/; fi
+
+browser: $(BUILD)/triad $(STAMP_NPM)
+	@if ls tests/browser/*.test.mjs >/dev/null 2>&1; then \
+	  TRIAD_BIN=$(CURDIR)/$(BUILD)/triad node --test --test-concurrency=1 tests/browser/; fi
+
+# Benchmarks print figures; they are never pass/fail timing tests.
+bench: $(BENCH_BIN) $(BUILD)/triad
+	@for b in $(BENCH_BIN); do echo "== $$b"; ./$$b || exit 1; done
+
+# The demo experiment: config/demo.json, database under build/.
+TRIAD_ADMIN_TOKEN ?= $(shell cat $(BUILD)/admin-token 2>/dev/null)
+run: $(BUILD)/triad
+	@test -s $(BUILD)/admin-token || head -c 18 /dev/urandom | base64 | tr '+/' '-_' > $(BUILD)/admin-token
+	TRIAD_ADMIN_TOKEN=$$(cat $(BUILD)/admin-token) ./$(BUILD)/triad serve config/demo.json
+
+valgrind: $(TEST_BIN)
+	@for t in $(TEST_BIN); do valgrind --error-exitcode=1 --leak-check=full -q ./$$t || exit 1; done
+
+clean:
+	rm -rf $(BUILD)
+
+-include $(shell find $(BUILD)/obj -name '*.d' 2>/dev/null)

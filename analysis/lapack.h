@@ -1,0 +1,30 @@
+/* lapack.h: the one door to LAPACK and BLAS.
+ *
+ * Everything numeric in triad that needs an eigensolver or a matrix product
+ * goes through here, so the Fortran names, integer widths and workspace
+ * queries live in one file.  Matrices are dense, column-major, n x n.
+ */
+#ifndef TRIAD_LAPACK_H
+#define TRIAD_LAPACK_H
+
+#include <stddef.h>
+
+/* Reusable workspace for symmetric eigendecompositions of order n. */
+typedef struct EigWork EigWork;
+
+/* Allocates a workspace for order n (queries LAPACK once). NULL on failure. */
+EigWork *eig_work_new(int n);
+/* Frees it; NULL is fine. */
+void eig_work_free(EigWork *w);
+
+/* All eigenpairs of the symmetric matrix a (n x n, column-major, borrowed,
+ * not modified).  Writes eigenvalues in ascending order to evals[n] and the
+ * orthonormal eigenvectors as columns of evecs[n*n] (both the caller's).
+ * Returns 0, or -1 if LAPACK's dsyevr reports failure. */
+int eig_sym(EigWork *w, const double *a, double *evals, double *evecs);
+
+/* Projects the symmetric matrix a (n x n, in place) onto the PSD cone:
+ * a <- U max(Λ, 0) Uᵀ.  Returns 0, or -1 on an eigensolver failure. */
+int psd_project(EigWork *w, double *a);
+
+#endif

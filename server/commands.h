@@ -1,0 +1,7 @@
+/* commands.h: entry points of the `triad` subcommands (one cmd_*.c each).
+ * Each takes the argv that starts at the subcommand name and returns the
+ * process exit status: 0 ok, 1 failure, 2 usage error. */
+#ifndef TRIAD_COMMANDS_H
+#define TRIAD_COMMANDS_H
+
+#endif

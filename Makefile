@@ -19,6 +19,9 @@ PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lpthread -lm
 ANALYSIS_SRC := $(wildcard analysis/*.c)
 SERVER_SRC   := $(filter-out server/main.c,$(wildcard server/*.c))
 LIB_OBJ      := $(patsubst %.c,$(BUILD)/obj/%.o,$(ANALYSIS_SRC) $(SERVER_SRC))
+# The SQL migrations are compiled into the binary (sql/embed.sh).
+SQL_SRC      := $(sort $(wildcard sql/*.sql))
+LIB_OBJ      += $(BUILD)/obj/gen/migrations.o
 TEST_SRC     := $(wildcard tests/test_*.c)
 TEST_BIN     := $(patsubst tests/%.c,$(BUILD)/%,$(TEST_SRC))
 BENCH_SRC    := $(wildcard tests/bench/bench_*.c)
@@ -52,6 +55,14 @@ $(STAMP_NPM): tests/browser/package.json | $(STAMP_DEPS)
 $(BUILD)/obj/%.o: %.c | $(STAMP_DEPS)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(PKG_CFLAGS) -c $< -o $@
+
+$(BUILD)/gen/migrations.c: $(SQL_SRC) sql/embed.sh
+	@mkdir -p $(dir $@)
+	sh sql/embed.sh $@ $(SQL_SRC)
+
+$(BUILD)/obj/gen/migrations.o: $(BUILD)/gen/migrations.c | $(STAMP_DEPS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -c $< -o $@
 
 $(BUILD)/libtriad.a: $(LIB_OBJ)
 	@rm -f $@
@@ -90,6 +101,7 @@ bench: $(BENCH_BIN) $(BUILD)/triad
 TRIAD_ADMIN_TOKEN ?= $(shell cat $(BUILD)/admin-token 2>/dev/null)
 run: $(BUILD)/triad
 	@test -s $(BUILD)/admin-token || head -c 18 /dev/urandom | base64 | tr '+/' '-_' > $(BUILD)/admin-token
+	@echo "admin token: $$(cat $(BUILD)/admin-token)   (also in $(BUILD)/admin-token)"
 	TRIAD_ADMIN_TOKEN=$$(cat $(BUILD)/admin-token) ./$(BUILD)/triad serve config/demo.json
 
 valgrind: $(TEST_BIN)

@@ -4,4 +4,7 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+/* triad serve CONFIG: run the experiment server (cmd_serve.c). */
+int cmd_serve(int argc, char **argv);
+
 #endif

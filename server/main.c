@@ -13,6 +13,7 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
+    {"serve", cmd_serve, "CONFIG.json   serve the experiment (HTTP API, participant page)"},
     {NULL, NULL, NULL},
 };
 

@@ -1,0 +1,213 @@
+/* batch.c: the selector table, the random selector and triplet sampling. */
+#include "batch.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+#include "util.h"
+
+typedef struct {
+    const char *name;
+    SelectorFactory create;
+} SelectorRow;
+
+/* One row per selector. Issue 4 adds {"adaptive", selector_adaptive_create}. */
+static const SelectorRow selector_table[] = {
+    {"random", selector_random_create},
+};
+
+int selector_create(const char *name, const Config *cfg, Selector *sel, char **errmsg)
+{
+    memset(sel, 0, sizeof *sel);
+    for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++)
+        if (!strcmp(selector_table[i].name, name))
+            return selector_table[i].create(cfg, sel, errmsg);
+    char list[256] = "";
+    for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++) {
+        if (i)
+            strncat(list, ", ", sizeof list - strlen(list) - 1);
+        strncat(list, selector_table[i].name, sizeof list - strlen(list) - 1);
+    }
+    set_err(errmsg, "sampling.selector: '%s' is not available in this build (available: %s)", name,
+            list);
+    return -1;
+}
+
+void selector_destroy(Selector *sel)
+{
+    if (sel && sel->destroy)
+        sel->destroy(sel->ctx);
+    if (sel)
+        memset(sel, 0, sizeof *sel);
+}
+
+void selector_output_clear(SelectorOutput *out)
+{
+    free(out->triplets);
+    free(out->score);
+    free(out->metrics_json);
+    memset(out, 0, sizeof *out);
+}
+
+static int64_t choose(int64_t n, int k)
+{
+    if (n < k)
+        return 0;
+    if (k == 1)
+        return n;
+    if (k == 2)
+        return n * (n - 1) / 2;
+    return n * (n - 1) * (n - 2) / 6;
+}
+
+int64_t triplet_rank(int N, int a, int b, int c)
+{
+    /* Lexicographic rank: triplets with a smaller first element, then with
+     * first a and a smaller second element, then with first a, second b. */
+    return (choose(N, 3) - choose(N - a, 3)) + (choose(N - a - 1, 2) - choose(N - b, 2)) +
+           (c - b - 1);
+}
+
+void triplet_unrank(int N, int64_t r, int *a, int *b, int *c)
+{
+    int x = 0;
+    while (r >= choose(N - x - 1, 2)) {
+        r -= choose(N - x - 1, 2);
+        x++;
+    }
+    int y = x + 1;
+    while (r >= N - y - 1) {
+        r -= N - y - 1;
+        y++;
+    }
+    *a = x;
+    *b = y;
+    *c = y + 1 + (int)r;
+}
+
+static int cmp_i64(const void *p, const void *q)
+{
+    int64_t a = *(const int64_t *)p, b = *(const int64_t *)q;
+    return (a > b) - (a < b);
+}
+
+static int in_sorted(const int64_t *v, size_t n, int64_t x)
+{
+    return bsearch(&x, v, n, sizeof *v, cmp_i64) != NULL;
+}
+
+/* Uniform sample of k of the n values v[] (partial Fisher-Yates, in place):
+ * the sample ends up in v[0..k-1]. */
+static void partial_shuffle(Rng *rng, int64_t *v, int64_t n, int64_t k)
+{
+    for (int64_t i = 0; i < k; i++) {
+        int64_t j = i + (int64_t)rng_below(rng, (uint64_t)(n - i));
+        int64_t t = v[i];
+        v[i] = v[j];
+        v[j] = t;
+    }
+}
+
+int triplets_draw(uint64_t seed, int N, int n, const int (*asked)[3], int n_asked, int (*out)[3])
+{
+    Rng rng;
+    rng_seed(&rng, seed);
+    int64_t total = choose(N, 3);
+    if (n > total)
+        n = (int)total;
+    int64_t *seen = malloc(((size_t)n_asked + 1) * sizeof *seen);
+    int64_t *pick = NULL, *pool = NULL;
+    int result = -1;
+    if (!seen)
+        goto cleanup;
+    size_t n_seen = 0;
+    for (int i = 0; i < n_asked; i++)
+        seen[n_seen++] = triplet_rank(N, asked[i][0], asked[i][1], asked[i][2]);
+    qsort(seen, n_seen, sizeof *seen, cmp_i64);
+    size_t u = 0; /* deduplicate */
+    for (size_t i = 0; i < n_seen; i++)
+        if (!u || seen[u - 1] != seen[i])
+            seen[u++] = seen[i];
+    n_seen = u;
+    int64_t unseen = total - (int64_t)n_seen;
+    pick = malloc(((size_t)n + 1) * sizeof *pick);
+    if (!pick)
+        goto cleanup;
+    int64_t got = 0;
+    if (unseen >= 4 * (int64_t)n && total > 4000000) {
+        /* Huge space, plenty unseen: rejection sampling (expected < 4/3 draws each). */
+        while (got < n) {
+            int64_t r = (int64_t)rng_below(&rng, (uint64_t)total);
+            if (in_sorted(seen, n_seen, r))
+                continue;
+            int dup = 0;
+            for (int64_t i = 0; i < got && !dup; i++)
+                dup = pick[i] == r;
+            if (!dup)
+                pick[got++] = r;
+        }
+    } else {
+        /* Enumerate the unseen ranks, then sample; top up from the seen ones. */
+        pool = malloc(((size_t)(unseen > (int64_t)n_seen ? unseen : (int64_t)n_seen) + 1) * sizeof *pool);
+        if (!pool)
+            goto cleanup;
+        int64_t m = 0;
+        size_t s = 0;
+        for (int64_t r = 0; r < total; r++) {
+            while (s < n_seen && seen[s] < r)
+                s++;
+            if (!(s < n_seen && seen[s] == r))
+                pool[m++] = r;
+        }
+        int64_t k = m < n ? m : n;
+        partial_shuffle(&rng, pool, m, k);
+        for (int64_t i = 0; i < k; i++)
+            pick[got++] = pool[i];
+        if (got < n) {
+            memcpy(pool, seen, n_seen * sizeof *seen);
+            partial_shuffle(&rng, pool, (int64_t)n_seen, n - got);
+            for (int64_t i = 0; got < n; i++)
+                pick[got++] = pool[i];
+        }
+    }
+    qsort(pick, (size_t)got, sizeof *pick, cmp_i64);
+    for (int64_t i = 0; i < got; i++)
+        triplet_unrank(N, pick[i], &out[i][0], &out[i][1], &out[i][2]);
+    result = (int)got;
+cleanup:
+    free(seen);
+    free(pick);
+    free(pool);
+    return result;
+}
+
+static int random_next(void *ctx, const SelectorInput *in, SelectorOutput *out, char **errmsg)
+{
+    (void)ctx;
+    memset(out, 0, sizeof *out);
+    out->triplets = malloc(((size_t)in->batch_size + 1) * sizeof *out->triplets);
+    if (!out->triplets) {
+        set_err(errmsg, "random selector: out of memory");
+        return -1;
+    }
+    int n = triplets_draw(in->seed, in->n_stimuli, in->batch_size, in->asked, in->n_asked,
+                          out->triplets);
+    if (n <= 0) {
+        selector_output_clear(out);
+        set_err(errmsg, "random selector: cannot draw triplets");
+        return -1;
+    }
+    out->n = n;
+    return 0;
+}
+
+int selector_random_create(const Config *cfg, Selector *sel, char **errmsg)
+{
+    (void)cfg;
+    (void)errmsg;
+    sel->name = "random";
+    sel->ctx = NULL;
+    sel->next_batch = random_next;
+    sel->destroy = NULL;
+    return 0;
+}

@@ -1,0 +1,111 @@
+/* cmd_serve.c: `triad serve CONFIG`: load and check the config, open and
+ * migrate the database, make sure batch 1 exists, start the scheduler and the
+ * HTTP daemon, print where to go, and shut down cleanly on SIGINT/SIGTERM. */
+#define _XOPEN_SOURCE 700 /* realpath */
+#include <limits.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "auth.h"
+#include "batch.h"
+#include "commands.h"
+#include "config.h"
+#include "http.h"
+#include "log.h"
+#include "scheduler.h"
+#include "store.h"
+#include "util.h"
+
+int cmd_serve(int argc, char **argv)
+{
+    if (argc != 2 || argv[1][0] == '-') {
+        fprintf(stderr, "usage: triad serve CONFIG.json\n"
+                        "  Serves the experiment described by CONFIG (see config/example.json).\n");
+        return 2;
+    }
+    int rc = 1, port = 0;
+    char *err = NULL;
+    char static_root[PATH_MAX];
+    Config *cfg = NULL;
+    Store *store = NULL;
+    Scheduler *sch = NULL;
+    struct MHD_Daemon *d = NULL;
+    Selector sel = {0};
+
+    /* SIGINT/SIGTERM are taken by sigwait below; every thread started from
+     * here on inherits the blocked mask. */
+    sigset_t sigs;
+    sigemptyset(&sigs);
+    sigaddset(&sigs, SIGINT);
+    sigaddset(&sigs, SIGTERM);
+    pthread_sigmask(SIG_BLOCK, &sigs, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    cfg = config_load(argv[1], &err);
+    if (!cfg)
+        goto cleanup;
+    const char *token = getenv(cfg->admin_token_env);
+    if (!token || strlen(token) < AUTH_MIN_TOKEN_LEN) {
+        set_err(&err, "%s: admin_token_env: the environment variable %s must hold the admin token"
+                " (at least %d characters)", cfg->path, cfg->admin_token_env, AUTH_MIN_TOKEN_LEN);
+        goto cleanup;
+    }
+    if (!realpath(cfg->static_dir, static_root)) {
+        set_err(&err, "%s: static_dir: cannot resolve %s", cfg->path, cfg->static_dir);
+        goto cleanup;
+    }
+    if (selector_create(cfg->sampling.selector, cfg, &sel, &err) < 0) {
+        char *e = xasprintf("%s: %s", cfg->path, err);
+        free(err);
+        err = e;
+        goto cleanup;
+    }
+    store = store_open(cfg->database, &err);
+    if (!store || store_bind_config(store, cfg, &err) < 0 || batch_ensure_first(store, cfg, &err) < 0)
+        goto cleanup;
+    sch = scheduler_start(store, cfg, &sel, &err);
+    if (!sch)
+        goto cleanup;
+    App app = {
+        .cfg = cfg,
+        .store = store,
+        .scheduler = sch,
+        .admin_token = token,
+        .static_root = static_root,
+        .started_at = now_ms(),
+    };
+    d = http_start(&app, &port, &err);
+    if (!d)
+        goto cleanup;
+
+    char *base = cfg->public_url_set ? xstrdup(cfg->public_url)
+                                     : xasprintf("http://%s:%d", cfg->listen_address, port);
+    printf("triad: experiment '%s', %d stimuli, database %s\n", cfg->name, cfg->n_stimuli,
+           cfg->database);
+    printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
+    printf("participant link: %s/?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
+           "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base);
+    printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
+    printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
+           cfg->admin_token_env, base);
+    fflush(stdout);
+    free(base);
+
+    int sig = 0;
+    sigwait(&sigs, &sig);
+    LOG(LOG_INFO, "signal %d: shutting down", sig);
+    rc = 0;
+cleanup:
+    http_stop(d);        /* no request runs after this */
+    scheduler_stop(sch); /* waits for a selector call in progress */
+    store_close(store);  /* every answer was committed when acknowledged */
+    selector_destroy(&sel);
+    if (err)
+        fprintf(stderr, "triad serve: %s\n", err);
+    free(err);
+    config_free(cfg);
+    return rc;
+}

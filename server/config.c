@@ -1,0 +1,537 @@
+/* config.c: table-driven loading and validation of the experiment config.
+ *
+ * Scalar keys are rows of `fields` (section, name, type, bounds, default,
+ * target). The two lists (stimuli, training) have their own parsers. Defaults
+ * are those of config/example.json and the paper (§4). */
+#include "config.h"
+
+#include <jansson.h>
+#include <limits.h>
+#include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "util.h"
+
+typedef enum { T_STR, T_INT, T_BOOL, T_NUM, T_I64 } FieldType;
+
+enum { F_REQUIRED = 1, F_PATH = 2, F_NONEMPTY = 4 };
+
+typedef struct {
+    const char *section; /* "" = top level, else the sub-object's key */
+    const char *key;
+    FieldType type;
+    double min, max;     /* bounds of numbers (inclusive) */
+    const char *def_str; /* default of T_STR */
+    double def_num;      /* default of numbers and bools */
+    size_t offset;       /* into Config */
+    int flags;
+    const char *choices; /* T_STR: "a|b|c" or NULL for any string */
+} Field;
+
+#define OFF(f) offsetof(Config, f)
+static const Field fields[] = {
+    {"", "name", T_STR, 0, 0, "triad", 0, OFF(name), F_NONEMPTY, NULL},
+    {"", "database", T_STR, 0, 0, NULL, 0, OFF(database), F_REQUIRED | F_PATH | F_NONEMPTY, NULL},
+    {"", "admin_token_env", T_STR, 0, 0, "TRIAD_ADMIN_TOKEN", 0, OFF(admin_token_env), F_NONEMPTY, NULL},
+    {"", "static_dir", T_STR, 0, 0, NULL, 0, OFF(static_dir), F_REQUIRED | F_PATH | F_NONEMPTY, NULL},
+    {"", "public_url", T_STR, 0, 0, "", 0, OFF(public_url), 0, NULL},
+    {"listen", "address", T_STR, 0, 0, "127.0.0.1", 0, OFF(listen_address), F_NONEMPTY, NULL},
+    {"listen", "port", T_INT, 0, 65535, NULL, 8080, OFF(listen_port), 0, NULL},
+    {"protocol", "delay_ms", T_INT, 0, 600000, NULL, 3000, OFF(protocol.delay_ms), 0, NULL},
+    {"protocol", "training_trials", T_INT, 0, 1000, NULL, 10, OFF(protocol.training_trials), 0, NULL},
+    {"protocol", "training_max_errors", T_INT, 0, 1000, NULL, 2, OFF(protocol.training_max_errors), 0, NULL},
+    {"protocol", "test_trials", T_INT, 1, 100000, NULL, 100, OFF(protocol.test_trials), 0, NULL},
+    {"protocol", "validation_trials", T_INT, 0, 100000, NULL, 10, OFF(protocol.validation_trials), 0, NULL},
+    {"protocol", "validation_min_consistency", T_NUM, 0, 1, NULL, 0.8, OFF(protocol.validation_min_consistency), 0, NULL},
+    {"protocol", "assignment_timeout_s", T_INT, 1, 30 * 86400, NULL, 3600, OFF(protocol.assignment_timeout_s), 0, NULL},
+    {"protocol", "allow_repeat_workers", T_BOOL, 0, 1, NULL, 0, OFF(protocol.allow_repeat_workers), 0, NULL},
+    {"protocol", "completion_code", T_STR, 0, 0, "", 0, OFF(protocol.completion_code), 0, NULL},
+    {"sampling", "batch_size", T_INT, 1, 10000000, NULL, 400, OFF(sampling.batch_size), 0, NULL},
+    {"sampling", "responses_per_triplet", T_INT, 1, 1000, NULL, 5, OFF(sampling.responses_per_triplet), 0, NULL},
+    {"sampling", "max_iterations", T_INT, 1, 100000, NULL, 15, OFF(sampling.max_iterations), 0, NULL},
+    {"sampling", "min_mean_info_gain", T_NUM, 0, 1e9, NULL, 1e-6, OFF(sampling.min_mean_info_gain), 0, NULL},
+    {"sampling", "selector", T_STR, 0, 0, "adaptive", 0, OFF(sampling.selector), 0, "adaptive|random"},
+    {"sampling", "lambda", T_NUM, 0, 1e9, NULL, 26, OFF(sampling.lambda), 0, NULL},
+    {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
+    {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
+};
+#define N_FIELDS (sizeof fields / sizeof fields[0])
+
+static const char *const sections[] = {"listen", "protocol", "sampling"};
+
+typedef struct {
+    Config *cfg;
+    const char *file; /* for messages */
+    char **errmsg;
+    int seen[N_FIELDS];
+} Loader;
+
+static int is_comment(const char *key) { return key[0] == '/' && key[1] == '/'; }
+
+static char *resolve(const char *dir, const char *p)
+{
+    if (p[0] == '/')
+        return xstrdup(p);
+    return xasprintf("%s/%s", dir, p);
+}
+
+static char *qualified(const char *section, const char *key)
+{
+    return section[0] ? xasprintf("%s.%s", section, key) : xstrdup(key);
+}
+
+static int fail(Loader *L, const char *section, const char *key, const char *what)
+{
+    char *q = qualified(section, key);
+    set_err(L->errmsg, "%s: %s: %s", L->file, q ? q : key, what);
+    free(q);
+    return -1;
+}
+
+/* A JSON string without embedded NUL; NULL if v is not one. */
+static const char *plain_string(json_t *v)
+{
+    if (!json_is_string(v))
+        return NULL;
+    const char *s = json_string_value(v);
+    return strlen(s) == json_string_length(v) ? s : NULL;
+}
+
+static int set_field(Loader *L, const Field *f, json_t *v)
+{
+    char *base = (char *)L->cfg;
+    char buf[160];
+    switch (f->type) {
+    case T_STR: {
+        const char *s = plain_string(v);
+        if (!s)
+            return fail(L, f->section, f->key, "must be a string");
+        if ((f->flags & F_NONEMPTY) && !s[0])
+            return fail(L, f->section, f->key, "must not be empty");
+        if (f->choices) {
+            size_t n = strlen(s);
+            const char *c = f->choices;
+            int ok = 0;
+            while (*c && !ok) {
+                const char *bar = strchr(c, '|');
+                size_t len = bar ? (size_t)(bar - c) : strlen(c);
+                ok = len == n && !strncmp(c, s, n);
+                c += len + (bar ? 1 : 0);
+            }
+            if (!ok) {
+                snprintf(buf, sizeof buf, "must be one of %s", f->choices);
+                return fail(L, f->section, f->key, buf);
+            }
+        }
+        char **dst = (char **)(base + f->offset);
+        char *val = (f->flags & F_PATH) ? resolve(L->cfg->dir, s) : xstrdup(s);
+        if (!val)
+            return fail(L, f->section, f->key, "out of memory");
+        free(*dst);
+        *dst = val;
+        return 0;
+    }
+    case T_BOOL:
+        if (!json_is_boolean(v))
+            return fail(L, f->section, f->key, "must be true or false");
+        *(int *)(base + f->offset) = json_is_true(v);
+        return 0;
+    case T_INT:
+    case T_I64: {
+        if (!json_is_integer(v)) {
+            snprintf(buf, sizeof buf, "must be an integer in [%.0f, %.0f]", f->min, f->max);
+            return fail(L, f->section, f->key, buf);
+        }
+        json_int_t x = json_integer_value(v);
+        if ((double)x < f->min || (double)x > f->max) {
+            snprintf(buf, sizeof buf, "must be an integer in [%.0f, %.0f]", f->min, f->max);
+            return fail(L, f->section, f->key, buf);
+        }
+        if (f->type == T_INT)
+            *(int *)(base + f->offset) = (int)x;
+        else
+            *(int64_t *)(base + f->offset) = (int64_t)x;
+        return 0;
+    }
+    case T_NUM: {
+        if (!json_is_number(v)) {
+            snprintf(buf, sizeof buf, "must be a number in [%g, %g]", f->min, f->max);
+            return fail(L, f->section, f->key, buf);
+        }
+        double x = json_number_value(v);
+        if (!(x >= f->min && x <= f->max)) {
+            snprintf(buf, sizeof buf, "must be a number in [%g, %g]", f->min, f->max);
+            return fail(L, f->section, f->key, buf);
+        }
+        *(double *)(base + f->offset) = x;
+        return 0;
+    }
+    }
+    return -1;
+}
+
+static int set_defaults(Loader *L)
+{
+    char *base = (char *)L->cfg;
+    for (size_t i = 0; i < N_FIELDS; i++) {
+        const Field *f = &fields[i];
+        switch (f->type) {
+        case T_STR:
+            if (f->def_str && !(*(char **)(base + f->offset) = xstrdup(f->def_str)))
+                return fail(L, f->section, f->key, "out of memory");
+            break;
+        case T_BOOL:
+        case T_INT:
+            *(int *)(base + f->offset) = (int)f->def_num;
+            break;
+        case T_I64:
+            *(int64_t *)(base + f->offset) = (int64_t)f->def_num;
+            break;
+        case T_NUM:
+            *(double *)(base + f->offset) = f->def_num;
+            break;
+        }
+    }
+    return 0;
+}
+
+/* The scalar keys of one object (top level or a section). */
+static int walk_object(Loader *L, const char *section, json_t *obj)
+{
+    const char *key;
+    json_t *v;
+    json_object_foreach(obj, key, v) {
+        if (is_comment(key))
+            continue;
+        if (!section[0]) {
+            int is_section = 0;
+            for (size_t s = 0; s < sizeof sections / sizeof sections[0]; s++)
+                if (!strcmp(key, sections[s])) {
+                    if (!json_is_object(v))
+                        return fail(L, "", key, "must be an object");
+                    if (walk_object(L, sections[s], v) < 0)
+                        return -1;
+                    is_section = 1;
+                }
+            if (is_section || !strcmp(key, "stimuli") || !strcmp(key, "training"))
+                continue;
+        }
+        size_t i = 0;
+        while (i < N_FIELDS && (strcmp(fields[i].section, section) || strcmp(fields[i].key, key)))
+            i++;
+        if (i == N_FIELDS)
+            return fail(L, section, key, "unknown key (keys starting with // are comments)");
+        if (set_field(L, &fields[i], v) < 0)
+            return -1;
+        L->seen[i] = 1;
+    }
+    return 0;
+}
+
+static int valid_id(const char *s)
+{
+    if (!s[0] || strlen(s) > 64)
+        return 0;
+    for (const char *p = s; *p; p++)
+        if (!((*p >= 'a' && *p <= 'z') || (*p >= 'A' && *p <= 'Z') || (*p >= '0' && *p <= '9') ||
+              *p == '.' || *p == '_' || *p == '-'))
+            return 0;
+    return 1;
+}
+
+/* A relative path that cannot leave its folder: no leading '/', no empty,
+ * "." or ".." segments, no backslash, no control characters. */
+static int safe_relpath(const char *p)
+{
+    if (!p[0] || p[0] == '/')
+        return 0;
+    const char *seg = p;
+    for (;;) {
+        const char *end = strchr(seg, '/');
+        size_t n = end ? (size_t)(end - seg) : strlen(seg);
+        if (n == 0 || (n == 1 && seg[0] == '.') || (n == 2 && seg[0] == '.' && seg[1] == '.'))
+            return 0;
+        if (!end)
+            break;
+        seg = end + 1;
+    }
+    for (const unsigned char *c = (const unsigned char *)p; *c; c++)
+        if (*c < 0x20 || *c == '\\' || *c == 0x7f)
+            return 0;
+    return 1;
+}
+
+static int is_regular_file(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
+static int parse_stimuli(Loader *L, json_t *arr)
+{
+    Config *cfg = L->cfg;
+    char key[64], buf[512];
+    if (!json_is_array(arr) || json_array_size(arr) < 3)
+        return fail(L, "", "stimuli", "must be an array of at least 3 stimuli");
+    if (json_array_size(arr) > 100000)
+        return fail(L, "", "stimuli", "too many stimuli");
+    size_t n = json_array_size(arr);
+    cfg->stimuli = calloc(n, sizeof *cfg->stimuli);
+    if (!cfg->stimuli)
+        return fail(L, "", "stimuli", "out of memory");
+    for (size_t i = 0; i < n; i++) {
+        json_t *s = json_array_get(arr, i);
+        ConfigStimulus *cs = &cfg->stimuli[i];
+        cfg->n_stimuli = (int)i + 1;
+        snprintf(key, sizeof key, "stimuli[%zu]", i);
+        if (!json_is_object(s))
+            return fail(L, "", key, "must be an object {id, image, data?}");
+        const char *k;
+        json_t *v;
+        json_object_foreach(s, k, v) {
+            if (is_comment(k))
+                continue;
+            snprintf(key, sizeof key, "stimuli[%zu].%s", i, k);
+            const char *str = plain_string(v);
+            if (strcmp(k, "id") && strcmp(k, "image") && strcmp(k, "data"))
+                return fail(L, "", key, "unknown key (expected id, image, data)");
+            if (!str)
+                return fail(L, "", key, "must be a string");
+            if (!strcmp(k, "id")) {
+                if (!valid_id(str))
+                    return fail(L, "", key, "must be 1-64 characters of [A-Za-z0-9._-]");
+                cs->id = xstrdup(str);
+            } else if (!strcmp(k, "image")) {
+                if (!safe_relpath(str))
+                    return fail(L, "", key, "must be a relative path under static_dir without '..'");
+                cs->image = xstrdup(str);
+            } else {
+                if (!str[0])
+                    return fail(L, "", key, "must not be empty");
+                cs->data = resolve(cfg->dir, str);
+            }
+        }
+        snprintf(key, sizeof key, "stimuli[%zu]", i);
+        if (!cs->id)
+            return fail(L, "", key, "missing key 'id'");
+        if (!cs->image)
+            return fail(L, "", key, "missing key 'image'");
+        for (size_t j = 0; j < i; j++)
+            if (!strcmp(cfg->stimuli[j].id, cs->id)) {
+                snprintf(buf, sizeof buf, "duplicate id '%s' (also stimuli[%zu])", cs->id, j);
+                snprintf(key, sizeof key, "stimuli[%zu].id", i);
+                return fail(L, "", key, buf);
+            }
+        char *img = xasprintf("%s/%s", cfg->static_dir, cs->image);
+        int ok = img && is_regular_file(img);
+        if (!ok) {
+            snprintf(buf, sizeof buf, "no such file: %s", img ? img : cs->image);
+            free(img);
+            snprintf(key, sizeof key, "stimuli[%zu].image", i);
+            return fail(L, "", key, buf);
+        }
+        free(img);
+        if (cs->data && !is_regular_file(cs->data)) {
+            snprintf(buf, sizeof buf, "no such file: %s", cs->data);
+            snprintf(key, sizeof key, "stimuli[%zu].data", i);
+            return fail(L, "", key, buf);
+        }
+    }
+    return 0;
+}
+
+static int parse_training(Loader *L, json_t *arr)
+{
+    Config *cfg = L->cfg;
+    char key[64], buf[256];
+    if (!arr) {
+        cfg->n_training = 0;
+        return 0;
+    }
+    if (!json_is_array(arr))
+        return fail(L, "", "training", "must be an array of {stimuli: [3 ids], pair: [p, q]}");
+    size_t n = json_array_size(arr);
+    cfg->training = calloc(n ? n : 1, sizeof *cfg->training);
+    if (!cfg->training)
+        return fail(L, "", "training", "out of memory");
+    for (size_t i = 0; i < n; i++) {
+        json_t *t = json_array_get(arr, i);
+        ConfigTraining *ct = &cfg->training[i];
+        cfg->n_training = (int)i + 1;
+        snprintf(key, sizeof key, "training[%zu]", i);
+        if (!json_is_object(t))
+            return fail(L, "", key, "must be an object {stimuli: [3 ids], pair: [p, q]}");
+        const char *k;
+        json_t *v;
+        int have_s = 0, have_p = 0;
+        json_object_foreach(t, k, v) {
+            if (is_comment(k))
+                continue;
+            snprintf(key, sizeof key, "training[%zu].%s", i, k);
+            if (!strcmp(k, "stimuli")) {
+                if (!json_is_array(v) || json_array_size(v) != 3)
+                    return fail(L, "", key, "must be an array of 3 stimulus ids");
+                for (int j = 0; j < 3; j++) {
+                    const char *id = plain_string(json_array_get(v, (size_t)j));
+                    int idx = id ? config_stimulus_index(cfg, id) : -1;
+                    if (idx < 0) {
+                        snprintf(buf, sizeof buf, "element %d is not a stimulus id", j);
+                        return fail(L, "", key, buf);
+                    }
+                    ct->stim[j] = idx;
+                }
+                have_s = 1;
+            } else if (!strcmp(k, "pair")) {
+                json_t *p = json_array_get(v, 0), *q = json_array_get(v, 1);
+                if (!json_is_array(v) || json_array_size(v) != 2 || !json_is_integer(p) ||
+                    !json_is_integer(q))
+                    return fail(L, "", key, "must be two distinct positions 0-2");
+                json_int_t a = json_integer_value(p), b = json_integer_value(q);
+                if (a < 0 || a > 2 || b < 0 || b > 2 || a == b)
+                    return fail(L, "", key, "must be two distinct positions 0-2");
+                ct->pair[0] = (int)(a < b ? a : b);
+                ct->pair[1] = (int)(a < b ? b : a);
+                have_p = 1;
+            } else {
+                return fail(L, "", key, "unknown key (expected stimuli, pair)");
+            }
+        }
+        snprintf(key, sizeof key, "training[%zu]", i);
+        if (!have_s || !have_p)
+            return fail(L, "", key, have_s ? "missing key 'pair'" : "missing key 'stimuli'");
+        /* The correct pair must be a real answer: its two images alike is the point. */
+        int odd = 3 - ct->pair[0] - ct->pair[1];
+        if (ct->stim[odd] == ct->stim[ct->pair[0]] || ct->stim[odd] == ct->stim[ct->pair[1]]) {
+            snprintf(key, sizeof key, "training[%zu].pair", i);
+            return fail(L, "", key, "the odd one out must differ from both stimuli of the pair");
+        }
+    }
+    return 0;
+}
+
+static int cross_checks(Loader *L)
+{
+    Config *cfg = L->cfg;
+    ProtocolConfig *p = &cfg->protocol;
+    SamplingConfig *s = &cfg->sampling;
+    char buf[256];
+    if (p->training_trials > cfg->n_training) {
+        snprintf(buf, sizeof buf, "is %d but training lists only %d triplets", p->training_trials,
+                 cfg->n_training);
+        return fail(L, "protocol", "training_trials", buf);
+    }
+    if (p->validation_trials > p->test_trials)
+        return fail(L, "protocol", "validation_trials", "must not exceed protocol.test_trials");
+    if (p->test_trials > s->batch_size)
+        return fail(L, "protocol", "test_trials",
+                    "must not exceed sampling.batch_size (a participant never sees a triplet twice)");
+    int64_t n = cfg->n_stimuli, all = n * (n - 1) * (n - 2) / 6;
+    if (s->batch_size > all) {
+        snprintf(buf, sizeof buf, "is %d but %d stimuli give only %lld triplets", s->batch_size,
+                 cfg->n_stimuli, (long long)all);
+        return fail(L, "sampling", "batch_size", buf);
+    }
+    return 0;
+}
+
+Config *config_load(const char *path, char **errmsg)
+{
+    json_error_t jerr;
+    Loader L = {0};
+    L.errmsg = errmsg;
+    L.file = path;
+    Config *cfg = calloc(1, sizeof *cfg);
+    json_t *root = NULL;
+    if (!cfg) {
+        set_err(errmsg, "%s: out of memory", path);
+        return NULL;
+    }
+    L.cfg = cfg;
+    cfg->path = xstrdup(path);
+    const char *slash = strrchr(path, '/');
+    cfg->dir = slash ? xasprintf("%.*s", (int)(slash - path), path) : xstrdup(".");
+    if (slash == path) { /* a file in "/" */
+        free(cfg->dir);
+        cfg->dir = xstrdup("/");
+    }
+    if (!cfg->path || !cfg->dir || set_defaults(&L) < 0)
+        goto fail;
+    root = json_load_file(path, JSON_REJECT_DUPLICATES, &jerr);
+    if (!root) {
+        set_err(errmsg, "%s:%d:%d: %s", path, jerr.line, jerr.column, jerr.text);
+        goto fail;
+    }
+    if (!json_is_object(root)) {
+        set_err(errmsg, "%s: the config must be a JSON object", path);
+        goto fail;
+    }
+    if (walk_object(&L, "", root) < 0)
+        goto fail;
+    for (size_t i = 0; i < N_FIELDS; i++)
+        if ((fields[i].flags & F_REQUIRED) && !L.seen[i]) {
+            fail(&L, fields[i].section, fields[i].key, "missing (required)");
+            goto fail;
+        }
+    json_t *stim = json_object_get(root, "stimuli");
+    if (!stim) {
+        fail(&L, "", "stimuli", "missing (required)");
+        goto fail;
+    }
+    struct stat st; /* stimuli are checked against static_dir, so it comes first */
+    if (stat(cfg->static_dir, &st) != 0 || !S_ISDIR(st.st_mode)) {
+        char buf[256];
+        snprintf(buf, sizeof buf, "not a folder: %s", cfg->static_dir);
+        fail(&L, "", "static_dir", buf);
+        goto fail;
+    }
+    if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
+        cross_checks(&L) < 0)
+        goto fail;
+    cfg->public_url_set = cfg->public_url[0] != '\0';
+    if (!cfg->public_url_set) {
+        free(cfg->public_url);
+        cfg->public_url = xasprintf("http://%s:%d", cfg->listen_address, cfg->listen_port);
+    } else {
+        size_t len = strlen(cfg->public_url);
+        while (len > 0 && cfg->public_url[len - 1] == '/')
+            cfg->public_url[--len] = '\0'; /* links append "/..." */
+    }
+    json_decref(root);
+    return cfg;
+fail:
+    if (errmsg && !*errmsg)
+        set_err(errmsg, "%s: out of memory", path);
+    json_decref(root);
+    config_free(cfg);
+    return NULL;
+}
+
+void config_free(Config *cfg)
+{
+    if (!cfg)
+        return;
+    char *base = (char *)cfg;
+    for (size_t i = 0; i < N_FIELDS; i++)
+        if (fields[i].type == T_STR)
+            free(*(char **)(base + fields[i].offset));
+    for (int i = 0; i < cfg->n_stimuli; i++) {
+        free(cfg->stimuli[i].id);
+        free(cfg->stimuli[i].image);
+        free(cfg->stimuli[i].data);
+    }
+    free(cfg->stimuli);
+    free(cfg->training);
+    free(cfg->path);
+    free(cfg->dir);
+    free(cfg);
+}
+
+int config_stimulus_index(const Config *cfg, const char *id)
+{
+    for (int i = 0; i < cfg->n_stimuli; i++)
+        if (cfg->stimuli[i].id && !strcmp(cfg->stimuli[i].id, id))
+            return i;
+    return -1;
+}

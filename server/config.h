@@ -1,0 +1,78 @@
+/* config.h: the experiment config (a JSON file), loaded and validated at start.
+ *
+ * The schema is config/example.json. Keys beginning with "//" are comments;
+ * any other unknown key is an error. Every error names the file and the key
+ * (e.g. "demo.json: protocol.delay_ms: must be an integer in [0, 600000]").
+ * Relative paths (database, static_dir, stimuli[].data) resolve against the
+ * config file's folder; stimuli[].image is a path under static_dir.
+ */
+#ifndef TRIAD_CONFIG_H
+#define TRIAD_CONFIG_H
+
+#include <stdint.h>
+
+typedef struct {
+    char *id;    /* unique, [A-Za-z0-9._-]+ */
+    char *image; /* URL path under static_dir, e.g. "stimuli/m/chrome.png" */
+    char *data;  /* resolved path of the optional extra data file, or NULL */
+} ConfigStimulus;
+
+typedef struct {
+    int stim[3]; /* stimulus indices as listed in the config */
+    int pair[2]; /* the correct positions into stim, pair[0] < pair[1] */
+} ConfigTraining;
+
+typedef struct {
+    int delay_ms;
+    int training_trials;
+    int training_max_errors;
+    int test_trials;
+    int validation_trials;
+    double validation_min_consistency;
+    int assignment_timeout_s;
+    int allow_repeat_workers; /* bool */
+    char *completion_code;    /* "" = a random code per session */
+} ProtocolConfig;
+
+typedef struct {
+    int batch_size;
+    int responses_per_triplet;
+    int max_iterations;
+    double min_mean_info_gain;
+    char *selector; /* "adaptive" or "random" */
+    double lambda;
+    int dimensions;
+    int64_t seed;   /* 0 = from the clock/OS */
+} SamplingConfig;
+
+typedef struct {
+    char *path;            /* the config file as given */
+    char *dir;             /* its folder */
+    char *name;
+    char *listen_address;
+    int listen_port;       /* 0 = any free port */
+    char *database;        /* resolved */
+    char *admin_token_env;
+    char *static_dir;      /* resolved */
+    char *public_url;      /* without a trailing '/'; defaults to http://address:port */
+    int public_url_set;    /* whether the config gave public_url (else it is the default) */
+    ConfigStimulus *stimuli;
+    int n_stimuli;
+    ConfigTraining *training;
+    int n_training;
+    ProtocolConfig protocol;
+    SamplingConfig sampling;
+} Config;
+
+/* Loads and validates the config at path. Returns a new Config (free with
+ * config_free), or NULL with *errmsg set (the caller frees it). Checks that
+ * every stimulus image exists under static_dir and every data file exists. */
+Config *config_load(const char *path, char **errmsg);
+
+/* Frees cfg and everything it owns; NULL is fine. */
+void config_free(Config *cfg);
+
+/* Index of the stimulus with this id, or -1. */
+int config_stimulus_index(const Config *cfg, const char *id);
+
+#endif

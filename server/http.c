@@ -1,0 +1,342 @@
+/* http.c: the libmicrohttpd daemon, the routing table and reply helpers. */
+#include "http.h"
+
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <sys/socket.h>
+
+#include "auth.h"
+#include "log.h"
+#include "util.h"
+
+enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2 };
+
+typedef struct {
+    const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD when ROUTE_PREFIX */
+    const char *pattern; /* '*' matches one non-empty path segment */
+    Handler handler;
+    int flags;
+} Route;
+
+/* The one routing table. The static row matches every path not under /api/;
+ * the final row (NULL handler) is the 404. */
+static const Route routes[] = {
+    {"POST", "/api/v1/sessions", handle_session_start, 0},
+    {"GET", "/api/v1/sessions/*/trial", handle_session_trial, 0},
+    {"POST", "/api/v1/sessions/*/answer", handle_session_answer, 0},
+    {"GET", "/api/v1/health", handle_health, 0},
+    {"GET", "/api/v1/admin/status", handle_admin_status, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/participants", handle_admin_participants, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/responses.csv", handle_admin_export_responses, ROUTE_ADMIN},
+    {"GET", "/", handle_static, ROUTE_PREFIX},
+    {NULL, NULL, NULL, 0},
+};
+
+typedef struct {
+    char *body;
+    size_t len;
+    int too_large;
+} ReqState;
+
+/* Whether path matches pattern; the '*' segment goes to param. */
+static int match(const Route *rt, const char *path, char *param, size_t param_size)
+{
+    if (rt->flags & ROUTE_PREFIX)
+        return strncmp(path, "/api/", 5) != 0 && strcmp(path, "/api") != 0;
+    const char *p = rt->pattern, *u = path;
+    while (*p) {
+        if (*p == '*') {
+            const char *end = strchr(u, '/');
+            size_t n = end ? (size_t)(end - u) : strlen(u);
+            if (n == 0 || n >= param_size)
+                return 0;
+            memcpy(param, u, n);
+            param[n] = '\0';
+            u += n;
+            p++;
+        } else if (*p++ != *u++) {
+            return 0;
+        }
+    }
+    return *u == '\0';
+}
+
+static void common_headers(struct MHD_Response *resp)
+{
+    MHD_add_response_header(resp, "X-Content-Type-Options", "nosniff");
+    MHD_add_response_header(resp, "Referrer-Policy", "no-referrer");
+    /* No X-Frame-Options: MTurk shows the page in an iframe. */
+}
+
+static enum MHD_Result queue(Request *r, unsigned status, struct MHD_Response *resp)
+{
+    if (!resp)
+        return MHD_NO;
+    common_headers(resp);
+    enum MHD_Result ret = MHD_queue_response(r->conn, status, resp);
+    MHD_destroy_response(resp);
+    return ret;
+}
+
+enum MHD_Result http_reply_json(Request *r, unsigned status, json_t *body)
+{
+    char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
+    json_decref(body);
+    if (!text)
+        return MHD_NO;
+    size_t len = strlen(text);
+    text[len] = '\0';
+    struct MHD_Response *resp = MHD_create_response_from_buffer(len, text, MHD_RESPMEM_MUST_FREE);
+    if (!resp) {
+        free(text);
+        return MHD_NO;
+    }
+    MHD_add_response_header(resp, "Content-Type", "application/json");
+    MHD_add_response_header(resp, "Cache-Control", "no-store");
+    return queue(r, status, resp);
+}
+
+enum MHD_Result http_reply_error(Request *r, ErrCode code, const char *message)
+{
+    if (code == ERR_INTERNAL) {
+        LOG(LOG_ERROR, "%s %s: %s", r->method, r->url, message ? message : "internal error");
+        message = NULL; /* details stay in the log */
+    }
+    json_t *body = json_pack("{s:{s:s, s:s}}", "error", "code", err_name(code), "message",
+                             message ? message : err_message(code));
+    unsigned status = (unsigned)err_status(code);
+    if (code == ERR_UNAUTHORIZED) {
+        char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
+        json_decref(body);
+        if (!text)
+            return MHD_NO;
+        struct MHD_Response *resp =
+            MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE);
+        if (!resp) {
+            free(text);
+            return MHD_NO;
+        }
+        MHD_add_response_header(resp, "Content-Type", "application/json");
+        MHD_add_response_header(resp, "WWW-Authenticate", "Bearer");
+        return queue(r, status, resp);
+    }
+    return http_reply_json(r, status, body);
+}
+
+enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *content_type,
+                                 const char *data, size_t len, const char *filename)
+{
+    struct MHD_Response *resp =
+        MHD_create_response_from_buffer(len, (void *)data, MHD_RESPMEM_MUST_COPY);
+    if (!resp)
+        return MHD_NO;
+    MHD_add_response_header(resp, "Content-Type", content_type);
+    MHD_add_response_header(resp, "Cache-Control", "no-store");
+    if (filename) {
+        char disp[256];
+        snprintf(disp, sizeof disp, "attachment; filename=\"%s\"", filename);
+        MHD_add_response_header(resp, "Content-Disposition", disp);
+    }
+    return queue(r, status, resp);
+}
+
+json_t *http_json_body(Request *r, enum MHD_Result *result)
+{
+    const char *ctype = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Content-Type");
+    if (ctype && strncasecmp(ctype, "application/json", 16) != 0) {
+        *result = http_reply_error(r, ERR_UNSUPPORTED_TYPE, NULL);
+        return NULL;
+    }
+    json_error_t jerr;
+    json_t *j = r->body_len ? json_loadb(r->body, r->body_len, JSON_REJECT_DUPLICATES, &jerr) : NULL;
+    if (!j || !json_is_object(j)) {
+        char msg[256];
+        if (!r->body_len)
+            snprintf(msg, sizeof msg, "the request body must be a JSON object (it is empty)");
+        else if (!j)
+            snprintf(msg, sizeof msg, "malformed JSON at line %d, column %d: %s", jerr.line,
+                     jerr.column, jerr.text);
+        else
+            snprintf(msg, sizeof msg, "the request body must be a JSON object");
+        json_decref(j);
+        *result = http_reply_error(r, ERR_BAD_JSON, msg);
+        return NULL;
+    }
+    return j;
+}
+
+void http_client_addr(Request *r, char out[64])
+{
+    snprintf(out, 64, "?");
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(r->conn, MHD_CONNECTION_INFO_CLIENT_ADDRESS);
+    if (!ci || !ci->client_addr)
+        return;
+    const struct sockaddr *sa = ci->client_addr;
+    if (sa->sa_family == AF_INET)
+        inet_ntop(AF_INET, &((const struct sockaddr_in *)(const void *)sa)->sin_addr, out, 64);
+    else if (sa->sa_family == AF_INET6)
+        inet_ntop(AF_INET6, &((const struct sockaddr_in6 *)(const void *)sa)->sin6_addr, out, 64);
+}
+
+static enum MHD_Result dispatch(Request *r)
+{
+    char allow[64] = "";
+    int path_known = 0;
+    for (const Route *rt = routes; rt->handler; rt++) {
+        char param[sizeof r->param];
+        if (!match(rt, r->url, param, sizeof param))
+            continue;
+        path_known = 1;
+        int head_ok = (rt->flags & ROUTE_PREFIX) && !strcmp(r->method, "HEAD");
+        if (strcmp(rt->method, r->method) && !head_ok) {
+            if (!strstr(allow, rt->method)) {
+                if (allow[0])
+                    strncat(allow, ", ", sizeof allow - strlen(allow) - 1);
+                strncat(allow, rt->method, sizeof allow - strlen(allow) - 1);
+            }
+            continue;
+        }
+        memcpy(r->param, param, sizeof param);
+        if (rt->flags & ROUTE_ADMIN) {
+            const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Authorization");
+            if (!auth_bearer_ok(h, r->app->admin_token)) {
+                char addr[64];
+                http_client_addr(r, addr);
+                LOG(LOG_WARN, "admin auth failed: %s %s from %s (%s)", r->method, r->url, addr,
+                    h ? "wrong token" : "no Authorization header");
+                return http_reply_error(r, ERR_UNAUTHORIZED, NULL);
+            }
+        }
+        return rt->handler(r);
+    }
+    if (path_known) {
+        json_t *body = json_pack("{s:{s:s, s:s}}", "error", "code", err_name(ERR_METHOD),
+                                 "message", err_message(ERR_METHOD));
+        char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
+        json_decref(body);
+        struct MHD_Response *resp =
+            text ? MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE) : NULL;
+        if (!resp) {
+            free(text);
+            return MHD_NO;
+        }
+        MHD_add_response_header(resp, "Content-Type", "application/json");
+        MHD_add_response_header(resp, "Allow", allow);
+        return queue(r, (unsigned)err_status(ERR_METHOD), resp);
+    }
+    return http_reply_error(r, ERR_NOT_FOUND, NULL);
+}
+
+static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const char *url,
+                                 const char *method, const char *version, const char *upload,
+                                 size_t *upload_size, void **req_cls)
+{
+    (void)version;
+    App *app = cls;
+    ReqState *st = *req_cls;
+    Request r = {.conn = conn, .app = app, .method = method, .url = url};
+    if (!st) { /* first call: headers only */
+        st = calloc(1, sizeof *st);
+        if (!st)
+            return MHD_NO;
+        *req_cls = st;
+        const char *cl = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Content-Length");
+        if (cl && strtoull(cl, NULL, 10) > HTTP_MAX_BODY) {
+            st->too_large = 1; /* refuse before reading it */
+            return http_reply_error(&r, ERR_TOO_LARGE, NULL);
+        }
+        return MHD_YES;
+    }
+    if (*upload_size) { /* a piece of the body */
+        if (!st->too_large && st->len + *upload_size <= HTTP_MAX_BODY) {
+            char *nb = realloc(st->body, st->len + *upload_size + 1);
+            if (!nb)
+                return MHD_NO;
+            st->body = nb;
+            memcpy(st->body + st->len, upload, *upload_size);
+            st->len += *upload_size;
+            st->body[st->len] = '\0';
+        } else {
+            st->too_large = 1; /* chunked and too long: drain, then 413 */
+        }
+        *upload_size = 0;
+        return MHD_YES;
+    }
+    if (st->too_large)
+        return http_reply_error(&r, ERR_TOO_LARGE, NULL);
+    r.body = st->body ? st->body : "";
+    r.body_len = st->len;
+    return dispatch(&r);
+}
+
+static void completed_cb(void *cls, struct MHD_Connection *conn, void **req_cls,
+                         enum MHD_RequestTerminationCode toe)
+{
+    (void)cls;
+    (void)conn;
+    (void)toe;
+    ReqState *st = *req_cls;
+    if (st) {
+        free(st->body);
+        free(st);
+    }
+    *req_cls = NULL;
+}
+
+static void mhd_log(void *cls, const char *fmt, va_list ap)
+{
+    (void)cls;
+    char line[512];
+    vsnprintf(line, sizeof line, fmt, ap);
+    size_t n = strlen(line);
+    while (n && (line[n - 1] == '\n' || line[n - 1] == '\r'))
+        line[--n] = '\0';
+    LOG(LOG_WARN, "microhttpd: %s", line);
+}
+
+struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
+{
+    const Config *cfg = app->cfg;
+    struct sockaddr_storage ss;
+    memset(&ss, 0, sizeof ss);
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG;
+    struct sockaddr_in *v4 = (struct sockaddr_in *)&ss;
+    struct sockaddr_in6 *v6 = (struct sockaddr_in6 *)&ss;
+    if (inet_pton(AF_INET, cfg->listen_address, &v4->sin_addr) == 1) {
+        v4->sin_family = AF_INET;
+        v4->sin_port = htons((uint16_t)cfg->listen_port);
+    } else if (inet_pton(AF_INET6, cfg->listen_address, &v6->sin6_addr) == 1) {
+        v6->sin6_family = AF_INET6;
+        v6->sin6_port = htons((uint16_t)cfg->listen_port);
+        flags |= MHD_USE_IPv6;
+    } else {
+        set_err(errmsg, "%s: listen.address: '%s' is not an IPv4 or IPv6 address", cfg->path,
+                cfg->listen_address);
+        return NULL;
+    }
+    flags |= MHD_USE_EPOLL;
+    struct MHD_Daemon *d = MHD_start_daemon(
+        flags, 0, NULL, NULL, access_cb, app, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
+        MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&ss,
+        MHD_OPTION_THREAD_POOL_SIZE, (unsigned)4, MHD_OPTION_NOTIFY_COMPLETED, completed_cb, NULL,
+        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)60, MHD_OPTION_CONNECTION_LIMIT, (unsigned)1000,
+        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(64 * 1024), MHD_OPTION_END);
+    if (!d) {
+        set_err(errmsg, "cannot listen on %s:%d (in use? permission?)", cfg->listen_address,
+                cfg->listen_port);
+        return NULL;
+    }
+    const union MHD_DaemonInfo *info = MHD_get_daemon_info(d, MHD_DAEMON_INFO_BIND_PORT);
+    *port = info ? info->port : cfg->listen_port;
+    return d;
+}
+
+void http_stop(struct MHD_Daemon *d)
+{
+    if (d)
+        MHD_stop_daemon(d);
+}

@@ -1,0 +1,38 @@
+/* scheduler.h: the background thread of the batch lifecycle.
+ *
+ * When a batch completes (scheduler_notify, or found on a periodic check, e.g.
+ * after a restart), it either ends the experiment (max_iterations batches
+ * complete, or the selector reports convergence) or asks the selector for the
+ * next batch and commits it atomically. HTTP threads never wait for it: they
+ * keep serving the completed batch's least-answered triplets meanwhile. The
+ * same thread sweeps abandoned sessions periodically.
+ */
+#ifndef TRIAD_SCHEDULER_H
+#define TRIAD_SCHEDULER_H
+
+#include "batch.h"
+#include "config.h"
+#include "store.h"
+
+typedef struct Scheduler Scheduler;
+
+/* Creates batch 1 (random, as the issue asks) if the store has no batch yet.
+ * Returns 0 or -1 with *errmsg set (the caller frees). */
+int batch_ensure_first(Store *store, const Config *cfg, char **errmsg);
+
+/* One step of the lifecycle, synchronously: if the last batch is complete,
+ * converge or commit the next one from sel. Returns 1 if it changed something,
+ * 0 if there was nothing to do, -1 with *errmsg on error. */
+int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg);
+
+/* Starts the thread. store, cfg and sel are borrowed and must outlive
+ * scheduler_stop. Returns NULL with *errmsg on failure. */
+Scheduler *scheduler_start(Store *store, const Config *cfg, Selector *sel, char **errmsg);
+
+/* Wakes the thread: a batch may have completed. Never blocks on its work. */
+void scheduler_notify(Scheduler *sch);
+
+/* Stops and joins the thread (waits for a running selector call); NULL is fine. */
+void scheduler_stop(Scheduler *sch);
+
+#endif

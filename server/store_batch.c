@@ -1,0 +1,208 @@
+/* store_batch.c: batch rows: state, completion, the selector's snapshot, and
+ * the atomic commit of the next batch (issue 2 §6). */
+#include <stdlib.h>
+#include <string.h>
+
+#include "log.h"
+#include "store_internal.h"
+
+int check_batch_complete(Store *s, int64_t now, int *completed, char **errmsg)
+{
+    *completed = 0;
+    sqlite3_stmt *q = stmt(s, ST_BATCH_LAST);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        return 0;
+    }
+    int idx = sqlite3_column_int(q, 0);
+    int active = !strcmp(col_text(q, 1), "active");
+    sqlite3_reset(q);
+    if (!active)
+        return 0;
+    q = stmt(s, ST_BATCH_UNMET);
+    sqlite3_bind_int(q, 1, idx);
+    sqlite3_bind_int(q, 2, s->cfg->sampling.responses_per_triplet);
+    int unmet = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int(q, 0) : -1;
+    sqlite3_reset(q);
+    if (unmet < 0)
+        return db_err(s, "counting batch responses", errmsg);
+    if (unmet > 0)
+        return 0;
+    q = stmt(s, ST_BATCH_COMPLETE);
+    sqlite3_bind_int64(q, 1, now);
+    sqlite3_bind_int(q, 2, idx);
+    if (step_done(s, q, errmsg) < 0)
+        return -1;
+    *completed = 1;
+    LOG(LOG_INFO, "batch %d complete", idx);
+    return 0;
+}
+
+static int batch_state_locked(Store *s, BatchState *out, char **errmsg)
+{
+    memset(out, 0, sizeof *out);
+    sqlite3_stmt *q = stmt(s, ST_EXP_GET);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        set_err(errmsg, "the database has no experiment (store_bind_config first)");
+        return -1;
+    }
+    out->converged = !strcmp(col_text(q, 0), "converged");
+    out->seed = (uint64_t)sqlite3_column_int64(q, 1);
+    sqlite3_reset(q);
+    q = stmt(s, ST_BATCH_COUNTS);
+    if (sqlite3_step(q) == SQLITE_ROW) {
+        out->n_batches = sqlite3_column_int(q, 0);
+        out->n_complete = sqlite3_column_int(q, 1);
+    }
+    sqlite3_reset(q);
+    q = stmt(s, ST_BATCH_LAST);
+    if (sqlite3_step(q) == SQLITE_ROW) {
+        out->last_index = sqlite3_column_int(q, 0);
+        out->last_complete = !strcmp(col_text(q, 1), "complete");
+    }
+    sqlite3_reset(q);
+    return 0;
+}
+
+int store_batch_state(Store *s, BatchState *out, char **errmsg)
+{
+    pthread_mutex_lock(&s->mu);
+    int rc = batch_state_locked(s, out, errmsg);
+    pthread_mutex_unlock(&s->mu);
+    return rc;
+}
+
+int store_selector_input(Store *s, Triplet **responses, int *n_responses, int (**asked)[3],
+                         int *n_asked, char **errmsg)
+{
+    int rc = -1, cap = 0, n = 0;
+    Triplet *r = NULL;
+    int(*a)[3] = NULL;
+    *responses = NULL;
+    *asked = NULL;
+    *n_responses = *n_asked = 0;
+    pthread_mutex_lock(&s->mu);
+    /* One read transaction, so both lists are from the same snapshot. */
+    if (sqlite3_exec(s->db, "BEGIN", NULL, NULL, NULL) != SQLITE_OK) {
+        db_err(s, "snapshot", errmsg);
+        goto cleanup;
+    }
+    sqlite3_stmt *q = stmt(s, ST_ACCEPTED_RESPONSES);
+    while (sqlite3_step(q) == SQLITE_ROW) {
+        if (n == cap) {
+            cap = cap ? 2 * cap : 1024;
+            Triplet *nr = realloc(r, (size_t)cap * sizeof *r);
+            if (!nr) {
+                sqlite3_reset(q);
+                set_err(errmsg, "out of memory");
+                goto cleanup;
+            }
+            r = nr;
+        }
+        int shown[3] = {sqlite3_column_int(q, 0), sqlite3_column_int(q, 1), sqlite3_column_int(q, 2)};
+        int pa = sqlite3_column_int(q, 3), pb = sqlite3_column_int(q, 4);
+        r[n].i = shown[pa];
+        r[n].j = shown[pb];
+        r[n].k = shown[3 - pa - pb];
+        r[n].kind = TRIPLET_ODD;
+        r[n].w = 1;
+        n++;
+    }
+    sqlite3_reset(q);
+    *n_responses = n;
+    n = cap = 0;
+    q = stmt(s, ST_ASKED);
+    while (sqlite3_step(q) == SQLITE_ROW) {
+        if (n == cap) {
+            cap = cap ? 2 * cap : 1024;
+            int(*na)[3] = realloc(a, (size_t)cap * sizeof *a);
+            if (!na) {
+                sqlite3_reset(q);
+                set_err(errmsg, "out of memory");
+                goto cleanup;
+            }
+            a = na;
+        }
+        for (int k = 0; k < 3; k++)
+            a[n][k] = sqlite3_column_int(q, k);
+        n++;
+    }
+    sqlite3_reset(q);
+    *n_asked = n;
+    rc = 0;
+cleanup:
+    sqlite3_exec(s->db, "COMMIT", NULL, NULL, NULL);
+    pthread_mutex_unlock(&s->mu);
+    if (rc < 0) {
+        free(r);
+        free(a);
+        *n_responses = *n_asked = 0;
+    } else {
+        *responses = r;
+        *asked = a;
+    }
+    return rc;
+}
+
+int store_batch_commit(Store *s, int index, const char *selector, const int (*triplets)[3],
+                       const double *score, int n, const char *metrics_json, int64_t now,
+                       char **errmsg)
+{
+    int rc = -1;
+    BatchState st;
+    pthread_mutex_lock(&s->mu);
+    if (tx_begin(s, errmsg) < 0 || batch_state_locked(s, &st, errmsg) < 0)
+        goto cleanup;
+    /* Exactly one batch per index, whoever calls and however often. */
+    int ok = !st.converged && st.last_index == index - 1 && (index == 1 || st.last_complete);
+    if (!ok) {
+        rc = 1;
+        goto cleanup;
+    }
+    sqlite3_stmt *q = stmt(s, ST_BATCH_INSERT);
+    sqlite3_bind_int(q, 1, index);
+    bind_text(q, 2, selector);
+    sqlite3_bind_int64(q, 3, now);
+    bind_text(q, 4, metrics_json);
+    if (step_done(s, q, errmsg) < 0)
+        goto cleanup;
+    for (int i = 0; i < n; i++) {
+        const int *t = triplets[i];
+        if (!(0 <= t[0] && t[0] < t[1] && t[1] < t[2] && t[2] < s->cfg->n_stimuli)) {
+            set_err(errmsg, "batch %d: triplet %d (%d, %d, %d) is not a < b < c < N", index, i,
+                    t[0], t[1], t[2]);
+            goto cleanup;
+        }
+        q = stmt(s, ST_BT_INSERT);
+        sqlite3_bind_int(q, 1, index);
+        for (int k = 0; k < 3; k++)
+            sqlite3_bind_int(q, 2 + k, t[k]);
+        if (score)
+            sqlite3_bind_double(q, 5, score[i]);
+        sqlite3_bind_int64(q, 6, (sqlite3_int64)(rng_next(&s->rng) >> 2));
+        if (step_done(s, q, errmsg) < 0)
+            goto cleanup;
+    }
+    if (tx_commit(s, errmsg) < 0)
+        goto cleanup;
+    LOG(LOG_INFO, "batch %d committed: %d triplets from the %s selector", index, n, selector);
+    rc = 0;
+cleanup:
+    if (rc != 0)
+        tx_rollback(s);
+    pthread_mutex_unlock(&s->mu);
+    return rc;
+}
+
+int store_set_converged(Store *s, int64_t now, char **errmsg)
+{
+    pthread_mutex_lock(&s->mu);
+    sqlite3_stmt *q = stmt(s, ST_EXP_CONVERGE);
+    sqlite3_bind_int64(q, 1, now);
+    int rc = step_done(s, q, errmsg);
+    pthread_mutex_unlock(&s->mu);
+    if (rc == 0)
+        LOG(LOG_INFO, "experiment converged");
+    return rc;
+}

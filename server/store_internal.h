@@ -1,0 +1,94 @@
+/* store_internal.h: what the store_*.c files share: the Store struct, the
+ * prepared-statement table and small binding helpers. Not for other modules. */
+#ifndef TRIAD_STORE_INTERNAL_H
+#define TRIAD_STORE_INTERNAL_H
+
+#include <pthread.h>
+#include <sqlite3.h>
+
+#include "store.h"
+#include "util.h"
+
+typedef enum {
+    ST_BEGIN,
+    ST_COMMIT,
+    ST_ROLLBACK,
+    ST_EXP_GET,
+    ST_EXP_INSERT,
+    ST_EXP_CONVERGE,
+    ST_STIM_INSERT,
+    ST_STIM_LIST,
+    ST_WORKER_EXISTS,
+    ST_SESSION_INSERT,
+    ST_TRIAL_INSERT,
+    ST_SESSION_GET,
+    ST_TRIAL_AT,
+    ST_TRIAL_BY_PUBLIC,
+    ST_TRIAL_SHOWN,
+    ST_PICK_TRIPLET,
+    ST_TRIAL_SERVE_TEST,
+    ST_PENDING_INC,
+    ST_TRIAL_SERVE,
+    ST_VAL_CANDIDATES,
+    ST_TRIAL_SERVE_VAL,
+    ST_SESSION_TOUCH,
+    ST_TRIAL_ANSWER,
+    ST_SESSION_UPDATE,
+    ST_VAL_COUNT,
+    ST_ACCEPT_COUNTERS,
+    ST_RELEASE_COUNTERS,
+    ST_FLAG_REJECTED,
+    ST_BATCH_LAST,
+    ST_BATCH_COUNTS,
+    ST_BATCH_UNMET,
+    ST_BATCH_COMPLETE,
+    ST_BATCH_INSERT,
+    ST_BT_INSERT,
+    ST_STALE,
+    ST_ABANDON,
+    ST_ASKED,
+    ST_ACCEPTED_RESPONSES,
+    ST_SESSION_COUNTS,
+    ST_BATCH_LIST,
+    ST_PARTICIPANTS,
+    ST_EXPORT,
+    ST_TRIAL_COUNT,
+    ST_COUNT_
+} StmtId;
+
+struct Store {
+    sqlite3 *db;
+    sqlite3_stmt *st[ST_COUNT_];
+    pthread_mutex_t mu;  /* serializes every call */
+    const Config *cfg;   /* borrowed, set by store_bind_config */
+    Rng rng;             /* trial orders, ids, tie-break salts; under mu */
+};
+
+/* The statement, reset and with its bindings cleared. */
+sqlite3_stmt *stmt(Store *s, StmtId id);
+
+/* Runs a statement that returns no rows to completion. 0, or -1 + *errmsg. */
+int step_done(Store *s, sqlite3_stmt *q, char **errmsg);
+
+/* Binds a string or NULL. */
+void bind_text(sqlite3_stmt *q, int i, const char *v);
+
+/* Text column or NULL. */
+const char *col_text(sqlite3_stmt *q, int i);
+
+/* BEGIN IMMEDIATE / COMMIT / ROLLBACK. */
+int tx_begin(Store *s, char **errmsg);
+int tx_commit(Store *s, char **errmsg);
+void tx_rollback(Store *s);
+
+/* Sets *errmsg from the connection's last error, prefixed with what. Returns -1. */
+int db_err(Store *s, const char *what, char **errmsg);
+
+/* Abandons stale sessions inside the caller's transaction. */
+int sweep_locked(Store *s, int64_t now, int *released, char **errmsg);
+
+/* Marks the last batch complete if all its triplets have enough accepted
+ * responses; inside the caller's transaction. *completed = 1 if it did. */
+int check_batch_complete(Store *s, int64_t now, int *completed, char **errmsg);
+
+#endif

@@ -1,0 +1,718 @@
+/* store_session.c: the participant protocol's persistent side: session start,
+ * serving the current trial, recording answers, and the abandoned-session sweep.
+ * The decisions come from protocol.c; this file makes them durable, each call
+ * in one transaction. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "log.h"
+#include "protocol.h"
+#include "store_internal.h"
+
+typedef struct {
+    int64_t id;
+    Phase phase;
+    Outcome outcome;
+    int current_idx, n_trials, n_training, training_errors;
+    int64_t salt;
+    char *completion_code, *assignment_id, *turk_submit_to, *hit_id, *worker_id;
+} SessionRow;
+
+typedef struct {
+    int64_t id;
+    int idx;
+    char public_id[40];
+    SlotKind kind;
+    int training_item;
+    int64_t triplet;   /* 0 if none */
+    int s[3];          /* shown stimuli, -1 if not yet served */
+    int correct[2];    /* training: correct positions */
+    int64_t served_at; /* -1 if not yet */
+    int64_t answered_at;
+    int pos[2];
+    char *reply;       /* malloc'ed or NULL */
+    int64_t repeat_of;
+} TrialRow;
+
+static void session_row_clear(SessionRow *r)
+{
+    free(r->completion_code);
+    free(r->assignment_id);
+    free(r->turk_submit_to);
+    free(r->hit_id);
+    free(r->worker_id);
+    memset(r, 0, sizeof *r);
+}
+
+static int64_t col_i64_or(sqlite3_stmt *q, int i, int64_t dflt)
+{
+    return sqlite3_column_type(q, i) == SQLITE_NULL ? dflt : sqlite3_column_int64(q, i);
+}
+
+/* 0 found, 1 no such token, -1 error. */
+static int load_session(Store *s, const char *token, SessionRow *r, char **errmsg)
+{
+    memset(r, 0, sizeof *r);
+    sqlite3_stmt *q = stmt(s, ST_SESSION_GET);
+    bind_text(q, 1, token);
+    int rc = sqlite3_step(q);
+    if (rc == SQLITE_DONE) {
+        sqlite3_reset(q);
+        return 1;
+    }
+    if (rc != SQLITE_ROW) {
+        db_err(s, "loading session", errmsg);
+        sqlite3_reset(q);
+        return -1;
+    }
+    r->id = sqlite3_column_int64(q, 0);
+    int ph = phase_from_name(col_text(q, 1));
+    int oc = outcome_from_name(col_text(q, 2));
+    r->phase = ph < 0 ? PHASE_DONE : (Phase)ph;
+    r->outcome = oc < 0 ? OUTCOME_NONE : (Outcome)oc;
+    r->current_idx = sqlite3_column_int(q, 3);
+    r->n_trials = sqlite3_column_int(q, 4);
+    r->n_training = sqlite3_column_int(q, 5);
+    r->training_errors = sqlite3_column_int(q, 6);
+    r->completion_code = xstrdup(col_text(q, 7));
+    r->assignment_id = xstrdup(col_text(q, 8));
+    r->turk_submit_to = xstrdup(col_text(q, 9));
+    r->salt = sqlite3_column_int64(q, 10);
+    r->hit_id = xstrdup(col_text(q, 12));
+    r->worker_id = xstrdup(col_text(q, 13));
+    sqlite3_reset(q);
+    return 0;
+}
+
+static void read_trial(sqlite3_stmt *q, TrialRow *t)
+{
+    memset(t, 0, sizeof *t);
+    t->id = sqlite3_column_int64(q, 0);
+    t->idx = sqlite3_column_int(q, 1);
+    snprintf(t->public_id, sizeof t->public_id, "%s", col_text(q, 2) ? col_text(q, 2) : "");
+    int k = slot_from_name(col_text(q, 3));
+    t->kind = k < 0 ? SLOT_TEST : (SlotKind)k;
+    t->training_item = (int)col_i64_or(q, 4, -1);
+    t->triplet = col_i64_or(q, 5, 0);
+    for (int i = 0; i < 3; i++)
+        t->s[i] = (int)col_i64_or(q, 6 + i, -1);
+    t->correct[0] = (int)col_i64_or(q, 9, -1);
+    t->correct[1] = (int)col_i64_or(q, 10, -1);
+    t->served_at = col_i64_or(q, 11, -1);
+    t->answered_at = col_i64_or(q, 12, -1);
+    t->pos[0] = (int)col_i64_or(q, 13, -1);
+    t->pos[1] = (int)col_i64_or(q, 14, -1);
+    t->reply = xstrdup(col_text(q, 15));
+    t->repeat_of = col_i64_or(q, 16, 0);
+}
+
+/* 0 found, 1 none, -1 error. by_public: look up public_id, else idx. */
+static int load_trial(Store *s, int64_t session, int idx, const char *public_id, TrialRow *t,
+                      char **errmsg)
+{
+    sqlite3_stmt *q = stmt(s, public_id ? ST_TRIAL_BY_PUBLIC : ST_TRIAL_AT);
+    sqlite3_bind_int64(q, 1, session);
+    if (public_id)
+        bind_text(q, 2, public_id);
+    else
+        sqlite3_bind_int(q, 2, idx);
+    int rc = sqlite3_step(q);
+    if (rc == SQLITE_ROW)
+        read_trial(q, t);
+    else if (rc != SQLITE_DONE)
+        db_err(s, "loading trial", errmsg);
+    sqlite3_reset(q);
+    return rc == SQLITE_ROW ? 0 : rc == SQLITE_DONE ? 1 : -1;
+}
+
+/* ---- session start ---- */
+
+static int insert_trial(Store *s, int64_t session, int idx, SlotKind kind, int item,
+                        const int shown[3], const int correct[2], char **errmsg)
+{
+    char pub[24];
+    snprintf(pub, sizeof pub, "%016llx", (unsigned long long)rng_next(&s->rng));
+    sqlite3_stmt *q = stmt(s, ST_TRIAL_INSERT);
+    sqlite3_bind_int64(q, 1, session);
+    sqlite3_bind_int(q, 2, idx);
+    bind_text(q, 3, pub);
+    bind_text(q, 4, slot_name(kind));
+    if (kind == SLOT_TRAINING) {
+        sqlite3_bind_int(q, 5, item);
+        for (int i = 0; i < 3; i++)
+            sqlite3_bind_int(q, 6 + i, shown[i]);
+        sqlite3_bind_int(q, 9, correct[0]);
+        sqlite3_bind_int(q, 10, correct[1]);
+    }
+    return step_done(s, q, errmsg);
+}
+
+ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+                            char **errmsg)
+{
+    const Config *cfg = s->cfg;
+    const ProtocolConfig *p = &cfg->protocol;
+    ErrCode code = ERR_INTERNAL;
+    SlotKind *kinds = NULL;
+    int *items = NULL;
+    *reply = NULL;
+    pthread_mutex_lock(&s->mu);
+    if (tx_begin(s, errmsg) < 0)
+        goto cleanup;
+    sqlite3_stmt *q = stmt(s, ST_EXP_GET);
+    int converged = sqlite3_step(q) == SQLITE_ROW && !strcmp(col_text(q, 0), "converged");
+    sqlite3_reset(q);
+    if (converged) {
+        code = ERR_FINISHED;
+        goto cleanup;
+    }
+    q = stmt(s, ST_BATCH_LAST);
+    int have_batch = sqlite3_step(q) == SQLITE_ROW;
+    sqlite3_reset(q);
+    if (!have_batch) {
+        code = ERR_UNAVAILABLE;
+        goto cleanup;
+    }
+    if (!p->allow_repeat_workers) {
+        q = stmt(s, ST_WORKER_EXISTS);
+        bind_text(q, 1, in->worker_id);
+        int seen = sqlite3_step(q) == SQLITE_ROW;
+        sqlite3_reset(q);
+        if (seen) {
+            code = ERR_REPEAT_WORKER;
+            goto cleanup;
+        }
+    }
+    char token[64], ccode[32];
+    if (random_hex(token, 24) < 0) { /* 192 bits from /dev/urandom */
+        set_err(errmsg, "cannot read /dev/urandom");
+        goto cleanup;
+    }
+    if (p->completion_code[0]) {
+        snprintf(ccode, sizeof ccode, "%s", p->completion_code);
+    } else {
+        if (random_hex(ccode, 5) < 0) {
+            set_err(errmsg, "cannot read /dev/urandom");
+            goto cleanup;
+        }
+        for (char *c = ccode; *c; c++)
+            if (*c >= 'a' && *c <= 'f')
+                *c = (char)(*c - 'a' + 'A');
+    }
+    int n_training = p->training_trials;
+    int n_exp = p->test_trials + p->validation_trials;
+    int n_total = n_training + n_exp;
+    Phase start = n_training > 0 ? PHASE_TRAINING : PHASE_EXPERIMENT;
+    q = stmt(s, ST_SESSION_INSERT);
+    bind_text(q, 1, token);
+    bind_text(q, 2, in->worker_id);
+    bind_text(q, 3, in->assignment_id);
+    bind_text(q, 4, in->hit_id);
+    bind_text(q, 5, in->turk_submit_to);
+    bind_text(q, 6, in->user_agent);
+    bind_text(q, 7, phase_name(start));
+    sqlite3_bind_int(q, 8, n_total);
+    sqlite3_bind_int(q, 9, n_training);
+    bind_text(q, 10, ccode);
+    sqlite3_bind_int64(q, 11, (sqlite3_int64)(rng_next(&s->rng) >> 2));
+    sqlite3_bind_int64(q, 12, now);
+    if (step_done(s, q, errmsg) < 0)
+        goto cleanup;
+    int64_t session = sqlite3_last_insert_rowid(s->db);
+
+    /* Training: a random choice of the listed triplets, in random order, each
+     * with its images in a random order (the correct positions follow them). */
+    items = malloc(((size_t)cfg->n_training + 1) * sizeof *items);
+    kinds = malloc(((size_t)n_exp + 1) * sizeof *kinds);
+    if (!items || !kinds) {
+        set_err(errmsg, "out of memory");
+        goto cleanup;
+    }
+    for (int i = 0; i < cfg->n_training; i++)
+        items[i] = i;
+    rng_shuffle_int(&s->rng, items, cfg->n_training);
+    for (int i = 0; i < n_training; i++) {
+        const ConfigTraining *tr = &cfg->training[items[i]];
+        int perm[3], shown[3], correct[2], nc = 0;
+        protocol_random_order(&s->rng, perm);
+        for (int k = 0; k < 3; k++) {
+            shown[k] = tr->stim[perm[k]];
+            if (perm[k] == tr->pair[0] || perm[k] == tr->pair[1])
+                correct[nc++] = k;
+        }
+        if (insert_trial(s, session, i, SLOT_TRAINING, items[i], shown, correct, errmsg) < 0)
+            goto cleanup;
+    }
+    if (protocol_plan_experiment(&s->rng, p->test_trials, p->validation_trials, kinds) < 0) {
+        set_err(errmsg, "cannot plan %d validation trials among %d test trials",
+                p->validation_trials, p->test_trials);
+        goto cleanup;
+    }
+    for (int i = 0; i < n_exp; i++)
+        if (insert_trial(s, session, n_training + i, kinds[i], -1, NULL, NULL, errmsg) < 0)
+            goto cleanup;
+    if (tx_commit(s, errmsg) < 0)
+        goto cleanup;
+    *reply = json_pack("{s:s, s:s}", "session", token, "state", phase_name(start));
+    code = *reply ? ERR_NONE : ERR_INTERNAL;
+    if (!*reply)
+        set_err(errmsg, "out of memory");
+cleanup:
+    if (code != ERR_NONE)
+        tx_rollback(s);
+    pthread_mutex_unlock(&s->mu);
+    free(items);
+    free(kinds);
+    return code;
+}
+
+/* ---- serving a trial ---- */
+
+static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+{
+    sqlite3_stmt *q = stmt(s, ST_BATCH_LAST);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        set_err(errmsg, "no batch to serve from");
+        return -1;
+    }
+    int batch = sqlite3_column_int(q, 0);
+    sqlite3_reset(q);
+    q = stmt(s, ST_PICK_TRIPLET);
+    sqlite3_bind_int(q, 1, batch);
+    sqlite3_bind_int64(q, 2, sess->id);
+    sqlite3_bind_int64(q, 3, sess->salt);
+    int rc = sqlite3_step(q);
+    if (rc != SQLITE_ROW) {
+        /* Unreachable while test_trials <= batch_size (config.c checks it). */
+        if (rc == SQLITE_DONE)
+            set_err(errmsg, "batch %d has no triplet this session has not seen", batch);
+        else
+            db_err(s, "picking a triplet", errmsg);
+        sqlite3_reset(q);
+        return -1;
+    }
+    int64_t bt = sqlite3_column_int64(q, 0);
+    int tri[3] = {sqlite3_column_int(q, 1), sqlite3_column_int(q, 2), sqlite3_column_int(q, 3)};
+    sqlite3_reset(q);
+    int perm[3];
+    protocol_random_order(&s->rng, perm); /* image positions are random and stored */
+    for (int k = 0; k < 3; k++)
+        t->s[k] = tri[perm[k]];
+    q = stmt(s, ST_TRIAL_SERVE_TEST);
+    sqlite3_bind_int64(q, 1, bt);
+    for (int k = 0; k < 3; k++) {
+        sqlite3_bind_int(q, 2 + k, tri[k]);
+        sqlite3_bind_int(q, 5 + k, t->s[k]);
+    }
+    sqlite3_bind_int64(q, 8, now);
+    sqlite3_bind_int64(q, 9, t->id);
+    if (step_done(s, q, errmsg) < 0)
+        return -1;
+    q = stmt(s, ST_PENDING_INC);
+    sqlite3_bind_int64(q, 1, bt);
+    if (step_done(s, q, errmsg) < 0)
+        return -1;
+    t->triplet = bt;
+    t->served_at = now;
+    return 0;
+}
+
+typedef struct {
+    int64_t id, triplet;
+    int idx, t[3], s[3];
+} Candidate;
+
+static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64_t now,
+                            char **errmsg)
+{
+    Candidate *c = NULL;
+    int n = 0, cap = 0, rc = -1;
+    sqlite3_stmt *q = stmt(s, ST_VAL_CANDIDATES);
+    sqlite3_bind_int64(q, 1, sess->id);
+    int step;
+    while ((step = sqlite3_step(q)) == SQLITE_ROW) {
+        if (n == cap) {
+            cap = cap ? 2 * cap : 64;
+            Candidate *nc = realloc(c, (size_t)cap * sizeof *c);
+            if (!nc) {
+                set_err(errmsg, "out of memory");
+                sqlite3_reset(q);
+                goto cleanup;
+            }
+            c = nc;
+        }
+        Candidate *x = &c[n++];
+        x->id = sqlite3_column_int64(q, 0);
+        x->idx = sqlite3_column_int(q, 1);
+        x->triplet = sqlite3_column_int64(q, 2);
+        for (int k = 0; k < 3; k++) {
+            x->t[k] = sqlite3_column_int(q, 3 + k);
+            x->s[k] = sqlite3_column_int(q, 6 + k);
+        }
+    }
+    sqlite3_reset(q);
+    if (step != SQLITE_DONE) {
+        db_err(s, "validation candidates", errmsg);
+        goto cleanup;
+    }
+    if (n == 0) { /* the plan guarantees an earlier unrepeated test trial */
+        set_err(errmsg, "no earlier test trial to repeat at trial %d", t->idx);
+        goto cleanup;
+    }
+    /* Uniform among the earlier, not yet repeated test trials; not the one just
+     * before, if there is another, so the repeat is not obvious. */
+    int m = n;
+    if (n > 1 && c[n - 1].idx == t->idx - 1)
+        m = n - 1;
+    const Candidate *o = &c[rng_below(&s->rng, (uint64_t)m)];
+    protocol_validation_order(&s->rng, o->s, t->s);
+    q = stmt(s, ST_TRIAL_SERVE_VAL);
+    sqlite3_bind_int64(q, 1, o->triplet);
+    sqlite3_bind_int64(q, 2, o->id);
+    for (int k = 0; k < 3; k++) {
+        sqlite3_bind_int(q, 3 + k, o->t[k]);
+        sqlite3_bind_int(q, 6 + k, t->s[k]);
+    }
+    sqlite3_bind_int64(q, 9, now);
+    sqlite3_bind_int64(q, 10, t->id);
+    if (step_done(s, q, errmsg) < 0)
+        goto cleanup;
+    t->triplet = o->triplet;
+    t->repeat_of = o->id;
+    t->served_at = now;
+    rc = 0;
+cleanup:
+    free(c);
+    return rc;
+}
+
+static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+{
+    if (t->kind == SLOT_TEST)
+        return serve_test(s, sess, t, now, errmsg);
+    if (t->kind == SLOT_VALIDATION)
+        return serve_validation(s, sess, t, now, errmsg);
+    sqlite3_stmt *q = stmt(s, ST_TRIAL_SERVE);
+    sqlite3_bind_int64(q, 1, now);
+    sqlite3_bind_int64(q, 2, t->id);
+    t->served_at = now;
+    return step_done(s, q, errmsg);
+}
+
+/* The image URL of a stimulus: its path under static_dir, percent-encoded,
+ * relative (so the page also works under a path prefix). */
+static json_t *image_url(const Config *cfg, int stim)
+{
+    const char *p = cfg->stimuli[stim].image;
+    size_t n = strlen(p);
+    char *out = malloc(3 * n + 1), *o = out;
+    if (!out)
+        return NULL;
+    static const char hex[] = "0123456789ABCDEF";
+    for (const unsigned char *c = (const unsigned char *)p; *c; c++) {
+        if ((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') ||
+            strchr("/-._~", *c)) {
+            *o++ = (char)*c;
+        } else {
+            *o++ = '%';
+            *o++ = hex[*c >> 4];
+            *o++ = hex[*c & 15];
+        }
+    }
+    *o = '\0';
+    json_t *j = json_string(out);
+    free(out);
+    return j;
+}
+
+static json_t *done_reply(const SessionRow *sess)
+{
+    json_t *r = json_pack("{s:s, s:s, s:s}", "state", "done", "outcome", outcome_name(sess->outcome),
+                          "completion_code", sess->completion_code ? sess->completion_code : "");
+    if (r && sess->assignment_id)
+        json_object_set_new(r, "assignment_id", json_string(sess->assignment_id));
+    if (r && sess->turk_submit_to)
+        json_object_set_new(r, "turk_submit_to", json_string(sess->turk_submit_to));
+    return r;
+}
+
+static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRow *t)
+{
+    int training = t->kind == SLOT_TRAINING;
+    int index = training ? t->idx : t->idx - sess->n_training;
+    int total = training ? sess->n_training : sess->n_trials - sess->n_training;
+    char served[32];
+    format_iso_ms(t->served_at, served);
+    json_t *images = json_array();
+    for (int k = 0; k < 3 && images; k++)
+        json_array_append_new(images, image_url(s->cfg, t->s[k]));
+    return json_pack("{s:s, s:{s:s, s:s, s:i, s:i, s:o, s:i, s:s}}", "state",
+                     phase_name(sess->phase), "trial", "id", t->public_id, "phase",
+                     training ? "training" : "experiment", "index", index, "total", total,
+                     "images", images, "enable_after_ms", s->cfg->protocol.delay_ms,
+                     "served_at", served);
+}
+
+ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
+                            char **errmsg)
+{
+    ErrCode code = ERR_INTERNAL;
+    SessionRow sess = {0};
+    TrialRow t = {0};
+    *reply = NULL;
+    pthread_mutex_lock(&s->mu);
+    if (tx_begin(s, errmsg) < 0)
+        goto cleanup;
+    if (sweep_locked(s, now, NULL, errmsg) < 0)
+        goto cleanup;
+    int found = load_session(s, token, &sess, errmsg);
+    if (found != 0) {
+        code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
+        goto cleanup;
+    }
+    if (sess.phase == PHASE_DONE) {
+        if (tx_commit(s, errmsg) < 0) /* the sweep may have ended sessions */
+            goto cleanup;
+        *reply = done_reply(&sess);
+        code = *reply ? ERR_NONE : ERR_INTERNAL;
+        goto cleanup;
+    }
+    if (load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg) != 0) {
+        set_err(errmsg, "session %lld has no trial %d", (long long)sess.id, sess.current_idx);
+        goto cleanup;
+    }
+    if (t.served_at < 0 && serve(s, &sess, &t, now, errmsg) < 0)
+        goto cleanup;
+    sqlite3_stmt *q = stmt(s, ST_SESSION_TOUCH);
+    sqlite3_bind_int64(q, 1, now);
+    sqlite3_bind_int64(q, 2, sess.id);
+    if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
+        goto cleanup;
+    *reply = trial_reply(s, &sess, &t);
+    code = *reply ? ERR_NONE : ERR_INTERNAL;
+cleanup:
+    if (code != ERR_NONE)
+        tx_rollback(s);
+    if (code == ERR_INTERNAL && errmsg && !*errmsg)
+        set_err(errmsg, "out of memory");
+    pthread_mutex_unlock(&s->mu);
+    session_row_clear(&sess);
+    free(t.reply);
+    return code;
+}
+
+/* ---- answers ---- */
+
+/* Session counters move when a session ends: accepted moves its test triplets
+ * from pending to accepted; any other end just releases them. */
+static int settle(Store *s, int64_t session, Outcome outcome, char **errmsg)
+{
+    sqlite3_stmt *q = stmt(s, outcome == OUTCOME_ACCEPTED ? ST_ACCEPT_COUNTERS : ST_RELEASE_COUNTERS);
+    sqlite3_bind_int64(q, 1, session);
+    if (step_done(s, q, errmsg) < 0)
+        return -1;
+    if (outcome == OUTCOME_REJECTED_VALIDATION) { /* flagged, never deleted */
+        q = stmt(s, ST_FLAG_REJECTED);
+        sqlite3_bind_int64(q, 1, session);
+        return step_done(s, q, errmsg);
+    }
+    return 0;
+}
+
+ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,
+                             int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
+                             char **errmsg)
+{
+    const ProtocolConfig *p = &s->cfg->protocol;
+    ErrCode code = ERR_INTERNAL;
+    SessionRow sess = {0};
+    TrialRow t = {0};
+    char *reply_text = NULL;
+    *reply = NULL;
+    *batch_completed = 0;
+    if (pa > pb) {
+        int x = pa;
+        pa = pb;
+        pb = x;
+    }
+    pthread_mutex_lock(&s->mu);
+    if (tx_begin(s, errmsg) < 0)
+        goto cleanup;
+    int found = load_session(s, token, &sess, errmsg);
+    if (found != 0) {
+        code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
+        goto cleanup;
+    }
+    found = load_trial(s, sess.id, 0, trial_id, &t, errmsg);
+    if (found != 0) {
+        code = found > 0 ? ERR_UNKNOWN_TRIAL : ERR_INTERNAL;
+        goto cleanup;
+    }
+    if (t.answered_at >= 0) { /* a repeat: the same answer gets the same reply */
+        if (t.pos[0] != pa || t.pos[1] != pb || !t.reply) {
+            code = ERR_ALREADY_ANSWERED;
+            goto cleanup;
+        }
+        json_error_t jerr;
+        *reply = json_loads(t.reply, 0, &jerr);
+        if (!*reply) {
+            set_err(errmsg, "stored reply of trial %lld: %s", (long long)t.id, jerr.text);
+            goto cleanup;
+        }
+        tx_rollback(s);
+        code = ERR_NONE;
+        goto cleanup;
+    }
+    if (sess.phase == PHASE_DONE) {
+        code = ERR_SESSION_DONE;
+        goto cleanup;
+    }
+    if (t.idx != sess.current_idx || t.served_at < 0) {
+        code = ERR_NOT_CURRENT;
+        goto cleanup;
+    }
+    if (now - t.served_at < p->delay_ms) { /* the 3-second rule; nothing stored */
+        code = ERR_TOO_EARLY;
+        goto cleanup;
+    }
+    int correct = -1; /* training: right answer; validation: consistent; test: none */
+    if (t.kind == SLOT_TRAINING) {
+        correct = protocol_training_correct(pa, pb, t.correct[0], t.correct[1]);
+    } else if (t.kind == SLOT_VALIDATION) {
+        sqlite3_stmt *q = stmt(s, ST_TRIAL_SHOWN);
+        sqlite3_bind_int64(q, 1, t.repeat_of);
+        if (sqlite3_step(q) != SQLITE_ROW) {
+            sqlite3_reset(q);
+            set_err(errmsg, "validation trial %lld: original %lld missing", (long long)t.id,
+                    (long long)t.repeat_of);
+            goto cleanup;
+        }
+        int os[3] = {sqlite3_column_int(q, 0), sqlite3_column_int(q, 1), sqlite3_column_int(q, 2)};
+        int oa = sqlite3_column_int(q, 3), ob = sqlite3_column_int(q, 4);
+        sqlite3_reset(q);
+        correct = protocol_same_pair(t.s, pa, pb, os, oa, ob);
+    }
+    int errors = sess.training_errors + (correct == 0 && t.kind == SLOT_TRAINING);
+    int answered = t.idx + 1;
+    Outcome outcome;
+    Phase next = protocol_next_phase(p, sess.n_training, sess.n_trials, answered, errors, &outcome);
+    double consistency = -1;
+    if (next == PHASE_DONE && outcome == OUTCOME_NONE) {
+        sqlite3_stmt *q = stmt(s, ST_VAL_COUNT);
+        sqlite3_bind_int64(q, 1, sess.id);
+        int n_val = 0, n_ok = 0;
+        if (sqlite3_step(q) == SQLITE_ROW) {
+            n_val = sqlite3_column_int(q, 0);
+            n_ok = sqlite3_column_int(q, 1) + (t.kind == SLOT_VALIDATION && correct == 1);
+        }
+        sqlite3_reset(q);
+        outcome = protocol_final_outcome(p, n_val, n_ok, &consistency);
+    }
+    if (next == PHASE_DONE) {
+        if (settle(s, sess.id, outcome, errmsg) < 0)
+            goto cleanup;
+        if (outcome == OUTCOME_ACCEPTED && check_batch_complete(s, now, batch_completed, errmsg) < 0)
+            goto cleanup;
+    }
+    sess.phase = next;
+    sess.outcome = outcome;
+    json_t *r = next == PHASE_DONE ? done_reply(&sess)
+                                   : json_pack("{s:s}", "state", phase_name(next));
+    if (!r)
+        goto cleanup;
+    json_object_set_new(r, "trial_id", json_string(t.public_id));
+    if (t.kind == SLOT_TRAINING) {
+        json_object_set_new(r, "correct", json_boolean(correct));
+        json_object_set_new(r, "correct_pair", json_pack("[i, i]", t.correct[0], t.correct[1]));
+    }
+    reply_text = json_dumps(r, JSON_COMPACT);
+    *reply = r;
+    sqlite3_stmt *q = stmt(s, ST_TRIAL_ANSWER);
+    sqlite3_bind_int64(q, 1, now);
+    sqlite3_bind_int(q, 2, pa);
+    sqlite3_bind_int(q, 3, pb);
+    sqlite3_bind_int64(q, 4, rt_ms);
+    if (correct >= 0)
+        sqlite3_bind_int(q, 5, correct);
+    bind_text(q, 6, reply_text);
+    sqlite3_bind_int64(q, 7, t.id);
+    if (!reply_text || step_done(s, q, errmsg) < 0)
+        goto cleanup;
+    q = stmt(s, ST_SESSION_UPDATE);
+    bind_text(q, 1, phase_name(next));
+    bind_text(q, 2, outcome_name(outcome));
+    sqlite3_bind_int(q, 3, answered);
+    sqlite3_bind_int(q, 4, errors);
+    if (consistency >= 0)
+        sqlite3_bind_double(q, 5, consistency);
+    if (next == PHASE_DONE)
+        sqlite3_bind_int64(q, 6, now);
+    sqlite3_bind_int64(q, 7, now);
+    sqlite3_bind_int64(q, 8, sess.id);
+    if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
+        goto cleanup;
+    if (next == PHASE_DONE)
+        LOG(LOG_INFO, "session %lld (worker %s) done: %s", (long long)sess.id, sess.worker_id,
+            outcome_name(outcome));
+    code = ERR_NONE;
+cleanup:
+    if (code != ERR_NONE) {
+        tx_rollback(s);
+        json_decref(*reply);
+        *reply = NULL;
+        *batch_completed = 0;
+        if (code == ERR_INTERNAL && errmsg && !*errmsg)
+            set_err(errmsg, "out of memory");
+    }
+    pthread_mutex_unlock(&s->mu);
+    session_row_clear(&sess);
+    free(t.reply);
+    free(reply_text);
+    return code;
+}
+
+/* ---- abandoned sessions ---- */
+
+int sweep_locked(Store *s, int64_t now, int *released, char **errmsg)
+{
+    int64_t cutoff = now - (int64_t)s->cfg->protocol.assignment_timeout_s * 1000;
+    int64_t ids[256];
+    int n = 0, total = 0;
+    do { /* in chunks of 256, so the select is finished before the updates */
+        sqlite3_stmt *q = stmt(s, ST_STALE);
+        sqlite3_bind_int64(q, 1, cutoff);
+        n = 0;
+        while (n < 256 && sqlite3_step(q) == SQLITE_ROW)
+            ids[n++] = sqlite3_column_int64(q, 0);
+        sqlite3_reset(q);
+        for (int i = 0; i < n; i++) {
+            if (settle(s, ids[i], OUTCOME_ABANDONED, errmsg) < 0)
+                return -1;
+            q = stmt(s, ST_ABANDON);
+            sqlite3_bind_int64(q, 1, now);
+            sqlite3_bind_int64(q, 2, ids[i]);
+            if (step_done(s, q, errmsg) < 0)
+                return -1;
+            LOG(LOG_INFO, "session %lld abandoned: its triplets are released", (long long)ids[i]);
+        }
+        total += n;
+    } while (n == 256);
+    if (released)
+        *released = total;
+    return 0;
+}
+
+int store_sweep(Store *s, int64_t now, int *released, char **errmsg)
+{
+    pthread_mutex_lock(&s->mu);
+    int rc = tx_begin(s, errmsg);
+    if (rc == 0)
+        rc = sweep_locked(s, now, released, errmsg);
+    if (rc == 0)
+        rc = tx_commit(s, errmsg);
+    if (rc < 0)
+        tx_rollback(s);
+    pthread_mutex_unlock(&s->mu);
+    return rc;
+}

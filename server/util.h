@@ -1,0 +1,41 @@
+/* util.h: small helpers shared by the server modules: clocks, time formatting,
+ * OS randomness, a seeded PRNG and string duplication. */
+#ifndef TRIAD_UTIL_H
+#define TRIAD_UTIL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* Wall-clock time in milliseconds since the Unix epoch. */
+int64_t now_ms(void);
+
+/* Formats ms since the epoch as UTC ISO-8601 with milliseconds,
+ * e.g. "2026-12-13T02:46:40.123Z", into out (at least 32 bytes). */
+void format_iso_ms(int64_t ms, char out[32]);
+
+/* Fills buf with n bytes from /dev/urandom. Returns 0, or -1 if it cannot. */
+int os_random(void *buf, size_t n);
+
+/* Writes 2*n lowercase hex digits of n fresh /dev/urandom bytes into out
+ * (2*n+1 bytes with the NUL). Returns 0 or -1. */
+int random_hex(char *out, size_t n);
+
+/* xoshiro256** PRNG: deterministic given the seed, not thread-safe (the owner locks). */
+typedef struct {
+    uint64_t s[4];
+} Rng;
+
+void rng_seed(Rng *r, uint64_t seed);  /* any seed, 0 included */
+uint64_t rng_next(Rng *r);
+uint64_t rng_below(Rng *r, uint64_t n); /* uniform in [0, n), n > 0, no modulo bias */
+void rng_shuffle_int(Rng *r, int *a, int n);
+
+/* malloc'ed copy of s (the caller frees); NULL for NULL or no memory. */
+char *xstrdup(const char *s);
+/* malloc'ed printf; NULL on failure. */
+char *xasprintf(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+
+/* Sets *errmsg (if errmsg is non-NULL and *errmsg is NULL) to a malloc'ed message. */
+void set_err(char **errmsg, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
+
+#endif

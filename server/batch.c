@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "log.h"
 #include "util.h"
 
 typedef struct {
@@ -22,6 +23,12 @@ int selector_create(const char *name, const Config *cfg, Selector *sel, char **e
     for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++)
         if (!strcmp(selector_table[i].name, name))
             return selector_table[i].create(cfg, sel, errmsg);
+    if (!strcmp(name, "adaptive")) {
+        /* Issue 2 §6: until the adaptive selector exists, later batches are
+         * random draws of unseen triplets; each batch records "random". */
+        LOG(LOG_WARN, "sampling.selector 'adaptive' is not in this build: using 'random'");
+        return selector_random_create(cfg, sel, errmsg);
+    }
     char list[256] = "";
     for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++) {
         if (i)

@@ -55,8 +55,10 @@ typedef struct Selector {
 /* A constructor: fills *sel for cfg (borrowed, outlives the selector). 0 or -1 + *errmsg. */
 typedef int (*SelectorFactory)(const Config *cfg, Selector *sel, char **errmsg);
 
-/* Finds the selector called name in the table and constructs it.
- * Returns 0, or -1 with *errmsg listing the available ones. */
+/* Finds the selector called name in the table and constructs it. "adaptive"
+ * falls back to "random" (with a warning) while no adaptive selector is in the
+ * table, as issue 2 §6 asks. Returns 0, or -1 with *errmsg listing the
+ * available ones. */
 int selector_create(const char *name, const Config *cfg, Selector *sel, char **errmsg);
 
 /* Calls sel->destroy; a zeroed Selector is fine. */

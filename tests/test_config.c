@@ -1,0 +1,287 @@
+/* test_config.c: config loading: defaults, comments, path resolution, and an
+ * error naming the file and the key for every kind of broken config. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <cmocka.h>
+
+#include "config.h"
+
+static char dir[64];
+static char path[128];
+
+static void write_file(const char *p, const char *text)
+{
+    FILE *f = fopen(p, "w");
+    assert_non_null(f);
+    fputs(text, f);
+    fclose(f);
+}
+
+static int setup(void **state)
+{
+    (void)state;
+    snprintf(dir, sizeof dir, "/tmp/triad_cfg_XXXXXX");
+    if (!mkdtemp(dir))
+        return -1;
+    char p[160];
+    snprintf(p, sizeof p, "%s/static", dir);
+    mkdir(p, 0700);
+    snprintf(p, sizeof p, "%s/static/img", dir);
+    mkdir(p, 0700);
+    for (int i = 0; i < 4; i++) {
+        snprintf(p, sizeof p, "%s/static/img/s%d.png", dir, i);
+        write_file(p, "png");
+    }
+    snprintf(p, sizeof p, "%s/brdf.bin", dir);
+    write_file(p, "data");
+    snprintf(path, sizeof path, "%s/exp.json", dir);
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    (void)state;
+    char cmd[128];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+    return system(cmd) == 0 ? 0 : -1;
+}
+
+#define STIMULI                                                                                  \
+    "\"stimuli\": [{\"id\": \"s0\", \"image\": \"img/s0.png\"}, {\"id\": \"s1\", \"image\": "     \
+    "\"img/s1.png\", \"data\": \"brdf.bin\"}, {\"id\": \"s2\", \"image\": \"img/s2.png\"}, "      \
+    "{\"id\": \"s3\", \"image\": \"img/s3.png\"}]"
+#define TRAINING "\"training\": [{\"stimuli\": [\"s0\", \"s0\", \"s1\"], \"pair\": [1, 0]}]"
+#define BASE "\"database\": \"exp.db\", \"static_dir\": \"static\", " STIMULI ", " TRAINING
+/* A small protocol that fits 4 stimuli (C(4,3) = 4 triplets). */
+#define SMALL "\"protocol\": {\"training_trials\": 1, \"test_trials\": 2, \"validation_trials\": 1}, " \
+              "\"sampling\": {\"batch_size\": 4}"
+
+/* Loads text as the config; returns the error (caller frees) or NULL. */
+static char *load_error(const char *text)
+{
+    write_file(path, text);
+    char *err = NULL;
+    Config *cfg = config_load(path, &err);
+    if (cfg) {
+        config_free(cfg);
+        return NULL;
+    }
+    assert_non_null(err);
+    return err;
+}
+
+/* The error for text must name the file and contain every one of the words. */
+static void expect_error(const char *text, const char *key, const char *words)
+{
+    char *err = load_error(text);
+    if (!err)
+        fail_msg("config loaded but should fail: %s", text);
+    if (!strstr(err, path))
+        fail_msg("error does not name the file: %s", err);
+    if (key && !strstr(err, key))
+        fail_msg("error does not name key '%s': %s", key, err);
+    if (words && !strstr(err, words))
+        fail_msg("error lacks '%s': %s", words, err);
+    free(err);
+}
+
+static void loads_with_defaults_comments_and_resolved_paths(void **state)
+{
+    (void)state;
+    write_file(path, "{\"//\": \"a comment\", \"// database\": 42, " BASE ", " SMALL "}");
+    char *err = NULL;
+    Config *cfg = config_load(path, &err);
+    if (!cfg)
+        fail_msg("%s", err);
+    char want[200];
+    snprintf(want, sizeof want, "%s/exp.db", dir);
+    assert_string_equal(cfg->database, want);
+    snprintf(want, sizeof want, "%s/static", dir);
+    assert_string_equal(cfg->static_dir, want);
+    snprintf(want, sizeof want, "%s/brdf.bin", dir);
+    assert_string_equal(cfg->stimuli[1].data, want);
+    assert_null(cfg->stimuli[0].data);
+    assert_string_equal(cfg->stimuli[2].image, "img/s2.png");
+    assert_int_equal(cfg->n_stimuli, 4);
+    assert_int_equal(config_stimulus_index(cfg, "s3"), 3);
+    assert_int_equal(config_stimulus_index(cfg, "nope"), -1);
+    assert_int_equal(cfg->n_training, 1);
+    assert_int_equal(cfg->training[0].pair[0], 0); /* sorted */
+    assert_int_equal(cfg->training[0].pair[1], 1);
+    /* The paper's defaults (§4). */
+    assert_int_equal(cfg->protocol.delay_ms, 3000);
+    assert_int_equal(cfg->protocol.training_max_errors, 2);
+    assert_true(cfg->protocol.validation_min_consistency == 0.8);
+    assert_int_equal(cfg->protocol.assignment_timeout_s, 3600);
+    assert_false(cfg->protocol.allow_repeat_workers);
+    assert_int_equal(cfg->sampling.responses_per_triplet, 5);
+    assert_int_equal(cfg->sampling.max_iterations, 15);
+    assert_true(cfg->sampling.min_mean_info_gain == 1e-6);
+    assert_string_equal(cfg->sampling.selector, "adaptive");
+    assert_string_equal(cfg->listen_address, "127.0.0.1");
+    assert_int_equal(cfg->listen_port, 8080);
+    assert_string_equal(cfg->admin_token_env, "TRIAD_ADMIN_TOKEN");
+    assert_string_equal(cfg->public_url, "http://127.0.0.1:8080");
+    assert_false(cfg->public_url_set);
+    config_free(cfg);
+    /* Absolute paths stay; public_url loses its trailing slash. */
+    write_file(path, "{\"database\": \"/tmp/x.db\", \"public_url\": \"https://ex.org/study/\", "
+                     "\"static_dir\": \"static\", " STIMULI ", " TRAINING ", " SMALL "}");
+    cfg = config_load(path, &err);
+    assert_non_null(cfg);
+    assert_string_equal(cfg->database, "/tmp/x.db");
+    assert_string_equal(cfg->public_url, "https://ex.org/study");
+    assert_true(cfg->public_url_set);
+    config_free(cfg);
+}
+
+static void the_shipped_example_config_loads(void **state)
+{
+    (void)state;
+    /* config/example.json documents every key; it must stay loadable apart
+     * from its stimulus files, so check it only for unknown keys and types. */
+    char *err = NULL;
+    Config *cfg = config_load("config/example.json", &err);
+    if (cfg) {
+        config_free(cfg);
+        return;
+    }
+    assert_non_null(err);
+    /* The example's images are not shipped; any other error is a schema drift. */
+    if (!strstr(err, "no such file") && !strstr(err, "not a folder"))
+        fail_msg("config/example.json: %s", err);
+    free(err);
+}
+
+static void syntax_errors_name_line_and_column(void **state)
+{
+    (void)state;
+    expect_error("{\"database\": \"x.db\",\n  \"static_dir\": }", ":2:", NULL);
+    expect_error("[1, 2, 3]", NULL, "must be a JSON object");
+    expect_error("{\"database\": \"a.db\", \"database\": \"b.db\"}", NULL, "duplicate");
+    char *err = NULL;
+    assert_null(config_load("/nonexistent/triad.json", &err));
+    assert_non_null(strstr(err, "/nonexistent/triad.json"));
+    free(err);
+}
+
+static void unknown_and_mistyped_keys(void **state)
+{
+    (void)state;
+    expect_error("{" BASE ", \"colour\": 1}", "colour", "unknown key");
+    expect_error("{" BASE ", \"protocol\": {\"delay\": 3000}}", "protocol.delay", "unknown key");
+    expect_error("{" BASE ", \"protocol\": {\"delay_ms\": \"3000\"}}", "protocol.delay_ms", "integer");
+    expect_error("{" BASE ", \"protocol\": {\"delay_ms\": 2.5}}", "protocol.delay_ms", "integer");
+    expect_error("{" BASE ", \"protocol\": {\"delay_ms\": -1}}", "protocol.delay_ms", "integer");
+    expect_error("{" BASE ", \"protocol\": {\"validation_min_consistency\": 1.5}}",
+                 "protocol.validation_min_consistency", "number");
+    expect_error("{" BASE ", \"protocol\": {\"allow_repeat_workers\": 1}}",
+                 "protocol.allow_repeat_workers", "true or false");
+    expect_error("{" BASE ", \"protocol\": 5}", "protocol", "object");
+    expect_error("{" BASE ", \"listen\": {\"port\": 70000}}", "listen.port", "65535");
+    expect_error("{" BASE ", \"sampling\": {\"selector\": \"clever\"}}", "sampling.selector",
+                 "adaptive|random");
+    expect_error("{" BASE ", \"sampling\": {\"seed\": -3}}", "sampling.seed", NULL);
+    expect_error("{" BASE ", \"name\": \"\"}", "name", "empty");
+    expect_error("{" BASE ", \"name\": null}", "name", "string");
+}
+
+static void missing_required_keys(void **state)
+{
+    (void)state;
+    expect_error("{\"static_dir\": \"static\", " STIMULI ", " TRAINING "}", "database", "missing");
+    expect_error("{\"database\": \"x.db\", " STIMULI ", " TRAINING "}", "static_dir", "missing");
+    expect_error("{\"database\": \"x.db\", \"static_dir\": \"static\", " TRAINING "}", "stimuli",
+                 "missing");
+    expect_error("{\"database\": \"x.db\", \"static_dir\": \"nowhere\", " STIMULI "}", "static_dir",
+                 "not a folder");
+}
+
+static void bad_stimuli(void **state)
+{
+    (void)state;
+    const char *head = "{\"database\": \"x.db\", \"static_dir\": \"static\", ";
+    char buf[1024];
+#define TRY(stim, key, words)                                                         \
+    do {                                                                              \
+        snprintf(buf, sizeof buf, "%s\"stimuli\": %s, " SMALL "}", head, stim);       \
+        expect_error(buf, key, words);                                                \
+    } while (0)
+    TRY("[{\"id\": \"s0\", \"image\": \"img/s0.png\"}]", "stimuli", "at least 3");
+    TRY("{\"id\": \"s0\"}", "stimuli", "array");
+    TRY("[{\"id\": \"s0\", \"image\": \"img/s0.png\"}, {\"id\": \"s0\", \"image\": \"img/s1.png\"},"
+        " {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[1].id", "duplicate");
+    TRY("[{\"id\": \"s 0\", \"image\": \"img/s0.png\"}, {\"id\": \"s1\", \"image\": \"img/s1.png\"},"
+        " {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[0].id", "A-Za-z0-9");
+    TRY("[{\"id\": \"s0\", \"image\": \"img/s0.png\"}, {\"id\": \"s1\", \"image\": \"img/s9.png\"},"
+        " {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[1].image", "no such file");
+    TRY("[{\"id\": \"s0\", \"image\": \"../exp.json\"}, {\"id\": \"s1\", \"image\": \"img/s1.png\"},"
+        " {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[0].image", "..");
+    TRY("[{\"id\": \"s0\", \"image\": \"/etc/passwd\"}, {\"id\": \"s1\", \"image\": \"img/s1.png\"},"
+        " {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[0].image", "relative");
+    TRY("[{\"id\": \"s0\"}, {\"id\": \"s1\", \"image\": \"img/s1.png\"},"
+        " {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[0]", "image");
+    TRY("[{\"id\": \"s0\", \"image\": \"img/s0.png\", \"colour\": 1}, {\"id\": \"s1\", \"image\": "
+        "\"img/s1.png\"}, {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[0].colour", "unknown");
+    TRY("[{\"id\": \"s0\", \"image\": \"img/s0.png\", \"data\": \"gone.bin\"}, {\"id\": \"s1\", "
+        "\"image\": \"img/s1.png\"}, {\"id\": \"s2\", \"image\": \"img/s2.png\"}]", "stimuli[0].data",
+        "no such file");
+    TRY("[{\"id\": \"s0\", \"image\": \"img/s0.png\"}, 7, {\"id\": \"s2\", \"image\": \"img/s2.png\"}]",
+        "stimuli[1]", "object");
+#undef TRY
+}
+
+static void bad_training_and_cross_checks(void **state)
+{
+    (void)state;
+    const char *head = "{\"database\": \"x.db\", \"static_dir\": \"static\", " STIMULI ", ";
+    char buf[2048];
+#define TRY(rest, key, words)                                  \
+    do {                                                       \
+        snprintf(buf, sizeof buf, "%s%s}", head, rest);        \
+        expect_error(buf, key, words);                         \
+    } while (0)
+    TRY("\"training\": [{\"stimuli\": [\"s0\", \"s0\", \"zz\"], \"pair\": [0, 1]}], " SMALL,
+        "training[0].stimuli", "not a stimulus id");
+    TRY("\"training\": [{\"stimuli\": [\"s0\", \"s0\"], \"pair\": [0, 1]}], " SMALL,
+        "training[0].stimuli", "3");
+    TRY("\"training\": [{\"stimuli\": [\"s0\", \"s0\", \"s1\"], \"pair\": [1, 1]}], " SMALL,
+        "training[0].pair", "distinct");
+    TRY("\"training\": [{\"stimuli\": [\"s0\", \"s0\", \"s1\"], \"pair\": [0, 3]}], " SMALL,
+        "training[0].pair", "0-2");
+    TRY("\"training\": [{\"stimuli\": [\"s0\", \"s1\", \"s0\"], \"pair\": [0, 1]}], " SMALL,
+        "training[0].pair", "odd one out");
+    TRY("\"training\": [{\"stimuli\": [\"s0\", \"s0\", \"s1\"]}], " SMALL, "training[0]", "pair");
+    TRY("\"training\": [{\"stimuli\": [\"s0\", \"s0\", \"s1\"], \"pair\": [0, 1], \"x\": 1}], " SMALL,
+        "training[0].x", "unknown");
+    TRY(TRAINING ", \"protocol\": {\"training_trials\": 2, \"test_trials\": 2, \"validation_trials\": 1},"
+        " \"sampling\": {\"batch_size\": 4}", "protocol.training_trials", "only 1");
+    TRY(TRAINING ", \"protocol\": {\"training_trials\": 1, \"test_trials\": 2, \"validation_trials\": 3},"
+        " \"sampling\": {\"batch_size\": 4}", "protocol.validation_trials", "test_trials");
+    TRY(TRAINING ", \"protocol\": {\"training_trials\": 1, \"test_trials\": 5, \"validation_trials\": 1},"
+        " \"sampling\": {\"batch_size\": 4}", "protocol.test_trials", "batch_size");
+    TRY(TRAINING ", \"protocol\": {\"training_trials\": 1, \"test_trials\": 2, \"validation_trials\": 1},"
+        " \"sampling\": {\"batch_size\": 5}", "sampling.batch_size", "only 4 triplets");
+#undef TRY
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(loads_with_defaults_comments_and_resolved_paths),
+        cmocka_unit_test(the_shipped_example_config_loads),
+        cmocka_unit_test(syntax_errors_name_line_and_column),
+        cmocka_unit_test(unknown_and_mistyped_keys),
+        cmocka_unit_test(missing_required_keys),
+        cmocka_unit_test(bad_stimuli),
+        cmocka_unit_test(bad_training_and_cross_checks),
+    };
+    return cmocka_run_group_tests_name("config", tests, setup, teardown);
+}

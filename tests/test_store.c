@@ -1,0 +1,525 @@
+/* test_store.c: the store with a controlled clock: migrations, the session
+ * life cycle, the delay rule, idempotent and out-of-turn answers, assignment
+ * (fewest responses first, never twice), the abandoned-session sweep, batch
+ * completion and the exactly-once next batch, and persistence across reopen. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <cmocka.h>
+#include <sqlite3.h>
+
+#include "batch.h"
+#include "config.h"
+#include "scheduler.h"
+#include "store.h"
+
+#define T0 1800000000000LL /* a fixed "now" (2027) */
+#define DELAY 100
+
+typedef struct {
+    char dir[64];
+    char cfg_path[128];
+    Config *cfg;
+    Store *store;
+} Fx;
+
+static void write_file(const char *p, const char *text)
+{
+    FILE *f = fopen(p, "w");
+    assert_non_null(f);
+    fputs(text, f);
+    fclose(f);
+}
+
+/* 6 stimuli, 2 training, 3 test + 1 validation, batches of 4, 1 response each. */
+static int setup(void **state)
+{
+    Fx *fx = calloc(1, sizeof *fx);
+    snprintf(fx->dir, sizeof fx->dir, "/tmp/triad_store_XXXXXX");
+    if (!mkdtemp(fx->dir))
+        return -1;
+    char p[160];
+    snprintf(p, sizeof p, "%s/static", fx->dir);
+    mkdir(p, 0700);
+    for (int i = 0; i < 6; i++) {
+        snprintf(p, sizeof p, "%s/static/s%d.png", fx->dir, i);
+        write_file(p, "png");
+    }
+    snprintf(fx->cfg_path, sizeof fx->cfg_path, "%s/exp.json", fx->dir);
+    write_file(fx->cfg_path,
+               "{\"database\": \"exp.db\", \"static_dir\": \"static\",\n"
+               " \"stimuli\": [{\"id\": \"s0\", \"image\": \"s0.png\"}, {\"id\": \"s1\", \"image\": \"s1.png\"},"
+               " {\"id\": \"s2\", \"image\": \"s2.png\"}, {\"id\": \"s3\", \"image\": \"s3.png\"},"
+               " {\"id\": \"s4\", \"image\": \"s4.png\"}, {\"id\": \"s5\", \"image\": \"s5.png\"}],\n"
+               " \"training\": [{\"stimuli\": [\"s0\", \"s0\", \"s1\"], \"pair\": [0, 1]},"
+               " {\"stimuli\": [\"s2\", \"s3\", \"s3\"], \"pair\": [1, 2]}],\n"
+               " \"protocol\": {\"delay_ms\": 100, \"training_trials\": 2, \"training_max_errors\": 0,"
+               " \"test_trials\": 3, \"validation_trials\": 1, \"assignment_timeout_s\": 60},\n"
+               " \"sampling\": {\"selector\": \"random\", \"batch_size\": 4, \"responses_per_triplet\": 1,"
+               " \"max_iterations\": 2, \"seed\": 5}}\n");
+    char *err = NULL;
+    fx->cfg = config_load(fx->cfg_path, &err);
+    if (!fx->cfg) {
+        fprintf(stderr, "%s\n", err);
+        return -1;
+    }
+    fx->store = store_open(fx->cfg->database, &err);
+    if (!fx->store || store_bind_config(fx->store, fx->cfg, &err) < 0 ||
+        batch_ensure_first(fx->store, fx->cfg, &err) < 0) {
+        fprintf(stderr, "%s\n", err);
+        return -1;
+    }
+    *state = fx;
+    return 0;
+}
+
+static int teardown(void **state)
+{
+    Fx *fx = *state;
+    store_close(fx->store);
+    config_free(fx->cfg);
+    char cmd[128];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", fx->dir);
+    int rc = system(cmd);
+    free(fx);
+    return rc == 0 ? 0 : -1;
+}
+
+/* A second connection for checks the API does not expose. */
+static long long sql_int(Fx *fx, const char *sql)
+{
+    sqlite3 *db;
+    assert_int_equal(sqlite3_open_v2(fx->cfg->database, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+    sqlite3_stmt *q;
+    assert_int_equal(sqlite3_prepare_v2(db, sql, -1, &q, NULL), SQLITE_OK);
+    long long v = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int64(q, 0) : -1;
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return v;
+}
+
+static char *start(Fx *fx, const char *worker, int64_t now)
+{
+    SessionStart in = {.worker_id = worker};
+    json_t *r = NULL;
+    char *err = NULL;
+    assert_int_equal(store_session_start(fx->store, &in, now, &r, &err), ERR_NONE);
+    char *token = strdup(json_string_value(json_object_get(r, "session")));
+    assert_int_equal(strlen(token), 48);
+    json_decref(r);
+    return token;
+}
+
+/* The current trial: its id into id[32] and the shown stimulus indices. */
+static const char *get_trial(Fx *fx, const char *token, int64_t now, char id[32], int shown[3],
+                             char phase[16])
+{
+    json_t *r = NULL;
+    char *err = NULL;
+    assert_int_equal(store_session_trial(fx->store, token, now, &r, &err), ERR_NONE);
+    static char state[16];
+    snprintf(state, sizeof state, "%s", json_string_value(json_object_get(r, "state")));
+    json_t *t = json_object_get(r, "trial");
+    if (t) {
+        snprintf(id, 32, "%s", json_string_value(json_object_get(t, "id")));
+        snprintf(phase, 16, "%s", json_string_value(json_object_get(t, "phase")));
+        for (int k = 0; k < 3; k++) {
+            const char *url = json_string_value(json_array_get(json_object_get(t, "images"), (size_t)k));
+            shown[k] = url[1] - '0'; /* "sN.png" */
+        }
+    }
+    json_decref(r);
+    return state;
+}
+
+static ErrCode answer(Fx *fx, const char *token, const char *id, int p, int q, int64_t now,
+                      int *completed, json_t **reply)
+{
+    char *err = NULL;
+    json_t *r = NULL;
+    int done = 0;
+    ErrCode c = store_session_answer(fx->store, token, id, p, q, 1234, now, &r, &done, &err);
+    if (c == ERR_INTERNAL)
+        fail_msg("%s", err);
+    free(err);
+    if (completed)
+        *completed = done;
+    if (reply)
+        *reply = r;
+    else
+        json_decref(r);
+    return c;
+}
+
+/* Plays a whole session: training right, experiment by the two smallest ids
+ * (consistent) or positions 0,1 (inconsistent). Returns the final outcome. */
+static char *play(Fx *fx, const char *worker, int consistent, int64_t *now, int *completed)
+{
+    char *token = start(fx, worker, *now);
+    char id[32], phase[16];
+    int shown[3];
+    for (int step = 0; step < 20; step++) {
+        const char *state = get_trial(fx, token, *now, id, shown, phase);
+        if (!strcmp(state, "done"))
+            break;
+        int p = 0, q = 1;
+        if (!strcmp(phase, "training")) {
+            if (shown[0] == shown[1]) p = 0, q = 1;
+            else if (shown[0] == shown[2]) p = 0, q = 2;
+            else p = 1, q = 2;
+        } else if (consistent) {
+            int big = shown[0] > shown[1] ? (shown[0] > shown[2] ? 0 : 2) : (shown[1] > shown[2] ? 1 : 2);
+            p = big == 0 ? 1 : 0;
+            q = big == 2 ? 1 : 2;
+        }
+        *now += DELAY;
+        int c = 0;
+        assert_int_equal(answer(fx, token, id, p, q, *now, &c, NULL), ERR_NONE);
+        if (completed && c)
+            *completed = 1;
+    }
+    json_t *r = NULL;
+    char *err = NULL;
+    store_session_trial(fx->store, token, *now, &r, &err);
+    char *outcome = strdup(json_string_value(json_object_get(r, "outcome")));
+    json_decref(r);
+    free(token);
+    return outcome;
+}
+
+static void migrations_and_schema(void **state)
+{
+    Fx *fx = *state;
+    assert_int_equal(store_schema_version(fx->store), 1);
+    sqlite3 *db;
+    sqlite3_open_v2(fx->cfg->database, &db, SQLITE_OPEN_READONLY, NULL);
+    sqlite3_stmt *q;
+    sqlite3_prepare_v2(db, "PRAGMA journal_mode", -1, &q, NULL);
+    assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+    assert_string_equal((const char *)sqlite3_column_text(q, 0), "wal");
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM stimuli"), 6);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batches"), 1);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batch_triplets WHERE batch = 1"), 4);
+    /* Reopening migrates nothing and keeps the data; batch 1 is not redrawn. */
+    char *err = NULL;
+    Store *again = store_open(fx->cfg->database, &err);
+    assert_non_null(again);
+    assert_int_equal(store_bind_config(again, fx->cfg, &err), 0);
+    assert_int_equal(batch_ensure_first(again, fx->cfg, &err), 0);
+    store_close(again);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batches"), 1);
+    /* A config whose stimuli differ from the database's is refused. */
+    char *saved = fx->cfg->stimuli[2].id;
+    fx->cfg->stimuli[2].id = (char *)"other";
+    again = store_open(fx->cfg->database, &err);
+    assert_int_equal(store_bind_config(again, fx->cfg, &err), -1);
+    assert_non_null(strstr(err, "stimuli[2]"));
+    free(err);
+    store_close(again);
+    fx->cfg->stimuli[2].id = saved;
+}
+
+static void a_session_from_start_to_acceptance(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    char *token = start(fx, "W1", now);
+    char id[32], phase[16], id2[32], phase2[16];
+    int shown[3], shown2[3];
+    assert_string_equal(get_trial(fx, token, now, id, shown, phase), "training");
+    /* A reload returns the same trial; the served time is not reset. */
+    assert_string_equal(get_trial(fx, token, now + 50, id2, shown2, phase2), "training");
+    assert_string_equal(id, id2);
+    assert_memory_equal(shown, shown2, sizeof shown);
+    /* Too early by 1 ms: refused, nothing stored. */
+    int p = shown[0] == shown[1] ? 0 : shown[0] == shown[2] ? 0 : 1;
+    int q = shown[0] == shown[1] ? 1 : 2;
+    assert_int_equal(answer(fx, token, id, p, q, now + DELAY - 1, NULL, NULL), ERR_TOO_EARLY);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials WHERE answered_at IS NOT NULL"), 0);
+    json_t *r1 = NULL, *r2 = NULL;
+    assert_int_equal(answer(fx, token, id, p, q, now + DELAY, NULL, &r1), ERR_NONE);
+    assert_true(json_is_true(json_object_get(r1, "correct")));
+    /* The same answer again: the same reply, one row. */
+    assert_int_equal(answer(fx, token, id, q, p, now + 5000, NULL, &r2), ERR_NONE);
+    assert_true(json_equal(r1, r2));
+    json_decref(r1);
+    json_decref(r2);
+    assert_int_equal(answer(fx, token, id, 0, p == 0 && q == 1 ? 2 : 1, now + 5000, NULL, NULL),
+                     ERR_ALREADY_ANSWERED);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials WHERE answered_at IS NOT NULL"), 1);
+    assert_int_equal(sql_int(fx, "SELECT answered_at - served_at FROM trials WHERE answered_at IS NOT NULL"),
+                     DELAY);
+    /* A planned but not current trial (its id is not public) is refused. */
+    sqlite3 *db;
+    sqlite3_open(fx->cfg->database, &db);
+    sqlite3_stmt *st;
+    sqlite3_prepare_v2(db, "SELECT public_id FROM trials WHERE idx = 4 AND session = 1", -1, &st, NULL);
+    assert_int_equal(sqlite3_step(st), SQLITE_ROW);
+    char later[32];
+    snprintf(later, sizeof later, "%s", sqlite3_column_text(st, 0));
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+    assert_int_equal(answer(fx, token, later, 0, 1, now + 9000, NULL, NULL), ERR_NOT_CURRENT);
+    assert_int_equal(answer(fx, token, "0000000000000000", 0, 1, now + 9000, NULL, NULL),
+                     ERR_UNKNOWN_TRIAL);
+    assert_int_equal(answer(fx, "00000000", id, 0, 1, now + 9000, NULL, NULL), ERR_UNKNOWN_SESSION);
+    free(token);
+    /* A repeat worker is refused. */
+    SessionStart again = {.worker_id = "W1"};
+    json_t *r = NULL;
+    char *err = NULL;
+    assert_int_equal(store_session_start(fx->store, &again, now, &r, &err), ERR_REPEAT_WORKER);
+}
+
+static void outcomes_flags_and_counters(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    char *o = play(fx, "GOOD", 1, &now, NULL);
+    assert_string_equal(o, "accepted");
+    free(o);
+    assert_int_equal(sql_int(fx, "SELECT sum(n_accepted) FROM batch_triplets"), 3);
+    assert_int_equal(sql_int(fx, "SELECT sum(n_pending) FROM batch_triplets"), 0);
+    o = play(fx, "CLICKER", 0, &now, NULL);
+    assert_string_equal(o, "rejected_validation");
+    free(o);
+    /* Rejected: its rows are flagged and kept, its triplets released. */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+                                 " WHERE s.worker_id = 'CLICKER' AND t.kind = 'test' AND t.rejected = 1"
+                                 " AND t.answered_at IS NOT NULL"), 3);
+    assert_int_equal(sql_int(fx, "SELECT sum(n_accepted) FROM batch_triplets"), 3);
+    assert_int_equal(sql_int(fx, "SELECT sum(n_pending) FROM batch_triplets"), 0);
+    /* The cleaned export has only the accepted session's test trials. */
+    char *csv = NULL, *err = NULL;
+    size_t len = 0;
+    assert_int_equal(store_export_csv(fx->store, 1, &csv, &len, &err), 0);
+    int lines = 0;
+    for (size_t i = 0; i < len; i++)
+        lines += csv[i] == '\n';
+    assert_int_equal(lines, 1 + 3);
+    assert_null(strstr(csv, "CLICKER"));
+    free(csv);
+    assert_int_equal(store_export_csv(fx->store, 0, &csv, &len, &err), 0);
+    assert_non_null(strstr(csv, "CLICKER"));
+    assert_non_null(strstr(csv, ",rejected_validation,1,"));
+    free(csv);
+}
+
+static void training_failure_blocks_the_experiment(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    char *token = start(fx, "BAD", now);
+    char id[32], phase[16];
+    int shown[3];
+    get_trial(fx, token, now, id, shown, phase);
+    int p = shown[0] == shown[1] ? 0 : 1, q = 2; /* wrong: includes the odd one */
+    if (shown[0] == shown[2]) p = 0, q = 1;
+    json_t *r = NULL;
+    assert_int_equal(answer(fx, token, id, p, q, now + DELAY, NULL, &r), ERR_NONE);
+    assert_string_equal(json_string_value(json_object_get(r, "state")), "done");
+    assert_string_equal(json_string_value(json_object_get(r, "outcome")), "rejected_training");
+    assert_true(json_is_false(json_object_get(r, "correct")));
+    json_decref(r);
+    assert_string_equal(get_trial(fx, token, now + 200, id, shown, phase), "done");
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials WHERE served_at IS NOT NULL AND kind <> 'training'"), 0);
+    int right_p = shown[0] == shown[1] ? 0 : shown[0] == shown[2] ? 0 : 1;
+    int right_q = shown[0] == shown[1] ? 1 : 2;
+    assert_int_equal(answer(fx, token, id, right_p, right_q, now + 300, NULL, NULL),
+                     ERR_ALREADY_ANSWERED);
+    free(token);
+}
+
+static void assignment_is_fewest_first_and_never_twice(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    /* No training for this test: make the first trials experiment ones. */
+    char *a = start(fx, "A", now), *b = start(fx, "B", now);
+    char id[32], phase[16];
+    int shown[3];
+    /* Both through training. */
+    for (int s = 0; s < 2; s++) {
+        char *tok = s ? b : a;
+        for (int i = 0; i < 2; i++) {
+            get_trial(fx, tok, now, id, shown, phase);
+            int p = shown[0] == shown[1] ? 0 : shown[0] == shown[2] ? 0 : 1;
+            int q = shown[0] == shown[1] ? 1 : 2;
+            now += DELAY;
+            assert_int_equal(answer(fx, tok, id, p, q, now, NULL, NULL), ERR_NONE);
+        }
+    }
+    /* A takes three test triplets (one at a time; a validation trial may come
+     * between), B then gets the fourth, the only one nobody holds, first. */
+    const char *a_tests = "SELECT count(*) FROM trials WHERE session = 1 AND kind = 'test'"
+                          " AND served_at IS NOT NULL";
+    for (int i = 0; i < 4 && sql_int(fx, a_tests) < 3; i++) {
+        if (i)
+            assert_int_equal(answer(fx, a, id, 0, 1, now, NULL, NULL), ERR_NONE);
+        get_trial(fx, a, now, id, shown, phase);
+        assert_string_equal(phase, "experiment");
+        assert_int_equal(sql_int(fx, "SELECT max(n_pending) FROM batch_triplets"), 1);
+        now += DELAY;
+    }
+    assert_int_equal(sql_int(fx, a_tests), 3);
+    get_trial(fx, b, now, id, shown, phase);
+    assert_int_equal(sql_int(fx, "SELECT min(n_pending) FROM batch_triplets WHERE batch = 1"), 1);
+    /* B's next trials are all new to B. */
+    for (int i = 0; i < 3; i++) {
+        now += DELAY;
+        get_trial(fx, b, now, id, shown, phase);
+        if (strcmp(phase, "experiment"))
+            break;
+        assert_int_equal(answer(fx, b, id, 0, 1, now + DELAY, NULL, NULL), ERR_NONE);
+        now += DELAY;
+    }
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM (SELECT session, ta, tb, tc FROM trials"
+                                 " WHERE kind = 'test' AND ta IS NOT NULL GROUP BY 1, 2, 3, 4"
+                                 " HAVING count(*) > 1)"), 0);
+    /* The sweep: A idle past the timeout is abandoned and releases its three. */
+    long long pending = sql_int(fx, "SELECT sum(n_pending) FROM batch_triplets");
+    int released = -1;
+    char *err = NULL;
+    assert_int_equal(store_sweep(fx->store, now + 59000, &released, &err), 0);
+    assert_int_equal(released, 0); /* not yet */
+    assert_int_equal(store_sweep(fx->store, now + 60001 + 10 * DELAY, &released, &err), 0);
+    assert_int_equal(released, 2); /* both idle */
+    assert_int_equal(sql_int(fx, "SELECT sum(n_pending) FROM batch_triplets"), 0);
+    assert_true(pending >= 4); /* A holds 3, B at least 1 */
+    assert_string_equal(get_trial(fx, a, now + 70000, id, shown, phase), "done");
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM sessions WHERE outcome = 'abandoned'"), 2);
+    free(a);
+    free(b);
+}
+
+static void batches_complete_and_advance_exactly_once(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    Selector sel;
+    char *err = NULL;
+    assert_int_equal(selector_create("random", fx->cfg, &sel, &err), 0);
+    int completed = 0;
+    /* 4 triplets, 3 test trials per session: two accepted sessions finish batch 1. */
+    char *o = play(fx, "P1", 1, &now, &completed);
+    assert_string_equal(o, "accepted");
+    free(o);
+    assert_false(completed);
+    assert_int_equal(batch_advance(fx->store, fx->cfg, &sel, &err), 0); /* nothing to do */
+    o = play(fx, "P2", 1, &now, &completed);
+    free(o);
+    assert_true(completed);
+    BatchState st;
+    assert_int_equal(store_batch_state(fx->store, &st, &err), 0);
+    assert_int_equal(st.last_index, 1);
+    assert_true(st.last_complete);
+    /* Before the next batch exists, a new participant still gets work: the
+     * completed batch's least answered triplets. */
+    o = play(fx, "P3", 1, &now, NULL);
+    assert_string_equal(o, "accepted");
+    free(o);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+                                 " JOIN batch_triplets bt ON bt.id = t.triplet"
+                                 " WHERE s.worker_id = 'P3' AND t.kind = 'test' AND bt.batch = 1"), 3);
+    /* The scheduler step commits batch 2 once; a second commit of index 2 is a no-op. */
+    assert_int_equal(batch_advance(fx->store, fx->cfg, &sel, &err), 1);
+    assert_int_equal(batch_advance(fx->store, fx->cfg, &sel, &err), 0);
+    int tri[1][3] = {{0, 1, 2}};
+    assert_int_equal(store_batch_commit(fx->store, 2, "random", (const int(*)[3])tri, NULL, 1, NULL, now, &err), 1);
+    assert_int_equal(store_batch_commit(fx->store, 4, "random", (const int(*)[3])tri, NULL, 1, NULL, now, &err), 1);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batches"), 2);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batch_triplets WHERE batch = 2"), 4);
+    /* Batch 2 has only triplets not in batch 1. */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batch_triplets x JOIN batch_triplets y"
+                                 " ON x.a = y.a AND x.b = y.b AND x.c = y.c AND x.batch = 1 AND y.batch = 2"), 0);
+    assert_int_equal(sql_int(fx, "SELECT selector = 'random' FROM batches WHERE idx = 2"), 1);
+    /* Two more sessions complete batch 2 = max_iterations: converged, no more sessions. */
+    for (int i = 0; i < 2; i++) {
+        char w[8];
+        snprintf(w, sizeof w, "Q%d", i);
+        o = play(fx, w, 1, &now, NULL);
+        free(o);
+    }
+    assert_int_equal(batch_advance(fx->store, fx->cfg, &sel, &err), 1);
+    assert_int_equal(store_batch_state(fx->store, &st, &err), 0);
+    assert_true(st.converged);
+    assert_int_equal(st.n_complete, 2);
+    SessionStart late = {.worker_id = "LATE"};
+    json_t *r = NULL;
+    assert_int_equal(store_session_start(fx->store, &late, now, &r, &err), ERR_FINISHED);
+    /* The selector saw every accepted test response as (pair, odd) records. */
+    Triplet *resp;
+    int n_resp, n_asked;
+    int(*asked)[3];
+    assert_int_equal(store_selector_input(fx->store, &resp, &n_resp, &asked, &n_asked, &err), 0);
+    assert_int_equal(n_resp, 5 * 3);
+    assert_int_equal(n_asked, 8);
+    for (int i = 0; i < n_resp; i++) {
+        assert_int_equal(resp[i].kind, TRIPLET_ODD);
+        /* consistent players choose the two smallest: the odd one is the largest */
+        assert_true(resp[i].k > resp[i].i && resp[i].k > resp[i].j);
+    }
+    free(resp);
+    free(asked);
+    selector_destroy(&sel);
+}
+
+static void status_participants_and_reopen(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    char *o = play(fx, "S1", 1, &now, NULL);
+    free(o);
+    char *token = start(fx, "S2", now);
+    char id[32], phase[16];
+    int shown[3];
+    get_trial(fx, token, now, id, shown, phase);
+    json_t *st = NULL, *ps = NULL;
+    char *err = NULL;
+    assert_int_equal(store_status_json(fx->store, now, &st, &err), 0);
+    assert_int_equal(json_integer_value(json_object_get(json_object_get(st, "participants"), "accepted")), 1);
+    assert_int_equal(json_integer_value(json_object_get(json_object_get(st, "participants"), "training")), 1);
+    assert_int_equal(json_integer_value(json_object_get(json_object_get(st, "batch"), "responses_counted")), 3);
+    assert_int_equal(store_participants_json(fx->store, &ps, &err), 0);
+    assert_int_equal(json_array_size(json_object_get(ps, "participants")), 2);
+    /* Close and reopen: the same status, the session resumes the same trial. */
+    store_close(fx->store);
+    fx->store = store_open(fx->cfg->database, &err);
+    assert_non_null(fx->store);
+    assert_int_equal(store_bind_config(fx->store, fx->cfg, &err), 0);
+    json_t *st2 = NULL;
+    assert_int_equal(store_status_json(fx->store, now, &st2, &err), 0);
+    assert_true(json_equal(json_object_get(st, "batches"), json_object_get(st2, "batches")));
+    assert_true(json_equal(json_object_get(st, "participants"), json_object_get(st2, "participants")));
+    char id2[32];
+    int shown2[3];
+    get_trial(fx, token, now + 10, id2, shown2, phase);
+    assert_string_equal(id, id2);
+    assert_memory_equal(shown, shown2, sizeof shown);
+    json_decref(st);
+    json_decref(st2);
+    json_decref(ps);
+    free(token);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test_setup_teardown(migrations_and_schema, setup, teardown),
+        cmocka_unit_test_setup_teardown(a_session_from_start_to_acceptance, setup, teardown),
+        cmocka_unit_test_setup_teardown(outcomes_flags_and_counters, setup, teardown),
+        cmocka_unit_test_setup_teardown(training_failure_blocks_the_experiment, setup, teardown),
+        cmocka_unit_test_setup_teardown(assignment_is_fewest_first_and_never_twice, setup, teardown),
+        cmocka_unit_test_setup_teardown(batches_complete_and_advance_exactly_once, setup, teardown),
+        cmocka_unit_test_setup_teardown(status_participants_and_reopen, setup, teardown),
+    };
+    return cmocka_run_group_tests_name("store", tests, NULL, NULL);
+}

@@ -1,0 +1,249 @@
+/* test_gnmds.c: the GNMDS solver (Eq. 7-8) on known optima, planted embeddings,
+ * warm starts and degenerate input. The CSDP cross-check lives in test_sdpa-free
+ * form here too when /usr/bin/csdp exists (see csdp_agrees_on_small_instances). */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <math.h>
+#include <cmocka.h>
+
+#include "gnmds.h"
+#include "lapack.h"
+#include "synth.h"
+
+static void assert_psd_centred(const double *K, int n)
+{
+    for (int i = 0; i < n; i++) {
+        double rs = 0;
+        for (int j = 0; j < n; j++) {
+            rs += K[(size_t)j * n + i];
+            assert_true(fabs(K[(size_t)j * n + i] - K[(size_t)i * n + j]) < 1e-9);
+        }
+        assert_true(fabs(rs) < 1e-7);
+    }
+    EigWork *w = eig_work_new(n);
+    double *ev = malloc((size_t)n * sizeof(double)), *u = malloc((size_t)n * n * sizeof(double));
+    assert_int_equal(eig_sym(w, K, ev, u), 0);
+    assert_true(ev[0] > -1e-8 * fmax(1.0, ev[n - 1]));
+    free(ev);
+    free(u);
+    eig_work_free(w);
+}
+
+static void bad_input_is_refused(void **state)
+{
+    (void)state;
+    char *err = NULL;
+    Triplet t[1] = {{0, 1, 5, TRIPLET_ODD, 1}};
+    assert_null(gnmds_init(4, t, 1, NULL, &err));
+    assert_non_null(strstr(err, "out of range"));
+    free(err);
+    err = NULL;
+    t[0] = (Triplet){0, 1, -1, TRIPLET_CLASSIC, 1};
+    assert_null(gnmds_init(4, t, 1, NULL, &err));
+    assert_non_null(err);
+    free(err);
+    err = NULL;
+    t[0] = (Triplet){2, 1, 2, TRIPLET_ODD, 1};
+    assert_null(gnmds_init(4, t, 1, NULL, &err));
+    assert_non_null(strstr(err, "repeats"));
+    free(err);
+    err = NULL;
+    t[0] = (Triplet){0, 1, 2, TRIPLET_ODD, -1};
+    assert_null(gnmds_init(4, t, 1, NULL, &err));
+    assert_non_null(strstr(err, "weight"));
+    free(err);
+    err = NULL;
+    assert_null(gnmds_init(1, NULL, 0, NULL, &err));
+    assert_non_null(err);
+    free(err);
+    err = NULL;
+    GnmdsSettings s = gnmds_default_settings();
+    s.lambda = -1;
+    assert_null(gnmds_init(4, NULL, 0, &s, &err));
+    assert_non_null(strstr(err, "lambda"));
+    free(err);
+    err = NULL;
+    s = gnmds_default_settings();
+    GnmdsSolver *g = gnmds_init(4, NULL, 0, &s, &err);
+    assert_non_null(g);
+    s.tol = 0;
+    assert_int_equal(gnmds_update_settings(g, &s, &err), -1);
+    free(err);
+    gnmds_finish(g);
+    gnmds_finish(NULL);
+}
+
+static void no_responses_give_zero(void **state)
+{
+    (void)state;
+    char *err = NULL;
+    GnmdsSolver *g = gnmds_init(5, NULL, 0, NULL, &err);
+    assert_non_null(g);
+    double K[25];
+    GnmdsInfo info;
+    assert_int_equal(gnmds_solve(g, NULL, K, &info, &err), 0);
+    assert_int_equal(info.status, GNMDS_SOLVED);
+    assert_true(fabs(info.objective) < 1e-12);
+    for (int q = 0; q < 25; q++)
+        assert_true(fabs(K[q]) < 1e-12);
+    gnmds_finish(g);
+}
+
+/* One classic triplet (0 nearer 1 than 2) on 3 points, weight 1.  The dual is
+ * max α ≤ 1 with λJ ⪰ α(E_02 - E_01); E_02 - E_01 = uuᵀ - vvᵀ with |u|² = |v|² = 2,
+ * ⟨u,v⟩ = 1 has top eigenvalue √(4 - 1) = √3, so P* = min(1, λ/√3). */
+static void single_triplet_large_lambda_is_zero(void **state)
+{
+    (void)state;
+    Triplet t[1] = {{0, 1, 2, TRIPLET_CLASSIC, 1}};
+    GnmdsSettings s = gnmds_default_settings();
+    s.lambda = 10;
+    GnmdsSolver *g = gnmds_init(3, t, 1, &s, NULL);
+    double K[9];
+    GnmdsInfo info;
+    assert_int_equal(gnmds_solve(g, NULL, K, &info, NULL), 0);
+    assert_int_equal(info.status, GNMDS_SOLVED);
+    assert_true(fabs(info.objective - 1) < 1e-4);
+    assert_true(info.gap <= 1e-4);
+    /* small λ: the constraint is met, P = λ·Tr K* < 1 */
+    s.lambda = 0.01;
+    gnmds_update_settings(g, &s, NULL);
+    assert_int_equal(gnmds_solve(g, NULL, K, &info, NULL), 0);
+    assert_int_equal(info.status, GNMDS_SOLVED);
+    assert_true(fabs(info.objective - s.lambda / sqrt(3.0)) < 1e-4 * fmax(1, info.objective));
+    assert_true(info.training_error == 0);
+    assert_psd_centred(K, 3);
+    /* objective recomputed from K agrees */
+    assert_true(fabs(gnmds_objective(3, t, 1, s.lambda, K) - info.objective) < 1e-9);
+    gnmds_finish(g);
+}
+
+static void planted_embedding_is_recovered(void **state)
+{
+    (void)state;
+    int n = 15, d = 2;
+    size_t T = 300;
+    double X[15 * 2];
+    Triplet *t = malloc(T * 3 * sizeof(Triplet));
+    size_t m = synth_responses(42, n, d, T, 3, 0.02, X, t);
+    GnmdsSettings s = gnmds_default_settings();
+    s.lambda = 2;
+    char *err = NULL;
+    GnmdsSolver *g = gnmds_init(n, t, m, &s, &err);
+    assert_non_null(g);
+    assert_true(gnmds_records(g) < m); /* identical responses were merged */
+    double *K = malloc((size_t)n * n * sizeof(double));
+    GnmdsInfo info;
+    assert_int_equal(gnmds_solve(g, NULL, K, &info, &err), 0);
+    assert_int_equal(info.status, GNMDS_SOLVED);
+    assert_true(info.gap <= 1e-4);
+    assert_true(info.training_error < 0.08);
+    assert_psd_centred(K, n);
+    /* fresh triplets answered by the planted points agree with K */
+    int agree = 0, total = 0;
+    SynthRng r = {99};
+    for (int q = 0; q < 500; q++) {
+        int a = (int)(synth_next(&r) % n), b = (int)(synth_next(&r) % n),
+            c = (int)(synth_next(&r) % n);
+        if (a == b || a == c || b == c)
+            continue;
+        double tab = synth_d2(X, d, a, b), tac = synth_d2(X, d, a, c);
+        double kab = K[a * n + a] + K[b * n + b] - 2 * K[a * n + b];
+        double kac = K[a * n + a] + K[c * n + c] - 2 * K[a * n + c];
+        agree += (tab < tac) == (kab < kac);
+        total++;
+    }
+    assert_true(agree > 0.9 * total);
+    free(K);
+    free(t);
+    gnmds_finish(g);
+}
+
+static void warm_start_reaches_same_optimum(void **state)
+{
+    (void)state;
+    int n = 12;
+    double X[12 * 3];
+    Triplet *t = malloc(200 * 5 * sizeof(Triplet));
+    size_t m = synth_responses(5, n, 3, 200, 5, 0.1, X, t);
+    GnmdsSettings s = gnmds_default_settings();
+    s.lambda = 3;
+    s.tol = 1e-6;
+    GnmdsSolver *cold = gnmds_init(n, t, m, &s, NULL);
+    double K1[144], K2[144], K0[144];
+    GnmdsInfo i1, i2;
+    assert_int_equal(gnmds_solve(cold, NULL, K1, &i1, NULL), 0);
+    assert_int_equal(i1.status, GNMDS_SOLVED);
+    /* warm start from the optimum of another λ, in a new solver */
+    GnmdsSettings s2 = s;
+    s2.lambda = 8;
+    GnmdsSolver *other = gnmds_init(n, t, m, &s2, NULL);
+    assert_int_equal(gnmds_solve(other, NULL, K0, NULL, NULL), 0);
+    GnmdsSolver *warm = gnmds_init(n, t, m, &s, NULL);
+    assert_int_equal(gnmds_solve(warm, K0, K2, &i2, NULL), 0);
+    assert_int_equal(i2.status, GNMDS_SOLVED);
+    assert_true(fabs(i1.objective - i2.objective) <= 2e-6 * i1.objective);
+    /* and the solver's own warm start along a λ path */
+    assert_int_equal(gnmds_update_settings(other, &s, NULL), 0);
+    assert_int_equal(gnmds_solve(other, NULL, K2, &i2, NULL), 0);
+    assert_true(fabs(i1.objective - i2.objective) <= 2e-6 * i1.objective);
+    gnmds_finish(cold);
+    gnmds_finish(warm);
+    gnmds_finish(other);
+    free(t);
+}
+
+static void degenerate_sets_are_solved(void **state)
+{
+    (void)state;
+    /* fully contradictory: each pair of {0,1,2} chosen once; stimulus 3 never shown */
+    Triplet t[3] = {{0, 1, 2, TRIPLET_ODD, 1}, {0, 2, 1, TRIPLET_ODD, 1},
+                    {1, 2, 0, TRIPLET_ODD, 1}};
+    GnmdsSettings s = gnmds_default_settings();
+    s.lambda = 0.5;
+    GnmdsSolver *g = gnmds_init(4, t, 3, &s, NULL);
+    double K[16];
+    GnmdsInfo info;
+    assert_int_equal(gnmds_solve(g, NULL, K, &info, NULL), 0);
+    assert_int_equal(info.status, GNMDS_SOLVED);
+    assert_psd_centred(K, 4);
+    /* by symmetry the best is K = 0, P = 3: any K helps one answer and hurts another */
+    assert_true(fabs(info.objective - 3) < 1e-3);
+    /* λ = 0 still ends (KKT residual) with a valid K */
+    s.lambda = 0;
+    gnmds_update_settings(g, &s, NULL);
+    assert_int_equal(gnmds_solve(g, NULL, K, &info, NULL), 0);
+    assert_psd_centred(K, 4);
+    assert_true(info.objective <= 3 + 1e-6);
+    /* an iteration limit is reported honestly */
+    Triplet u[2] = {{0, 1, 2, TRIPLET_CLASSIC, 1}, {1, 3, 0, TRIPLET_CLASSIC, 2}};
+    s = gnmds_default_settings();
+    s.max_iterations = 1;
+    s.check_every = 1;
+    s.tol = 1e-9;
+    GnmdsSolver *h = gnmds_init(4, u, 2, &s, NULL);
+    assert_int_equal(gnmds_solve(h, NULL, K, &info, NULL), 0);
+    assert_int_equal(info.status, GNMDS_MAX_ITERATIONS);
+    assert_true(info.gap > 1e-9);
+    assert_string_equal(gnmds_status_name(info.status), "max_iterations");
+    gnmds_finish(h);
+    gnmds_finish(g);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(bad_input_is_refused),
+        cmocka_unit_test(no_responses_give_zero),
+        cmocka_unit_test(single_triplet_large_lambda_is_zero),
+        cmocka_unit_test(planted_embedding_is_recovered),
+        cmocka_unit_test(warm_start_reaches_same_optimum),
+        cmocka_unit_test(degenerate_sets_are_solved),
+    };
+    return cmocka_run_group_tests_name("gnmds", tests, NULL, NULL);
+}

@@ -1,17 +1,19 @@
-/* gnmds.c: PDHG solver for the GNMDS program (Eq. 7-8), certified by its dual.
+/* gnmds.c: ADMM solver for the GNMDS program (Eq. 7-8), certified by its dual.
  *
  * Notation: a "record" is one merged response with weight w; it owns one
  * (CLASSIC) or two (ODD) constraint "rows".  Row r reads ⟨A_r, K⟩ =
  * D_far(r) - D_near(r).  The adjoint Σ α_r A_r is a graph Laplacian of the
  * pair weights, so it is centred by construction.
  *
- * Iteration (Chambolle-Pock, primal weight ω, step η with η²‖A‖² < 1):
- *   K⁺ = Π_C(K - (η/ω)·(λJ - A*α))              C = {K ⪰ 0, K·1 = 0}
- *   α⁺ = Π_box(α + ηω·(1 - A(2K⁺ - K)))         per record: α ≥ 0, Σ_c α_c ≤ w
- * Every check_every iterations both the current and the averaged iterate are
- * scored by their certified gap; restarts and ω updates follow PDLP
- * (Applegate et al. 2021).  The best primal and the best dual bound seen are
- * kept, so the reported gap is always an honest certificate.
+ * Split: minimise λ⟨J,x⟩ + Σ_t h_t(y_t) + I_C(Z)  s.t.  y = A x,  x = Z, with
+ * h_t(y) = w_t·max(0, 1 - min_c y_c) and C = {K ⪰ 0, K·1 = 0}.  Scaled ADMM
+ * with over-relaxation 1.6, the x = Z block weighted by β:
+ *   x  = (A*A + βI)⁻¹ (A*(y - u) + β(Z - U) - (λ/ρ)J)       (CG, warm)
+ *   y  = a + Π_box(ρ(1 - a))/ρ,  a = A x̂ + u                  (prox of h)
+ *   Z  = Π_C(x̂ + U)                                           (dsyevr)
+ * and α = Π_box(ρ(1 - a)) is the dual of the hinge, which gives the bound of
+ * gnmds.h at every check.  The best primal and the best bound seen are kept,
+ * so the reported gap is always an honest certificate.
  */
 #define _GNU_SOURCE 1
 #include "gnmds.h"
@@ -27,9 +29,19 @@
 #include "lapack.h"
 
 typedef struct {
-    int a, b; /* far pair */
-    int c, d; /* near pair */
+    int far, near; /* pair indices (see pair_index): ⟨A_r, K⟩ = D_far - D_near */
 } Row;
+
+/* Pairs a < b are numbered b(b-1)/2 + a. */
+static inline int pair_index(int a, int b)
+{
+    if (a > b) {
+        int t = a;
+        a = b;
+        b = t;
+    }
+    return b * (b - 1) / 2 + a;
+}
 
 typedef struct {
     int i, j, k;
@@ -44,14 +56,23 @@ struct GnmdsSolver {
     size_t nrec, nrow;
     Rec *rec;
     Row *row;
+    int npair;         /* n(n-1)/2 */
+    /* G = BᵀB in CSR over pairs, B the rows x pairs incidence (+1 far, -1 near):
+     * A*A = D* G D with D the pair-distance map, so CG never touches the rows */
+    int *g_ptr, *g_col;
+    double *g_val;
+    double *pv, *pw;   /* pair-space scratch */
     double wsum;
     GnmdsSettings set;
     double opnorm; /* ‖A‖ on centred symmetric matrices (power iteration) */
     EigWork *eig;
     int have_solution;
-    /* iterates and scratch, n*n or nrow each */
-    double *K, *Kn, *Kavg, *Kref, *Kbest, *L, *tmp, *evals, *evecs;
-    double *al, *aln, *alavg, *alref, *marg, *means;
+    double beta;   /* weight of the x = Z block in the ADMM split */
+    double rho;    /* ADMM penalty, balanced on the fly, kept between solves */
+    /* ADMM iterates (n*n: x, Z, U; nrow: y, u) and scratch */
+    double *x, *Z, *U, *Zold, *Kbest, *L, *rhs, *tmp, *evals, *evecs, *means;
+    double *cg_r, *cg_p, *cg_Ap;
+    double *y, *u, *ax, *al, *marg;
 };
 
 static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
@@ -86,7 +107,7 @@ GnmdsSettings gnmds_default_settings(void)
     GnmdsSettings s;
     s.lambda = 1.0;
     s.tol = 1e-4;
-    s.max_iterations = 100000;
+    s.max_iterations = 20000;
     s.max_seconds = 0;
     s.check_every = 16;
     s.verbose = 0;
@@ -139,37 +160,123 @@ static inline double dist(const double *K, int n, int a, int b)
     return K[(size_t)a * n + a] + K[(size_t)b * n + b] - 2 * K[(size_t)a * n + b];
 }
 
-/* marg[r] = ⟨A_r, K⟩ for every row. */
-static void apply_A(const GnmdsSolver *s, const double *K, double *marg)
+/* d[p] = D_ab(K) for every pair (Eq. 2). */
+static void pair_dist(const GnmdsSolver *s, const double *K, double *d)
 {
     int n = s->n;
-    for (size_t r = 0; r < s->nrow; r++) {
-        const Row *q = &s->row[r];
-        marg[r] = dist(K, n, q->a, q->b) - dist(K, n, q->c, q->d);
+    for (int b = 1; b < n; b++) {
+        const double *col = K + (size_t)b * n;
+        double kbb = col[b];
+        double *db = d + (size_t)b * (b - 1) / 2;
+        for (int a = 0; a < b; a++)
+            db[a] = K[(size_t)a * n + a] + kbb - 2 * col[a];
     }
 }
 
-static inline void add_pair(double *L, int n, int a, int b, double v)
+/* L = Σ_p v_p (e_a - e_b)(e_a - e_b)ᵀ: the Laplacian of the pair weights v. */
+static void pair_laplacian(const GnmdsSolver *s, const double *v, double *L)
 {
-    L[(size_t)a * n + a] += v;
-    L[(size_t)b * n + b] += v;
-    L[(size_t)a * n + b] -= v;
-    L[(size_t)b * n + a] -= v;
+    int n = s->n;
+    for (int b = 0; b < n; b++)
+        L[(size_t)b * n + b] = 0;
+    for (int b = 1; b < n; b++) {
+        const double *vb = v + (size_t)b * (b - 1) / 2;
+        double *col = L + (size_t)b * n;
+        for (int a = 0; a < b; a++) {
+            col[a] = -vb[a];
+            L[(size_t)a * n + b] = -vb[a];
+            L[(size_t)a * n + a] += vb[a];
+            col[b] += vb[a];
+        }
+    }
+}
+
+/* marg[r] = ⟨A_r, K⟩ for every row. */
+static void apply_A(const GnmdsSolver *s, const double *K, double *marg)
+{
+    pair_dist(s, K, s->pv);
+    for (size_t r = 0; r < s->nrow; r++)
+        marg[r] = s->pv[s->row[r].far] - s->pv[s->row[r].near];
 }
 
 /* L = Σ_r α_r A_r (a Laplacian: symmetric, L·1 = 0). */
 static void apply_At(const GnmdsSolver *s, const double *al, double *L)
 {
-    int n = s->n;
-    memset(L, 0, (size_t)n * n * sizeof(double));
+    memset(s->pw, 0, (size_t)s->npair * sizeof(double));
     for (size_t r = 0; r < s->nrow; r++) {
-        double v = al[r];
-        if (v == 0)
-            continue;
-        const Row *q = &s->row[r];
-        add_pair(L, n, q->a, q->b, v);
-        add_pair(L, n, q->c, q->d, -v);
+        s->pw[s->row[r].far] += al[r];
+        s->pw[s->row[r].near] -= al[r];
     }
+    pair_laplacian(s, s->pw, L);
+}
+
+/* Y = A*A X = D*(G D X). */
+static void apply_AtA(const GnmdsSolver *s, const double *X, double *Y)
+{
+    pair_dist(s, X, s->pv);
+    for (int p = 0; p < s->npair; p++) {
+        double acc = 0;
+        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++)
+            acc += s->g_val[q] * s->pv[s->g_col[q]];
+        s->pw[p] = acc;
+    }
+    pair_laplacian(s, s->pw, Y);
+}
+
+typedef struct {
+    int r, c;
+    double v;
+} Trip3;
+
+static int trip3_cmp(const void *pa, const void *pb)
+{
+    const Trip3 *a = pa, *b = pb;
+    if (a->r != b->r) return a->r < b->r ? -1 : 1;
+    if (a->c != b->c) return a->c < b->c ? -1 : 1;
+    return 0;
+}
+
+/* Builds G = BᵀB in CSR. Returns 0 or -1 (no memory). */
+static int build_gram(GnmdsSolver *s)
+{
+    size_t m = 4 * s->nrow;
+    Trip3 *t = malloc((m ? m : 1) * sizeof(Trip3));
+    s->g_ptr = calloc((size_t)s->npair + 1, sizeof(int));
+    if (!t || !s->g_ptr) {
+        free(t);
+        return -1;
+    }
+    size_t k = 0;
+    for (size_t r = 0; r < s->nrow; r++) {
+        int f = s->row[r].far, e = s->row[r].near;
+        t[k++] = (Trip3){f, f, 1};
+        t[k++] = (Trip3){e, e, 1};
+        t[k++] = (Trip3){f, e, -1};
+        t[k++] = (Trip3){e, f, -1};
+    }
+    qsort(t, k, sizeof(Trip3), trip3_cmp);
+    size_t u = 0;
+    for (size_t q = 0; q < k; q++) {
+        if (u > 0 && t[u - 1].r == t[q].r && t[u - 1].c == t[q].c)
+            t[u - 1].v += t[q].v;
+        else
+            t[u++] = t[q];
+    }
+    s->g_col = malloc((u ? u : 1) * sizeof(int));
+    s->g_val = malloc((u ? u : 1) * sizeof(double));
+    if (!s->g_col || !s->g_val) {
+        free(t);
+        return -1;
+    }
+    for (size_t q = 0; q < u; q++) {
+        s->g_col[q] = t[q].c;
+        s->g_val[q] = t[q].v;
+        s->g_ptr[t[q].r + 1]++;
+    }
+    for (int p = 0; p < s->npair; p++)
+        s->g_ptr[p + 1] += s->g_ptr[p];
+    free(t);
+    return 0;
 }
 
 /* X <- J X J, symmetrised; means[n] is scratch. */
@@ -288,7 +395,7 @@ static double estimate_opnorm(GnmdsSolver *s)
 {
     int n = s->n;
     size_t nn = (size_t)n * n;
-    double *X = s->tmp;
+    double *X = s->x;
     unsigned state = 12345u;
     for (size_t q = 0; q < nn; q++) {
         state = state * 1103515245u + 12345u;
@@ -296,15 +403,16 @@ static double estimate_opnorm(GnmdsSolver *s)
     }
     centre(X, n, s->means);
     double nrm = 0;
-    for (int it = 0; it < 60; it++) {
+    for (int it = 0; it < 40; it++) {
         double x2 = cblas_dnrm2((int)nn, X, 1);
         if (x2 == 0)
             return 0;
         cblas_dscal((int)nn, 1.0 / x2, X, 1);
-        apply_A(s, X, s->marg);
-        apply_At(s, s->marg, X);
+        apply_AtA(s, X, s->L);
+        memcpy(X, s->L, nn * sizeof(double));
         nrm = cblas_dnrm2((int)nn, X, 1);
     }
+    memset(X, 0, nn * sizeof(double));
     return sqrt(nrm);
 }
 
@@ -312,24 +420,19 @@ void gnmds_finish(GnmdsSolver *s)
 {
     if (!s)
         return;
+    double *bufs[] = {s->x, s->Z, s->U, s->Zold, s->Kbest, s->L, s->rhs, s->tmp, s->evals,
+                      s->evecs, s->means, s->cg_r, s->cg_p, s->cg_Ap, s->y, s->u, s->ax,
+                      s->al, s->marg};
+    for (size_t q = 0; q < sizeof bufs / sizeof bufs[0]; q++)
+        free(bufs[q]);
     free(s->rec);
     free(s->row);
+    free(s->pv);
+    free(s->pw);
+    free(s->g_ptr);
+    free(s->g_col);
+    free(s->g_val);
     eig_work_free(s->eig);
-    free(s->K);
-    free(s->Kn);
-    free(s->Kavg);
-    free(s->Kref);
-    free(s->Kbest);
-    free(s->L);
-    free(s->tmp);
-    free(s->evals);
-    free(s->evecs);
-    free(s->al);
-    free(s->aln);
-    free(s->alavg);
-    free(s->alref);
-    free(s->marg);
-    free(s->means);
     free(s);
 }
 
@@ -408,36 +511,36 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
         s->wsum += r->w;
         if (r->kind == TRIPLET_ODD) {
             /* Eq. 8: D_jk - D_ij ≥ 1 - ξ and D_ik - D_ij ≥ 1 - ξ */
-            s->row[nr++] = (Row){r->j, r->k, r->i, r->j};
-            s->row[nr++] = (Row){r->i, r->k, r->i, r->j};
+            s->row[nr++] = (Row){pair_index(r->j, r->k), pair_index(r->i, r->j)};
+            s->row[nr++] = (Row){pair_index(r->i, r->k), pair_index(r->i, r->j)};
             r->nrows = 2;
         } else {
-            s->row[nr++] = (Row){r->i, r->k, r->i, r->j}; /* D_ik - D_ij ≥ 1 - ξ */
+            s->row[nr++] = (Row){pair_index(r->i, r->k), pair_index(r->i, r->j)}; /* D_ik - D_ij */
             r->nrows = 1;
         }
     }
     s->nrow = nr;
     size_t nn = (size_t)n * n, rr = nr ? nr : 1;
     s->eig = eig_work_new(n);
-    s->K = calloc(nn, sizeof(double));
-    s->Kn = calloc(nn, sizeof(double));
-    s->Kavg = calloc(nn, sizeof(double));
-    s->Kref = calloc(nn, sizeof(double));
-    s->Kbest = calloc(nn, sizeof(double));
-    s->L = calloc(nn, sizeof(double));
-    s->tmp = calloc(nn, sizeof(double));
-    s->evecs = calloc(nn, sizeof(double));
-    s->evals = calloc((size_t)n, sizeof(double));
-    s->al = calloc(rr, sizeof(double));
-    s->aln = calloc(rr, sizeof(double));
-    s->alavg = calloc(rr, sizeof(double));
-    s->alref = calloc(rr, sizeof(double));
-    s->marg = calloc(rr, sizeof(double));
-    s->means = calloc((size_t)n, sizeof(double));
-    if (!s->eig || !s->K || !s->Kn || !s->Kavg || !s->Kref || !s->Kbest || !s->L || !s->tmp ||
-        !s->evecs || !s->evals || !s->al || !s->aln || !s->alavg || !s->alref || !s->marg || !s->means)
+    double **nbufs[] = {&s->x, &s->Z, &s->U, &s->Zold, &s->Kbest, &s->L, &s->rhs, &s->tmp,
+                        &s->evecs, &s->cg_r, &s->cg_p, &s->cg_Ap};
+    double **rbufs[] = {&s->y, &s->u, &s->ax, &s->al, &s->marg};
+    int ok = s->eig != NULL;
+    for (size_t q = 0; q < sizeof nbufs / sizeof nbufs[0]; q++)
+        ok &= (*nbufs[q] = calloc(nn, sizeof(double))) != NULL;
+    for (size_t q = 0; q < sizeof rbufs / sizeof rbufs[0]; q++)
+        ok &= (*rbufs[q] = calloc(rr, sizeof(double))) != NULL;
+    ok &= (s->evals = calloc((size_t)n, sizeof(double))) != NULL;
+    ok &= (s->means = calloc((size_t)n, sizeof(double))) != NULL;
+    s->npair = n * (n - 1) / 2;
+    ok &= (s->pv = calloc((size_t)s->npair, sizeof(double))) != NULL;
+    ok &= (s->pw = calloc((size_t)s->npair, sizeof(double))) != NULL;
+    if (!ok || build_gram(s) != 0)
         goto nomem;
-    s->opnorm = nr ? estimate_opnorm(s) * 1.02 : 0;
+    s->opnorm = nr ? estimate_opnorm(s) : 0;
+    /* β balances the two blocks of the split; ‖A‖²/100 keeps CG well conditioned */
+    s->beta = fmax(1e-3, s->opnorm * s->opnorm / 100);
+    s->rho = 1.0;
     return s;
 nomem:
     gnmds_finish(s);
@@ -479,134 +582,155 @@ static double training_error(const GnmdsSolver *s, const double *K)
     return bad / s->wsum;
 }
 
-static double sqdiff(const double *x, const double *y, size_t len)
+/* CG on (A*A + βI) x = b, warm-started from x; stops at ‖r‖ ≤ tol or maxit.
+ * Returns the iterations used. */
+static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int maxit)
 {
-    double a = 0;
-    for (size_t q = 0; q < len; q++)
-        a += (x[q] - y[q]) * (x[q] - y[q]);
-    return a;
+    int n = s->n;
+    int nn = n * n;
+    double beta = s->beta;
+    double *r = s->cg_r, *p = s->cg_p, *Ap = s->cg_Ap;
+    apply_AtA(s, x, Ap);
+    for (int q = 0; q < nn; q++)
+        r[q] = b[q] - Ap[q] - beta * x[q];
+    memcpy(p, r, (size_t)nn * sizeof(double));
+    double rr = cblas_ddot(nn, r, 1, r, 1);
+    int k = 0;
+    for (; k < maxit && sqrt(rr) > tol; k++) {
+        apply_AtA(s, p, Ap);
+        cblas_daxpy(nn, beta, p, 1, Ap, 1);
+        double pAp = cblas_ddot(nn, p, 1, Ap, 1);
+        if (!(pAp > 0))
+            break;
+        double a = rr / pAp;
+        cblas_daxpy(nn, a, p, 1, x, 1);
+        cblas_daxpy(nn, -a, Ap, 1, r, 1);
+        double rn = cblas_ddot(nn, r, 1, r, 1);
+        double bt = rn / rr;
+        rr = rn;
+        for (int q = 0; q < nn; q++)
+            p[q] = r[q] + bt * p[q];
+    }
+    return k;
 }
 
 int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *info,
                 char **errmsg)
 {
     int n = s->n, rc = -1;
-    size_t nn = (size_t)n * n, nr = s->nrow;
+    size_t nn = (size_t)n * n, nr = s->nrow, nrb = nr ? nr : 1;
     double t0 = now_seconds();
     double lam = s->set.lambda;
+    const double relax = 1.6;
     GnmdsInfo out;
     memset(&out, 0, sizeof out);
     if (s->set.threads > 0)
         openblas_set_num_threads(s->set.threads);
 
-    /* Starting point. */
+    /* Starting point: x = Z = K0, y = A(K0); duals from the previous solve. */
     if (warm_K) {
         for (size_t q = 0; q < nn; q++)
             if (!isfinite(warm_K[q])) {
                 set_err(errmsg, fmt_err("gnmds: warm start has a non-finite entry"));
                 return -1;
             }
-        memcpy(s->K, warm_K, nn * sizeof(double));
-        if (project_C(s, s->K) != 0)
+        memcpy(s->Z, warm_K, nn * sizeof(double));
+        if (project_C(s, s->Z) != 0)
             goto numerr;
-        if (!s->have_solution)
-            memset(s->al, 0, (nr ? nr : 1) * sizeof(double));
+        memcpy(s->x, s->Z, nn * sizeof(double));
+        apply_A(s, s->x, s->y);
+        if (!s->have_solution) {
+            memset(s->u, 0, nrb * sizeof(double));
+            memset(s->U, 0, nn * sizeof(double));
+        }
     } else if (!s->have_solution) {
-        memset(s->K, 0, nn * sizeof(double));
-        memset(s->al, 0, (nr ? nr : 1) * sizeof(double));
+        memset(s->x, 0, nn * sizeof(double));
+        memset(s->Z, 0, nn * sizeof(double));
+        memset(s->U, 0, nn * sizeof(double));
+        memset(s->y, 0, nrb * sizeof(double));
+        memset(s->u, 0, nrb * sizeof(double));
+        s->rho = 1.0;
     }
-    /* else: s->K and s->al hold the previous solution */
+    /* else: the previous iterate, ρ included */
 
     double pbest, dbest, p, d;
-    if (score(s, s->K, s->al, &p, &d) != 0)
+    for (size_t r = 0; r < nr; r++)
+        s->al[r] = -s->rho * s->u[r];
+    project_box(s, s->al);
+    if (score(s, s->Z, s->al, &p, &d) != 0)
         goto numerr;
-    memcpy(s->Kbest, s->K, nn * sizeof(double));
+    memcpy(s->Kbest, s->Z, nn * sizeof(double));
     pbest = p;
-    dbest = d;
-    /* K = 0 is feasible with P = Σw, and with λ > 0 the bound is never below 0 */
-    if (lam > 0 && dbest < 0)
-        dbest = 0;
-    int it = 0, restarts = 0;
+    dbest = lam > 0 ? fmax(d, 0) : d; /* with λ > 0, α = 0 bounds by 0 */
+    int it = 0, cg_total = 0;
     GnmdsStatus status = GNMDS_MAX_ITERATIONS;
     if (nr == 0 || rel_gap(pbest, dbest) <= s->set.tol) {
         status = GNMDS_SOLVED;
         goto done;
     }
-
-    /* Step sizes: τ = η/ω, σ = ηω, η‖A‖ < 1; ω from the data scales (PDLP). */
-    double eta = 0.998 / s->opnorm;
-    double omega = lam > 0 ? lam * sqrt((double)n - 1) / sqrt((double)nr) : 1.0;
-    if (omega < 1e-3)
-        omega = 1e-3;
-    if (omega > 1e3)
-        omega = 1e3;
-    memcpy(s->Kref, s->K, nn * sizeof(double));
-    memcpy(s->alref, s->al, nr * sizeof(double));
-    memset(s->Kavg, 0, nn * sizeof(double));
-    memset(s->alavg, 0, nr * sizeof(double));
-    int navg = 0, since_restart = 0;
-    double err_ref = rel_gap(p, d), err_prev_cand = INFINITY;
-
+    double cg_tol = 1e-3 * fmax(1.0, sqrt((double)nn));
     while (it < s->set.max_iterations) {
-        double tau = eta / omega, sigma = eta * omega;
-        /* primal step: K⁺ = Π_C(K - τ(λJ - A*α)) */
-        apply_At(s, s->al, s->L);
+        double rho = s->rho, beta = s->beta;
+        /* x-step: (A*A + βI) x = A*(y - u) + β(Z - U) - (λ/ρ) J */
+        for (size_t r = 0; r < nr; r++)
+            s->ax[r] = s->y[r] - s->u[r];
+        apply_At(s, s->ax, s->rhs);
         for (size_t q = 0; q < nn; q++)
-            s->Kn[q] = s->K[q] + tau * s->L[q];
+            s->rhs[q] += beta * (s->Z[q] - s->U[q]) + lam / rho / n;
         for (int i = 0; i < n; i++)
-            s->Kn[(size_t)i * n + i] -= tau * lam; /* the J part is restored by centring */
-        if (project_C(s, s->Kn) != 0)
-            goto numerr;
-        /* dual step at the extrapolated point 2K⁺ - K */
-        for (size_t q = 0; q < nn; q++)
-            s->tmp[q] = 2 * s->Kn[q] - s->K[q];
-        apply_A(s, s->tmp, s->marg);
-        for (size_t r = 0; r < nr; r++)
-            s->al[r] += sigma * (1 - s->marg[r]);
+            s->rhs[(size_t)i * n + i] -= lam / rho;
+        cg_total += cg_solve(s, s->rhs, s->x, cg_tol, 100);
+        /* y-step: prox of the hinge (Eq. 7's slack) at the relaxed point;
+         * the dual α = Π_box(ρ(1 - a)) comes out of it */
+        apply_A(s, s->x, s->ax);
+        double dy2 = 0, rp2 = 0;
+        for (size_t r = 0; r < nr; r++) {
+            double axr = relax * s->ax[r] + (1 - relax) * s->y[r];
+            s->ax[r] = axr + s->u[r];              /* a */
+            s->al[r] = rho * (1 - s->ax[r]);
+        }
         project_box(s, s->al);
-        memcpy(s->K, s->Kn, nn * sizeof(double));
-        for (size_t q = 0; q < nn; q++)
-            s->Kavg[q] += s->K[q];
-        for (size_t r = 0; r < nr; r++)
-            s->alavg[r] += s->al[r];
-        navg++;
+        for (size_t r = 0; r < nr; r++) {
+            double ynew = s->ax[r] + s->al[r] / rho;
+            dy2 += (ynew - s->y[r]) * (ynew - s->y[r]);
+            s->y[r] = ynew;
+            s->u[r] = -s->al[r] / rho;
+        }
+        /* Z-step: exact projection onto {K ⪰ 0, K·1 = 0} */
+        double dZ2 = 0;
+        for (size_t q = 0; q < nn; q++) {
+            double xr = relax * s->x[q] + (1 - relax) * s->Z[q];
+            s->tmp[q] = xr;
+            s->Zold[q] = s->Z[q];
+            s->Z[q] = xr + s->U[q];
+        }
+        if (project_C(s, s->Z) != 0)
+            goto numerr;
+        for (size_t q = 0; q < nn; q++) {
+            s->U[q] += s->tmp[q] - s->Z[q];
+            dZ2 += (s->Z[q] - s->Zold[q]) * (s->Z[q] - s->Zold[q]);
+        }
         it++;
-        since_restart++;
         if (it % s->set.check_every != 0 && it != s->set.max_iterations)
             continue;
 
-        /* Check: score the current and the averaged iterate. */
-        double pc, dc, pa, da;
-        if (score(s, s->K, s->al, &pc, &dc) != 0)
+        /* Check: certificate at (Z, α), residuals, ρ balancing. */
+        if (score(s, s->Z, s->al, &p, &d) != 0)
             goto numerr;
-        if (!isfinite(pc) || !isfinite(dc))
+        if (!isfinite(p) || !isfinite(d))
             goto numerr;
-        for (size_t q = 0; q < nn; q++)
-            s->tmp[q] = s->Kavg[q] / navg;
-        for (size_t r = 0; r < nr; r++)
-            s->aln[r] = s->alavg[r] / navg;
-        if (score(s, s->tmp, s->aln, &pa, &da) != 0)
-            goto numerr;
-        if (pc < pbest) {
-            pbest = pc;
-            memcpy(s->Kbest, s->K, nn * sizeof(double));
+        if (p < pbest) {
+            pbest = p;
+            memcpy(s->Kbest, s->Z, nn * sizeof(double));
         }
-        if (pa < pbest) {
-            pbest = pa;
-            memcpy(s->Kbest, s->tmp, nn * sizeof(double));
-        }
-        if (lam > 0) {
-            dbest = fmax(dbest, fmax(dc, da));
-        } else {
-            /* λ = 0: the bound depends on Tr K, so only pair it with its own K */
-            double gc = rel_gap(pc, dc), ga = rel_gap(pa, da);
-            if (gc <= ga && pc <= pbest * (1 + 1e-12)) dbest = fmax(dbest, dc);
-            if (ga < gc && pa <= pbest * (1 + 1e-12)) dbest = fmax(dbest, da);
-        }
+        if (lam > 0)
+            dbest = fmax(dbest, d);
+        else if (p <= pbest)
+            dbest = fmax(dbest, d); /* λ = 0: the bound is tied to this K's trace */
         double g = rel_gap(pbest, dbest);
         if (s->set.verbose >= 2 && (it / s->set.check_every) % 16 == 0)
-            fprintf(stderr, "gnmds: it %6d  P %.6e  D %.6e  gap %.2e  omega %.3g  restarts %d\n",
-                    it, pbest, dbest, g, omega, restarts);
+            fprintf(stderr, "gnmds: it %6d  P %.6e  D %.6e  gap %.2e  rho %.3g  cg %d\n", it,
+                    pbest, dbest, g, rho, cg_total);
         if (g <= s->set.tol) {
             status = GNMDS_SOLVED;
             break;
@@ -615,35 +739,17 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
             status = GNMDS_TIME_LIMIT;
             break;
         }
-        /* Restart (PDLP): to the better of current and average, on enough decay. */
-        double ec = rel_gap(pc, dc), ea = rel_gap(pa, da);
-        int use_avg = ea < ec;
-        double ecand = use_avg ? ea : ec;
-        int do_restart = ecand <= 0.2 * err_ref ||
-                         (ecand <= 0.8 * err_ref && ecand > err_prev_cand) ||
-                         since_restart >= 0.36 * it;
-        err_prev_cand = ecand;
-        if (!do_restart)
-            continue;
-        if (use_avg) {
-            memcpy(s->K, s->tmp, nn * sizeof(double));
-            memcpy(s->al, s->aln, nr * sizeof(double));
-        }
-        double dx = sqrt(sqdiff(s->K, s->Kref, nn)), dy = sqrt(sqdiff(s->al, s->alref, nr));
-        if (dx > 1e-10 && dy > 1e-10) {
-            omega = exp(0.5 * log(dy / dx) + 0.5 * log(omega));
-            if (omega < 1e-4) omega = 1e-4;
-            if (omega > 1e4) omega = 1e4;
-        }
-        memcpy(s->Kref, s->K, nn * sizeof(double));
-        memcpy(s->alref, s->al, nr * sizeof(double));
-        memset(s->Kavg, 0, nn * sizeof(double));
-        memset(s->alavg, 0, nr * sizeof(double));
-        navg = 0;
-        since_restart = 0;
-        err_ref = ecand;
-        err_prev_cand = INFINITY;
-        restarts++;
+        /* Residuals of the last step (Boyd et al. §3.3) set the CG accuracy.  ρ
+         * stays fixed: residual balancing slowed every instance we measured. */
+        apply_A(s, s->x, s->marg);
+        double rp = 0, xz = 0;
+        for (size_t r = 0; r < nr; r++)
+            rp += (s->marg[r] - s->y[r]) * (s->marg[r] - s->y[r]);
+        for (size_t q = 0; q < nn; q++)
+            xz += (s->x[q] - s->Z[q]) * (s->x[q] - s->Z[q]);
+        rp2 = sqrt(rp + beta * xz);
+        double rd = rho * (s->opnorm * sqrt(dy2) + beta * sqrt(dZ2));
+        cg_tol = fmax(1e-10, 0.1 * fmin(rp2, rd / s->rho));
     }
 
 done:
@@ -657,7 +763,7 @@ done:
     out.slack = pbest - lam * out.trace;
     out.training_error = training_error(s, s->Kbest);
     out.iterations = it;
-    out.restarts = restarts;
+    out.cg_iterations = cg_total;
     if (eig_sym(s->eig, s->Kbest, s->evals, s->evecs) != 0)
         goto numerr;
     {
@@ -671,8 +777,8 @@ done:
     out.seconds = now_seconds() - t0;
     if (s->set.verbose >= 1)
         fprintf(stderr, "gnmds: lambda %g  %s  P %.6e  gap %.2e  rank %d  train err %.4f  "
-                "%d it  %d restarts  %.3f s\n", lam, gnmds_status_name(status), out.objective,
-                out.gap, out.rank, out.training_error, it, restarts, out.seconds);
+                "%d it  %d cg  %.3f s\n", lam, gnmds_status_name(status), out.objective,
+                out.gap, out.rank, out.training_error, it, cg_total, out.seconds);
     rc = 0;
     goto cleanup;
 numerr:

@@ -20,10 +20,11 @@
  * eigenvalue of Σ α A; the solver stops when the relative gap between P(K)
  * and that bound is at most `tol`, so every "solved" result is certified.
  *
- * The method is a primal-dual hybrid gradient (Chambolle-Pock) iteration with
- * adaptive restarts and primal-weight updates (as in PDLP); the primal step is
- * the exact projection onto {K ⪰ 0, K·1 = 0} with LAPACK's dsyevr
- * (analysis/lapack.h), the dual step a closed-form projection per response.
+ * The method is over-relaxed ADMM (Boyd et al. 2011) on the split
+ * y = A(K), Z = K: a conjugate-gradient solve with A*A + βI, the closed-form
+ * prox of each response's hinge, and the exact projection onto
+ * {K ⪰ 0, K·1 = 0} with LAPACK's dsyevr (analysis/lapack.h); the penalty ρ is
+ * balanced on the fly and, with the whole iterate, kept between solves.
  *
  * Threading: a GnmdsSolver is not shared between threads; distinct solvers
  * may run concurrently (settings.threads sets OpenBLAS's process-wide count).
@@ -45,7 +46,7 @@ typedef enum {
 typedef struct {
     double lambda;       /* trace weight λ ≥ 0 (Eq. 7) */
     double tol;          /* target relative duality gap (default 1e-4) */
-    int max_iterations;  /* PDHG iteration limit (default 100000) */
+    int max_iterations;  /* ADMM iteration limit (default 20000) */
     double max_seconds;  /* wall-clock limit per solve, 0 = none (default 0) */
     int check_every;     /* iterations between certificate checks (default 16) */
     int verbose;         /* 0 silent, 1 one line per solve, 2 progress (stderr) */
@@ -63,8 +64,8 @@ typedef struct {
                               contradicted): ODD pair (i,j) not strictly the closest of the
                               three, CLASSIC D_ij ≥ D_ik */
     int rank;              /* eigenvalues of K above 1e-6 · largest */
-    int iterations;
-    int restarts;
+    int iterations;        /* ADMM iterations */
+    int cg_iterations;     /* conjugate-gradient steps, all iterations together */
     double seconds;        /* wall-clock time of the solve */
 } GnmdsInfo;
 

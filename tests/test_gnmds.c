@@ -1,6 +1,6 @@
-/* test_gnmds.c: the GNMDS solver (Eq. 7-8) on known optima, planted embeddings,
- * warm starts and degenerate input. The CSDP cross-check lives in test_sdpa-free
- * form here too when /usr/bin/csdp exists (see csdp_agrees_on_small_instances). */
+/* test_gnmds.c: the GNMDS solver (Eq. 7-8) on known optima, against CSDP (an
+ * interior-point solver fed the same program as an SDPA file), planted
+ * embeddings, warm starts and degenerate input. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -13,6 +13,8 @@
 
 #include "gnmds.h"
 #include "lapack.h"
+#include "sdpa.h"
+#include <unistd.h>
 #include "synth.h"
 
 static void assert_psd_centred(const double *K, int n)
@@ -235,6 +237,89 @@ static void degenerate_sets_are_solved(void **state)
     gnmds_finish(g);
 }
 
+static void sdpa_file_has_the_program(void **state)
+{
+    (void)state;
+    /* one CLASSIC record: 1 constraint, blocks K (3x3) and LP (ξ, s) */
+    Triplet t[2] = {{0, 1, 2, TRIPLET_CLASSIC, 1}, {0, 1, 2, TRIPLET_CLASSIC, 2}};
+    char path[] = "/tmp/triad-test-sdpa-XXXXXX";
+    int fd = mkstemp(path);
+    assert_true(fd >= 0);
+    close(fd);
+    char *err = NULL;
+    assert_int_equal(sdpa_write(path, 3, t, 2, 0.5, &err), 0);
+    FILE *f = fopen(path, "r");
+    char buf[2048];
+    size_t len = fread(buf, 1, sizeof buf - 1, f);
+    buf[len] = 0;
+    fclose(f);
+    unlink(path);
+    /* m = 1, 2 blocks: 3 and diagonal 2; merged weight 3 on ξ; D_02 - D_01 */
+    assert_non_null(strstr(buf, "\n1\n2\n3 -2\n1\n"));
+    assert_non_null(strstr(buf, "0 1 1 1 -0.5\n"));
+    assert_non_null(strstr(buf, "0 2 1 1 -3\n"));
+    assert_non_null(strstr(buf, "1 1 3 3 1\n"));  /* +K_22 */
+    assert_non_null(strstr(buf, "1 1 2 2 -1\n")); /* -K_11 */
+    assert_non_null(strstr(buf, "1 1 1 3 -1\n")); /* -2 K_02 */
+    assert_non_null(strstr(buf, "1 1 1 2 1\n"));  /* +2 K_01 */
+    assert_null(strstr(buf, "1 1 1 1 ")); /* K_00 cancels */
+    assert_non_null(strstr(buf, "1 2 2 2 -1\n")); /* surplus */
+    assert_int_equal(sdpa_write("/nonexistent/dir/x", 3, t, 2, 0.5, &err), -1);
+    assert_non_null(err);
+    free(err);
+}
+
+/* Both solvers on the same small instances: objectives within 1e-4 relative,
+ * and each one's dual bound below the other's primal. */
+static void csdp_agrees_on_small_instances(void **state)
+{
+    (void)state;
+    if (access("/usr/bin/csdp", X_OK) != 0) {
+        fprintf(stderr, "csdp not installed (Debian coinor-csdp): skipping the cross-check\n");
+        skip();
+    }
+    struct { int n, d; size_t T; int reps; double noise, lambda; int classic; } cases[] = {
+        {6, 2, 20, 3, 0.1, 0.3, 0},
+        {10, 2, 80, 5, 0.2, 1.0, 0},
+        {12, 3, 120, 3, 0.1, 4.0, 1},
+        {8, 2, 56, 1, 0.5, 0.05, 0},
+    };
+    for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
+        int n = cases[c].n;
+        double X[64];
+        Triplet *t = malloc(cases[c].T * (size_t)cases[c].reps * sizeof(Triplet));
+        size_t m = synth_responses(100 + c, n, cases[c].d, cases[c].T, cases[c].reps,
+                                   cases[c].noise, X, t);
+        if (cases[c].classic)
+            for (size_t q = 0; q < m; q++)
+                t[q].kind = TRIPLET_CLASSIC; /* head i nearer j than k */
+        GnmdsSettings s = gnmds_default_settings();
+        s.lambda = cases[c].lambda;
+        s.tol = 1e-6;
+        GnmdsSolver *g = gnmds_init(n, t, m, &s, NULL);
+        assert_non_null(g);
+        double K[144], Kc[144];
+        GnmdsInfo info;
+        assert_int_equal(gnmds_solve(g, NULL, K, &info, NULL), 0);
+        assert_int_equal(info.status, GNMDS_SOLVED);
+        CsdpResult cr;
+        char *err = NULL;
+        int rc = csdp_solve("/usr/bin/csdp", n, t, m, s.lambda, Kc, &cr, &err);
+        if (rc != 0)
+            fprintf(stderr, "csdp: %s\n", err);
+        assert_int_equal(rc, 0);
+        assert_int_equal(cr.exit_code, 0);
+        double ref = cr.objective;
+        assert_true(fabs(info.objective - ref) <= 1e-4 * fabs(ref));
+        assert_true(info.dual_bound <= ref * (1 + 1e-6));
+        assert_true(cr.dual <= info.objective * (1 + 1e-6));
+        /* CSDP's K, scored by our objective, gives its value too */
+        assert_true(fabs(gnmds_objective(n, t, m, s.lambda, Kc) - ref) <= 1e-4 * fabs(ref));
+        gnmds_finish(g);
+        free(t);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -244,6 +329,8 @@ int main(void)
         cmocka_unit_test(planted_embedding_is_recovered),
         cmocka_unit_test(warm_start_reaches_same_optimum),
         cmocka_unit_test(degenerate_sets_are_solved),
+        cmocka_unit_test(sdpa_file_has_the_program),
+        cmocka_unit_test(csdp_agrees_on_small_instances),
     };
     return cmocka_run_group_tests_name("gnmds", tests, NULL, NULL);
 }

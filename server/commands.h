@@ -4,4 +4,9 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+/* cmd_fit.c (issue 3): embedding, λ cross-validation, held-out agreement */
+int cmd_fit(int argc, char **argv);
+int cmd_cv(int argc, char **argv);
+int cmd_eval(int argc, char **argv);
+
 #endif

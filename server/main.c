@@ -13,6 +13,9 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
+    {"fit", cmd_fit, "fit a perceptual embedding (GNMDS, Eq. 7-9) to responses"},
+    {"cv", cmd_cv, "choose lambda by cross-validation (Fig. 3), then fit"},
+    {"eval", cmd_eval, "majority agreement of an embedding with held-out responses"},
     {NULL, NULL, NULL},
 };
 

@@ -167,16 +167,14 @@ static int csv_record(char *buf, size_t len, size_t *pos, char **fields, int max
                 out++, p++;
         }
         char sep = p < len ? buf[p] : '\n';
-        *out = 0;
+        *out = 0; /* may overwrite buf[p]: decide on the saved sep */
         if (nf < max)
             fields[nf++] = start;
-        if (sep == ',') {
+        if (p < len)
             p++;
+        if (sep == ',')
             continue;
-        }
-        if (p < len && buf[p] == '\r')
-            p++;
-        if (p < len && buf[p] == '\n')
+        if (sep == '\r' && p < len && buf[p] == '\n')
             p++;
         break;
     }

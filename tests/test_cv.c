@@ -1,0 +1,196 @@
+/* test_cv.c: λ cross-validation (Fig. 3), its JSON/PNG outputs, the plot
+ * module, and the embedding helpers (Eq. 9, majority agreement). */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <math.h>
+#include <unistd.h>
+#include <cmocka.h>
+#include <jansson.h>
+
+#include "cv.h"
+#include "embedding.h"
+#include "plot.h"
+#include "png_io.h"
+#include "synth.h"
+
+static void embedding_of_known_gram(void **state)
+{
+    (void)state;
+    /* three points on a line at -1, 0, 1: K = x xᵀ, one eigenvalue 2 */
+    double K[9] = {1, 0, -1, 0, 0, 0, -1, 0, 1};
+    Embedding e;
+    assert_int_equal(embedding_from_gram(3, K, 0, 0.99, &e, NULL), 0);
+    assert_int_equal(e.d, 1);
+    assert_true(fabs(e.eigenvalues[0] - 2) < 1e-12 && fabs(e.explained[0] - 1) < 1e-12);
+    assert_true(fabs(fabs(e.X[0]) - 1) < 1e-12 && fabs(e.X[1]) < 1e-12);
+    assert_true(fabs(e.X[0] + e.X[2]) < 1e-12);
+    embedding_free(&e);
+    assert_int_equal(embedding_from_gram(3, K, 2, 0.99, &e, NULL), 0);
+    assert_int_equal(e.d, 2);
+    embedding_free(&e);
+    double ex[4] = {0.6, 0.3, 0.095, 0.005};
+    assert_int_equal(embedding_choose_dimension(ex, 4, 0.99), 3);
+    assert_int_equal(embedding_choose_dimension(ex, 4, 0.5), 1);
+}
+
+static void majority_counts_ties_and_answers(void **state)
+{
+    (void)state;
+    double X[4] = {0, 1, 3, 10}; /* 1-D points 0..3 */
+    Triplet t[] = {
+        {0, 1, 2, TRIPLET_ODD, 2}, {1, 2, 0, TRIPLET_ODD, 1},  /* majority (0,1): agrees */
+        {1, 2, 3, TRIPLET_ODD, 1}, {3, 2, 1, TRIPLET_ODD, 1},  /* tie: not scored */
+        {3, 0, 1, TRIPLET_CLASSIC, 3},                         /* head 3 nearer 0: wrong */
+        {1, 0, 2, TRIPLET_CLASSIC, 1},                         /* head 1 nearer 0: right */
+    };
+    MajorityResult r;
+    assert_int_equal(majority_agreement(4, 1, X, t, 6, &r, NULL), 0);
+    assert_int_equal(r.triplets, 4);
+    assert_int_equal(r.ties, 1);
+    assert_int_equal(r.agree, 2);
+    assert_true(fabs(r.agreement - 2.0 / 3) < 1e-12);
+    Triplet bad = {0, 1, 9, TRIPLET_ODD, 1};
+    char *err = NULL;
+    assert_int_equal(majority_agreement(4, 1, X, &bad, 1, &r, &err), -1);
+    free(err);
+}
+
+static Triplet *instance(size_t *m, int *n)
+{
+    *n = 12;
+    double X[12 * 2];
+    Triplet *t = malloc(150 * 4 * sizeof(Triplet));
+    *m = synth_responses(3, *n, 2, 150, 4, 0.15, X, t);
+    return t;
+}
+
+static void cv_curves_are_sane_and_deterministic(void **state)
+{
+    (void)state;
+    int n;
+    size_t m;
+    Triplet *t = instance(&m, &n);
+    double grid[] = {0.25, 1, 4, 16, 64};
+    CvSettings s = cv_default_settings();
+    s.lambdas = grid;
+    s.nlambda = 5;
+    s.repeats = 3;
+    CvResult a, b;
+    char *err = NULL;
+    assert_int_equal(cv_run(n, t, m, &s, &a, &err), 0);
+    assert_int_equal(a.nlambda, 5);
+    assert_int_equal(a.solves, 15);
+    assert_int_equal(a.unsolved, 0);
+    for (int l = 0; l < 5; l++) {
+        assert_true(a.lambda[l] == grid[l]);
+        assert_true(a.train_mean[l] >= 0 && a.train_mean[l] <= 100);
+        assert_true(a.val_mean[l] >= 0 && a.val_mean[l] <= 100);
+        assert_true(a.train_sd[l] >= 0 && a.val_sd[l] >= 0);
+        assert_true(a.val_mean[a.best] <= a.val_mean[l]);
+        assert_true(a.rank_mean[l] >= 1);
+    }
+    /* λ trades violations for rank: large λ fits worse and has lower rank */
+    assert_true(a.train_mean[0] <= a.train_mean[4]);
+    assert_true(a.rank_mean[0] >= a.rank_mean[4]);
+    /* the planted 2-D structure is learnt: held-out error well below chance */
+    assert_true(a.val_mean[a.best] < 25);
+    assert_true(a.best_lambda == grid[a.best]);
+    /* same seed, two threads: the same numbers */
+    s.threads = 2;
+    assert_int_equal(cv_run(n, t, m, &s, &b, &err), 0);
+    for (int l = 0; l < 5; l++)
+        assert_true(fabs(a.val_mean[l] - b.val_mean[l]) < 1e-9);
+    cv_result_free(&b);
+    /* outputs */
+    char js[] = "/tmp/triad-test-cv-XXXXXX";
+    int fd = mkstemp(js);
+    close(fd);
+    char png[64];
+    snprintf(png, sizeof png, "%s.png", js);
+    assert_int_equal(cv_write_json(&a, js, &err), 0);
+    json_t *root = json_load_file(js, 0, NULL);
+    assert_non_null(root);
+    assert_int_equal(json_array_size(json_object_get(root, "validation_error_mean")), 5);
+    assert_true(json_real_value(json_object_get(root, "best_lambda")) == a.best_lambda);
+    json_decref(root);
+    assert_int_equal(cv_write_png(&a, png, &err), 0);
+    Image *img = png_read(png, 3, &err);
+    assert_non_null(img);
+    assert_int_equal(img->width, 800);
+    image_free(img);
+    unlink(js);
+    unlink(png);
+    cv_result_free(&a);
+    cv_result_free(NULL);
+    free(t);
+}
+
+static void cv_refuses_bad_input(void **state)
+{
+    (void)state;
+    Triplet t[2] = {{0, 1, 2, TRIPLET_ODD, 1}, {0, 1, 3, TRIPLET_ODD, 1}};
+    CvSettings s = cv_default_settings();
+    CvResult r;
+    char *err = NULL;
+    assert_int_equal(cv_run(4, t, 2, &s, &r, &err), -1);
+    assert_non_null(strstr(err, "too few"));
+    free(err);
+    err = NULL;
+    s.holdout = 1.5;
+    assert_int_equal(cv_run(4, t, 2, &s, &r, &err), -1);
+    free(err);
+    err = NULL;
+    s = cv_default_settings();
+    t[1].k = 7;
+    assert_int_equal(cv_run(4, t, 2, &s, &r, &err), -1);
+    assert_non_null(strstr(err, "outside"));
+    free(err);
+}
+
+static int count_colour(const Image *img, const uint8_t rgb[3])
+{
+    int c = 0;
+    for (int q = 0; q < img->width * img->height; q++)
+        c += !memcmp(img->pixels + 3 * q, rgb, 3);
+    return c;
+}
+
+static void plot_draws_series_and_text(void **state)
+{
+    (void)state;
+    double x[3] = {0, 1, 2}, y[3] = {1, 3, 2};
+    PlotSeries s = {x, y, NULL, 3, {200, 0, 0}, "A"};
+    PlotSpec spec = plot_default_spec();
+    spec.width = 300;
+    spec.height = 200;
+    spec.title = "T";
+    Image *img = plot_render(&spec, &s, 1, NULL);
+    assert_non_null(img);
+    assert_true(count_colour(img, s.rgb) > 100); /* the line (and legend swatch) */
+    const uint8_t black[3] = {0, 0, 0};
+    int before = count_colour(img, black);
+    plot_text(img, 0, 0, 1, "8", black); /* '8' has 17 lit pixels */
+    assert_true(count_colour(img, black) >= before + 10);
+    image_free(img);
+    spec.width = 10;
+    char *err = NULL;
+    assert_null(plot_render(&spec, &s, 1, &err));
+    free(err);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(embedding_of_known_gram),
+        cmocka_unit_test(majority_counts_ties_and_answers),
+        cmocka_unit_test(cv_curves_are_sane_and_deterministic),
+        cmocka_unit_test(cv_refuses_bad_input),
+        cmocka_unit_test(plot_draws_series_and_text),
+    };
+    return cmocka_run_group_tests_name("cv", tests, NULL, NULL);
+}

@@ -6,5 +6,9 @@
 
 /* triad serve CONFIG: run the experiment server (cmd_serve.c). */
 int cmd_serve(int argc, char **argv);
+/* cmd_fit.c (issue 3): embedding, λ cross-validation, held-out agreement */
+int cmd_fit(int argc, char **argv);
+int cmd_cv(int argc, char **argv);
+int cmd_eval(int argc, char **argv);
 
 #endif

@@ -1,0 +1,810 @@
+/* gnmds.c: ADMM solver for the GNMDS program (Eq. 7-8), certified by its dual.
+ *
+ * Notation: a "record" is one merged response with weight w; it owns one
+ * (CLASSIC) or two (ODD) constraint "rows".  Row r reads ⟨A_r, K⟩ =
+ * D_far(r) - D_near(r).  The adjoint Σ α_r A_r is a graph Laplacian of the
+ * pair weights, so it is centred by construction.
+ *
+ * Split: minimise λ⟨J,x⟩ + Σ_t h_t(y_t) + I_C(Z)  s.t.  y = A x,  x = Z, with
+ * h_t(y) = w_t·max(0, 1 - min_c y_c) and C = {K ⪰ 0, K·1 = 0}.  Scaled ADMM
+ * with over-relaxation 1.6, the x = Z block weighted by β:
+ *   x  = (A*A + βI)⁻¹ (A*(y - u) + β(Z - U) - (λ/ρ)J)       (CG, warm)
+ *   y  = a + Π_box(ρ(1 - a))/ρ,  a = A x̂ + u                  (prox of h)
+ *   Z  = Π_C(x̂ + U)                                           (dsyevr)
+ * and α = Π_box(ρ(1 - a)) is the dual of the hinge, which gives the bound of
+ * gnmds.h at every check.  The best primal and the best bound seen are kept,
+ * so the reported gap is always an honest certificate.
+ */
+#define _GNU_SOURCE 1
+#include "gnmds.h"
+
+#include <cblas.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "lapack.h"
+
+typedef struct {
+    int far, near; /* pair indices (see pair_index): ⟨A_r, K⟩ = D_far - D_near */
+} Row;
+
+/* Pairs a < b are numbered b(b-1)/2 + a. */
+static inline int pair_index(int a, int b)
+{
+    if (a > b) {
+        int t = a;
+        a = b;
+        b = t;
+    }
+    return b * (b - 1) / 2 + a;
+}
+
+typedef struct {
+    int i, j, k;
+    TripletKind kind;
+    double w;
+    int row;   /* first row */
+    int nrows; /* 1 or 2 */
+} Rec;
+
+struct GnmdsSolver {
+    int n;
+    size_t nrec, nrow;
+    Rec *rec;
+    Row *row;
+    int npair;         /* n(n-1)/2 */
+    /* G = BᵀB in CSR over pairs, B the rows x pairs incidence (+1 far, -1 near):
+     * A*A = D* G D with D the pair-distance map, so CG never touches the rows */
+    int *g_ptr, *g_col;
+    double *g_val;
+    double *pv, *pw;   /* pair-space scratch */
+    double wsum;
+    GnmdsSettings set;
+    double opnorm; /* ‖A‖ on centred symmetric matrices (power iteration) */
+    EigWork *eig;
+    int have_solution;
+    double beta;   /* weight of the x = Z block in the ADMM split */
+    double rho;    /* ADMM penalty, balanced on the fly, kept between solves */
+    /* ADMM iterates (n*n: x, Z, U; nrow: y, u) and scratch */
+    double *x, *Z, *U, *Zold, *Kbest, *L, *rhs, *tmp, *evals, *evecs, *means;
+    double *cg_r, *cg_p, *cg_Ap;
+    double *y, *u, *ax, *al, *marg;
+};
+
+static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
+static char *fmt_err(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    char *s = NULL;
+    if (vasprintf(&s, fmt, ap) < 0)
+        s = NULL;
+    va_end(ap);
+    return s;
+}
+
+static void set_err(char **errmsg, char *msg)
+{
+    if (errmsg)
+        *errmsg = msg;
+    else
+        free(msg);
+}
+
+static double now_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+GnmdsSettings gnmds_default_settings(void)
+{
+    GnmdsSettings s;
+    s.lambda = 1.0;
+    s.tol = 1e-4;
+    s.max_iterations = 20000;
+    s.max_seconds = 0;
+    s.check_every = 16;
+    s.verbose = 0;
+    s.threads = 1;
+    return s;
+}
+
+const char *gnmds_status_name(GnmdsStatus status)
+{
+    switch (status) {
+    case GNMDS_SOLVED: return "solved";
+    case GNMDS_MAX_ITERATIONS: return "max_iterations";
+    case GNMDS_TIME_LIMIT: return "time_limit";
+    case GNMDS_NUMERICAL_ERROR: return "numerical_error";
+    }
+    return "unknown";
+}
+
+static int check_settings(const GnmdsSettings *s, char **errmsg)
+{
+    if (!(s->lambda >= 0) || !isfinite(s->lambda)) {
+        set_err(errmsg, fmt_err("gnmds: lambda must be finite and >= 0 (got %g)", s->lambda));
+        return -1;
+    }
+    if (!(s->tol > 0) || s->tol >= 1) {
+        set_err(errmsg, fmt_err("gnmds: tol must be in (0, 1) (got %g)", s->tol));
+        return -1;
+    }
+    if (s->max_iterations < 1 || s->check_every < 1 || s->max_seconds < 0 || s->threads < 0) {
+        set_err(errmsg, fmt_err("gnmds: max_iterations and check_every must be >= 1, "
+                                "max_seconds and threads >= 0"));
+        return -1;
+    }
+    return 0;
+}
+
+/* Records sort by kind, then indices; ODD records are normalised to i < j. */
+static int rec_cmp(const void *pa, const void *pb)
+{
+    const Rec *a = pa, *b = pb;
+    if (a->kind != b->kind) return a->kind < b->kind ? -1 : 1;
+    if (a->i != b->i) return a->i < b->i ? -1 : 1;
+    if (a->j != b->j) return a->j < b->j ? -1 : 1;
+    if (a->k != b->k) return a->k < b->k ? -1 : 1;
+    return 0;
+}
+
+static inline double dist(const double *K, int n, int a, int b)
+{
+    return K[(size_t)a * n + a] + K[(size_t)b * n + b] - 2 * K[(size_t)a * n + b];
+}
+
+/* d[p] = D_ab(K) for every pair (Eq. 2). */
+static void pair_dist(const GnmdsSolver *s, const double *K, double *d)
+{
+    int n = s->n;
+    for (int b = 1; b < n; b++) {
+        const double *col = K + (size_t)b * n;
+        double kbb = col[b];
+        double *db = d + (size_t)b * (b - 1) / 2;
+        for (int a = 0; a < b; a++)
+            db[a] = K[(size_t)a * n + a] + kbb - 2 * col[a];
+    }
+}
+
+/* L = Σ_p v_p (e_a - e_b)(e_a - e_b)ᵀ: the Laplacian of the pair weights v. */
+static void pair_laplacian(const GnmdsSolver *s, const double *v, double *L)
+{
+    int n = s->n;
+    for (int b = 0; b < n; b++)
+        L[(size_t)b * n + b] = 0;
+    for (int b = 1; b < n; b++) {
+        const double *vb = v + (size_t)b * (b - 1) / 2;
+        double *col = L + (size_t)b * n;
+        for (int a = 0; a < b; a++) {
+            col[a] = -vb[a];
+            L[(size_t)a * n + b] = -vb[a];
+            L[(size_t)a * n + a] += vb[a];
+            col[b] += vb[a];
+        }
+    }
+}
+
+/* marg[r] = ⟨A_r, K⟩ for every row. */
+static void apply_A(const GnmdsSolver *s, const double *K, double *marg)
+{
+    pair_dist(s, K, s->pv);
+    for (size_t r = 0; r < s->nrow; r++)
+        marg[r] = s->pv[s->row[r].far] - s->pv[s->row[r].near];
+}
+
+/* L = Σ_r α_r A_r (a Laplacian: symmetric, L·1 = 0). */
+static void apply_At(const GnmdsSolver *s, const double *al, double *L)
+{
+    memset(s->pw, 0, (size_t)s->npair * sizeof(double));
+    for (size_t r = 0; r < s->nrow; r++) {
+        s->pw[s->row[r].far] += al[r];
+        s->pw[s->row[r].near] -= al[r];
+    }
+    pair_laplacian(s, s->pw, L);
+}
+
+/* Y = A*A X = D*(G D X). */
+static void apply_AtA(const GnmdsSolver *s, const double *X, double *Y)
+{
+    pair_dist(s, X, s->pv);
+    for (int p = 0; p < s->npair; p++) {
+        double acc = 0;
+        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++)
+            acc += s->g_val[q] * s->pv[s->g_col[q]];
+        s->pw[p] = acc;
+    }
+    pair_laplacian(s, s->pw, Y);
+}
+
+typedef struct {
+    int r, c;
+    double v;
+} Trip3;
+
+static int trip3_cmp(const void *pa, const void *pb)
+{
+    const Trip3 *a = pa, *b = pb;
+    if (a->r != b->r) return a->r < b->r ? -1 : 1;
+    if (a->c != b->c) return a->c < b->c ? -1 : 1;
+    return 0;
+}
+
+/* Builds G = BᵀB in CSR. Returns 0 or -1 (no memory). */
+static int build_gram(GnmdsSolver *s)
+{
+    size_t m = 4 * s->nrow;
+    Trip3 *t = malloc((m ? m : 1) * sizeof(Trip3));
+    s->g_ptr = calloc((size_t)s->npair + 1, sizeof(int));
+    if (!t || !s->g_ptr) {
+        free(t);
+        return -1;
+    }
+    size_t k = 0;
+    for (size_t r = 0; r < s->nrow; r++) {
+        int f = s->row[r].far, e = s->row[r].near;
+        t[k++] = (Trip3){f, f, 1};
+        t[k++] = (Trip3){e, e, 1};
+        t[k++] = (Trip3){f, e, -1};
+        t[k++] = (Trip3){e, f, -1};
+    }
+    qsort(t, k, sizeof(Trip3), trip3_cmp);
+    size_t u = 0;
+    for (size_t q = 0; q < k; q++) {
+        if (u > 0 && t[u - 1].r == t[q].r && t[u - 1].c == t[q].c)
+            t[u - 1].v += t[q].v;
+        else
+            t[u++] = t[q];
+    }
+    s->g_col = malloc((u ? u : 1) * sizeof(int));
+    s->g_val = malloc((u ? u : 1) * sizeof(double));
+    if (!s->g_col || !s->g_val) {
+        free(t);
+        return -1;
+    }
+    for (size_t q = 0; q < u; q++) {
+        s->g_col[q] = t[q].c;
+        s->g_val[q] = t[q].v;
+        s->g_ptr[t[q].r + 1]++;
+    }
+    for (int p = 0; p < s->npair; p++)
+        s->g_ptr[p + 1] += s->g_ptr[p];
+    free(t);
+    return 0;
+}
+
+/* X <- J X J, symmetrised; means[n] is scratch. */
+static void centre(double *X, int n, double *means)
+{
+    double tot = 0;
+    for (int j = 0; j < n; j++)
+        for (int i = 0; i < j; i++) {
+            double v = 0.5 * (X[(size_t)j * n + i] + X[(size_t)i * n + j]);
+            X[(size_t)j * n + i] = X[(size_t)i * n + j] = v;
+        }
+    for (int j = 0; j < n; j++) {
+        double m = 0;
+        for (int i = 0; i < n; i++)
+            m += X[(size_t)j * n + i];
+        means[j] = m / n;
+        tot += m;
+    }
+    tot /= (double)n * n;
+    for (int j = 0; j < n; j++)
+        for (int i = 0; i < n; i++)
+            X[(size_t)j * n + i] += tot - means[i] - means[j];
+}
+
+/* Π_C: centre, then clip the negative eigenvalues. */
+static int project_C(GnmdsSolver *s, double *X)
+{
+    centre(X, s->n, s->means);
+    return psd_project(s->eig, X);
+}
+
+static double trace(const double *K, int n)
+{
+    double t = 0;
+    for (int i = 0; i < n; i++)
+        t += K[(size_t)i * n + i];
+    return t;
+}
+
+/* Σ w·max(0, 1 - min_c marg) with marg = A(K). */
+static double hinge(const GnmdsSolver *s, const double *marg)
+{
+    double h = 0;
+    for (size_t t = 0; t < s->nrec; t++) {
+        const Rec *r = &s->rec[t];
+        double m = marg[r->row];
+        if (r->nrows == 2 && marg[r->row + 1] < m)
+            m = marg[r->row + 1];
+        if (m < 1)
+            h += r->w * (1 - m);
+    }
+    return h;
+}
+
+/* Per-record projection onto {α ≥ 0, Σ α ≤ w}. */
+static void project_box(const GnmdsSolver *s, double *al)
+{
+    for (size_t t = 0; t < s->nrec; t++) {
+        const Rec *r = &s->rec[t];
+        double *a = al + r->row, w = r->w;
+        if (r->nrows == 1) {
+            a[0] = a[0] < 0 ? 0 : (a[0] > w ? w : a[0]);
+            continue;
+        }
+        double b1 = a[0] > 0 ? a[0] : 0, b2 = a[1] > 0 ? a[1] : 0;
+        if (b1 + b2 <= w) {
+            a[0] = b1;
+            a[1] = b2;
+            continue;
+        }
+        double sh = 0.5 * (a[0] + a[1] - w);
+        double c1 = a[0] - sh, c2 = a[1] - sh;
+        if (c1 < 0) {
+            c1 = 0;
+            c2 = w;
+        } else if (c2 < 0) {
+            c1 = w;
+            c2 = 0;
+        }
+        a[0] = c1;
+        a[1] = c2;
+    }
+}
+
+/* Scores (K, α): primal value P(K), and a lower bound from α.  For λ > 0 the
+ * bound Σα·min(1, λ/μ) is a certificate; for λ = 0 it is Σα - Tr K·μ⁺, the
+ * Lagrangian bound over {Tr K' ≤ Tr K} (a KKT residual, see gnmds.h). */
+static int score(GnmdsSolver *s, const double *K, const double *al, double *p, double *d)
+{
+    int n = s->n;
+    apply_A(s, K, s->marg);
+    *p = s->set.lambda * trace(K, n) + hinge(s, s->marg);
+    double sa = 0;
+    for (size_t r = 0; r < s->nrow; r++)
+        sa += al[r];
+    apply_At(s, al, s->L);
+    if (eig_sym(s->eig, s->L, s->evals, s->evecs) != 0)
+        return -1;
+    double mu = s->evals[n - 1];
+    double lam = s->set.lambda;
+    if (lam > 0)
+        *d = mu <= lam ? sa : sa * lam / mu;
+    else
+        *d = mu <= 0 ? sa : sa - trace(K, n) * mu;
+    return 0;
+}
+
+static double rel_gap(double p, double d)
+{
+    double g = (p - d) / fmax(1.0, fabs(p));
+    return g > 0 ? g : 0;
+}
+
+/* ‖A‖ by power iteration on A*A over centred symmetric matrices. */
+static double estimate_opnorm(GnmdsSolver *s)
+{
+    int n = s->n;
+    size_t nn = (size_t)n * n;
+    double *X = s->x;
+    unsigned state = 12345u;
+    for (size_t q = 0; q < nn; q++) {
+        state = state * 1103515245u + 12345u;
+        X[q] = (double)((state >> 8) & 0xffff) / 65536.0 - 0.5;
+    }
+    centre(X, n, s->means);
+    double nrm = 0;
+    for (int it = 0; it < 40; it++) {
+        double x2 = cblas_dnrm2((int)nn, X, 1);
+        if (x2 == 0)
+            return 0;
+        cblas_dscal((int)nn, 1.0 / x2, X, 1);
+        apply_AtA(s, X, s->L);
+        memcpy(X, s->L, nn * sizeof(double));
+        nrm = cblas_dnrm2((int)nn, X, 1);
+    }
+    memset(X, 0, nn * sizeof(double));
+    return sqrt(nrm);
+}
+
+void gnmds_finish(GnmdsSolver *s)
+{
+    if (!s)
+        return;
+    double *bufs[] = {s->x, s->Z, s->U, s->Zold, s->Kbest, s->L, s->rhs, s->tmp, s->evals,
+                      s->evecs, s->means, s->cg_r, s->cg_p, s->cg_Ap, s->y, s->u, s->ax,
+                      s->al, s->marg};
+    for (size_t q = 0; q < sizeof bufs / sizeof bufs[0]; q++)
+        free(bufs[q]);
+    free(s->rec);
+    free(s->row);
+    free(s->pv);
+    free(s->pw);
+    free(s->g_ptr);
+    free(s->g_col);
+    free(s->g_val);
+    eig_work_free(s->eig);
+    free(s);
+}
+
+GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettings *settings,
+                        char **errmsg)
+{
+    GnmdsSolver *s = NULL;
+    GnmdsSettings set = settings ? *settings : gnmds_default_settings();
+    if (check_settings(&set, errmsg) != 0)
+        return NULL;
+    if (n < 2) {
+        set_err(errmsg, fmt_err("gnmds: need at least 2 stimuli (got n = %d)", n));
+        return NULL;
+    }
+    if (count > 0 && !t) {
+        set_err(errmsg, fmt_err("gnmds: %zu responses but no array", count));
+        return NULL;
+    }
+    for (size_t q = 0; q < count; q++) {
+        const Triplet *x = &t[q];
+        if (x->i < 0 || x->j < 0 || x->k < 0 || x->i >= n || x->j >= n || x->k >= n) {
+            set_err(errmsg, fmt_err("gnmds: response %zu has index out of range [0, %d): "
+                                    "(%d, %d, %d)", q, n, x->i, x->j, x->k));
+            return NULL;
+        }
+        if (x->i == x->j || x->i == x->k || x->j == x->k) {
+            set_err(errmsg, fmt_err("gnmds: response %zu repeats a stimulus: (%d, %d, %d)", q,
+                                    x->i, x->j, x->k));
+            return NULL;
+        }
+        if (x->kind != TRIPLET_ODD && x->kind != TRIPLET_CLASSIC) {
+            set_err(errmsg, fmt_err("gnmds: response %zu has unknown kind %d", q, (int)x->kind));
+            return NULL;
+        }
+        if (!(x->w >= 0) || !isfinite(x->w)) {
+            set_err(errmsg, fmt_err("gnmds: response %zu has bad weight %g", q, x->w));
+            return NULL;
+        }
+    }
+    s = calloc(1, sizeof *s);
+    if (!s)
+        goto nomem;
+    s->n = n;
+    s->set = set;
+    s->rec = malloc((count ? count : 1) * sizeof(Rec));
+    if (!s->rec)
+        goto nomem;
+    size_t m = 0;
+    for (size_t q = 0; q < count; q++) {
+        if (t[q].w == 0)
+            continue;
+        Rec r = {t[q].i, t[q].j, t[q].k, t[q].kind, t[q].w, 0, 0};
+        if (r.kind == TRIPLET_ODD && r.i > r.j) {
+            int x = r.i;
+            r.i = r.j;
+            r.j = x;
+        }
+        s->rec[m++] = r;
+    }
+    qsort(s->rec, m, sizeof(Rec), rec_cmp);
+    size_t u = 0;
+    for (size_t q = 0; q < m; q++) {
+        if (u > 0 && rec_cmp(&s->rec[u - 1], &s->rec[q]) == 0)
+            s->rec[u - 1].w += s->rec[q].w;
+        else
+            s->rec[u++] = s->rec[q];
+    }
+    s->nrec = u;
+    s->row = malloc((2 * u + 1) * sizeof(Row));
+    if (!s->row)
+        goto nomem;
+    size_t nr = 0;
+    for (size_t q = 0; q < u; q++) {
+        Rec *r = &s->rec[q];
+        r->row = (int)nr;
+        s->wsum += r->w;
+        if (r->kind == TRIPLET_ODD) {
+            /* Eq. 8: D_jk - D_ij ≥ 1 - ξ and D_ik - D_ij ≥ 1 - ξ */
+            s->row[nr++] = (Row){pair_index(r->j, r->k), pair_index(r->i, r->j)};
+            s->row[nr++] = (Row){pair_index(r->i, r->k), pair_index(r->i, r->j)};
+            r->nrows = 2;
+        } else {
+            s->row[nr++] = (Row){pair_index(r->i, r->k), pair_index(r->i, r->j)}; /* D_ik - D_ij */
+            r->nrows = 1;
+        }
+    }
+    s->nrow = nr;
+    size_t nn = (size_t)n * n, rr = nr ? nr : 1;
+    s->eig = eig_work_new(n);
+    double **nbufs[] = {&s->x, &s->Z, &s->U, &s->Zold, &s->Kbest, &s->L, &s->rhs, &s->tmp,
+                        &s->evecs, &s->cg_r, &s->cg_p, &s->cg_Ap};
+    double **rbufs[] = {&s->y, &s->u, &s->ax, &s->al, &s->marg};
+    int ok = s->eig != NULL;
+    for (size_t q = 0; q < sizeof nbufs / sizeof nbufs[0]; q++)
+        ok &= (*nbufs[q] = calloc(nn, sizeof(double))) != NULL;
+    for (size_t q = 0; q < sizeof rbufs / sizeof rbufs[0]; q++)
+        ok &= (*rbufs[q] = calloc(rr, sizeof(double))) != NULL;
+    ok &= (s->evals = calloc((size_t)n, sizeof(double))) != NULL;
+    ok &= (s->means = calloc((size_t)n, sizeof(double))) != NULL;
+    s->npair = n * (n - 1) / 2;
+    ok &= (s->pv = calloc((size_t)s->npair, sizeof(double))) != NULL;
+    ok &= (s->pw = calloc((size_t)s->npair, sizeof(double))) != NULL;
+    if (!ok || build_gram(s) != 0)
+        goto nomem;
+    s->opnorm = nr ? estimate_opnorm(s) : 0;
+    /* β balances the two blocks of the split; ‖A‖²/100 keeps CG well conditioned */
+    s->beta = fmax(1e-3, s->opnorm * s->opnorm / 100);
+    s->rho = 1.0;
+    return s;
+nomem:
+    gnmds_finish(s);
+    set_err(errmsg, fmt_err("gnmds: out of memory (n = %d, %zu responses)", n, count));
+    return NULL;
+}
+
+int gnmds_update_settings(GnmdsSolver *s, const GnmdsSettings *settings, char **errmsg)
+{
+    if (check_settings(settings, errmsg) != 0)
+        return -1;
+    s->set = *settings;
+    return 0;
+}
+
+void gnmds_reset(GnmdsSolver *s)
+{
+    s->have_solution = 0;
+}
+
+int gnmds_n(const GnmdsSolver *s) { return s->n; }
+size_t gnmds_records(const GnmdsSolver *s) { return s->nrec; }
+
+static double training_error(const GnmdsSolver *s, const double *K)
+{
+    if (s->wsum <= 0)
+        return 0;
+    int n = s->n;
+    double bad = 0;
+    for (size_t t = 0; t < s->nrec; t++) {
+        const Rec *r = &s->rec[t];
+        double dij = dist(K, n, r->i, r->j), dik = dist(K, n, r->i, r->k);
+        int ok = dij < dik;
+        if (r->kind == TRIPLET_ODD)
+            ok = ok && dij < dist(K, n, r->j, r->k);
+        if (!ok)
+            bad += r->w;
+    }
+    return bad / s->wsum;
+}
+
+/* CG on (A*A + βI) x = b, warm-started from x; stops at ‖r‖ ≤ tol or maxit.
+ * Returns the iterations used. */
+static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int maxit)
+{
+    int n = s->n;
+    int nn = n * n;
+    double beta = s->beta;
+    double *r = s->cg_r, *p = s->cg_p, *Ap = s->cg_Ap;
+    apply_AtA(s, x, Ap);
+    for (int q = 0; q < nn; q++)
+        r[q] = b[q] - Ap[q] - beta * x[q];
+    memcpy(p, r, (size_t)nn * sizeof(double));
+    double rr = cblas_ddot(nn, r, 1, r, 1);
+    int k = 0;
+    for (; k < maxit && sqrt(rr) > tol; k++) {
+        apply_AtA(s, p, Ap);
+        cblas_daxpy(nn, beta, p, 1, Ap, 1);
+        double pAp = cblas_ddot(nn, p, 1, Ap, 1);
+        if (!(pAp > 0))
+            break;
+        double a = rr / pAp;
+        cblas_daxpy(nn, a, p, 1, x, 1);
+        cblas_daxpy(nn, -a, Ap, 1, r, 1);
+        double rn = cblas_ddot(nn, r, 1, r, 1);
+        double bt = rn / rr;
+        rr = rn;
+        for (int q = 0; q < nn; q++)
+            p[q] = r[q] + bt * p[q];
+    }
+    return k;
+}
+
+int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *info,
+                char **errmsg)
+{
+    int n = s->n, rc = -1;
+    size_t nn = (size_t)n * n, nr = s->nrow, nrb = nr ? nr : 1;
+    double t0 = now_seconds();
+    double lam = s->set.lambda;
+    const double relax = 1.6;
+    GnmdsInfo out;
+    memset(&out, 0, sizeof out);
+    if (s->set.threads > 0)
+        openblas_set_num_threads(s->set.threads);
+
+    /* Starting point: x = Z = K0, y = A(K0); duals from the previous solve. */
+    if (warm_K) {
+        for (size_t q = 0; q < nn; q++)
+            if (!isfinite(warm_K[q])) {
+                set_err(errmsg, fmt_err("gnmds: warm start has a non-finite entry"));
+                return -1;
+            }
+        memcpy(s->Z, warm_K, nn * sizeof(double));
+        if (project_C(s, s->Z) != 0)
+            goto numerr;
+        memcpy(s->x, s->Z, nn * sizeof(double));
+        apply_A(s, s->x, s->y);
+        if (!s->have_solution) {
+            memset(s->u, 0, nrb * sizeof(double));
+            memset(s->U, 0, nn * sizeof(double));
+        }
+    } else if (!s->have_solution) {
+        memset(s->x, 0, nn * sizeof(double));
+        memset(s->Z, 0, nn * sizeof(double));
+        memset(s->U, 0, nn * sizeof(double));
+        memset(s->y, 0, nrb * sizeof(double));
+        memset(s->u, 0, nrb * sizeof(double));
+        s->rho = 1.0;
+    }
+    /* else: the previous iterate, ρ included */
+
+    double pbest, dbest, p, d;
+    for (size_t r = 0; r < nr; r++)
+        s->al[r] = -s->rho * s->u[r];
+    project_box(s, s->al);
+    if (score(s, s->Z, s->al, &p, &d) != 0)
+        goto numerr;
+    memcpy(s->Kbest, s->Z, nn * sizeof(double));
+    pbest = p;
+    dbest = lam > 0 ? fmax(d, 0) : d; /* with λ > 0, α = 0 bounds by 0 */
+    int it = 0, cg_total = 0;
+    GnmdsStatus status = GNMDS_MAX_ITERATIONS;
+    if (nr == 0 || rel_gap(pbest, dbest) <= s->set.tol) {
+        status = GNMDS_SOLVED;
+        goto done;
+    }
+    double cg_tol = 1e-3 * fmax(1.0, sqrt((double)nn));
+    while (it < s->set.max_iterations) {
+        double rho = s->rho, beta = s->beta;
+        /* x-step: (A*A + βI) x = A*(y - u) + β(Z - U) - (λ/ρ) J */
+        for (size_t r = 0; r < nr; r++)
+            s->ax[r] = s->y[r] - s->u[r];
+        apply_At(s, s->ax, s->rhs);
+        for (size_t q = 0; q < nn; q++)
+            s->rhs[q] += beta * (s->Z[q] - s->U[q]) + lam / rho / n;
+        for (int i = 0; i < n; i++)
+            s->rhs[(size_t)i * n + i] -= lam / rho;
+        cg_total += cg_solve(s, s->rhs, s->x, cg_tol, 100);
+        /* y-step: prox of the hinge (Eq. 7's slack) at the relaxed point;
+         * the dual α = Π_box(ρ(1 - a)) comes out of it */
+        apply_A(s, s->x, s->ax);
+        double dy2 = 0, rp2 = 0;
+        for (size_t r = 0; r < nr; r++) {
+            double axr = relax * s->ax[r] + (1 - relax) * s->y[r];
+            s->ax[r] = axr + s->u[r];              /* a */
+            s->al[r] = rho * (1 - s->ax[r]);
+        }
+        project_box(s, s->al);
+        for (size_t r = 0; r < nr; r++) {
+            double ynew = s->ax[r] + s->al[r] / rho;
+            dy2 += (ynew - s->y[r]) * (ynew - s->y[r]);
+            s->y[r] = ynew;
+            s->u[r] = -s->al[r] / rho;
+        }
+        /* Z-step: exact projection onto {K ⪰ 0, K·1 = 0} */
+        double dZ2 = 0;
+        for (size_t q = 0; q < nn; q++) {
+            double xr = relax * s->x[q] + (1 - relax) * s->Z[q];
+            s->tmp[q] = xr;
+            s->Zold[q] = s->Z[q];
+            s->Z[q] = xr + s->U[q];
+        }
+        if (project_C(s, s->Z) != 0)
+            goto numerr;
+        for (size_t q = 0; q < nn; q++) {
+            s->U[q] += s->tmp[q] - s->Z[q];
+            dZ2 += (s->Z[q] - s->Zold[q]) * (s->Z[q] - s->Zold[q]);
+        }
+        it++;
+        if (it % s->set.check_every != 0 && it != s->set.max_iterations)
+            continue;
+
+        /* Check: certificate at (Z, α), residuals, ρ balancing. */
+        if (score(s, s->Z, s->al, &p, &d) != 0)
+            goto numerr;
+        if (!isfinite(p) || !isfinite(d))
+            goto numerr;
+        if (p < pbest) {
+            pbest = p;
+            memcpy(s->Kbest, s->Z, nn * sizeof(double));
+        }
+        if (lam > 0)
+            dbest = fmax(dbest, d);
+        else if (p <= pbest)
+            dbest = fmax(dbest, d); /* λ = 0: the bound is tied to this K's trace */
+        double g = rel_gap(pbest, dbest);
+        if (s->set.verbose >= 2 && (it / s->set.check_every) % 16 == 0)
+            fprintf(stderr, "gnmds: it %6d  P %.6e  D %.6e  gap %.2e  rho %.3g  cg %d\n", it,
+                    pbest, dbest, g, rho, cg_total);
+        if (g <= s->set.tol) {
+            status = GNMDS_SOLVED;
+            break;
+        }
+        if (s->set.max_seconds > 0 && now_seconds() - t0 > s->set.max_seconds) {
+            status = GNMDS_TIME_LIMIT;
+            break;
+        }
+        /* Residuals of the last step (Boyd et al. §3.3) set the CG accuracy.  ρ
+         * stays fixed: residual balancing slowed every instance we measured. */
+        apply_A(s, s->x, s->marg);
+        double rp = 0, xz = 0;
+        for (size_t r = 0; r < nr; r++)
+            rp += (s->marg[r] - s->y[r]) * (s->marg[r] - s->y[r]);
+        for (size_t q = 0; q < nn; q++)
+            xz += (s->x[q] - s->Z[q]) * (s->x[q] - s->Z[q]);
+        rp2 = sqrt(rp + beta * xz);
+        double rd = rho * (s->opnorm * sqrt(dy2) + beta * sqrt(dZ2));
+        cg_tol = fmax(1e-10, 0.1 * fmin(rp2, rd / s->rho));
+    }
+
+done:
+    /* Keep the iterate for the next solve; return the best primal. */
+    s->have_solution = 1;
+    out.status = status;
+    out.objective = pbest;
+    out.dual_bound = dbest;
+    out.gap = rel_gap(pbest, dbest);
+    out.trace = trace(s->Kbest, n);
+    out.slack = pbest - lam * out.trace;
+    out.training_error = training_error(s, s->Kbest);
+    out.iterations = it;
+    out.cg_iterations = cg_total;
+    if (eig_sym(s->eig, s->Kbest, s->evals, s->evecs) != 0)
+        goto numerr;
+    {
+        double top = s->evals[n - 1];
+        for (int q = 0; q < n; q++)
+            if (top > 0 && s->evals[q] > 1e-6 * top)
+                out.rank++;
+    }
+    if (K_out)
+        memcpy(K_out, s->Kbest, nn * sizeof(double));
+    out.seconds = now_seconds() - t0;
+    if (s->set.verbose >= 1)
+        fprintf(stderr, "gnmds: lambda %g  %s  P %.6e  gap %.2e  rank %d  train err %.4f  "
+                "%d it  %d cg  %.3f s\n", lam, gnmds_status_name(status), out.objective,
+                out.gap, out.rank, out.training_error, it, cg_total, out.seconds);
+    rc = 0;
+    goto cleanup;
+numerr:
+    out.status = GNMDS_NUMERICAL_ERROR;
+    out.seconds = now_seconds() - t0;
+    s->have_solution = 0;
+    set_err(errmsg, fmt_err("gnmds: numerical failure (eigensolver or non-finite iterate)"));
+cleanup:
+    if (info)
+        *info = out;
+    return rc;
+}
+
+double gnmds_objective(int n, const Triplet *t, size_t count, double lambda, const double *K)
+{
+    double h = 0;
+    for (size_t q = 0; q < count; q++) {
+        const Triplet *x = &t[q];
+        double dij = dist(K, n, x->i, x->j), m = dist(K, n, x->i, x->k) - dij;
+        if (x->kind == TRIPLET_ODD) {
+            double m2 = dist(K, n, x->j, x->k) - dij;
+            if (m2 < m)
+                m = m2;
+        }
+        if (m < 1)
+            h += x->w * (1 - m);
+    }
+    return lambda * trace(K, n) + h;
+}

@@ -4,4 +4,7 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+/* triad stimuli SRC_DIR DST_DIR ...: achromatic stimulus PNGs (cmd_stimuli.c). */
+int cmd_stimuli(int argc, char **argv);
+
 #endif

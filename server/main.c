@@ -13,6 +13,7 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
+    {"stimuli", cmd_stimuli, "SRC_DIR DST_DIR (--list FILE | NAME...): achromatic stimulus PNGs"},
     {NULL, NULL, NULL},
 };
 

@@ -4,6 +4,9 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+/* triad serve CONFIG: run the experiment server (cmd_serve.c). */
+int cmd_serve(int argc, char **argv);
+
 /* triad stimuli SRC_DIR DST_DIR ...: achromatic stimulus PNGs (cmd_stimuli.c). */
 int cmd_stimuli(int argc, char **argv);
 

@@ -13,7 +13,8 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
-    {"stimuli", cmd_stimuli, "SRC_DIR DST_DIR (--list FILE | NAME...): achromatic stimulus PNGs"},
+    {"serve", cmd_serve, "CONFIG.json   serve the experiment (HTTP API, participant page)"},
+    {"stimuli", cmd_stimuli, "SRC DST (--list FILE | NAME...)   achromatic stimulus PNGs (paper §4)"},
     {NULL, NULL, NULL},
 };
 

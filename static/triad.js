@@ -102,9 +102,13 @@
     $('progress-label').textContent = what + ' ' + Math.min(done + 1, total) + ' of ' + total;
   }
 
-  function fail(message, retry) {
+  /* The error screen. retry: what "Try again" does; null for a final answer
+   * (then title replaces "Something went wrong" and there is no button). */
+  function fail(message, retry, title) {
+    $('error-title').textContent = title || 'Something went wrong';
     $('error-text').textContent = message;
-    $('error-retry').onclick = () => { show('loading'); retry(); };
+    $('error-retry').hidden = !retry;
+    $('error-retry').onclick = retry ? () => { show('loading'); retry(); } : null;
     show('error');
   }
 
@@ -180,12 +184,15 @@
       await nextTrial();
     } catch (e) {
       if (e instanceof ApiError && e.status >= 400 && e.status < 500) {
-        const text = e.code === 'repeat_worker' || (e.status === 409 && !e.code)
-          ? 'Our records show that you have already taken part in this study, which can be done only once. Thank you for your interest!'
-          : e.code === 'experiment_finished' || e.status === 410
-            ? 'This study has collected all the answers it needs and takes no more participants. Thank you for your interest!'
-            : describe(e);
-        fail(text, startSession);
+        if (e.code === 'repeat_worker' || (e.status === 409 && !e.code)) {
+          fail('Our records show that you have already taken part in this study, which can be done only once. ' +
+            'Thank you for your interest!', null, 'Already taken part');
+        } else if (e.code === 'experiment_finished' || e.status === 410) {
+          fail('This study has collected all the answers it needs and takes no more participants. ' +
+            'Thank you for your interest!', null, 'The study is complete');
+        } else {
+          fail(describe(e), startSession);
+        }
       } else {
         fail(describe(e), startSession);
       }
@@ -235,6 +242,7 @@
     selected: [],    // chosen positions, oldest first
     enabled: false,  // the delay has passed
     busy: false,     // an answer is on its way
+    feedback: false, // a training answer's feedback is shown
     shownAt: 0,      // performance.now() when all three images had loaded
     timer: 0,
   };
@@ -254,12 +262,15 @@
     T.selected = [];
     T.enabled = false;
     T.busy = false;
+    T.feedback = false;
     const screen = $('screen-trial');
     screen.dataset.trialId = String(trial.id);
     screen.dataset.phase = trial.phase;
     screen.dataset.state = 'loading';
     $('trial-title').textContent = (trial.phase === 'training' ? 'Practice ' : 'Question ') + ((Number(trial.index) || 0) + 1);
-    $('feedback').hidden = true;
+    $('feedback-text').hidden = true;
+    $('feedback-next').hidden = true;
+    $('prompt').hidden = false;
     $('confirm').hidden = false;
     status('');
     setProgress(trial);
@@ -308,7 +319,7 @@
   }
 
   function renderChoices() {
-    const open = T.enabled && !T.busy && $('feedback').hidden;
+    const open = T.enabled && !T.busy && !T.feedback;
     buttons.forEach((b, i) => {
       const on = T.selected.includes(i);
       b.disabled = !open;
@@ -323,7 +334,7 @@
   }
 
   function toggle(pos) {
-    if (!T.enabled || T.busy || !$('feedback').hidden) return;
+    if (!T.enabled || T.busy || T.feedback) return;
     const at = T.selected.indexOf(pos);
     if (at >= 0) T.selected.splice(at, 1);
     else {
@@ -377,13 +388,11 @@
     nextTrial();
   }
 
+  /* Training feedback (§4's practice): the verdict where the prompt was, the
+   * right pair in green, Continue where Confirm was, so nothing moves. */
   function showFeedback(reply, pair) {
-    const fb = $('feedback');
-    fb.hidden = false;
-    fb.classList.toggle('is-correct', reply.correct);
-    fb.classList.toggle('is-wrong', !reply.correct);
+    T.feedback = true;
     $('screen-trial').dataset.state = 'feedback';
-    $('confirm').hidden = true;
     renderChoices();
     const right = Array.isArray(reply.correct_pair) ? reply.correct_pair : null;
     buttons.forEach((b, i) => {
@@ -391,13 +400,22 @@
       if (reply.correct ? pair.includes(i) : right && right.includes(i)) b.classList.add('correct');
       else if (!reply.correct && pair.includes(i)) b.classList.add('wrong');
     });
-    $('feedback-text').textContent = reply.correct
+    const text = $('feedback-text');
+    text.classList.toggle('is-correct', reply.correct);
+    text.classList.toggle('is-wrong', !reply.correct);
+    text.textContent = reply.correct
       ? 'Correct! Those two are the most alike.'
-      : right
-        ? 'Not quite: the two most alike are the ones marked in green.'
-        : 'Not quite: look again at which two pictures are most alike.';
+      : right ? 'Not quite: the two in green are the most alike.' : 'Not quite: look again at which two are most alike.';
+    $('prompt').hidden = true;
+    text.hidden = false;
+    $('confirm').hidden = true;
+    $('feedback-next').hidden = false;
     $('feedback-next').focus({ preventScroll: true });
-    $('feedback-next').onclick = () => { fb.hidden = true; nextTrial(); };
+    $('feedback-next').onclick = () => {
+      if (!T.feedback) return; // a second click while the next trial loads
+      T.feedback = false;
+      nextTrial();
+    };
   }
 
   buttons.forEach((b, i) => b.addEventListener('click', () => toggle(i)));
@@ -405,7 +423,7 @@
 
   document.addEventListener('keydown', (ev) => {
     if (document.body.dataset.screen !== 'trial' || ev.altKey || ev.ctrlKey || ev.metaKey) return;
-    if (!$('feedback').hidden) {
+    if (T.feedback) {
       if (ev.key === 'Enter') { ev.preventDefault(); $('feedback-next').click(); }
       return;
     }
@@ -438,7 +456,7 @@
     $('screen-done').dataset.outcome = outcome;
     if (who.platform === 'mturk') {
       const form = $('mturk-form');
-      const base = who.turk_submit_to || 'https://www.mturk.com';
+      const base = who.turk_submit_to || safeHttpUrl(data.turk_submit_to || '') || 'https://www.mturk.com';
       form.action = base + '/mturk/externalSubmit';
       $('mturk-assignment').value = who.assignment_id;
       $('mturk-outcome').value = outcome;

@@ -194,7 +194,14 @@ async function checkDelay(page, trials, id) {
 /* Answers trials until the session is over. mode 'click' or 'keys'. wrongTraining:
  * how many training trials to answer wrongly. onTrial(n, trial) runs before each
  * answer (n counts from 0) and may return 'reloaded'. Returns the trials answered. */
-async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix }) {
+async function fitsScreen(page) {
+  const m = await page.evaluate(() => ({ doc: document.documentElement.scrollHeight, view: innerHeight,
+    buttons: Array.from(document.querySelectorAll('#screen-trial .btn:not([hidden])'), (b) => b.getBoundingClientRect().bottom) }));
+  assert.ok(m.doc <= m.view + 1 && m.buttons.every((y) => y <= m.view),
+    `pictures and buttons on one screen, no scrolling: ${JSON.stringify(m)}`);
+}
+
+async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix, fit = false }) {
   const answered = [];
   let wrong = 0;
   for (let n = 0; n < 50; n++) {
@@ -232,6 +239,7 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
     assert.deepEqual(pressed, [0, 1, 2].map((i) => String(pick.includes(i))), 'selection shown with aria-pressed');
     assert.equal(await page.isEnabled('#confirm'), true, 'confirm enabled with two selected');
     if (shotPrefix && answered.length === 0) await shot(page, shotPrefix + '-trial-selected');
+    if (fit) await fitsScreen(page);
     if (mode === 'keys') await page.keyboard.press('Enter');
     else await page.click('#confirm');
     answered.push({ ...t, pick });
@@ -241,6 +249,7 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
     }, t.id, { timeout: 10000 });
     if ((await screenOf(page)) === 'trial' && (await page.getAttribute('#screen-trial', 'data-state')) === 'feedback') {
       const text = await page.textContent('#feedback-text');
+      if (fit) await fitsScreen(page);
       if (bad) assert.match(text, /not quite/i);
       else assert.match(text, /correct/i);
       if (shotPrefix && (bad || answered.length === 1)) await shot(page, `${shotPrefix}-feedback-${bad ? 'wrong' : 'correct'}`);
@@ -348,6 +357,7 @@ test('MTurk worker: consent, delay, clicks, reload resumes, submit form', { skip
   await second.page.click('#start');
   await waitScreen(second.page, 'error');
   assert.match(await second.page.textContent('#error-text'), /already taken part/);
+  assert.equal(await second.page.isVisible('#error-retry'), false, 'no "Try again" for a final refusal');
   await shot(second.page, 'desktop-repeat-worker');
   await second.context.close();
 });
@@ -370,9 +380,7 @@ test('Prolific participant on a phone, keys only: completion code', { skip, time
   const boxes = await page.$$eval('#choices .choice', (bs) => bs.map((b) => b.getBoundingClientRect().toJSON()));
   assert.ok(boxes[0].bottom <= boxes[1].top && boxes[1].bottom <= boxes[2].top, 'stacked vertically');
   assert.ok(boxes.every((b) => b.left >= 0 && b.right <= PHONE.width && b.width >= 100), 'inside the screen, not tiny');
-  const fits = await page.evaluate(() => ({ doc: document.documentElement.scrollHeight, view: innerHeight,
-    confirm: document.getElementById('confirm').getBoundingClientRect().bottom }));
-  assert.ok(fits.doc <= fits.view + 1 && fits.confirm <= fits.view, `three pictures and Confirm without scrolling: ${JSON.stringify(fits)}`);
+  await fitsScreen(page);
 
   // Keys: 1 then 2 then 3 keeps the last two; pressing again deselects.
   await page.keyboard.press('1');
@@ -383,7 +391,7 @@ test('Prolific participant on a phone, keys only: completion code', { skip, time
   assert.equal(await page.isEnabled('#confirm'), false, 'one selected: cannot confirm');
   await page.keyboard.press('Escape');
 
-  const answered = await play(page, trials, { mode: 'keys', shotPrefix: 'phone' });
+  const answered = await play(page, trials, { mode: 'keys', shotPrefix: 'phone', fit: true });
   assert.equal(answered.length, TRAINING + TESTS + VALIDATION);
   await waitScreen(page, 'done');
   assert.equal(await page.getAttribute('#screen-done', 'data-outcome'), 'accepted');

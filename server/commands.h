@@ -11,4 +11,7 @@ int cmd_fit(int argc, char **argv);
 int cmd_cv(int argc, char **argv);
 int cmd_eval(int argc, char **argv);
 
+/* triad stimuli SRC_DIR DST_DIR ...: achromatic stimulus PNGs (cmd_stimuli.c). */
+int cmd_stimuli(int argc, char **argv);
+
 #endif

@@ -17,6 +17,7 @@ static const Command commands[] = {
     {"fit", cmd_fit, "fit a perceptual embedding (GNMDS, Eq. 7-9) to responses"},
     {"cv", cmd_cv, "choose lambda by cross-validation (Fig. 3), then fit"},
     {"eval", cmd_eval, "majority agreement of an embedding with held-out responses"},
+    {"stimuli", cmd_stimuli, "SRC DST (--list FILE | NAME...)   achromatic stimulus PNGs (paper §4)"},
     {NULL, NULL, NULL},
 };
 

@@ -110,6 +110,9 @@ test('an abandoned assignment gives its triplets back after assignment_timeout_s
     const me = await api(srv.url, 'GET', `/api/v1/sessions/${session}/trial`);
     assert.equal(me.json.state, 'done');
     assert.equal(me.json.outcome, 'abandoned');
+    const late = await api(srv.url, 'POST', `/api/v1/sessions/${session}/answer`, { trial_id: t.id, pair: [0, 1], rt_ms: 1 });
+    assert.equal(late.status, 409);
+    assert.equal(late.json.error.code, 'session_done');
     // A new participant can take the released triplet (the batch has only 4).
     const r = await playSession(srv.url, 'TAKER');
     assert.equal(r.outcome, 'accepted');

@@ -142,16 +142,20 @@ int triplets_draw(uint64_t seed, int N, int n, const int (*asked)[3], int n_aske
         goto cleanup;
     int64_t got = 0;
     if (unseen >= 4 * (int64_t)n && total > 4000000) {
-        /* Huge space, plenty unseen: rejection sampling (expected < 4/3 draws each). */
+        /* Huge space, plenty unseen: rejection sampling (expected < 4/3 draws
+         * each); duplicates among the draws are removed by sorting, then redrawn. */
         while (got < n) {
-            int64_t r = (int64_t)rng_below(&rng, (uint64_t)total);
-            if (in_sorted(seen, n_seen, r))
-                continue;
-            int dup = 0;
-            for (int64_t i = 0; i < got && !dup; i++)
-                dup = pick[i] == r;
-            if (!dup)
-                pick[got++] = r;
+            while (got < n) {
+                int64_t r = (int64_t)rng_below(&rng, (uint64_t)total);
+                if (!in_sorted(seen, n_seen, r))
+                    pick[got++] = r;
+            }
+            qsort(pick, (size_t)got, sizeof *pick, cmp_i64);
+            int64_t w = 0;
+            for (int64_t i = 0; i < got; i++)
+                if (!w || pick[w - 1] != pick[i])
+                    pick[w++] = pick[i];
+            got = w;
         }
     } else {
         /* Enumerate the unseen ranks, then sample; top up from the seen ones. */

@@ -195,6 +195,17 @@ static void draws_are_distinct_unseen_and_uniform(void **state)
     for (int i = 0; i < 8; i++)
         fresh += triplet_rank(N, out[i][0], out[i][1], out[i][2]) >= 30;
     assert_int_equal(fresh, 5);
+    /* A large N (C(400,3) > 4e6) takes the rejection-sampling path. */
+    static int big[2000][3];
+    int askb[2][3] = {{0, 1, 2}, {5, 6, 7}};
+    assert_int_equal(triplets_draw(8, 400, 2000, (const int(*)[3])askb, 2, big), 2000);
+    for (int i = 0; i < 2000; i++) {
+        assert_true(0 <= big[i][0] && big[i][0] < big[i][1] && big[i][1] < big[i][2] && big[i][2] < 400);
+        int64_t r = triplet_rank(400, big[i][0], big[i][1], big[i][2]);
+        assert_true(r != triplet_rank(400, 0, 1, 2) && r != triplet_rank(400, 5, 6, 7));
+        if (i)
+            assert_true(triplet_rank(400, big[i - 1][0], big[i - 1][1], big[i - 1][2]) < r);
+    }
     /* Never more than C(N,3). */
     assert_int_equal(triplets_draw(5, N, 40, NULL, 0, out), 35);
 }

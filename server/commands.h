@@ -4,4 +4,7 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+int cmd_mturk(int argc, char **argv);   /* cmd_mturk.c: triad mturk question */
+int cmd_restore(int argc, char **argv); /* cmd_restore.c: triad restore BACKUP DB */
+
 #endif

@@ -13,6 +13,8 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
+    {"mturk", cmd_mturk, "question --url URL [--frame-height H]: ExternalQuestion XML"},
+    {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]: restore a backup (server stopped)"},
     {NULL, NULL, NULL},
 };
 

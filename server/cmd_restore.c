@@ -1,0 +1,50 @@
+/* cmd_restore.c: `triad restore BACKUP.db DATABASE.db [--force]`.
+ * Puts a backup (from GET /api/v1/admin/export/backup.db) back in place with
+ * the sqlite3_backup API after checking its integrity and schema version.
+ * The server must be stopped: a database a running server holds is refused. */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "backup.h"
+#include "commands.h"
+
+/* Highest schema version this build can serve; backups from a newer triad are
+ * refused. 0 = no upper bound (until the store module exports its version). */
+#ifndef TRIAD_RESTORE_MAX_SCHEMA
+#define TRIAD_RESTORE_MAX_SCHEMA 0
+#endif
+
+int cmd_restore(int argc, char **argv)
+{
+    const char *paths[2] = {NULL, NULL};
+    int npaths = 0, force = 0, version = 0;
+    char *err = NULL;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--force"))
+            force = 1;
+        else if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) {
+            printf("usage: triad restore BACKUP.db DATABASE.db [--force]\n"
+                   "  Checks BACKUP.db (integrity, schema version) and copies it to DATABASE.db.\n"
+                   "  Stop the server first; --force overwrites an existing DATABASE.db.\n");
+            return 0;
+        } else if (argv[i][0] == '-' || npaths == 2) {
+            fprintf(stderr, "triad restore: unexpected argument '%s'\n", argv[i]);
+            fprintf(stderr, "usage: triad restore BACKUP.db DATABASE.db [--force]\n");
+            return 2;
+        } else
+            paths[npaths++] = argv[i];
+    }
+    if (npaths != 2) {
+        fprintf(stderr, "usage: triad restore BACKUP.db DATABASE.db [--force]\n");
+        return 2;
+    }
+    if (backup_check(paths[0], TRIAD_RESTORE_MAX_SCHEMA, &version, &err) < 0 ||
+        backup_restore(paths[0], paths[1], TRIAD_RESTORE_MAX_SCHEMA, force, &err) < 0) {
+        fprintf(stderr, "triad restore: %s\n", err);
+        free(err);
+        return 1;
+    }
+    printf("restored %s (schema version %d) to %s\n", paths[0], version, paths[1]);
+    return 0;
+}

@@ -118,8 +118,10 @@
         state: pick(b, ['state', 'status']) || '',
         selector: pick(b, ['selector']) || '',
         triplets: pick(b, ['triplets', 'size', 'triplet_count', 'n_triplets']),
-        accepted: pick(b, ['responses.accepted', 'accepted_responses', 'accepted']),
-        needed: pick(b, ['responses.needed', 'needed_responses', 'needed']),
+        // responses_counted: accepted responses that count toward completion
+        // (at most responses_per_triplet per triplet).
+        accepted: pick(b, ['responses_counted', 'responses.counted', 'responses.accepted', 'responses_accepted']),
+        needed: pick(b, ['responses_needed', 'responses.needed']),
         meanIg: pick(b, ['mean_ig', 'mean_info_gain', 'metrics.mean_ig']),
         trainErr: pick(b, ['training_error', 'train_error', 'metrics.training_error']),
         cvErr: pick(b, ['cv_error', 'metrics.cv_error']),
@@ -203,40 +205,41 @@
       $('state-badge').textContent = 'no status';
       return;
     }
-    var name = pick(s, ['experiment', 'name']);
+    var name = pick(s, ['experiment.name', 'name']);
     $('exp-name').textContent = name ? '· ' + name : '';
     document.title = 'triad · ' + (name || 'dashboard');
-    var st = pick(s, ['state']) || '?';
+    var st = pick(s, ['experiment.state', 'state']) || '?';
     var badge = $('state-badge');
     badge.textContent = String(st).replace(/_/g, ' ');
     badge.className = 'badge state-' + String(st).replace(/[^a-z_]/gi, '');
 
-    var bi = pick(s, ['batch.index', 'batch.current', 'current_batch']);
-    var bm = pick(s, ['batch.max', 'max_iterations', 'batch.of']);
+    var bi = pick(s, ['batch.current', 'batch.index']);
+    var bm = pick(s, ['batch.max_iterations', 'batch.max']);
     $('stat-batch').textContent = (bi != null ? bi : '–') + (bm != null ? ' of ' + bm : '');
     $('stat-batch-sub').textContent = pick(s, ['batch.state']) ? 'current batch ' + pick(s, ['batch.state']) : '';
 
-    var got = pick(s, ['responses.collected', 'responses.accepted']);
-    var need = pick(s, ['responses.needed']);
+    var got = pick(s, ['progress.responses_collected', 'responses_accepted']);
+    var need = pick(s, ['progress.responses_needed']);
     $('stat-responses').textContent = fmtInt(got) + (num(need) ? ' / ' + fmtInt(need) : '');
     var frac = num(got) && num(need) && need > 0 ? Math.min(1, got / need) : 0;
     $('stat-responses-bar').style.width = (100 * frac).toFixed(1) + '%';
-    var bgot = pick(s, ['responses.batch_collected']), bneed = pick(s, ['responses.batch_needed']);
-    $('stat-responses-sub').textContent = num(bgot) && num(bneed)
-      ? 'this batch ' + fmtInt(bgot) + ' / ' + fmtInt(bneed) : 'accepted responses';
+    var bgot = pick(s, ['batch.responses_counted']), bneed = pick(s, ['batch.responses_needed']);
+    $('stat-responses-sub').textContent = (num(bgot) && num(bneed)
+      ? 'this batch ' + fmtInt(bgot) + ' / ' + fmtInt(bneed) + '; ' : '') +
+      'total at ' + (bm != null ? bm : 'max') + ' batches';
 
-    var p = pick(s, ['participants']) || {};
+    var p = inProgress(pick(s, ['participants']) || {});
     $('stat-participants').textContent = fmtInt(pick(p, ['started', 'total']));
     $('stat-participants-sub').textContent = fmtInt(p.accepted) + ' accepted · ' +
       fmtInt(pick(p, ['in_progress', 'active'])) + ' in progress';
 
-    var eta = pick(s, ['eta_s', 'eta.seconds']);
-    var rate = pick(s, ['rate.responses_per_hour', 'responses_per_hour']);
+    var eta = pick(s, ['progress.eta_s']);
+    var rate = pick(s, ['progress.responses_per_hour']);
     $('stat-eta').textContent = num(eta) ? fmtDuration(eta) : (st === 'converged' || st === 'finished' ? 'done' : '–');
     $('stat-eta-sub').textContent = num(rate) ? fmtInt(rate) + ' accepted responses / h recently'
       : 'no recent responses to estimate from';
 
-    var thr = pick(s, ['min_mean_info_gain', 'sampling.min_mean_info_gain']);
+    var thr = pick(s, ['sampling.min_mean_info_gain', 'min_mean_info_gain']);
     if (num(thr)) $('ig-threshold').textContent = fmtExp(thr) + ' bits';
     var stim = pick(s, ['stimuli']);
     if (Array.isArray(stim))
@@ -495,8 +498,15 @@
 
   /* ----- funnel and participants ----- */
 
+  /* Sessions still running: in training or in the experiment phase. */
+  function inProgress(p) {
+    if (p && p.in_progress == null && (num(p.training) || num(p.experiment)))
+      p.in_progress = (p.training || 0) + (p.experiment || 0);
+    return p;
+  }
+
   function renderFunnel(s) {
-    var p = s && s.participants;
+    var p = s && inProgress(s.participants);
     var box = $('funnel');
     box.textContent = '';
     var started = p ? pick(p, ['started', 'total']) : null;
@@ -543,14 +553,14 @@
     }).slice(0, 50);
     list.forEach(function (p) {
       var tr = el('tr');
-      tr.appendChild(el('td', { title: p.session || '' }, p.worker_id || '–'));
+      tr.appendChild(el('td', { title: 'session ' + (p.session != null ? p.session : '') }, p.worker_id || '–'));
       var st = pick(p, ['outcome', 'state']) || '?';
       var cell = el('td');
       cell.appendChild(el('span', { 'class': 'pill state-' + st }, String(st).replace(/_/g, ' ')));
       tr.appendChild(cell);
       tr.appendChild(el('td', { 'class': 'num' }, fmtInt(pick(p, ['training_errors', 'training.errors']))));
       tr.appendChild(el('td', { 'class': 'num' }, fmtPct(pick(p, ['validation_consistency', 'validation.consistency']))));
-      var done = pick(p, ['trials_answered', 'test_answered', 'answered']), tot = pick(p, ['trials_total', 'total']);
+      var done = pick(p, ['answered']), tot = pick(p, ['trials']);
       tr.appendChild(el('td', { 'class': 'num' }, fmtInt(done) + (num(tot) ? ' / ' + fmtInt(tot) : '')));
       tr.appendChild(el('td', null, fmtTime(pick(p, ['started_at', 'created_at']))));
       tr.appendChild(el('td', { 'class': 'num' }, fmtDuration(pick(p, ['duration_s']))));
@@ -577,7 +587,8 @@
       banner.hidden = !errs.length;
       banner.textContent = errs.length ? 'Some data could not be loaded — ' + errs.join('; ') : '';
       var v = function (i) { return res[i].ok ? res[i].v : null; };
-      var status = v(0), batches = batchList(v(1)), conv = v(2);
+      // /batches comes with adaptive selection; until then status lists them.
+      var status = v(0), batches = batchList(v(1) || (status && status.batches)), conv = v(2);
       state.embedding = v(3);
       renderStatus(status);
       renderBatches(batches);

@@ -342,6 +342,29 @@
     }
   }
 
+  /* The collection curve: accepted test responses so far, at each accepted
+   * participant's finish (convergence.timeline = [[t_s, n], ...]). */
+  function renderTimeline(conv) {
+    var box = $('chart-time');
+    var tl = conv && Array.isArray(conv.timeline) ? conv.timeline : [];
+    if (!tl.length) {
+      dropChart('time', box);
+      empty('chart-time-empty', conv ? 'No participant has been accepted yet.' : 'This server does not report the collection timeline.');
+      return;
+    }
+    empty('chart-time-empty', '');
+    var xs = tl.map(function (p) { return p[0]; }), ys = tl.map(function (p) { return p[1]; });
+    if (xs.length === 1) { xs = [xs[0] - 60, xs[0]]; ys = [0, ys[0]]; } // one point: show the step from zero
+    var ax = axes('time (local)', 'responses', function (u, vals) { return vals.map(fmtInt); });
+    ax[1].incrs = [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000, 50000];
+    plot('time', box, {
+      scales: { x: { time: true }, y: { range: function (u, lo, hi) { return [0, Math.max(10, hi * 1.1)]; } } },
+      axes: ax,
+      series: [{ label: 'time' }, { label: 'accepted responses', stroke: '#16a34a', width: 2,
+        fill: 'rgba(22,163,74,0.10)', points: { show: xs.length < 60, size: 5 }, value: function (u, v) { return fmtInt(v); } }],
+    }, [xs, ys], JSON.stringify([xs, ys]));
+  }
+
   function renderLambda(curve) {
     var box = $('chart-lambda');
     if (!curve) {
@@ -593,6 +616,7 @@
       renderStatus(status);
       renderBatches(batches);
       renderConvergence(convergenceSeries(conv, batches));
+      renderTimeline(conv);
       renderLambda(lambdaCurve(conv, state.embedding));
       drawScatter();
       renderFunnel(status);

@@ -4,6 +4,9 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+/* triad serve CONFIG: run the experiment server (cmd_serve.c). */
+int cmd_serve(int argc, char **argv);
+
 int cmd_mturk(int argc, char **argv);   /* cmd_mturk.c: triad mturk question */
 int cmd_restore(int argc, char **argv); /* cmd_restore.c: triad restore BACKUP DB */
 

@@ -13,8 +13,9 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
-    {"mturk", cmd_mturk, "question --url URL [--frame-height H]: ExternalQuestion XML"},
-    {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]: restore a backup (server stopped)"},
+    {"serve", cmd_serve, "CONFIG.json   serve the experiment (HTTP API, participant page)"},
+    {"mturk", cmd_mturk, "question --url URL [--frame-height H]   ExternalQuestion XML for a HIT"},
+    {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]   restore a backup (server stopped)"},
     {NULL, NULL, NULL},
 };
 

@@ -9,11 +9,17 @@
 #include "backup.h"
 #include "commands.h"
 
-/* Highest schema version this build can serve; backups from a newer triad are
- * refused. 0 = no upper bound (until the store module exports its version). */
-#ifndef TRIAD_RESTORE_MAX_SCHEMA
-#define TRIAD_RESTORE_MAX_SCHEMA 0
-#endif
+#include "migrations.h"
+
+/* The newest schema version this build knows (its last migration): a backup
+ * from a newer triad is refused, an older one is migrated by `triad serve`. */
+static int newest_schema(void)
+{
+    int v = 0;
+    for (const Migration *m = migrations; m->name; m++)
+        v = m->version;
+    return v;
+}
 
 int cmd_restore(int argc, char **argv)
 {
@@ -39,8 +45,8 @@ int cmd_restore(int argc, char **argv)
         fprintf(stderr, "usage: triad restore BACKUP.db DATABASE.db [--force]\n");
         return 2;
     }
-    if (backup_check(paths[0], TRIAD_RESTORE_MAX_SCHEMA, &version, &err) < 0 ||
-        backup_restore(paths[0], paths[1], TRIAD_RESTORE_MAX_SCHEMA, force, &err) < 0) {
+    if (backup_check(paths[0], newest_schema(), &version, &err) < 0 ||
+        backup_restore(paths[0], paths[1], newest_schema(), force, &err) < 0) {
         fprintf(stderr, "triad restore: %s\n", err);
         free(err);
         return 1;

@@ -80,5 +80,15 @@ enum MHD_Result handle_admin_status(Request *r);
 enum MHD_Result handle_admin_participants(Request *r);
 enum MHD_Result handle_admin_export_responses(Request *r);
 enum MHD_Result handle_static(Request *r);
+/* Monitoring and exports (issue 5): handlers_monitor.c, handlers_export.c.
+ * status and participants extend handle_admin_status/_participants. */
+enum MHD_Result handle_monitor_status(Request *r);
+enum MHD_Result handle_monitor_participants(Request *r);
+enum MHD_Result handle_monitor_convergence(Request *r);
+enum MHD_Result handle_export_responses_json(Request *r);
+enum MHD_Result handle_export_participants(Request *r);
+enum MHD_Result handle_export_assignments(Request *r);
+enum MHD_Result handle_export_embedding(Request *r);
+enum MHD_Result handle_export_backup(Request *r);
 
 #endif

@@ -1,0 +1,49 @@
+/* handlers_monitor.c: the admin monitoring endpoints (Bearer token checked
+ * by the router): status with progress and ETA, convergence, participants
+ * with reasons. Shapes: README "## Monitoring and exports". */
+#include <stdlib.h>
+
+#include "http.h"
+#include "monitor.h"
+#include "util.h"
+
+static enum MHD_Result internal(Request *r, char *err)
+{
+    enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
+    free(err);
+    return ret;
+}
+
+enum MHD_Result handle_monitor_status(Request *r)
+{
+    json_t *out = NULL;
+    char *err = NULL;
+    int64_t now = now_ms();
+    if (monitor_status_json(r->app->store, now, &out, &err) < 0)
+        return internal(r, err);
+    char started[32], at[32];
+    format_iso_ms(r->app->started_at, started);
+    format_iso_ms(now, at);
+    json_object_set_new(out, "server",
+                        json_pack("{s:s, s:s, s:I}", "time", at, "started_at", started, "uptime_s",
+                                  (json_int_t)((now - r->app->started_at) / 1000)));
+    return http_reply_json(r, MHD_HTTP_OK, out);
+}
+
+enum MHD_Result handle_monitor_convergence(Request *r)
+{
+    json_t *out = NULL;
+    char *err = NULL;
+    if (monitor_convergence_json(r->app->store, &out, &err) < 0)
+        return internal(r, err);
+    return http_reply_json(r, MHD_HTTP_OK, out);
+}
+
+enum MHD_Result handle_monitor_participants(Request *r)
+{
+    json_t *out = NULL;
+    char *err = NULL;
+    if (monitor_participants_json(r->app->store, now_ms(), &out, &err) < 0)
+        return internal(r, err);
+    return http_reply_json(r, MHD_HTTP_OK, out);
+}

@@ -1,0 +1,282 @@
+/* monitor.c: status with progress and ETA, the convergence series, and
+ * participants with reasons, layered on the store's admin views. */
+#include "monitor.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "store_internal.h"
+
+int64_t monitor_parse_iso_ms(const char *s)
+{
+    int y, mo, d, h, mi, sec, ms = 0, n = 0;
+    if (!s || sscanf(s, "%4d-%2d-%2dT%2d:%2d:%2d%n", &y, &mo, &d, &h, &mi, &sec, &n) != 6)
+        return -1;
+    const char *p = s + n;
+    if (*p == '.') {
+        int digits = 0;
+        for (p++; *p >= '0' && *p <= '9'; p++, digits++)
+            if (digits < 3)
+                ms = 10 * ms + (*p - '0');
+        for (; digits < 3; digits++)
+            ms *= 10;
+    }
+    if (strcmp(p, "Z") || mo < 1 || mo > 12 || d < 1 || d > 31 || h > 23 || mi > 59 || sec > 60)
+        return -1;
+    /* Days from the civil date (H. Hinnant's algorithm), no timegm needed. */
+    y -= mo <= 2;
+    int era = (y >= 0 ? y : y - 399) / 400;
+    int yoe = y - era * 400;
+    int doy = (153 * (mo + (mo > 2 ? -3 : 9)) + 2) / 5 + d - 1;
+    int doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    int64_t days = (int64_t)era * 146097 + doe - 719468;
+    return ((days * 24 + h) * 60 + mi) * 60000 + (int64_t)sec * 1000 + ms;
+}
+
+char *monitor_reason(const char *outcome, int training_errors, int training_max_errors,
+                     double consistency, double min_consistency, int timeout_s)
+{
+    if (!outcome)
+        return xstrdup("");
+    if (!strcmp(outcome, "rejected_training"))
+        return xasprintf("%d training errors, more than the %d allowed", training_errors,
+                         training_max_errors);
+    if (!strcmp(outcome, "rejected_validation"))
+        return isfinite(consistency)
+                   ? xasprintf("validation consistency %.2f below the minimum %.2f", consistency,
+                               min_consistency)
+                   : xasprintf("validation consistency below the minimum %.2f", min_consistency);
+    if (!strcmp(outcome, "abandoned"))
+        return xasprintf("no answer for %d s (assignment_timeout_s); its triplets went back",
+                         timeout_s);
+    return xstrdup("");
+}
+
+/* Accepted test responses of sessions accepted since `since` (ms). */
+static int recent_accepted(Store *s, int64_t since, int64_t *n, char **errmsg)
+{
+    sqlite3_stmt *q = NULL;
+    int rc = -1;
+    pthread_mutex_lock(&s->mu);
+    if (sqlite3_prepare_v2(s->db,
+                           "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+                           " WHERE t.kind = 'test' AND s.outcome = 'accepted'"
+                           " AND s.finished_at >= ?1",
+                           -1, &q, NULL) != SQLITE_OK) {
+        db_err(s, "status rate", errmsg);
+        goto cleanup;
+    }
+    sqlite3_bind_int64(q, 1, since);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        db_err(s, "status rate", errmsg);
+        goto cleanup;
+    }
+    *n = sqlite3_column_int64(q, 0);
+    rc = 0;
+cleanup:
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&s->mu);
+    return rc;
+}
+
+static json_int_t int_at(json_t *o, const char *key)
+{
+    return json_integer_value(json_object_get(o, key));
+}
+
+int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
+{
+    const Config *cfg = s->cfg;
+    json_t *st = NULL;
+    int64_t recent = 0;
+    *out = NULL;
+    if (store_status_json(s, now, &st, errmsg) < 0)
+        return -1;
+    if (recent_accepted(s, now - (int64_t)MONITOR_RATE_WINDOW_S * 1000, &recent, errmsg) < 0) {
+        json_decref(st);
+        return -1;
+    }
+    /* Collected = accepted responses that count toward batch completion (at
+     * most responses_per_triplet per triplet); needed = all max_iterations
+     * batches, an upper bound since the run may converge sooner. */
+    const SamplingConfig *sc = &cfg->sampling;
+    json_int_t collected = 0;
+    json_t *b;
+    size_t i;
+    json_array_foreach(json_object_get(st, "batches"), i, b)
+        collected += int_at(b, "responses_counted");
+    json_int_t needed = (json_int_t)sc->max_iterations * sc->batch_size * sc->responses_per_triplet;
+    json_t *cur = json_object_get(st, "batch");
+    json_int_t bgot = json_is_object(cur) ? int_at(cur, "responses_counted") : 0;
+    json_int_t bneed = json_is_object(cur) ? int_at(cur, "responses_needed") : 0;
+    double rate = (double)recent * 3600.0 / MONITOR_RATE_WINDOW_S; /* per hour */
+    const char *state = json_string_value(json_object_get(json_object_get(st, "experiment"), "state"));
+    int done = state && strcmp(state, "running");
+    json_t *progress = json_pack(
+        "{s:I, s:I, s:o, s:i, s:o, s:o}", "responses_collected", collected, "responses_needed",
+        needed, "responses_per_hour", recent > 0 ? json_real(rate) : json_null(), "window_s",
+        MONITOR_RATE_WINDOW_S, "eta_s",
+        done ? json_integer(0)
+        : recent > 0 ? json_integer((json_int_t)ceil((double)(needed > collected ? needed - collected : 0) / rate * 3600.0))
+                     : json_null(),
+        "batch_eta_s",
+        done || !json_is_object(cur) ? json_null()
+        : recent > 0 ? json_integer((json_int_t)ceil((double)(bneed > bgot ? bneed - bgot : 0) / rate * 3600.0))
+                     : json_null());
+    json_t *people = json_object_get(st, "participants");
+    json_object_set_new(people, "in_progress",
+                        json_integer(int_at(people, "training") + int_at(people, "experiment")));
+    json_t *sampling = json_pack("{s:i, s:i, s:i, s:f, s:s}", "batch_size", sc->batch_size,
+                                 "responses_per_triplet", sc->responses_per_triplet,
+                                 "max_iterations", sc->max_iterations, "min_mean_info_gain",
+                                 sc->min_mean_info_gain, "selector", sc->selector);
+    json_t *stimuli = json_array();
+    for (int k = 0; stimuli && k < cfg->n_stimuli; k++) {
+        char *url = xasprintf("/%s", cfg->stimuli[k].image);
+        json_array_append_new(stimuli, json_pack("{s:s, s:s}", "id", cfg->stimuli[k].id,
+                                                 "image", url ? url : ""));
+        free(url);
+    }
+    if (!progress || !sampling || !stimuli) {
+        json_decref(progress);
+        json_decref(sampling);
+        json_decref(stimuli);
+        json_decref(st);
+        set_err(errmsg, "status: out of memory");
+        return -1;
+    }
+    json_object_set_new(st, "progress", progress);
+    json_object_set_new(st, "sampling", sampling);
+    json_object_set_new(st, "stimuli", stimuli);
+    *out = st;
+    return 0;
+}
+
+/* The first of `keys` that metrics holds as a number, or JSON null. */
+static json_t *metric(json_t *metrics, const char *const *keys)
+{
+    for (; *keys; keys++) {
+        json_t *v = json_object_get(metrics, *keys);
+        if (json_is_number(v))
+            return json_real(json_number_value(v));
+    }
+    return json_null();
+}
+
+/* [[t, n]]: after each accepted session (t = its finish, seconds since the
+ * epoch), the accepted test responses so far: the collection curve. */
+static int accepted_timeline(Store *s, json_t **out, char **errmsg)
+{
+    sqlite3_stmt *q = NULL;
+    json_t *list = json_array();
+    json_int_t cum = 0;
+    int rc = -1, step;
+    pthread_mutex_lock(&s->mu);
+    if (!list || sqlite3_prepare_v2(s->db,
+                                    "SELECT s.finished_at, count(t.id) FROM sessions s"
+                                    " JOIN trials t ON t.session = s.id AND t.kind = 'test'"
+                                    " WHERE s.outcome = 'accepted' GROUP BY s.id"
+                                    " ORDER BY s.finished_at, s.id",
+                                    -1, &q, NULL) != SQLITE_OK) {
+        db_err(s, "timeline", errmsg);
+        goto cleanup;
+    }
+    while ((step = sqlite3_step(q)) == SQLITE_ROW) {
+        cum += sqlite3_column_int64(q, 1);
+        json_array_append_new(list, json_pack("[f, I]", sqlite3_column_int64(q, 0) / 1000.0, cum));
+    }
+    if (step != SQLITE_DONE) {
+        db_err(s, "timeline", errmsg);
+        goto cleanup;
+    }
+    *out = list;
+    list = NULL;
+    rc = 0;
+cleanup:
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&s->mu);
+    json_decref(list);
+    return rc;
+}
+
+int monitor_convergence_json(Store *s, json_t **out, char **errmsg)
+{
+    static const char *const k_ig[] = {"mean_ig", "mean_info_gain", NULL};
+    static const char *const k_train[] = {"training_error", "train_error", NULL};
+    static const char *const k_cv[] = {"cv_error", "validation_error", "heldout_error", NULL};
+    static const char *const k_lambda[] = {"lambda", NULL};
+    json_t *st = NULL, *series = json_array(), *lambda_cv = NULL, *b;
+    size_t i;
+    json_int_t cum = 0;
+    *out = NULL;
+    if (!series || store_status_json(s, 0, &st, errmsg) < 0) {
+        json_decref(series);
+        return -1;
+    }
+    json_array_foreach(json_object_get(st, "batches"), i, b)
+    {
+        json_t *m = json_object_get(b, "metrics");
+        cum += int_at(b, "responses_accepted");
+        json_t *row = json_pack("{s:O, s:O, s:O, s:I, s:I, s:o, s:o, s:o, s:o}", "batch",
+                                json_object_get(b, "index"), "state", json_object_get(b, "state"),
+                                "selector", json_object_get(b, "selector"),
+                                "responses_accepted", int_at(b, "responses_accepted"),
+                                "responses_accepted_cumulative", cum, "mean_ig", metric(m, k_ig),
+                                "training_error", metric(m, k_train), "cv_error", metric(m, k_cv),
+                                "lambda", metric(m, k_lambda));
+        if (row)
+            json_array_append_new(series, row);
+        json_t *cv = json_object_get(m, "lambda_cv");
+        if (json_is_object(cv)) {
+            json_decref(lambda_cv);
+            lambda_cv = json_incref(cv);
+        }
+    }
+    json_decref(st);
+    json_t *timeline = NULL;
+    if (accepted_timeline(s, &timeline, errmsg) < 0) {
+        json_decref(series);
+        json_decref(lambda_cv);
+        return -1;
+    }
+    *out = json_pack("{s:o, s:o, s:o}", "series", series, "lambda_cv",
+                     lambda_cv ? lambda_cv : json_null(), "timeline", timeline);
+    if (!*out) {
+        set_err(errmsg, "convergence: out of memory");
+        return -1;
+    }
+    return 0;
+}
+
+int monitor_participants_json(Store *s, int64_t now, json_t **out, char **errmsg)
+{
+    const Config *cfg = s->cfg;
+    json_t *p;
+    size_t i;
+    if (store_participants_json(s, out, errmsg) < 0)
+        return -1;
+    json_array_foreach(json_object_get(*out, "participants"), i, p)
+    {
+        json_t *vc = json_object_get(p, "validation_consistency");
+        char *reason = monitor_reason(json_string_value(json_object_get(p, "outcome")),
+                                      (int)int_at(p, "training_errors"),
+                                      cfg->protocol.training_max_errors,
+                                      json_is_number(vc) ? json_number_value(vc) : NAN,
+                                      cfg->protocol.validation_min_consistency,
+                                      cfg->protocol.assignment_timeout_s);
+        json_object_set_new(p, "reason", json_string(reason ? reason : ""));
+        free(reason);
+        int64_t t0 = monitor_parse_iso_ms(json_string_value(json_object_get(p, "started_at")));
+        int64_t t1 = monitor_parse_iso_ms(json_string_value(json_object_get(p, "finished_at")));
+        if (t1 < 0)
+            t1 = json_is_string(json_object_get(p, "outcome")) ? -1 : now;
+        if (t1 < 0) /* abandoned: time to the last activity */
+            t1 = monitor_parse_iso_ms(json_string_value(json_object_get(p, "last_active_at")));
+        json_object_set_new(p, "duration_s",
+                            t0 >= 0 && t1 >= t0 ? json_real((double)(t1 - t0) / 1000.0)
+                                                : json_null());
+    }
+    return 0;
+}

@@ -1,0 +1,41 @@
+/* monitor.h: the admin monitoring views built on the store: status with
+ * progress and an ETA, the convergence series, and participants with the
+ * reason for their outcome. Replies are new jansson objects, the caller's.
+ * Shapes: README "## Monitoring and exports". */
+#ifndef TRIAD_MONITOR_H
+#define TRIAD_MONITOR_H
+
+#include <jansson.h>
+#include <stdint.h>
+
+#include "store.h"
+
+/* How far back the response rate behind the ETA looks. */
+#define MONITOR_RATE_WINDOW_S 3600
+
+/* store_status_json plus "progress" {responses_collected, responses_needed,
+ * responses_per_hour, window_s, eta_s, batch_eta_s}, "participants.in_progress",
+ * "sampling" {batch_size, responses_per_triplet, max_iterations,
+ * min_mean_info_gain} and "stimuli" [{id, image}]. 0, or -1 + *errmsg. */
+int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg);
+
+/* {series: [{batch, state, selector, responses_accepted,
+ * responses_accepted_cumulative, mean_ig, training_error, cv_error, lambda}],
+ * lambda_cv: {...} | null, timeline: [[t_s, accepted_test_responses_so_far]]}.
+ * Metrics a batch has not stored are null. */
+int monitor_convergence_json(Store *s, json_t **out, char **errmsg);
+
+/* store_participants_json with "reason" (why the outcome, "" if none) and
+ * "duration_s" (start to finish, or to the last activity) on every entry. */
+int monitor_participants_json(Store *s, int64_t now, json_t **out, char **errmsg);
+
+/* The reason text for an outcome (malloc'd, caller frees): training errors
+ * against the allowed maximum, validation consistency against the minimum,
+ * or the abandonment timeout; "" for accepted and unfinished sessions. */
+char *monitor_reason(const char *outcome, int training_errors, int training_max_errors,
+                     double consistency, double min_consistency, int timeout_s);
+
+/* Milliseconds since the epoch of "YYYY-MM-DDTHH:MM:SS[.mmm]Z"; -1 if malformed. */
+int64_t monitor_parse_iso_ms(const char *s);
+
+#endif

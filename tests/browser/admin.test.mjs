@@ -1,0 +1,164 @@
+// admin.test.mjs: the dashboard in headless Chromium against a real
+// `triad serve` with sessions played over HTTP first: the token prompt, a
+// refused token, the panels with data (charts drawn: canvas pixels not
+// blank), the honest empty panels, a real download, auto-refresh, and a
+// phone-width layout. Screenshots go to build/screenshots/.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { chromium } from 'playwright-core';
+import { makeExperiment, startServer, playSession, parseCsv, TOKEN, repo } from '../integration/admin_helpers.mjs';
+
+const shots = path.join(repo, 'build', 'screenshots');
+let exp, srv, browser, userDir;
+
+before(async () => {
+  fs.mkdirSync(shots, { recursive: true });
+  exp = makeExperiment();
+  srv = await startServer(exp.cfgPath);
+  await playSession(srv.base, 'B-GOOD-1', 'good');
+  await playSession(srv.base, 'B-TRAIN', 'bad_training');
+  await playSession(srv.base, 'B-GOOD-2', 'good');
+  await playSession(srv.base, 'B-INCONS', 'inconsistent');
+  userDir = fs.mkdtempSync(path.join(os.tmpdir(), 'triad-chromium-'));
+  browser = await chromium.launchPersistentContext(userDir, {
+    executablePath: '/usr/bin/chromium', headless: true, acceptDownloads: true,
+    viewport: { width: 1280, height: 900 },
+    args: ['--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+  });
+});
+
+after(async () => {
+  if (browser) await browser.close();
+  if (srv) await srv.stop();
+  if (exp) exp.cleanup();
+  if (userDir) fs.rmSync(userDir, { recursive: true, force: true });
+});
+
+// Whether a canvas has any pixel that is not transparent or white.
+async function canvasInked(page, selector) {
+  return page.$$eval(selector, (canvases) => canvases.some((c) => {
+    if (!c.width || !c.height) return false;
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    for (let i = 0; i < d.length; i += 4)
+      if (d[i + 3] > 0 && (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200)) return true;
+    return false;
+  }));
+}
+
+async function signIn(page, token) {
+  await page.goto(srv.base + '/admin.html');
+  await page.waitForSelector('#login:not([hidden])');
+  await page.fill('#token', token);
+  await page.click('#login-form button[type=submit]');
+}
+
+test('a wrong token is refused and the prompt says so', async () => {
+  const page = await browser.newPage();
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  await signIn(page, 'wrong-token-wrong-token');
+  await page.waitForFunction(() => document.getElementById('login-error').textContent.length > 0);
+  assert.equal(await page.isVisible('#dashboard'), false);
+  assert.match(await page.textContent('#login-error'), /token/i);
+  assert.equal(await page.evaluate(() => sessionStorage.getItem('triad.admin.token')), null);
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('the dashboard loads, draws its charts, and downloads an export', async () => {
+  const page = await browser.newPage();
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  page.on('console', (m) => { if (m.type() === 'error' && !/404/.test(m.text())) errors.push(m.text()); });
+  await signIn(page, TOKEN);
+  await page.waitForSelector('body[data-loaded]');
+  assert.equal(await page.isVisible('#dashboard'), true);
+  assert.equal(await page.evaluate(() => sessionStorage.getItem('triad.admin.token')), TOKEN);
+
+  // Summary and state.
+  assert.match(await page.textContent('#exp-name'), /admin-test/);
+  assert.match(await page.textContent('#state-badge'), /running/);
+  assert.equal((await page.textContent('#stat-batch')).trim(), '1 of 3');
+  assert.equal((await page.textContent('#stat-participants')).trim(), '4');
+  assert.match(await page.textContent('#stat-responses'), /^12 \/ 48$/);
+  assert.match(await page.textContent('#stat-eta'), /h|min/);
+
+  // Batch table, funnel, participant table.
+  assert.equal(await page.locator('#batches-table tbody tr').count(), 1);
+  const funnel = await page.textContent('#funnel');
+  assert.match(funnel, /started\s*4/);
+  assert.match(funnel, /failed training\s*1 · 25%/);
+  assert.match(funnel, /rejected at validation\s*1 · 25%/);
+  assert.match(funnel, /accepted\s*2 · 50%/);
+  assert.equal(await page.locator('#parts-table tbody tr').count(), 4);
+  assert.match(await page.textContent('#parts-table'), /below the minimum/);
+
+  // The collection chart is drawn (uPlot canvas with ink on it).
+  await page.waitForSelector('#chart-time canvas');
+  assert.equal(await canvasInked(page, '#chart-time canvas'), true);
+
+  // No adaptive metrics or embedding yet: empty panels that say so, no made-up plot.
+  assert.equal(await page.locator('#chart-ig canvas').count(), 0);
+  assert.match(await page.textContent('#chart-ig-empty'), /No information-gain figures yet/);
+  assert.match(await page.textContent('#emb-empty'), /No embedding yet/);
+  assert.match(await page.textContent('#chart-lambda-empty'), /No λ cross-validation/);
+
+  await page.screenshot({ path: path.join(shots, 'admin-desktop.png'), fullPage: true });
+
+  // A download: the cleaned responses CSV, fetched with the token.
+  const [dl] = await Promise.all([
+    page.waitForEvent('download'),
+    page.click('button[data-dl="export/responses.csv?cleaned=1"]'),
+  ]);
+  assert.match(dl.suggestedFilename(), /responses-cleaned\.csv$/);
+  const file = path.join(exp.dir, 'dl.csv');
+  await dl.saveAs(file);
+  const csv = parseCsv(fs.readFileSync(file, 'utf8'));
+  assert.equal(csv.header[0], 'session');
+  assert.equal(csv.rows.length, 12);
+  await page.waitForFunction(() => /Downloaded/.test(document.getElementById('dl-status').textContent));
+
+  // The backup too (binary).
+  const [bk] = await Promise.all([page.waitForEvent('download'), page.click('button[data-dl="export/backup.db"]')]);
+  const bkFile = path.join(exp.dir, 'dl.db');
+  await bk.saveAs(bkFile);
+  assert.equal(fs.readFileSync(bkFile).subarray(0, 15).toString('latin1'), 'SQLite format 3');
+
+  assert.deepEqual(errors, []);
+  await page.close();
+});
+
+test('auto-refresh picks up new participants', async () => {
+  const page = await browser.newPage();
+  await signIn(page, TOKEN);
+  await page.waitForSelector('body[data-loaded]');
+  await page.selectOption('#refresh-interval', '5');
+  const before = await page.getAttribute('body', 'data-loaded');
+  await playSession(srv.base, 'B-LATE', 'good');
+  await page.waitForFunction((b) => document.body.getAttribute('data-loaded') !== b, before, { timeout: 15000 });
+  await page.waitForFunction(() => document.getElementById('stat-participants').textContent.trim() === '5');
+  // The token survives a reload of the tab (sessionStorage), and sign-out forgets it.
+  await page.reload();
+  await page.waitForSelector('body[data-loaded]');
+  assert.equal(await page.isVisible('#dashboard'), true);
+  await page.click('#sign-out');
+  assert.equal(await page.isVisible('#login'), true);
+  assert.equal(await page.evaluate(() => sessionStorage.getItem('triad.admin.token')), null);
+  await page.close();
+});
+
+test('phone width: the panels stack and nothing overflows sideways', async () => {
+  const page = await browser.newPage();
+  await page.setViewportSize({ width: 390, height: 844 });
+  await signIn(page, TOKEN);
+  await page.waitForSelector('body[data-loaded]');
+  await page.waitForSelector('#chart-time canvas');
+  const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+  assert.ok(overflow <= 0, 'horizontal overflow of ' + overflow + ' px');
+  await page.screenshot({ path: path.join(shots, 'admin-phone.png'), fullPage: true });
+  await page.close();
+});

@@ -273,3 +273,38 @@ int exports_embedding_csv(json_t *embedding, const char *const *ids, int n_ids, 
     }
     return finish(&b, body, len, errmsg);
 }
+
+int exports_imported_csv(Store *s, char **body, size_t *len, char **errmsg)
+{
+    const Config *cfg = s->cfg;
+    sqlite3_stmt *q = NULL;
+    Buf b = {0};
+    int step = SQLITE_ERROR;
+    buf_puts(&b, "head,near,far,worker_id,source,line\r\n");
+    pthread_mutex_lock(&s->mu);
+    if (sqlite3_prepare_v2(s->db,
+                           "SELECT head, near, far, worker_id, source, line FROM imported_triplets"
+                           " ORDER BY source, line",
+                           -1, &q, NULL) == SQLITE_OK) {
+        while ((step = sqlite3_step(q)) == SQLITE_ROW) {
+            for (int k = 0; k < 3; k++) {
+                int idx = sqlite3_column_int(q, k);
+                csv_field(&b, idx >= 0 && idx < cfg->n_stimuli ? cfg->stimuli[idx].id : NULL,
+                          k == 0);
+            }
+            csv_field(&b, col_text(q, 3), 0);
+            csv_field(&b, col_text(q, 4), 0);
+            csv_int(&b, sqlite3_column_int64(q, 5), 0);
+            csv_end(&b);
+        }
+    }
+    if (step != SQLITE_DONE)
+        db_err(s, "imported export", errmsg);
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&s->mu);
+    if (step != SQLITE_DONE) {
+        buf_free(&b);
+        return -1;
+    }
+    return finish(&b, body, len, errmsg);
+}

@@ -35,4 +35,9 @@ int exports_reject_mask(const char *spec);
 int exports_embedding_csv(json_t *embedding, const char *const *ids, int n_ids, char **body,
                           size_t *len, char **errmsg);
 
+/* The triplets added by `triad import`, as classic CSV with stimulus ids:
+ * head,near,far,worker_id,source,line (head is closer to near than to far),
+ * in source then line order; `triad fit` reads it as classic data. */
+int exports_imported_csv(Store *s, char **body, size_t *len, char **errmsg);
+
 #endif

@@ -1,6 +1,6 @@
 /* handlers_export.c: the admin downloads (Bearer token checked by the
  * router): responses JSON, participants CSV, MTurk assignments CSV,
- * embedding CSV, and the online database backup, streamed from a snapshot
+ * embedding CSV, imported triplets CSV, and the online database backup, streamed from a snapshot
  * taken with the sqlite3_backup API. The responses CSV is handlers_admin.c. */
 #include <fcntl.h>
 #include <stdio.h>
@@ -110,6 +110,15 @@ enum MHD_Result handle_export_embedding(Request *r)
     /* The embedding is stored by the adaptive scheduler (issue 4); until it
      * has fitted one there is nothing to export. */
     return http_reply_error(r, ERR_NOT_FOUND, "no embedding has been fitted yet");
+}
+
+enum MHD_Result handle_export_imported(Request *r)
+{
+    char *body = NULL, *err = NULL;
+    size_t len = 0;
+    if (exports_imported_csv(r->app->store, &body, &len, &err) < 0)
+        return internal(r, err);
+    return reply_body(r, "text/csv; charset=utf-8", body, len, "imported.csv");
 }
 
 /* Streams the file behind fd (owned: MHD closes it) of `size` bytes. */

@@ -37,6 +37,7 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/export/assignments.csv", handle_export_assignments, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/export/embedding.csv", handle_export_embedding, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/export/backup.db", handle_export_backup, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/imported.csv", handle_export_imported, ROUTE_ADMIN},
     {"GET", "/", handle_static, ROUTE_PREFIX},
     {NULL, NULL, NULL, 0},
 };

@@ -90,5 +90,6 @@ enum MHD_Result handle_export_participants(Request *r);
 enum MHD_Result handle_export_assignments(Request *r);
 enum MHD_Result handle_export_embedding(Request *r);
 enum MHD_Result handle_export_backup(Request *r);
+enum MHD_Result handle_export_imported(Request *r);
 
 #endif

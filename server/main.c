@@ -16,6 +16,7 @@ static const Command commands[] = {
     {"serve", cmd_serve, "CONFIG.json   serve the experiment (HTTP API, participant page)"},
     {"mturk", cmd_mturk, "question --url URL [--frame-height H]   ExternalQuestion XML for a HIT"},
     {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]   restore a backup (server stopped)"},
+    {"import", cmd_import, "CONFIG FILE [--format classic|salmon]   add triplet data"},
     {NULL, NULL, NULL},
 };
 

@@ -54,16 +54,17 @@ char *monitor_reason(const char *outcome, int training_errors, int training_max_
     return xstrdup("");
 }
 
-/* Accepted test responses of sessions accepted since `since` (ms). */
-static int recent_accepted(Store *s, int64_t since, int64_t *n, char **errmsg)
+/* Accepted test responses of sessions accepted since `since` (ms), and the
+ * number of imported triplets. */
+static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *imported, char **errmsg)
 {
     sqlite3_stmt *q = NULL;
     int rc = -1;
     pthread_mutex_lock(&s->mu);
     if (sqlite3_prepare_v2(s->db,
-                           "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
-                           " WHERE t.kind = 'test' AND s.outcome = 'accepted'"
-                           " AND s.finished_at >= ?1",
+                           "SELECT (SELECT count(*) FROM trials t JOIN sessions s"
+                           " ON s.id = t.session WHERE t.kind = 'test' AND s.outcome = 'accepted'"
+                           " AND s.finished_at >= ?1), (SELECT count(*) FROM imported_triplets)",
                            -1, &q, NULL) != SQLITE_OK) {
         db_err(s, "status rate", errmsg);
         goto cleanup;
@@ -74,6 +75,7 @@ static int recent_accepted(Store *s, int64_t since, int64_t *n, char **errmsg)
         goto cleanup;
     }
     *n = sqlite3_column_int64(q, 0);
+    *imported = sqlite3_column_int64(q, 1);
     rc = 0;
 cleanup:
     sqlite3_finalize(q);
@@ -90,11 +92,12 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
 {
     const Config *cfg = s->cfg;
     json_t *st = NULL;
-    int64_t recent = 0;
+    int64_t recent = 0, imported = 0;
     *out = NULL;
     if (store_status_json(s, now, &st, errmsg) < 0)
         return -1;
-    if (recent_accepted(s, now - (int64_t)MONITOR_RATE_WINDOW_S * 1000, &recent, errmsg) < 0) {
+    if (recent_accepted(s, now - (int64_t)MONITOR_RATE_WINDOW_S * 1000, &recent, &imported,
+                        errmsg) < 0) {
         json_decref(st);
         return -1;
     }
@@ -150,6 +153,7 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     json_object_set_new(st, "progress", progress);
     json_object_set_new(st, "sampling", sampling);
     json_object_set_new(st, "stimuli", stimuli);
+    json_object_set_new(st, "imported_triplets", json_integer((json_int_t)imported));
     *out = st;
     return 0;
 }

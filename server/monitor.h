@@ -16,7 +16,8 @@
 /* store_status_json plus "progress" {responses_collected, responses_needed,
  * responses_per_hour, window_s, eta_s, batch_eta_s}, "participants.in_progress",
  * "sampling" {batch_size, responses_per_triplet, max_iterations,
- * min_mean_info_gain} and "stimuli" [{id, image}]. 0, or -1 + *errmsg. */
+ * min_mean_info_gain}, "stimuli" [{id, image}] and "imported_triplets" (the
+ * count `triad import` added). 0, or -1 + *errmsg. */
 int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg);
 
 /* {series: [{batch, state, selector, responses_accepted,

@@ -39,7 +39,7 @@ test('the played sessions end as intended', () => {
 
 const adminPaths = ['status', 'convergence', 'participants', 'export/responses.csv?cleaned=1',
   'export/responses.csv?cleaned=0', 'export/responses.json?cleaned=1', 'export/participants.csv',
-  'export/assignments.csv', 'export/embedding.csv', 'export/backup.db'];
+  'export/assignments.csv', 'export/embedding.csv', 'export/imported.csv', 'export/backup.db'];
 
 test('every admin endpoint gives a 401 JSON error without the right token, and logs it without the token', async () => {
   const wrong = 'not-the-token-but-long-enough-xyz';
@@ -207,6 +207,39 @@ test('embedding CSV: 404 JSON error until an embedding has been fitted', async (
   const j = await r.json();
   assert.equal(j.error.code, 'not_found');
   assert.equal((await admin(srv.base, 'export/embedding.csv?which=other')).status, 400);
+});
+
+test('triad import: classic and Salmon CSVs into the running experiment, exported as classic triplets', async () => {
+  const bin = process.env.TRIAD_BIN;
+  const classic = path.join(exp.dir, 'classic.csv');
+  fs.writeFileSync(classic, 'head,near,far,worker_id\ns0,s1,s2,L1\n3,4,5,L2\n');
+  const salmon = path.join(exp.dir, 'responses.csv');
+  fs.writeFileSync(salmon, 'head,left,right,winner,loser,puid,response_time\n0,2,5,5,2,p-1,1.2\n1.0,3.0,4.0,3.0,4.0,p-2,2.5\n');
+  let out = execFileSync(bin, ['import', exp.cfgPath, classic], { encoding: 'utf8' });
+  assert.match(out, /imported 2 of 2 triplets/);
+  out = execFileSync(bin, ['import', exp.cfgPath, salmon, '--format', 'salmon', '--source', 'salmon-run-1'], { encoding: 'utf8' });
+  assert.match(out, /imported 2 of 2 triplets/);
+  // The same file again adds nothing.
+  out = execFileSync(bin, ['import', exp.cfgPath, classic], { encoding: 'utf8' });
+  assert.match(out, /imported 0 of 2 triplets/);
+  // A bad file names its line, exits 1, and adds nothing.
+  const bad = path.join(exp.dir, 'bad.csv');
+  fs.writeFileSync(bad, 'head,near,far\ns0,s1,s2\ns0,gold,s2\n');
+  assert.throws(() => execFileSync(bin, ['import', exp.cfgPath, bad], { stdio: 'pipe' }),
+    (e) => e.status === 1 && /bad\.csv: line 3, column 'near': 'gold'/.test(String(e.stderr)));
+
+  const r = await admin(srv.base, 'export/imported.csv');
+  assert.equal(r.status, 200);
+  const { header, rows } = parseCsv(await r.text());
+  assert.deepEqual(header, ['head', 'near', 'far', 'worker_id', 'source', 'line']);
+  assert.deepEqual(rows.map((x) => [x.head, x.near, x.far, x.worker_id, x.source, x.line]), [
+    ['s0', 's1', 's2', 'L1', 'classic.csv', '2'],
+    ['s3', 's4', 's5', 'L2', 'classic.csv', '3'],
+    ['s0', 's5', 's2', 'p-1', 'salmon-run-1', '2'],
+    ['s1', 's3', 's4', 'p-2', 'salmon-run-1', '3'],
+  ]);
+  const st = await (await admin(srv.base, 'status')).json();
+  assert.equal(st.imported_triplets, 4);
 });
 
 test('backup: an online snapshot download that triad restore accepts', async () => {

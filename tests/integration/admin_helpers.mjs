@@ -103,15 +103,21 @@ export async function startServer(cfgPath, env = {}) {
     child.stdout.on('data', look); child.stderr.on('data', look);
     child.on('exit', (code) => { clearTimeout(timer); reject(new Error('server exited ' + code + ':\n' + out + err)); });
   });
-  return {
-    base, child,
+  const srv = {
+    base, child, stopping: false,
     logs: () => out + err,
     stop: () => new Promise((resolve) => {
-      if (child.exitCode !== null) return resolve();
+      srv.stopping = true;
+      if (child.exitCode !== null || child.signalCode !== null) return resolve();
       child.once('exit', resolve);
       child.kill('SIGTERM');
     }),
   };
+  // A server that goes away on its own makes every later request fail: say why.
+  child.on('exit', (code, sig) => {
+    if (!srv.stopping) console.error('triad serve exited by itself: code ' + code + ', signal ' + sig + '\n' + (out + err).slice(-3000));
+  });
+  return srv;
 }
 
 export function admin(base, p, token = TOKEN) {

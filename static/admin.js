@@ -117,12 +117,12 @@
         index: pick(b, ['index', 'batch', 'id']),
         state: pick(b, ['state', 'status']) || '',
         selector: pick(b, ['selector']) || '',
-        triplets: pick(b, ['triplets', 'size', 'triplet_count', 'n_triplets']),
+        triplets: pick(b, ['n_triplets', 'triplet_count', 'triplets']),
         // responses_counted: accepted responses that count toward completion
         // (at most responses_per_triplet per triplet).
         accepted: pick(b, ['responses_counted', 'responses.counted', 'responses.accepted', 'responses_accepted']),
         needed: pick(b, ['responses_needed', 'responses.needed']),
-        meanIg: pick(b, ['mean_ig', 'mean_info_gain', 'metrics.mean_ig']),
+        meanIg: pick(b, ['mean_ig', 'mean_info_gain', 'metrics.mean_ig', 'metrics.mean_info_gain']),
         trainErr: pick(b, ['training_error', 'train_error', 'metrics.training_error']),
         cvErr: pick(b, ['cv_error', 'metrics.cv_error']),
       };
@@ -610,8 +610,15 @@
       banner.hidden = !errs.length;
       banner.textContent = errs.length ? 'Some data could not be loaded — ' + errs.join('; ') : '';
       var v = function (i) { return res[i].ok ? res[i].v : null; };
-      // /batches comes with adaptive selection; until then status lists them.
-      var status = v(0), batches = batchList(v(1) || (status && status.batches)), conv = v(2);
+      // /batches comes with adaptive selection (IG, triplets, embedding used);
+      // status has the response counts. Merge the two by batch index.
+      var status = v(0), conv = v(2);
+      var counts = batchList(status && status.batches), batches = batchList(v(1));
+      if (!batches.length) batches = counts;
+      else batches.forEach(function (b) {
+        var c = counts.filter(function (x) { return x.index === b.index; })[0];
+        if (c) { b.accepted = c.accepted; b.needed = c.needed; if (b.triplets == null) b.triplets = c.triplets; }
+      });
       state.embedding = v(3);
       renderStatus(status);
       renderBatches(batches);

@@ -14,4 +14,8 @@ int cmd_eval(int argc, char **argv);
 /* triad stimuli SRC_DIR DST_DIR ...: achromatic stimulus PNGs (cmd_stimuli.c). */
 int cmd_stimuli(int argc, char **argv);
 
+int cmd_mturk(int argc, char **argv);   /* cmd_mturk.c: triad mturk question */
+int cmd_restore(int argc, char **argv); /* cmd_restore.c: triad restore BACKUP DB */
+int cmd_import(int argc, char **argv);  /* cmd_import.c: triad import CONFIG FILE */
+
 #endif

@@ -18,6 +18,9 @@ static const Command commands[] = {
     {"cv", cmd_cv, "choose lambda by cross-validation (Fig. 3), then fit"},
     {"eval", cmd_eval, "majority agreement of an embedding with held-out responses"},
     {"stimuli", cmd_stimuli, "SRC DST (--list FILE | NAME...)   achromatic stimulus PNGs (paper §4)"},
+    {"mturk", cmd_mturk, "question --url URL [--frame-height H]   ExternalQuestion XML for a HIT"},
+    {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]   restore a backup (server stopped)"},
+    {"import", cmd_import, "CONFIG FILE [--format classic|salmon]   add triplet data"},
     {NULL, NULL, NULL},
 };
 

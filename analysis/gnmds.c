@@ -68,7 +68,8 @@ struct GnmdsSolver {
     EigWork *eig;
     int have_solution;
     double beta;   /* weight of the x = Z block in the ADMM split */
-    double rho;    /* ADMM penalty, balanced on the fly, kept between solves */
+    double rho;    /* ADMM penalty, kept between solves */
+    double last_lambda; /* λ of the iterate kept in x, Z, U, y, u */
     /* ADMM iterates (n*n: x, Z, U; nrow: y, u) and scratch */
     double *x, *Z, *U, *Zold, *Kbest, *L, *rhs, *tmp, *evals, *evecs, *means;
     double *cg_r, *cg_p, *cg_Ap;
@@ -652,6 +653,15 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
         s->rho = 1.0;
     }
     /* else: the previous iterate, ρ included */
+    if (s->have_solution && lam != s->last_lambda) {
+        /* At a fixed point λJ - L(α) + ρβU = 0, so a new λ moves U by -(Δλ/ρβ)J:
+         * without this shift a λ path gains little from warm starts. */
+        double sh = (lam - s->last_lambda) / (s->rho * s->beta);
+        for (int j = 0; j < n; j++)
+            for (int i = 0; i < n; i++)
+                s->U[(size_t)j * n + i] -= sh * ((i == j) - 1.0 / n);
+    }
+    s->last_lambda = lam;
 
     double pbest, dbest, p, d;
     for (size_t r = 0; r < nr; r++)
@@ -728,7 +738,7 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
         else if (p <= pbest)
             dbest = fmax(dbest, d); /* λ = 0: the bound is tied to this K's trace */
         double g = rel_gap(pbest, dbest);
-        if (s->set.verbose >= 2 && (it / s->set.check_every) % 16 == 0)
+        if (s->set.verbose >= 2 && (it / s->set.check_every) % (s->set.verbose >= 3 ? 1 : 16) == 0)
             fprintf(stderr, "gnmds: it %6d  P %.6e  D %.6e  gap %.2e  rho %.3g  cg %d\n", it,
                     pbest, dbest, g, rho, cg_total);
         if (g <= s->set.tol) {

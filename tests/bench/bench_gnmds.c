@@ -32,6 +32,15 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* CPU seconds of the whole process (all threads): wall time on this shared
+ * machine depends on what else runs, CPU time much less. */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static long peak_rss_mb(void)
 {
     struct rusage ru;
@@ -45,6 +54,7 @@ static void solve_once(const char *name, int n, const Triplet *t, size_t m, doub
     GnmdsSettings s = gnmds_default_settings();
     s.lambda = lambda;
     char *err = NULL;
+    double c0 = cpu_s();
     GnmdsSolver *g = gnmds_init(n, t, m, &s, &err);
     if (!g || gnmds_solve(g, NULL, NULL, info, &err) != 0) {
         printf("%s: solver error: %s\n", name, err);
@@ -52,9 +62,10 @@ static void solve_once(const char *name, int n, const Triplet *t, size_t m, doub
         gnmds_finish(g);
         return;
     }
-    printf("%s: ours %.3f s  (%s, gap %.2e, %d iterations, %d CG steps, objective %.8g)\n",
-           name, info->seconds, gnmds_status_name(info->status), info->gap, info->iterations,
-           info->cg_iterations, info->objective);
+    printf("%s: ours %.3f s wall, %.3f s CPU incl. setup  (%s, gap %.2e, %d iterations, "
+           "%d CG steps, objective %.8g)\n", name, info->seconds, cpu_s() - c0,
+           gnmds_status_name(info->status), info->gap, info->iterations, info->cg_iterations,
+           info->objective);
     gnmds_finish(g);
 }
 
@@ -157,14 +168,15 @@ static void bench_merl(void)
     cs.repeats = 3;
     cs.threads = 2;
     CvResult r;
-    double t0 = now_s();
+    double t0 = now_s(), c0 = cpu_s();
     if (cv_run(tr.n, tr.t, tr.count, &cs, &r, &err) != 0) {
         printf("(b) cv failed: %s\n", err);
         free(err);
         goto done;
     }
-    printf("(b) CV over lambda = 10..100 (8 values) x 3 splits: %.1f s, %d uncertified; "
-           "best lambda %g (validation error %.2f%% +- %.2f)\n", now_s() - t0, r.unsolved,
+    printf("(b) CV over lambda = 10..100 (8 values) x 3 splits: %.1f s wall, %.1f s CPU, %d "
+           "uncertified; best lambda %g (validation error %.2f%% +- %.2f)\n", now_s() - t0,
+           cpu_s() - c0, r.unsolved,
            r.best_lambda, r.val_mean[r.best], r.val_sd[r.best]);
     GnmdsSettings s = gnmds_default_settings();
     s.lambda = r.best_lambda;
@@ -222,13 +234,15 @@ static void bench_sweep(void)
     printf("(c) full sweep: 101 lambda x 10 splits on instance (a), warm starts, %d threads\n",
            cs.threads);
     fflush(stdout);
+    double c0 = cpu_s();
     if (cv_run(n, t, m, &cs, &r, &err) != 0) {
         printf("(c) failed: %s\n", err);
         free(err);
     } else {
-        printf("(c) %d solves in %.1f s (%.3f s each), %d not certified; best lambda %g, "
-               "validation error %.2f%% +- %.2f, training %.2f%%, rank %.1f (target 60 s)\n",
-               r.solves, r.seconds, r.seconds / r.solves, r.unsolved, r.best_lambda,
+        printf("(c) %d solves in %.1f s wall, %.1f s CPU (%.3f s wall each), %d not certified; "
+               "best lambda %g, validation error %.2f%% +- %.2f, training %.2f%%, rank %.1f "
+               "(target 60 s)\n", r.solves, r.seconds, cpu_s() - c0, r.seconds / r.solves,
+               r.unsolved, r.best_lambda,
                r.val_mean[r.best], r.val_sd[r.best], r.train_mean[r.best], r.rank_mean[r.best]);
         cv_result_free(&r);
     }

@@ -379,7 +379,7 @@ static int str_cmp(const void *a, const void *b)
 
 /* Maps names to indices (see the header) and fills out->ids, out->n. */
 static int map_names(const char *path, RawList *l, const char *const *ids, int nids,
-                     ResponseSet *out, int *idx, char **errmsg)
+                     int allow_int, ResponseSet *out, int *idx, char **errmsg)
 {
     size_t total = 3 * l->len;
     if (ids) {
@@ -405,7 +405,7 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
         }
         return 0;
     }
-    int all_int = 1;
+    int all_int = allow_int;
     long maxv = -1;
     for (size_t q = 0; q < total && all_int; q++) {
         const char *s = l->r[q / 3].name[q % 3];
@@ -553,7 +553,8 @@ int responses_read(const char *path, ResponseFormat fmt, const char *const *ids,
         set_err(errmsg, fmt_err("%s: out of memory", path));
         goto cleanup;
     }
-    if (map_names(path, &l, ids, nids, out, idx, errmsg) != 0)
+    /* the export contract: ids in alphabetical order, even when they look numeric */
+    if (map_names(path, &l, ids, nids, fmt != RESP_EXPORT, out, idx, errmsg) != 0)
         goto cleanup;
     size_t m = 0;
     for (size_t q = 0; q < l.len; q++) {

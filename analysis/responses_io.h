@@ -10,9 +10,10 @@
  *   RESP_MERL     JSON {"answers": [[ref, a, b], ...], "agreement": [[va, vb], ...]}:
  *                 va votes for CLASSIC (ref, a, b), vb for (ref, b, a).
  * Stimulus names -> indices: with a given id list (e.g. the config's stimuli),
- * the position in that list; otherwise, if every name is a non-negative
- * integer, the integer itself (n = max + 1); otherwise the alphabetical order
- * of the names seen.  In plain CSV, a first line made of the words i, j, k,
+ * the position in that list; otherwise, except for RESP_EXPORT, if every name
+ * is a non-negative integer, the integer itself (n = max + 1); otherwise the
+ * alphabetical order of the names seen (always so for RESP_EXPORT, as the
+ * export contract says).  In plain CSV, a first line made of the words i, j, k,
  * head, near, far, odd, a, b, c (any case), or, with an id list, naming a
  * stimulus outside it, is a header and skipped; '#' lines are comments.
  * Identical responses are aggregated into weights (responses_aggregate).

@@ -66,6 +66,15 @@ static void export_csv_filters_and_maps(void **state)
     free(err);
     unlink(p);
     free(p);
+    /* numeric-looking export ids still sort as text: "10" < "9" */
+    p = write_tmp("kind,chosen_a,chosen_b,odd,rejected,outcome\ntest,9,10,2,0,accepted\n");
+    assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), 0);
+    assert_int_equal(rs.n, 3);
+    assert_string_equal(rs.ids[0], "10");
+    assert_non_null(find(&rs, 0, 2, 1, TRIPLET_ODD));
+    responses_free(&rs);
+    unlink(p);
+    free(p);
 }
 
 static void plain_csv_formats(void **state)

@@ -19,6 +19,9 @@
  * the box gives the lower bound  Σα·min(1, λ/μ(α))  with μ the largest
  * eigenvalue of Σ α A; the solver stops when the relative gap between P(K)
  * and that bound is at most `tol`, so every "solved" result is certified.
+ * At λ = 0 the program has no scale; the bound used there, Σα - Tr K·μ⁺,
+ * holds only over {Tr K' ≤ Tr K}, so a λ = 0 result is a KKT-residual
+ * solution, not a global certificate.
  *
  * The method is over-relaxed ADMM (Boyd et al. 2011) on the split
  * y = A(K), Z = K: a conjugate-gradient solve with A*A + βI, the closed-form

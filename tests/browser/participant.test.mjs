@@ -23,6 +23,8 @@ const DELAY_MS = 700; // > 0 so the disabled state is observable, small so the t
 const TRAINING = 3;
 const TESTS = 4;
 const VALIDATION = 1;
+// Generous waits: the machine may be busy; nothing here measures speed.
+const WAIT = 30000;
 const DESKTOP = { width: 1280, height: 800 };
 const PHONE = { width: 390, height: 844 };
 const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
@@ -74,7 +76,7 @@ before(async () => {
     stdio: ['ignore', 'pipe', 'pipe'],
   });
   base = await new Promise((resolve, reject) => {
-    const timer = setTimeout(() => reject(new Error('no listening line from triad serve:\n' + output)), 15000);
+    const timer = setTimeout(() => reject(new Error('no listening line from triad serve:\n' + output)), WAIT);
     const onData = (chunk) => {
       output += chunk;
       const m = output.match(/https?:\/\/(?:127\.0\.0\.1|localhost|\[::1\]|0\.0\.0\.0):(\d+)/);
@@ -104,6 +106,7 @@ async function browser(viewport) {
     executablePath: '/usr/bin/chromium', args: CHROMIUM_ARGS, headless: true, viewport,
   });
   contexts.push(context); // closed in after() too, should a test fail half-way
+  context.setDefaultTimeout(WAIT);
   // Record every state of the trial screen as the page sets it, so the test can
   // check the delay without racing it: a MutationObserver sees each change.
   await context.addInitScript(() => {
@@ -142,7 +145,7 @@ const screenOf = (page) => page.evaluate(() => document.body.dataset.screen);
 const shot = (page, name) => page.screenshot({ path: path.join(SHOTS, name + '.png'), fullPage: true });
 
 async function waitScreen(page, name) {
-  await page.waitForFunction((n) => document.body.dataset.screen === n, name, { timeout: 10000 });
+  await page.waitForFunction((n) => document.body.dataset.screen === n, name, { timeout: WAIT });
 }
 
 /* Which positions to choose. Training triplets hold two copies of one image:
@@ -209,7 +212,7 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
       const s = document.body.dataset.screen;
       return s === 'done' || s === 'error' || s === 'interlude' ||
         (s === 'trial' && document.getElementById('screen-trial').dataset.state === 'ready');
-    }, null, { timeout: 15000 });
+    }, null, { timeout: WAIT });
     const screen = await screenOf(page);
     if (screen === 'done') return answered;
     if (screen === 'error') throw new Error('error screen: ' + (await page.textContent('#error-text')));
@@ -246,7 +249,7 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
     await page.waitForFunction((id) => {
       const s = document.getElementById('screen-trial');
       return document.body.dataset.screen !== 'trial' || s.dataset.trialId !== id || s.dataset.state === 'feedback';
-    }, t.id, { timeout: 10000 });
+    }, t.id, { timeout: WAIT });
     if ((await screenOf(page)) === 'trial' && (await page.getAttribute('#screen-trial', 'data-state')) === 'feedback') {
       const text = await page.textContent('#feedback-text');
       if (fit) await fitsScreen(page);
@@ -260,7 +263,7 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
   throw new Error('session did not end');
 }
 
-test('MTurk preview shows an example and starts no session', { skip, timeout: 60000 }, async () => {
+test('MTurk preview shows an example and starts no session', { skip, timeout: 240000 }, async () => {
   for (const [name, viewport] of [['desktop', DESKTOP], ['phone', PHONE]]) {
     const { context, page, errors } = await browser(viewport);
     const apiCalls = [];
@@ -282,7 +285,7 @@ test('MTurk preview shows an example and starts no session', { skip, timeout: 60
   assert.doesNotMatch(await res.text(), /HPREVIEW/, 'no session for the preview');
 });
 
-test('MTurk worker: consent, delay, clicks, reload resumes, submit form', { skip, timeout: 120000 }, async () => {
+test('MTurk worker: consent, delay, clicks, reload resumes, submit form', { skip, timeout: 240000 }, async () => {
   const { context, page, trials, errors } = await browser(DESKTOP);
   const submitTo = base + 'fake-mturk';
   const posted = [];
@@ -299,9 +302,8 @@ test('MTurk worker: consent, delay, clicks, reload resumes, submit form', { skip
   await shot(page, 'desktop-instructions');
   await page.click('#start');
 
-  // The first trial: catch it in its disabled state.
-  await page.waitForFunction(() => document.getElementById('screen-trial').dataset.state === 'waiting', null, { timeout: 10000 })
-    .catch(() => { /* missed it on a slow machine; checkDelay checks the recorded states */ });
+  // The first trial: screenshot its disabled state if we catch it (checkDelay checks the recorded states anyway).
+  await page.waitForFunction(() => ['waiting', 'ready'].includes(document.getElementById('screen-trial').dataset.state));
   if ((await page.getAttribute('#screen-trial', 'data-state')) === 'waiting') await shot(page, 'desktop-trial-waiting');
 
   let reloadedAt = null;
@@ -313,7 +315,7 @@ test('MTurk worker: consent, delay, clicks, reload resumes, submit form', { skip
       // A reload in the middle of the experiment resumes the same trial, same images.
       reloadedAt = t;
       await page.reload();
-      await page.waitForFunction(() => document.getElementById('screen-trial').dataset.state === 'ready', null, { timeout: 10000 });
+      await page.waitForFunction(() => document.getElementById('screen-trial').dataset.state === 'ready', null, { timeout: WAIT });
       const again = await currentTrial(page);
       assert.equal(again.id, t.id, 'same trial after reload');
       assert.deepEqual(again.srcs, t.srcs, 'same images in the same positions after reload');
@@ -362,7 +364,7 @@ test('MTurk worker: consent, delay, clicks, reload resumes, submit form', { skip
   await second.context.close();
 });
 
-test('Prolific participant on a phone, keys only: completion code', { skip, timeout: 120000 }, async () => {
+test('Prolific participant on a phone, keys only: completion code', { skip, timeout: 240000 }, async () => {
   const { context, page, trials, errors } = await browser(PHONE);
   await page.goto(base + '?PROLIFIC_PID=PKEYS&STUDY_ID=SKEYS&SESSION_ID=XKEYS');
   await waitScreen(page, 'consent');
@@ -371,12 +373,11 @@ test('Prolific participant on a phone, keys only: completion code', { skip, time
   await waitScreen(page, 'instructions');
   await shot(page, 'phone-instructions');
   await page.click('#start');
-  await page.waitForFunction(() => document.getElementById('screen-trial').dataset.state === 'waiting', null, { timeout: 10000 })
-    .catch(() => {});
+  await page.waitForFunction(() => ['waiting', 'ready'].includes(document.getElementById('screen-trial').dataset.state));
   if ((await page.getAttribute('#screen-trial', 'data-state')) === 'waiting') await shot(page, 'phone-trial-waiting');
 
   // Stacked on a phone: the pictures are one above the other and all on screen.
-  await page.waitForFunction(() => document.getElementById('screen-trial').dataset.state === 'ready', null, { timeout: 10000 });
+  await page.waitForFunction(() => document.getElementById('screen-trial').dataset.state === 'ready', null, { timeout: WAIT });
   const boxes = await page.$$eval('#choices .choice', (bs) => bs.map((b) => b.getBoundingClientRect().toJSON()));
   assert.ok(boxes[0].bottom <= boxes[1].top && boxes[1].bottom <= boxes[2].top, 'stacked vertically');
   assert.ok(boxes.every((b) => b.left >= 0 && b.right <= PHONE.width && b.width >= 100), 'inside the screen, not tiny');
@@ -405,7 +406,7 @@ test('Prolific participant on a phone, keys only: completion code', { skip, time
   await context.close();
 });
 
-test('too many wrong practice answers end on the completion screen', { skip, timeout: 60000 }, async () => {
+test('too many wrong practice answers end on the completion screen', { skip, timeout: 240000 }, async () => {
   const { context, page, trials, errors } = await browser(DESKTOP);
   await page.goto(base + '?worker_id=WWRONG');
   await waitScreen(page, 'consent');
@@ -417,6 +418,79 @@ test('too many wrong practice answers end on the completion screen', { skip, tim
   assert.match(await page.textContent('#done-text'), /practice/);
   assert.ok((await page.textContent('#done-code-value')).trim().length > 0, 'a code even when rejected');
   await shot(page, 'desktop-done-rejected');
+  assert.deepEqual(errors, []);
+  await context.close();
+});
+
+test('the page rides out network failures, too_early and an answer from another tab', { skip, timeout: 240000 }, async () => {
+  const { context, page, trials, errors } = await browser(DESKTOP);
+  const answers = []; // what reached the server
+  let failNext = ['abort', 'too_early']; // the first answer POST is cut, the retry refused as too early
+  let failTrialGet = 1; // and one GET /trial fails with a 503
+  await page.route('**/api/v1/sessions/*/answer', async (route) => {
+    const what = failNext.shift();
+    if (what === 'abort') return route.abort('connectionreset');
+    if (what === 'too_early') {
+      return route.fulfill({ status: 425, contentType: 'application/json',
+        body: JSON.stringify({ error: { code: 'too_early', message: 'the answer came before the minimum viewing time' } }) });
+    }
+    answers.push(JSON.parse(route.request().postData()));
+    return route.continue();
+  });
+  await page.route('**/api/v1/sessions/*/trial', async (route) => {
+    if (answers.length === 1 && failTrialGet > 0) {
+      failTrialGet--;
+      return route.fulfill({ status: 503, contentType: 'application/json',
+        body: JSON.stringify({ error: { code: 'unavailable', message: 'the service is not ready' } }) });
+    }
+    return route.continue();
+  });
+  await page.goto(base + '?worker_id=WFLAKY');
+  await waitScreen(page, 'consent');
+  await page.click('#consent-yes');
+  await page.click('#start');
+
+  // Trial 1: the answer survives a reset connection and a too_early reply.
+  await page.waitForSelector('#screen-trial[data-state="ready"]');
+  let t = await currentTrial(page);
+  for (const p of choose(t.srcs)) await page.click(`#choices .choice[data-pos="${p}"]`);
+  await page.click('#confirm');
+  await page.waitForSelector('#screen-trial[data-state="feedback"]', { timeout: WAIT });
+  assert.match(await page.textContent('#feedback-text'), /correct/i);
+  assert.equal(answers.length, 1, 'the answer reached the server once the network was back');
+  assert.equal(answers[0].trial_id, t.id);
+  await page.click('#feedback-next'); // its GET /trial fails once with 503, then succeeds
+
+  // Trial 2: answered meanwhile "in another tab" (straight to the API); the
+  // page's different answer is refused with 409 and the page moves on.
+  await page.waitForSelector('#screen-trial[data-state="ready"]');
+  t = await currentTrial(page);
+  assert.notEqual(t.id, answers[0].trial_id);
+  const session = await page.evaluate(() => {
+    for (let i = 0; i < localStorage.length; i++) {
+      const k = localStorage.key(i);
+      if (k.startsWith('triad:session:')) return localStorage.getItem(k);
+    }
+    return null;
+  });
+  assert.ok(session, 'the session id is kept in localStorage');
+  const pick = choose(t.srcs);
+  const res = await fetch(`${base}api/v1/sessions/${session}/answer`, {
+    method: 'POST', headers: { 'Content-Type': 'application/json' },
+    body: JSON.stringify({ trial_id: t.id, pair: pick, rt_ms: 1234 }),
+  });
+  assert.equal(res.status, 200, await res.text());
+  const wrongPick = choose(t.srcs, { wrong: true });
+  for (const p of wrongPick) await page.click(`#choices .choice[data-pos="${p}"]`);
+  await page.click('#confirm');
+  await page.waitForFunction((id) => {
+    const s = document.getElementById('screen-trial');
+    return s.dataset.trialId !== id && s.dataset.state === 'ready';
+  }, t.id, { timeout: WAIT });
+  assert.equal(failNext.length, 0, 'the reset and the too_early reply happened');
+  assert.equal(failTrialGet, 0, 'the 503 on GET /trial happened');
+  assert.equal((await currentTrial(page)).phase, 'training', 'now on practice 3');
+  assert.match((await currentTrial(page)).progress, /3 of 3/);
   assert.deepEqual(errors, []);
   await context.close();
 });

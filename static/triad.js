@@ -222,16 +222,34 @@
       return;
     }
     const trial = data.trial;
-    if (lastPhase === 'training' && trial.phase !== 'training') {
+    if (lastPhase === 'training' && trial.phase !== 'training') { // the answer reply did not say
       lastPhase = trial.phase;
-      $('interlude-count').textContent = 'There are ' + trial.total + ' questions.';
-      show('interlude');
-      $('interlude-next').focus({ preventScroll: true }); // Enter continues
-      $('interlude-next').onclick = () => showTrial(trial);
+      interlude(() => showTrial(trial), trial.total);
       return;
     }
     lastPhase = trial.phase;
     showTrial(trial);
+  }
+
+  /* Between training and experiment. Shown before the first experiment trial
+   * is fetched, so its served time does not include the reading. */
+  function interlude(then, total) {
+    $('progress').hidden = true;
+    $('interlude-count').textContent = total ? 'There are ' + total + ' questions.' : '';
+    show('interlude');
+    $('interlude-next').focus({ preventScroll: true }); // Enter continues
+    $('interlude-next').onclick = () => { $('interlude-next').onclick = null; then(); };
+  }
+
+  /* After an answer: the next trial, or first the interlude if the reply says
+   * the experiment starts now. */
+  function advance(reply) {
+    if (lastPhase === 'training' && reply && reply.state === 'experiment') {
+      lastPhase = 'experiment';
+      interlude(nextTrial, 0);
+      return;
+    }
+    nextTrial();
   }
 
   /* ---------- a trial ---------- */
@@ -385,7 +403,7 @@
       showFeedback(reply, pair);
       return;
     }
-    nextTrial();
+    advance(reply);
   }
 
   /* Training feedback (§4's practice): the verdict where the prompt was, the
@@ -414,7 +432,7 @@
     $('feedback-next').onclick = () => {
       if (!T.feedback) return; // a second click while the next trial loads
       T.feedback = false;
-      nextTrial();
+      advance(reply);
     };
   }
 

@@ -208,18 +208,20 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
   const answered = [];
   let wrong = 0;
   for (let n = 0; n < 50; n++) {
-    await page.waitForFunction(() => {
+    // One evaluation decides, so the screen cannot change between test and use.
+    const screen = await (await page.waitForFunction(() => {
       const s = document.body.dataset.screen;
-      return s === 'done' || s === 'error' || s === 'interlude' ||
+      const ok = s === 'done' || s === 'error' || s === 'interlude' ||
         (s === 'trial' && document.getElementById('screen-trial').dataset.state === 'ready');
-    }, null, { timeout: WAIT });
-    const screen = await screenOf(page);
+      return ok ? s : false;
+    }, null, { timeout: WAIT })).jsonValue();
     if (screen === 'done') return answered;
     if (screen === 'error') throw new Error('error screen: ' + (await page.textContent('#error-text')));
     if (screen === 'interlude') {
       if (shotPrefix) await shot(page, shotPrefix + '-interlude');
       if (mode === 'keys') await page.keyboard.press('Enter');
       else await page.click('#interlude-next');
+      await page.waitForFunction(() => document.body.dataset.screen !== 'interlude');
       n--;
       continue;
     }

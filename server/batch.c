@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "log.h"
 #include "util.h"
 
 typedef struct {
@@ -22,6 +23,12 @@ int selector_create(const char *name, const Config *cfg, Selector *sel, char **e
     for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++)
         if (!strcmp(selector_table[i].name, name))
             return selector_table[i].create(cfg, sel, errmsg);
+    if (!strcmp(name, "adaptive")) {
+        /* Issue 2 §6: until the adaptive selector exists, later batches are
+         * random draws of unseen triplets; each batch records "random". */
+        LOG(LOG_WARN, "sampling.selector 'adaptive' is not in this build: using 'random'");
+        return selector_random_create(cfg, sel, errmsg);
+    }
     char list[256] = "";
     for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++) {
         if (i)
@@ -135,16 +142,20 @@ int triplets_draw(uint64_t seed, int N, int n, const int (*asked)[3], int n_aske
         goto cleanup;
     int64_t got = 0;
     if (unseen >= 4 * (int64_t)n && total > 4000000) {
-        /* Huge space, plenty unseen: rejection sampling (expected < 4/3 draws each). */
+        /* Huge space, plenty unseen: rejection sampling (expected < 4/3 draws
+         * each); duplicates among the draws are removed by sorting, then redrawn. */
         while (got < n) {
-            int64_t r = (int64_t)rng_below(&rng, (uint64_t)total);
-            if (in_sorted(seen, n_seen, r))
-                continue;
-            int dup = 0;
-            for (int64_t i = 0; i < got && !dup; i++)
-                dup = pick[i] == r;
-            if (!dup)
-                pick[got++] = r;
+            while (got < n) {
+                int64_t r = (int64_t)rng_below(&rng, (uint64_t)total);
+                if (!in_sorted(seen, n_seen, r))
+                    pick[got++] = r;
+            }
+            qsort(pick, (size_t)got, sizeof *pick, cmp_i64);
+            int64_t w = 0;
+            for (int64_t i = 0; i < got; i++)
+                if (!w || pick[w - 1] != pick[i])
+                    pick[w++] = pick[i];
+            got = w;
         }
     } else {
         /* Enumerate the unseen ranks, then sample; top up from the seen ones. */

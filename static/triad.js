@@ -298,7 +298,10 @@
     $('countdown-text').textContent = 'Loading the pictures…';
     $('countdown-fill').style.width = '100%';
     try {
-      await Promise.all(buttons.map((b, i) => loadImage(b.querySelector('img'), trial.images[i])));
+      const imgs = buttons.map((b) => b.querySelector('img'));
+      await Promise.all(imgs.map((img, i) => loadImage(img, trial.images[i])));
+      // Decoded too, so the three appear in the same frame when 'loading' ends.
+      await Promise.all(imgs.map((img) => (img.decode ? img.decode().catch(() => {}) : null)));
     } catch (e) {
       fail('A picture could not be loaded. Please check your connection and try again.', () => showTrial(trial));
       return;
@@ -536,6 +539,11 @@
     $('start').disabled = true;
     show('loading');
     startSession().finally(() => { $('start').disabled = false; });
+  });
+
+  // Back/forward cache: a page restored from it may show a stale trial.
+  window.addEventListener('pageshow', (ev) => {
+    if (ev.persisted && session && document.body.dataset.screen === 'trial') nextTrial();
   });
 
   if (who.preview) showPreview();

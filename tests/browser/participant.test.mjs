@@ -204,7 +204,7 @@ async function fitsScreen(page) {
     `pictures and buttons on one screen, no scrolling: ${JSON.stringify(m)}`);
 }
 
-async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix, fit = false }) {
+async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix, fit = false, positional = false }) {
   const answered = [];
   let wrong = 0;
   for (let n = 0; n < 50; n++) {
@@ -233,7 +233,9 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
     assert.deepEqual(t.loaded, [true, true, true], 'all three pictures loaded');
     await checkDelay(page, trials, t.id);
     const bad = t.phase === 'training' && wrong < wrongTraining;
-    const pick = choose(t.srcs, { wrong: bad });
+    // positional: always the first two positions in the experiment, which a
+    // validation repeat (images in a new order) exposes as inconsistent.
+    const pick = positional && t.phase === 'experiment' ? [0, 1] : choose(t.srcs, { wrong: bad });
     if (bad) wrong++;
     if (mode === 'keys') {
       for (const p of pick) await page.keyboard.press(String(p + 1));
@@ -493,6 +495,20 @@ test('the page rides out network failures, too_early and an answer from another 
   assert.equal(failTrialGet, 0, 'the 503 on GET /trial happened');
   assert.equal((await currentTrial(page)).phase, 'training', 'now on practice 3');
   assert.match((await currentTrial(page)).progress, /3 of 3/);
+  assert.deepEqual(errors, []);
+  await context.close();
+});
+
+test('inconsistent repeats end on the rejected_validation completion screen', { skip, timeout: 240000 }, async () => {
+  const { context, page, trials, errors } = await browser(DESKTOP);
+  await page.goto(base + '?worker_id=WPOSITIONAL');
+  await waitScreen(page, 'consent');
+  await page.click('#consent-yes');
+  await page.click('#start');
+  const answered = await play(page, trials, { mode: 'click', positional: true });
+  assert.equal(answered.length, TRAINING + TESTS + VALIDATION);
+  assert.equal(await page.getAttribute('#screen-done', 'data-outcome'), 'rejected_validation');
+  assert.match(await page.textContent('#done-text'), /repeated questions/);
   assert.deepEqual(errors, []);
   await context.close();
 });

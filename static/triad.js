@@ -222,16 +222,34 @@
       return;
     }
     const trial = data.trial;
-    if (lastPhase === 'training' && trial.phase !== 'training') {
+    if (lastPhase === 'training' && trial.phase !== 'training') { // the answer reply did not say
       lastPhase = trial.phase;
-      $('interlude-count').textContent = 'There are ' + trial.total + ' questions.';
-      show('interlude');
-      $('interlude-next').focus({ preventScroll: true }); // Enter continues
-      $('interlude-next').onclick = () => showTrial(trial);
+      interlude(() => showTrial(trial), trial.total);
       return;
     }
     lastPhase = trial.phase;
     showTrial(trial);
+  }
+
+  /* Between training and experiment. Shown before the first experiment trial
+   * is fetched, so its served time does not include the reading. */
+  function interlude(then, total) {
+    $('progress').hidden = true;
+    $('interlude-count').textContent = total ? 'There are ' + total + ' questions.' : '';
+    show('interlude');
+    $('interlude-next').focus({ preventScroll: true }); // Enter continues
+    $('interlude-next').onclick = () => { $('interlude-next').onclick = null; then(); };
+  }
+
+  /* After an answer: the next trial, or first the interlude if the reply says
+   * the experiment starts now. */
+  function advance(reply) {
+    if (lastPhase === 'training' && reply && reply.state === 'experiment') {
+      lastPhase = 'experiment';
+      interlude(nextTrial, 0);
+      return;
+    }
+    nextTrial();
   }
 
   /* ---------- a trial ---------- */
@@ -280,7 +298,10 @@
     $('countdown-text').textContent = 'Loading the pictures…';
     $('countdown-fill').style.width = '100%';
     try {
-      await Promise.all(buttons.map((b, i) => loadImage(b.querySelector('img'), trial.images[i])));
+      const imgs = buttons.map((b) => b.querySelector('img'));
+      await Promise.all(imgs.map((img, i) => loadImage(img, trial.images[i])));
+      // Decoded too, so the three appear in the same frame when 'loading' ends.
+      await Promise.all(imgs.map((img) => (img.decode ? img.decode().catch(() => {}) : null)));
     } catch (e) {
       fail('A picture could not be loaded. Please check your connection and try again.', () => showTrial(trial));
       return;
@@ -385,7 +406,7 @@
       showFeedback(reply, pair);
       return;
     }
-    nextTrial();
+    advance(reply);
   }
 
   /* Training feedback (§4's practice): the verdict where the prompt was, the
@@ -414,7 +435,7 @@
     $('feedback-next').onclick = () => {
       if (!T.feedback) return; // a second click while the next trial loads
       T.feedback = false;
-      nextTrial();
+      advance(reply);
     };
   }
 
@@ -518,6 +539,11 @@
     $('start').disabled = true;
     show('loading');
     startSession().finally(() => { $('start').disabled = false; });
+  });
+
+  // Back/forward cache: a page restored from it may show a stale trial.
+  window.addEventListener('pageshow', (ev) => {
+    if (ev.persisted && session && document.body.dataset.screen === 'trial') nextTrial();
   });
 
   if (who.preview) showPreview();

@@ -106,8 +106,9 @@ enum MHD_Result handle_session_start(Request *r)
     char *err = NULL;
     ErrCode code = store_session_start(r->app->store, &in, now_ms(), &reply, &err);
     if (code == ERR_NONE) {
-        LOG(LOG_INFO, "session started for worker %s", worker);
-        ret = http_reply_json(r, MHD_HTTP_CREATED, reply);
+        int resumed = json_is_true(json_object_get(reply, "resumed"));
+        LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", worker);
+        ret = http_reply_json(r, resumed ? MHD_HTTP_OK : MHD_HTTP_CREATED, reply);
         reply = NULL;
     } else {
         ret = http_reply_error(r, code, err);

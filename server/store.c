@@ -24,6 +24,9 @@ static const struct {
     {ST_STIM_INSERT, "INSERT OR REPLACE INTO stimuli (idx, id, image) VALUES (?1, ?2, ?3)"},
     {ST_STIM_LIST, "SELECT idx, id, image FROM stimuli ORDER BY idx"},
     {ST_WORKER_EXISTS, "SELECT 1 FROM sessions WHERE worker_id = ?1 LIMIT 1"},
+    {ST_SESSION_OF_ASSIGNMENT,
+     "SELECT token, state FROM sessions WHERE worker_id = ?1 AND assignment_id = ?2"
+     " ORDER BY id DESC LIMIT 1"},
     {ST_SESSION_INSERT,
      "INSERT INTO sessions (token, worker_id, assignment_id, hit_id, turk_submit_to, user_agent,"
      " state, n_trials, n_training, completion_code, salt, created_at, last_active_at)"

@@ -52,7 +52,9 @@ typedef struct {
 } SessionStart;
 
 /* Starts a session: plans its training and experiment trials.
- * Reply {session, state}. ERR_REPEAT_WORKER, ERR_FINISHED, ERR_UNAVAILABLE. */
+ * Reply {session, state}. The same worker_id with the same non-empty
+ * assignment_id gets the existing session back, {session, state, resumed: true},
+ * whatever allow_repeat_workers says. ERR_REPEAT_WORKER, ERR_FINISHED, ERR_UNAVAILABLE. */
 ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_t **reply,
                             char **errmsg);
 

@@ -159,7 +159,23 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     pthread_mutex_lock(&s->mu);
     if (tx_begin(s, errmsg) < 0)
         goto cleanup;
-    sqlite3_stmt *q = stmt(s, ST_EXP_GET);
+    /* The same worker on the same assignment (a lost reply, another browser)
+     * gets their session back instead of a repeat_worker refusal. */
+    sqlite3_stmt *q;
+    if (in->assignment_id && in->assignment_id[0]) {
+        q = stmt(s, ST_SESSION_OF_ASSIGNMENT);
+        bind_text(q, 1, in->worker_id);
+        bind_text(q, 2, in->assignment_id);
+        if (sqlite3_step(q) == SQLITE_ROW)
+            *reply = json_pack("{s:s, s:s, s:b}", "session", col_text(q, 0), "state",
+                               col_text(q, 1), "resumed", 1);
+        sqlite3_reset(q);
+        if (*reply) {
+            code = tx_commit(s, errmsg) < 0 ? ERR_INTERNAL : ERR_NONE;
+            goto cleanup;
+        }
+    }
+    q = stmt(s, ST_EXP_GET);
     int converged = sqlite3_step(q) == SQLITE_ROW && !strcmp(col_text(q, 0), "converged");
     sqlite3_reset(q);
     if (converged) {

@@ -177,8 +177,10 @@
     const body = { worker_id: who.worker_id };
     for (const k of ['assignment_id', 'hit_id', 'turk_submit_to']) if (who[k]) body[k] = who[k];
     try {
-      // Not retried automatically: a lost reply would make a retry look like a repeat worker.
-      const data = await request('POST', 'sessions', body);
+      // With an assignment id the server resumes the same worker's session, so a retry
+      // after a lost reply is safe; without one it would look like a repeat worker.
+      const data = body.assignment_id ? await requestRetry('POST', 'sessions', body)
+        : await request('POST', 'sessions', body);
       session = String(data.session);
       store.setItem(sessionKey, session);
       await nextTrial();

@@ -109,7 +109,12 @@ test('an early answer is refused with too_early and nothing is stored', async ()
 });
 
 test('a repeat worker is refused; an MTurk preview starts no session', async () => {
-  await startSession(base, 'REPEAT1', { assignment_id: 'ASSIGN1', hit_id: 'HIT1', turk_submit_to: 'https://workersandbox.mturk.com/' });
+  const first = await startSession(base, 'REPEAT1', { assignment_id: 'ASSIGN1', hit_id: 'HIT1', turk_submit_to: 'https://workersandbox.mturk.com/' });
+  // The same assignment again (lost reply, another browser) resumes the session.
+  const again = await api(base, 'POST', '/api/v1/sessions', { worker_id: 'REPEAT1', assignment_id: 'ASSIGN1' });
+  assert.equal(again.status, 200);
+  assert.equal(again.json.resumed, true);
+  assert.equal(again.json.session, first);
   const r = await api(base, 'POST', '/api/v1/sessions', { worker_id: 'REPEAT1', assignment_id: 'ASSIGN2' });
   assert.equal(r.status, 409);
   assert.equal(r.json.error.code, 'repeat_worker');

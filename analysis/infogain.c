@@ -1,0 +1,632 @@
+/* infogain.c: the mean-field sampled posterior and the information gain of
+ * triplets (formulas in infogain.h). */
+#include "infogain.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "lapack.h"
+#include "xrng.h"
+
+#define MAX_DIM 64
+#define LN2 0.69314718055994530942
+
+struct IgPosterior {
+    RespModel m;
+    int n, d, S;
+    double *mean; /* n x d Gaussian means, or NULL (from samples) */
+    /* Per pair and sample, the unnormalised answer weight e and its log l:
+     * softmax e = exp(-D/τ), l = -D/τ; crowd kernel e = 1/(δ+D), l = ln e.
+     * Layout [pair][s], so a triplet reads three contiguous rows. */
+    double *tab;
+    double *ltab;
+};
+
+static void set_err(char **errmsg, const char *fmt, ...)
+{
+    if (!errmsg)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    char buf[256];
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    *errmsg = strdup(buf);
+}
+
+void ig_default_settings(IgSettings *s)
+{
+    s->samples = 64;
+    s->proposals = 128;
+    s->max_rounds = 6;
+    s->prior_scale = 0.5;
+    s->seed = 1;
+}
+
+/* Index of the unordered pair a < b among the n(n-1)/2 pairs. */
+static size_t pair_index(int n, int a, int b)
+{
+    return (size_t)a * (size_t)(2 * n - a - 1) / 2 + (size_t)(b - a - 1);
+}
+
+void ig_posterior_free(IgPosterior *p)
+{
+    if (!p)
+        return;
+    free(p->mean);
+    free(p->tab);
+    free(p->ltab);
+    free(p);
+}
+
+int ig_posterior_n(const IgPosterior *p)
+{
+    return p->n;
+}
+
+int ig_posterior_samples(const IgPosterior *p)
+{
+    return p->S;
+}
+
+const double *ig_posterior_mean(const IgPosterior *p, int i)
+{
+    if (!p->mean || i < 0 || i >= p->n)
+        return NULL;
+    return p->mean + (size_t)i * p->d;
+}
+
+/* Fills the pair tables from joint samples[S][n][d]. */
+static int fill_tables(IgPosterior *p, const double *samples)
+{
+    int n = p->n, d = p->d, S = p->S;
+    size_t np = (size_t)n * (n - 1) / 2;
+    p->tab = malloc(np * S * sizeof(double));
+    p->ltab = malloc(np * S * sizeof(double));
+    if (!p->tab || !p->ltab)
+        return -1;
+    for (int a = 0; a < n; a++)
+        for (int b = a + 1; b < n; b++) {
+            size_t row = pair_index(n, a, b) * S;
+            for (int s = 0; s < S; s++) {
+                const double *xa = samples + ((size_t)s * n + a) * d;
+                const double *xb = samples + ((size_t)s * n + b) * d;
+                double D = 0;
+                for (int k = 0; k < d; k++) {
+                    double v = xa[k] - xb[k];
+                    D += v * v;
+                }
+                double l = p->m.kind == RESP_CROWD_KERNEL ? -log(p->m.theta + D) : -D / p->m.theta;
+                p->ltab[row + s] = l;
+                p->tab[row + s] = exp(l);
+            }
+        }
+    return 0;
+}
+
+static IgPosterior *posterior_new(const RespModel *m, int S, int n, int d, char **errmsg)
+{
+    if (!m || !(m->theta > 0) || S < 1 || n < 3 || d < 1 || d > MAX_DIM) {
+        set_err(errmsg, "info gain: need theta > 0, S >= 1, n >= 3, 1 <= d <= %d", MAX_DIM);
+        return NULL;
+    }
+    IgPosterior *p = calloc(1, sizeof *p);
+    if (!p) {
+        set_err(errmsg, "info gain: out of memory");
+        return NULL;
+    }
+    p->m = *m;
+    p->n = n;
+    p->d = d;
+    p->S = S;
+    return p;
+}
+
+int ig_posterior_from_samples(const RespModel *m, const double *samples, int S,
+                              int n, int d, IgPosterior **out, char **errmsg)
+{
+    *out = NULL;
+    IgPosterior *p = posterior_new(m, S, n, d, errmsg);
+    if (!p)
+        return -1;
+    if (fill_tables(p, samples) < 0) {
+        ig_posterior_free(p);
+        set_err(errmsg, "info gain: out of memory");
+        return -1;
+    }
+    *out = p;
+    return 0;
+}
+
+/* ---- mean-field posterior by adaptive importance sampling ---- */
+
+/* One response as seen from stimulus i: the squared distances of the chosen
+ * pair (slot 0) and of the other pair(s), each either |z - x_obj|² (obj >= 0)
+ * or a constant cst not involving i. */
+typedef struct {
+    int obj[3], nd;
+    double cst[3], w;
+} Entry;
+
+static double sq(const double *a, const double *b, int d)
+{
+    double s = 0;
+    for (int k = 0; k < d; k++) {
+        double v = a[k] - b[k];
+        s += v * v;
+    }
+    return s;
+}
+
+static void entry_dists(const Entry *e, const double *X, int d, const double *z, double *dk)
+{
+    for (int k = 0; k < e->nd; k++)
+        dk[k] = e->obj[k] >= 0 ? sq(z, X + (size_t)e->obj[k] * d, d) : e->cst[k];
+}
+
+/* ln Π p(answer | x_i = z, others at X)^{w} over stimulus i's entries. */
+static double entries_loglik(const RespModel *m, const double *X, int d, const Entry *e,
+                             int ne, const double *z)
+{
+    double ll = 0;
+    for (int q = 0; q < ne; q++) {
+        double dk[3];
+        entry_dists(&e[q], X, d, z, dk);
+        ll += e[q].w * resp_logp(m, dk[0], dk[1], e[q].nd == 3 ? dk[2] : -1.0);
+    }
+    return ll;
+}
+
+/* Gradient grad[d] and Hessian hess[d*d] (row-major) of the log-likelihood
+ * of stimulus i's entries at z (chain rule through d_k = |z - x_k|²:
+ * ∇d_k = 2(z - x_k), ∇²d_k = 2I). */
+static void entries_derivs(const RespModel *m, const double *X, int d, const Entry *e,
+                           int ne, const double *z, double *grad, double *hess)
+{
+    memset(grad, 0, (size_t)d * sizeof *grad);
+    memset(hess, 0, (size_t)d * d * sizeof *hess);
+    double dv[3][MAX_DIM];
+    for (int q = 0; q < ne; q++) {
+        double dk[3], lp, g[3], h[9];
+        entry_dists(&e[q], X, d, z, dk);
+        resp_logp_derivs(m, dk, e[q].nd, &lp, g, h);
+        double w = e[q].w;
+        for (int k = 0; k < e[q].nd; k++) {
+            if (e[q].obj[k] < 0)
+                continue;
+            const double *xk = X + (size_t)e[q].obj[k] * d;
+            for (int j = 0; j < d; j++) {
+                dv[k][j] = 2.0 * (z[j] - xk[j]);
+                grad[j] += w * g[k] * dv[k][j];
+            }
+            for (int j = 0; j < d; j++)
+                hess[j * d + j] += w * g[k] * 2.0;
+        }
+        for (int k = 0; k < e[q].nd; k++) {
+            if (e[q].obj[k] < 0)
+                continue;
+            for (int l = 0; l < e[q].nd; l++) {
+                if (e[q].obj[l] < 0 || h[k * 3 + l] == 0)
+                    continue;
+                double c = w * h[k * 3 + l];
+                for (int a = 0; a < d; a++)
+                    for (int b = 0; b < d; b++)
+                        hess[a * d + b] += c * dv[k][a] * dv[l][b];
+            }
+        }
+    }
+}
+
+/* Lower Cholesky factor of the d x d SPD matrix c (row-major) into l; adds
+ * jitter if needed.  Returns 0, -1 if it is hopeless. */
+static int cholesky(const double *c, int d, double *l)
+{
+    double jitter = 0;
+    double scale = 0;
+    for (int k = 0; k < d; k++)
+        scale += c[k * d + k];
+    scale = scale > 0 ? scale / d : 1.0;
+    for (int attempt = 0; attempt < 8; attempt++) {
+        int ok = 1;
+        memset(l, 0, (size_t)d * d * sizeof *l);
+        for (int i = 0; i < d && ok; i++)
+            for (int j = 0; j <= i; j++) {
+                double s = c[i * d + j] + (i == j ? jitter : 0);
+                for (int k = 0; k < j; k++)
+                    s -= l[i * d + k] * l[j * d + k];
+                if (i == j) {
+                    if (!(s > 0)) {
+                        ok = 0;
+                        break;
+                    }
+                    l[i * d + i] = sqrt(s);
+                } else {
+                    l[i * d + j] = s / l[j * d + j];
+                }
+            }
+        if (ok)
+            return 0;
+        jitter = jitter > 0 ? jitter * 100 : 1e-12 * scale;
+    }
+    return -1;
+}
+
+/* Posterior of stimulus i: Gaussian (mu, c), d x d row-major, the caller's.
+ * Round 0 proposes from a Laplace approximation at X_i (one clipped Newton
+ * step for the centre, the posterior precision -H + I/σ² with eigenvalues
+ * floored at the prior's 1/σ², sd widened by 1.5); later rounds from the
+ * moment-matched Gaussian.  Scratch: z[M*d], eps[M*d], lw[M].  Returns the
+ * rounds used and the final ESS. */
+static int object_posterior(const RespModel *m, const double *X, int d, int i,
+                            const Entry *e, int ne, double sigma, const IgSettings *st,
+                            EigWork *ew, double *z, double *eps, double *lw, double *mu,
+                            double *c, double *ess_out)
+{
+    int M = st->proposals;
+    double l[MAX_DIM * MAX_DIM], qmu[MAX_DIM], qc[MAX_DIM * MAX_DIM];
+    double grad[MAX_DIM], hess[MAX_DIM * MAX_DIM], ev[MAX_DIM], u[MAX_DIM * MAX_DIM];
+    const double *xi = X + (size_t)i * d;
+    double inv2s2 = 0.5 / (sigma * sigma);
+    Xrng r;
+    xrng_seed(&r, st->seed * 0x9E3779B97F4A7C15ULL + (uint64_t)i * 0xD1B54A32D192ED03ULL + 1);
+
+    memcpy(qmu, xi, (size_t)d * sizeof *qmu);
+    memset(qc, 0, (size_t)d * d * sizeof *qc);
+    for (int k = 0; k < d; k++)
+        qc[k * d + k] = sigma * sigma;
+    if (ne == 0) {
+        /* No data: the posterior is the prior. */
+        memcpy(mu, qmu, (size_t)d * sizeof *mu);
+        memcpy(c, qc, (size_t)d * d * sizeof *c);
+        *ess_out = M;
+        return 0;
+    }
+    /* Laplace proposal. */
+    entries_derivs(m, X, d, e, ne, xi, grad, hess);
+    for (int a = 0; a < d * d; a++)
+        hess[a] = -hess[a];
+    for (int k = 0; k < d; k++)
+        hess[k * d + k] += 1.0 / (sigma * sigma);
+    if (eig_sym(ew, hess, ev, u) == 0) {
+        double prec0 = 1.0 / (sigma * sigma), step[MAX_DIM] = {0}, tr = 0;
+        memset(qc, 0, (size_t)d * d * sizeof *qc);
+        for (int k = 0; k < d; k++) {
+            double lam = ev[k] > prec0 ? ev[k] : prec0;
+            const double *uk = u + (size_t)k * d; /* column k (column-major) */
+            double ug = 0;
+            for (int j = 0; j < d; j++)
+                ug += uk[j] * grad[j];
+            for (int a = 0; a < d; a++) {
+                step[a] += uk[a] * ug / lam;
+                for (int b = 0; b < d; b++)
+                    qc[a * d + b] += uk[a] * uk[b] / lam;
+            }
+            tr += 1.0 / lam;
+        }
+        double sn = 0;
+        for (int a = 0; a < d; a++)
+            sn += step[a] * step[a];
+        double clip = sn > tr ? sqrt(tr / sn) : 1.0;
+        for (int a = 0; a < d; a++)
+            qmu[a] = xi[a] + clip * step[a];
+        for (int a = 0; a < d * d; a++)
+            qc[a] *= 2.25;
+    }
+    int round;
+    double ess = 0;
+    for (round = 0; round < st->max_rounds; round++) {
+        if (cholesky(qc, d, l) < 0)
+            break;
+        for (int q = 0; q < M; q++) {
+            double *zq = z + (size_t)q * d, *eq = eps + (size_t)q * d;
+            double e2 = 0;
+            for (int k = 0; k < d; k++) {
+                eq[k] = xrng_normal(&r);
+                e2 += eq[k] * eq[k];
+            }
+            for (int k = 0; k < d; k++) {
+                double v = qmu[k];
+                for (int j = 0; j <= k; j++)
+                    v += l[k * d + j] * eq[j];
+                zq[k] = v;
+            }
+            /* ln prior + ln likelihood - ln proposal; the normalising
+             * constants are shared by the whole round and cancel. */
+            lw[q] = entries_loglik(m, X, d, e, ne, zq) - sq(zq, xi, d) * inv2s2 + 0.5 * e2;
+        }
+        double mx = -INFINITY;
+        for (int q = 0; q < M; q++)
+            if (lw[q] > mx)
+                mx = lw[q];
+        double sw = 0, sw2 = 0;
+        for (int q = 0; q < M; q++) {
+            lw[q] = exp(lw[q] - mx);
+            sw += lw[q];
+        }
+        for (int q = 0; q < M; q++) {
+            lw[q] /= sw;
+            sw2 += lw[q] * lw[q];
+        }
+        ess = 1.0 / sw2;
+        memset(mu, 0, (size_t)d * sizeof *mu);
+        for (int q = 0; q < M; q++)
+            for (int k = 0; k < d; k++)
+                mu[k] += lw[q] * z[(size_t)q * d + k];
+        memset(c, 0, (size_t)d * d * sizeof *c);
+        for (int q = 0; q < M; q++) {
+            const double *zq = z + (size_t)q * d;
+            for (int a = 0; a < d; a++)
+                for (int b = 0; b <= a; b++)
+                    c[a * d + b] += lw[q] * (zq[a] - mu[a]) * (zq[b] - mu[b]);
+        }
+        for (int a = 0; a < d; a++)
+            for (int b = 0; b < a; b++)
+                c[b * d + a] = c[a * d + b];
+        if (ess >= 0.25 * M || round == st->max_rounds - 1)
+            break;
+        /* Next proposal: the moment-matched Gaussian, widened, never more
+         * than 4x narrower (in sd) than this round's. */
+        double tr = 0;
+        for (int k = 0; k < d; k++)
+            tr += qc[k * d + k];
+        double floorv = tr / d / 16.0;
+        for (int a = 0; a < d * d; a++)
+            qc[a] = 2.0 * c[a];
+        for (int k = 0; k < d; k++)
+            qc[k * d + k] += floorv;
+        memcpy(qmu, mu, (size_t)d * sizeof *qmu);
+    }
+    *ess_out = ess;
+    return round + 1;
+}
+
+int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
+                       const Triplet *t, size_t nt, const IgSettings *s,
+                       IgPosterior **out, IgPosteriorInfo *info, char **errmsg)
+{
+    int rc = -1;
+    IgSettings st;
+    IgPosterior *p = NULL;
+    Entry *ent = NULL;
+    int *start = NULL, *fillp = NULL;
+    EigWork *ew = NULL;
+    double *samples = NULL, *z = NULL, *eps = NULL, *lw = NULL, *mus = NULL, *chol = NULL;
+    *out = NULL;
+    if (s)
+        st = *s;
+    else
+        ig_default_settings(&st);
+    if (st.proposals < 8 || st.max_rounds < 1 || !(st.prior_scale > 0)) {
+        set_err(errmsg, "info gain: need proposals >= 8, max_rounds >= 1, prior_scale > 0");
+        goto cleanup;
+    }
+    p = posterior_new(m, st.samples, n, d, errmsg);
+    if (!p)
+        goto cleanup;
+
+    /* Prior width from the spread of X. */
+    double cen[MAX_DIM] = {0}, r2 = 0;
+    for (int i = 0; i < n; i++)
+        for (int k = 0; k < d; k++)
+            cen[k] += X[(size_t)i * d + k] / n;
+    for (int i = 0; i < n; i++)
+        r2 += sq(X + (size_t)i * d, cen, d) / n;
+    double sigma = st.prior_scale * sqrt(r2);
+    if (!(sigma > 0) || !isfinite(sigma)) {
+        set_err(errmsg, "info gain: the embedding has no spread");
+        goto cleanup;
+    }
+
+    /* Each response as seen from each of its stimuli (CSR by stimulus). */
+    start = calloc((size_t)n + 1, sizeof *start);
+    fillp = calloc((size_t)n, sizeof *fillp);
+    if (!start || !fillp)
+        goto oom;
+    for (size_t q = 0; q < nt; q++) {
+        const Triplet *tq = &t[q];
+        if (tq->i < 0 || tq->i >= n || tq->j < 0 || tq->j >= n || tq->k < 0 || tq->k >= n) {
+            set_err(errmsg, "info gain: response %zu has a stimulus index outside [0, %d)", q, n);
+            goto cleanup;
+        }
+        if (tq->i == tq->j || tq->i == tq->k || tq->j == tq->k || !(tq->w > 0))
+            continue;
+        start[tq->i + 1]++;
+        start[tq->j + 1]++;
+        start[tq->k + 1]++;
+    }
+    for (int i = 0; i < n; i++)
+        start[i + 1] += start[i];
+    ent = malloc(((size_t)start[n] + 1) * sizeof *ent);
+    if (!ent)
+        goto oom;
+    for (size_t q = 0; q < nt; q++) {
+        const Triplet *tq = &t[q];
+        if (tq->i == tq->j || tq->i == tq->k || tq->j == tq->k || !(tq->w > 0))
+            continue;
+        const double *xi = X + (size_t)tq->i * d, *xj = X + (size_t)tq->j * d,
+                     *xk = X + (size_t)tq->k * d;
+        Entry a, b, c;
+        if (tq->kind == TRIPLET_ODD) {
+            /* pair (i,j) chosen, k odd: slots D_ij, D_ik, D_jk */
+            a = (Entry){{tq->j, tq->k, -1}, 3, {0, 0, sq(xj, xk, d)}, tq->w};
+            b = (Entry){{tq->i, -1, tq->k}, 3, {0, sq(xi, xk, d), 0}, tq->w};
+            c = (Entry){{-1, tq->i, tq->j}, 3, {sq(xi, xj, d), 0, 0}, tq->w};
+        } else {
+            /* head i nearer j than k: slots D_ij, D_ik */
+            a = (Entry){{tq->j, tq->k, -1}, 2, {0, 0, 0}, tq->w};
+            b = (Entry){{tq->i, -1, -1}, 2, {0, sq(xi, xk, d), 0}, tq->w};
+            c = (Entry){{-1, tq->i, -1}, 2, {sq(xi, xj, d), 0, 0}, tq->w};
+        }
+        ent[start[tq->i] + fillp[tq->i]++] = a;
+        ent[start[tq->j] + fillp[tq->j]++] = b;
+        ent[start[tq->k] + fillp[tq->k]++] = c;
+    }
+
+    int M = st.proposals, S = st.samples;
+    z = malloc((size_t)M * d * sizeof *z);
+    eps = malloc((size_t)M * d * sizeof *eps);
+    lw = malloc((size_t)M * sizeof *lw);
+    mus = malloc((size_t)n * d * sizeof *mus);
+    chol = malloc((size_t)n * d * d * sizeof *chol);
+    samples = malloc((size_t)S * n * d * sizeof *samples);
+    ew = eig_work_new(d);
+    if (!z || !eps || !lw || !mus || !chol || !samples || !ew)
+        goto oom;
+    double sum_sd = 0, sum_ess = 0, min_ess = INFINITY, sum_rounds = 0;
+    for (int i = 0; i < n; i++) {
+        double c[MAX_DIM * MAX_DIM], ess;
+        int rounds = object_posterior(m, X, d, i, ent + start[i], start[i + 1] - start[i],
+                                      sigma, &st, ew, z, eps, lw, mus + (size_t)i * d, c, &ess);
+        double tr = 0;
+        for (int k = 0; k < d; k++)
+            tr += c[k * d + k];
+        if (cholesky(c, d, chol + (size_t)i * d * d) < 0) {
+            set_err(errmsg, "info gain: posterior covariance of stimulus %d is not positive", i);
+            goto cleanup;
+        }
+        sum_sd += sqrt(tr / d);
+        sum_ess += ess;
+        if (ess < min_ess)
+            min_ess = ess;
+        sum_rounds += rounds;
+    }
+    /* S joint samples, each stimulus independently from its Gaussian. */
+    Xrng r;
+    xrng_seed(&r, st.seed ^ 0x5851F42D4C957F2DULL);
+    for (int sidx = 0; sidx < S; sidx++)
+        for (int i = 0; i < n; i++) {
+            double e[MAX_DIM];
+            for (int k = 0; k < d; k++)
+                e[k] = xrng_normal(&r);
+            const double *l = chol + (size_t)i * d * d;
+            double *x = samples + ((size_t)sidx * n + i) * d;
+            for (int k = 0; k < d; k++) {
+                double v = mus[(size_t)i * d + k];
+                for (int j = 0; j <= k; j++)
+                    v += l[k * d + j] * e[j];
+                x[k] = v;
+            }
+        }
+    if (fill_tables(p, samples) < 0)
+        goto oom;
+    p->mean = mus;
+    mus = NULL;
+    if (info) {
+        info->sigma_prior = sigma;
+        info->mean_sd = sum_sd / n;
+        info->mean_ess = sum_ess / n;
+        info->min_ess = min_ess;
+        info->mean_rounds = sum_rounds / n;
+    }
+    *out = p;
+    p = NULL;
+    rc = 0;
+    goto cleanup;
+oom:
+    set_err(errmsg, "info gain: out of memory");
+cleanup:
+    ig_posterior_free(p);
+    free(ent);
+    free(start);
+    free(fillp);
+    free(samples);
+    free(z);
+    free(eps);
+    free(lw);
+    free(mus);
+    free(chol);
+    eig_work_free(ew);
+    return rc;
+}
+
+/* ---- scoring ---- */
+
+static double entropy3(double p0, double p1, double p2)
+{
+    double h = 0;
+    if (p0 > 0)
+        h -= p0 * log(p0);
+    if (p1 > 0)
+        h -= p1 * log(p1);
+    if (p2 > 0)
+        h -= p2 * log(p2);
+    return h;
+}
+
+double ig_from_probs(const double *probs, int S)
+{
+    if (S < 1)
+        return 0;
+    double m0 = 0, m1 = 0, m2 = 0, eh = 0;
+    for (int s = 0; s < S; s++) {
+        const double *p = probs + 3 * (size_t)s;
+        m0 += p[0];
+        m1 += p[1];
+        m2 += p[2];
+        eh += entropy3(p[0], p[1], p[2]);
+    }
+    double ig = (entropy3(m0 / S, m1 / S, m2 / S) - eh / S) / LN2;
+    return ig > 0 ? ig : 0;
+}
+
+double ig_triplet(const IgPosterior *p, int a, int b, int c)
+{
+    int n = p->n, S = p->S;
+    if (a < 0 || b < 0 || c < 0 || a >= n || b >= n || c >= n || a == b || a == c || b == c)
+        return -1;
+    /* Sort so that the rows are the pairs (a,b), (a,c), (b,c) with a<b<c. */
+    int t;
+    if (a > b) { t = a; a = b; b = t; }
+    if (b > c) { t = b; b = c; c = t; }
+    if (a > b) { t = a; a = b; b = t; }
+    size_t S_ = (size_t)S;
+    const double *r0 = p->tab + pair_index(n, a, b) * S_;
+    const double *r1 = p->tab + pair_index(n, a, c) * S_;
+    const double *r2 = p->tab + pair_index(n, b, c) * S_;
+    const double *l0 = p->ltab + pair_index(n, a, b) * S_;
+    const double *l1 = p->ltab + pair_index(n, a, c) * S_;
+    const double *l2 = p->ltab + pair_index(n, b, c) * S_;
+    double m0 = 0, m1 = 0, m2 = 0, eh = 0;
+    for (int s = 0; s < S; s++) {
+        double e0 = r0[s], e1 = r1[s], e2 = r2[s];
+        double z = e0 + e1 + e2;
+        double lz;
+        if (z > 1e-280) {
+            lz = log(z);
+        } else {
+            /* All three weights underflowed (softmax, D/τ > ~640): redo
+             * the sample shifted by the largest log-weight. */
+            double hi = fmax(l0[s], fmax(l1[s], l2[s]));
+            e0 = exp(l0[s] - hi);
+            e1 = exp(l1[s] - hi);
+            e2 = exp(l2[s] - hi);
+            z = e0 + e1 + e2; /* the shifted sum; ln of the true one is lz */
+            lz = log(z) + hi;
+            double iz = 1.0 / z;
+            double p0 = e0 * iz, p1 = e1 * iz, p2 = e2 * iz;
+            m0 += p0;
+            m1 += p1;
+            m2 += p2;
+            eh += lz - (p0 * l0[s] + p1 * l1[s] + p2 * l2[s]);
+            continue;
+        }
+        double iz = 1.0 / z;
+        double p0 = e0 * iz, p1 = e1 * iz, p2 = e2 * iz;
+        m0 += p0;
+        m1 += p1;
+        m2 += p2;
+        /* H = -Σ p_k ln p_k with ln p_k = l_k - ln z */
+        eh += lz - (p0 * l0[s] + p1 * l1[s] + p2 * l2[s]);
+    }
+    double ig = (entropy3(m0 / S, m1 / S, m2 / S) - eh / S) / LN2;
+    return ig > 0 ? ig : 0;
+}
+
+void ig_score(const IgPosterior *p, const int *abc, size_t nc, double *ig)
+{
+    for (size_t q = 0; q < nc; q++)
+        ig[q] = ig_triplet(p, abc[3 * q], abc[3 * q + 1], abc[3 * q + 2]);
+}

@@ -1,0 +1,101 @@
+/* infogain.h: expected information gain, in bits, of the next answer to a
+ * triplet, under a sampled posterior over the embedding (§4 "adaptive
+ * sampling scheme", after Tamuz et al. 2011).
+ *
+ * Posterior.  Mean-field around the fitted embedding X: every stimulus i has
+ * its own posterior over its position x_i, the others held at their fitted
+ * positions (the conditional posterior Tamuz et al. use, with a continuous
+ * position instead of support points):
+ *
+ *     p(x_i | answers) ∝ N(x_i; X_i, σ² I) · Π_{t ∋ i} p(answer_t | x_i, X_-i)^{w_t}
+ *
+ * with p(answer | ·) the response model of response_model.h at its fitted
+ * noise θ and σ = prior_scale · (RMS distance of the points of X from their
+ * centroid).  It is approximated by a Gaussian N(μ_i, C_i) whose moments come
+ * from adaptive importance sampling: round 0 draws M proposals from the
+ * prior and weights them by the likelihood; while the effective sample size
+ * is below M/4 the next round proposes from the moment-matched Gaussian
+ * (covariance doubled, floored at a quarter of the previous width) with
+ * weights prior·likelihood/proposal.  S joint samples X^(s) are then drawn
+ * with each x_i^(s) ~ N(μ_i, C_i) independently.  A stimulus nobody has
+ * answered about keeps the broad prior, so triplets with it score high.
+ *
+ * Information gain of triplet {a,b,c} (the mutual information between its
+ * next answer y and the embedding):
+ *
+ *     IG = H( (1/S) Σ_s p(y | X^(s)) ) - (1/S) Σ_s H( p(y | X^(s)) )     [bits]
+ *
+ * 0 when every sample predicts the same distribution; 1 when half of the
+ * samples are certain of one answer and half of another.
+ */
+#ifndef TRIAD_INFOGAIN_H
+#define TRIAD_INFOGAIN_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "response_model.h"
+#include "triplets.h"
+
+typedef struct {
+    int samples;        /* S joint posterior samples (default 64) */
+    int proposals;      /* M importance proposals per stimulus and round (default 128) */
+    int max_rounds;     /* importance-sampling rounds at most (default 6) */
+    double prior_scale; /* σ as a fraction of the RMS radius of X (default 0.5) */
+    uint64_t seed;      /* sampling seed (default 1) */
+} IgSettings;
+
+/* Diagnostics of ig_posterior_build. */
+typedef struct {
+    double sigma_prior;   /* σ used */
+    double mean_sd;       /* mean over stimuli of sqrt(tr C_i / d) */
+    double mean_ess;      /* mean over stimuli of the final round's ESS */
+    double min_ess;       /* smallest final ESS */
+    double mean_rounds;   /* mean number of rounds used */
+} IgPosteriorInfo;
+
+typedef struct IgPosterior IgPosterior;
+
+/* Fills *s (the caller's) with the defaults above. */
+void ig_default_settings(IgSettings *s);
+
+/* Builds the posterior described above from the fitted X (n x d, row-major),
+ * the response model m (θ fitted) and the responses t[nt] (all borrowed,
+ * copied where needed).  s may be NULL for the defaults; info may be NULL.
+ * Returns 0 and *out (free with ig_posterior_free); -1 with *errmsg (caller
+ * frees) on bad arguments or out of memory.  Responses with an index outside
+ * [0, n) are an error. */
+int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
+                       const Triplet *t, size_t nt, const IgSettings *s,
+                       IgPosterior **out, IgPosteriorInfo *info, char **errmsg);
+
+/* A posterior given by explicit joint samples: samples[S][n][d] (borrowed,
+ * copied).  For tests and for callers with their own sampler. */
+int ig_posterior_from_samples(const RespModel *m, const double *samples, int S,
+                              int n, int d, IgPosterior **out, char **errmsg);
+
+/* Frees p; NULL is fine. */
+void ig_posterior_free(IgPosterior *p);
+
+/* Number of stimuli, samples. */
+int ig_posterior_n(const IgPosterior *p);
+int ig_posterior_samples(const IgPosterior *p);
+
+/* The Gaussian mean of stimulus i's posterior (d values, points into p;
+ * NULL for a posterior made from samples). */
+const double *ig_posterior_mean(const IgPosterior *p, int i);
+
+/* IG in bits of the unordered triplet {a,b,c} (distinct, in [0, n)); p is
+ * borrowed and only read, so several threads may score at once.  Returns a
+ * negative value for invalid indices. */
+double ig_triplet(const IgPosterior *p, int a, int b, int c);
+
+/* IG of nc triplets: abc[3*q .. 3*q+2] (borrowed) -> ig[q] (the caller's). */
+void ig_score(const IgPosterior *p, const int *abc, size_t nc, double *ig);
+
+/* IG in bits from explicit answer distributions: probs[S][3] (borrowed),
+ * each row summing to 1, equally weighted.  The formula above, exposed for
+ * tests. */
+double ig_from_probs(const double *probs, int S);
+
+#endif

@@ -1,0 +1,161 @@
+/* test_batch_select.c: candidate enumeration, the selection rule's floor and
+ * cap, and random batches. */
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <cmocka.h>
+
+#include "batch_select.h"
+
+static void ranks_are_a_bijection(void **state)
+{
+    (void)state;
+    assert_int_equal(select_num_triplets(39), 9139);
+    assert_int_equal(select_num_triplets(2), 0);
+    enum { N = 10 };
+    unsigned char seen[120] = {0};
+    for (int a = 0; a < N; a++)
+        for (int b = a + 1; b < N; b++)
+            for (int c = b + 1; c < N; c++) {
+                uint64_t r = select_rank(c, a, b);
+                assert_true(r < 120);
+                assert_int_equal(seen[r], 0);
+                seen[r] = 1;
+                assert_int_equal(select_rank(a, b, c), r);
+            }
+}
+
+static void candidates_skip_asked(void **state)
+{
+    (void)state;
+    int asked[] = {0, 1, 2, 9, 8, 7, 2, 1, 0, 3, 5, 4};
+    int *abc = NULL;
+    size_t nc = 0;
+    assert_int_equal(select_candidates(10, asked, 4, NULL, 1, &abc, &nc, NULL), 0);
+    assert_int_equal(nc, 117);
+    for (size_t q = 0; q < nc; q++) {
+        assert_true(abc[3 * q] < abc[3 * q + 1] && abc[3 * q + 1] < abc[3 * q + 2]);
+        uint64_t r = select_rank(abc[3 * q], abc[3 * q + 1], abc[3 * q + 2]);
+        assert_true(r != select_rank(0, 1, 2) && r != select_rank(7, 8, 9) && r != select_rank(3, 4, 5));
+    }
+    free(abc);
+    /* Random candidate mode when C(n,3) is above the limit. */
+    SelectSettings st;
+    select_default_settings(&st);
+    st.full_limit = 100;
+    st.random_candidates = 60;
+    assert_int_equal(select_candidates(10, asked, 4, &st, 5, &abc, &nc, NULL), 0);
+    assert_int_equal(nc, 60);
+    unsigned char seen[120] = {0};
+    for (size_t q = 0; q < nc; q++) {
+        uint64_t r = select_rank(abc[3 * q], abc[3 * q + 1], abc[3 * q + 2]);
+        assert_int_equal(seen[r], 0);
+        seen[r] = 1;
+        assert_true(r != select_rank(0, 1, 2) && r != select_rank(7, 8, 9) && r != select_rank(3, 4, 5));
+    }
+    free(abc);
+    /* More wanted than exist: all the unasked ones. */
+    st.random_candidates = 1000;
+    assert_int_equal(select_candidates(10, asked, 4, &st, 5, &abc, &nc, NULL), 0);
+    assert_int_equal(nc, 117);
+    free(abc);
+    char *err = NULL;
+    int bad[] = {0, 0, 1};
+    assert_int_equal(select_candidates(10, bad, 1, NULL, 1, &abc, &nc, &err), -1);
+    assert_non_null(err);
+    free(err);
+}
+
+static void floor_and_cap_keep_stimuli_represented(void **state)
+{
+    (void)state;
+    enum { N = 12, B = 40 };
+    int *abc = NULL;
+    size_t nc = 0;
+    assert_int_equal(select_candidates(N, NULL, 0, NULL, 1, &abc, &nc, NULL), 0);
+    assert_int_equal(nc, 220);
+    /* IG is huge for anything with stimulus 0, then decreasing with the
+     * smallest index: unconstrained top-B would be all about 0 and 1. */
+    double *ig = malloc(nc * sizeof *ig);
+    for (size_t q = 0; q < nc; q++)
+        ig[q] = (abc[3 * q] == 0 ? 10.0 : 1.0) / (1 + abc[3 * q] + abc[3 * q + 1]);
+    size_t chosen[B], k = 0;
+    SelectSettings st;
+    select_default_settings(&st);
+    assert_int_equal(select_batch(N, abc, ig, nc, B, &st, chosen, &k, NULL), 0);
+    assert_int_equal(k, B);
+    int cnt[N] = {0};
+    for (size_t q = 0; q < k; q++)
+        for (int j = 0; j < 3; j++)
+            cnt[abc[3 * chosen[q] + j]]++;
+    double fair = 3.0 * B / N;
+    int floor_q = (int)ceil(st.min_share * fair), cap_q = (int)ceil(st.max_share * fair);
+    for (int i = 0; i < N; i++) {
+        assert_true(cnt[i] >= floor_q);
+        assert_true(cnt[i] <= cap_q);
+    }
+    assert_int_equal(cnt[0], cap_q); /* the favourite is used up to the cap */
+    /* Distinct, and in decreasing IG. */
+    for (size_t q = 0; q < k; q++)
+        for (size_t r = q + 1; r < k; r++) {
+            assert_true(chosen[q] != chosen[r]);
+            assert_true(ig[chosen[q]] >= ig[chosen[r]]);
+        }
+    /* Without floor and cap it is plain top-B. */
+    st.min_share = 0;
+    st.max_share = 1e9;
+    assert_int_equal(select_batch(N, abc, ig, nc, B, &st, chosen, &k, NULL), 0);
+    double worst = INFINITY;
+    for (size_t q = 0; q < k; q++)
+        worst = fmin(worst, ig[chosen[q]]);
+    size_t better = 0;
+    for (size_t q = 0; q < nc; q++)
+        better += ig[q] > worst;
+    assert_true(better < B);
+    /* Fewer candidates than the batch: all of them. */
+    size_t all[220];
+    assert_int_equal(select_batch(N, abc, ig, 30, 100, NULL, all, &k, NULL), 0);
+    assert_int_equal(k, 30);
+    free(ig);
+    free(abc);
+}
+
+static void random_batches(void **state)
+{
+    (void)state;
+    int asked[] = {0, 1, 2};
+    int *a = NULL, *b = NULL;
+    size_t na = 0, nb = 0;
+    assert_int_equal(select_random(39, asked, 1, 400, 11, &a, &na, NULL), 0);
+    assert_int_equal(select_random(39, asked, 1, 400, 11, &b, &nb, NULL), 0);
+    assert_int_equal(na, 400);
+    assert_memory_equal(a, b, 400 * 3 * sizeof(int)); /* same seed, same batch */
+    unsigned char *seen = calloc(9139, 1);
+    for (size_t q = 0; q < na; q++) {
+        uint64_t r = select_rank(a[3 * q], a[3 * q + 1], a[3 * q + 2]);
+        assert_int_equal(seen[r], 0);
+        seen[r] = 1;
+    }
+    assert_int_equal(seen[select_rank(0, 1, 2)], 0);
+    free(seen);
+    free(a);
+    free(b);
+    assert_int_equal(select_random(4, asked, 1, 10, 1, &a, &na, NULL), 0);
+    assert_int_equal(na, 3);
+    free(a);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(ranks_are_a_bijection),
+        cmocka_unit_test(candidates_skip_asked),
+        cmocka_unit_test(floor_and_cap_keep_stimuli_represented),
+        cmocka_unit_test(random_batches),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

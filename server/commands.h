@@ -4,4 +4,7 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+/* triad simulate URL --workers N ...: a simulated crowd (cmd_simulate.c). */
+int cmd_simulate(int argc, char **argv);
+
 #endif

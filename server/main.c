@@ -13,6 +13,7 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
+    {"simulate", cmd_simulate, "URL --workers N [--type T] [--truth f.csv]: simulated crowd"},
     {NULL, NULL, NULL},
 };
 

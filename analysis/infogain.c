@@ -261,7 +261,7 @@ static int cholesky(const double *c, int d, double *l)
  * moment-matched Gaussian.  Scratch: z[M*d], eps[M*d], lw[M].  Returns the
  * rounds used and the final ESS. */
 static int object_posterior(const RespModel *m, const double *X, int d, int i,
-                            const Entry *e, int ne, double sigma, const IgSettings *st,
+                            const Entry *e, int ne, const double *sig, const IgSettings *st,
                             EigWork *ew, double *z, double *eps, double *lw, double *mu,
                             double *c, double *ess_out)
 {
@@ -269,14 +269,18 @@ static int object_posterior(const RespModel *m, const double *X, int d, int i,
     double l[MAX_DIM * MAX_DIM], qmu[MAX_DIM], qc[MAX_DIM * MAX_DIM];
     double grad[MAX_DIM], hess[MAX_DIM * MAX_DIM], ev[MAX_DIM], u[MAX_DIM * MAX_DIM];
     const double *xi = X + (size_t)i * d;
-    double inv2s2 = 0.5 / (sigma * sigma);
+    double prec[MAX_DIM], prec0 = INFINITY; /* prior precisions; the weakest */
+    for (int k = 0; k < d; k++) {
+        prec[k] = 1.0 / (sig[k] * sig[k]);
+        prec0 = fmin(prec0, prec[k]);
+    }
     Xrng r;
     xrng_seed(&r, st->seed * 0x9E3779B97F4A7C15ULL + (uint64_t)i * 0xD1B54A32D192ED03ULL + 1);
 
     memcpy(qmu, xi, (size_t)d * sizeof *qmu);
     memset(qc, 0, (size_t)d * d * sizeof *qc);
     for (int k = 0; k < d; k++)
-        qc[k * d + k] = sigma * sigma;
+        qc[k * d + k] = sig[k] * sig[k];
     if (ne == 0) {
         /* No data: the posterior is the prior. */
         memcpy(mu, qmu, (size_t)d * sizeof *mu);
@@ -289,9 +293,9 @@ static int object_posterior(const RespModel *m, const double *X, int d, int i,
     for (int a = 0; a < d * d; a++)
         hess[a] = -hess[a];
     for (int k = 0; k < d; k++)
-        hess[k * d + k] += 1.0 / (sigma * sigma);
+        hess[k * d + k] += prec[k];
     if (eig_sym(ew, hess, ev, u) == 0) {
-        double prec0 = 1.0 / (sigma * sigma), step[MAX_DIM] = {0}, tr = 0;
+        double step[MAX_DIM] = {0}, tr = 0;
         memset(qc, 0, (size_t)d * d * sizeof *qc);
         for (int k = 0; k < d; k++) {
             double lam = ev[k] > prec0 ? ev[k] : prec0;
@@ -335,7 +339,10 @@ static int object_posterior(const RespModel *m, const double *X, int d, int i,
             }
             /* ln prior + ln likelihood - ln proposal; the normalising
              * constants are shared by the whole round and cancel. */
-            lw[q] = entries_loglik(m, X, d, e, ne, zq) - sq(zq, xi, d) * inv2s2 + 0.5 * e2;
+            double pq = 0;
+            for (int k = 0; k < d; k++)
+                pq += (zq[k] - xi[k]) * (zq[k] - xi[k]) * prec[k];
+            lw[q] = entries_loglik(m, X, d, e, ne, zq) - 0.5 * pq + 0.5 * e2;
         }
         double mx = -INFINITY;
         for (int q = 0; q < M; q++)
@@ -407,18 +414,27 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     if (!p)
         goto cleanup;
 
-    /* Prior width from the spread of X. */
-    double cen[MAX_DIM] = {0}, r2 = 0;
+    /* Prior widths from the spread of X along each coordinate (for an
+     * embedding from adaptive_embedding, along each principal component). */
+    double cen[MAX_DIM] = {0}, sig[MAX_DIM], r2 = 0, smax = 0;
     for (int i = 0; i < n; i++)
         for (int k = 0; k < d; k++)
             cen[k] += X[(size_t)i * d + k] / n;
-    for (int i = 0; i < n; i++)
-        r2 += sq(X + (size_t)i * d, cen, d) / n;
-    double sigma = st.prior_scale * sqrt(r2);
-    if (!(sigma > 0) || !isfinite(sigma)) {
+    for (int k = 0; k < d; k++) {
+        double v = 0;
+        for (int i = 0; i < n; i++)
+            v += (X[(size_t)i * d + k] - cen[k]) * (X[(size_t)i * d + k] - cen[k]) / n;
+        sig[k] = st.prior_scale * sqrt(v);
+        smax = fmax(smax, sig[k]);
+        r2 += v;
+    }
+    double sigma = st.prior_scale * sqrt(r2 / d);
+    if (!(smax > 0) || !isfinite(smax)) {
         set_err(errmsg, "info gain: the embedding has no spread");
         goto cleanup;
     }
+    for (int k = 0; k < d; k++)
+        sig[k] = fmax(sig[k], 1e-3 * smax);
 
     /* Each response as seen from each of its stimuli (CSR by stimulus). */
     start = calloc((size_t)n + 1, sizeof *start);
@@ -479,7 +495,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     for (int i = 0; i < n; i++) {
         double c[MAX_DIM * MAX_DIM], ess;
         int rounds = object_posterior(m, X, d, i, ent + start[i], start[i + 1] - start[i],
-                                      sigma, &st, ew, z, eps, lw, mus + (size_t)i * d, c, &ess);
+                                      sig, &st, ew, z, eps, lw, mus + (size_t)i * d, c, &ess);
         double tr = 0;
         for (int k = 0; k < d; k++)
             tr += c[k * d + k];

@@ -7,11 +7,12 @@
  * positions (the conditional posterior Tamuz et al. use, with a continuous
  * position instead of support points):
  *
- *     p(x_i | answers) ∝ N(x_i; X_i, σ² I) · Π_{t ∋ i} p(answer_t | x_i, X_-i)^{w_t}
+ *     p(x_i | answers) ∝ N(x_i; X_i, diag σ_k²) · Π_{t ∋ i} p(answer_t | x_i, X_-i)^{w_t}
  *
  * with p(answer | ·) the response model of response_model.h at its fitted
- * noise θ and σ = prior_scale · (RMS distance of the points of X from their
- * centroid).  It is approximated by a Gaussian N(μ_i, C_i) whose moments come
+ * noise θ and σ_k = prior_scale · (standard deviation of coordinate k of X);
+ * for X = U Σ^½ that is prior_scale · sqrt(eigenvalue_k / n), so weak
+ * trailing components get a proportionally narrow prior.  It is approximated by a Gaussian N(μ_i, C_i) whose moments come
  * from adaptive importance sampling: round 0 draws M proposals from the
  * prior and weights them by the likelihood; while the effective sample size
  * is below M/4 the next round proposes from the moment-matched Gaussian
@@ -41,13 +42,13 @@ typedef struct {
     int samples;        /* S joint posterior samples (default 64) */
     int proposals;      /* M importance proposals per stimulus and round (default 128) */
     int max_rounds;     /* importance-sampling rounds at most (default 6) */
-    double prior_scale; /* σ as a fraction of the RMS radius of X (default 0.5) */
+    double prior_scale; /* σ_k as a fraction of the spread of coordinate k (default 0.5) */
     uint64_t seed;      /* sampling seed (default 1) */
 } IgSettings;
 
 /* Diagnostics of ig_posterior_build. */
 typedef struct {
-    double sigma_prior;   /* σ used */
+    double sigma_prior;   /* RMS of the σ_k used */
     double mean_sd;       /* mean over stimuli of sqrt(tr C_i / d) */
     double mean_ess;      /* mean over stimuli of the final round's ESS */
     double min_ess;       /* smallest final ESS */

@@ -1,0 +1,317 @@
+/* adaptive.c: one adaptive-sampling step: GNMDS refit, embedding, noise fit,
+ * information gain of the candidates, batch choice (see adaptive.h). */
+#include "adaptive.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "lapack.h"
+
+static void set_err(char **errmsg, const char *fmt, ...)
+{
+    if (!errmsg || *errmsg)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    char buf[512];
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    *errmsg = strdup(buf);
+}
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+void adaptive_default_settings(AdaptiveSettings *s)
+{
+    s->lambda = 26;
+    s->dimensions = 0;
+    s->variance_target = 0.99;
+    s->ig_variance_target = 1.0;
+    s->model = RESP_SOFTMAX;
+    s->gnmds = gnmds_default_settings();
+    ig_default_settings(&s->ig);
+    select_default_settings(&s->select);
+}
+
+void adaptive_result_clear(AdaptiveResult *r)
+{
+    if (!r)
+        return;
+    free(r->K);
+    free(r->X);
+    free(r->evals);
+    free(r->variance);
+    free(r->abc);
+    free(r->ig);
+    memset(r, 0, sizeof *r);
+}
+
+int adaptive_embedding(int n, const double *K, int dimensions, double target, double *evals,
+                       double *variance, double **X_out, char **errmsg)
+{
+    *X_out = NULL;
+    EigWork *w = eig_work_new(n);
+    double *ev = malloc((size_t)n * sizeof *ev), *U = malloc((size_t)n * n * sizeof *U);
+    int d = -1;
+    if (!w || !ev || !U) {
+        set_err(errmsg, "embedding: out of memory");
+        goto cleanup;
+    }
+    if (eig_sym(w, K, ev, U) < 0) {
+        set_err(errmsg, "embedding: the eigensolver failed");
+        goto cleanup;
+    }
+    double pos = 0, tr = 0;
+    for (int k = 0; k < n; k++) {
+        evals[k] = ev[n - 1 - k]; /* decreasing */
+        tr += evals[k];
+        if (evals[k] > 0)
+            pos += evals[k];
+    }
+    if (variance)
+        for (int k = 0; k < n; k++)
+            variance[k] = tr > 0 ? evals[k] / tr : 0;
+    if (dimensions > 0) {
+        d = dimensions < n ? dimensions : n;
+    } else {
+        double acc = 0;
+        d = 1;
+        for (int k = 0; k < n; k++) {
+            if (evals[k] > 0)
+                acc += evals[k];
+            if (pos > 0 && acc >= target * pos) {
+                d = k + 1;
+                break;
+            }
+        }
+    }
+    double *X = malloc((size_t)n * d * sizeof *X);
+    if (!X) {
+        set_err(errmsg, "embedding: out of memory");
+        d = -1;
+        goto cleanup;
+    }
+    for (int c = 0; c < d; c++) {
+        double sc = evals[c] > 0 ? sqrt(evals[c]) : 0;
+        const double *u = U + (size_t)(n - 1 - c) * n; /* eigenvector of evals[c] */
+        for (int i = 0; i < n; i++)
+            X[(size_t)i * d + c] = u[i] * sc;
+    }
+    *X_out = X;
+cleanup:
+    eig_work_free(w);
+    free(ev);
+    free(U);
+    return d;
+}
+
+static int rec_cmp(const void *pa, const void *pb)
+{
+    const Triplet *a = pa, *b = pb;
+    if (a->kind != b->kind)
+        return (int)a->kind - (int)b->kind;
+    if (a->i != b->i)
+        return a->i - b->i;
+    if (a->j != b->j)
+        return a->j - b->j;
+    return a->k - b->k;
+}
+
+/* Copies resp, normalises ODD pairs to i < j, merges identical records. */
+static Triplet *aggregate(const Triplet *resp, size_t nresp, size_t *nout)
+{
+    Triplet *t = malloc((nresp ? nresp : 1) * sizeof *t);
+    if (!t)
+        return NULL;
+    size_t m = 0;
+    for (size_t q = 0; q < nresp; q++) {
+        if (!(resp[q].w > 0))
+            continue;
+        t[m] = resp[q];
+        if (t[m].kind == TRIPLET_ODD && t[m].i > t[m].j) {
+            int x = t[m].i;
+            t[m].i = t[m].j;
+            t[m].j = x;
+        }
+        m++;
+    }
+    qsort(t, m, sizeof *t, rec_cmp);
+    size_t k = 0;
+    for (size_t q = 0; q < m; q++) {
+        if (k > 0 && rec_cmp(&t[k - 1], &t[q]) == 0)
+            t[k - 1].w += t[q].w;
+        else
+            t[k++] = t[q];
+    }
+    *nout = k;
+    return t;
+}
+
+int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, size_t nasked,
+                  int batch_size, const double *warm_K, const AdaptiveSettings *s, uint64_t seed,
+                  AdaptiveResult *out, char **errmsg)
+{
+    int rc = -1;
+    AdaptiveSettings st;
+    GnmdsSolver *solver = NULL;
+    IgPosterior *post = NULL;
+    Triplet *rec = NULL;
+    int *cand = NULL;
+    double *cig = NULL, *Xig = NULL;
+    size_t *chosen = NULL;
+    double t0 = now_s(), t;
+    memset(out, 0, sizeof *out);
+    if (s)
+        st = *s;
+    else
+        adaptive_default_settings(&st);
+    if (n < 3 || batch_size < 1) {
+        set_err(errmsg, "adaptive step: need n >= 3 and batch_size >= 1");
+        return -1;
+    }
+    size_t nrec = 0;
+    rec = aggregate(resp, nresp, &nrec);
+    if (!rec) {
+        set_err(errmsg, "adaptive step: out of memory");
+        goto cleanup;
+    }
+    if (nrec == 0) {
+        set_err(errmsg, "adaptive step: no responses to fit");
+        goto cleanup;
+    }
+    out->n = n;
+    out->n_records = nrec;
+    out->lambda = st.lambda;
+
+    /* 1. GNMDS refit, warm start. */
+    t = now_s();
+    st.gnmds.lambda = st.lambda;
+    solver = gnmds_init(n, rec, nrec, &st.gnmds, errmsg);
+    if (!solver)
+        goto cleanup;
+    out->K = malloc((size_t)n * n * sizeof *out->K);
+    out->evals = malloc((size_t)n * sizeof *out->evals);
+    out->variance = malloc((size_t)n * sizeof *out->variance);
+    if (!out->K || !out->evals || !out->variance) {
+        set_err(errmsg, "adaptive step: out of memory");
+        goto cleanup;
+    }
+    if (gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
+        goto cleanup;
+    out->t_fit = now_s() - t;
+
+    /* 2. Embedding (Eq. 9). */
+    out->d = adaptive_embedding(n, out->K, st.dimensions, st.variance_target, out->evals,
+                                out->variance, &out->X, errmsg);
+    if (out->d < 0)
+        goto cleanup;
+    if (!(out->evals[0] > 0)) {
+        set_err(errmsg, "adaptive step: the fitted K is zero (is lambda = %g too large?)", st.lambda);
+        goto cleanup;
+    }
+
+    /* The components the response model sees. */
+    out->d_ig = out->d;
+    if (st.ig_variance_target < 1.0) {
+        double pos = 0, acc = 0;
+        for (int k = 0; k < n; k++)
+            pos += out->evals[k] > 0 ? out->evals[k] : 0;
+        for (int k = 0; k < out->d; k++) {
+            acc += out->evals[k] > 0 ? out->evals[k] : 0;
+            if (acc >= st.ig_variance_target * pos) {
+                out->d_ig = k + 1;
+                break;
+            }
+        }
+    }
+    Xig = malloc((size_t)n * out->d_ig * sizeof *Xig);
+    if (!Xig) {
+        set_err(errmsg, "adaptive step: out of memory");
+        goto cleanup;
+    }
+    for (int i = 0; i < n; i++)
+        memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
+
+    /* 3. Noise parameter by maximum likelihood. */
+    t = now_s();
+    if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
+        goto cleanup;
+    out->t_noise = now_s() - t;
+
+    /* 4. Posterior and the IG of every candidate. */
+    t = now_s();
+    RespModel m = {st.model, out->noise.theta};
+    st.ig.seed = st.ig.seed * 31 + seed;
+    if (ig_posterior_build(&m, Xig, n, out->d_ig, rec, nrec, &st.ig, &post, &out->posterior,
+                           errmsg) < 0)
+        goto cleanup;
+    out->t_posterior = now_s() - t;
+    t = now_s();
+    size_t nc = 0;
+    if (select_candidates(n, asked, nasked, &st.select, seed, &cand, &nc, errmsg) < 0)
+        goto cleanup;
+    out->n_candidates = nc;
+    cig = malloc((nc ? nc : 1) * sizeof *cig);
+    if (!cig) {
+        set_err(errmsg, "adaptive step: out of memory");
+        goto cleanup;
+    }
+    ig_score(post, cand, nc, cig);
+    double sum = 0;
+    for (size_t q = 0; q < nc; q++)
+        sum += cig[q];
+    out->mean_ig_candidates = nc ? sum / nc : 0;
+    out->t_score = now_s() - t;
+
+    /* 5. The batch. */
+    t = now_s();
+    chosen = malloc((size_t)batch_size * sizeof *chosen);
+    size_t k = 0;
+    if (!chosen) {
+        set_err(errmsg, "adaptive step: out of memory");
+        goto cleanup;
+    }
+    if (select_batch(n, cand, cig, nc, batch_size, &st.select, chosen, &k, errmsg) < 0)
+        goto cleanup;
+    out->abc = malloc((k ? k : 1) * 3 * sizeof *out->abc);
+    out->ig = malloc((k ? k : 1) * sizeof *out->ig);
+    if (!out->abc || !out->ig) {
+        set_err(errmsg, "adaptive step: out of memory");
+        goto cleanup;
+    }
+    double s_ig = 0, mx = 0, mn = k ? INFINITY : 0;
+    for (size_t q = 0; q < k; q++) {
+        memcpy(out->abc + 3 * q, cand + 3 * chosen[q], 3 * sizeof(int));
+        out->ig[q] = cig[chosen[q]];
+        s_ig += out->ig[q];
+        mx = fmax(mx, out->ig[q]);
+        mn = fmin(mn, out->ig[q]);
+    }
+    out->count = k;
+    out->mean_ig = k ? s_ig / k : 0;
+    out->max_ig = mx;
+    out->min_ig = mn;
+    out->t_select = now_s() - t;
+    out->t_total = now_s() - t0;
+    rc = 0;
+cleanup:
+    if (rc < 0)
+        adaptive_result_clear(out);
+    gnmds_finish(solver);
+    ig_posterior_free(post);
+    free(rec);
+    free(cand);
+    free(cig);
+    free(Xig);
+    free(chosen);
+    return rc;
+}

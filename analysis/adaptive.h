@@ -1,0 +1,84 @@
+/* adaptive.h: one step of the adaptive sampling scheme (§4, after Tamuz et
+ * al. 2011), with no HTTP or SQL: from every accepted response so far,
+ *   1. refit GNMDS (Eq. 7-8) at λ, warm-started from the previous K;
+ *   2. take the embedding X = U Σ^½ (Eq. 9) in d dimensions (d given, or the
+ *      smallest holding >= 99% of the variance);
+ *   3. fit the response model's noise parameter by maximum likelihood;
+ *   4. build the sampled posterior and score every candidate triplet's
+ *      information gain (infogain.h);
+ *   5. pick the batch by the rule of batch_select.h.
+ * The scheduler calls this between batches (server/selector_adaptive.c);
+ * the benchmark calls it directly.
+ */
+#ifndef TRIAD_ADAPTIVE_H
+#define TRIAD_ADAPTIVE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "batch_select.h"
+#include "gnmds.h"
+#include "infogain.h"
+#include "response_model.h"
+#include "triplets.h"
+
+typedef struct {
+    double lambda;           /* GNMDS trace weight (default 26, the paper's CV value) */
+    int dimensions;          /* embedding dimension; 0 = smallest with >= 99% variance */
+    double variance_target;  /* that fraction (default 0.99) */
+    double ig_variance_target; /* the info-gain model uses the leading components holding
+                                  this fraction of the variance, at most d (default 1 = all d) */
+    RespModelKind model;     /* response model (default softmax) */
+    GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above */
+    IgSettings ig;
+    SelectSettings select;
+} AdaptiveSettings;
+
+typedef struct {
+    int n, d;
+    int d_ig;           /* components used by the response model and the posterior */
+    double *K;          /* n*n Gram matrix, column-major (owned) */
+    double *X;          /* n*d embedding, row-major (owned) */
+    double *evals;      /* n eigenvalues of K, decreasing (owned) */
+    double *variance;   /* n: fraction of the trace per component (owned) */
+    GnmdsInfo fit;      /* solver figures (objective, gap, status, ...) */
+    double lambda;
+    RespFitInfo noise;  /* θ and the log-likelihood */
+    IgPosteriorInfo posterior;
+    size_t n_records;   /* distinct (triplet, answer) records fitted */
+    size_t n_candidates;
+    double mean_ig_candidates; /* mean IG over all candidates */
+    int *abc;           /* count selected triplets, 3 ints each, a<b<c, decreasing IG (owned) */
+    double *ig;         /* their IG in bits (owned) */
+    size_t count;
+    double mean_ig, max_ig, min_ig; /* over the selected triplets */
+    double t_fit, t_noise, t_posterior, t_score, t_select, t_total; /* seconds */
+} AdaptiveResult;
+
+/* The defaults above in *s (the caller's). */
+void adaptive_default_settings(AdaptiveSettings *s);
+
+/* The embedding of a Gram matrix K (n*n column-major, borrowed): writes the
+ * eigenvalues in decreasing order to evals[n], the variance fraction of each
+ * to variance[n] (both the caller's; variance may be NULL), and chooses d:
+ * `dimensions` if > 0 (capped at n), else the smallest d whose components
+ * hold >= target of the positive eigenvalue sum (at least 1).  *X_out
+ * (n*d row-major, caller frees) = U_d Σ_d^½.  Returns d, or -1 with *errmsg. */
+int adaptive_embedding(int n, const double *K, int dimensions, double target, double *evals,
+                       double *variance, double **X_out, char **errmsg);
+
+/* Runs steps 1-5 for n stimuli on the responses resp[nresp] (borrowed; any
+ * weights; identical records are merged), excluding the asked triplets
+ * asked[3*nasked] (borrowed) from the candidates, for a batch of batch_size.
+ * warm_K (n*n, borrowed, may be NULL) starts the solver.  s may be NULL for
+ * the defaults.  Fills *out (the caller's; release with
+ * adaptive_result_clear).  Returns 0, or -1 with *errmsg (caller frees):
+ * no responses, solver failure, out of memory. */
+int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, size_t nasked,
+                  int batch_size, const double *warm_K, const AdaptiveSettings *s, uint64_t seed,
+                  AdaptiveResult *out, char **errmsg);
+
+/* Frees what *r owns and zeroes it; NULL is fine. */
+void adaptive_result_clear(AdaptiveResult *r);
+
+#endif

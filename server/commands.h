@@ -4,6 +4,9 @@
 #ifndef TRIAD_COMMANDS_H
 #define TRIAD_COMMANDS_H
 
+/* triad serve CONFIG: run the experiment server (cmd_serve.c). */
+int cmd_serve(int argc, char **argv);
+
 /* triad simulate URL --workers N ...: a simulated crowd (cmd_simulate.c). */
 int cmd_simulate(int argc, char **argv);
 

@@ -13,7 +13,8 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
-    {"simulate", cmd_simulate, "URL --workers N [--type T] [--truth f.csv]: simulated crowd"},
+    {"serve", cmd_serve, "CONFIG.json   serve the experiment (HTTP API, participant page)"},
+    {"simulate", cmd_simulate, "URL --workers N [--type T]   a simulated crowd plays HITs"},
     {NULL, NULL, NULL},
 };
 

@@ -4,6 +4,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "selector_adaptive.h"
 #include "util.h"
 
 typedef struct {
@@ -11,9 +12,10 @@ typedef struct {
     SelectorFactory create;
 } SelectorRow;
 
-/* One row per selector. Issue 4 adds {"adaptive", selector_adaptive_create}. */
+/* One row per selector. */
 static const SelectorRow selector_table[] = {
     {"random", selector_random_create},
+    {"adaptive", selector_adaptive_create},
 };
 
 int selector_create(const char *name, const Config *cfg, Selector *sel, char **errmsg)

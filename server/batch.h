@@ -31,6 +31,7 @@ typedef struct {
     const int (*asked)[3];    /* borrowed: triplets already in some batch, a < b < c, sorted */
     int n_asked;
     uint64_t seed;            /* for the selector's own randomness; differs per batch */
+    struct Store *store;      /* borrowed: for selectors that keep their own rows (issue 4) */
 } SelectorInput;
 
 /* What a selector returns; every pointer is malloc'ed and becomes the caller's. */
@@ -50,6 +51,12 @@ typedef struct Selector {
      * so it may take long. Returns 0, or -1 with *errmsg set (caller frees). */
     int (*next_batch)(void *ctx, const SelectorInput *in, SelectorOutput *out, char **errmsg);
     void (*destroy)(void *ctx); /* frees ctx; may be NULL */
+    /* Optional (NULL for none): called once when the experiment ends because
+     * max_iterations batches are complete, with the final input (batch_index
+     * is then the last complete batch + 1), e.g. to store a final fit. Runs
+     * like next_batch. Returns 0, or -1 with *errmsg (logged; the experiment
+     * still ends). */
+    int (*finish)(void *ctx, const SelectorInput *in, char **errmsg);
 } Selector;
 
 /* A constructor: fills *sel for cfg (borrowed, outlives the selector). 0 or -1 + *errmsg. */

@@ -54,6 +54,7 @@ static const Field fields[] = {
     {"sampling", "min_mean_info_gain", T_NUM, 0, 1e9, NULL, 1e-6, OFF(sampling.min_mean_info_gain), 0, NULL},
     {"sampling", "selector", T_STR, 0, 0, "adaptive", 0, OFF(sampling.selector), 0, "adaptive|random"},
     {"sampling", "lambda", T_NUM, 0, 1e9, NULL, 26, OFF(sampling.lambda), 0, NULL},
+    {"sampling", "response_model", T_STR, 0, 0, "softmax", 0, OFF(sampling.response_model), 0, "softmax|crowd_kernel"},
     {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
     {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
 };

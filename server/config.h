@@ -41,6 +41,7 @@ typedef struct {
     double min_mean_info_gain;
     char *selector; /* "adaptive" or "random" */
     double lambda;
+    char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */
     int dimensions;
     int64_t seed;   /* 0 = from the clock/OS */
 } SamplingConfig;

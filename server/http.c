@@ -31,6 +31,8 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/status", handle_admin_status, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/participants", handle_admin_participants, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/export/responses.csv", handle_admin_export_responses, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
     {"GET", "/", handle_static, ROUTE_PREFIX},
     {NULL, NULL, NULL, 0},
 };

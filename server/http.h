@@ -79,6 +79,8 @@ enum MHD_Result handle_health(Request *r);
 enum MHD_Result handle_admin_status(Request *r);
 enum MHD_Result handle_admin_participants(Request *r);
 enum MHD_Result handle_admin_export_responses(Request *r);
+enum MHD_Result handle_admin_batches(Request *r);   /* handlers_adaptive.c */
+enum MHD_Result handle_admin_embedding(Request *r); /* handlers_adaptive.c */
 enum MHD_Result handle_static(Request *r);
 
 #endif

@@ -58,7 +58,8 @@ int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
         return -1;
     if (st.converged || st.n_batches == 0 || !st.last_complete)
         return 0;
-    if (st.n_complete >= cfg->sampling.max_iterations) {
+    int finished = st.n_complete >= cfg->sampling.max_iterations;
+    if (finished && !sel->finish) {
         LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
             st.n_complete);
         return store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
@@ -75,8 +76,20 @@ int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
         .asked = (const int(*)[3])asked,
         .n_asked = n_asked,
         .seed = batch_seed(st.seed, st.last_index + 1),
+        .store = store,
     };
     int64_t t0 = now_ms();
+    if (finished) {
+        /* The selector's final step (e.g. the final embedding), then the end. */
+        char *ferr = NULL;
+        if (sel->finish(sel->ctx, &in, &ferr) < 0)
+            LOG(LOG_ERROR, "selector %s: final step: %s", sel->name, ferr ? ferr : "error");
+        free(ferr);
+        LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
+            st.n_complete);
+        rc = store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
+        goto cleanup;
+    }
     if (sel->next_batch(sel->ctx, &in, &out, errmsg) < 0)
         goto cleanup;
     if (out.converged) {

@@ -1,0 +1,201 @@
+/* selector_adaptive.c: the information-gain selector (see selector_adaptive.h). */
+#include "selector_adaptive.h"
+
+#include <jansson.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "adaptive.h"
+#include "log.h"
+#include "store.h"
+#include "store_embedding.h"
+#include "util.h"
+
+typedef struct {
+    const Config *cfg;
+    AdaptiveSettings st;
+    int n;
+    double *K; /* the last fit's K (warm start), or NULL */
+} Adaptive;
+
+static void destroy(void *ctx)
+{
+    Adaptive *a = ctx;
+    if (!a)
+        return;
+    free(a->K);
+    free(a);
+}
+
+static json_t *metrics_json(const AdaptiveResult *r, const char *model, int responses)
+{
+    json_t *m = json_pack(
+        "{s:f, s:f, s:f, s:f, s:I, s:f, s:f, s:f, s:s, s:i, s:i, s:i, s:s, s:f, s:f, s:i, s:I}",
+        "mean_info_gain", r->mean_ig, "max_info_gain", r->max_ig, "min_info_gain", r->min_ig,
+        "mean_info_gain_candidates", r->mean_ig_candidates, "candidates", (json_int_t)r->n_candidates,
+        "lambda", r->lambda, "objective", r->fit.objective, "gap", r->fit.gap, "solver_status",
+        gnmds_status_name(r->fit.status), "solver_iterations", r->fit.iterations, "dims", r->d,
+        "dims_info_gain", r->d_ig, "noise_model", model, "noise", r->noise.theta,
+        "noise_mean_loglik", r->noise.mean_loglik, "responses", responses, "records",
+        (json_int_t)r->n_records);
+    if (!m)
+        return NULL;
+    json_object_set_new(m, "training_error", json_real(r->fit.training_error));
+    json_object_set_new(m, "posterior", json_pack("{s:f, s:f, s:f, s:f, s:f}", "sigma_prior",
+                                                  r->posterior.sigma_prior, "mean_sd",
+                                                  r->posterior.mean_sd, "mean_ess",
+                                                  r->posterior.mean_ess, "min_ess",
+                                                  r->posterior.min_ess, "mean_rounds",
+                                                  r->posterior.mean_rounds));
+    json_object_set_new(m, "durations_ms",
+                        json_pack("{s:f, s:f, s:f, s:f, s:f, s:f}", "fit", r->t_fit * 1e3, "noise",
+                                  r->t_noise * 1e3, "posterior", r->t_posterior * 1e3, "score",
+                                  r->t_score * 1e3, "select", r->t_select * 1e3, "total",
+                                  r->t_total * 1e3));
+    return m;
+}
+
+/* One adaptive step on in; *r the caller's.  Warm start from the last K. */
+static int step(Adaptive *a, const SelectorInput *in, AdaptiveResult *r, char **errmsg)
+{
+    if (!a->K && in->store) {
+        char *err = NULL;
+        if (store_embedding_latest_K(in->store, a->n, &a->K, &err) < 0) {
+            LOG(LOG_WARN, "adaptive: no warm start: %s", err ? err : "error");
+            free(err);
+        }
+    }
+    return adaptive_step(a->n, in->responses, (size_t)in->n_responses, (const int *)in->asked,
+                         (size_t)in->n_asked, in->batch_size, a->K, &a->st, in->seed, r, errmsg);
+}
+
+static void keep_K(Adaptive *a, AdaptiveResult *r)
+{
+    free(a->K);
+    a->K = r->K;
+    r->K = NULL;
+}
+
+static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, char **errmsg)
+{
+    Adaptive *a = ctx;
+    AdaptiveResult r;
+    char *err = NULL;
+    int rc = -1;
+    memset(out, 0, sizeof *out);
+    const char *model = resp_model_name(a->st.model);
+    if (step(a, in, &r, &err) < 0) {
+        /* Keep the experiment going: a random batch, the reason in its metrics. */
+        LOG(LOG_WARN, "adaptive: batch %d: %s; drawing it at random", in->batch_index,
+            err ? err : "error");
+        int(*tri)[3] = malloc((size_t)in->batch_size * sizeof *tri);
+        int n = tri ? triplets_draw(in->seed, in->n_stimuli, in->batch_size, in->asked, in->n_asked, tri)
+                    : -1;
+        if (n <= 0) {
+            free(tri);
+            set_err(errmsg, "adaptive: %s; and no random fallback", err ? err : "error");
+            free(err);
+            return -1;
+        }
+        out->triplets = tri;
+        out->n = n;
+        json_t *m = json_pack("{s:s, s:s}", "fallback", "random", "error", err ? err : "error");
+        out->metrics_json = m ? json_dumps(m, JSON_COMPACT) : NULL;
+        json_decref(m);
+        free(err);
+        return 0;
+    }
+    json_t *m = metrics_json(&r, model, in->n_responses);
+    if (!m) {
+        set_err(errmsg, "adaptive: out of memory");
+        goto cleanup;
+    }
+    int converged = r.count == 0 || r.mean_ig < a->cfg->sampling.min_mean_info_gain;
+    /* The fit row first: if we die before the batch commits, the redo
+     * replaces it (same kind and batch). */
+    if (store_embedding_put(in->store, converged ? "final" : "batch",
+                            converged ? in->batch_index - 1 : in->batch_index, in->n_responses, &r,
+                            model, m, now_ms(), errmsg) < 0)
+        goto cleanup;
+    LOG(LOG_INFO,
+        "adaptive: batch %d: mean IG %.3g bits over %zu triplets (of %zu candidates); fit %.0f ms, "
+        "noise %s %.3g, %d-D; total %.0f ms",
+        in->batch_index, r.mean_ig, r.count, r.n_candidates, r.t_fit * 1e3, model, r.noise.theta,
+        r.d, r.t_total * 1e3);
+    if (converged) {
+        LOG(LOG_INFO, "adaptive: mean IG %.3g < min_mean_info_gain %.3g: converged", r.mean_ig,
+            a->cfg->sampling.min_mean_info_gain);
+        out->converged = 1;
+    } else {
+        out->n = (int)r.count;
+        out->triplets = malloc(r.count * sizeof *out->triplets);
+        out->score = malloc(r.count * sizeof *out->score);
+        out->metrics_json = json_dumps(m, JSON_COMPACT);
+        if (!out->triplets || !out->score || !out->metrics_json) {
+            selector_output_clear(out);
+            set_err(errmsg, "adaptive: out of memory");
+            goto cleanup;
+        }
+        memcpy(out->triplets, r.abc, r.count * 3 * sizeof(int));
+        memcpy(out->score, r.ig, r.count * sizeof(double));
+    }
+    keep_K(a, &r);
+    rc = 0;
+cleanup:
+    json_decref(m);
+    adaptive_result_clear(&r);
+    return rc;
+}
+
+static int finish(void *ctx, const SelectorInput *in, char **errmsg)
+{
+    Adaptive *a = ctx;
+    AdaptiveResult r;
+    if (in->n_responses == 0) {
+        set_err(errmsg, "no accepted responses to fit");
+        return -1;
+    }
+    if (step(a, in, &r, errmsg) < 0)
+        return -1;
+    const char *model = resp_model_name(a->st.model);
+    json_t *m = metrics_json(&r, model, in->n_responses);
+    int rc = store_embedding_put(in->store, "final", in->batch_index - 1, in->n_responses, &r, model,
+                                 m, now_ms(), errmsg);
+    if (rc == 0)
+        LOG(LOG_INFO, "adaptive: final embedding from %d responses: %d-D, objective %.6g, noise %.3g",
+            in->n_responses, r.d, r.fit.objective, r.noise.theta);
+    json_decref(m);
+    keep_K(a, &r);
+    adaptive_result_clear(&r);
+    return rc;
+}
+
+int selector_adaptive_create(const Config *cfg, Selector *sel, char **errmsg)
+{
+    Adaptive *a = calloc(1, sizeof *a);
+    if (!a) {
+        set_err(errmsg, "out of memory");
+        return -1;
+    }
+    a->cfg = cfg;
+    a->n = cfg->n_stimuli;
+    adaptive_default_settings(&a->st);
+    a->st.lambda = cfg->sampling.lambda;
+    a->st.dimensions = cfg->sampling.dimensions;
+    if (resp_model_parse(cfg->sampling.response_model ? cfg->sampling.response_model : "softmax",
+                         &a->st.model) < 0) {
+        set_err(errmsg, "sampling.response_model: unknown '%s'", cfg->sampling.response_model);
+        free(a);
+        return -1;
+    }
+    /* The solver runs on the scheduler thread next to the HTTP threads. */
+    a->st.gnmds.threads = 1;
+    memset(sel, 0, sizeof *sel);
+    sel->name = "adaptive";
+    sel->ctx = a;
+    sel->next_batch = next_batch;
+    sel->destroy = destroy;
+    sel->finish = finish;
+    return 0;
+}

@@ -3,6 +3,7 @@
 #include "infogain.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -13,6 +14,7 @@
 
 #define MAX_DIM 64
 #define LN2 0.69314718055994530942
+#define PROPOSAL_WIDEN 1.2 /* proposal variance / target variance */
 
 struct IgPosterior {
     RespModel m;
@@ -40,7 +42,8 @@ static void set_err(char **errmsg, const char *fmt, ...)
 void ig_default_settings(IgSettings *s)
 {
     s->samples = 64;
-    s->proposals = 128;
+    s->proposals = 64;
+    s->threads = 2;
     s->max_rounds = 6;
     s->prior_scale = 0.5;
     s->seed = 1;
@@ -255,10 +258,10 @@ static int cholesky(const double *c, int d, double *l)
 }
 
 /* Posterior of stimulus i: Gaussian (mu, c), d x d row-major, the caller's.
- * Round 0 proposes from a Laplace approximation at X_i (one clipped Newton
- * step for the centre, the posterior precision -H + I/σ² with eigenvalues
- * floored at the prior's 1/σ², sd widened by 1.5); later rounds from the
- * moment-matched Gaussian.  Scratch: z[M*d], eps[M*d], lw[M].  Returns the
+ * Round 0 proposes from a Laplace approximation at the mode (damped Newton
+ * from X_i; precision -H + prior precision with eigenvalues floored at the
+ * weakest prior precision; variance widened by PROPOSAL_WIDEN); later rounds
+ * from the moment-matched Gaussian, widened likewise.  Scratch: z[M*d], eps[M*d], lw[M].  Returns the
  * rounds used and the final ESS. */
 static int object_posterior(const RespModel *m, const double *X, int d, int i,
                             const Entry *e, int ne, const double *sig, const IgSettings *st,
@@ -288,14 +291,26 @@ static int object_posterior(const RespModel *m, const double *X, int d, int i,
         *ess_out = M;
         return 0;
     }
-    /* Laplace proposal. */
-    entries_derivs(m, X, d, e, ne, xi, grad, hess);
-    for (int a = 0; a < d * d; a++)
-        hess[a] = -hess[a];
+    /* Laplace proposal at the posterior mode: damped Newton from X_i on
+     * ln prior + ln likelihood, the precision's eigenvalues floored at the
+     * weakest prior precision (the likelihood need not be concave), steps
+     * clipped to one prior sd and halved until the objective improves. */
+    double zc[MAX_DIM], zt[MAX_DIM], smax = 0;
     for (int k = 0; k < d; k++)
-        hess[k * d + k] += prec[k];
-    if (eig_sym(ew, hess, ev, u) == 0) {
-        double step[MAX_DIM] = {0}, tr = 0;
+        smax = fmax(smax, sig[k]);
+    memcpy(zc, xi, (size_t)d * sizeof *zc);
+    double fc = entries_loglik(m, X, d, e, ne, zc);
+    for (int it = 0; it < 12; it++) {
+        entries_derivs(m, X, d, e, ne, zc, grad, hess);
+        for (int a = 0; a < d * d; a++)
+            hess[a] = -hess[a];
+        for (int k = 0; k < d; k++) {
+            hess[k * d + k] += prec[k];
+            grad[k] -= prec[k] * (zc[k] - xi[k]);
+        }
+        if (eig_sym(ew, hess, ev, u) < 0)
+            break;
+        double step[MAX_DIM] = {0};
         memset(qc, 0, (size_t)d * d * sizeof *qc);
         for (int k = 0; k < d; k++) {
             double lam = ev[k] > prec0 ? ev[k] : prec0;
@@ -308,17 +323,43 @@ static int object_posterior(const RespModel *m, const double *X, int d, int i,
                 for (int b = 0; b < d; b++)
                     qc[a * d + b] += uk[a] * uk[b] / lam;
             }
-            tr += 1.0 / lam;
         }
+        if (it == 11)
+            break; /* the curvature at the final point is the proposal's */
         double sn = 0;
         for (int a = 0; a < d; a++)
             sn += step[a] * step[a];
-        double clip = sn > tr ? sqrt(tr / sn) : 1.0;
+        double t = sn > smax * smax ? smax / sqrt(sn) : 1.0, ft = -INFINITY;
+        for (int half = 0; half < 12; half++, t *= 0.5) {
+            double pq = 0, pc = 0;
+            for (int a = 0; a < d; a++) {
+                zt[a] = zc[a] + t * step[a];
+                pq += (zt[a] - xi[a]) * (zt[a] - xi[a]) * prec[a];
+                pc += (zc[a] - xi[a]) * (zc[a] - xi[a]) * prec[a];
+            }
+            ft = entries_loglik(m, X, d, e, ne, zt) - 0.5 * pq;
+            if (ft >= fc - 0.5 * pc)
+                break;
+        }
+        double pc = 0, moved = 0;
         for (int a = 0; a < d; a++)
-            qmu[a] = xi[a] + clip * step[a];
-        for (int a = 0; a < d * d; a++)
-            qc[a] *= 2.25;
+            pc += (zc[a] - xi[a]) * (zc[a] - xi[a]) * prec[a];
+        if (!(ft >= fc - 0.5 * pc))
+            break; /* no improvement: keep zc and its curvature */
+        for (int a = 0; a < d; a++) {
+            moved += (zt[a] - zc[a]) * (zt[a] - zc[a]);
+            zc[a] = zt[a];
+        }
+        fc = entries_loglik(m, X, d, e, ne, zc);
+        if (moved < 1e-6 * smax * smax)
+            break; /* moved less than 1e-3 prior sd */
     }
+    /* Widened a little: in d dimensions a proposal r times the target's
+     * variance keeps an ESS fraction of about (sqrt(2r-1)/r)^d, so r stays
+     * near 1 (r = 1.2: 0.98^d). */
+    memcpy(qmu, zc, (size_t)d * sizeof *qmu);
+    for (int a = 0; a < d * d; a++)
+        qc[a] *= PROPOSAL_WIDEN;
     int round;
     double ess = 0;
     for (round = 0; round < st->max_rounds; round++) {
@@ -381,13 +422,69 @@ static int object_posterior(const RespModel *m, const double *X, int d, int i,
             tr += qc[k * d + k];
         double floorv = tr / d / 16.0;
         for (int a = 0; a < d * d; a++)
-            qc[a] = 2.0 * c[a];
+            qc[a] = PROPOSAL_WIDEN * c[a];
         for (int k = 0; k < d; k++)
             qc[k * d + k] += floorv;
         memcpy(qmu, mu, (size_t)d * sizeof *qmu);
     }
     *ess_out = ess;
     return round + 1;
+}
+
+/* Results per stimulus of the parallel posterior step. */
+typedef struct {
+    double sd, ess;
+    int rounds;
+    int status; /* 0 ok, -1 covariance not positive, -2 out of memory, 1 not done */
+} PerStim;
+
+typedef struct {
+    const RespModel *m;
+    const double *X;
+    int d, n;
+    const Entry *ent;
+    const int *start;
+    const double *sig;
+    const IgSettings *st;
+    double *mus, *chol; /* n*d, n*d*d outputs */
+    PerStim *per;
+    int next;           /* next stimulus to take, under mu */
+    pthread_mutex_t mu;
+} PostJob;
+
+static void *post_worker(void *arg)
+{
+    PostJob *J = arg;
+    int d = J->d, M = J->st->proposals;
+    double *z = malloc((size_t)M * d * sizeof *z), *eps = malloc((size_t)M * d * sizeof *eps),
+           *lw = malloc((size_t)M * sizeof *lw), *c = malloc((size_t)d * d * sizeof *c);
+    EigWork *ew = eig_work_new(d);
+    for (;;) {
+        pthread_mutex_lock(&J->mu);
+        int i = J->next < J->n ? J->next++ : -1;
+        pthread_mutex_unlock(&J->mu);
+        if (i < 0)
+            break;
+        PerStim *ps = &J->per[i];
+        if (!z || !eps || !lw || !c || !ew) {
+            ps->status = -2;
+            continue;
+        }
+        ps->rounds = object_posterior(J->m, J->X, d, i, J->ent + J->start[i],
+                                      J->start[i + 1] - J->start[i], J->sig, J->st, ew, z, eps, lw,
+                                      J->mus + (size_t)i * d, c, &ps->ess);
+        double tr = 0;
+        for (int k = 0; k < d; k++)
+            tr += c[k * d + k];
+        ps->sd = sqrt(tr / d);
+        ps->status = cholesky(c, d, J->chol + (size_t)i * d * d) < 0 ? -1 : 0;
+    }
+    free(z);
+    free(eps);
+    free(lw);
+    free(c);
+    eig_work_free(ew);
+    return NULL;
 }
 
 int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
@@ -399,8 +496,8 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     IgPosterior *p = NULL;
     Entry *ent = NULL;
     int *start = NULL, *fillp = NULL;
-    EigWork *ew = NULL;
-    double *samples = NULL, *z = NULL, *eps = NULL, *lw = NULL, *mus = NULL, *chol = NULL;
+    PerStim *per = NULL;
+    double *samples = NULL, *mus = NULL, *chol = NULL;
     *out = NULL;
     if (s)
         st = *s;
@@ -481,33 +578,42 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
         ent[start[tq->k] + fillp[tq->k]++] = c;
     }
 
-    int M = st.proposals, S = st.samples;
-    z = malloc((size_t)M * d * sizeof *z);
-    eps = malloc((size_t)M * d * sizeof *eps);
-    lw = malloc((size_t)M * sizeof *lw);
+    int S = st.samples;
     mus = malloc((size_t)n * d * sizeof *mus);
     chol = malloc((size_t)n * d * d * sizeof *chol);
     samples = malloc((size_t)S * n * d * sizeof *samples);
-    ew = eig_work_new(d);
-    if (!z || !eps || !lw || !mus || !chol || !samples || !ew)
+    per = calloc((size_t)n, sizeof *per);
+    if (!mus || !chol || !samples || !per)
         goto oom;
+    /* The stimuli's posteriors are independent: spread them over threads;
+     * each stimulus has its own seed, so the result does not depend on it. */
+    PostJob job = {m, X, d, n, ent, start, sig, &st, mus, chol, per, 0, PTHREAD_MUTEX_INITIALIZER};
+    int nth = st.threads > 1 ? (st.threads < n ? st.threads : n) : 1;
+    pthread_t th[16];
+    if (nth > 16)
+        nth = 16;
+    int started = 0;
+    for (int k = 1; k < nth; k++)
+        if (pthread_create(&th[k], NULL, post_worker, &job) == 0)
+            started = k;
+        else
+            break;
+    post_worker(&job);
+    for (int k = 1; k <= started; k++)
+        pthread_join(th[k], NULL);
+    pthread_mutex_destroy(&job.mu);
     double sum_sd = 0, sum_ess = 0, min_ess = INFINITY, sum_rounds = 0;
     for (int i = 0; i < n; i++) {
-        double c[MAX_DIM * MAX_DIM], ess;
-        int rounds = object_posterior(m, X, d, i, ent + start[i], start[i + 1] - start[i],
-                                      sig, &st, ew, z, eps, lw, mus + (size_t)i * d, c, &ess);
-        double tr = 0;
-        for (int k = 0; k < d; k++)
-            tr += c[k * d + k];
-        if (cholesky(c, d, chol + (size_t)i * d * d) < 0) {
-            set_err(errmsg, "info gain: posterior covariance of stimulus %d is not positive", i);
+        if (per[i].status < 0) {
+            set_err(errmsg, per[i].status == -2 ? "info gain: out of memory"
+                                                : "info gain: posterior covariance of stimulus %d is not positive", i);
             goto cleanup;
         }
-        sum_sd += sqrt(tr / d);
-        sum_ess += ess;
-        if (ess < min_ess)
-            min_ess = ess;
-        sum_rounds += rounds;
+        sum_sd += per[i].sd;
+        sum_ess += per[i].ess;
+        if (per[i].ess < min_ess)
+            min_ess = per[i].ess;
+        sum_rounds += per[i].rounds;
     }
     /* S joint samples, each stimulus independently from its Gaussian. */
     Xrng r;
@@ -549,12 +655,9 @@ cleanup:
     free(start);
     free(fillp);
     free(samples);
-    free(z);
-    free(eps);
-    free(lw);
+    free(per);
     free(mus);
     free(chol);
-    eig_work_free(ew);
     return rc;
 }
 

@@ -12,12 +12,17 @@
  * with p(answer | ·) the response model of response_model.h at its fitted
  * noise θ and σ_k = prior_scale · (standard deviation of coordinate k of X);
  * for X = U Σ^½ that is prior_scale · sqrt(eigenvalue_k / n), so weak
- * trailing components get a proportionally narrow prior.  It is approximated by a Gaussian N(μ_i, C_i) whose moments come
- * from adaptive importance sampling: round 0 draws M proposals from the
- * prior and weights them by the likelihood; while the effective sample size
- * is below M/4 the next round proposes from the moment-matched Gaussian
- * (covariance doubled, floored at a quarter of the previous width) with
- * weights prior·likelihood/proposal.  S joint samples X^(s) are then drawn
+ * trailing components get a proportionally narrow prior.
+ *
+ * It is approximated by a Gaussian N(μ_i, C_i) whose moments come from
+ * importance sampling: round 0 proposes M points from the Laplace
+ * approximation at the posterior mode (damped Newton from X_i with the exact
+ * gradient and Hessian of the response model, the precision's eigenvalues
+ * floored at the weakest prior precision), variance widened by 1.2; weights
+ * are prior·likelihood/proposal.  While the effective sample size is below
+ * M/4 (at most max_rounds rounds) the next round proposes from the
+ * moment-matched Gaussian, widened likewise (never more than 4x narrower in
+ * sd than the previous proposal).  S joint samples X^(s) are then drawn
  * with each x_i^(s) ~ N(μ_i, C_i) independently.  A stimulus nobody has
  * answered about keeps the broad prior, so triplets with it score high.
  *
@@ -40,10 +45,11 @@
 
 typedef struct {
     int samples;        /* S joint posterior samples (default 64) */
-    int proposals;      /* M importance proposals per stimulus and round (default 128) */
+    int proposals;      /* M importance proposals per stimulus and round (default 64) */
     int max_rounds;     /* importance-sampling rounds at most (default 6) */
     double prior_scale; /* σ_k as a fraction of the spread of coordinate k (default 0.5) */
     uint64_t seed;      /* sampling seed (default 1) */
+    int threads;        /* threads for the per-stimulus posteriors (default 2) */
 } IgSettings;
 
 /* Diagnostics of ig_posterior_build. */

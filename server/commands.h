@@ -10,4 +10,9 @@ int cmd_serve(int argc, char **argv);
 /* triad simulate URL --workers N ...: a simulated crowd (cmd_simulate.c). */
 int cmd_simulate(int argc, char **argv);
 
+/* cmd_fit.c (issue 3): embedding, λ cross-validation, held-out agreement */
+int cmd_fit(int argc, char **argv);
+int cmd_cv(int argc, char **argv);
+int cmd_eval(int argc, char **argv);
+
 #endif

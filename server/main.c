@@ -15,6 +15,9 @@ typedef struct {
 static const Command commands[] = {
     {"serve", cmd_serve, "CONFIG.json   serve the experiment (HTTP API, participant page)"},
     {"simulate", cmd_simulate, "URL --workers N [--type T]   a simulated crowd plays HITs"},
+    {"fit", cmd_fit, "fit a perceptual embedding (GNMDS, Eq. 7-9) to responses"},
+    {"cv", cmd_cv, "choose lambda by cross-validation (Fig. 3), then fit"},
+    {"eval", cmd_eval, "majority agreement of an embedding with held-out responses"},
     {NULL, NULL, NULL},
 };
 

@@ -9,7 +9,7 @@
 #include <string.h>
 #include <time.h>
 
-#include "lapack.h"
+#include "embedding.h"
 
 static void set_err(char **errmsg, const char *fmt, ...)
 {
@@ -53,65 +53,6 @@ void adaptive_result_clear(AdaptiveResult *r)
     free(r->abc);
     free(r->ig);
     memset(r, 0, sizeof *r);
-}
-
-int adaptive_embedding(int n, const double *K, int dimensions, double target, double *evals,
-                       double *variance, double **X_out, char **errmsg)
-{
-    *X_out = NULL;
-    EigWork *w = eig_work_new(n);
-    double *ev = malloc((size_t)n * sizeof *ev), *U = malloc((size_t)n * n * sizeof *U);
-    int d = -1;
-    if (!w || !ev || !U) {
-        set_err(errmsg, "embedding: out of memory");
-        goto cleanup;
-    }
-    if (eig_sym(w, K, ev, U) < 0) {
-        set_err(errmsg, "embedding: the eigensolver failed");
-        goto cleanup;
-    }
-    double pos = 0, tr = 0;
-    for (int k = 0; k < n; k++) {
-        evals[k] = ev[n - 1 - k]; /* decreasing */
-        tr += evals[k];
-        if (evals[k] > 0)
-            pos += evals[k];
-    }
-    if (variance)
-        for (int k = 0; k < n; k++)
-            variance[k] = tr > 0 ? evals[k] / tr : 0;
-    if (dimensions > 0) {
-        d = dimensions < n ? dimensions : n;
-    } else {
-        double acc = 0;
-        d = 1;
-        for (int k = 0; k < n; k++) {
-            if (evals[k] > 0)
-                acc += evals[k];
-            if (pos > 0 && acc >= target * pos) {
-                d = k + 1;
-                break;
-            }
-        }
-    }
-    double *X = malloc((size_t)n * d * sizeof *X);
-    if (!X) {
-        set_err(errmsg, "embedding: out of memory");
-        d = -1;
-        goto cleanup;
-    }
-    for (int c = 0; c < d; c++) {
-        double sc = evals[c] > 0 ? sqrt(evals[c]) : 0;
-        const double *u = U + (size_t)(n - 1 - c) * n; /* eigenvector of evals[c] */
-        for (int i = 0; i < n; i++)
-            X[(size_t)i * d + c] = u[i] * sc;
-    }
-    *X_out = X;
-cleanup:
-    eig_work_free(w);
-    free(ev);
-    free(U);
-    return d;
 }
 
 static int rec_cmp(const void *pa, const void *pb)
@@ -199,9 +140,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (!solver)
         goto cleanup;
     out->K = malloc((size_t)n * n * sizeof *out->K);
-    out->evals = malloc((size_t)n * sizeof *out->evals);
-    out->variance = malloc((size_t)n * sizeof *out->variance);
-    if (!out->K || !out->evals || !out->variance) {
+    if (!out->K) {
         set_err(errmsg, "adaptive step: out of memory");
         goto cleanup;
     }
@@ -209,16 +148,18 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         goto cleanup;
     out->t_fit = now_s() - t;
 
-    /* 2. Embedding (Eq. 9). */
-    out->d = adaptive_embedding(n, out->K, st.dimensions, st.variance_target, out->evals,
-                                out->variance, &out->X, errmsg);
-    if (out->d < 0)
+    /* 2. Embedding (Eq. 9), analysis/embedding.h. */
+    Embedding emb;
+    if (embedding_from_gram(n, out->K, st.dimensions, st.variance_target, &emb, errmsg) < 0)
         goto cleanup;
+    out->d = emb.d;
+    out->X = emb.X;
+    out->evals = emb.eigenvalues;
+    out->variance = emb.explained;
     if (!(out->evals[0] > 0)) {
         set_err(errmsg, "adaptive step: the fitted K is zero (is lambda = %g too large?)", st.lambda);
         goto cleanup;
     }
-
     /* The components the response model sees. */
     out->d_ig = out->d;
     if (st.ig_variance_target < 1.0) {

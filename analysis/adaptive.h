@@ -39,8 +39,8 @@ typedef struct {
     int d_ig;           /* components used by the response model and the posterior */
     double *K;          /* n*n Gram matrix, column-major (owned) */
     double *X;          /* n*d embedding, row-major (owned) */
-    double *evals;      /* n eigenvalues of K, decreasing (owned) */
-    double *variance;   /* n: fraction of the trace per component (owned) */
+    double *evals;      /* n eigenvalues of K, decreasing, negatives clipped to 0 (owned) */
+    double *variance;   /* n: fraction of Σ eigenvalues per component (owned) */
     GnmdsInfo fit;      /* solver figures (objective, gap, status, ...) */
     double lambda;
     RespFitInfo noise;  /* θ and the log-likelihood */
@@ -57,15 +57,6 @@ typedef struct {
 
 /* The defaults above in *s (the caller's). */
 void adaptive_default_settings(AdaptiveSettings *s);
-
-/* The embedding of a Gram matrix K (n*n column-major, borrowed): writes the
- * eigenvalues in decreasing order to evals[n], the variance fraction of each
- * to variance[n] (both the caller's; variance may be NULL), and chooses d:
- * `dimensions` if > 0 (capped at n), else the smallest d whose components
- * hold >= target of the positive eigenvalue sum (at least 1).  *X_out
- * (n*d row-major, caller frees) = U_d Σ_d^½.  Returns d, or -1 with *errmsg. */
-int adaptive_embedding(int n, const double *K, int dimensions, double target, double *evals,
-                       double *variance, double **X_out, char **errmsg);
 
 /* Runs steps 1-5 for n stimuli on the responses resp[nresp] (borrowed; any
  * weights; identical records are merged), excluding the asked triplets

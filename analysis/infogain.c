@@ -512,7 +512,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
         goto cleanup;
 
     /* Prior widths from the spread of X along each coordinate (for an
-     * embedding from adaptive_embedding, along each principal component). */
+     * embedding from embedding_from_gram, along each principal component). */
     double cen[MAX_DIM] = {0}, sig[MAX_DIM], r2 = 0, smax = 0;
     for (int i = 0; i < n; i++)
         for (int k = 0; k < d; k++)

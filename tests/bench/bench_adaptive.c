@@ -28,7 +28,7 @@
 #include "batch_select.h"
 #include "infogain.h"
 #include "lapack.h"
-#include "png_io.h"
+#include "plot.h"
 #include "xrng.h"
 
 #define N 39
@@ -171,108 +171,35 @@ static void evaluate(const double *X, int d, Point *pt)
 }
 
 
-/* ---- a small line plot written with png_io (no text library: tick labels
- * in a 3x5 digit font) ---- */
-
-static const char *const font[12] = {
-    "111101101101111", "010110010010111", "111001111100111", "111001111001111", "101101111001001",
-    "111100111001111", "111100111101111", "111001001001001", "111101111101111", "111101111001111",
-    "000000000000010", /* . */ "000000111000000" /* - */};
-
-static void px(Image *im, int x, int y, const unsigned char *c)
-{
-    if (x < 0 || y < 0 || x >= im->width || y >= im->height)
-        return;
-    memcpy(im->pixels + ((size_t)y * im->width + x) * 3, c, 3);
-}
-
-static void line(Image *im, int x0, int y0, int x1, int y1, const unsigned char *c, int thick)
-{
-    int dx = abs(x1 - x0), dy = -abs(y1 - y0), sx = x0 < x1 ? 1 : -1, sy = y0 < y1 ? 1 : -1;
-    int err = dx + dy;
-    for (;;) {
-        for (int a = -thick / 2; a <= thick / 2; a++)
-            for (int b = -thick / 2; b <= thick / 2; b++)
-                px(im, x0 + a, y0 + b, c);
-        if (x0 == x1 && y0 == y1)
-            break;
-        int e2 = 2 * err;
-        if (e2 >= dy) {
-            err += dy;
-            x0 += sx;
-        }
-        if (e2 <= dx) {
-            err += dx;
-            y0 += sy;
-        }
-    }
-}
-
-static void text(Image *im, int x, int y, const char *s, const unsigned char *c)
-{
-    for (; *s; s++, x += 8) {
-        int g = *s >= '0' && *s <= '9' ? *s - '0' : *s == '.' ? 10 : *s == '-' ? 11 : -1;
-        if (g < 0)
-            continue;
-        for (int r = 0; r < 5; r++)
-            for (int q = 0; q < 3; q++)
-                if (font[g][r * 3 + q] == '1')
-                    for (int a = 0; a < 2; a++)
-                        for (int b = 0; b < 2; b++)
-                            px(im, x + 2 * q + a, y + 2 * r + b, c);
-    }
-}
-
-/* Held-out error (solid) and truth error (thin) vs responses, adaptive red,
- * random blue. */
+/* Held-out and truth error vs responses, both arms (analysis/plot.h). */
 static int plot_png(const char *path, const Point *pa, const Point *pr, int nb)
 {
-    int W = 720, H = 440, L = 70, R = 20, T = 20, B = 50;
-    Image *im = image_new(W, H, 3);
-    if (!im)
-        return -1;
-    memset(im->pixels, 255, (size_t)W * H * 3);
-    double xmax = 0, ymax = 0;
-    for (int i = 0; i < nb; i++) {
-        xmax = fmax(xmax, fmax(pa[i].responses, pr[i].responses));
-        ymax = fmax(ymax, fmax(fmax(pa[i].held_err, pr[i].held_err), fmax(pa[i].truth_err, pr[i].truth_err)));
-    }
-    ymax = ceil(ymax * 20) / 20;
-    const unsigned char black[3] = {0, 0, 0}, grey[3] = {200, 200, 200}, red[3] = {200, 30, 30},
-                        blue[3] = {30, 60, 200};
-#define XP(v) (L + (int)((v) / xmax * (W - L - R)))
-#define YP(v) (H - B - (int)((v) / ymax * (H - T - B)))
-    for (int k = 0; k <= 5; k++) {
-        double yv = ymax * k / 5;
-        line(im, L, YP(yv), W - R, YP(yv), grey, 1);
-        char buf[16];
-        snprintf(buf, sizeof buf, "%.2f", yv);
-        text(im, 8, YP(yv) - 5, buf, black);
-    }
-    for (int k = 0; k <= 6; k++) {
-        double xv = xmax * k / 6;
-        line(im, XP(xv), H - B, XP(xv), H - B + 5, black, 1);
-        char buf[16];
-        snprintf(buf, sizeof buf, "%d", (int)(xv + 0.5));
-        text(im, XP(xv) - 16, H - B + 12, buf, black);
-    }
-    line(im, L, H - B, W - R, H - B, black, 1);
-    line(im, L, T, L, H - B, black, 1);
-    for (int i = 1; i < nb; i++) {
-        line(im, XP(pa[i - 1].responses), YP(pa[i - 1].held_err), XP(pa[i].responses), YP(pa[i].held_err), red, 3);
-        line(im, XP(pr[i - 1].responses), YP(pr[i - 1].held_err), XP(pr[i].responses), YP(pr[i].held_err), blue, 3);
-        line(im, XP(pa[i - 1].responses), YP(pa[i - 1].truth_err), XP(pa[i].responses), YP(pa[i].truth_err), red, 1);
-        line(im, XP(pr[i - 1].responses), YP(pr[i - 1].truth_err), XP(pr[i].responses), YP(pr[i].truth_err), blue, 1);
-    }
-#undef XP
-#undef YP
+    double x[2][BATCHES], yh[2][BATCHES], yt[2][BATCHES];
+    const Point *arms[2] = {pa, pr};
+    for (int a = 0; a < 2; a++)
+        for (int i = 0; i < nb; i++) {
+            x[a][i] = arms[a][i].responses;
+            yh[a][i] = 100 * arms[a][i].held_err;
+            yt[a][i] = 100 * arms[a][i].truth_err;
+        }
+    PlotSeries ser[4] = {
+        {x[0], yh[0], NULL, nb, {200, 30, 30}, "adaptive held-out"},
+        {x[1], yh[1], NULL, nb, {30, 60, 200}, "random held-out"},
+        {x[0], yt[0], NULL, nb, {240, 150, 150}, "adaptive vs truth"},
+        {x[1], yt[1], NULL, nb, {150, 170, 240}, "random vs truth"},
+    };
+    PlotSpec sp = plot_default_spec();
+    sp.title = "Adaptive vs random selection, N 39";
+    sp.xlabel = "accepted responses";
+    sp.ylabel = "triplet error %";
+    sp.ymin = 0;
+    sp.ymax = 0; /* from the data */
     char *err = NULL;
-    int rc = png_write(path, im, &err);
+    int rc = plot_lines(path, &sp, ser, 4, &err);
     if (rc < 0) {
         fprintf(stderr, "bench: %s\n", err);
         free(err);
     }
-    image_free(im);
     return rc;
 }
 
@@ -481,6 +408,6 @@ int main(void)
         printf("wrote %s\n", jpath);
     json_decref(out);
     if (plot_png(ppath, pa, pr, batches) == 0)
-        printf("wrote %s (held-out error thick, truth error thin; adaptive red, random blue)\n", ppath);
+        printf("wrote %s\n", ppath);
     return 0;
 }

@@ -42,6 +42,7 @@ typedef struct {
     char *selector; /* "adaptive" or "random" */
     double lambda;
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */
+    int final_cv;         /* bool: λ cross-validation on the final data (issue 4) */
     int dimensions;
     int64_t seed;   /* 0 = from the clock/OS */
 } SamplingConfig;

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "adaptive.h"
+#include "cv.h"
 #include "log.h"
 #include "store.h"
 #include "store_embedding.h"
@@ -77,6 +78,8 @@ static void keep_K(Adaptive *a, AdaptiveResult *r)
     r->K = NULL;
 }
 
+static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg);
+
 static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, char **errmsg)
 {
     Adaptive *a = ctx;
@@ -113,11 +116,17 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
     }
     int converged = r.count == 0 || r.mean_ig < a->cfg->sampling.min_mean_info_gain;
     /* The fit row first: if we die before the batch commits, the redo
-     * replaces it (same kind and batch). */
-    if (store_embedding_put(in->store, converged ? "final" : "batch",
-                            converged ? in->batch_index - 1 : in->batch_index, in->n_responses, &r,
-                            model, m, now_ms(), errmsg) < 0)
+     * replaces it (same kind and batch).  At convergence this fit is the
+     * final one, unless final_cv asks for a cross-validated λ. */
+    if (converged && a->cfg->sampling.final_cv) {
+        keep_K(a, &r);
+        if (store_final(a, in, errmsg) < 0)
+            goto cleanup;
+    } else if (store_embedding_put(in->store, converged ? "final" : "batch",
+                                   converged ? in->batch_index - 1 : in->batch_index,
+                                   in->n_responses, &r, model, m, now_ms(), errmsg) < 0) {
         goto cleanup;
+    }
     LOG(LOG_INFO,
         "adaptive: batch %d: mean IG %.3g bits over %zu triplets (of %zu candidates); fit %.0f ms, "
         "noise %s %.3g, %d-D; total %.0f ms",
@@ -148,27 +157,86 @@ cleanup:
     return rc;
 }
 
-static int finish(void *ctx, const SelectorInput *in, char **errmsg)
+/* λ by cross-validation on all accepted responses (§5.2, Fig. 3); the
+ * curves as JSON into *cvj (new reference). */
+static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, json_t **cvj,
+                    char **errmsg)
 {
-    Adaptive *a = ctx;
+    CvSettings cs = cv_default_settings();
+    cs.solver = a->st.gnmds;
+    cs.threads = 2;
+    CvResult cr;
+    if (cv_run(a->n, in->responses, (size_t)in->n_responses, &cs, &cr, errmsg) < 0)
+        return -1;
+    json_t *lam = json_array(), *vm = json_array(), *vs = json_array(), *tm = json_array(),
+           *ts = json_array(), *rk = json_array();
+    for (int k = 0; k < cr.nlambda; k++) {
+        json_array_append_new(lam, json_real(cr.lambda[k]));
+        json_array_append_new(vm, json_real(cr.val_mean[k]));
+        json_array_append_new(vs, json_real(cr.val_sd[k]));
+        json_array_append_new(tm, json_real(cr.train_mean[k]));
+        json_array_append_new(ts, json_real(cr.train_sd[k]));
+        json_array_append_new(rk, json_real(cr.rank_mean[k]));
+    }
+    *best = cr.best_lambda;
+    *cvj = json_pack("{s:f, s:f, s:i, s:i, s:f, s:o, s:o, s:o, s:o, s:o, s:o}", "best_lambda",
+                     cr.best_lambda, "lambda_configured", a->st.lambda, "repeats", cr.repeats,
+                     "unsolved", cr.unsolved, "seconds", cr.seconds, "lambda", lam,
+                     "validation_error_mean", vm, "validation_error_sd", vs, "training_error_mean",
+                     tm, "training_error_sd", ts, "rank_mean", rk);
+    LOG(LOG_INFO, "adaptive: final cross-validation: best lambda %g (configured %g), %.1f s",
+        cr.best_lambda, a->st.lambda, cr.seconds);
+    cv_result_free(&cr);
+    return 0;
+}
+
+/* The final embedding: at sampling.lambda, or with final_cv at the
+ * cross-validated λ (the curves stored in its metrics). */
+static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
+{
     AdaptiveResult r;
+    json_t *cvj = NULL;
+    double lambda = a->st.lambda;
     if (in->n_responses == 0) {
         set_err(errmsg, "no accepted responses to fit");
         return -1;
     }
-    if (step(a, in, &r, errmsg) < 0)
+    if (a->cfg->sampling.final_cv) {
+        char *err = NULL;
+        if (final_cv(a, in, &lambda, &cvj, &err) < 0) {
+            LOG(LOG_ERROR, "adaptive: final cross-validation failed (%s); keeping lambda %g",
+                err ? err : "error", a->st.lambda);
+            free(err);
+            lambda = a->st.lambda;
+        }
+    }
+    AdaptiveSettings st = a->st;
+    st.lambda = lambda;
+    if (adaptive_step(a->n, in->responses, (size_t)in->n_responses, (const int *)in->asked,
+                      (size_t)in->n_asked, in->batch_size, a->K, &st, in->seed, &r, errmsg) < 0) {
+        json_decref(cvj);
         return -1;
+    }
     const char *model = resp_model_name(a->st.model);
     json_t *m = metrics_json(&r, model, in->n_responses);
+    if (m && cvj)
+        json_object_set_new(m, "cv", cvj);
+    else
+        json_decref(cvj);
     int rc = store_embedding_put(in->store, "final", in->batch_index - 1, in->n_responses, &r, model,
                                  m, now_ms(), errmsg);
     if (rc == 0)
-        LOG(LOG_INFO, "adaptive: final embedding from %d responses: %d-D, objective %.6g, noise %.3g",
-            in->n_responses, r.d, r.fit.objective, r.noise.theta);
+        LOG(LOG_INFO, "adaptive: final embedding from %d responses: %d-D, lambda %g, objective %.6g, noise %.3g",
+            in->n_responses, r.d, lambda, r.fit.objective, r.noise.theta);
     json_decref(m);
     keep_K(a, &r);
     adaptive_result_clear(&r);
     return rc;
+}
+
+static int finish(void *ctx, const SelectorInput *in, char **errmsg)
+{
+    return store_final(ctx, in, errmsg);
 }
 
 int selector_adaptive_create(const Config *cfg, Selector *sel, char **errmsg)

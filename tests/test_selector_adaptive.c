@@ -5,7 +5,8 @@
  *     batch (and one fit row);
  *   - a "crash" after the selector computed but before the batch committed
  *     is redone after reopening the store: no duplicate, no lost batch;
- *   - max_iterations ends the experiment with a final embedding stored;
+ *   - max_iterations ends the experiment with a final embedding stored, at
+ *     the cross-validated λ with sampling.final_cv;
  *   - the admin JSON views show the batches and embeddings. */
 #include <setjmp.h>
 #include <stdarg.h>
@@ -71,7 +72,7 @@ static Config *make_config(void)
              "\"protocol\":{\"delay_ms\":0,\"training_trials\":2,\"training_max_errors\":0,"
              "\"test_trials\":6,\"validation_trials\":1,\"validation_min_consistency\":0.5},"
              "\"sampling\":{\"selector\":\"adaptive\",\"batch_size\":12,\"responses_per_triplet\":1,"
-             "\"max_iterations\":4,\"min_mean_info_gain\":0,\"lambda\":2,\"seed\":9}}");
+             "\"max_iterations\":4,\"min_mean_info_gain\":0,\"lambda\":2,\"seed\":9,\"final_cv\":true}}");
     snprintf(p, sizeof p, "%s/config.json", dir);
     write_file(p, cfgtxt);
     snprintf(dbpath, sizeof dbpath, "%s/exp.db", dir);
@@ -276,6 +277,13 @@ static void lifecycle(void **state)
     assert_string_equal(json_string_value(json_object_get(ej, "experiment_state")), "converged");
     json_t *fin = json_object_get(ej, "final");
     assert_string_equal(json_string_value(json_object_get(fin, "kind")), "final");
+    /* final_cv: the λ curves are stored with the final fit, made at the best λ. */
+    json_t *cv = json_object_get(json_object_get(fin, "metrics"), "cv");
+    assert_non_null(cv);
+    assert_int_equal(json_array_size(json_object_get(cv, "lambda")), 101);
+    double best = json_number_value(json_object_get(cv, "best_lambda"));
+    assert_true(fabs(json_number_value(json_object_get(fin, "lambda")) - best) < 1e-12);
+    assert_true(fabs(json_number_value(json_object_get(cv, "lambda_configured")) - 2) < 1e-12);
     double var = 0;
     json_t *ve = json_object_get(fin, "variance_explained");
     for (size_t k = 0; k < json_array_size(ve); k++)

@@ -217,17 +217,20 @@ static json_t *arm_json(const Point *p, int nb)
     return a;
 }
 
-/* Responses the arm needed to reach err (held-out), linearly interpolated;
- * -1 if never. */
-static double responses_to_reach(const Point *p, int nb, double err)
+/* Responses the arm needed to reach err (held-out, or truth error with
+ * truth set), linearly interpolated; -1 if never. */
+static double responses_to_reach(const Point *p, int nb, double err, int truth)
 {
-    for (int i = 0; i < nb; i++)
-        if (p[i].held_err <= err) {
+    for (int i = 0; i < nb; i++) {
+        double e = truth ? p[i].truth_err : p[i].held_err;
+        if (e <= err) {
             if (i == 0)
                 return p[0].responses;
-            double f = (p[i - 1].held_err - err) / (p[i - 1].held_err - p[i].held_err);
+            double e0 = truth ? p[i - 1].truth_err : p[i - 1].held_err;
+            double f = (e0 - err) / (e0 - e);
             return p[i - 1].responses + f * (p[i].responses - p[i - 1].responses);
         }
+    }
     return -1;
 }
 
@@ -390,18 +393,24 @@ int main(void)
     printf("IG scoring of all 9139 triplets (N=39, S=64, 4-D): median %.2f ms of 21 runs\n", sms);
     if (run_arm(1, &st, pa, &score_ms) < 0 || run_arm(0, &st, pr, NULL) < 0)
         return 1;
-    double final_random = pr[batches - 1].held_err;
-    double need = responses_to_reach(pa, batches, final_random);
-    printf("random's final held-out error %.4f after %d responses; adaptive reaches it after %s%.0f responses"
-           " (ratio %.2f; target <= 0.67)\n",
-           final_random, pr[batches - 1].responses, need < 0 ? "never, " : "", need,
-           need < 0 ? -1.0 : need / pr[batches - 1].responses);
+    /* The target: adaptive reaches random's final error with <= 2/3 of the
+     * responses.  Held-out error is noisy (1,000 triplets with noisy
+     * labels), so the noise-free truth error is reported too. */
+    double ratio[2];
+    for (int m = 0; m < 2; m++) {
+        double fin = m ? pr[batches - 1].truth_err : pr[batches - 1].held_err;
+        double need = responses_to_reach(pa, batches, fin, m);
+        ratio[m] = need < 0 ? -1.0 : need / pr[batches - 1].responses;
+        printf("random's final %s error %.4f after %d responses; adaptive reaches it after %s%.0f responses"
+               " (ratio %.2f; target <= 0.67)\n",
+               m ? "truth" : "held-out", fin, pr[batches - 1].responses, need < 0 ? "never, " : "", need,
+               ratio[m]);
+    }
     json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:f,s:f,s:f,s:o,s:o,s:f,s:f}", "n", N, "truth_dims", D_TRUE,
                             "batch_size", BATCH, "responses_per_triplet", REPS, "noise", noise_sd,
                             "lambda", st.lambda, "ig_scoring_ms_all_9139", sms, "adaptive",
                             arm_json(pa, batches), "random", arm_json(pr, batches),
-                            "adaptive_responses_to_random_final_error", need,
-                            "ratio", need < 0 ? -1.0 : need / pr[batches - 1].responses);
+                            "ratio_held_out", ratio[0], "ratio_truth", ratio[1]);
     const char *jpath = getenv("BENCH_JSON") ? getenv("BENCH_JSON") : "build/bench_adaptive.json";
     const char *ppath = getenv("BENCH_PNG") ? getenv("BENCH_PNG") : "build/bench_adaptive.png";
     if (json_dump_file(out, jpath, JSON_INDENT(2)) == 0)

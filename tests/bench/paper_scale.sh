@@ -1,5 +1,5 @@
 #!/bin/sh
-# paper_scale.sh [selector] [workers]: a whole paper-scale experiment end to
+# paper_scale.sh [selector] [workers] [noise]: a whole paper-scale experiment end to
 # end (39 stimuli, 15 batches x 400 triplets x 5 accepted responses, 100 test
 # + 10 validation + 10 training trials per HIT), played by `triad simulate`
 # against `triad serve` with a 1 ms delay.  Prints the simulator's summary,
@@ -8,7 +8,8 @@
 # figures, nothing is pass/fail.  Needs node (for the JSON) and build/triad.
 set -eu
 SELECTOR=${1:-adaptive}
-WORKERS=${2:-400}
+WORKERS=${2:-360}
+NOISE=${3:-0.1}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 BIN=${TRIAD_BIN:-$ROOT/build/triad}
 DIR=$(mktemp -d /tmp/triad-paper-XXXXXX)
@@ -42,7 +43,7 @@ for _ in 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20; do
 done
 echo "server $URL, selector $SELECTOR, $WORKERS workers (load: $(cut -d' ' -f1-3 /proc/loadavg))"
 T0=$(date +%s.%N)
-"$BIN" simulate "$URL" --workers "$WORKERS" --concurrency 8 --noise 0.3 --seed 7 --quiet \
+"$BIN" simulate "$URL" --workers "$WORKERS" --concurrency 8 --noise "$NOISE" --seed 7 --quiet \
   --type diligent:0.9,random:0.04,biased:0.03,inconsistent:0.03
 T1=$(date +%s.%N)
 # Wait for the last step (final embedding) and print the per-batch figures.

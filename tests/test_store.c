@@ -17,6 +17,7 @@
 #include "batch.h"
 #include "config.h"
 #include "scheduler.h"
+#include "migrations.h"
 #include "store.h"
 
 #define T0 1800000000000LL /* a fixed "now" (2027) */
@@ -196,7 +197,11 @@ static char *play(Fx *fx, const char *worker, int consistent, int64_t *now, int 
 static void migrations_and_schema(void **state)
 {
     Fx *fx = *state;
-    assert_int_equal(store_schema_version(fx->store), 1);
+    int newest = 0; /* the last numbered migration in sql/ */
+    for (const Migration *m = migrations; m->name; m++)
+        newest = m->version;
+    assert_true(newest >= 1);
+    assert_int_equal(store_schema_version(fx->store), newest);
     sqlite3 *db;
     sqlite3_open_v2(fx->cfg->database, &db, SQLITE_OPEN_READONLY, NULL);
     sqlite3_stmt *q;

@@ -71,8 +71,11 @@ static int step(Adaptive *a, const SelectorInput *in, AdaptiveResult *r, char **
                          (size_t)in->n_asked, in->batch_size, a->K, &a->st, in->seed, r, errmsg);
 }
 
+/* Keeps r's K for the next warm start (no-op if r's K was already taken). */
 static void keep_K(Adaptive *a, AdaptiveResult *r)
 {
+    if (!r->K)
+        return;
     free(a->K);
     a->K = r->K;
     r->K = NULL;

@@ -174,6 +174,8 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
             }
         }
     }
+    if (out->d_ig > IG_MAX_DIM)
+        out->d_ig = IG_MAX_DIM; /* the leading components */
     Xig = malloc((size_t)n * out->d_ig * sizeof *Xig);
     if (!Xig) {
         set_err(errmsg, "adaptive step: out of memory");

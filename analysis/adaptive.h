@@ -36,7 +36,8 @@ typedef struct {
 
 typedef struct {
     int n, d;
-    int d_ig;           /* components used by the response model and the posterior */
+    int d_ig;           /* leading components used by the response model and the posterior
+                           (at most IG_MAX_DIM) */
     double *K;          /* n*n Gram matrix, column-major (owned) */
     double *X;          /* n*d embedding, row-major (owned) */
     double *evals;      /* n eigenvalues of K, decreasing, negatives clipped to 0 (owned) */

@@ -12,7 +12,7 @@
 #include "lapack.h"
 #include "xrng.h"
 
-#define MAX_DIM 64
+#define MAX_DIM IG_MAX_DIM
 #define LN2 0.69314718055994530942
 #define PROPOSAL_WIDEN 1.2 /* proposal variance / target variance */
 

@@ -43,6 +43,9 @@
 #include "response_model.h"
 #include "triplets.h"
 
+/* Largest embedding dimension the posterior handles. */
+#define IG_MAX_DIM 64
+
 typedef struct {
     int samples;        /* S joint posterior samples (default 64) */
     int proposals;      /* M importance proposals per stimulus and round (default 64) */

@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "log.h"
+#include "selector_adaptive.h"
 #include "util.h"
 
 typedef struct {
@@ -12,9 +13,10 @@ typedef struct {
     SelectorFactory create;
 } SelectorRow;
 
-/* One row per selector. Issue 4 adds {"adaptive", selector_adaptive_create}. */
+/* One row per selector. */
 static const SelectorRow selector_table[] = {
     {"random", selector_random_create},
+    {"adaptive", selector_adaptive_create},
 };
 
 int selector_create(const char *name, const Config *cfg, Selector *sel, char **errmsg)

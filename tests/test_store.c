@@ -197,10 +197,11 @@ static char *play(Fx *fx, const char *worker, int consistent, int64_t *now, int 
 static void migrations_and_schema(void **state)
 {
     Fx *fx = *state;
-    int newest = 0;
+    int newest = 0; /* the last numbered migration in sql/ */
     for (const Migration *m = migrations; m->name; m++)
         newest = m->version;
-    assert_int_equal(store_schema_version(fx->store), newest); /* every migration applied */
+    assert_true(newest >= 1);
+    assert_int_equal(store_schema_version(fx->store), newest);
     sqlite3 *db;
     sqlite3_open_v2(fx->cfg->database, &db, SQLITE_OPEN_READONLY, NULL);
     sqlite3_stmt *q;

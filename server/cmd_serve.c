@@ -2,12 +2,15 @@
  * migrate the database, make sure batch 1 exists, start the scheduler and the
  * HTTP daemon, print where to go, and shut down cleanly on SIGINT/SIGTERM. */
 #define _XOPEN_SOURCE 700 /* realpath */
+#include <errno.h>
+#include <fcntl.h>
 #include <limits.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "auth.h"
 #include "batch.h"
@@ -19,6 +22,28 @@
 #include "store.h"
 #include "util.h"
 
+/* One server per database: two would both run a scheduler and sweep each
+ * other's sessions. A POSIX record lock on DATABASE.lock, held while we run
+ * (released by the kernel however the process ends). Returns the fd or -1. */
+static int lock_database(const char *database, char **err)
+{
+    char *path = xasprintf("%s.lock", database);
+    int fd = open(path, O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0) {
+        set_err(err, "cannot open %s: %s", path, strerror(errno));
+        free(path);
+        return -1;
+    }
+    struct flock fl = {.l_type = F_WRLCK, .l_whence = SEEK_SET};
+    if (fcntl(fd, F_SETLK, &fl) < 0) {
+        set_err(err, "database %s is in use by another triad serve (lock %s held)", database, path);
+        close(fd);
+        fd = -1;
+    }
+    free(path);
+    return fd;
+}
+
 int cmd_serve(int argc, char **argv)
 {
     if (argc != 2 || argv[1][0] == '-') {
@@ -26,7 +51,7 @@ int cmd_serve(int argc, char **argv)
                         "  Serves the experiment described by CONFIG (see config/example.json).\n");
         return 2;
     }
-    int rc = 1, port = 0;
+    int rc = 1, port = 0, lock_fd = -1;
     char *err = NULL;
     char static_root[PATH_MAX];
     Config *cfg = NULL;
@@ -63,6 +88,9 @@ int cmd_serve(int argc, char **argv)
         err = e;
         goto cleanup;
     }
+    lock_fd = lock_database(cfg->database, &err);
+    if (lock_fd < 0)
+        goto cleanup;
     store = store_open(cfg->database, &err);
     if (!store || store_bind_config(store, cfg, &err) < 0 || batch_ensure_first(store, cfg, &err) < 0)
         goto cleanup;
@@ -102,6 +130,8 @@ cleanup:
     http_stop(d);        /* no request runs after this */
     scheduler_stop(sch); /* waits for a selector call in progress */
     store_close(store);  /* every answer was committed when acknowledged */
+    if (lock_fd >= 0)
+        close(lock_fd);
     selector_destroy(&sel);
     if (err)
         fprintf(stderr, "triad serve: %s\n", err);

@@ -215,3 +215,19 @@ test('broken configs and environments refuse to start, naming the file and the k
     e.cleanup();
   }
 });
+
+test('a second server on the same database refuses to start; the lock goes with the first', async () => {
+  const e = makeExperiment();
+  try {
+    const first = await startServer(e.config);
+    const second = await runFailing(e.config);
+    assert.equal(second.code, 1);
+    assert.match(second.stderr, /is in use by another triad serve/);
+    await first.stop('SIGKILL'); // the kernel drops the lock however the process ends
+    const third = await startServer(e.config);
+    assert.equal((await api(third.url, 'GET', '/api/v1/health')).status, 200);
+    await third.stop();
+  } finally {
+    e.cleanup();
+  }
+});

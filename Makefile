@@ -38,7 +38,7 @@ $(STAMP_DEPS):
 	@mkdir -p $(BUILD)
 	@missing=""; for p in $(DEBS); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; done; \
-	command -v node >/dev/null || missing="$$missing nodejs npm"; \
+	command -v node >/dev/null || missing="$$missing nodejs"; \
 	command -v npm >/dev/null || missing="$$missing npm"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
@@ -46,9 +46,12 @@ $(STAMP_DEPS):
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing || exit 1; \
 	  else echo "missing Debian packages; run:  sudo apt-get install -y$$missing"; exit 1; fi; \
 	fi
+	@# node --test --test-concurrency needs Node >= 18.19 (Debian 12 ships 18.20).
+	@node -e 'const [a, b] = process.versions.node.split(".").map(Number); process.exit(a > 18 || (a === 18 && b >= 19) ? 0 : 1)' \
+	  || { echo "node $$(node --version) is too old: the tests need Node >= 18.19"; exit 1; }
 	@touch $@
 
-$(STAMP_NPM): tests/browser/package.json | $(STAMP_DEPS)
+$(STAMP_NPM): tests/browser/package.json tests/browser/package-lock.json | $(STAMP_DEPS)
 	cd tests/browser && npm ci --no-audit --no-fund --loglevel=error
 	@touch $@
 
@@ -87,11 +90,11 @@ unit: $(TEST_BIN)
 
 integration: $(BUILD)/triad $(STAMP_NPM)
 	@if ls tests/integration/*.test.mjs >/dev/null 2>&1; then \
-	  TRIAD_BIN=$(CURDIR)/$(BUILD)/triad node --test --test-concurrency=1 tests/integration/; fi
+	  TRIAD_BIN=$(CURDIR)/$(BUILD)/triad node --test --test-concurrency=1 tests/integration/*.test.mjs; fi
 
 browser: $(BUILD)/triad $(STAMP_NPM)
 	@if ls tests/browser/*.test.mjs >/dev/null 2>&1; then \
-	  TRIAD_BIN=$(CURDIR)/$(BUILD)/triad node --test --test-concurrency=1 tests/browser/; fi
+	  TRIAD_BIN=$(CURDIR)/$(BUILD)/triad node --test --test-concurrency=1 tests/browser/*.test.mjs; fi
 
 # Benchmarks print figures; they are never pass/fail timing tests.
 bench: $(BENCH_BIN) $(BUILD)/triad
@@ -105,6 +108,7 @@ run: $(BUILD)/triad
 	TRIAD_ADMIN_TOKEN=$$(cat $(BUILD)/admin-token) ./$(BUILD)/triad serve config/demo.json
 
 valgrind: $(TEST_BIN)
+	@command -v valgrind >/dev/null || { echo "make valgrind needs valgrind:  apt-get install -y valgrind"; exit 1; }
 	@for t in $(TEST_BIN); do valgrind --error-exitcode=1 --leak-check=full -q ./$$t || exit 1; done
 
 clean:

@@ -54,6 +54,7 @@ typedef struct {
     int check_every;     /* iterations between certificate checks (default 16) */
     int verbose;         /* 0 silent, 1 one line per solve, 2 progress (stderr) */
     int threads;         /* OpenBLAS threads to use; 0 = leave unchanged (default 1) */
+    int dual_repair;     /* 1 = also try a repaired α in the certificate (default), 0 = not */
 } GnmdsSettings;
 
 typedef struct {

@@ -5,10 +5,11 @@
  *       when it fits in memory (TRIAD_BENCH_CSDP_FULL=1), else on a 600-triplet
  *       subset, both timed;
  *   (b) MERL: ../shared/data/merl100/answers_train.json (or $TRIAD_SHARED/...),
- *       N = 100, 22,801 triplets, 92,892 votes; λ picked by a coarse CV, then
- *       majority agreement on answers_test.json;
+ *       N = 100, 22,801 triplets, 92,892 votes; λ picked by the paper's CV
+ *       (10 splits 4:1, grid 0..100 step 5, or TRIAD_BENCH_MERL_GRID=lo:step:hi),
+ *       then majority agreement on answers_test.json;
  *   (c) the full λ sweep at paper size: 101 λ x 10 folds with warm starts.
- * Environment: TRIAD_BENCH_THREADS (default 2) for (c); TRIAD_BENCH_SKIP_SWEEP=1
+ * Environment: TRIAD_BENCH_THREADS (default 2) for the CVs of (b) and (c); TRIAD_BENCH_SKIP_SWEEP=1
  * skips (c).
  */
 #include <stdio.h>
@@ -137,6 +138,14 @@ static const char *shared_dir(char *buf, size_t cap)
     return NULL;
 }
 
+static void merl_progress(void *ctx, int done, int total, double lambda, const GnmdsInfo *info)
+{
+    (void)ctx;
+    (void)info;
+    if (done % 50 == 0 || done == total)
+        fprintf(stderr, "(b) %d/%d solves (last lambda %g)\n", done, total, lambda);
+}
+
 static void bench_merl(void)
 {
     char dir[1024], train[1100], test[1100];
@@ -160,24 +169,40 @@ static void bench_merl(void)
     solve_once("(b) lambda 26", tr.n, tr.t, tr.count, 26, &info);
     printf("(b) target 1.5 s; CSDP not run: %zu constraints make its dense Schur complement "
            "~%.0f GB\n", tr.count, 8.0 * (double)tr.count * tr.count / 1e9);
-    /* λ by a coarse cross-validation on the training file */
-    double grid[] = {10, 20, 30, 40, 50, 60, 80, 100};
-    CvSettings cs = cv_default_settings();
+    /* λ by the paper's cross-validation on the training file (§5.2): 10 random
+     * 4:1 splits, warm-started λ paths; the grid is 0..100 step 5 (the paper: step 1) unless
+     * TRIAD_BENCH_MERL_GRID="lo:step:hi" says otherwise. */
+    double lo = 0, step = 5, hi = 100;
+    const char *ge = getenv("TRIAD_BENCH_MERL_GRID");
+    if (ge && (sscanf(ge, "%lf:%lf:%lf", &lo, &step, &hi) != 3 || !(step > 0) || hi < lo)) {
+        printf("(b) bad TRIAD_BENCH_MERL_GRID %s (want lo:step:hi)\n", ge);
+        goto done;
+    }
+    int ng = (int)((hi - lo) / step + 1e-9) + 1;
+    double *grid = malloc((size_t)ng * sizeof(double));
+    for (int q = 0; q < ng; q++)
+        grid[q] = lo + q * step;
+    CvSettings cs = cv_default_settings(); /* 10 repeats, 4:1 */
     cs.lambdas = grid;
-    cs.nlambda = 8;
-    cs.repeats = 3;
-    cs.threads = 2;
+    cs.nlambda = ng;
+    cs.threads = getenv("TRIAD_BENCH_THREADS") ? atoi(getenv("TRIAD_BENCH_THREADS")) : 2;
+    if (cs.threads < 1)
+        cs.threads = 1;
+    cs.progress = merl_progress;
     CvResult r;
     double t0 = now_s(), c0 = cpu_s();
-    if (cv_run(tr.n, tr.t, tr.count, &cs, &r, &err) != 0) {
+    int cvrc = cv_run(tr.n, tr.t, tr.count, &cs, &r, &err);
+    free(grid);
+    if (cvrc != 0) {
         printf("(b) cv failed: %s\n", err);
         free(err);
         goto done;
     }
-    printf("(b) CV over lambda = 10..100 (8 values) x 3 splits: %.1f s wall, %.1f s CPU, %d "
-           "uncertified; best lambda %g (validation error %.2f%% +- %.2f)\n", now_s() - t0,
-           cpu_s() - c0, r.unsolved,
-           r.best_lambda, r.val_mean[r.best], r.val_sd[r.best]);
+    printf("(b) CV over lambda = %g..%g step %g (%d values) x %d splits 4:1, %d threads: %.1f s "
+           "wall, %.1f s CPU, %d solves, %d uncertified; best lambda %g (validation error "
+           "%.2f%% +- %.2f, training %.2f%%)\n", lo, hi, step, ng, r.repeats, cs.threads,
+           now_s() - t0, cpu_s() - c0, r.solves, r.unsolved, r.best_lambda, r.val_mean[r.best],
+           r.val_sd[r.best], r.train_mean[r.best]);
     GnmdsSettings s = gnmds_default_settings();
     s.lambda = r.best_lambda;
     GnmdsSolver *g = gnmds_init(tr.n, tr.t, tr.count, &s, &err);

@@ -12,8 +12,17 @@
  *   y  = a + Π_box(ρ(1 - a))/ρ,  a = A x̂ + u                  (prox of h)
  *   Z  = Π_C(x̂ + U)                                           (dsyevr)
  * and α = Π_box(ρ(1 - a)) is the dual of the hinge, which gives the bound of
- * gnmds.h at every check.  The best primal and the best bound seen are kept,
- * so the reported gap is always an honest certificate.
+ * gnmds.h at every check, with dual_repair's improvement of it.  The best
+ * primal and the best bound seen are kept, so the reported gap is always an
+ * honest certificate.  One step is admm_step: it maps the state block
+ * w = (y, u, Z, U) to f = F(w), and the two blocks are swapped.
+ *
+ * Tried and dropped (measured on the synthetic instance and its λ path):
+ * Anderson acceleration of F (type II, memory 8, safeguarded): 10-15% fewer
+ * iterations but more CPU, the history vectors being 2 nrow + 2 n² long;
+ * dsyevr with RANGE = 'V' for the positive part only: slower (bisection and
+ * inverse iteration replace MRRR); a Cholesky-factored x-step in place of
+ * CG at n = 39: exact but slower, the 780 x 780 factor being memory-bound.
  */
 #define _GNU_SOURCE 1
 #include "gnmds.h"
@@ -84,10 +93,8 @@ struct GnmdsSolver {
     size_t dim;
     double *w, *f;
     double *y, *u, *Z, *U;
-    /* dual repair for the certificate: a copy of α, per-row curvatures, an order */
+    /* dual repair for the certificate: a copy of α, per-row curvatures */
     double *rep_al, *rep_c;
-    size_t *rep_idx;
-    int *pair_a, *pair_b; /* pair p = (pair_a[p], pair_b[p]) */
 };
 
 static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
@@ -425,41 +432,35 @@ static int eig_top(GnmdsSolver *s, double vl, int *m)
 static void dual_repair(GnmdsSolver *s, const double *al, const double *evals,
                         const double *evecs, int nabove, double lam)
 {
-    int n = s->n;
     size_t nr = s->nrow;
+    int n = s->n;
+    double *pd = s->pv; /* pair scratch: (v_a - v_b)² */
     memcpy(s->rep_al, al, nr * sizeof(double));
     for (int q = nabove - 1; q >= 0; q--) {
         const double *v = evecs + (size_t)q * n;
-        size_t m = 0;
-        for (size_t r = 0; r < nr; r++) {
-            if (s->rep_al[r] <= 0)
-                continue;
-            int f = s->row[r].far, e = s->row[r].near;
-            double df = v[s->pair_a[f]] - v[s->pair_b[f]];
-            double de = v[s->pair_a[e]] - v[s->pair_b[e]];
-            double c = df * df - de * de;
-            s->rep_c[r] = c;
-            if (c > 0)
-                s->rep_idx[m++] = r;
+        for (int b = 1; b < n; b++) {
+            double *pb = pd + (size_t)b * (b - 1) / 2;
+            for (int a = 0; a < b; a++)
+                pb[a] = (v[a] - v[b]) * (v[a] - v[b]);
         }
-        /* δ_r = θ α_r c_r, θ so that Σ δ_r c_r = excess (spread out: removing
+        /* δ_r = θ α_r c_r⁺, θ so that Σ δ_r c_r = μ_q - λ (spread out: removing
          * α_r also adds E_near, so concentrated removals raise other directions) */
         double num = 0, cmax = 0;
-        for (size_t k = 0; k < m; k++) {
-            size_t r = s->rep_idx[k];
-            num += s->rep_al[r] * s->rep_c[r] * s->rep_c[r];
-            if (s->rep_c[r] > cmax)
-                cmax = s->rep_c[r];
+        for (size_t r = 0; r < nr; r++) {
+            double c = pd[s->row[r].far] - pd[s->row[r].near];
+            c = c > 0 && s->rep_al[r] > 0 ? c : 0;
+            s->rep_c[r] = c;
+            num += s->rep_al[r] * c * c;
+            if (c > cmax)
+                cmax = c;
         }
         if (num <= 0)
             continue;
         double th = (evals[q] - lam) / num;
         if (th * cmax > 1)
             th = 1 / cmax;
-        for (size_t k = 0; k < m; k++) {
-            size_t r = s->rep_idx[k];
+        for (size_t r = 0; r < nr; r++)
             s->rep_al[r] -= th * s->rep_al[r] * s->rep_c[r];
-        }
     }
 }
 
@@ -553,9 +554,6 @@ void gnmds_finish(GnmdsSolver *s)
         free(bufs[q]);
     free(s->rec);
     free(s->row);
-    free(s->rep_idx);
-    free(s->pair_a);
-    free(s->pair_b);
     free(s->pv);
     free(s->pw);
     free(s->g_ptr);
@@ -669,15 +667,6 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     s->npair = n * (n - 1) / 2;
     ok &= (s->rep_al = calloc(rr, sizeof(double))) != NULL;
     ok &= (s->rep_c = calloc(rr, sizeof(double))) != NULL;
-    ok &= (s->rep_idx = calloc(rr, sizeof(size_t))) != NULL;
-    ok &= (s->pair_a = calloc((size_t)s->npair + 1, sizeof(int))) != NULL;
-    ok &= (s->pair_b = calloc((size_t)s->npair + 1, sizeof(int))) != NULL;
-    if (ok)
-        for (int b = 1; b < n; b++)
-            for (int a = 0; a < b; a++) {
-                s->pair_a[pair_index(a, b)] = a;
-                s->pair_b[pair_index(a, b)] = b;
-            }
     ok &= (s->pv = calloc((size_t)s->npair, sizeof(double))) != NULL;
     ok &= (s->pw = calloc((size_t)s->npair, sizeof(double))) != NULL;
     if (!ok || build_gram(s) != 0)

@@ -19,6 +19,9 @@
  * the box gives the lower bound  Σα·min(1, λ/μ(α))  with μ the largest
  * eigenvalue of Σ α A; the solver stops when the relative gap between P(K)
  * and that bound is at most `tol`, so every "solved" result is certified.
+ * The bound is also taken at a "repaired" α' (α with mass removed along the
+ * eigenvectors of Σ α A above λ, then re-verified by its own eigenvalues),
+ * which is exact for the same reason and closes the gap sooner.
  * At λ = 0 the program has no scale; the bound used there, Σα - Tr K·μ⁺,
  * holds only over {Tr K' ≤ Tr K}, so a λ = 0 result is a KKT-residual
  * solution, not a global certificate.
@@ -54,7 +57,7 @@ typedef struct {
     int check_every;     /* iterations between certificate checks (default 16) */
     int verbose;         /* 0 silent, 1 one line per solve, 2 progress (stderr) */
     int threads;         /* OpenBLAS threads to use; 0 = leave unchanged (default 1) */
-    int dual_repair;     /* 1 = also try a repaired α in the certificate (default), 0 = not */
+    int dual_repair;     /* 1 = also bound with a repaired α (default), 0 = not */
 } GnmdsSettings;
 
 typedef struct {

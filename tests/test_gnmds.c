@@ -320,6 +320,43 @@ static void csdp_agrees_on_small_instances(void **state)
     }
 }
 
+/* The repaired dual (gnmds.h) is a certificate like the plain one: a λ path
+ * solved with and without it reaches the same optima, every bound stays below
+ * the other run's primal, and the repair does not cost iterations. */
+static void dual_repair_certifies_the_same_optima(void **state)
+{
+    (void)state;
+    int n = 16;
+    double X[16 * 3];
+    Triplet *t = malloc(400 * 3 * sizeof(Triplet));
+    size_t m = synth_responses(77, n, 3, 400, 3, 0.2, X, t);
+    GnmdsSettings s[2] = {gnmds_default_settings(), gnmds_default_settings()};
+    s[1].dual_repair = 0;
+    GnmdsSolver *g[2];
+    long iters[2] = {0, 0};
+    for (int v = 0; v < 2; v++) {
+        g[v] = gnmds_init(n, t, m, &s[v], NULL);
+        assert_non_null(g[v]);
+    }
+    for (int l = 20; l >= 1; l -= 3) {
+        GnmdsInfo info[2];
+        for (int v = 0; v < 2; v++) {
+            s[v].lambda = l;
+            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
+            assert_int_equal(gnmds_solve(g[v], NULL, NULL, &info[v], NULL), 0);
+            assert_int_equal(info[v].status, GNMDS_SOLVED);
+            iters[v] += info[v].iterations;
+        }
+        for (int v = 0; v < 2; v++)
+            assert_true(info[v].dual_bound <= info[1 - v].objective * (1 + 1e-9));
+        assert_true(fabs(info[0].objective - info[1].objective) <= 2e-4 * info[1].objective);
+    }
+    assert_true(iters[0] <= iters[1]);
+    gnmds_finish(g[0]);
+    gnmds_finish(g[1]);
+    free(t);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -331,6 +368,7 @@ int main(void)
         cmocka_unit_test(degenerate_sets_are_solved),
         cmocka_unit_test(sdpa_file_has_the_program),
         cmocka_unit_test(csdp_agrees_on_small_instances),
+        cmocka_unit_test(dual_repair_certifies_the_same_optima),
     };
     return cmocka_run_group_tests_name("gnmds", tests, NULL, NULL);
 }

@@ -7,7 +7,9 @@
  *
  * Split: minimise λ⟨J,x⟩ + Σ_t h_t(y_t) + I_C(Z)  s.t.  y = A x,  x = Z, with
  * h_t(y) = w_t·max(0, 1 - min_c y_c) and C = {K ⪰ 0, K·1 = 0}.  Scaled ADMM
- * with over-relaxation 1.6, the x = Z block weighted by β:
+ * with over-relaxation 1.6 (1.8 and 1.9 took 10-16% fewer iterations on the
+ * benchmarks but failed numerically on a small instance solved to 1e-6 in
+ * test_gnmds), the x = Z block weighted by β:
  *   x  = (A*A + βI)⁻¹ (A*(y - u) + β(Z - U) - (λ/ρ)J)       (CG, warm)
  *   y  = a + Π_box(ρ(1 - a))/ρ,  a = A x̂ + u                  (prox of h)
  *   Z  = Π_C(x̂ + U)                                           (dsyevr)

@@ -29,7 +29,7 @@ BENCH_BIN    := $(patsubst tests/bench/%.c,$(BUILD)/%,$(BENCH_SRC))
 STAMP_DEPS   := $(BUILD)/.deps-installed
 STAMP_NPM    := tests/browser/node_modules/.installed
 
-.PHONY: all deps run test unit integration browser bench clean valgrind
+.PHONY: all deps run test unit integration browser bench clean valgrind fuzz fuzz-build
 all: $(BUILD)/triad
 
 # Debian packages: install what is missing as root, otherwise print the command.
@@ -106,6 +106,24 @@ run: $(BUILD)/triad
 	@test -s $(BUILD)/admin-token || head -c 18 /dev/urandom | base64 | tr '+/' '-_' > $(BUILD)/admin-token
 	@echo "admin token: $$(cat $(BUILD)/admin-token)   (also in $(BUILD)/admin-token)"
 	TRIAD_ADMIN_TOKEN=$$(cat $(BUILD)/admin-token) ./$(BUILD)/triad serve config/demo.json
+
+# libFuzzer harnesses (tests/fuzz/fuzz_*.c), not part of `make test`: clang builds the
+# library with ASan+UBSan into build-fuzz/, then each harness runs FUZZ_SECONDS from its
+# seeds (tests/fuzz/corpus/NAME) into build-fuzz/corpus/NAME; crashes are saved as
+# build-fuzz/crash-*. FUZZ_TARGETS picks some, e.g. make fuzz FUZZ_TARGETS="csv import".
+FUZZ_SECONDS ?= 30
+FUZZ_TARGETS ?= $(patsubst tests/fuzz/fuzz_%.c,%,$(wildcard tests/fuzz/fuzz_*.c))
+FUZZ_FLAGS   := fuzzer-no-link,address,undefined
+fuzz:
+	$(MAKE) --no-print-directory BUILD=build-fuzz CC=clang SANITIZE=$(FUZZ_FLAGS) \
+	  OPT="-O1 -g -fno-sanitize-recover=all" $(patsubst %,build-fuzz/fuzz_%,$(FUZZ_TARGETS))
+	@for t in $(FUZZ_TARGETS); do echo "== fuzz_$$t ($(FUZZ_SECONDS) s)"; mkdir -p build-fuzz/corpus/$$t; \
+	  d=tests/fuzz/$$t.dict; if test -f $$d; then d="-dict=$(CURDIR)/$$d"; else d=""; fi; \
+	  (cd build-fuzz && ./fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=20 -rss_limit_mb=3072 \
+	    -print_final_stats=1 $$d corpus/$$t $(CURDIR)/tests/fuzz/corpus/$$t) || exit 1; done
+
+$(BUILD)/fuzz_%: tests/fuzz/fuzz_%.c tests/fuzz/fuzz_util.h $(BUILD)/libtriad.a
+	$(CC) $(CFLAGS) $(PKG_CFLAGS) -fsanitize=fuzzer -o $@ $< $(BUILD)/libtriad.a $(PKG_LIBS)
 
 valgrind: $(TEST_BIN)
 	@command -v valgrind >/dev/null || { echo "make valgrind needs valgrind:  apt-get install -y valgrind"; exit 1; }

@@ -53,6 +53,10 @@ typedef struct {
     char *name;
     char *listen_address;
     int listen_port;       /* 0 = any free port */
+    int listen_timeout_s;  /* idle connection timeout (slow or stalled clients) */
+    int listen_max_connections;        /* at most this many open connections */
+    int listen_max_connections_per_ip; /* per client address; 0 = no limit */
+    int listen_threads;    /* HTTP worker threads */
     char *database;        /* resolved */
     char *admin_token_env;
     char *static_dir;      /* resolved */

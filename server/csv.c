@@ -91,7 +91,8 @@ void csv_field(Buf *b, const char *s, int first)
         buf_add(b, ",", 1);
     if (!s)
         return;
-    if (!strpbrk(s, ",\"\r\n")) {
+    /* A leading byte order mark is quoted: the reader drops an unquoted one. */
+    if (!strpbrk(s, ",\"\r\n") && strncmp(s, "\xEF\xBB\xBF", 3)) {
         buf_puts(b, s);
         return;
     }
@@ -188,8 +189,8 @@ int csv_next(CsvReader *r, char **errmsg)
                         r->p++;
                         break;
                     } else {
-                        if (*r->p == '\n')
-                            r->next_line++;
+                        if (*r->p == '\n' || (*r->p == '\r' && r->p[1] != '\n'))
+                            r->next_line++; /* LF, CRLF or a lone CR (old Mac files) */
                         buf_add(&f, r->p++, 1);
                     }
                 }
@@ -216,9 +217,9 @@ int csv_next(CsvReader *r, char **errmsg)
                 r->p++;
                 continue;
             }
-            if (*r->p == '\r')
-                r->p++;
-            if (*r->p == '\n') {
+            if (*r->p == '\r' || *r->p == '\n') { /* CRLF, LF or a lone CR: one line */
+                if (*r->p == '\r' && r->p[1] == '\n')
+                    r->p++;
                 r->p++;
                 r->next_line++;
             }

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/resource.h>
 #include <sys/socket.h>
 
 #include "auth.h"
@@ -48,7 +49,18 @@ typedef struct {
     char *body;
     size_t len;
     int too_large;
+    int refused; /* a reply was queued from the headers alone; ignore the body */
 } ReqState;
+
+static enum MHD_Result count_content_length(void *cls, enum MHD_ValueKind kind, const char *key,
+                                            const char *value)
+{
+    (void)kind;
+    (void)value;
+    if (!strcasecmp(key, "Content-Length"))
+        ++*(int *)cls;
+    return MHD_YES;
+}
 
 /* Whether path matches pattern; the '*' segment goes to param. */
 static int match(const Route *rt, const char *path, char *param, size_t param_size)
@@ -73,10 +85,15 @@ static int match(const Route *rt, const char *path, char *param, size_t param_si
     return *u == '\0';
 }
 
+/* Every API reply and every error (static files add their own, static_files.c):
+ * JSON must not be sniffed as HTML, and no proxy or browser may keep a copy
+ * (participant state, admin data). */
 static void common_headers(struct MHD_Response *resp)
 {
     MHD_add_response_header(resp, "X-Content-Type-Options", "nosniff");
     MHD_add_response_header(resp, "Referrer-Policy", "no-referrer");
+    if (!MHD_get_response_header(resp, "Cache-Control"))
+        MHD_add_response_header(resp, "Cache-Control", "no-store");
     /* No X-Frame-Options: MTurk shows the page in an iframe. */
 }
 
@@ -200,7 +217,7 @@ static enum MHD_Result dispatch(Request *r)
         if (!match(rt, r->url, param, sizeof param))
             continue;
         path_known = 1;
-        int head_ok = (rt->flags & ROUTE_PREFIX) && !strcmp(r->method, "HEAD");
+        int head_ok = !strcmp(rt->method, "GET") && !strcmp(r->method, "HEAD"); /* MHD drops the body */
         if (strcmp(rt->method, r->method) && !head_ok) {
             if (!strstr(allow, rt->method)) {
                 if (allow[0])
@@ -253,11 +270,25 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
         if (!st)
             return MHD_NO;
         *req_cls = st;
+        /* Two Content-Lengths, or one with chunked encoding, frame the body
+         * ambiguously (request smuggling behind a proxy): refuse. */
+        int n_cl = 0;
+        MHD_get_connection_values(conn, MHD_HEADER_KIND, count_content_length, &n_cl);
+        if (n_cl > 1 ||
+            (n_cl && MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Transfer-Encoding"))) {
+            st->refused = 1;
+            return http_reply_error(&r, ERR_BAD_REQUEST,
+                                    "conflicting Content-Length / Transfer-Encoding headers");
+        }
         const char *cl = MHD_lookup_connection_value(conn, MHD_HEADER_KIND, "Content-Length");
         if (cl && strtoull(cl, NULL, 10) > HTTP_MAX_BODY) {
             st->too_large = 1; /* refuse before reading it */
             return http_reply_error(&r, ERR_TOO_LARGE, NULL);
         }
+        return MHD_YES;
+    }
+    if (st->refused) {
+        *upload_size = 0;
         return MHD_YES;
     }
     if (*upload_size) { /* a piece of the body */
@@ -361,11 +392,24 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
         return NULL;
     }
     flags |= MHD_USE_EPOLL;
+    /* Connections beyond the open-file limit would make accept(), and worse
+     * SQLite's own files (WAL, backups), fail: keep 64 descriptors spare. */
+    unsigned max_conn = (unsigned)cfg->listen_max_connections;
+    struct rlimit rl;
+    if (getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) {
+        rlim_t cap = rl.rlim_cur > 64 + 16 ? rl.rlim_cur - 64 : 16;
+        if (max_conn > cap)
+            max_conn = (unsigned)cap;
+    }
     struct MHD_Daemon *d = MHD_start_daemon(
         flags, 0, NULL, NULL, access_cb, app, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
         MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&ss,
-        MHD_OPTION_THREAD_POOL_SIZE, (unsigned)4, MHD_OPTION_NOTIFY_COMPLETED, completed_cb, NULL,
-        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)60, MHD_OPTION_CONNECTION_LIMIT, (unsigned)1000,
+        MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->listen_threads,
+        MHD_OPTION_NOTIFY_COMPLETED, completed_cb, NULL,
+        /* An idle (or slowloris) connection is closed after timeout_s. */
+        MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->listen_timeout_s,
+        MHD_OPTION_CONNECTION_LIMIT, max_conn,
+        MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)cfg->listen_max_connections_per_ip,
         MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(64 * 1024), MHD_OPTION_UNESCAPE_CALLBACK,
         unescape_cb, NULL, MHD_OPTION_END);
     if (!d) {

@@ -40,6 +40,11 @@ static const struct {
     {".wasm", "application/wasm"},
 };
 
+#define CSP_PAGE                                                                          \
+    "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "     \
+    "connect-src 'self'; font-src 'self'; object-src 'none'; base-uri 'self'; "           \
+    "form-action 'self' https: http:"
+
 static const char *mime_type(const char *path)
 {
     const char *dot = strrchr(path, '.');
@@ -105,6 +110,19 @@ enum MHD_Result handle_static(Request *r)
     const char *type = mime_type(real);
     MHD_add_response_header(resp, "Content-Type", type);
     MHD_add_response_header(resp, "X-Content-Type-Options", "nosniff");
+    MHD_add_response_header(resp, "Referrer-Policy", "no-referrer");
+    if (!strncmp(type, "text/html", 9)) {
+        /* The pages load only their own scripts, styles, images and API; the
+         * completion form posts to MTurk (turk_submit_to, http(s)). No
+         * frame-ancestors for the participant page: MTurk shows it in an
+         * iframe; the dashboard is never framed (clickjacking). */
+        size_t rn = strlen(real);
+        int dashboard = rn >= 11 && !strcmp(real + rn - 11, "/admin.html");
+        MHD_add_response_header(resp, "Content-Security-Policy",
+                                dashboard ? CSP_PAGE "; frame-ancestors 'none'" : CSP_PAGE);
+        if (dashboard)
+            MHD_add_response_header(resp, "X-Frame-Options", "DENY");
+    }
     /* Images (stimuli) may be cached; pages and scripts are revalidated. */
     MHD_add_response_header(resp, "Cache-Control",
                             strncmp(type, "image/", 6) ? "no-cache" : "public, max-age=3600");

@@ -193,6 +193,36 @@ static void unknown_and_mistyped_keys(void **state)
     expect_error("{" BASE ", \"name\": null}", "name", "string");
 }
 
+/* The HTTP limits (listen.timeout_s, max_connections, max_connections_per_ip,
+ * threads): defaults, and range errors naming the key. */
+static void http_limits(void **state)
+{
+    (void)state;
+    write_file(path, "{" BASE ", " SMALL "}");
+    char *err = NULL;
+    Config *cfg = config_load(path, &err);
+    assert_non_null(cfg);
+    assert_int_equal(cfg->listen_timeout_s, 30);
+    assert_int_equal(cfg->listen_max_connections, 1000);
+    assert_int_equal(cfg->listen_max_connections_per_ip, 64);
+    assert_int_equal(cfg->listen_threads, 4);
+    config_free(cfg);
+    write_file(path, "{" BASE ", " SMALL ", \"listen\": {\"timeout_s\": 5, \"max_connections\": 10,"
+                     " \"max_connections_per_ip\": 0, \"threads\": 1}}");
+    cfg = config_load(path, &err);
+    assert_non_null(cfg);
+    assert_int_equal(cfg->listen_timeout_s, 5);
+    assert_int_equal(cfg->listen_max_connections, 10);
+    assert_int_equal(cfg->listen_max_connections_per_ip, 0);
+    assert_int_equal(cfg->listen_threads, 1);
+    config_free(cfg);
+    expect_error("{" BASE ", \"listen\": {\"timeout_s\": 0}}", "listen.timeout_s", "integer");
+    expect_error("{" BASE ", \"listen\": {\"max_connections\": 0}}", "listen.max_connections", NULL);
+    expect_error("{" BASE ", \"listen\": {\"max_connections_per_ip\": -1}}",
+                 "listen.max_connections_per_ip", NULL);
+    expect_error("{" BASE ", \"listen\": {\"threads\": 65}}", "listen.threads", "64");
+}
+
 static void missing_required_keys(void **state)
 {
     (void)state;
@@ -279,6 +309,7 @@ int main(void)
         cmocka_unit_test(the_shipped_example_config_loads),
         cmocka_unit_test(syntax_errors_name_line_and_column),
         cmocka_unit_test(unknown_and_mistyped_keys),
+        cmocka_unit_test(http_limits),
         cmocka_unit_test(missing_required_keys),
         cmocka_unit_test(bad_stimuli),
         cmocka_unit_test(bad_training_and_cross_checks),

@@ -96,6 +96,49 @@ static void reader_reports_malformed_records(void **state)
     csv_reader_free(&r);
 }
 
+/* Found by tests/fuzz/fuzz_csv: a field starting with a byte order mark,
+ * written unquoted as the first field, lost the mark when read back. */
+static void fuzz_regress_leading_bom_survives_round_trip(void **state)
+{
+    (void)state;
+    Buf b = {0};
+    csv_field(&b, "\xEF\xBB\xBF" "a", 1);
+    csv_field(&b, "b", 0);
+    csv_end(&b);
+    char *text = buf_take(&b, NULL);
+    assert_string_equal(text, "\"\xEF\xBB\xBF" "a\",b\r\n");
+    CsvReader r;
+    char *err = NULL;
+    csv_reader_init(&r, text);
+    assert_int_equal(csv_next(&r, &err), 1);
+    assert_int_equal(r.n_fields, 2);
+    assert_string_equal(r.fields[0], "\xEF\xBB\xBF" "a");
+    csv_reader_free(&r);
+    free(text);
+}
+
+/* Found by tests/fuzz/fuzz_import: records ended by a lone CR (old Mac files)
+ * all got the same line number, so errors pointed at the wrong line. */
+static void fuzz_regress_lone_cr_counts_as_a_line(void **state)
+{
+    (void)state;
+    CsvReader r;
+    char *err = NULL;
+    csv_reader_init(&r, "a,b\rc,\"x\ry\"\r\ne\n\"bad\"q");
+    assert_int_equal(csv_next(&r, &err), 1);
+    assert_int_equal(r.line, 1);
+    assert_int_equal(csv_next(&r, &err), 1);
+    assert_int_equal(r.line, 2);
+    assert_string_equal(r.fields[1], "x\ry");
+    assert_int_equal(csv_next(&r, &err), 1);
+    assert_int_equal(r.line, 4); /* the quoted lone CR was line 2's end */
+    assert_string_equal(r.fields[0], "e");
+    assert_int_equal(csv_next(&r, &err), -1);
+    assert_non_null(strstr(err, "line 5"));
+    free(err);
+    csv_reader_free(&r);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -103,6 +146,8 @@ int main(void)
         cmocka_unit_test(round_trip_through_reader),
         cmocka_unit_test(reader_skips_blank_lines_and_bom),
         cmocka_unit_test(reader_reports_malformed_records),
+        cmocka_unit_test(fuzz_regress_leading_bom_survives_round_trip),
+        cmocka_unit_test(fuzz_regress_lone_cr_counts_as_a_line),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -63,7 +63,7 @@ static void usage(const char *cmd, FILE *f)
             "  --out PREFIX      output prefix (default: embedding, cv)\n"
             "  cv:   --lambdas A:B:S or a,b,c (default 0:100:1)  --repeats R (10)\n"
             "        --holdout F (0.2)  --seed S (1)  --threads T (1)\n"
-            "  eval: --embedding FILE (CSV id,x1..xd or the JSON of triad fit)\n"
+            "  eval: --embedding FILE (CSV id,x1..xd, the server's embedding.csv, or the JSON of triad fit)\n"
             "  -v                solver progress on stderr\n",
             cmd,
             !strcmp(cmd, "eval") ? "(--embedding EMB HELDOUT | TRAIN HELDOUT)" : "RESPONSES");
@@ -492,6 +492,7 @@ static int read_embedding(const char *path, char ***ids, int *n, int *d, double 
     *ids = NULL;
     *X = NULL;
     int lineno = 0, rc = -1;
+    int skip = -1; /* a column named "index" (the server's embedding.csv): not a coordinate */
     while (getline(&line, &cap, f) > 0) {
         lineno++;
         line[strcspn(line, "\r\n")] = 0;
@@ -499,8 +500,15 @@ static int read_embedding(const char *path, char ***ids, int *n, int *d, double 
             continue;
         if (lineno == 1 && !strncmp(line, "id,", 3)) {
             *d = 0;
+            int col = 0;
             for (char *p = line; *p; p++)
-                *d += *p == ',';
+                if (*p == ',') {
+                    col++;
+                    if (!strncmp(p + 1, "index", 5) && (p[6] == ',' || !p[6]))
+                        skip = col;
+                    else
+                        (*d)++;
+                }
             continue;
         }
         char *save = NULL, *tok = strtok_r(line, ",", &save);
@@ -508,11 +516,12 @@ static int read_embedding(const char *path, char ***ids, int *n, int *d, double 
             cap_n = cap_n ? 2 * cap_n : 64;
             *ids = realloc(*ids, (size_t)cap_n * sizeof(char *));
         }
-        int dd = 0;
+        int dd = 0, col = 0;
         double vals[1024];
         char *id = strdup(tok);
         while ((tok = strtok_r(NULL, ",", &save)) && dd < 1024)
-            vals[dd++] = strtod(tok, NULL);
+            if (++col != skip)
+                vals[dd++] = strtod(tok, NULL);
         if (*d < 0)
             *d = dd;
         if (dd != *d) {

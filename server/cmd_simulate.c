@@ -21,7 +21,8 @@
  * Stimulus ids: the trial's "stimuli" array when the server sends one, else
  * the file name of each image URL without its extension.  Ground truth is a
  * CSV with a header row; the column named id (or stimulus, name; else the
- * first column) holds the id and every other numeric column a coordinate.
+ * first column) holds the id and every other numeric column except one
+ * named index (the server's embedding.csv) a coordinate.
  * A stimulus missing from the file, or every stimulus without --truth, gets a
  * fixed pseudo-random 4-D position derived from its id and the seed.
  */
@@ -166,9 +167,13 @@ static int load_truth(Sim *sim, const char *path)
         goto done;
     }
     nf = split_csv(line, f, MAX_DIM + 8);
-    for (int i = 0; i < nf; i++)
+    int skip = -1; /* "index" (the server's embedding.csv) is not a coordinate */
+    for (int i = 0; i < nf; i++) {
         if (!strcmp(f[i], "id") || !strcmp(f[i], "stimulus") || !strcmp(f[i], "name"))
             idcol = i;
+        if (!strcmp(f[i], "index"))
+            skip = i;
+    }
     sim->dim = 0;
     while (fgets(line, sizeof line, fp)) {
         lineno++;
@@ -182,7 +187,7 @@ static int load_truth(Sim *sim, const char *path)
         Point *p = &sim->pts[sim->npts];
         int d = 0;
         for (int i = 0; i < n && d < MAX_DIM; i++) {
-            if (i == idcol)
+            if (i == idcol || i == skip)
                 continue;
             char *end;
             double v = strtod(f[i], &end);

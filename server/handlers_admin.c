@@ -1,5 +1,5 @@
 /* handlers_admin.c: the admin endpoints (Bearer token checked by the router):
- * status, participants, and the responses CSV export. */
+ * status and participants. The exports are handlers_export.c. */
 #include <stdlib.h>
 #include <string.h>
 
@@ -32,24 +32,4 @@ enum MHD_Result handle_admin_participants(Request *r)
         return ret;
     }
     return http_reply_json(r, MHD_HTTP_OK, out);
-}
-
-enum MHD_Result handle_admin_export_responses(Request *r)
-{
-    const char *c = MHD_lookup_connection_value(r->conn, MHD_GET_ARGUMENT_KIND, "cleaned");
-    int cleaned = c && (!strcmp(c, "1") || !strcmp(c, "true") || !strcmp(c, "yes"));
-    if (c && !cleaned && strcmp(c, "0") && strcmp(c, "false") && strcmp(c, "no"))
-        return http_reply_error(r, ERR_BAD_REQUEST, "cleaned must be 1 or 0");
-    char *csv = NULL, *err = NULL;
-    size_t len = 0;
-    if (store_export_csv(r->app->store, cleaned, &csv, &len, &err) < 0) {
-        enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
-        free(err);
-        return ret;
-    }
-    enum MHD_Result ret =
-        http_reply_bytes(r, MHD_HTTP_OK, "text/csv; charset=utf-8", csv, len,
-                         cleaned ? "responses-cleaned.csv" : "responses-raw.csv");
-    free(csv);
-    return ret;
 }

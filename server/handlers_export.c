@@ -1,7 +1,7 @@
 /* handlers_export.c: the admin downloads (Bearer token checked by the
- * router): responses JSON, participants CSV, MTurk assignments CSV,
- * embedding CSV, imported triplets CSV, and the online database backup, streamed from a snapshot
- * taken with the sqlite3_backup API. The responses CSV is handlers_admin.c. */
+ * router): responses CSV and JSON, participants CSV, MTurk assignments CSV,
+ * embedding CSV, imported triplets CSV, and the online database backup,
+ * streamed from a snapshot taken with the sqlite3_backup API. */
 #include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -13,6 +13,7 @@
 #include "exports.h"
 #include "http.h"
 #include "log.h"
+#include "store_embedding.h"
 #include "util.h"
 
 static enum MHD_Result internal(Request *r, char *err)
@@ -64,6 +65,19 @@ static enum MHD_Result reply_body(Request *r, const char *type, char *body, size
     return ret;
 }
 
+enum MHD_Result handle_admin_export_responses(Request *r)
+{
+    int cleaned = cleaned_arg(r);
+    if (cleaned < 0)
+        return http_reply_error(r, ERR_BAD_REQUEST, "cleaned must be 1 or 0");
+    char *body = NULL, *err = NULL;
+    size_t len = 0;
+    if (store_export_csv(r->app->store, cleaned, &body, &len, &err) < 0)
+        return internal(r, err);
+    return reply_body(r, "text/csv; charset=utf-8", body, len,
+                      cleaned ? "responses-cleaned.csv" : "responses-raw.csv");
+}
+
 enum MHD_Result handle_export_responses_json(Request *r)
 {
     int cleaned = cleaned_arg(r);
@@ -107,9 +121,38 @@ enum MHD_Result handle_export_embedding(Request *r)
         which = "current";
     if (strcmp(which, "current") && strcmp(which, "final"))
         return http_reply_error(r, ERR_BAD_REQUEST, "which must be current or final");
-    /* The embedding is stored by the adaptive scheduler (issue 4); until it
-     * has fitted one there is nothing to export. */
-    return http_reply_error(r, ERR_NOT_FOUND, "no embedding has been fitted yet");
+    /* The fits the adaptive selector stored (store_embedding.h): current =
+     * the newest, final = the one stored at convergence. */
+    const Config *cfg = r->app->cfg;
+    json_t *all = NULL;
+    char *body = NULL, *err = NULL;
+    size_t len = 0;
+    if (store_embedding_json(r->app->store, &all, &err) < 0)
+        return internal(r, err);
+    json_t *e = json_object_get(all, which);
+    if (!json_is_object(e)) {
+        json_decref(all);
+        return http_reply_error(r, ERR_NOT_FOUND,
+                                !strcmp(which, "final")
+                                    ? "no final embedding yet: it is stored when the experiment "
+                                      "converges"
+                                    : "no embedding has been fitted yet: the first is fitted when "
+                                      "batch 1 completes (adaptive selector)");
+    }
+    const char **ids = malloc((size_t)cfg->n_stimuli * sizeof *ids);
+    if (!ids) {
+        json_decref(all);
+        return http_reply_error(r, ERR_INTERNAL, "out of memory");
+    }
+    for (int i = 0; i < cfg->n_stimuli; i++)
+        ids[i] = cfg->stimuli[i].id;
+    int rc = exports_embedding_csv(e, ids, cfg->n_stimuli, &body, &len, &err);
+    free(ids);
+    json_decref(all);
+    if (rc < 0)
+        return internal(r, err);
+    return reply_body(r, "text/csv; charset=utf-8", body, len,
+                      !strcmp(which, "final") ? "embedding-final.csv" : "embedding-current.csv");
 }
 
 enum MHD_Result handle_export_imported(Request *r)

@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "store_embedding.h"
 #include "store_internal.h"
 
 int64_t monitor_parse_iso_ms(const char *s)
@@ -158,15 +159,44 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     return 0;
 }
 
-/* The first of `keys` that metrics holds as a number, or JSON null. */
-static json_t *metric(json_t *metrics, const char *const *keys)
+/* metrics[key] as a JSON real, or JSON null when it is not a number. */
+static json_t *metric(json_t *metrics, const char *key)
 {
-    for (; *keys; keys++) {
-        json_t *v = json_object_get(metrics, *keys);
-        if (json_is_number(v))
-            return json_real(json_number_value(v));
-    }
-    return json_null();
+    json_t *v = json_object_get(metrics, key);
+    return json_is_number(v) ? json_real(json_number_value(v)) : json_null();
+}
+
+/* A stored percent curve (cv.h reports % of triplets) as fractions, like
+ * every other error in the convergence reply. */
+static json_t *fractions(json_t *percent)
+{
+    json_t *out = json_array(), *v;
+    size_t i;
+    json_array_foreach(percent, i, v)
+        json_array_append_new(out, json_is_number(v) ? json_real(json_number_value(v) / 100.0)
+                                                     : json_null());
+    return out;
+}
+
+/* The λ cross-validation curve stored with the final fit (metrics.cv, see
+ * selector_adaptive.c), in the dashboard's shape; NULL when there is none. */
+static json_t *lambda_curve(json_t *fit)
+{
+    json_t *cv = json_object_get(json_object_get(fit, "metrics"), "cv");
+    if (!json_is_object(cv) || !json_is_array(json_object_get(cv, "lambda")))
+        return NULL;
+    return json_pack("{s:O, s:o, s:o, s:o, s:o, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?}",
+                     "lambda", json_object_get(cv, "lambda"), "train_mean",
+                     fractions(json_object_get(cv, "training_error_mean")), "train_sd",
+                     fractions(json_object_get(cv, "training_error_sd")), "val_mean",
+                     fractions(json_object_get(cv, "validation_error_mean")), "val_sd",
+                     fractions(json_object_get(cv, "validation_error_sd")), "rank_mean",
+                     json_object_get(cv, "rank_mean"), "best_lambda",
+                     json_object_get(cv, "best_lambda"), "lambda_configured",
+                     json_object_get(cv, "lambda_configured"), "repeats",
+                     json_object_get(cv, "repeats"), "unsolved", json_object_get(cv, "unsolved"),
+                     "seconds", json_object_get(cv, "seconds"), "responses",
+                     json_object_get(fit, "responses"));
 }
 
 /* [[t, n]]: after each accepted session (t = its finish, seconds since the
@@ -207,51 +237,69 @@ cleanup:
 
 int monitor_convergence_json(Store *s, json_t **out, char **errmsg)
 {
-    static const char *const k_ig[] = {"mean_ig", "mean_info_gain", NULL};
-    static const char *const k_train[] = {"training_error", "train_error", NULL};
-    static const char *const k_cv[] = {"cv_error", "validation_error", "heldout_error", NULL};
-    static const char *const k_lambda[] = {"lambda", NULL};
-    json_t *st = NULL, *series = json_array(), *lambda_cv = NULL, *b;
+    json_t *st = NULL, *fits = NULL, *series = json_array(), *lambda_cv = NULL, *timeline = NULL;
+    json_t *b, *f;
     size_t i;
     json_int_t cum = 0;
+    int rc = -1;
     *out = NULL;
-    if (!series || store_status_json(s, 0, &st, errmsg) < 0) {
-        json_decref(series);
-        return -1;
-    }
-    json_array_foreach(json_object_get(st, "batches"), i, b)
+    if (!series || store_status_json(s, 0, &st, errmsg) < 0 ||
+        store_fits_json(s, &fits, errmsg) < 0 || accepted_timeline(s, &timeline, errmsg) < 0)
+        goto cleanup;
+    json_t *batches = json_object_get(st, "batches"), *flist = json_object_get(fits, "fits");
+    json_array_foreach(batches, i, b)
     {
-        json_t *m = json_object_get(b, "metrics");
-        cum += int_at(b, "responses_accepted");
-        json_t *row = json_pack("{s:O, s:O, s:O, s:I, s:I, s:o, s:o, s:o, s:o}", "batch",
-                                json_object_get(b, "index"), "state", json_object_get(b, "state"),
-                                "selector", json_object_get(b, "selector"),
-                                "responses_accepted", int_at(b, "responses_accepted"),
-                                "responses_accepted_cumulative", cum, "mean_ig", metric(m, k_ig),
-                                "training_error", metric(m, k_train), "cv_error", metric(m, k_cv),
-                                "lambda", metric(m, k_lambda));
-        if (row)
-            json_array_append_new(series, row);
-        json_t *cv = json_object_get(m, "lambda_cv");
-        if (json_is_object(cv)) {
-            json_decref(lambda_cv);
-            lambda_cv = json_incref(cv);
+        json_int_t idx = int_at(b, "index");
+        /* The refit on everything accepted when this batch completed: the
+         * 'batch' fit that chose the next batch, or the final fit (which
+         * wins if both exist). */
+        json_t *fit = NULL;
+        size_t k;
+        json_array_foreach(flist, k, f)
+        {
+            const char *kind = json_string_value(json_object_get(f, "kind"));
+            json_int_t fb = int_at(f, "batch");
+            int is_final = kind && !strcmp(kind, "final");
+            if ((is_final && fb == idx) || (!is_final && fb == idx + 1 && !fit))
+                fit = f;
         }
-    }
-    json_decref(st);
-    json_t *timeline = NULL;
-    if (accepted_timeline(s, &timeline, errmsg) < 0) {
-        json_decref(series);
-        json_decref(lambda_cv);
-        return -1;
+        json_t *fm = json_object_get(fit, "metrics");
+        cum += int_at(b, "responses_accepted");
+        json_t *row = json_pack(
+            "{s:I, s:O, s:O, s:I, s:I, s:o, s:s?, s:o, s:o, s:o, s:o, s:o, s:o}", "batch", idx,
+            "state", json_object_get(b, "state"), "selector", json_object_get(b, "selector"),
+            "responses_accepted", int_at(b, "responses_accepted"), "responses_accepted_cumulative",
+            cum, "mean_ig", metric(json_object_get(b, "metrics"), "mean_info_gain"), "fit",
+            fit ? json_string_value(json_object_get(fit, "kind")) : NULL, "responses_fitted",
+            fit ? json_integer(int_at(fit, "responses")) : json_null(), "lambda",
+            fit ? json_real(json_number_value(json_object_get(fit, "lambda"))) : json_null(),
+            "dims", fit ? json_integer(int_at(fit, "dims")) : json_null(), "training_error",
+            metric(fm, "training_error"), "cv_error", metric(fm, "cv_error"), "cv_error_sd",
+            metric(fm, "cv_error_sd"));
+        if (!row || json_array_append_new(series, row) < 0)
+            goto oom;
+        json_t *curve = fit ? lambda_curve(fit) : NULL;
+        if (curve) {
+            json_decref(lambda_cv);
+            lambda_cv = curve;
+        }
     }
     *out = json_pack("{s:o, s:o, s:o}", "series", series, "lambda_cv",
                      lambda_cv ? lambda_cv : json_null(), "timeline", timeline);
-    if (!*out) {
-        set_err(errmsg, "convergence: out of memory");
-        return -1;
-    }
-    return 0;
+    series = lambda_cv = timeline = NULL;
+    if (!*out)
+        goto oom;
+    rc = 0;
+    goto cleanup;
+oom:
+    set_err(errmsg, "convergence: out of memory");
+cleanup:
+    json_decref(st);
+    json_decref(fits);
+    json_decref(series);
+    json_decref(lambda_cv);
+    json_decref(timeline);
+    return rc;
 }
 
 int monitor_participants_json(Store *s, int64_t now, json_t **out, char **errmsg)

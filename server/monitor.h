@@ -21,9 +21,12 @@
 int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg);
 
 /* {series: [{batch, state, selector, responses_accepted,
- * responses_accepted_cumulative, mean_ig, training_error, cv_error, lambda}],
- * lambda_cv: {...} | null, timeline: [[t_s, accepted_test_responses_so_far]]}.
- * Metrics a batch has not stored are null. */
+ * responses_accepted_cumulative, mean_ig, fit, responses_fitted, lambda,
+ * dims, training_error, cv_error, cv_error_sd}], lambda_cv: {...} | null,
+ * timeline: [[t_s, accepted_test_responses_so_far]]}.  mean_ig is the
+ * batch's (scored when it was chosen); fit .. cv_error_sd describe the refit
+ * on all accepted responses when the batch completed (store_fits_json).
+ * Errors are fractions; figures nothing has stored are null. */
 int monitor_convergence_json(Store *s, json_t **out, char **errmsg);
 
 /* store_participants_json with "reason" (why the outcome, "" if none) and

@@ -161,9 +161,11 @@ cleanup:
 }
 
 /* λ by cross-validation on all accepted responses (§5.2, Fig. 3); the
- * curves as JSON into *cvj (new reference). */
-static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, json_t **cvj,
-                    char **errmsg)
+ * curves as JSON into *cvj (new reference; errors in percent, as cv.h), and
+ * the validation error at the best λ with its sd across the splits, as
+ * fractions, in err_sd[0..1]. */
+static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, double err_sd[2],
+                    json_t **cvj, char **errmsg)
 {
     CvSettings cs = cv_default_settings();
     cs.solver = a->st.gnmds;
@@ -182,11 +184,14 @@ static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, js
         json_array_append_new(rk, json_real(cr.rank_mean[k]));
     }
     *best = cr.best_lambda;
-    *cvj = json_pack("{s:f, s:f, s:i, s:i, s:f, s:o, s:o, s:o, s:o, s:o, s:o}", "best_lambda",
-                     cr.best_lambda, "lambda_configured", a->st.lambda, "repeats", cr.repeats,
-                     "unsolved", cr.unsolved, "seconds", cr.seconds, "lambda", lam,
+    err_sd[0] = cr.val_mean[cr.best] / 100.0;
+    err_sd[1] = cr.val_sd[cr.best] / 100.0;
+    *cvj = json_pack("{s:f, s:f, s:i, s:i, s:f, s:o, s:o, s:o, s:o, s:o, s:o, s:s}",
+                     "best_lambda", cr.best_lambda, "lambda_configured", a->st.lambda, "repeats",
+                     cr.repeats, "unsolved", cr.unsolved, "seconds", cr.seconds, "lambda", lam,
                      "validation_error_mean", vm, "validation_error_sd", vs, "training_error_mean",
-                     tm, "training_error_sd", ts, "rank_mean", rk);
+                     tm, "training_error_sd", ts, "rank_mean", rk, "error_unit",
+                     "percent of triplets whose majority answer the embedding contradicts");
     LOG(LOG_INFO, "adaptive: final cross-validation: best lambda %g (configured %g), %.1f s",
         cr.best_lambda, a->st.lambda, cr.seconds);
     cv_result_free(&cr);
@@ -199,14 +204,14 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
 {
     AdaptiveResult r;
     json_t *cvj = NULL;
-    double lambda = a->st.lambda;
+    double lambda = a->st.lambda, cv_err[2] = {NAN, NAN};
     if (in->n_responses == 0) {
         set_err(errmsg, "no accepted responses to fit");
         return -1;
     }
     if (a->cfg->sampling.final_cv) {
         char *err = NULL;
-        if (final_cv(a, in, &lambda, &cvj, &err) < 0) {
+        if (final_cv(a, in, &lambda, cv_err, &cvj, &err) < 0) {
             LOG(LOG_ERROR, "adaptive: final cross-validation failed (%s); keeping lambda %g",
                 err ? err : "error", a->st.lambda);
             free(err);
@@ -222,10 +227,14 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
     }
     const char *model = resp_model_name(a->st.model);
     json_t *m = metrics_json(&r, model, in->n_responses);
-    if (m && cvj)
+    if (m && cvj) {
         json_object_set_new(m, "cv", cvj);
-    else
+        /* The convergence view's cv_error: held-out error at the chosen λ. */
+        json_object_set_new(m, "cv_error", json_real(cv_err[0]));
+        json_object_set_new(m, "cv_error_sd", json_real(cv_err[1]));
+    } else {
         json_decref(cvj);
+    }
     int rc = store_embedding_put(in->store, "final", in->batch_index - 1, in->n_responses, &r, model,
                                  m, now_ms(), errmsg);
     if (rc == 0)

@@ -296,3 +296,46 @@ cleanup:
     pthread_mutex_unlock(&s->mu);
     return rc;
 }
+
+int store_fits_json(Store *s, json_t **out, char **errmsg)
+{
+    int rc = -1, st;
+    sqlite3_stmt *q = NULL;
+    json_t *list = json_array();
+    *out = NULL;
+    pthread_mutex_lock(&s->mu);
+    /* served by UNIQUE (kind, batch) */
+    if (!list || prep(s,
+                      "SELECT kind, batch, responses, dims, lambda, objective, noise, metrics"
+                      " FROM embeddings ORDER BY batch, kind = 'final'",
+                      &q, errmsg) < 0)
+        goto cleanup;
+    while ((st = sqlite3_step(q)) == SQLITE_ROW) {
+        json_t *f = json_pack("{s:s, s:i, s:i, s:i, s:f, s:f, s:f, s:o}", "kind", col_text(q, 0),
+                              "batch", sqlite3_column_int(q, 1), "responses",
+                              sqlite3_column_int(q, 2), "dims", sqlite3_column_int(q, 3),
+                              "lambda", sqlite3_column_double(q, 4), "objective",
+                              sqlite3_column_double(q, 5), "noise", sqlite3_column_double(q, 6),
+                              "metrics", text_json(q, 7));
+        if (!f || json_array_append_new(list, f) < 0) {
+            set_err(errmsg, "fits: out of memory");
+            goto cleanup;
+        }
+    }
+    if (st != SQLITE_DONE) {
+        set_err(errmsg, "fits: %s", sqlite3_errmsg(s->db));
+        goto cleanup;
+    }
+    *out = json_pack("{s:o}", "fits", list);
+    list = NULL;
+    if (!*out) {
+        set_err(errmsg, "fits: out of memory");
+        goto cleanup;
+    }
+    rc = 0;
+cleanup:
+    sqlite3_finalize(q);
+    pthread_mutex_unlock(&s->mu);
+    json_decref(list);
+    return rc;
+}

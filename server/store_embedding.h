@@ -38,4 +38,11 @@ int store_batches_json(Store *s, int with_K, json_t **out, char **errmsg);
  * eigenvalues and variance explained (each eigenvalue / trace).  0 or -1. */
 int store_embedding_json(Store *s, json_t **out, char **errmsg);
 
+/* {fits: [...]}: every stored fit, light (no K, no X), in batch order with
+ * the final fit last: kind, batch, responses, dims, λ, objective, noise and
+ * the stored metrics object.  A 'batch' fit with batch b was fitted when
+ * batch b-1 completed (it chose batch b); the 'final' fit with batch b when
+ * batch b, the last, completed.  *out is the caller's.  0 or -1 + *errmsg. */
+int store_fits_json(Store *s, json_t **out, char **errmsg);
+
 #endif

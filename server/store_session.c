@@ -184,9 +184,18 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     }
     q = stmt(s, ST_BATCH_LAST);
     int have_batch = sqlite3_step(q) == SQLITE_ROW;
+    /* The last of max_iterations batches is complete: data collection is
+     * over even while the final fit (maybe a λ cross-validation of minutes)
+     * still runs, so nobody starts work that no fit would use. */
+    int collected = have_batch && sqlite3_column_int(q, 0) >= cfg->sampling.max_iterations &&
+                    !strcmp(col_text(q, 1), "complete");
     sqlite3_reset(q);
     if (!have_batch) {
         code = ERR_UNAVAILABLE;
+        goto cleanup;
+    }
+    if (collected) {
+        code = ERR_FINISHED;
         goto cleanup;
     }
     if (!p->allow_repeat_workers) {

@@ -122,6 +122,8 @@
         // (at most responses_per_triplet per triplet).
         accepted: pick(b, ['responses_counted', 'responses.counted', 'responses.accepted', 'responses_accepted']),
         needed: pick(b, ['responses_needed', 'responses.needed']),
+        // every accepted response, those beyond the quota included
+        total: pick(b, ['responses_accepted']),
         meanIg: pick(b, ['mean_ig', 'mean_info_gain', 'metrics.mean_ig', 'metrics.mean_info_gain']),
         trainErr: pick(b, ['training_error', 'train_error', 'metrics.training_error']),
         cvErr: pick(b, ['cv_error', 'metrics.cv_error']),
@@ -141,6 +143,9 @@
           meanIg: pick(r, ['mean_ig', 'mean_info_gain']),
           trainErr: pick(r, ['training_error', 'train_error']),
           cvErr: pick(r, ['cv_error', 'validation_error']),
+          fit: pick(r, ['fit']),
+          lambda: pick(r, ['lambda']),
+          fitted: pick(r, ['responses_fitted']),
         };
       }).filter(function (r) { return r.batch != null; });
     return batches.map(function (b) {
@@ -154,7 +159,8 @@
     var c = pick(conv, ['lambda_cv']) || pick(emb, ['lambda_cv', 'final.lambda_cv']);
     if (!c) return null;
     var pts = Array.isArray(c) ? c : c.points || c.curve;
-    var out = { best: pick(c, ['best_lambda', 'best']), lambda: [], tm: [], ts: [], vm: [], vs: [] };
+    var out = { best: pick(c, ['best_lambda', 'best']), lambda: [], tm: [], ts: [], vm: [], vs: [],
+      repeats: pick(c, ['repeats']), configured: pick(c, ['lambda_configured']), responses: pick(c, ['responses']) };
     if (Array.isArray(pts)) {
       pts.forEach(function (p) {
         out.lambda.push(p.lambda);
@@ -224,9 +230,13 @@
     var frac = num(got) && num(need) && need > 0 ? Math.min(1, got / need) : 0;
     $('stat-responses-bar').style.width = (100 * frac).toFixed(1) + '%';
     var bgot = pick(s, ['batch.responses_counted']), bneed = pick(s, ['batch.responses_needed']);
+    // Sessions under way when a batch completes finish on it, so more are
+    // accepted than the quotas count: say how many.
+    var all = pick(s, ['responses_accepted']);
     $('stat-responses-sub').textContent = (num(bgot) && num(bneed)
       ? 'this batch ' + fmtInt(bgot) + ' / ' + fmtInt(bneed) + '; ' : '') +
-      'total at ' + (bm != null ? bm : 'max') + ' batches';
+      'total at ' + (bm != null ? bm : 'max') + ' batches' +
+      (num(all) && num(got) && all > got ? '; ' + fmtInt(all) + ' accepted in all' : '');
 
     var p = inProgress(pick(s, ['participants']) || {});
     $('stat-participants').textContent = fmtInt(pick(p, ['started', 'total']));
@@ -235,7 +245,7 @@
 
     var eta = pick(s, ['progress.eta_s']);
     var rate = pick(s, ['progress.responses_per_hour']);
-    $('stat-eta').textContent = num(eta) ? fmtDuration(eta) : (st === 'converged' || st === 'finished' ? 'done' : '–');
+    $('stat-eta').textContent = st === 'converged' || st === 'finished' ? 'done' : num(eta) ? fmtDuration(eta) : '–';
     $('stat-eta-sub').textContent = num(rate) ? fmtInt(rate) + ' accepted responses / h recently'
       : 'no recent responses to estimate from';
 
@@ -270,7 +280,8 @@
       fill.style.width = (100 * frac).toFixed(1) + '%';
       bar.appendChild(fill);
       td.appendChild(bar);
-      td.appendChild(el('span', { 'class': 'small muted' }, fmtInt(b.accepted) + ' / ' + fmtInt(b.needed)));
+      td.appendChild(el('span', { 'class': 'small muted' }, fmtInt(b.accepted) + ' / ' + fmtInt(b.needed) +
+        (num(b.total) && num(b.accepted) && b.total > b.accepted ? ' · ' + fmtInt(b.total) + ' accepted in all' : '')));
       tr.appendChild(td);
       tr.appendChild(el('td', { 'class': 'num' }, fmtExp(b.meanIg)));
       body.appendChild(tr);
@@ -329,17 +340,36 @@
     var ebox = $('chart-err');
     if (!tr.concat(cv).some(function (v) { return v != null; })) {
       dropChart('err', ebox);
-      empty('chart-err-empty', series.length ? 'No error figures yet: they come with the first embedding fit.' : 'No batches yet.');
+      $('err-meta').textContent = '';
+      empty('chart-err-empty', series.length ? 'No error figures yet: the first comes with the refit when batch 1 completes (adaptive selector).' : 'No batches yet.');
     } else {
       empty('chart-err-empty', '');
+      $('err-meta').textContent = errMeta(series);
       plot('err', ebox, {
         scales: { x: { time: false }, y: { range: function (u, lo, hi) { return [0, Math.max(0.05, hi * 1.15)]; } } },
-        axes: axes('batch', 'error', function (u, vals) { return vals.map(function (v) { return fmtPct(v); }); }, true),
+        axes: axes('after batch', 'error', function (u, vals) { return vals.map(function (v) { return fmtPct(v); }); }, true),
         series: [{ label: 'batch' },
           { label: 'training', stroke: '#2563eb', width: 2, points: { show: true, size: 6 }, spanGaps: true, value: function (u, v) { return fmtPct(v); } },
           { label: 'cross-validation', stroke: '#dc2626', width: 2, dash: [6, 4], points: { show: true, size: 6 }, spanGaps: true, value: function (u, v) { return fmtPct(v); } }],
       }, [xs, tr, cv], JSON.stringify([xs, tr, cv]));
     }
+  }
+
+  /* Which fits the error points are: the λ of the batch refits, and the
+   * final fit with its (maybe cross-validated) λ. */
+  function errMeta(series) {
+    var lams = [], fin = null;
+    series.forEach(function (r) {
+      if (r.fit === 'final') fin = r;
+      else if (num(r.lambda) && lams.indexOf(r.lambda) < 0) lams.push(r.lambda);
+    });
+    var t = lams.length ? 'Refits after each batch at λ = ' + lams.join(', ') : '';
+    if (fin) {
+      t += (t ? '; ' : '') + 'final fit after batch ' + fin.batch + (num(fin.lambda) ? ' at λ = ' + fin.lambda : '') +
+        (num(fin.fitted) ? ' on ' + fmtInt(fin.fitted) + ' responses' : '') +
+        (num(fin.cvErr) ? ', held-out error ' + fmtPct(fin.cvErr) + ' (λ cross-validation)' : '');
+    }
+    return t ? t + '.' : '';
   }
 
   /* The collection curve: accepted test responses so far, at each accepted
@@ -378,7 +408,10 @@
     var data = [curve.lambda, curve.tm, curve.vm, band(curve.tm, curve.ts, 1), band(curve.tm, curve.ts, -1),
       band(curve.vm, curve.vs, 1), band(curve.vm, curve.vs, -1)];
     var best = curve.best;
-    $('lambda-meta').textContent = 'mean ± sd over the folds' + (num(best) ? '; best λ = ' + best : '');
+    $('lambda-meta').textContent = 'mean ± sd over ' + (num(curve.repeats) ? curve.repeats + ' random 4:1 splits' : 'the folds') +
+      (num(curve.responses) ? ' of ' + fmtInt(curve.responses) + ' responses' : '') +
+      (num(best) ? '; best λ = ' + best + ' (dashed)' : '') +
+      (num(curve.configured) ? ', configured λ = ' + curve.configured : '');
     var faint = function (c) { return { stroke: c, width: 0.5, points: { show: false }, label: '±sd', value: function (u, v) { return fmtPct(v); } }; };
     plot('lambda', box, {
       height: 280,
@@ -617,7 +650,7 @@
       if (!batches.length) batches = counts;
       else batches.forEach(function (b) {
         var c = counts.filter(function (x) { return x.index === b.index; })[0];
-        if (c) { b.accepted = c.accepted; b.needed = c.needed; if (b.triplets == null) b.triplets = c.triplets; }
+        if (c) { b.accepted = c.accepted; b.needed = c.needed; b.total = c.total; if (b.triplets == null) b.triplets = c.triplets; }
       });
       state.embedding = v(3);
       renderStatus(status);

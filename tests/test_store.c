@@ -453,12 +453,20 @@ static void batches_complete_and_advance_exactly_once(void **state)
         o = play(fx, w, 1, &now, NULL);
         free(o);
     }
+    /* The last batch is complete: no new session even before the scheduler
+     * has run the final step (a final fit may take minutes). */
+    assert_int_equal(store_batch_state(fx->store, &st, &err), 0);
+    assert_true(st.last_complete);
+    assert_false(st.converged);
+    SessionStart early = {.worker_id = "EARLY"};
+    json_t *r = NULL;
+    assert_int_equal(store_session_start(fx->store, &early, now, &r, &err), ERR_FINISHED);
+    assert_null(r);
     assert_int_equal(batch_advance(fx->store, fx->cfg, &sel, &err), 1);
     assert_int_equal(store_batch_state(fx->store, &st, &err), 0);
     assert_true(st.converged);
     assert_int_equal(st.n_complete, 2);
     SessionStart late = {.worker_id = "LATE"};
-    json_t *r = NULL;
     assert_int_equal(store_session_start(fx->store, &late, now, &r, &err), ERR_FINISHED);
     /* The selector saw every accepted test response as (pair, odd) records. */
     Triplet *resp;

@@ -5,7 +5,25 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';
-import { makeExperiment, startServer, api, admin, sleep, BIN } from './helpers.mjs';
+import { makeExperiment, startServer, api, admin, sleep, BIN, TOKEN } from './helpers.mjs';
+
+// GET with the admin token, the body as text.
+async function adminText(url, path) {
+  const r = await fetch(url + path, { headers: { Authorization: 'Bearer ' + TOKEN } });
+  return { status: r.status, type: r.headers.get('content-type'), disposition: r.headers.get('content-disposition'), text: await r.text() };
+}
+
+// embedding.csv -> {header, rows: {id: {index, x: [..]}}}
+function embeddingCsv(text) {
+  const lines = text.trim().split(/\r?\n/);
+  const header = lines[0].split(',');
+  const rows = {};
+  for (const l of lines.slice(1)) {
+    const f = l.split(',');
+    rows[f[0]] = { index: Number(f[1]), x: f.slice(2).map(Number) };
+  }
+  return { header, rows };
+}
 
 function simulate(url, args) {
   return new Promise((resolve, reject) => {
@@ -85,6 +103,44 @@ test('simulated workers drive adaptive batches to converged; batches and embeddi
     assert.equal(Object.keys(em.json.final.coordinates).length, 10);
     assert.ok(Math.abs(em.json.final.variance_explained.reduce((a, b) => a + b, 0) - 1) < 1e-9);
     assert.deepEqual(em.json.current.coordinates, em.json.final.coordinates);
+
+    // The embedding CSV exports the stored fits: id, index, dim_1..dim_d.
+    for (const which of ['final', 'current']) {
+      const c = await adminText(srv.url, '/api/v1/admin/export/embedding.csv?which=' + which);
+      assert.equal(c.status, 200, c.text);
+      assert.match(c.type, /text\/csv/);
+      assert.match(c.disposition, new RegExp('filename="triad-it-embedding-' + which + '\\.csv"'));
+      const csv = embeddingCsv(c.text);
+      const dims = em.json.final.dims;
+      assert.deepEqual(csv.header, ['id', 'index', ...Array.from({ length: dims }, (_, k) => 'dim_' + (k + 1))]);
+      assert.equal(Object.keys(csv.rows).length, 10);
+      for (let i = 0; i < 10; i++) {
+        const row = csv.rows['s' + i];
+        assert.equal(row.index, i);
+        row.x.forEach((v, k) => assert.ok(Math.abs(v - em.json.final.coordinates['s' + i][k]) < 1e-6));
+      }
+    }
+    assert.equal((await adminText(srv.url, '/api/v1/admin/export/embedding.csv')).status, 200);
+    assert.equal((await api(srv.url, 'GET', '/api/v1/admin/export/embedding.csv')).status, 401);
+
+    // Convergence: the refit after each batch; the last one is the final fit.
+    const conv = (await admin(srv.url, '/api/v1/admin/convergence')).json;
+    assert.equal(conv.series.length, 4);
+    assert.equal(conv.series[0].mean_ig, null, 'batch 1 is random');
+    conv.series.forEach((row, i) => {
+      assert.equal(row.batch, i + 1);
+      assert.equal(row.fit, i < 3 ? 'batch' : 'final');
+      assert.ok(row.training_error >= 0 && row.training_error <= 1, JSON.stringify(row));
+      assert.equal(row.lambda, 2);
+      assert.equal(row.cv_error, null, 'no final_cv: no cross-validation error');
+      if (i > 0) {
+        assert.ok(Math.abs(row.mean_ig - batches[i].mean_info_gain) < 1e-9);
+        assert.ok(row.responses_fitted > conv.series[i - 1].responses_fitted);
+      }
+    });
+    assert.equal(conv.series[0].training_error, batches[1].embedding.metrics.training_error);
+    assert.equal(conv.series[3].dims, em.json.final.dims);
+    assert.equal(conv.lambda_cv, null);
     // Admin only.
     assert.equal((await api(srv.url, 'GET', '/api/v1/admin/embedding')).status, 401);
     assert.equal((await api(srv.url, 'GET', '/api/v1/admin/batches')).status, 401);
@@ -99,11 +155,21 @@ test('a mean information gain below min_mean_info_gain ends the experiment with 
   const exp = makeExperiment({
     n: 8,
     protocol: { delay_ms: 5, training_trials: 2, training_max_errors: 0, test_trials: 6, validation_trials: 1, validation_min_consistency: 0.5 },
-    sampling: { selector: 'adaptive', batch_size: 6, responses_per_triplet: 1, max_iterations: 10, min_mean_info_gain: 2, lambda: 1, seed: 3 },
+    sampling: { selector: 'adaptive', batch_size: 20, responses_per_triplet: 1, max_iterations: 10, min_mean_info_gain: 2, lambda: 1, seed: 3, final_cv: true },
   });
+  // Before any fit, there is no embedding to export.
+  const srv0 = await startServer(exp.config);
+  try {
+    const r = await adminText(srv0.url, '/api/v1/admin/export/embedding.csv');
+    assert.equal(r.status, 404);
+    assert.match(JSON.parse(r.text).error.message, /no embedding has been fitted yet/);
+    assert.equal((await adminText(srv0.url, '/api/v1/admin/export/embedding.csv?which=final')).status, 404);
+  } finally {
+    await srv0.stop();
+  }
   const srv = await startServer(exp.config);
   try {
-    const sim = await simulate(srv.url, ['--workers', '5', '--type', 'diligent', '--concurrency', '1', '--seed', '2', '--quiet']);
+    const sim = await simulate(srv.url, ['--workers', '6', '--type', 'diligent', '--concurrency', '1', '--seed', '2', '--quiet']);
     assert.equal(sim.out.errors, 0, sim.stderr);
     const em = await waitFor(async () => {
       const e = (await admin(srv.url, '/api/v1/admin/embedding')).json;
@@ -113,6 +179,25 @@ test('a mean information gain below min_mean_info_gain ends the experiment with 
     assert.ok(em.final.mean_ig < 2);
     const b = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
     assert.equal(b.length, 1, 'no batch after convergence');
+    // final_cv: the final fit is at the cross-validated λ; convergence has its
+    // held-out error and the λ curve (fractions, as every error there).
+    const conv = (await admin(srv.url, '/api/v1/admin/convergence')).json;
+    assert.equal(conv.series.length, 1);
+    const row = conv.series[0];
+    assert.equal(row.fit, 'final');
+    const cv = conv.lambda_cv;
+    assert.equal(cv.lambda.length, 101);
+    assert.equal(cv.best_lambda, em.final.lambda);
+    assert.equal(row.lambda, em.final.lambda);
+    assert.equal(cv.lambda_configured, 1);
+    const best = cv.lambda.indexOf(cv.best_lambda);
+    assert.ok(Math.abs(row.cv_error - cv.val_mean[best]) < 1e-12);
+    assert.ok(Math.abs(row.cv_error - em.final.metrics.cv.validation_error_mean[best] / 100) < 1e-12);
+    for (const k of ['train_mean', 'train_sd', 'val_mean', 'val_sd'])
+      for (const v of cv[k]) assert.ok(v >= 0 && v <= 1, k + ' ' + v);
+    assert.ok(Math.abs(Math.min(...cv.val_mean) - row.cv_error) < 1e-12, "the best λ has the lowest validation error");
+    const csv = embeddingCsv((await adminText(srv.url, '/api/v1/admin/export/embedding.csv?which=final')).text);
+    assert.equal(csv.header.length, 2 + em.final.dims);
   } finally {
     await srv.stop();
     exp.cleanup();

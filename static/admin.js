@@ -197,6 +197,8 @@
     return {
       points: pts, dims: dims,
       batch: pick(e, ['batch', 'batch_index']),
+      kind: pick(e, ['kind']),
+      responses: pick(e, ['responses']),
       eig: e.eigenvalues || [],
       varExp: e.variance_explained || [],
       lambda: pick(e, ['lambda']),
@@ -250,7 +252,7 @@
       : 'no recent responses to estimate from';
 
     var thr = pick(s, ['sampling.min_mean_info_gain', 'min_mean_info_gain']);
-    if (num(thr)) $('ig-threshold').textContent = fmtExp(thr) + ' bits';
+    if (num(thr)) $('ig-threshold').textContent = thr > 0 ? fmtExp(thr) + ' bits' : '0 bits, i.e. only at max_iterations';
     var stim = pick(s, ['stimuli']);
     if (Array.isArray(stim))
       stim.forEach(function (x) { if (x && x.id && x.image) state.stimuli[x.id] = x.image; });
@@ -346,7 +348,7 @@
       empty('chart-err-empty', '');
       $('err-meta').textContent = errMeta(series);
       plot('err', ebox, {
-        scales: { x: { time: false }, y: { range: function (u, lo, hi) { return [0, Math.max(0.05, hi * 1.15)]; } } },
+        scales: { x: { time: false }, y: { range: function (u, lo, hi) { return [0, Math.min(1, Math.max(0.05, hi * 1.15))]; } } },
         axes: axes('after batch', 'error', function (u, vals) { return vals.map(function (v) { return fmtPct(v); }); }, true),
         series: [{ label: 'batch' },
           { label: 'training', stroke: '#2563eb', width: 2, points: { show: true, size: 6 }, spanGaps: true, value: function (u, v) { return fmtPct(v); } },
@@ -415,7 +417,8 @@
     var faint = function (c) { return { stroke: c, width: 0.5, points: { show: false }, label: '±sd', value: function (u, v) { return fmtPct(v); } }; };
     plot('lambda', box, {
       height: 280,
-      scales: { x: { time: false }, y: { range: function (u, lo, hi) { return [0, Math.max(0.05, hi * 1.1)]; } } },
+      // errors are fractions: the ± sd band may pass 100%, the axis does not
+      scales: { x: { time: false }, y: { range: function (u, lo, hi) { return [0, Math.min(1, Math.max(0.05, hi * 1.1))]; } } },
       axes: axes('λ', 'error', function (u, vals) { return vals.map(fmtPct); }, true),
       series: [{ label: 'λ' },
         { label: 'training', stroke: '#2563eb', width: 2, value: function (u, v) { return fmtPct(v); } },
@@ -487,7 +490,12 @@
     var ax = +$('emb-x').value, ay = +$('emb-y').value;
     var ve = emb.varExp;
     var meta = emb.points.length + ' stimuli, ' + emb.dims + '-D';
-    if (emb.batch != null) meta += ', after batch ' + emb.batch;
+    // A 'batch' fit with batch b chose batch b: it was fitted when batch b-1
+    // completed; the final fit when its batch, the last, completed.
+    if (emb.batch != null)
+      meta += emb.kind === 'batch' ? ', fitted after batch ' + (emb.batch - 1) + ' (it chose batch ' + emb.batch + ')'
+        : (emb.kind === 'final' ? ', final fit' : '') + ' after batch ' + emb.batch;
+    if (num(emb.responses)) meta += ' on ' + fmtInt(emb.responses) + ' responses';
     if (num(emb.lambda)) meta += ', λ = ' + emb.lambda;
     if (num(ve[ax]) && num(ve[ay])) meta += '; axes hold ' + fmtPct(ve[ax]) + ' and ' + fmtPct(ve[ay]) + ' of the variance';
     $('emb-meta').textContent = meta;
@@ -534,6 +542,9 @@
       }
       state.hits.push({ x: cx, y: cy, r: Math.max(r, 6), p: p });
     });
+    // What was drawn, for tests and scripts: points, and how many as thumbnails.
+    canvas.setAttribute('data-points', String(emb.points.length));
+    canvas.setAttribute('data-thumbnails', String(emb.points.filter(function (p) { return image(p.image); }).length));
   }
 
   function scatterTip(ev) {
@@ -687,7 +698,7 @@
     fetch(API + 'admin/' + path, { headers: { 'Authorization': 'Bearer ' + state.token }, cache: 'no-store' })
       .then(function (r) {
         if (r.status === 401) return errorText(r).then(function (t) { throw new AuthError(t); });
-        if (!r.ok) return errorText(r).then(function (t) { throw new Error(r.status === 404 ? 'not available on this server' : t || String(r.status)); });
+        if (!r.ok) return errorText(r).then(function (t) { throw new Error(t || (r.status === 404 ? 'not available on this server' : String(r.status))); });
         var cd = r.headers.get('Content-Disposition') || '';
         var m = /filename="?([^";]+)"?/.exec(cd);
         if (m) file = m[1];

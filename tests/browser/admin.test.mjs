@@ -2,14 +2,18 @@
 // `triad serve` with sessions played over HTTP first: the token prompt, a
 // refused token, the panels with data (charts drawn: canvas pixels not
 // blank), the honest empty panels, a real download, auto-refresh, and a
-// phone-width layout. Screenshots go to build/screenshots/.
+// phone-width layout; then against a second server that `triad simulate`
+// drove through adaptive batches to converged with a final λ
+// cross-validation: every plot drawn, the scatter with its thumbnails, the
+// final embedding downloaded. Screenshots go to build/screenshots/.
 import { test, before, after } from 'node:test';
+import { execFile } from 'node:child_process';
 import assert from 'node:assert/strict';
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { chromium } from 'playwright-core';
-import { makeExperiment, startServer, playSession, parseCsv, TOKEN, repo } from '../integration/admin_helpers.mjs';
+import { makeExperiment, startServer, playSession, parseCsv, admin, TOKEN, repo } from '../integration/admin_helpers.mjs';
 
 const shots = path.join(repo, 'build', 'screenshots');
 let exp, srv, browser, userDir;
@@ -161,4 +165,83 @@ test('phone width: the panels stack and nothing overflows sideways', async () =>
   assert.ok(overflow <= 0, 'horizontal overflow of ' + overflow + ' px');
   await page.screenshot({ path: path.join(shots, 'admin-phone.png'), fullPage: true });
   await page.close();
+});
+
+// `triad simulate` against base; resolves with its JSON summary.
+function simulate(base, args) {
+  const bin = process.env.TRIAD_BIN || path.join(repo, 'build', 'triad');
+  return new Promise((resolve, reject) => {
+    execFile(bin, ['simulate', base, ...args], { timeout: 60000 }, (err, stdout, stderr) => {
+      if (err && err.code !== 1) return reject(new Error('simulate: ' + err.message + ' ' + stderr));
+      try { resolve(JSON.parse(stdout)); } catch (e) { reject(new Error('simulate output: ' + stdout + stderr)); }
+    });
+  });
+}
+
+test('an adaptive run to converged: IG, errors, scatter with thumbnails, lambda curve, final embedding download', async () => {
+  const ax = makeExperiment({
+    sampling: { selector: 'adaptive', batch_size: 6, responses_per_triplet: 2, max_iterations: 3,
+      min_mean_info_gain: 0, lambda: 1, dimensions: 2, seed: 9, final_cv: true },
+  });
+  const asrv = await startServer(ax.cfgPath);
+  const page = await browser.newPage();
+  try {
+    const sim = await simulate(asrv.base, ['--workers', '14', '--type', 'diligent', '--concurrency', '2', '--seed', '5', '--quiet']);
+    assert.equal(sim.errors, 0, JSON.stringify(sim));
+    // The final fit (with its cross-validation) runs after the last batch: wait for it.
+    for (let i = 0; ; i++) {
+      const st = await (await admin(asrv.base, 'status')).json();
+      if (st.experiment.state === 'converged') break;
+      assert.ok(i < 600, 'the experiment did not converge');
+      await new Promise((r) => setTimeout(r, 50));
+    }
+    const errors = [];
+    page.on('pageerror', (e) => errors.push(e.message));
+    await page.goto(asrv.base + '/admin.html');
+    await page.waitForSelector('#login:not([hidden])');
+    await page.fill('#token', TOKEN);
+    await page.click('#login-form button[type=submit]');
+    await page.waitForSelector('body[data-loaded]');
+    assert.match(await page.textContent('#state-badge'), /converged/);
+    assert.equal((await page.textContent('#stat-eta')).trim(), 'done');
+    assert.equal(await page.locator('#batches-table tbody tr').count(), 3);
+    assert.match(await page.textContent('#batches-table tbody tr:nth-child(2)'), /adaptive/);
+
+    // Mean IG (batches 2 and 3), training error after every batch and the
+    // final held-out error, the lambda curve: all drawn, no empty notes.
+    for (const id of ['chart-ig', 'chart-err', 'chart-lambda']) {
+      await page.waitForSelector('#' + id + ' canvas');
+      assert.equal(await canvasInked(page, '#' + id + ' canvas'), true, id);
+      assert.equal(await page.isVisible('#' + id + '-empty'), false, id);
+    }
+    assert.match(await page.textContent('#err-meta'), /final fit after batch 3 at λ = \d+.*held-out error \d/);
+    assert.match(await page.textContent('#lambda-meta'), /10 random 4:1 splits.*best λ = \d+/);
+
+    // The scatter: 6 stimuli, each drawn as its thumbnail.
+    await page.waitForFunction(() => document.getElementById('emb-canvas').getAttribute('data-thumbnails') === '6');
+    assert.equal(await page.getAttribute('#emb-canvas', 'data-points'), '6');
+    assert.equal(await canvasInked(page, '#emb-canvas'), true);
+    assert.match(await page.textContent('#emb-meta'), /6 stimuli, 2-D, final fit after batch 3/);
+    await page.selectOption('#emb-which', 'final');
+    assert.match(await page.textContent('#emb-meta'), /final fit after batch 3/);
+    await page.screenshot({ path: path.join(shots, 'admin-adaptive.png'), fullPage: true });
+
+    // The final embedding, downloaded with the token: one row per stimulus.
+    const [dl] = await Promise.all([
+      page.waitForEvent('download'),
+      page.click('button[data-dl="export/embedding.csv?which=final"]'),
+    ]);
+    assert.match(dl.suggestedFilename(), /embedding-final\.csv$/);
+    const file = path.join(ax.dir, 'emb.csv');
+    await dl.saveAs(file);
+    const csv = parseCsv(fs.readFileSync(file, 'utf8').trim());
+    assert.deepEqual(csv.header, ['id', 'index', 'dim_1', 'dim_2']);
+    assert.deepEqual(csv.rows.map((r) => r.id), ['s0', 's1', 's2', 's3', 's4', 's5']);
+    assert.ok(csv.rows.every((r) => Number.isFinite(Number(r.dim_1)) && Number.isFinite(Number(r.dim_2))));
+    assert.deepEqual(errors, []);
+  } finally {
+    await page.close();
+    await asrv.stop();
+    ax.cleanup();
+  }
 });

@@ -54,6 +54,13 @@ test('fit writes CSV and JSON, eval scores held-out triplets', () => {
     const ev2 = execFileSync(BIN, ['eval', '--embedding', out + '.json', join(dir, 'held.csv')],
                              { encoding: 'utf8' });
     assert.equal(ev2, ev);
+    // and so does the server's embedding.csv layout (id,index,dim_1..): index is no coordinate
+    const server = ['id,index,' + csv[0].split(',').slice(1).map((_, k) => 'dim_' + (k + 1)).join(',')]
+      .concat(csv.slice(1).map((l, i) => { const f = l.split(','); return [f[0], i, ...f.slice(1)].join(','); }));
+    writeFileSync(join(dir, 'server-embedding.csv'), server.join('\r\n') + '\r\n');
+    const ev3 = execFileSync(BIN, ['eval', '--embedding', join(dir, 'server-embedding.csv'), join(dir, 'held.csv')],
+                             { encoding: 'utf8' });
+    assert.equal(ev3, ev);
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }

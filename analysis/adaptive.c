@@ -3,25 +3,13 @@
 #include "adaptive.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
 #include "embedding.h"
-
-static void set_err(char **errmsg, const char *fmt, ...)
-{
-    if (!errmsg || *errmsg)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    char buf[512];
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    *errmsg = strdup(buf);
-}
+#include "xstr.h"
 
 static double now_s(void)
 {

@@ -3,24 +3,12 @@
 #include "batch_select.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "xrng.h"
-
-static void set_err(char **errmsg, const char *fmt, ...)
-{
-    if (!errmsg)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    char buf[256];
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    *errmsg = strdup(buf);
-}
+#include "xstr.h"
 
 void select_default_settings(SelectSettings *s)
 {
@@ -107,7 +95,7 @@ static int check_asked(int n, const int *asked, size_t na, char **errmsg)
     for (size_t q = 0; q < na; q++) {
         int a = asked[3 * q], b = asked[3 * q + 1], c = asked[3 * q + 2];
         if (a < 0 || b < 0 || c < 0 || a >= n || b >= n || c >= n || a == b || a == c || b == c) {
-            set_err(errmsg, "batch selection: asked triplet %zu (%d,%d,%d) is not 3 distinct stimuli of [0,%d)",
+            put_err(errmsg, "batch selection: asked triplet %zu (%d,%d,%d) is not 3 distinct stimuli of [0,%d)",
                     q, a, b, c, n);
             return -1;
         }
@@ -210,7 +198,7 @@ int select_candidates(int n, const int *asked, size_t na, const SelectSettings *
     *abc_out = NULL;
     *nc_out = 0;
     if (n < 3) {
-        set_err(errmsg, "batch selection: need at least 3 stimuli (n=%d)", n);
+        put_err(errmsg, "batch selection: need at least 3 stimuli (n=%d)", n);
         return -1;
     }
     if (check_asked(n, asked, na, errmsg) < 0)
@@ -219,7 +207,7 @@ int select_candidates(int n, const int *asked, size_t na, const SelectSettings *
                  ? enumerate_unasked(n, asked, na, abc_out, nc_out)
                  : sample_unasked(n, asked, na, st.random_candidates, seed, abc_out, nc_out);
     if (rc < 0)
-        set_err(errmsg, "batch selection: out of memory");
+        put_err(errmsg, "batch selection: out of memory");
     return rc;
 }
 
@@ -229,7 +217,7 @@ int select_random(int n, const int *asked, size_t na, int batch_size, uint64_t s
     *abc_out = NULL;
     *n_out = 0;
     if (n < 3 || batch_size < 0) {
-        set_err(errmsg, "random batch: need n >= 3 and batch_size >= 0");
+        put_err(errmsg, "random batch: need n >= 3 and batch_size >= 0");
         return -1;
     }
     if (check_asked(n, asked, na, errmsg) < 0)
@@ -261,7 +249,7 @@ int select_random(int n, const int *asked, size_t na, int batch_size, uint64_t s
     *n_out = nc;
     return 0;
 oom:
-    set_err(errmsg, "random batch: out of memory");
+    put_err(errmsg, "random batch: out of memory");
     return -1;
 }
 
@@ -298,7 +286,7 @@ int select_batch(int n, const int *abc, const double *ig, size_t nc, int batch_s
         select_default_settings(&st);
     *nchosen = 0;
     if (n < 3 || batch_size < 0) {
-        set_err(errmsg, "batch selection: need n >= 3 and batch_size >= 0");
+        put_err(errmsg, "batch selection: need n >= 3 and batch_size >= 0");
         return -1;
     }
     if (check_asked(n, abc, nc, errmsg) < 0)
@@ -314,7 +302,7 @@ int select_batch(int n, const int *abc, const double *ig, size_t nc, int batch_s
     ptr = calloc((size_t)n, sizeof *ptr);
     taken = calloc(nc, 1);
     if (!ord || !cnt || !start || !fillp || !memb || !ptr || !taken) {
-        set_err(errmsg, "batch selection: out of memory");
+        put_err(errmsg, "batch selection: out of memory");
         goto cleanup;
     }
     for (size_t q = 0; q < nc; q++) {

@@ -1,34 +1,13 @@
 /* embedding.c: Eq. 9 coordinates, variance explained, majority agreement. */
-#define _GNU_SOURCE 1
 #include "embedding.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "lapack.h"
-
-static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *fmt_err(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    char *s = NULL;
-    if (vasprintf(&s, fmt, ap) < 0)
-        s = NULL;
-    va_end(ap);
-    return s;
-}
-
-static void set_err(char **errmsg, char *msg)
-{
-    if (errmsg)
-        *errmsg = msg;
-    else
-        free(msg);
-}
+#include "xstr.h"
 
 void embedding_free(Embedding *e)
 {
@@ -56,7 +35,7 @@ int embedding_from_gram(int n, const double *K, int dims, double min_variance, E
 {
     memset(out, 0, sizeof *out);
     if (n < 1 || dims < 0) {
-        set_err(errmsg, fmt_err("embedding: bad sizes n = %d, dims = %d", n, dims));
+        put_err(errmsg, "embedding: bad sizes n = %d, dims = %d", n, dims);
         return -1;
     }
     int rc = -1;
@@ -66,11 +45,11 @@ int embedding_from_gram(int n, const double *K, int dims, double min_variance, E
     out->eigenvalues = malloc((size_t)n * sizeof(double));
     out->explained = malloc((size_t)n * sizeof(double));
     if (!w || !ev || !U || !out->eigenvalues || !out->explained) {
-        set_err(errmsg, fmt_err("embedding: out of memory"));
+        put_err(errmsg, "embedding: out of memory");
         goto cleanup;
     }
     if (eig_sym(w, K, ev, U) != 0) {
-        set_err(errmsg, fmt_err("embedding: eigensolver failed"));
+        put_err(errmsg, "embedding: eigensolver failed");
         goto cleanup;
     }
     double tot = 0;
@@ -87,7 +66,7 @@ int embedding_from_gram(int n, const double *K, int dims, double min_variance, E
     out->d = d;
     out->X = malloc((size_t)n * d * sizeof(double));
     if (!out->X) {
-        set_err(errmsg, fmt_err("embedding: out of memory"));
+        put_err(errmsg, "embedding: out of memory");
         goto cleanup;
     }
     for (int c = 0; c < d; c++) {
@@ -145,14 +124,14 @@ int majority_agreement(int n, int d, const double *X, const Triplet *t, size_t c
     memset(out, 0, sizeof *out);
     Vote *v = malloc((count ? count : 1) * sizeof(Vote));
     if (!v) {
-        set_err(errmsg, fmt_err("majority: out of memory"));
+        put_err(errmsg, "majority: out of memory");
         return -1;
     }
     for (size_t q = 0; q < count; q++) {
         const Triplet *x = &t[q];
         if (x->i < 0 || x->j < 0 || x->k < 0 || x->i >= n || x->j >= n || x->k >= n) {
             free(v);
-            set_err(errmsg, fmt_err("majority: response %zu has an index outside [0, %d)", q, n));
+            put_err(errmsg, "majority: response %zu has an index outside [0, %d)", q, n);
             return -1;
         }
         Vote z;

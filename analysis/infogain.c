@@ -4,13 +4,13 @@
 
 #include <math.h>
 #include <pthread.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "lapack.h"
 #include "xrng.h"
+#include "xstr.h"
 
 #define MAX_DIM IG_MAX_DIM
 #define LN2 0.69314718055994530942
@@ -26,18 +26,6 @@ struct IgPosterior {
     double *tab;
     double *ltab;
 };
-
-static void set_err(char **errmsg, const char *fmt, ...)
-{
-    if (!errmsg)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    char buf[256];
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    *errmsg = strdup(buf);
-}
 
 void ig_default_settings(IgSettings *s)
 {
@@ -113,12 +101,12 @@ static int fill_tables(IgPosterior *p, const double *samples)
 static IgPosterior *posterior_new(const RespModel *m, int S, int n, int d, char **errmsg)
 {
     if (!m || !(m->theta > 0) || S < 1 || n < 3 || d < 1 || d > MAX_DIM) {
-        set_err(errmsg, "info gain: need theta > 0, S >= 1, n >= 3, 1 <= d <= %d", MAX_DIM);
+        put_err(errmsg, "info gain: need theta > 0, S >= 1, n >= 3, 1 <= d <= %d", MAX_DIM);
         return NULL;
     }
     IgPosterior *p = calloc(1, sizeof *p);
     if (!p) {
-        set_err(errmsg, "info gain: out of memory");
+        put_err(errmsg, "info gain: out of memory");
         return NULL;
     }
     p->m = *m;
@@ -137,7 +125,7 @@ int ig_posterior_from_samples(const RespModel *m, const double *samples, int S,
         return -1;
     if (fill_tables(p, samples) < 0) {
         ig_posterior_free(p);
-        set_err(errmsg, "info gain: out of memory");
+        put_err(errmsg, "info gain: out of memory");
         return -1;
     }
     *out = p;
@@ -504,7 +492,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     else
         ig_default_settings(&st);
     if (st.proposals < 8 || st.max_rounds < 1 || !(st.prior_scale > 0)) {
-        set_err(errmsg, "info gain: need proposals >= 8, max_rounds >= 1, prior_scale > 0");
+        put_err(errmsg, "info gain: need proposals >= 8, max_rounds >= 1, prior_scale > 0");
         goto cleanup;
     }
     p = posterior_new(m, st.samples, n, d, errmsg);
@@ -527,7 +515,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     }
     double sigma = st.prior_scale * sqrt(r2 / d);
     if (!(smax > 0) || !isfinite(smax)) {
-        set_err(errmsg, "info gain: the embedding has no spread");
+        put_err(errmsg, "info gain: the embedding has no spread");
         goto cleanup;
     }
     for (int k = 0; k < d; k++)
@@ -541,7 +529,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     for (size_t q = 0; q < nt; q++) {
         const Triplet *tq = &t[q];
         if (tq->i < 0 || tq->i >= n || tq->j < 0 || tq->j >= n || tq->k < 0 || tq->k >= n) {
-            set_err(errmsg, "info gain: response %zu has a stimulus index outside [0, %d)", q, n);
+            put_err(errmsg, "info gain: response %zu has a stimulus index outside [0, %d)", q, n);
             goto cleanup;
         }
         if (tq->i == tq->j || tq->i == tq->k || tq->j == tq->k || !(tq->w > 0))
@@ -605,7 +593,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     double sum_sd = 0, sum_ess = 0, min_ess = INFINITY, sum_rounds = 0;
     for (int i = 0; i < n; i++) {
         if (per[i].status < 0) {
-            set_err(errmsg, per[i].status == -2 ? "info gain: out of memory"
+            put_err(errmsg, per[i].status == -2 ? "info gain: out of memory"
                                                 : "info gain: posterior covariance of stimulus %d is not positive", i);
             goto cleanup;
         }
@@ -648,7 +636,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     rc = 0;
     goto cleanup;
 oom:
-    set_err(errmsg, "info gain: out of memory");
+    put_err(errmsg, "info gain: out of memory");
 cleanup:
     ig_posterior_free(p);
     free(ent);

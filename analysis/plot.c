@@ -1,25 +1,13 @@
 /* plot.c: raster line plots with a built-in 5x7 font, written via png_io. */
-#define _GNU_SOURCE 1
 #include "plot.h"
 
 #include <ctype.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *fmt_err(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    char *s = NULL;
-    if (vasprintf(&s, fmt, ap) < 0)
-        s = NULL;
-    va_end(ap);
-    return s;
-}
+#include "xstr.h"
 
 /* 5x7 glyphs, one byte per row, bit 4 = leftmost column. */
 static const struct {
@@ -135,13 +123,13 @@ Image *plot_render(const PlotSpec *spec, const PlotSeries *series, int nseries, 
     int W = spec->width, H = spec->height, s = spec->font_scale > 0 ? spec->font_scale : 1;
     if (W < 100 || H < 80 || W > 10000 || H > 10000 || nseries < 0) {
         if (errmsg)
-            *errmsg = fmt_err("plot: bad size %d x %d", W, H);
+            *errmsg = xasprintf("plot: bad size %d x %d", W, H);
         return NULL;
     }
     Image *img = image_new(W, H, 3);
     if (!img) {
         if (errmsg)
-            *errmsg = fmt_err("plot: out of memory");
+            *errmsg = xasprintf("plot: out of memory");
         return NULL;
     }
     memset(img->pixels, 255, (size_t)W * H * 3);

@@ -6,14 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-static char *fmt_error(const char *what, const char *path, const char *detail)
-{
-    size_t len = strlen(what) + strlen(path) + strlen(detail) + 8;
-    char *s = malloc(len);
-    if (s)
-        snprintf(s, len, "%s %s: %s", what, path, detail);
-    return s;
-}
+#include "xstr.h"
 
 static int valid_channels(int channels)
 {
@@ -63,22 +56,22 @@ Image *png_read(const char *path, int channels, char **errmsg)
     memset(&pi, 0, sizeof pi);
     pi.version = PNG_IMAGE_VERSION;
     if (!valid_channels(channels)) {
-        *errmsg = fmt_error("cannot read", path, "channels must be 1, 3 or 4");
+        *errmsg = xasprintf("cannot read %s: channels must be 1, 3 or 4", path);
         return NULL;
     }
     if (!png_image_begin_read_from_file(&pi, path)) {
-        *errmsg = fmt_error("cannot read", path, pi.message);
+        *errmsg = xasprintf("cannot read %s: %s", path, pi.message);
         return NULL;
     }
     pi.format = format_for(channels);
     Image *img = image_new((int)pi.width, (int)pi.height, channels);
     if (!img) {
         png_image_free(&pi);
-        *errmsg = fmt_error("cannot read", path, "image too large");
+        *errmsg = xasprintf("cannot read %s: image too large", path);
         return NULL;
     }
     if (!png_image_finish_read(&pi, NULL, img->pixels, 0, NULL)) {
-        *errmsg = fmt_error("cannot read", path, pi.message);
+        *errmsg = xasprintf("cannot read %s: %s", path, pi.message);
         image_free(img);
         return NULL;
     }
@@ -94,11 +87,11 @@ int png_write(const char *path, const Image *img, char **errmsg)
     pi.height = (png_uint_32)img->height;
     pi.format = format_for(img->channels);
     if (!valid_channels(img->channels)) {
-        *errmsg = fmt_error("cannot write", path, "channels must be 1, 3 or 4");
+        *errmsg = xasprintf("cannot write %s: channels must be 1, 3 or 4", path);
         return -1;
     }
     if (!png_image_write_to_file(&pi, path, 0, img->pixels, 0, NULL)) {
-        *errmsg = fmt_error("cannot write", path, pi.message);
+        *errmsg = xasprintf("cannot write %s: %s", path, pi.message);
         return -1;
     }
     return 0;

@@ -4,25 +4,14 @@
 #include "response_model.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "xstr.h"
+
 #define SCAN_POINTS 49
 #define GOLDEN_ITERS 60
-
-static void set_err(char **errmsg, const char *fmt, ...)
-{
-    if (!errmsg)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    char buf[256];
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    *errmsg = strdup(buf);
-}
 
 int resp_model_parse(const char *name, RespModelKind *kind)
 {
@@ -191,7 +180,7 @@ int resp_fit(RespModelKind kind, const double *X, int n, int d, const Triplet *t
     Obs *obs = NULL;
     memset(info, 0, sizeof *info);
     if (n < 3 || d < 1 || !X) {
-        set_err(errmsg, "response model fit: need n >= 3 points and d >= 1 (n=%d, d=%d)", n, d);
+        put_err(errmsg, "response model fit: need n >= 3 points and d >= 1 (n=%d, d=%d)", n, d);
         goto cleanup;
     }
     double s = 0;
@@ -200,19 +189,19 @@ int resp_fit(RespModelKind kind, const double *X, int n, int d, const Triplet *t
             s += sqdist(X, d, a, b);
     s /= 0.5 * n * (n - 1);
     if (!(s > 0) || !isfinite(s)) {
-        set_err(errmsg, "response model fit: the embedding has no spread (mean squared distance %g)", s);
+        put_err(errmsg, "response model fit: the embedding has no spread (mean squared distance %g)", s);
         goto cleanup;
     }
     obs = malloc((nt ? nt : 1) * sizeof *obs);
     if (!obs) {
-        set_err(errmsg, "response model fit: out of memory");
+        put_err(errmsg, "response model fit: out of memory");
         goto cleanup;
     }
     size_t no = 0;
     double wsum = 0;
     for (size_t q = 0; q < nt; q++) {
         if (t[q].i < 0 || t[q].i >= n || t[q].j < 0 || t[q].j >= n || t[q].k < 0 || t[q].k >= n) {
-            set_err(errmsg, "response model fit: response %zu has a stimulus index outside [0, %d)", q, n);
+            put_err(errmsg, "response model fit: response %zu has a stimulus index outside [0, %d)", q, n);
             goto cleanup;
         }
         if (!valid(&t[q], n))
@@ -222,7 +211,7 @@ int resp_fit(RespModelKind kind, const double *X, int n, int d, const Triplet *t
         no++;
     }
     if (no == 0) {
-        set_err(errmsg, "response model fit: no usable responses");
+        put_err(errmsg, "response model fit: no usable responses");
         goto cleanup;
     }
     double llo = log(1e-4 * s), lhi = log(1e2 * s);

@@ -1,15 +1,16 @@
 /* responses_io.c: the four response formats -> aggregated Triplet records. */
-#define _GNU_SOURCE 1
+#define _GNU_SOURCE 1 /* memmem */
 #include "responses_io.h"
 
 #include <ctype.h>
 #include <errno.h>
 #include <jansson.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+
+#include "xstr.h"
 
 /* A response before its names are mapped to indices. */
 typedef struct {
@@ -23,26 +24,6 @@ typedef struct {
     size_t len, cap;
     size_t skipped;
 } RawList;
-
-static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *fmt_err(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    char *s = NULL;
-    if (vasprintf(&s, fmt, ap) < 0)
-        s = NULL;
-    va_end(ap);
-    return s;
-}
-
-static void set_err(char **errmsg, char *msg)
-{
-    if (errmsg)
-        *errmsg = msg;
-    else
-        free(msg);
-}
 
 int responses_format_parse(const char *name)
 {
@@ -86,9 +67,9 @@ static int raw_push(RawList *l, const char *a, const char *b, const char *c, Tri
         l->cap = cap;
     }
     RawResp *x = &l->r[l->len];
-    x->name[0] = strdup(a);
-    x->name[1] = strdup(b);
-    x->name[2] = strdup(c);
+    x->name[0] = xstrdup(a);
+    x->name[1] = xstrdup(b);
+    x->name[2] = xstrdup(c);
     x->kind = kind;
     x->w = w;
     if (!x->name[0] || !x->name[1] || !x->name[2]) {
@@ -104,7 +85,7 @@ static char *slurp(const char *path, size_t *len, char **errmsg)
 {
     FILE *f = fopen(path, "rb");
     if (!f) {
-        set_err(errmsg, fmt_err("%s: %s", path, strerror(errno)));
+        put_err(errmsg, "%s: %s", path, strerror(errno));
         return NULL;
     }
     size_t cap = 1 << 16, n = 0;
@@ -127,7 +108,7 @@ static char *slurp(const char *path, size_t *len, char **errmsg)
     fclose(f);
     if (!buf || bad) {
         free(buf);
-        set_err(errmsg, fmt_err("%s: read failed", path));
+        put_err(errmsg, "%s: read failed", path);
         return NULL;
     }
     buf[n] = 0;
@@ -226,7 +207,7 @@ static int read_export(const char *path, char *buf, size_t len, RawList *l, char
         else if (!strcmp(h, "outcome")) cout = q;
     }
     if (ca < 0 || cb < 0 || codd < 0) {
-        set_err(errmsg, fmt_err("%s: export CSV needs columns chosen_a, chosen_b, odd", path));
+        put_err(errmsg, "%s: export CSV needs columns chosen_a, chosen_b, odd", path);
         return -1;
     }
     int need = ca > cb ? ca : cb;
@@ -237,8 +218,8 @@ static int read_export(const char *path, char *buf, size_t len, RawList *l, char
         if (nf == 1 && !*trim(f[0]))
             continue; /* blank line */
         if (nf <= need) {
-            set_err(errmsg, fmt_err("%s:%d: %d fields, expected at least %d", path, line, nf,
-                                    need + 1));
+            put_err(errmsg, "%s:%d: %d fields, expected at least %d", path, line, nf,
+                                    need + 1);
             return -1;
         }
         const char *kind = ckind >= 0 && ckind < nf ? trim(f[ckind]) : "test";
@@ -253,7 +234,7 @@ static int read_export(const char *path, char *buf, size_t len, RawList *l, char
     }
     return 0;
 nomem:
-    set_err(errmsg, fmt_err("%s: out of memory", path));
+    put_err(errmsg, "%s: out of memory", path);
     return -1;
 }
 
@@ -290,14 +271,14 @@ static int read_plain(const char *path, char *buf, size_t len, TripletKind kind,
         if (nf > 0 && trim(f[0])[0] == '#')
             continue;
         if (nf != 3) {
-            set_err(errmsg, fmt_err("%s:%d: %d fields, expected 3", path, line, nf));
+            put_err(errmsg, "%s:%d: %d fields, expected 3", path, line, nf);
             return -1;
         }
         char *a = trim(f[0]), *b = trim(f[1]), *c = trim(f[2]);
         if (l->len == 0 && is_header(a, b, c, ids, nids))
             continue;
         if (raw_push(l, a, b, c, kind, 1) != 0) {
-            set_err(errmsg, fmt_err("%s: out of memory", path));
+            put_err(errmsg, "%s: out of memory", path);
             return -1;
         }
     }
@@ -325,13 +306,13 @@ static int read_merl(const char *path, const char *buf, size_t len, RawList *l, 
     json_t *root = json_loadb(buf, len, 0, &je);
     int rc = -1;
     if (!root) {
-        set_err(errmsg, fmt_err("%s:%d: JSON: %s", path, je.line, je.text));
+        put_err(errmsg, "%s:%d: JSON: %s", path, je.line, je.text);
         return -1;
     }
     json_t *ans = json_object_get(root, "answers"), *agr = json_object_get(root, "agreement");
     if (!json_is_array(ans) || !json_is_array(agr) || json_array_size(ans) != json_array_size(agr)) {
-        set_err(errmsg, fmt_err("%s: need arrays \"answers\" and \"agreement\" of equal length",
-                                path));
+        put_err(errmsg, "%s: need arrays \"answers\" and \"agreement\" of equal length",
+                                path);
         goto cleanup;
     }
     for (size_t q = 0; q < json_array_size(ans); q++) {
@@ -339,20 +320,20 @@ static int read_merl(const char *path, const char *buf, size_t len, RawList *l, 
         char nm[3][256];
         if (!json_is_array(a) || json_array_size(a) != 3 || !json_is_array(g) ||
             json_array_size(g) != 2) {
-            set_err(errmsg, fmt_err("%s: answers[%zu] must be [ref, a, b] and agreement[%zu] "
-                                    "[va, vb]", path, q, q));
+            put_err(errmsg, "%s: answers[%zu] must be [ref, a, b] and agreement[%zu] "
+                                    "[va, vb]", path, q, q);
             goto cleanup;
         }
         for (int c = 0; c < 3; c++)
             if (json_name(json_array_get(a, c), nm[c], sizeof nm[c]) != 0) {
-                set_err(errmsg, fmt_err("%s: answers[%zu][%d] is not a name or index >= 0",
-                                        path, q, c));
+                put_err(errmsg, "%s: answers[%zu][%d] is not a name or index >= 0",
+                                        path, q, c);
                 goto cleanup;
             }
         json_t *va = json_array_get(g, 0), *vb = json_array_get(g, 1);
         if (!json_is_number(va) || !json_is_number(vb) || json_number_value(va) < 0 ||
             json_number_value(vb) < 0) {
-            set_err(errmsg, fmt_err("%s: agreement[%zu] must be two counts >= 0", path, q));
+            put_err(errmsg, "%s: agreement[%zu] must be two counts >= 0", path, q);
             goto cleanup;
         }
         /* agreement[0] votes "ref nearer a than b", agreement[1] the converse */
@@ -366,7 +347,7 @@ static int read_merl(const char *path, const char *buf, size_t len, RawList *l, 
     rc = 0;
     goto cleanup;
 nomem:
-    set_err(errmsg, fmt_err("%s: out of memory", path));
+    put_err(errmsg, "%s: out of memory", path);
 cleanup:
     json_decref(root);
     return rc;
@@ -388,7 +369,7 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
         if (!out->ids)
             goto nomem;
         for (int q = 0; q < nids; q++)
-            if (!(out->ids[q] = strdup(ids[q])))
+            if (!(out->ids[q] = xstrdup(ids[q])))
                 goto nomem;
         for (size_t q = 0; q < total; q++) {
             const char *s = l->r[q / 3].name[q % 3];
@@ -399,7 +380,7 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
                     break;
                 }
             if (idx[q] < 0) {
-                set_err(errmsg, fmt_err("%s: stimulus '%s' is not in the id list", path, s));
+                put_err(errmsg, "%s: stimulus '%s' is not in the id list", path, s);
                 return -1;
             }
         }
@@ -416,7 +397,7 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
     }
     if (all_int) {
         if (maxv > 1000000) {
-            set_err(errmsg, fmt_err("%s: stimulus index %ld is too large", path, maxv));
+            put_err(errmsg, "%s: stimulus index %ld is too large", path, maxv);
             return -1;
         }
         out->n = (int)(maxv + 1);
@@ -424,7 +405,7 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
         if (!out->ids)
             goto nomem;
         for (int q = 0; q < out->n; q++)
-            if (asprintf(&out->ids[q], "%d", q) < 0) {
+            if (!(out->ids[q] = xasprintf("%d", q))) {
                 out->ids[q] = NULL;
                 goto nomem;
             }
@@ -450,7 +431,7 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
         goto nomem;
     }
     for (size_t q = 0; q < u; q++)
-        if (!(out->ids[q] = strdup(names[q]))) {
+        if (!(out->ids[q] = xstrdup(names[q]))) {
             free(names);
             goto nomem;
         }
@@ -462,7 +443,7 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
     free(names);
     return 0;
 nomem:
-    set_err(errmsg, fmt_err("%s: out of memory", path));
+    put_err(errmsg, "%s: out of memory", path);
     return -1;
 }
 
@@ -542,7 +523,7 @@ int responses_read(const char *path, ResponseFormat fmt, const char *const *ids,
     case RESP_CLASSIC: r = read_plain(path, buf, len, TRIPLET_CLASSIC, ids, nids, &l, errmsg); break;
     case RESP_MERL: r = read_merl(path, buf, len, &l, errmsg); break;
     default:
-        set_err(errmsg, fmt_err("%s: unknown format %d", path, (int)fmt));
+        put_err(errmsg, "%s: unknown format %d", path, (int)fmt);
         r = -1;
     }
     if (r != 0)
@@ -550,7 +531,7 @@ int responses_read(const char *path, ResponseFormat fmt, const char *const *ids,
     idx = malloc((3 * l.len + 1) * sizeof(int));
     out->t = malloc((l.len + 1) * sizeof(Triplet));
     if (!idx || !out->t) {
-        set_err(errmsg, fmt_err("%s: out of memory", path));
+        put_err(errmsg, "%s: out of memory", path);
         goto cleanup;
     }
     /* the export contract: ids in alphabetical order, even when they look numeric */
@@ -560,9 +541,9 @@ int responses_read(const char *path, ResponseFormat fmt, const char *const *ids,
     for (size_t q = 0; q < l.len; q++) {
         int a = idx[3 * q], b = idx[3 * q + 1], c = idx[3 * q + 2];
         if (a == b || a == c || b == c) {
-            set_err(errmsg, fmt_err("%s: response %zu names a stimulus twice (%s, %s, %s)",
+            put_err(errmsg, "%s: response %zu names a stimulus twice (%s, %s, %s)",
                                     path, q + 1, l.r[q].name[0], l.r[q].name[1],
-                                    l.r[q].name[2]));
+                                    l.r[q].name[2]);
             goto cleanup;
         }
         out->t[m++] = (Triplet){a, b, c, l.r[q].kind, l.r[q].w};

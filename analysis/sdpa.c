@@ -1,9 +1,7 @@
 /* sdpa.c: writing the GNMDS program in SDPA format and running CSDP on it. */
-#define _GNU_SOURCE 1
 #include "sdpa.h"
 
 #include <errno.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -12,26 +10,7 @@
 #include <unistd.h>
 
 #include "responses_io.h"
-
-static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *fmt_err(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    char *s = NULL;
-    if (vasprintf(&s, fmt, ap) < 0)
-        s = NULL;
-    va_end(ap);
-    return s;
-}
-
-static void set_err(char **errmsg, char *msg)
-{
-    if (errmsg)
-        *errmsg = msg;
-    else
-        free(msg);
-}
+#include "xstr.h"
 
 typedef struct {
     int i, j;
@@ -69,7 +48,7 @@ int sdpa_write(const char *path, int n, const Triplet *t, size_t count, double l
     FILE *f = NULL;
     Triplet *r = malloc((count ? count : 1) * sizeof(Triplet));
     if (!r) {
-        set_err(errmsg, fmt_err("sdpa: out of memory"));
+        put_err(errmsg, "sdpa: out of memory");
         return -1;
     }
     memcpy(r, t, count * sizeof(Triplet));
@@ -77,14 +56,14 @@ int sdpa_write(const char *path, int n, const Triplet *t, size_t count, double l
     size_t rows = 0;
     for (size_t q = 0; q < count; q++) {
         if (r[q].i < 0 || r[q].j < 0 || r[q].k < 0 || r[q].i >= n || r[q].j >= n || r[q].k >= n) {
-            set_err(errmsg, fmt_err("sdpa: response %zu has an index outside [0, %d)", q, n));
+            put_err(errmsg, "sdpa: response %zu has an index outside [0, %d)", q, n);
             goto cleanup;
         }
         rows += r[q].kind == TRIPLET_ODD ? 2 : 1;
     }
     f = fopen(path, "w");
     if (!f) {
-        set_err(errmsg, fmt_err("%s: %s", path, strerror(errno)));
+        put_err(errmsg, "%s: %s", path, strerror(errno));
         goto cleanup;
     }
     int centre = lambda == 0;
@@ -130,13 +109,13 @@ int sdpa_write(const char *path, int n, const Triplet *t, size_t count, double l
             for (int b = a; b < n; b++)
                 fprintf(f, "%zu 1 %d %d 1\n", m, a + 1, b + 1);
     if (ferror(f)) {
-        set_err(errmsg, fmt_err("%s: write failed", path));
+        put_err(errmsg, "%s: write failed", path);
         goto cleanup;
     }
     rc = 0;
 cleanup:
     if (f && fclose(f) != 0 && rc == 0) {
-        set_err(errmsg, fmt_err("%s: write failed", path));
+        put_err(errmsg, "%s: write failed", path);
         rc = -1;
     }
     free(r);
@@ -147,7 +126,7 @@ int sdpa_read_solution(const char *path, int n, double *K, char **errmsg)
 {
     FILE *f = fopen(path, "r");
     if (!f) {
-        set_err(errmsg, fmt_err("%s: %s", path, strerror(errno)));
+        put_err(errmsg, "%s: %s", path, strerror(errno));
         return -1;
     }
     memset(K, 0, (size_t)n * n * sizeof(double));
@@ -166,8 +145,8 @@ int sdpa_read_solution(const char *path, int n, double *K, char **errmsg)
             continue;
         if (i < 1 || j < 1 || i > n || j > n) {
             fclose(f);
-            set_err(errmsg, fmt_err("%s: entry (%d, %d) outside the %d x %d block", path, i, j,
-                                    n, n));
+            put_err(errmsg, "%s: entry (%d, %d) outside the %d x %d block", path, i, j,
+                                    n, n);
             return -1;
         }
         K[(size_t)(j - 1) * n + (i - 1)] = v;
@@ -176,7 +155,7 @@ int sdpa_read_solution(const char *path, int n, double *K, char **errmsg)
     }
     fclose(f);
     if (first) {
-        set_err(errmsg, fmt_err("%s: empty solution file", path));
+        put_err(errmsg, "%s: empty solution file", path);
         return -1;
     }
     (void)got;
@@ -192,30 +171,28 @@ int csdp_solve(const char *csdp_path, int n, const Triplet *t, size_t count, dou
     FILE *p = NULL;
     memset(res, 0, sizeof *res);
     if (access(csdp_path, X_OK) != 0) {
-        set_err(errmsg, fmt_err("csdp: %s is not installed or not executable", csdp_path));
+        put_err(errmsg, "csdp: %s is not installed or not executable", csdp_path);
         return -1;
     }
     if (!mkdtemp(dir)) {
-        set_err(errmsg, fmt_err("csdp: mkdtemp: %s", strerror(errno)));
+        put_err(errmsg, "csdp: mkdtemp: %s", strerror(errno));
         return -1;
     }
-    if (asprintf(&prob, "%s/prob.dat-s", dir) < 0 || asprintf(&sol, "%s/prob.sol", dir) < 0) {
-        prob = sol = NULL;
-        set_err(errmsg, fmt_err("csdp: out of memory"));
+    if (!(prob = xasprintf("%s/prob.dat-s", dir)) || !(sol = xasprintf("%s/prob.sol", dir))) {
+        put_err(errmsg, "csdp: out of memory");
         goto cleanup;
     }
     if (sdpa_write(prob, n, t, count, lambda, errmsg) != 0)
         goto cleanup;
-    if (asprintf(&cmd, "OMP_NUM_THREADS=1 '%s' '%s' '%s' 2>&1", csdp_path, prob, sol) < 0) {
-        cmd = NULL;
-        set_err(errmsg, fmt_err("csdp: out of memory"));
+    if (!(cmd = xasprintf("OMP_NUM_THREADS=1 '%s' '%s' '%s' 2>&1", csdp_path, prob, sol))) {
+        put_err(errmsg, "csdp: out of memory");
         goto cleanup;
     }
     struct timespec t0, t1;
     clock_gettime(CLOCK_MONOTONIC, &t0);
     p = popen(cmd, "r");
     if (!p) {
-        set_err(errmsg, fmt_err("csdp: popen: %s", strerror(errno)));
+        put_err(errmsg, "csdp: popen: %s", strerror(errno));
         goto cleanup;
     }
     char line[512];
@@ -236,7 +213,7 @@ int csdp_solve(const char *csdp_path, int n, const Triplet *t, size_t count, dou
     res->seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
     res->exit_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
     if (!have_p || !have_d || res->exit_code < 0) {
-        set_err(errmsg, fmt_err("csdp: no objective in its output (exit %d)", res->exit_code));
+        put_err(errmsg, "csdp: no objective in its output (exit %d)", res->exit_code);
         goto cleanup;
     }
     if (K && sdpa_read_solution(sol, n, K, errmsg) != 0)

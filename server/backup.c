@@ -2,27 +2,12 @@
 #include "backup.h"
 
 #include <sqlite3.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
 
-static char *xprintf(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *xprintf(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    int n = vsnprintf(NULL, 0, fmt, ap);
-    va_end(ap);
-    char *s = n < 0 ? NULL : malloc((size_t)n + 1);
-    if (s) {
-        va_start(ap, fmt);
-        vsnprintf(s, (size_t)n + 1, fmt, ap);
-        va_end(ap);
-    }
-    return s;
-}
+#include "xstr.h"
 
 /* Copy every page of `src` into `dst` in one step: one read transaction on
  * the source, so the copy is a consistent snapshot even while a WAL writer
@@ -31,7 +16,7 @@ static int copy_pages(sqlite3 *dst, sqlite3 *src, const char *what, char **errms
 {
     sqlite3_backup *b = sqlite3_backup_init(dst, "main", src, "main");
     if (!b) {
-        *errmsg = xprintf("%s: %s", what, sqlite3_errmsg(dst));
+        *errmsg = xasprintf("%s: %s", what, sqlite3_errmsg(dst));
         return -1;
     }
     int rc = sqlite3_backup_step(b, -1);
@@ -40,7 +25,7 @@ static int copy_pages(sqlite3 *dst, sqlite3 *src, const char *what, char **errms
         const char *msg = rc == SQLITE_BUSY || rc == SQLITE_LOCKED
                               ? "the database is locked by another connection"
                               : sqlite3_errmsg(dst);
-        *errmsg = xprintf("%s: %s", what, msg);
+        *errmsg = xasprintf("%s: %s", what, msg);
         return -1;
     }
     return 0;
@@ -53,7 +38,7 @@ int backup_to_file(const char *db_path, const char *dest_path, char **errmsg)
     int ret = -1;
     *errmsg = NULL;
     if (sqlite3_open_v2(db_path, &src, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        *errmsg = xprintf("cannot open database %s: %s", db_path,
+        *errmsg = xasprintf("cannot open database %s: %s", db_path,
                           src ? sqlite3_errmsg(src) : "out of memory");
         goto cleanup;
     }
@@ -61,7 +46,7 @@ int backup_to_file(const char *db_path, const char *dest_path, char **errmsg)
     remove(dest_path); /* a stale file of the same name must not mix in */
     if (sqlite3_open_v2(dest_path, &dst, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
         SQLITE_OK) {
-        *errmsg = xprintf("cannot create backup file %s: %s", dest_path,
+        *errmsg = xasprintf("cannot create backup file %s: %s", dest_path,
                           dst ? sqlite3_errmsg(dst) : "out of memory");
         goto cleanup;
     }
@@ -70,7 +55,7 @@ int backup_to_file(const char *db_path, const char *dest_path, char **errmsg)
     /* The copied header says WAL when the source is; a download must be one
      * file, so switch the copy back to a rollback journal. */
     if (sqlite3_exec(dst, "PRAGMA journal_mode=DELETE", NULL, NULL, &err) != SQLITE_OK) {
-        *errmsg = xprintf("backup file %s: %s", dest_path, err ? err : sqlite3_errmsg(dst));
+        *errmsg = xasprintf("backup file %s: %s", dest_path, err ? err : sqlite3_errmsg(dst));
         goto cleanup;
     }
     ret = 0;
@@ -101,29 +86,29 @@ static int check_open(sqlite3 *db, const char *path, int max_version, int *versi
     int v = 0, ret = -1;
     /* integrity_check returns one row "ok", or up to N rows of problems. */
     if (sqlite3_prepare_v2(db, "PRAGMA integrity_check(5)", -1, &st, NULL) != SQLITE_OK) {
-        *errmsg = xprintf("%s is not a readable SQLite database: %s", path, sqlite3_errmsg(db));
+        *errmsg = xasprintf("%s is not a readable SQLite database: %s", path, sqlite3_errmsg(db));
         goto cleanup;
     }
     int rc = sqlite3_step(st);
     if (rc != SQLITE_ROW) {
-        *errmsg = xprintf("%s is not a readable SQLite database: %s", path, sqlite3_errmsg(db));
+        *errmsg = xasprintf("%s is not a readable SQLite database: %s", path, sqlite3_errmsg(db));
         goto cleanup;
     }
     const char *first = (const char *)sqlite3_column_text(st, 0);
     if (!first || strcmp(first, "ok")) {
-        *errmsg = xprintf("%s fails its integrity check: %s", path, first ? first : "?");
+        *errmsg = xasprintf("%s fails its integrity check: %s", path, first ? first : "?");
         goto cleanup;
     }
     if (int_pragma(db, "PRAGMA user_version", &v) < 0) {
-        *errmsg = xprintf("%s: cannot read the schema version: %s", path, sqlite3_errmsg(db));
+        *errmsg = xasprintf("%s: cannot read the schema version: %s", path, sqlite3_errmsg(db));
         goto cleanup;
     }
     if (v < 1) {
-        *errmsg = xprintf("%s has schema version %d: it is not a triad database", path, v);
+        *errmsg = xasprintf("%s has schema version %d: it is not a triad database", path, v);
         goto cleanup;
     }
     if (max_version > 0 && v > max_version) {
-        *errmsg = xprintf("%s has schema version %d, newer than this triad knows (%d): "
+        *errmsg = xasprintf("%s has schema version %d, newer than this triad knows (%d): "
                           "restore it with a newer triad",
                           path, v, max_version);
         goto cleanup;
@@ -142,11 +127,11 @@ int backup_check(const char *path, int max_version, int *version, char **errmsg)
     struct stat sb;
     *errmsg = NULL;
     if (stat(path, &sb) != 0 || !S_ISREG(sb.st_mode)) {
-        *errmsg = xprintf("backup %s: no such file", path);
+        *errmsg = xasprintf("backup %s: no such file", path);
         return -1;
     }
     if (sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK) {
-        *errmsg = xprintf("cannot open backup %s: %s", path,
+        *errmsg = xasprintf("cannot open backup %s: %s", path,
                           db ? sqlite3_errmsg(db) : "out of memory");
         sqlite3_close(db);
         return -1;
@@ -168,14 +153,14 @@ int backup_restore(const char *backup_path, const char *db_path, int max_version
         return -1;
     int exists = stat(db_path, &sb) == 0;
     if (exists && !force) {
-        *errmsg = xprintf("%s exists; pass --force to overwrite it with %s", db_path,
+        *errmsg = xasprintf("%s exists; pass --force to overwrite it with %s", db_path,
                           backup_path);
         return -1;
     }
     if (sqlite3_open_v2(backup_path, &src, SQLITE_OPEN_READONLY, NULL) != SQLITE_OK ||
         sqlite3_open_v2(db_path, &dst, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
             SQLITE_OK) {
-        *errmsg = xprintf("cannot open %s: %s", dst ? db_path : backup_path,
+        *errmsg = xasprintf("cannot open %s: %s", dst ? db_path : backup_path,
                           sqlite3_errmsg(dst ? dst : src));
         goto cleanup;
     }
@@ -187,10 +172,10 @@ int backup_restore(const char *backup_path, const char *db_path, int max_version
     if (sqlite3_exec(dst, "PRAGMA locking_mode=EXCLUSIVE; BEGIN EXCLUSIVE; COMMIT;", NULL, NULL,
                      &err) != SQLITE_OK) {
         int busy = sqlite3_errcode(dst) == SQLITE_BUSY || sqlite3_errcode(dst) == SQLITE_LOCKED;
-        *errmsg = busy ? xprintf("%s is in use by another process (a running triad serve?): "
+        *errmsg = busy ? xasprintf("%s is in use by another process (a running triad serve?): "
                                  "stop it first, then restore",
                                  db_path)
-                       : xprintf("%s: %s", db_path, err ? err : sqlite3_errmsg(dst));
+                       : xasprintf("%s: %s", db_path, err ? err : sqlite3_errmsg(dst));
         goto cleanup;
     }
     if (copy_pages(dst, src, "restore", errmsg) < 0)
@@ -203,7 +188,7 @@ cleanup:
     sqlite3_free(err);
     sqlite3_close(src);
     if (dst && sqlite3_close(dst) != SQLITE_OK && ret == 0) {
-        *errmsg = xprintf("closing %s: %s", db_path, sqlite3_errmsg(dst));
+        *errmsg = xasprintf("closing %s: %s", db_path, sqlite3_errmsg(dst));
         ret = -1;
     }
     return ret;

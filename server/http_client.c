@@ -5,7 +5,6 @@
 #include <netdb.h>
 #include <netinet/in.h>
 #include <netinet/tcp.h>
-#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -16,22 +15,10 @@
 #include <sys/types.h>
 #include <unistd.h>
 
+#include "xstr.h"
 
 #define MAX_HEADER_LINE 8192
 #define MAX_BODY (256u << 20)
-
-/* Local helpers: this file is also used by tools built without the server. */
-static void fail(char **errmsg, const char *fmt, ...)
-{
-    if (!errmsg || *errmsg)
-        return;
-    char buf[512];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(buf, sizeof buf, fmt, ap);
-    va_end(ap);
-    *errmsg = strdup(buf);
-}
 
 struct HttpClient {
     char host[256];
@@ -46,12 +33,12 @@ struct HttpClient {
 HttpClient *http_client_new(const char *base_url, int timeout_ms, char **errmsg)
 {
     if (!base_url || strncmp(base_url, "http://", 7) != 0) {
-        fail(errmsg, "URL '%s': only http://host[:port][/prefix] is supported", base_url ? base_url : "");
+        set_err(errmsg, "URL '%s': only http://host[:port][/prefix] is supported", base_url ? base_url : "");
         return NULL;
     }
     HttpClient *c = calloc(1, sizeof *c);
     if (!c) {
-        fail(errmsg, "out of memory");
+        set_err(errmsg, "out of memory");
         return NULL;
     }
     c->fd = -1;
@@ -63,7 +50,7 @@ HttpClient *http_client_new(const char *base_url, int timeout_ms, char **errmsg)
     size_t portl = colon ? hl - namel - 1 : 0;
     if (namel == 0 || namel >= sizeof c->host || portl >= sizeof c->port ||
         (slash && strlen(slash) >= sizeof c->prefix)) {
-        fail(errmsg, "URL '%s': bad host or port", base_url);
+        set_err(errmsg, "URL '%s': bad host or port", base_url);
         free(c);
         return NULL;
     }
@@ -72,7 +59,7 @@ HttpClient *http_client_new(const char *base_url, int timeout_ms, char **errmsg)
         memcpy(c->port, colon + 1, portl);
         for (size_t i = 0; i < portl; i++)
             if (c->port[i] < '0' || c->port[i] > '9') {
-                fail(errmsg, "URL '%s': bad port", base_url);
+                set_err(errmsg, "URL '%s': bad port", base_url);
                 free(c);
                 return NULL;
             }
@@ -118,7 +105,7 @@ static int do_connect(HttpClient *c, char **errmsg)
     hints.ai_socktype = SOCK_STREAM;
     int gai = getaddrinfo(c->host, c->port, &hints, &res);
     if (gai != 0) {
-        fail(errmsg, "cannot resolve %s: %s", c->host, gai_strerror(gai));
+        set_err(errmsg, "cannot resolve %s: %s", c->host, gai_strerror(gai));
         return -1;
     }
     int fd = -1, err = 0;
@@ -141,7 +128,7 @@ static int do_connect(HttpClient *c, char **errmsg)
     }
     freeaddrinfo(res);
     if (fd < 0) {
-        fail(errmsg, "cannot connect to %s:%s: %s", c->host, c->port, strerror(err));
+        set_err(errmsg, "cannot connect to %s:%s: %s", c->host, c->port, strerror(err));
         return -1;
     }
     c->fd = fd;
@@ -248,21 +235,21 @@ static int read_reply(HttpClient *c, const char *method, HttpResponse *resp, int
     char line[MAX_HEADER_LINE];
     *got_any = 0;
     if (c->rpos == c->rend && fill(c) <= 0) {
-        fail(errmsg, "connection closed before the reply");
+        set_err(errmsg, "connection closed before the reply");
         return -1;
     }
     *got_any = 1;
     int status = 0;
     do { /* skip 1xx interim replies */
         if (read_line(c, line, sizeof line) < 0 || sscanf(line, "HTTP/1.%*d %d", &status) != 1) {
-            fail(errmsg, "malformed status line");
+            set_err(errmsg, "malformed status line");
             return -1;
         }
         long long clen = -1;
         int chunked = 0, close_after = 0;
         for (;;) {
             if (read_line(c, line, sizeof line) < 0) {
-                fail(errmsg, "truncated headers");
+                set_err(errmsg, "truncated headers");
                 return -1;
             }
             if (!line[0])
@@ -314,13 +301,13 @@ static int read_reply(HttpClient *c, const char *method, HttpResponse *resp, int
             close_after = 1;
         }
         if (rc < 0) {
-            fail(errmsg, "truncated or oversized body");
+            set_err(errmsg, "truncated or oversized body");
             return -1;
         }
         if (!resp->body) {
             resp->body = malloc(1);
             if (!resp->body) {
-                fail(errmsg, "out of memory");
+                set_err(errmsg, "out of memory");
                 return -1;
             }
         }
@@ -337,7 +324,7 @@ int http_request(HttpClient *c, const char *method, const char *path, const char
 {
     memset(resp, 0, sizeof *resp);
     if (!path || path[0] != '/') {
-        fail(errmsg, "request path must start with '/'");
+        set_err(errmsg, "request path must start with '/'");
         return -1;
     }
     const char *fmt = "%s %s%s HTTP/1.1\r\nHost: %s:%s\r\nUser-Agent: triad-simulate\r\n"
@@ -347,7 +334,7 @@ int http_request(HttpClient *c, const char *method, const char *path, const char
     int hn = snprintf(NULL, 0, fmt, method, c->prefix, path, c->host, c->port, ct0, ct1, ct2, xh);
     char *full = hn < 0 ? NULL : malloc((size_t)hn + 64 + body_len);
     if (!full) {
-        fail(errmsg, "out of memory");
+        set_err(errmsg, "out of memory");
         return -1;
     }
     snprintf(full, (size_t)hn + 1, fmt, method, c->prefix, path, c->host, c->port, ct0, ct1, ct2, xh);
@@ -375,7 +362,7 @@ int http_request(HttpClient *c, const char *method, const char *path, const char
             continue;
         }
         if (errmsg && !*errmsg)
-            *errmsg = err ? err : strdup("send failed");
+            *errmsg = err ? err : xstrdup("send failed");
         else
             free(err);
         break;

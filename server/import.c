@@ -2,28 +2,12 @@
 #include "import.h"
 
 #include <ctype.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "csv.h"
-
-static char *xprintf(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *xprintf(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    int n = vsnprintf(NULL, 0, fmt, ap);
-    va_end(ap);
-    char *s = n < 0 ? NULL : malloc((size_t)n + 1);
-    if (s) {
-        va_start(ap, fmt);
-        vsnprintf(s, (size_t)n + 1, fmt, ap);
-        va_end(ap);
-    }
-    return s;
-}
+#include "xstr.h"
 
 int import_format_from_name(const char *name)
 {
@@ -88,7 +72,7 @@ int import_parse(const char *text, ImportFormat fmt, const char *const *ids, int
     rc = csv_next(&r, errmsg);
     if (rc <= 0) {
         if (rc == 0)
-            *errmsg = xprintf("the file has no records");
+            *errmsg = xasprintf("the file has no records");
         goto cleanup;
     }
     if (col_of(&r, names[0]) >= 0) {
@@ -96,14 +80,14 @@ int import_parse(const char *text, ImportFormat fmt, const char *const *ids, int
         int *cols[3] = {&c_head, &c_near, &c_far};
         for (int k = 0; k < 3; k++)
             if ((*cols[k] = col_of(&r, names[k])) < 0) {
-                *errmsg = xprintf("line 1: the header has no '%s' column", names[k]);
+                *errmsg = xasprintf("line 1: the header has no '%s' column", names[k]);
                 goto cleanup;
             }
         c_worker = col_of(&r, fmt == IMPORT_SALMON ? "puid" : "worker_id");
         if (c_worker < 0 && fmt == IMPORT_CLASSIC)
             c_worker = col_of(&r, "worker");
     } else if (fmt == IMPORT_SALMON) {
-        *errmsg = xprintf("line 1: a Salmon responses CSV starts with a header naming "
+        *errmsg = xasprintf("line 1: a Salmon responses CSV starts with a header naming "
                           "head, winner and loser");
         goto cleanup;
     }
@@ -114,7 +98,7 @@ int import_parse(const char *text, ImportFormat fmt, const char *const *ids, int
         int need = c_far > c_near ? c_far : c_near;
         need = need > c_head ? need : c_head;
         if (r.n_fields <= need) {
-            *errmsg = xprintf("line %d: %d fields, expected at least %d", r.line, r.n_fields,
+            *errmsg = xasprintf("line %d: %d fields, expected at least %d", r.line, r.n_fields,
                               need + 1);
             goto cleanup;
         }
@@ -127,21 +111,21 @@ int import_parse(const char *text, ImportFormat fmt, const char *const *ids, int
                 f[fl - 2] = '\0';
             v[k] = resolve(f, ids, n_ids);
             if (v[k] < 0) {
-                *errmsg = xprintf("line %d, column '%s': '%s' is not a stimulus id or an index "
+                *errmsg = xasprintf("line %d, column '%s': '%s' is not a stimulus id or an index "
                                   "below %d",
                                   r.line, names[k], r.fields[cols[k]], n_ids);
                 goto cleanup;
             }
         }
         if (v[0] == v[1] || v[0] == v[2] || v[1] == v[2]) {
-            *errmsg = xprintf("line %d: a triplet needs three different stimuli", r.line);
+            *errmsg = xasprintf("line %d: a triplet needs three different stimuli", r.line);
             goto cleanup;
         }
         if (n == cap) {
             cap = cap ? 2 * cap : 256;
             ImportRow *p = realloc(out, (size_t)cap * sizeof *p);
             if (!p) {
-                *errmsg = xprintf("out of memory");
+                *errmsg = xasprintf("out of memory");
                 goto cleanup;
             }
             out = p;
@@ -153,7 +137,7 @@ int import_parse(const char *text, ImportFormat fmt, const char *const *ids, int
     if (rc < 0)
         goto cleanup;
     if (n == 0) {
-        *errmsg = xprintf("the file has a header but no triplets");
+        *errmsg = xasprintf("the file has a header but no triplets");
         goto cleanup;
     }
     *rows = out;

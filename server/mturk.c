@@ -1,26 +1,11 @@
 /* mturk.c: ExternalQuestion XML and the per-assignment review decision. */
 #include "mturk.h"
 
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-static char *xprintf(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *xprintf(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    int n = vsnprintf(NULL, 0, fmt, ap);
-    va_end(ap);
-    char *s = n < 0 ? NULL : malloc((size_t)n + 1);
-    if (s) {
-        va_start(ap, fmt);
-        vsnprintf(s, (size_t)n + 1, fmt, ap);
-        va_end(ap);
-    }
-    return s;
-}
+#include "xstr.h"
 
 static int append(char **buf, size_t *len, size_t *cap, const char *s, size_t n)
 {
@@ -66,22 +51,22 @@ static int check_url(const char *url, int allow_http, char **errmsg)
         rest = url + 8;
     else if (!strncmp(url, "http://", 7)) {
         if (!allow_http) {
-            *errmsg = xprintf("MTurk only accepts https:// ExternalURLs, got '%s' "
+            *errmsg = xasprintf("MTurk only accepts https:// ExternalURLs, got '%s' "
                                  "(use --allow-http for a local dry run)", url);
             return -1;
         }
         rest = url + 7;
     } else {
-        *errmsg = xprintf("--url must start with https://, got '%s'", url);
+        *errmsg = xasprintf("--url must start with https://, got '%s'", url);
         return -1;
     }
     if (!*rest || *rest == '/' || *rest == '?' || *rest == '#') {
-        *errmsg = xprintf("--url has no host: '%s'", url);
+        *errmsg = xasprintf("--url has no host: '%s'", url);
         return -1;
     }
     for (const unsigned char *p = (const unsigned char *)url; *p; p++)
         if (*p <= 0x20 || *p == 0x7f) {
-            *errmsg = xprintf("--url contains whitespace or a control character "
+            *errmsg = xasprintf("--url contains whitespace or a control character "
                                  "(percent-encode it): '%s'", url);
             return -1;
         }
@@ -96,18 +81,18 @@ int mturk_external_question(const char *url, int frame_height, int allow_http, c
     *out = NULL;
     *errmsg = NULL;
     if (!url || !*url) {
-        *errmsg = xprintf("no --url given");
+        *errmsg = xasprintf("no --url given");
         return -1;
     }
     if (check_url(url, allow_http, errmsg) < 0)
         return -1;
     if (frame_height < 0 || frame_height > 100000) {
-        *errmsg = xprintf("--frame-height must be 0..100000 pixels, got %d", frame_height);
+        *errmsg = xasprintf("--frame-height must be 0..100000 pixels, got %d", frame_height);
         return -1;
     }
     if (mturk_xml_escape(&esc, &len, &cap, url) < 0 || !esc)
         goto oom;
-    *out = xprintf("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+    *out = xasprintf("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
                    "<ExternalQuestion xmlns=\"%s\">\n"
                    "  <ExternalURL>%s</ExternalURL>\n"
                    "  <FrameHeight>%d</FrameHeight>\n"
@@ -119,7 +104,7 @@ int mturk_external_question(const char *url, int frame_height, int allow_http, c
     return 0;
 oom:
     free(esc);
-    *errmsg = xprintf("out of memory");
+    *errmsg = xasprintf("out of memory");
     return -1;
 }
 

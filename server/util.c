@@ -1,4 +1,4 @@
-/* util.c: clocks, time formatting, randomness and string helpers. */
+/* util.c: clocks, time formatting and randomness. */
 #include "util.h"
 
 #include <errno.h>
@@ -116,48 +116,4 @@ void rng_shuffle_int(Rng *r, int *a, int n)
         a[i] = a[j];
         a[j] = t;
     }
-}
-
-char *xstrdup(const char *s)
-{
-    if (!s)
-        return NULL;
-    size_t n = strlen(s) + 1;
-    char *d = malloc(n);
-    if (d)
-        memcpy(d, s, n);
-    return d;
-}
-
-static char *vasprintf_(const char *fmt, va_list ap)
-{
-    va_list ap2;
-    va_copy(ap2, ap);
-    int n = vsnprintf(NULL, 0, fmt, ap2);
-    va_end(ap2);
-    if (n < 0)
-        return NULL;
-    char *s = malloc((size_t)n + 1);
-    if (s)
-        vsnprintf(s, (size_t)n + 1, fmt, ap);
-    return s;
-}
-
-char *xasprintf(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    char *s = vasprintf_(fmt, ap);
-    va_end(ap);
-    return s;
-}
-
-void set_err(char **errmsg, const char *fmt, ...)
-{
-    if (!errmsg || *errmsg)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    *errmsg = vasprintf_(fmt, ap);
-    va_end(ap);
 }

@@ -1,10 +1,13 @@
 /* util.h: small helpers shared by the server modules: clocks, time formatting,
- * OS randomness, a seeded PRNG and string duplication. */
+ * OS randomness and a seeded PRNG; the string and error-message helpers are
+ * analysis/xstr.h, included here for every server module. */
 #ifndef TRIAD_UTIL_H
 #define TRIAD_UTIL_H
 
 #include <stddef.h>
 #include <stdint.h>
+
+#include "xstr.h" /* xasprintf, xstrdup, set_err */
 
 /* Wall-clock time in milliseconds since the Unix epoch. */
 int64_t now_ms(void);
@@ -29,13 +32,5 @@ void rng_seed(Rng *r, uint64_t seed);  /* any seed, 0 included */
 uint64_t rng_next(Rng *r);
 uint64_t rng_below(Rng *r, uint64_t n); /* uniform in [0, n), n > 0, no modulo bias */
 void rng_shuffle_int(Rng *r, int *a, int n);
-
-/* malloc'ed copy of s (the caller frees); NULL for NULL or no memory. */
-char *xstrdup(const char *s);
-/* malloc'ed printf; NULL on failure. */
-char *xasprintf(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-
-/* Sets *errmsg (if errmsg is non-NULL and *errmsg is NULL) to a malloc'ed message. */
-void set_err(char **errmsg, const char *fmt, ...) __attribute__((format(printf, 2, 3)));
 
 #endif

@@ -53,8 +53,8 @@ async function canvasInked(page, selector) {
   }));
 }
 
-async function signIn(page, token) {
-  await page.goto(srv.base + '/admin.html');
+async function signIn(page, token, base = srv.base) {
+  await page.goto(base + '/admin.html');
   await page.waitForSelector('#login:not([hidden])');
   await page.fill('#token', token);
   await page.click('#login-form button[type=submit]');
@@ -197,10 +197,7 @@ test('an adaptive run to converged: IG, errors, scatter with thumbnails, lambda 
     }
     const errors = [];
     page.on('pageerror', (e) => errors.push(e.message));
-    await page.goto(asrv.base + '/admin.html');
-    await page.waitForSelector('#login:not([hidden])');
-    await page.fill('#token', TOKEN);
-    await page.click('#login-form button[type=submit]');
+    await signIn(page, TOKEN, asrv.base);
     await page.waitForSelector('body[data-loaded]');
     assert.match(await page.textContent('#state-badge'), /converged/);
     assert.equal((await page.textContent('#stat-eta')).trim(), 'done');

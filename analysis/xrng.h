@@ -1,5 +1,6 @@
 /* xrng.h: a small, seedable PRNG (splitmix64-seeded xoshiro256**) for the
- * adaptive-sampling code and the simulated crowd.
+ * whole tree: the adaptive-sampling code, the simulated crowd, and the
+ * server's trial orders, ids, salts and random batches.
  *
  * Header-only (static inline) so that every user gets its own independent,
  * reproducible stream: the state is a plain struct owned by the caller, with
@@ -62,6 +63,30 @@ static inline uint64_t xrng_below(Xrng *r, uint64_t n)
 {
     uint64_t v = (uint64_t)(xrng_uniform(r) * (double)n);
     return v < n ? v : n - 1;
+}
+
+/* Uniform integer in [0, n), n > 0, exactly: rejection drops the incomplete
+ * last block of 2^64 mod n values, so there is no modulo bias at any n.
+ * (A different stream from xrng_below; the server's draws use this one.) */
+static inline uint64_t xrng_below_exact(Xrng *r, uint64_t n)
+{
+    uint64_t limit = UINT64_MAX - UINT64_MAX % n;
+    uint64_t x;
+    do
+        x = xrng_next(r);
+    while (x >= limit);
+    return x % n;
+}
+
+/* Fisher-Yates shuffle of a[0..n) with xrng_below_exact. */
+static inline void xrng_shuffle_int(Xrng *r, int *a, int n)
+{
+    for (int i = n - 1; i > 0; i--) {
+        int j = (int)xrng_below_exact(r, (uint64_t)i + 1);
+        int t = a[i];
+        a[i] = a[j];
+        a[j] = t;
+    }
 }
 
 /* Standard normal (Box-Muller; one value per call, the twin is dropped so

@@ -107,10 +107,10 @@ static int in_sorted(const int64_t *v, size_t n, int64_t x)
 
 /* Uniform sample of k of the n values v[] (partial Fisher-Yates, in place):
  * the sample ends up in v[0..k-1]. */
-static void partial_shuffle(Rng *rng, int64_t *v, int64_t n, int64_t k)
+static void partial_shuffle(Xrng *rng, int64_t *v, int64_t n, int64_t k)
 {
     for (int64_t i = 0; i < k; i++) {
-        int64_t j = i + (int64_t)rng_below(rng, (uint64_t)(n - i));
+        int64_t j = i + (int64_t)xrng_below_exact(rng, (uint64_t)(n - i));
         int64_t t = v[i];
         v[i] = v[j];
         v[j] = t;
@@ -119,8 +119,8 @@ static void partial_shuffle(Rng *rng, int64_t *v, int64_t n, int64_t k)
 
 int triplets_draw(uint64_t seed, int N, int n, const int (*asked)[3], int n_asked, int (*out)[3])
 {
-    Rng rng;
-    rng_seed(&rng, seed);
+    Xrng rng;
+    xrng_seed(&rng, seed);
     int64_t total = choose(N, 3);
     if (n > total)
         n = (int)total;
@@ -148,7 +148,7 @@ int triplets_draw(uint64_t seed, int N, int n, const int (*asked)[3], int n_aske
          * each); duplicates among the draws are removed by sorting, then redrawn. */
         while (got < n) {
             while (got < n) {
-                int64_t r = (int64_t)rng_below(&rng, (uint64_t)total);
+                int64_t r = (int64_t)xrng_below_exact(&rng, (uint64_t)total);
                 if (!in_sorted(seen, n_seen, r))
                     pick[got++] = r;
             }

@@ -24,7 +24,7 @@ int phase_from_name(const char *s) { return find(phase_names, 3, s); }
 int outcome_from_name(const char *s) { return find(outcome_names, 5, s); }
 int slot_from_name(const char *s) { return find(slot_names, 3, s); }
 
-int protocol_plan_experiment(Rng *rng, int n_test, int n_val, SlotKind *kinds)
+int protocol_plan_experiment(Xrng *rng, int n_test, int n_val, SlotKind *kinds)
 {
     int n = n_test + n_val;
     if (n_test < 0 || n_val < 0 || n_val > n_test)
@@ -32,7 +32,7 @@ int protocol_plan_experiment(Rng *rng, int n_test, int n_val, SlotKind *kinds)
     for (int i = 0; i < n; i++)
         kinds[i] = i < n_test ? SLOT_TEST : SLOT_VALIDATION;
     for (int i = n - 1; i > 0; i--) {
-        int j = (int)rng_below(rng, (uint64_t)i + 1);
+        int j = (int)xrng_below_exact(rng, (uint64_t)i + 1);
         SlotKind t = kinds[i];
         kinds[i] = kinds[j];
         kinds[j] = t;
@@ -59,17 +59,17 @@ int protocol_plan_experiment(Rng *rng, int n_test, int n_val, SlotKind *kinds)
     return 0;
 }
 
-void protocol_random_order(Rng *rng, int perm[3])
+void protocol_random_order(Xrng *rng, int perm[3])
 {
     perm[0] = 0;
     perm[1] = 1;
     perm[2] = 2;
-    rng_shuffle_int(rng, perm, 3);
+    xrng_shuffle_int(rng, perm, 3);
 }
 
-void protocol_validation_order(Rng *rng, const int shown[3], int out[3])
+void protocol_validation_order(Xrng *rng, const int shown[3], int out[3])
 {
-    int shift = 1 + (int)rng_below(rng, 2);
+    int shift = 1 + (int)xrng_below_exact(rng, 2);
     for (int i = 0; i < 3; i++)
         out[i] = shown[(i + shift) % 3];
 }

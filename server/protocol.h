@@ -39,16 +39,16 @@ int slot_from_name(const char *s);
  * slots is at least the number of validation slots so far (so each validation
  * can repeat a distinct earlier test triplet) and no validation slot comes
  * first. Returns 0, or -1 if n_val > n_test or n_test < 1 with n_val > 0. */
-int protocol_plan_experiment(Rng *rng, int n_test, int n_val, SlotKind *kinds);
+int protocol_plan_experiment(Xrng *rng, int n_test, int n_val, SlotKind *kinds);
 
 /* A uniformly random permutation of {0, 1, 2} into perm. */
-void protocol_random_order(Rng *rng, int perm[3]);
+void protocol_random_order(Xrng *rng, int perm[3]);
 
 /* The display order of a validation repeat: the original order shown[3]
  * (stimulus indices) cyclically shifted by 1 or 2 at random, so every image
  * moves to a new position and a participant who always clicks the same
  * positions does not look consistent. */
-void protocol_validation_order(Rng *rng, const int shown[3], int out[3]);
+void protocol_validation_order(Xrng *rng, const int shown[3], int out[3]);
 
 /* Checks an answer's positions: p, q in 0..2 and distinct. Returns 0 or -1. */
 int protocol_check_pair(long p, long q);

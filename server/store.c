@@ -235,7 +235,7 @@ Store *store_open(const char *path, char **errmsg)
         return NULL;
     }
     pthread_mutex_init(&s->mu, NULL);
-    rng_seed(&s->rng, 1);
+    xrng_seed(&s->rng, 1);
     if (sqlite3_open_v2(path, &s->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
                         NULL) != SQLITE_OK) {
         set_err(errmsg, "%s: cannot open database: %s", path,
@@ -377,7 +377,7 @@ int store_bind_config(Store *s, const Config *cfg, char **errmsg)
     q = stmt(s, ST_TRIAL_COUNT);
     int64_t n_trials = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
     sqlite3_reset(q);
-    rng_seed(&s->rng, seed ^ ((uint64_t)n_trials * 0x9e3779b97f4a7c15ULL));
+    xrng_seed(&s->rng, seed ^ ((uint64_t)n_trials * 0x9e3779b97f4a7c15ULL));
     if (tx_commit(s, errmsg) < 0)
         goto cleanup;
     s->cfg = cfg;

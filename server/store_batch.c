@@ -180,7 +180,7 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
             sqlite3_bind_int(q, 2 + k, t[k]);
         if (score)
             sqlite3_bind_double(q, 5, score[i]);
-        sqlite3_bind_int64(q, 6, (sqlite3_int64)(rng_next(&s->rng) >> 2));
+        sqlite3_bind_int64(q, 6, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
         if (step_done(s, q, errmsg) < 0)
             goto cleanup;
     }

@@ -62,7 +62,7 @@ struct Store {
     sqlite3_stmt *st[ST_COUNT_];
     pthread_mutex_t mu;  /* serializes every call */
     const Config *cfg;   /* borrowed, set by store_bind_config */
-    Rng rng;             /* trial orders, ids, tie-break salts; under mu */
+    Xrng rng;             /* trial orders, ids, tie-break salts; under mu */
 };
 
 /* The statement, reset and with its bindings cleared. */

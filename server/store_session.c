@@ -131,7 +131,7 @@ static int insert_trial(Store *s, int64_t session, int idx, SlotKind kind, int i
                         const int shown[3], const int correct[2], char **errmsg)
 {
     char pub[24];
-    snprintf(pub, sizeof pub, "%016llx", (unsigned long long)rng_next(&s->rng));
+    snprintf(pub, sizeof pub, "%016llx", (unsigned long long)xrng_next(&s->rng));
     sqlite3_stmt *q = stmt(s, ST_TRIAL_INSERT);
     sqlite3_bind_int64(q, 1, session);
     sqlite3_bind_int(q, 2, idx);
@@ -239,7 +239,7 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     sqlite3_bind_int(q, 8, n_total);
     sqlite3_bind_int(q, 9, n_training);
     bind_text(q, 10, ccode);
-    sqlite3_bind_int64(q, 11, (sqlite3_int64)(rng_next(&s->rng) >> 2));
+    sqlite3_bind_int64(q, 11, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
     sqlite3_bind_int64(q, 12, now);
     if (step_done(s, q, errmsg) < 0)
         goto cleanup;
@@ -255,7 +255,7 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     }
     for (int i = 0; i < cfg->n_training; i++)
         items[i] = i;
-    rng_shuffle_int(&s->rng, items, cfg->n_training);
+    xrng_shuffle_int(&s->rng, items, cfg->n_training);
     for (int i = 0; i < n_training; i++) {
         const ConfigTraining *tr = &cfg->training[items[i]];
         int perm[3], shown[3], correct[2], nc = 0;
@@ -390,7 +390,7 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
     int m = n;
     if (n > 1 && c[n - 1].idx == t->idx - 1)
         m = n - 1;
-    const Candidate *o = &c[rng_below(&s->rng, (uint64_t)m)];
+    const Candidate *o = &c[xrng_below_exact(&s->rng, (uint64_t)m)];
     protocol_validation_order(&s->rng, o->s, t->s);
     q = stmt(s, ST_TRIAL_SERVE_VAL);
     sqlite3_bind_int64(q, 1, o->triplet);

@@ -1,12 +1,14 @@
 /* util.h: small helpers shared by the server modules: clocks, time formatting,
- * OS randomness and a seeded PRNG; the string and error-message helpers are
- * analysis/xstr.h, included here for every server module. */
+ * OS randomness; the seeded PRNG (analysis/xrng.h) and the string and
+ * error-message helpers (analysis/xstr.h) are included here for every
+ * server module. */
 #ifndef TRIAD_UTIL_H
 #define TRIAD_UTIL_H
 
 #include <stddef.h>
 #include <stdint.h>
 
+#include "xrng.h" /* the seeded PRNG (Xrng: not thread-safe, the owner locks) */
 #include "xstr.h" /* xasprintf, xstrdup, set_err */
 
 /* Wall-clock time in milliseconds since the Unix epoch. */
@@ -22,15 +24,5 @@ int os_random(void *buf, size_t n);
 /* Writes 2*n lowercase hex digits of n fresh /dev/urandom bytes into out
  * (2*n+1 bytes with the NUL). Returns 0 or -1. */
 int random_hex(char *out, size_t n);
-
-/* xoshiro256** PRNG: deterministic given the seed, not thread-safe (the owner locks). */
-typedef struct {
-    uint64_t s[4];
-} Rng;
-
-void rng_seed(Rng *r, uint64_t seed);  /* any seed, 0 included */
-uint64_t rng_next(Rng *r);
-uint64_t rng_below(Rng *r, uint64_t n); /* uniform in [0, n), n > 0, no modulo bias */
-void rng_shuffle_int(Rng *r, int *a, int n);
 
 #endif

@@ -25,8 +25,8 @@ static void plan_is_valid_for_many_seeds(void **state)
     SlotKind k[110];
     int first_val_pos_seen[110] = {0};
     for (uint64_t seed = 1; seed <= 500; seed++) {
-        Rng rng;
-        rng_seed(&rng, seed);
+        Xrng rng;
+        xrng_seed(&rng, seed);
         assert_int_equal(protocol_plan_experiment(&rng, 100, 10, k), 0);
         int tests = 0, vals = 0;
         for (int i = 0; i < 110; i++) {
@@ -56,8 +56,8 @@ static void plan_is_valid_for_many_seeds(void **state)
 static void plan_edge_cases(void **state)
 {
     (void)state;
-    Rng rng;
-    rng_seed(&rng, 3);
+    Xrng rng;
+    xrng_seed(&rng, 3);
     SlotKind k[8];
     assert_int_equal(protocol_plan_experiment(&rng, 4, 4, k), 0); /* must alternate t v t v */
     for (int i = 0; i < 8; i++)
@@ -71,8 +71,8 @@ static void plan_edge_cases(void **state)
 static void validation_order_moves_every_image(void **state)
 {
     (void)state;
-    Rng rng;
-    rng_seed(&rng, 11);
+    Xrng rng;
+    xrng_seed(&rng, 11);
     const int shown[3] = {7, 2, 5};
     int shifts[3] = {0};
     for (int n = 0; n < 200; n++) {

@@ -55,9 +55,11 @@ char *monitor_reason(const char *outcome, int training_errors, int training_max_
     return xstrdup("");
 }
 
-/* Accepted test responses of sessions accepted since `since` (ms), and the
- * number of imported triplets. */
-static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *imported, char **errmsg)
+/* Accepted test responses of sessions accepted since `since` (ms), the
+ * number of imported triplets, and when the first session started (ms; -1
+ * if none). */
+static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *imported,
+                           int64_t *first, char **errmsg)
 {
     sqlite3_stmt *q = NULL;
     int rc = -1;
@@ -65,7 +67,8 @@ static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *importe
     if (sqlite3_prepare_v2(s->db,
                            "SELECT (SELECT count(*) FROM trials t JOIN sessions s"
                            " ON s.id = t.session WHERE t.kind = 'test' AND s.outcome = 'accepted'"
-                           " AND s.finished_at >= ?1), (SELECT count(*) FROM imported_triplets)",
+                           " AND s.finished_at >= ?1), (SELECT count(*) FROM imported_triplets),"
+                           " (SELECT min(created_at) FROM sessions)",
                            -1, &q, NULL) != SQLITE_OK) {
         db_err(s, "status rate", errmsg);
         goto cleanup;
@@ -77,6 +80,7 @@ static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *importe
     }
     *n = sqlite3_column_int64(q, 0);
     *imported = sqlite3_column_int64(q, 1);
+    *first = sqlite3_column_type(q, 2) == SQLITE_NULL ? -1 : sqlite3_column_int64(q, 2);
     rc = 0;
 cleanup:
     sqlite3_finalize(q);
@@ -93,12 +97,12 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
 {
     const Config *cfg = s->cfg;
     json_t *st = NULL;
-    int64_t recent = 0, imported = 0;
+    int64_t recent = 0, imported = 0, first = -1;
     *out = NULL;
     if (store_status_json(s, now, &st, errmsg) < 0)
         return -1;
     if (recent_accepted(s, now - (int64_t)MONITOR_RATE_WINDOW_S * 1000, &recent, &imported,
-                        errmsg) < 0) {
+                        &first, errmsg) < 0) {
         json_decref(st);
         return -1;
     }
@@ -115,13 +119,22 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     json_t *cur = json_object_get(st, "batch");
     json_int_t bgot = json_is_object(cur) ? int_at(cur, "responses_counted") : 0;
     json_int_t bneed = json_is_object(cur) ? int_at(cur, "responses_needed") : 0;
-    double rate = (double)recent * 3600.0 / MONITOR_RATE_WINDOW_S; /* per hour */
+    /* The rate over the window, or over the time since the first session
+     * started when that is shorter (else the first hour of a study would
+     * look up to 60 times slower than it is), but over at least
+     * MONITOR_RATE_MIN_S so that the first minutes give no wild figures. */
+    double window = MONITOR_RATE_WINDOW_S;
+    if (first >= 0 && (double)(now - first) / 1000.0 < window)
+        window = (double)(now - first) / 1000.0;
+    if (window < MONITOR_RATE_MIN_S)
+        window = MONITOR_RATE_MIN_S;
+    double rate = (double)recent * 3600.0 / window; /* per hour */
     const char *state = json_string_value(json_object_get(json_object_get(st, "experiment"), "state"));
     int done = state && strcmp(state, "running");
     json_t *progress = json_pack(
         "{s:I, s:I, s:o, s:i, s:o, s:o}", "responses_collected", collected, "responses_needed",
         needed, "responses_per_hour", recent > 0 ? json_real(rate) : json_null(), "window_s",
-        MONITOR_RATE_WINDOW_S, "eta_s",
+        (int)ceil(window), "eta_s",
         done ? json_integer(0)
         : recent > 0 ? json_integer((json_int_t)ceil((double)(needed > collected ? needed - collected : 0) / rate * 3600.0))
                      : json_null(),

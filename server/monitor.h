@@ -10,8 +10,10 @@
 
 #include "store.h"
 
-/* How far back the response rate behind the ETA looks. */
+/* How far back the response rate behind the ETA looks: this window, or the
+ * time since the first session started if shorter, but at least the minimum. */
 #define MONITOR_RATE_WINDOW_S 3600
+#define MONITOR_RATE_MIN_S 60
 
 /* store_status_json plus "progress" {responses_collected, responses_needed,
  * responses_per_hour, window_s, eta_s, batch_eta_s}, "participants.in_progress",

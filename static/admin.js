@@ -207,6 +207,11 @@
 
   /* ---------- rendering ---------- */
 
+  // The random selector fits nothing while the experiment runs.
+  var RANDOM_NOTE = 'This experiment uses the random selector, which fits no embedding while it runs: ' +
+    'fit the downloaded responses with `triad fit` (or choose "selector": "adaptive").';
+  function randomRun() { return state.selector === 'random'; }
+
   function renderStatus(s) {
     if (!s) {
       ['stat-batch', 'stat-responses', 'stat-participants', 'stat-eta'].forEach(function (id) { $(id).textContent = '–'; });
@@ -251,6 +256,7 @@
     $('stat-eta-sub').textContent = num(rate) ? fmtInt(rate) + ' accepted responses / h recently'
       : 'no recent responses to estimate from';
 
+    state.selector = pick(s, ['sampling.selector']);
     var thr = pick(s, ['sampling.min_mean_info_gain', 'min_mean_info_gain']);
     if (num(thr)) $('ig-threshold').textContent = thr > 0 ? fmtExp(thr) + ' bits' : '0 bits, i.e. only at max_iterations';
     var stim = pick(s, ['stimuli']);
@@ -325,8 +331,8 @@
     var box = $('chart-ig');
     if (!ig.some(function (v) { return v != null; })) {
       dropChart('ig', box);
-      empty('chart-ig-empty', series.length ? 'No information-gain figures yet: batch 1 is random, and later batches report their mean IG once the adaptive selector has scored them.'
-        : 'No batches yet.');
+      empty('chart-ig-empty', !series.length ? 'No batches yet.' : randomRun() ? RANDOM_NOTE
+        : 'No information-gain figures yet: batch 1 is random, and later batches report their mean IG once the adaptive selector has scored them.');
     } else {
       empty('chart-ig-empty', '');
       plot('ig', box, {
@@ -343,7 +349,8 @@
     if (!tr.concat(cv).some(function (v) { return v != null; })) {
       dropChart('err', ebox);
       $('err-meta').textContent = '';
-      empty('chart-err-empty', series.length ? 'No error figures yet: the first comes with the refit when batch 1 completes (adaptive selector).' : 'No batches yet.');
+      empty('chart-err-empty', !series.length ? 'No batches yet.' : randomRun() ? RANDOM_NOTE
+        : 'No error figures yet: the first comes with the refit when batch 1 completes.');
     } else {
       empty('chart-err-empty', '');
       $('err-meta').textContent = errMeta(series);
@@ -479,7 +486,7 @@
       $('emb-meta').textContent = '';
       var which = $('emb-which').value;
       empty('emb-empty', which === 'final' ? 'No final embedding yet: it is stored when the experiment converges.'
-        : 'No embedding yet: the first one is fitted when batch 1 completes.');
+        : randomRun() ? RANDOM_NOTE : 'No embedding yet: the first one is fitted when batch 1 completes.');
       return;
     }
     wrap.hidden = false;

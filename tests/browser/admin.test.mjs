@@ -105,10 +105,12 @@ test('the dashboard loads, draws its charts, and downloads an export', async () 
   await page.waitForSelector('#chart-time canvas');
   assert.equal(await canvasInked(page, '#chart-time canvas'), true);
 
-  // No adaptive metrics or embedding yet: empty panels that say so, no made-up plot.
+  // A random-selector run: no IG, errors or embedding; empty panels that say
+  // why, no made-up plot.
   assert.equal(await page.locator('#chart-ig canvas').count(), 0);
-  assert.match(await page.textContent('#chart-ig-empty'), /No information-gain figures yet/);
-  assert.match(await page.textContent('#emb-empty'), /No embedding yet/);
+  assert.equal(await page.locator('#chart-err canvas').count(), 0);
+  for (const id of ['#chart-ig-empty', '#chart-err-empty', '#emb-empty'])
+    assert.match(await page.textContent(id), /random selector, which fits no embedding/, id);
   assert.match(await page.textContent('#chart-lambda-empty'), /No λ cross-validation/);
 
   await page.screenshot({ path: path.join(shots, 'admin-desktop.png'), fullPage: true });

@@ -76,11 +76,14 @@ test('status: state, batch i of max, responses collected/needed, participants by
   // 2 accepted sessions x 6 test trials, counted at most 2 per triplet.
   assert.ok(s.progress.responses_collected > 0 && s.progress.responses_collected <= 12);
   assert.equal(s.progress.responses_needed, 3 * 8 * 2);
-  assert.equal(s.progress.window_s, 3600);
-  // 12 accepted test responses in the last hour -> 12 per hour.
-  assert.equal(s.progress.responses_per_hour, 12);
+  // The rate is over the time since the first session started (this test
+  // is seconds old), but over at least 60 s: 12 responses -> 12 per window.
+  const w = s.progress.window_s;
+  assert.ok(w >= 60 && w < 3600, 'window ' + w);
+  assert.ok(Math.abs(s.progress.responses_per_hour - 12 * 3600 / w) <= 12 * 3600 / w * 0.02);
   const left = s.progress.responses_needed - s.progress.responses_collected;
-  assert.equal(s.progress.eta_s, Math.ceil(left / 12 * 3600));
+  const eta = left / s.progress.responses_per_hour * 3600;
+  assert.ok(Math.abs(s.progress.eta_s - eta) <= 1, s.progress.eta_s + ' vs ' + eta);
   assert.deepEqual(s.stimuli.map((x) => x.id), STIMULI);
   assert.equal(s.stimuli[0].image, '/stimuli/test/s0.png');
 });

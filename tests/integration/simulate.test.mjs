@@ -25,7 +25,9 @@ test('diligent workers follow the truth file; inconsistent ones fail validation;
   // 1-D truth with distinct gaps: every triplet has one clear closest pair.
   const pos = [0, 1, 3, 7, 15, 31, 63, 127];
   const truth = join(exp.dir, 'truth.csv');
-  writeFileSync(truth, 'id,x\n' + pos.map((x, i) => `s${i},${x}`).join('\n') + '\n');
+  // In the server's embedding.csv layout (id,index,dim_1): the index column
+  // is skipped, so values that would swamp every distance change nothing.
+  writeFileSync(truth, 'id,index,dim_1\n' + pos.map((x, i) => `s${i},${1000 * (7 - i)},${x}`).join('\n') + '\n');
   const srv = await startServer(exp.config);
   try {
     const d = await simulate(srv.url, ['--workers', '6', '--type', 'diligent', '--truth', truth, '--concurrency', '2', '--seed', '1', '--prefix', 'D', '--quiet']);

@@ -482,7 +482,7 @@
     if (!emb || emb.dims < 1) {
       wrap.hidden = true;
       // Keep "which" usable (current/final), hide the axis controls.
-      ['emb-x', 'emb-y', 'emb-size'].forEach(function (id) { $(id).parentNode.hidden = !state.embedding; });
+      ['emb-x', 'emb-y', 'emb-size'].forEach(function (id) { $(id).parentNode.hidden = true; });
       $('emb-meta').textContent = '';
       var which = $('emb-which').value;
       empty('emb-empty', which === 'final' ? 'No final embedding yet: it is stored when the experiment converges.'

@@ -111,6 +111,7 @@ test('the dashboard loads, draws its charts, and downloads an export', async () 
   assert.equal(await page.locator('#chart-err canvas').count(), 0);
   for (const id of ['#chart-ig-empty', '#chart-err-empty', '#emb-empty'])
     assert.match(await page.textContent(id), /random selector, which fits no embedding/, id);
+  assert.equal(await page.isVisible('#emb-x'), false, 'no axis controls without an embedding');
   assert.match(await page.textContent('#chart-lambda-empty'), /No λ cross-validation/);
 
   await page.screenshot({ path: path.join(shots, 'admin-desktop.png'), fullPage: true });

@@ -7,6 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "store_embedding.h"
 #include "store_internal.h"
 
 int64_t monitor_parse_iso_ms(const char *s)
@@ -54,9 +55,11 @@ char *monitor_reason(const char *outcome, int training_errors, int training_max_
     return xstrdup("");
 }
 
-/* Accepted test responses of sessions accepted since `since` (ms), and the
- * number of imported triplets. */
-static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *imported, char **errmsg)
+/* Accepted test responses of sessions accepted since `since` (ms), the
+ * number of imported triplets, and when the first session started (ms; -1
+ * if none). */
+static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *imported,
+                           int64_t *first, char **errmsg)
 {
     sqlite3_stmt *q = NULL;
     int rc = -1;
@@ -64,7 +67,8 @@ static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *importe
     if (sqlite3_prepare_v2(s->db,
                            "SELECT (SELECT count(*) FROM trials t JOIN sessions s"
                            " ON s.id = t.session WHERE t.kind = 'test' AND s.outcome = 'accepted'"
-                           " AND s.finished_at >= ?1), (SELECT count(*) FROM imported_triplets)",
+                           " AND s.finished_at >= ?1), (SELECT count(*) FROM imported_triplets),"
+                           " (SELECT min(created_at) FROM sessions)",
                            -1, &q, NULL) != SQLITE_OK) {
         db_err(s, "status rate", errmsg);
         goto cleanup;
@@ -76,6 +80,7 @@ static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *importe
     }
     *n = sqlite3_column_int64(q, 0);
     *imported = sqlite3_column_int64(q, 1);
+    *first = sqlite3_column_type(q, 2) == SQLITE_NULL ? -1 : sqlite3_column_int64(q, 2);
     rc = 0;
 cleanup:
     sqlite3_finalize(q);
@@ -92,12 +97,12 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
 {
     const Config *cfg = s->cfg;
     json_t *st = NULL;
-    int64_t recent = 0, imported = 0;
+    int64_t recent = 0, imported = 0, first = -1;
     *out = NULL;
     if (store_status_json(s, now, &st, errmsg) < 0)
         return -1;
     if (recent_accepted(s, now - (int64_t)MONITOR_RATE_WINDOW_S * 1000, &recent, &imported,
-                        errmsg) < 0) {
+                        &first, errmsg) < 0) {
         json_decref(st);
         return -1;
     }
@@ -114,13 +119,22 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     json_t *cur = json_object_get(st, "batch");
     json_int_t bgot = json_is_object(cur) ? int_at(cur, "responses_counted") : 0;
     json_int_t bneed = json_is_object(cur) ? int_at(cur, "responses_needed") : 0;
-    double rate = (double)recent * 3600.0 / MONITOR_RATE_WINDOW_S; /* per hour */
+    /* The rate over the window, or over the time since the first session
+     * started when that is shorter (else the first hour of a study would
+     * look up to 60 times slower than it is), but over at least
+     * MONITOR_RATE_MIN_S so that the first minutes give no wild figures. */
+    double window = MONITOR_RATE_WINDOW_S;
+    if (first >= 0 && (double)(now - first) / 1000.0 < window)
+        window = (double)(now - first) / 1000.0;
+    if (window < MONITOR_RATE_MIN_S)
+        window = MONITOR_RATE_MIN_S;
+    double rate = (double)recent * 3600.0 / window; /* per hour */
     const char *state = json_string_value(json_object_get(json_object_get(st, "experiment"), "state"));
     int done = state && strcmp(state, "running");
     json_t *progress = json_pack(
         "{s:I, s:I, s:o, s:i, s:o, s:o}", "responses_collected", collected, "responses_needed",
         needed, "responses_per_hour", recent > 0 ? json_real(rate) : json_null(), "window_s",
-        MONITOR_RATE_WINDOW_S, "eta_s",
+        (int)ceil(window), "eta_s",
         done ? json_integer(0)
         : recent > 0 ? json_integer((json_int_t)ceil((double)(needed > collected ? needed - collected : 0) / rate * 3600.0))
                      : json_null(),
@@ -158,15 +172,44 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     return 0;
 }
 
-/* The first of `keys` that metrics holds as a number, or JSON null. */
-static json_t *metric(json_t *metrics, const char *const *keys)
+/* metrics[key] as a JSON real, or JSON null when it is not a number. */
+static json_t *metric(json_t *metrics, const char *key)
 {
-    for (; *keys; keys++) {
-        json_t *v = json_object_get(metrics, *keys);
-        if (json_is_number(v))
-            return json_real(json_number_value(v));
-    }
-    return json_null();
+    json_t *v = json_object_get(metrics, key);
+    return json_is_number(v) ? json_real(json_number_value(v)) : json_null();
+}
+
+/* A stored percent curve (cv.h reports % of triplets) as fractions, like
+ * every other error in the convergence reply. */
+static json_t *fractions(json_t *percent)
+{
+    json_t *out = json_array(), *v;
+    size_t i;
+    json_array_foreach(percent, i, v)
+        json_array_append_new(out, json_is_number(v) ? json_real(json_number_value(v) / 100.0)
+                                                     : json_null());
+    return out;
+}
+
+/* The λ cross-validation curve stored with the final fit (metrics.cv, see
+ * selector_adaptive.c), in the dashboard's shape; NULL when there is none. */
+static json_t *lambda_curve(json_t *fit)
+{
+    json_t *cv = json_object_get(json_object_get(fit, "metrics"), "cv");
+    if (!json_is_object(cv) || !json_is_array(json_object_get(cv, "lambda")))
+        return NULL;
+    return json_pack("{s:O, s:o, s:o, s:o, s:o, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?}",
+                     "lambda", json_object_get(cv, "lambda"), "train_mean",
+                     fractions(json_object_get(cv, "training_error_mean")), "train_sd",
+                     fractions(json_object_get(cv, "training_error_sd")), "val_mean",
+                     fractions(json_object_get(cv, "validation_error_mean")), "val_sd",
+                     fractions(json_object_get(cv, "validation_error_sd")), "rank_mean",
+                     json_object_get(cv, "rank_mean"), "best_lambda",
+                     json_object_get(cv, "best_lambda"), "lambda_configured",
+                     json_object_get(cv, "lambda_configured"), "repeats",
+                     json_object_get(cv, "repeats"), "unsolved", json_object_get(cv, "unsolved"),
+                     "seconds", json_object_get(cv, "seconds"), "responses",
+                     json_object_get(fit, "responses"));
 }
 
 /* [[t, n]]: after each accepted session (t = its finish, seconds since the
@@ -207,51 +250,69 @@ cleanup:
 
 int monitor_convergence_json(Store *s, json_t **out, char **errmsg)
 {
-    static const char *const k_ig[] = {"mean_ig", "mean_info_gain", NULL};
-    static const char *const k_train[] = {"training_error", "train_error", NULL};
-    static const char *const k_cv[] = {"cv_error", "validation_error", "heldout_error", NULL};
-    static const char *const k_lambda[] = {"lambda", NULL};
-    json_t *st = NULL, *series = json_array(), *lambda_cv = NULL, *b;
+    json_t *st = NULL, *fits = NULL, *series = json_array(), *lambda_cv = NULL, *timeline = NULL;
+    json_t *b, *f;
     size_t i;
     json_int_t cum = 0;
+    int rc = -1;
     *out = NULL;
-    if (!series || store_status_json(s, 0, &st, errmsg) < 0) {
-        json_decref(series);
-        return -1;
-    }
-    json_array_foreach(json_object_get(st, "batches"), i, b)
+    if (!series || store_status_json(s, 0, &st, errmsg) < 0 ||
+        store_fits_json(s, &fits, errmsg) < 0 || accepted_timeline(s, &timeline, errmsg) < 0)
+        goto cleanup;
+    json_t *batches = json_object_get(st, "batches"), *flist = json_object_get(fits, "fits");
+    json_array_foreach(batches, i, b)
     {
-        json_t *m = json_object_get(b, "metrics");
-        cum += int_at(b, "responses_accepted");
-        json_t *row = json_pack("{s:O, s:O, s:O, s:I, s:I, s:o, s:o, s:o, s:o}", "batch",
-                                json_object_get(b, "index"), "state", json_object_get(b, "state"),
-                                "selector", json_object_get(b, "selector"),
-                                "responses_accepted", int_at(b, "responses_accepted"),
-                                "responses_accepted_cumulative", cum, "mean_ig", metric(m, k_ig),
-                                "training_error", metric(m, k_train), "cv_error", metric(m, k_cv),
-                                "lambda", metric(m, k_lambda));
-        if (row)
-            json_array_append_new(series, row);
-        json_t *cv = json_object_get(m, "lambda_cv");
-        if (json_is_object(cv)) {
-            json_decref(lambda_cv);
-            lambda_cv = json_incref(cv);
+        json_int_t idx = int_at(b, "index");
+        /* The refit on everything accepted when this batch completed: the
+         * 'batch' fit that chose the next batch, or the final fit (which
+         * wins if both exist). */
+        json_t *fit = NULL;
+        size_t k;
+        json_array_foreach(flist, k, f)
+        {
+            const char *kind = json_string_value(json_object_get(f, "kind"));
+            json_int_t fb = int_at(f, "batch");
+            int is_final = kind && !strcmp(kind, "final");
+            if ((is_final && fb == idx) || (!is_final && fb == idx + 1 && !fit))
+                fit = f;
         }
-    }
-    json_decref(st);
-    json_t *timeline = NULL;
-    if (accepted_timeline(s, &timeline, errmsg) < 0) {
-        json_decref(series);
-        json_decref(lambda_cv);
-        return -1;
+        json_t *fm = json_object_get(fit, "metrics");
+        cum += int_at(b, "responses_accepted");
+        json_t *row = json_pack(
+            "{s:I, s:O, s:O, s:I, s:I, s:o, s:s?, s:o, s:o, s:o, s:o, s:o, s:o}", "batch", idx,
+            "state", json_object_get(b, "state"), "selector", json_object_get(b, "selector"),
+            "responses_accepted", int_at(b, "responses_accepted"), "responses_accepted_cumulative",
+            cum, "mean_ig", metric(json_object_get(b, "metrics"), "mean_info_gain"), "fit",
+            fit ? json_string_value(json_object_get(fit, "kind")) : NULL, "responses_fitted",
+            fit ? json_integer(int_at(fit, "responses")) : json_null(), "lambda",
+            fit ? json_real(json_number_value(json_object_get(fit, "lambda"))) : json_null(),
+            "dims", fit ? json_integer(int_at(fit, "dims")) : json_null(), "training_error",
+            metric(fm, "training_error"), "cv_error", metric(fm, "cv_error"), "cv_error_sd",
+            metric(fm, "cv_error_sd"));
+        if (!row || json_array_append_new(series, row) < 0)
+            goto oom;
+        json_t *curve = fit ? lambda_curve(fit) : NULL;
+        if (curve) {
+            json_decref(lambda_cv);
+            lambda_cv = curve;
+        }
     }
     *out = json_pack("{s:o, s:o, s:o}", "series", series, "lambda_cv",
                      lambda_cv ? lambda_cv : json_null(), "timeline", timeline);
-    if (!*out) {
-        set_err(errmsg, "convergence: out of memory");
-        return -1;
-    }
-    return 0;
+    series = lambda_cv = timeline = NULL;
+    if (!*out)
+        goto oom;
+    rc = 0;
+    goto cleanup;
+oom:
+    set_err(errmsg, "convergence: out of memory");
+cleanup:
+    json_decref(st);
+    json_decref(fits);
+    json_decref(series);
+    json_decref(lambda_cv);
+    json_decref(timeline);
+    return rc;
 }
 
 int monitor_participants_json(Store *s, int64_t now, json_t **out, char **errmsg)

@@ -10,8 +10,10 @@
 
 #include "store.h"
 
-/* How far back the response rate behind the ETA looks. */
+/* How far back the response rate behind the ETA looks: this window, or the
+ * time since the first session started if shorter, but at least the minimum. */
 #define MONITOR_RATE_WINDOW_S 3600
+#define MONITOR_RATE_MIN_S 60
 
 /* store_status_json plus "progress" {responses_collected, responses_needed,
  * responses_per_hour, window_s, eta_s, batch_eta_s}, "participants.in_progress",
@@ -21,9 +23,12 @@
 int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg);
 
 /* {series: [{batch, state, selector, responses_accepted,
- * responses_accepted_cumulative, mean_ig, training_error, cv_error, lambda}],
- * lambda_cv: {...} | null, timeline: [[t_s, accepted_test_responses_so_far]]}.
- * Metrics a batch has not stored are null. */
+ * responses_accepted_cumulative, mean_ig, fit, responses_fitted, lambda,
+ * dims, training_error, cv_error, cv_error_sd}], lambda_cv: {...} | null,
+ * timeline: [[t_s, accepted_test_responses_so_far]]}.  mean_ig is the
+ * batch's (scored when it was chosen); fit .. cv_error_sd describe the refit
+ * on all accepted responses when the batch completed (store_fits_json).
+ * Errors are fractions; figures nothing has stored are null. */
 int monitor_convergence_json(Store *s, json_t **out, char **errmsg);
 
 /* store_participants_json with "reason" (why the outcome, "" if none) and

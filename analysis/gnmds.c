@@ -883,6 +883,11 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
         goto done;
     }
     double cg_tol = 1e-3 * fmax(1.0, sqrt((double)nn));
+    /* CG solves to cg_fac times the ADMM residuals.  Loose (1.0) is ~3x cheaper
+     * but can freeze ADMM at an inexact fixed point (seen on warm starts at the
+     * optimum): when the gap stops falling, tighten it. */
+    double cg_fac = 1.0, g_prev = INFINITY;
+    int stalled = 0;
     while (it < s->set.max_iterations) {
         double dy2, dZ2;
         int cg = admm_step(s, lam, cg_tol, &dy2, &dZ2);
@@ -907,6 +912,15 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
             else if (p <= pbest)
                 dbest = fmax(dbest, d); /* λ = 0: the bound is tied to this K's trace */
             double g = rel_gap(pbest, dbest);
+            if (g > 0.999 * g_prev) {
+                if (++stalled >= 4 && cg_fac > 1e-3) {
+                    cg_fac *= 0.1;
+                    stalled = 0;
+                }
+            } else {
+                stalled = 0;
+            }
+            g_prev = fmin(g, g_prev);
             if (s->set.verbose >= 2 &&
                 (it / s->set.check_every) % (s->set.verbose >= 3 ? 1 : 16) == 0)
                 fprintf(stderr, "gnmds: it %6d  P %.6e  D %.6e  gap %.2e  rho %.3g  cg %d\n",
@@ -931,7 +945,7 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
                 xz += (s->x[q] - fZ[q]) * (s->x[q] - fZ[q]);
             double rp2 = sqrt(rp + s->beta * xz);
             double rd = s->rho * (s->opnorm * sqrt(dy2) + s->beta * sqrt(dZ2));
-            cg_tol = fmax(1e-10, 1.0 * fmin(rp2, rd / s->rho));
+            cg_tol = fmax(1e-10, cg_fac * fmin(rp2, rd / s->rho));
         }
         swap_state(s);
     }

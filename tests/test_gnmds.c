@@ -357,6 +357,40 @@ static void dual_repair_certifies_the_same_optima(void **state)
     free(t);
 }
 
+/* Regression: a 6-stimulus run from the adaptive browser test.  Warm-started at
+ * its own optimum (same λ), loose CG froze ADMM at an inexact fixed point and
+ * the solve hit the iteration limit with a gap of 8e-3. */
+static void warm_start_at_the_optimum_certifies(void **state)
+{
+    (void)state;
+    static const int odd[][3] = {
+        {4, 2, 3}, {0, 5, 4}, {4, 1, 5}, {5, 3, 0}, {1, 2, 0}, {4, 3, 0}, {4, 3, 0}, {2, 1, 0},
+        {3, 5, 0}, {4, 1, 5}, {5, 0, 4}, {2, 4, 3}, {0, 5, 2}, {2, 3, 0}, {1, 5, 0}, {3, 1, 2},
+        {1, 3, 5}, {4, 2, 1}, {1, 3, 5}, {2, 4, 1}, {1, 5, 0}, {5, 0, 2}, {2, 3, 0}, {1, 3, 2},
+        {2, 4, 0}, {5, 1, 2}, {3, 2, 5}, {1, 3, 4}, {4, 1, 0}, {4, 3, 5}, {3, 1, 4}, {3, 2, 5},
+        {1, 4, 0}, {4, 3, 5}, {4, 2, 0}, {5, 1, 2}, {1, 4, 0}, {1, 5, 2}, {3, 4, 5}, {4, 2, 0},
+        {3, 1, 4}, {3, 2, 5}};
+    enum { N = 6, T = sizeof odd / sizeof odd[0] };
+    Triplet t[T];
+    for (int q = 0; q < T; q++)
+        t[q] = (Triplet){odd[q][0], odd[q][1], odd[q][2], TRIPLET_ODD, 1.0};
+    GnmdsSettings set = gnmds_default_settings();
+    set.lambda = 1;
+    double K[N * N];
+    GnmdsInfo cold, warm;
+    char *err = NULL;
+    GnmdsSolver *s = gnmds_init(N, t, T, &set, &err);
+    assert_non_null(s);
+    assert_int_equal(gnmds_solve(s, NULL, K, &cold, &err), 0);
+    assert_int_equal(cold.status, GNMDS_SOLVED);
+    gnmds_finish(s);
+    s = gnmds_init(N, t, T, &set, &err); /* a new solver, as the scheduler makes */
+    assert_int_equal(gnmds_solve(s, K, NULL, &warm, &err), 0);
+    assert_int_equal(warm.status, GNMDS_SOLVED);
+    assert_true(fabs(warm.objective - cold.objective) <= 2e-4 * cold.objective);
+    gnmds_finish(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -369,6 +403,7 @@ int main(void)
         cmocka_unit_test(sdpa_file_has_the_program),
         cmocka_unit_test(csdp_agrees_on_small_instances),
         cmocka_unit_test(dual_repair_certifies_the_same_optima),
+        cmocka_unit_test(warm_start_at_the_optimum_certifies),
     };
     return cmocka_run_group_tests_name("gnmds", tests, NULL, NULL);
 }

@@ -37,6 +37,8 @@
 #include <string.h>
 #include <time.h>
 
+#include <lapacke.h>
+
 #include "lapack.h"
 
 /* Rounds of dual repair per certificate check (measured on the synthetic
@@ -97,6 +99,17 @@ struct GnmdsSolver {
     double *y, *u, *Z, *U;
     /* dual repair for the certificate: a copy of α, per-row curvatures */
     double *rep_al, *rep_c;
+    /* active-set polish of α (polish_dual): candidate, free-row list, pair
+     * endpoints, stimulus coordinates in K's range, and the reduced system */
+    double *pol_al, *pol_W, *pol_ua, *pol_M, *pol_G, *pol_z, *pol_dl;
+    int *pol_idx, *pair_a, *pair_b;
+    size_t pol_cap; /* rows allocated in pol_M / pol_dl */
+    /* the previous λ's final state, unscaled (y, ρu, Z, ρU), for the λ-path
+     * extrapolation; prev_lambda is NAN when there is none */
+    double *prev_w;
+    double prev_lambda;
+    double pol_eps, pol_tau;
+    int pol_passes;
 };
 
 static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
@@ -424,6 +437,12 @@ static int eig_top(GnmdsSolver *s, double vl, int *m)
     return 0;
 }
 
+static double rel_gap(double p, double d)
+{
+    double g = (p - d) / fmax(1.0, fabs(p));
+    return g > 0 ? g : 0;
+}
+
 /* Dual repair.  Uniform scaling α·λ/μ makes α feasible but loses Σα(μ-λ)/μ,
  * and ADMM drives μ → λ slowly.  Instead, for each eigenvector v of L(α)
  * with eigenvalue μ_q > λ, remove α from the rows that push along v hardest
@@ -466,6 +485,155 @@ static void dual_repair(GnmdsSolver *s, const double *al, const double *evals,
     }
 }
 
+/* Active-set polish of the dual.  At the optimum, S = λI - L(α) ⪰ 0 with
+ * S·K = 0, so L(α) = λ on the range of K and ≤ λ elsewhere; ADMM reaches this
+ * slowly, which is its long tail.  The rows whose margin is within ε of 1
+ * (the active hinges) are the only ones an optimal α moves between the
+ * bounds, so: with W an orthonormal basis of K's range (the eigenvectors
+ * above τ·top), solve Wᵀ L(α + Δ) W = λ I for the least change Δ on the
+ * active rows (a p = d(d+1)/2-row system), clip to the box, then extend W by
+ * the eigenvectors of L where it still exceeds λ and solve again.  Like
+ * dual_repair this only proposes α′: the caller verifies it by dsyevr, so the
+ * bound stays exact.  Writes s->pol_al; returns 0, 1 when there is nothing to
+ * polish, -1 on failure.  Uses s->evals, s->evecs and s->L as scratch. */
+#define POL_DMAX 12
+#define POL_PMAX (POL_DMAX * (POL_DMAX + 1) / 2)
+#define POL_PASSES 2
+
+/* One least-change solve of Wᵀ L(pol_al) W = λ I over the nf listed rows,
+ * W = s->pol_W (n x d, column-major, orthonormal). Returns 0 or 1 (singular). */
+static int polish_solve(GnmdsSolver *s, int d, size_t nf, double lam)
+{
+    int n = s->n, p = d * (d + 1) / 2;
+    size_t nr = s->nrow;
+    const double r2 = sqrt(2.0);
+    for (int q = 0; q < d; q++)
+        for (int a = 0; a < n; a++)
+            s->pol_ua[(size_t)a * d + q] = s->pol_W[(size_t)q * n + a];
+    /* rows of M: vec(Wᵀ A_r W) = vec(g gᵀ - h hᵀ), off-diagonals weighted √2 */
+    for (size_t f = 0; f < nf; f++) {
+        const Row *rw = &s->row[s->pol_idx[f]];
+        const double *fa = s->pol_ua + (size_t)s->pair_a[rw->far] * d;
+        const double *fb = s->pol_ua + (size_t)s->pair_b[rw->far] * d;
+        const double *na = s->pol_ua + (size_t)s->pair_a[rw->near] * d;
+        const double *nb = s->pol_ua + (size_t)s->pair_b[rw->near] * d;
+        double g[POL_DMAX], h[POL_DMAX];
+        for (int q = 0; q < d; q++) {
+            g[q] = fa[q] - fb[q];
+            h[q] = na[q] - nb[q];
+        }
+        double *Mrow = s->pol_M + f * (size_t)p;
+        int e = 0;
+        for (int i = 0; i < d; i++)
+            for (int j = i; j < d; j++)
+                Mrow[e++] = (g[i] * g[j] - h[i] * h[j]) * (i == j ? 1 : r2);
+    }
+    /* residual R = λI - Wᵀ L(α) W, from the pair weights of L(α) */
+    memset(s->pw, 0, (size_t)s->npair * sizeof(double));
+    for (size_t r = 0; r < nr; r++) {
+        s->pw[s->row[r].far] += s->pol_al[r];
+        s->pw[s->row[r].near] -= s->pol_al[r];
+    }
+    double *z = s->pol_z;
+    memset(z, 0, (size_t)p * sizeof(double));
+    for (int q = 0; q < s->npair; q++) {
+        double wq = s->pw[q];
+        if (wq == 0)
+            continue;
+        const double *ua = s->pol_ua + (size_t)s->pair_a[q] * d;
+        const double *ub = s->pol_ua + (size_t)s->pair_b[q] * d;
+        double g[POL_DMAX];
+        for (int i = 0; i < d; i++)
+            g[i] = ua[i] - ub[i];
+        int e = 0;
+        for (int i = 0; i < d; i++)
+            for (int j = i; j < d; j++)
+                z[e++] -= wq * g[i] * g[j];
+    }
+    for (int i = 0, e = 0; i < d; i++)
+        for (int j = i; j < d; j++, e++)
+            z[e] = (z[e] + (i == j ? lam : 0)) * (i == j ? 1 : r2);
+    /* least change: Δ = Mᵀ (M Mᵀ)⁻¹ R */
+    double *G = s->pol_G;
+    cblas_dsyrk(CblasRowMajor, CblasUpper, CblasTrans, p, (int)nf, 1.0, s->pol_M, p, 0.0, G, p);
+    double tr = 0;
+    for (int i = 0; i < p; i++)
+        tr += G[(size_t)i * p + i];
+    for (int i = 0; i < p; i++)
+        G[(size_t)i * p + i] += 1e-12 * tr / p + 1e-300;
+    if (LAPACKE_dposv(LAPACK_ROW_MAJOR, 'U', p, 1, G, p, z, 1) != 0)
+        return 1;
+    cblas_dgemv(CblasRowMajor, CblasNoTrans, (int)nf, p, 1.0, s->pol_M, p, z, 1, 0.0,
+                s->pol_dl, 1);
+    for (size_t f = 0; f < nf; f++)
+        s->pol_al[s->pol_idx[f]] += s->pol_dl[f];
+    project_box(s, s->pol_al);
+    return 0;
+}
+
+static int polish_dual(GnmdsSolver *s, const double *K, const double *al, double lam)
+{
+    int n = s->n;
+    size_t nr = s->nrow;
+    const double eps = s->pol_eps, tau = s->pol_tau;
+    if (eig_sym(s->eig, K, s->evals, s->evecs) != 0)
+        return -1;
+    double top = s->evals[n - 1];
+    if (!(top > 0))
+        return 1;
+    int d = 0;
+    while (d < POL_DMAX && d < n && s->evals[n - 1 - d] > tau * top) {
+        memcpy(s->pol_W + (size_t)d * n, s->evecs + (size_t)(n - 1 - d) * n,
+               (size_t)n * sizeof(double));
+        d++;
+    }
+    /* the active rows: margin within ε of 1 */
+    size_t nf = 0;
+    for (size_t r = 0; r < nr; r++)
+        if (fabs(s->marg[r] - 1) <= eps)
+            s->pol_idx[nf++] = (int)r;
+    if (d == 0 || nf < (size_t)POL_PMAX)
+        return 1;
+    if (nf > s->pol_cap) {
+        double *M = realloc(s->pol_M, nf * (size_t)POL_PMAX * sizeof(double));
+        if (!M)
+            return -1;
+        s->pol_M = M;
+        double *dl = realloc(s->pol_dl, nf * sizeof(double));
+        if (!dl)
+            return -1;
+        s->pol_dl = dl;
+        s->pol_cap = nf;
+    }
+    memcpy(s->pol_al, al, nr * sizeof(double));
+    for (int pass = 0; pass < s->pol_passes; pass++) {
+        if (polish_solve(s, d, nf, lam) != 0)
+            return pass > 0 ? 0 : 1;
+        if (pass + 1 == s->pol_passes || d == POL_DMAX)
+            break;
+        /* extend W by the directions where L(α′) still exceeds λ */
+        int na;
+        apply_At(s, s->pol_al, s->L);
+        if (eig_top(s, lam, &na) != 0)
+            return -1;
+        for (int q = na - 1; q >= 0 && d < POL_DMAX; q--) {
+            double *v = s->pol_W + (size_t)d * n;
+            memcpy(v, s->evecs + (size_t)q * n, (size_t)n * sizeof(double));
+            for (int c = 0; c < d; c++) {
+                const double *wc = s->pol_W + (size_t)c * n;
+                double dot = cblas_ddot(n, v, 1, wc, 1);
+                cblas_daxpy(n, -dot, wc, 1, v, 1);
+            }
+            double nv = cblas_dnrm2(n, v, 1);
+            if (nv < 1e-6)
+                continue;
+            cblas_dscal(n, 1 / nv, v, 1);
+            d++;
+        }
+    }
+    return 0;
+}
+
 /* Scores (K, α): primal value P(K), and a lower bound from α.  For λ > 0 the
  * bound Σα'·min(1, λ/μ(α')) is a certificate for any α' in the box; it is
  * taken at α and at its repair (dual_repair).  For λ = 0 it is Σα - Tr K·μ⁺,
@@ -489,8 +657,31 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double *p, d
         *d = mu <= lam ? sa : sa * lam / mu;
     else
         *d = mu <= 0 ? sa : sa - trace(K, n) * mu;
+    const double *src = al;
+    if (lam > 0 && s->set.dual_repair && s->pol_eps > 0 && rel_gap(*p, *d) > s->set.tol) {
+        int pr = polish_dual(s, K, al, lam);
+        if (pr < 0)
+            return -1;
+        if (pr == 0) {
+            double sp = 0;
+            for (size_t r = 0; r < s->nrow; r++)
+                sp += s->pol_al[r];
+            int np;
+            apply_At(s, s->pol_al, s->L);
+            if (eig_top(s, lam, &np) != 0)
+                return -1;
+            double mp = np > 0 ? s->evals[np - 1] : lam;
+            double dp = mp <= lam ? sp : sp * lam / mp;
+            /* the repair continues from α′ even when its own bound is lower:
+             * α′ sits much closer to μ = λ, so repair closes more of the gap */
+            if (dp > *d)
+                *d = dp;
+            src = s->pol_al;
+            mu = mp;
+            na = np;
+        }
+    }
     if (lam > 0 && mu > lam && s->set.dual_repair) {
-        const double *src = al;
         /* a few rounds while each still closes a tenth of the gap left */
         for (int round = 0; round < REP_ROUNDS && mu > lam; round++) {
             double before = *d;
@@ -511,12 +702,6 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double *p, d
         }
     }
     return 0;
-}
-
-static double rel_gap(double p, double d)
-{
-    double g = (p - d) / fmax(1.0, fabs(p));
-    return g > 0 ? g : 0;
 }
 
 /* ‖A‖ by power iteration on A*A over centred symmetric matrices. */
@@ -551,7 +736,8 @@ void gnmds_finish(GnmdsSolver *s)
         return;
     double *bufs[] = {s->x, s->Kbest, s->L, s->rhs, s->tmp, s->evals, s->evecs, s->means,
                       s->cg_r, s->cg_p, s->cg_Ap, s->ax, s->al, s->marg, s->w, s->f,
-                      s->rep_al, s->rep_c};
+                      s->rep_al, s->rep_c, s->prev_w, s->pol_al, s->pol_W, s->pol_ua, s->pol_M, s->pol_G,
+                      s->pol_z, s->pol_dl};
     for (size_t q = 0; q < sizeof bufs / sizeof bufs[0]; q++)
         free(bufs[q]);
     free(s->rec);
@@ -561,6 +747,9 @@ void gnmds_finish(GnmdsSolver *s)
     free(s->g_ptr);
     free(s->g_col);
     free(s->g_val);
+    free(s->pol_idx);
+    free(s->pair_a);
+    free(s->pair_b);
     eig_work_free(s->eig);
     free(s);
 }
@@ -671,8 +860,28 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     ok &= (s->rep_c = calloc(rr, sizeof(double))) != NULL;
     ok &= (s->pv = calloc((size_t)s->npair, sizeof(double))) != NULL;
     ok &= (s->pw = calloc((size_t)s->npair, sizeof(double))) != NULL;
+    ok &= (s->pol_al = calloc(rr, sizeof(double))) != NULL;
+    ok &= (s->prev_w = calloc(s->dim, sizeof(double))) != NULL;
+    s->prev_lambda = NAN;
+    ok &= (s->pol_idx = calloc(rr, sizeof(int))) != NULL;
+    ok &= (s->pol_ua = calloc((size_t)n * POL_DMAX, sizeof(double))) != NULL;
+    ok &= (s->pol_W = calloc((size_t)n * POL_DMAX, sizeof(double))) != NULL;
+    ok &= (s->pol_G = calloc((size_t)POL_PMAX * POL_PMAX, sizeof(double))) != NULL;
+    ok &= (s->pol_z = calloc(POL_PMAX, sizeof(double))) != NULL;
+    ok &= (s->pair_a = calloc((size_t)s->npair + 1, sizeof(int))) != NULL;
+    ok &= (s->pair_b = calloc((size_t)s->npair + 1, sizeof(int))) != NULL;
     if (!ok || build_gram(s) != 0)
         goto nomem;
+    for (int b = 1; b < n; b++)
+        for (int a = 0; a < b; a++) {
+            s->pair_a[pair_index(a, b)] = a;
+            s->pair_b[pair_index(a, b)] = b;
+        }
+    /* measured on (a) and its λ path: τ = 1e-2 admits a dozen first-order
+     * directions (the range is 4-D), ε in 3e-3..3e-2 made no difference */
+    s->pol_eps = 1e-2;
+    s->pol_tau = 0.3;
+    s->pol_passes = POL_PASSES;
     s->opnorm = nr ? estimate_opnorm(s) : 0;
     /* β balances the two blocks of the split; ‖A‖²/100 keeps CG well conditioned */
     s->beta = fmax(1e-3, s->opnorm * s->opnorm / 100);
@@ -696,6 +905,7 @@ int gnmds_update_settings(GnmdsSolver *s, const GnmdsSettings *settings, char **
 void gnmds_reset(GnmdsSolver *s)
 {
     s->have_solution = 0;
+    s->prev_lambda = NAN;
 }
 
 int gnmds_n(const GnmdsSolver *s) { return s->n; }
@@ -850,6 +1060,28 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
         memset(s->u, 0, nrb * sizeof(double));
     }
     /* else: the previous iterate */
+    if (warm_K || !s->have_solution)
+        s->prev_lambda = NAN;
+    int extrap = 0;
+    if (!warm_K && s->have_solution && lam != s->last_lambda && 1) {
+        /* λ path: predict the state at λ linearly from the last two solutions,
+         * in unscaled duals (ρ changes with λ); the prediction is only a start */
+        double l1 = s->last_lambda, l0 = s->prev_lambda;
+        double ratio = isfinite(l0) && l0 != l1 ? (lam - l1) / (l1 - l0) : -1;
+        double *c = s->f; /* scratch: the current state, unscaled */
+        memcpy(c, s->w, s->dim * sizeof(double));
+        cblas_dscal((int)nrb, s->rho, c + nrb, 1);
+        cblas_dscal((int)nn, s->rho, c + 2 * nrb + nn, 1);
+        if (ratio > 0 && ratio <= 2 && lam >= 0.85 * l1 && lam <= l1 / 0.85) {
+            for (size_t q = 0; q < s->dim; q++)
+                s->w[q] = c[q] + ratio * (c[q] - s->prev_w[q]);
+            cblas_dscal((int)nrb, 1 / s->rho, s->u, 1);
+            cblas_dscal((int)nn, 1 / s->rho, s->U, 1);
+            extrap = 1;
+        }
+        memcpy(s->prev_w, c, s->dim * sizeof(double));
+        s->prev_lambda = l1;
+    }
     double rho_new = rho_for(lam);
     if (rho_new != s->rho) {
         /* keep the unscaled duals α = -ρu and S = -ρβU when ρ changes */
@@ -857,7 +1089,7 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
         cblas_dscal((int)nn, s->rho / rho_new, s->U, 1);
         s->rho = rho_new;
     }
-    if (s->have_solution && lam != s->last_lambda) {
+    if (s->have_solution && lam != s->last_lambda && !extrap) {
         /* At a fixed point λJ - L(α) + ρβU = 0, so a new λ moves U by -(Δλ/ρβ)J:
          * without this shift a λ path gains little from warm starts. */
         double sh = (lam - s->last_lambda) / (s->rho * s->beta);

@@ -19,6 +19,17 @@
  * honest certificate.  One step is admm_step: it maps the state block
  * w = (y, u, Z, U) to f = F(w), and the two blocks are swapped.
  *
+ * Each check first polishes α on the active set (polish_dual: the least
+ * change on the rows at margin ≈ 1 that makes L(α) = λ on K's range and on
+ * the directions where it exceeds λ), then repairs and re-verifies it; on a
+ * λ path the start is extrapolated linearly from the last two solutions.
+ * Measured on (a) and its λ paths: 464 -> 384 iterations on (a); a 101-λ
+ * path on 4/5 of (a) 27,920 -> 22,720 iterations.  The polish with the
+ * inactive records fixed at their complementary α (0 or w) was much worse
+ * (μ(α′)/λ ≈ 1.2): K's margins are not yet accurate enough to fix them.
+ * Extrapolation over relative λ steps above 15% (λ ≤ 5 on the unit grid)
+ * tripled the iterations there, so it is skipped for those.
+ *
  * Tried and dropped (measured on the synthetic instance and its λ path):
  * Anderson acceleration of F (type II, memory 8, safeguarded): 10-15% fewer
  * iterations but more CPU, the history vectors being 2 nrow + 2 n² long;
@@ -91,12 +102,19 @@ struct GnmdsSolver {
     /* ADMM iterates (n*n: x, Z, U; nrow: y, u) and scratch */
     double *x, *Kbest, *L, *rhs, *tmp, *evals, *evecs, *means;
     double *cg_r, *cg_p, *cg_Ap;
+    /* (A*A + βI) x, kept up to date by CG's own updates so that a warm CG
+     * start costs no product; cg_hx_ok = 0 forces an exact recomputation */
+    double *cg_hx;
+    int cg_hx_ok;
     double *ax, *al, *marg;
     /* ADMM state w = (y, u, Z, U) in one block (dim = 2 nrow + 2 n²), and its
      * image f = F(w) under one ADMM step; y, u, Z, U point into w */
     size_t dim;
     double *w, *f;
     double *y, *u, *Z, *U;
+    /* pair weights of A*(y - u) for w and for f (the x-step's right-hand
+     * side, accumulated in the fused row pass of the step before) */
+    double *pq_w, *pq_f;
     /* dual repair for the certificate: a copy of α, per-row curvatures */
     double *rep_al, *rep_c;
     /* active-set polish of α (polish_dual): candidate, free-row list, pair
@@ -198,6 +216,9 @@ static void swap_state(GnmdsSolver *s)
     double *t = s->w;
     s->w = s->f;
     s->f = t;
+    t = s->pq_w;
+    s->pq_w = s->pq_f;
+    s->pq_f = t;
     set_views(s);
 }
 
@@ -388,34 +409,37 @@ static double hinge(const GnmdsSolver *s, const double *marg)
     return h;
 }
 
+/* Projection of one record's α onto {α ≥ 0, Σ α ≤ w}. */
+static inline void box_rec(double *a, int nrows, double w)
+{
+    if (nrows == 1) {
+        a[0] = a[0] < 0 ? 0 : (a[0] > w ? w : a[0]);
+        return;
+    }
+    double b1 = a[0] > 0 ? a[0] : 0, b2 = a[1] > 0 ? a[1] : 0;
+    if (b1 + b2 <= w) {
+        a[0] = b1;
+        a[1] = b2;
+        return;
+    }
+    double sh = 0.5 * (a[0] + a[1] - w);
+    double c1 = a[0] - sh, c2 = a[1] - sh;
+    if (c1 < 0) {
+        c1 = 0;
+        c2 = w;
+    } else if (c2 < 0) {
+        c1 = w;
+        c2 = 0;
+    }
+    a[0] = c1;
+    a[1] = c2;
+}
+
 /* Per-record projection onto {α ≥ 0, Σ α ≤ w}. */
 static void project_box(const GnmdsSolver *s, double *al)
 {
-    for (size_t t = 0; t < s->nrec; t++) {
-        const Rec *r = &s->rec[t];
-        double *a = al + r->row, w = r->w;
-        if (r->nrows == 1) {
-            a[0] = a[0] < 0 ? 0 : (a[0] > w ? w : a[0]);
-            continue;
-        }
-        double b1 = a[0] > 0 ? a[0] : 0, b2 = a[1] > 0 ? a[1] : 0;
-        if (b1 + b2 <= w) {
-            a[0] = b1;
-            a[1] = b2;
-            continue;
-        }
-        double sh = 0.5 * (a[0] + a[1] - w);
-        double c1 = a[0] - sh, c2 = a[1] - sh;
-        if (c1 < 0) {
-            c1 = 0;
-            c2 = w;
-        } else if (c2 < 0) {
-            c1 = w;
-            c2 = 0;
-        }
-        a[0] = c1;
-        a[1] = c2;
-    }
+    for (size_t t = 0; t < s->nrec; t++)
+        box_rec(al + s->rec[t].row, s->rec[t].nrows, s->rec[t].w);
 }
 
 /* Eigenpairs of s->L with eigenvalue > vl, ascending, as the first *m
@@ -636,9 +660,11 @@ static int polish_dual(GnmdsSolver *s, const double *K, const double *al, double
 
 /* Scores (K, α): primal value P(K), and a lower bound from α.  For λ > 0 the
  * bound Σα'·min(1, λ/μ(α')) is a certificate for any α' in the box; it is
- * taken at α and at its repair (dual_repair).  For λ = 0 it is Σα - Tr K·μ⁺,
+ * taken at α, at its polish (polish_dual) and at its repair (dual_repair);
+ * pref is the best primal value known, to skip repairs that cannot certify.  For λ = 0 it is Σα - Tr K·μ⁺,
  * the Lagrangian bound over {Tr K' ≤ Tr K} (a KKT residual, see gnmds.h). */
-static int score(GnmdsSolver *s, const double *K, const double *al, double *p, double *d)
+static int score(GnmdsSolver *s, const double *K, const double *al, double pref, double *p,
+                 double *d)
 {
     int n = s->n;
     apply_A(s, K, s->marg);
@@ -658,6 +684,7 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double *p, d
     else
         *d = mu <= 0 ? sa : sa - trace(K, n) * mu;
     const double *src = al;
+    double ssrc = sa;
     if (lam > 0 && s->set.dual_repair && s->pol_eps > 0 && rel_gap(*p, *d) > s->set.tol) {
         int pr = polish_dual(s, K, al, lam);
         if (pr < 0)
@@ -677,13 +704,19 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double *p, d
             if (dp > *d)
                 *d = dp;
             src = s->pol_al;
+            ssrc = sp;
             mu = mp;
             na = np;
         }
     }
     if (lam > 0 && mu > lam && s->set.dual_repair) {
         /* a few rounds while each still closes a tenth of the gap left */
+        double pr = fmin(*p, pref);
         for (int round = 0; round < REP_ROUNDS && mu > lam; round++) {
+            /* repair only lowers α, so its bound is at most Σα: skip the
+             * rounds when even that could not certify (pref, the best primal) */
+            if (rel_gap(pr, ssrc) > s->set.tol)
+                break;
             double before = *d;
             dual_repair(s, src, s->evals, s->evecs, na, lam);
             src = s->rep_al;
@@ -694,6 +727,7 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double *p, d
             if (eig_top(s, lam, &na) != 0)
                 return -1;
             mu = na > 0 ? s->evals[na - 1] : lam;
+            ssrc = sr;
             double dr = mu <= lam ? sr : sr * lam / mu;
             if (dr > *d)
                 *d = dr;
@@ -735,7 +769,7 @@ void gnmds_finish(GnmdsSolver *s)
     if (!s)
         return;
     double *bufs[] = {s->x, s->Kbest, s->L, s->rhs, s->tmp, s->evals, s->evecs, s->means,
-                      s->cg_r, s->cg_p, s->cg_Ap, s->ax, s->al, s->marg, s->w, s->f,
+                      s->cg_r, s->cg_p, s->cg_Ap, s->cg_hx, s->ax, s->al, s->marg, s->w, s->f,
                       s->rep_al, s->rep_c, s->prev_w, s->pol_al, s->pol_W, s->pol_ua, s->pol_M, s->pol_G,
                       s->pol_z, s->pol_dl};
     for (size_t q = 0; q < sizeof bufs / sizeof bufs[0]; q++)
@@ -744,6 +778,8 @@ void gnmds_finish(GnmdsSolver *s)
     free(s->row);
     free(s->pv);
     free(s->pw);
+    free(s->pq_w);
+    free(s->pq_f);
     free(s->g_ptr);
     free(s->g_col);
     free(s->g_val);
@@ -841,7 +877,7 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     size_t nn = (size_t)n * n, rr = nr ? nr : 1;
     s->eig = eig_work_new(n);
     double **nbufs[] = {&s->x, &s->Kbest, &s->L, &s->rhs, &s->tmp, &s->evecs, &s->cg_r,
-                        &s->cg_p, &s->cg_Ap};
+                        &s->cg_p, &s->cg_Ap, &s->cg_hx};
     double **rbufs[] = {&s->ax, &s->al, &s->marg};
     int ok = s->eig != NULL;
     for (size_t q = 0; q < sizeof nbufs / sizeof nbufs[0]; q++)
@@ -860,6 +896,8 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     ok &= (s->rep_c = calloc(rr, sizeof(double))) != NULL;
     ok &= (s->pv = calloc((size_t)s->npair, sizeof(double))) != NULL;
     ok &= (s->pw = calloc((size_t)s->npair, sizeof(double))) != NULL;
+    ok &= (s->pq_w = calloc((size_t)s->npair, sizeof(double))) != NULL;
+    ok &= (s->pq_f = calloc((size_t)s->npair, sizeof(double))) != NULL;
     ok &= (s->pol_al = calloc(rr, sizeof(double))) != NULL;
     ok &= (s->prev_w = calloc(s->dim, sizeof(double))) != NULL;
     s->prev_lambda = NAN;
@@ -937,9 +975,14 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
     int nn = n * n;
     double beta = s->beta;
     double *r = s->cg_r, *p = s->cg_p, *Ap = s->cg_Ap;
-    apply_AtA(s, x, Ap);
+    double *hx = s->cg_hx;
+    if (!s->cg_hx_ok) {
+        apply_AtA(s, x, hx);
+        cblas_daxpy(nn, beta, x, 1, hx, 1);
+        s->cg_hx_ok = 1;
+    }
     for (int q = 0; q < nn; q++)
-        r[q] = b[q] - Ap[q] - beta * x[q];
+        r[q] = b[q] - hx[q];
     memcpy(p, r, (size_t)nn * sizeof(double));
     double rr = cblas_ddot(nn, r, 1, r, 1);
     int k = 0;
@@ -951,6 +994,7 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
             break;
         double a = rr / pAp;
         cblas_daxpy(nn, a, p, 1, x, 1);
+        cblas_daxpy(nn, a, Ap, 1, hx, 1);
         cblas_daxpy(nn, -a, Ap, 1, r, 1);
         double rn = cblas_ddot(nn, r, 1, r, 1);
         double bt = rn / rr;
@@ -972,29 +1016,43 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, double *dy2, dou
     const double relax = 1.6, rho = s->rho, beta = s->beta;
     double *fy = s->f, *fu = s->f + rr, *fZ = s->f + 2 * rr, *fU = s->f + 2 * rr + nn;
     /* x-step: (A*A + βI) x = A*(y - u) + β(Z - U) - (λ/ρ) J */
-    for (size_t r = 0; r < nr; r++)
-        s->ax[r] = s->y[r] - s->u[r];
-    apply_At(s, s->ax, s->rhs);
+    pair_laplacian(s, s->pq_w, s->rhs);
     for (size_t q = 0; q < nn; q++)
         s->rhs[q] += beta * (s->Z[q] - s->U[q]) + lam / rho / n;
     for (int i = 0; i < n; i++)
         s->rhs[(size_t)i * n + i] -= lam / rho;
     int cg = cg_solve(s, s->rhs, s->x, cg_tol, 100);
-    /* y-step: prox of the hinge (Eq. 7's slack) at the relaxed point; the
-     * dual α = Π_box(ρ(1 - a)) comes out of it */
-    apply_A(s, s->x, s->ax);
-    for (size_t r = 0; r < nr; r++) {
-        double axr = relax * s->ax[r] + (1 - relax) * s->y[r];
-        s->ax[r] = axr + s->u[r]; /* a */
-        s->al[r] = rho * (1 - s->ax[r]);
-    }
-    project_box(s, s->al);
+    /* y-step, one pass over the records: A x, the prox of the hinge (Eq. 7's
+     * slack) at the relaxed point with its dual α = Π_box(ρ(1 - a)), and the
+     * pair weights of the next x-step's A*(y - u) */
+    pair_dist(s, s->x, s->pv);
+    double *pq = s->pq_f;
+    memset(pq, 0, (size_t)s->npair * sizeof(double));
+    const double *pv = s->pv;
     double d2 = 0;
-    for (size_t r = 0; r < nr; r++) {
-        double ynew = s->ax[r] + s->al[r] / rho;
-        d2 += (ynew - s->y[r]) * (ynew - s->y[r]);
-        fy[r] = ynew;
-        fu[r] = -s->al[r] / rho;
+    for (size_t t = 0; t < s->nrec; t++) {
+        const Rec *rc = &s->rec[t];
+        int r0 = rc->row, nrw = rc->nrows;
+        double a[2], pt[2];
+        for (int c = 0; c < nrw; c++) {
+            const Row *rw = &s->row[r0 + c];
+            double axr = relax * (pv[rw->far] - pv[rw->near]) + (1 - relax) * s->y[r0 + c];
+            pt[c] = axr + s->u[r0 + c]; /* a */
+            a[c] = rho * (1 - pt[c]);
+        }
+        box_rec(a, nrw, rc->w);
+        for (int c = 0; c < nrw; c++) {
+            size_t r = (size_t)r0 + c;
+            const Row *rw = &s->row[r];
+            double ynew = pt[c] + a[c] / rho;
+            d2 += (ynew - s->y[r]) * (ynew - s->y[r]);
+            s->al[r] = a[c];
+            fy[r] = ynew;
+            fu[r] = -a[c] / rho;
+            double v = ynew + a[c] / rho; /* y - u of F(w) */
+            pq[rw->far] += v;
+            pq[rw->near] -= v;
+        }
     }
     *dy2 = d2;
     /* Z-step: exact projection onto {K ⪰ 0, K·1 = 0} */
@@ -1100,10 +1158,18 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
     s->last_lambda = lam;
 
     double pbest, dbest, p, d;
+    s->cg_hx_ok = 0;
+    /* pair weights of A*(y - u) for the first x-step (then kept by the steps) */
+    memset(s->pq_w, 0, (size_t)s->npair * sizeof(double));
+    for (size_t r = 0; r < nr; r++) {
+        double v = s->y[r] - s->u[r];
+        s->pq_w[s->row[r].far] += v;
+        s->pq_w[s->row[r].near] -= v;
+    }
     for (size_t r = 0; r < nr; r++)
         s->al[r] = -s->rho * s->u[r];
     project_box(s, s->al);
-    if (score(s, s->Z, s->al, &p, &d) != 0)
+    if (score(s, s->Z, s->al, INFINITY, &p, &d) != 0)
         goto numerr;
     memcpy(s->Kbest, s->Z, nn * sizeof(double));
     pbest = p;
@@ -1124,9 +1190,10 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
         it++;
         int check = it % s->set.check_every == 0 || it >= s->set.max_iterations;
         if (check) {
+            s->cg_hx_ok = 0; /* bound the drift of the updated (A*A + βI) x */
             /* Certificate at (F's Z, α): Z is an exact projection, α is in the box. */
             const double *fZ = s->f + 2 * (nr ? nr : 1);
-            if (score(s, fZ, s->al, &p, &d) != 0)
+            if (score(s, fZ, s->al, pbest, &p, &d) != 0)
                 goto numerr;
             if (!isfinite(p) || !isfinite(d))
                 goto numerr;

@@ -29,6 +29,9 @@
  * (μ(α′)/λ ≈ 1.2): K's margins are not yet accurate enough to fix them.
  * Extrapolation over relative λ steps above 15% (λ ≤ 5 on the unit grid)
  * tripled the iterations there, so it is skipped for those.
+ * One ADMM step makes a single pass over the records (A x, prox, box, and
+ * the pair weights of the next A*(y - u)), and CG carries (A*A + βI)x along
+ * so its warm start needs no product.
  *
  * Tried and dropped (measured on the synthetic instance and its λ path):
  * Anderson acceleration of F (type II, memory 8, safeguarded): 10-15% fewer

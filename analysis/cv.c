@@ -1,11 +1,9 @@
 /* cv.c: λ cross-validation (§5.2, Fig. 3) with warm-started λ paths. */
-#define _GNU_SOURCE 1
 #include "cv.h"
 
 #include <jansson.h>
 #include <math.h>
 #include <pthread.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -13,26 +11,7 @@
 
 #include "embedding.h"
 #include "plot.h"
-
-static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *fmt_err(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    char *s = NULL;
-    if (vasprintf(&s, fmt, ap) < 0)
-        s = NULL;
-    va_end(ap);
-    return s;
-}
-
-static void set_err(char **errmsg, char *msg)
-{
-    if (errmsg)
-        *errmsg = msg;
-    else
-        free(msg);
-}
+#include "xstr.h"
 
 CvSettings cv_default_settings(void)
 {
@@ -114,7 +93,7 @@ static int run_split(Job *j, int rep, char **errmsg)
     double *K = malloc((size_t)n * n * sizeof(double));
     GnmdsSolver *g = NULL;
     if (!is_val || !perm || !tr || !va || !K) {
-        set_err(errmsg, fmt_err("cv: out of memory"));
+        put_err(errmsg, "cv: out of memory");
         goto cleanup;
     }
     uint64_t st = j->s->seed * 0x100000001b3ULL + (uint64_t)rep + 1;
@@ -218,8 +197,8 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     clock_gettime(CLOCK_MONOTONIC, &t0);
     int nl = s->lambdas ? s->nlambda : 101;
     if (nl < 1 || s->repeats < 1 || !(s->holdout > 0 && s->holdout < 1) || s->threads < 1) {
-        set_err(errmsg, fmt_err("cv: need >= 1 lambda, >= 1 repeat, holdout in (0, 1), "
-                                "threads >= 1"));
+        put_err(errmsg, "cv: need >= 1 lambda, >= 1 repeat, holdout in (0, 1), "
+                                "threads >= 1");
         return -1;
     }
     Keyed *k = malloc((count ? count : 1) * sizeof(Keyed));
@@ -230,13 +209,13 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     pthread_mutex_init(&j.mu, NULL);
     pthread_t *th = NULL;
     if (!k || !group || !grid) {
-        set_err(errmsg, fmt_err("cv: out of memory"));
+        put_err(errmsg, "cv: out of memory");
         goto cleanup;
     }
     for (int l = 0; l < nl; l++) {
         grid[l] = s->lambdas ? s->lambdas[l] : (double)l;
         if (!(grid[l] >= 0) || !isfinite(grid[l])) {
-            set_err(errmsg, fmt_err("cv: lambda %g is not finite and >= 0", grid[l]));
+            put_err(errmsg, "cv: lambda %g is not finite and >= 0", grid[l]);
             goto cleanup;
         }
     }
@@ -245,7 +224,7 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     for (size_t q = 0; q < count; q++) {
         const Triplet *x = &t[q];
         if (x->i < 0 || x->j < 0 || x->k < 0 || x->i >= n || x->j >= n || x->k >= n) {
-            set_err(errmsg, fmt_err("cv: response %zu has an index outside [0, %d)", q, n));
+            put_err(errmsg, "cv: response %zu has an index outside [0, %d)", q, n);
             goto cleanup;
         }
         int a = x->i, b = x->j, c = x->k, sw;
@@ -269,7 +248,7 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
         G++;
     if ((size_t)floor(s->holdout * (double)G + 0.5) < 2 ||
         G - (size_t)floor(s->holdout * (double)G + 0.5) < 2) {
-        set_err(errmsg, fmt_err("cv: %zu distinct triplets are too few to split", G));
+        put_err(errmsg, "cv: %zu distinct triplets are too few to split", G);
         goto cleanup;
     }
     j.n = n;
@@ -288,7 +267,7 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     int nth = s->threads < s->repeats ? s->threads : s->repeats;
     th = calloc((size_t)nth, sizeof(pthread_t));
     if (!j.train || !j.val || !j.rank || !th) {
-        set_err(errmsg, fmt_err("cv: out of memory"));
+        put_err(errmsg, "cv: out of memory");
         goto cleanup;
     }
     int started = 0;
@@ -301,7 +280,12 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     for (int q = 1; q <= started; q++)
         pthread_join(th[q], NULL);
     if (j.failed) {
-        set_err(errmsg, j.err ? j.err : fmt_err("cv: a split failed"));
+        if (j.err && errmsg)
+            *errmsg = j.err; /* the failed split's own message, handed over */
+        else
+            put_err(errmsg, "cv: a split failed");
+        if (!errmsg)
+            free(j.err);
         j.err = NULL;
         goto cleanup;
     }
@@ -316,7 +300,7 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     out->rank_mean = malloc((size_t)nl * sizeof(double));
     if (!out->lambda || !out->train_mean || !out->train_sd || !out->val_mean || !out->val_sd ||
         !out->rank_mean) {
-        set_err(errmsg, fmt_err("cv: out of memory"));
+        put_err(errmsg, "cv: out of memory");
         goto cleanup;
     }
     int R = s->repeats;
@@ -395,7 +379,7 @@ int cv_write_json(const CvResult *r, const char *path, char **errmsg)
     int rc = json_dump_file(o, path, JSON_INDENT(1) | JSON_REAL_PRECISION(8));
     json_decref(o);
     if (rc != 0) {
-        set_err(errmsg, fmt_err("%s: cannot write JSON", path));
+        put_err(errmsg, "%s: cannot write JSON", path);
         return -1;
     }
     return 0;

@@ -40,12 +40,10 @@
  * inverse iteration replace MRRR); a Cholesky-factored x-step in place of
  * CG at n = 39: exact but slower, the 780 x 780 factor being memory-bound.
  */
-#define _GNU_SOURCE 1
 #include "gnmds.h"
 
 #include <cblas.h>
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -54,6 +52,7 @@
 #include <lapacke.h>
 
 #include "lapack.h"
+#include "xstr.h"
 
 /* Rounds of dual repair per certificate check (measured on the synthetic
  * λ path: 1 round saves 14% of the iterations, 3 rounds 25%, 8 rounds 29%,
@@ -133,26 +132,6 @@ struct GnmdsSolver {
     int pol_passes;
 };
 
-static char *fmt_err(const char *fmt, ...) __attribute__((format(printf, 1, 2)));
-static char *fmt_err(const char *fmt, ...)
-{
-    va_list ap;
-    va_start(ap, fmt);
-    char *s = NULL;
-    if (vasprintf(&s, fmt, ap) < 0)
-        s = NULL;
-    va_end(ap);
-    return s;
-}
-
-static void set_err(char **errmsg, char *msg)
-{
-    if (errmsg)
-        *errmsg = msg;
-    else
-        free(msg);
-}
-
 static double now_seconds(void)
 {
     struct timespec ts;
@@ -188,16 +167,16 @@ const char *gnmds_status_name(GnmdsStatus status)
 static int check_settings(const GnmdsSettings *s, char **errmsg)
 {
     if (!(s->lambda >= 0) || !isfinite(s->lambda)) {
-        set_err(errmsg, fmt_err("gnmds: lambda must be finite and >= 0 (got %g)", s->lambda));
+        put_err(errmsg, "gnmds: lambda must be finite and >= 0 (got %g)", s->lambda);
         return -1;
     }
     if (!(s->tol > 0) || s->tol >= 1) {
-        set_err(errmsg, fmt_err("gnmds: tol must be in (0, 1) (got %g)", s->tol));
+        put_err(errmsg, "gnmds: tol must be in (0, 1) (got %g)", s->tol);
         return -1;
     }
     if (s->max_iterations < 1 || s->check_every < 1 || s->max_seconds < 0 || s->threads < 0) {
-        set_err(errmsg, fmt_err("gnmds: max_iterations and check_every must be >= 1, "
-                                "max_seconds and threads >= 0"));
+        put_err(errmsg, "gnmds: max_iterations and check_every must be >= 1, "
+                                "max_seconds and threads >= 0");
         return -1;
     }
     return 0;
@@ -801,31 +780,31 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     if (check_settings(&set, errmsg) != 0)
         return NULL;
     if (n < 2) {
-        set_err(errmsg, fmt_err("gnmds: need at least 2 stimuli (got n = %d)", n));
+        put_err(errmsg, "gnmds: need at least 2 stimuli (got n = %d)", n);
         return NULL;
     }
     if (count > 0 && !t) {
-        set_err(errmsg, fmt_err("gnmds: %zu responses but no array", count));
+        put_err(errmsg, "gnmds: %zu responses but no array", count);
         return NULL;
     }
     for (size_t q = 0; q < count; q++) {
         const Triplet *x = &t[q];
         if (x->i < 0 || x->j < 0 || x->k < 0 || x->i >= n || x->j >= n || x->k >= n) {
-            set_err(errmsg, fmt_err("gnmds: response %zu has index out of range [0, %d): "
-                                    "(%d, %d, %d)", q, n, x->i, x->j, x->k));
+            put_err(errmsg, "gnmds: response %zu has index out of range [0, %d): "
+                                    "(%d, %d, %d)", q, n, x->i, x->j, x->k);
             return NULL;
         }
         if (x->i == x->j || x->i == x->k || x->j == x->k) {
-            set_err(errmsg, fmt_err("gnmds: response %zu repeats a stimulus: (%d, %d, %d)", q,
-                                    x->i, x->j, x->k));
+            put_err(errmsg, "gnmds: response %zu repeats a stimulus: (%d, %d, %d)", q,
+                                    x->i, x->j, x->k);
             return NULL;
         }
         if (x->kind != TRIPLET_ODD && x->kind != TRIPLET_CLASSIC) {
-            set_err(errmsg, fmt_err("gnmds: response %zu has unknown kind %d", q, (int)x->kind));
+            put_err(errmsg, "gnmds: response %zu has unknown kind %d", q, (int)x->kind);
             return NULL;
         }
         if (!(x->w >= 0) || !isfinite(x->w)) {
-            set_err(errmsg, fmt_err("gnmds: response %zu has bad weight %g", q, x->w));
+            put_err(errmsg, "gnmds: response %zu has bad weight %g", q, x->w);
             return NULL;
         }
     }
@@ -931,7 +910,7 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     return s;
 nomem:
     gnmds_finish(s);
-    set_err(errmsg, fmt_err("gnmds: out of memory (n = %d, %zu responses)", n, count));
+    put_err(errmsg, "gnmds: out of memory (n = %d, %zu responses)", n, count);
     return NULL;
 }
 
@@ -1101,7 +1080,7 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
     if (warm_K) {
         for (size_t q = 0; q < nn; q++)
             if (!isfinite(warm_K[q])) {
-                set_err(errmsg, fmt_err("gnmds: warm start has a non-finite entry"));
+                put_err(errmsg, "gnmds: warm start has a non-finite entry");
                 return -1;
             }
         memcpy(s->Z, warm_K, nn * sizeof(double));
@@ -1285,7 +1264,7 @@ numerr:
     out.status = GNMDS_NUMERICAL_ERROR;
     out.seconds = now_seconds() - t0;
     s->have_solution = 0;
-    set_err(errmsg, fmt_err("gnmds: numerical failure (eigensolver or non-finite iterate)"));
+    put_err(errmsg, "gnmds: numerical failure (eigensolver or non-finite iterate)");
 cleanup:
     if (info)
         *info = out;

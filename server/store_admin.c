@@ -5,6 +5,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "csv.h"
 #include "protocol.h"
 #include "store_internal.h"
 
@@ -152,69 +153,21 @@ int store_participants_json(Store *s, json_t **out, char **errmsg)
     return *out ? 0 : -1;
 }
 
-/* A growable byte buffer. */
-typedef struct {
-    char *p;
-    size_t len, cap;
-    int oom;
-} Buf;
-
-static void buf_add(Buf *b, const char *s, size_t n)
+/* A column that may be NULL (written empty), via csv.h. */
+static void col_int(Buf *b, sqlite3_stmt *q, int i)
 {
-    if (b->oom)
-        return;
-    if (b->len + n + 1 > b->cap) {
-        size_t cap = b->cap ? b->cap : 65536;
-        while (cap < b->len + n + 1)
-            cap *= 2;
-        char *np = realloc(b->p, cap);
-        if (!np) {
-            b->oom = 1;
-            return;
-        }
-        b->p = np;
-        b->cap = cap;
-    }
-    memcpy(b->p + b->len, s, n);
-    b->len += n;
-    b->p[b->len] = '\0';
-}
-
-/* One CSV field (RFC 4180 quoting when needed), then a comma or the line end. */
-static void csv_field(Buf *b, const char *v, int last)
-{
-    if (v && strpbrk(v, ",\"\r\n")) {
-        buf_add(b, "\"", 1);
-        for (const char *c = v; *c; c++) {
-            if (*c == '"')
-                buf_add(b, "\"\"", 2);
-            else
-                buf_add(b, c, 1);
-        }
-        buf_add(b, "\"", 1);
-    } else if (v) {
-        buf_add(b, v, strlen(v));
-    }
-    buf_add(b, last ? "\n" : ",", 1);
-}
-
-static void csv_int(Buf *b, sqlite3_stmt *q, int i, int last)
-{
-    char num[32];
-    if (sqlite3_column_type(q, i) == SQLITE_NULL)
-        csv_field(b, NULL, last);
-    else {
-        snprintf(num, sizeof num, "%lld", (long long)sqlite3_column_int64(q, i));
-        csv_field(b, num, last);
-    }
-}
-
-static void csv_time(Buf *b, sqlite3_stmt *q, int i)
-{
-    char t[32];
     if (sqlite3_column_type(q, i) == SQLITE_NULL)
         csv_field(b, NULL, 0);
-    else {
+    else
+        csv_int(b, sqlite3_column_int64(q, i), 0);
+}
+
+static void col_time(Buf *b, sqlite3_stmt *q, int i)
+{
+    char t[32];
+    if (sqlite3_column_type(q, i) == SQLITE_NULL) {
+        csv_field(b, NULL, 0);
+    } else {
         format_iso_ms(sqlite3_column_int64(q, i), t);
         csv_field(b, t, 0);
     }
@@ -227,7 +180,7 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
     const char *header = "session,worker_id,assignment_id,hit_id,batch,trial_index,kind,"
                          "stimulus_0,stimulus_1,stimulus_2,chosen_a,chosen_b,odd,rt_ms,"
                          "served_at,answered_at,outcome,rejected,trial_id,repeat_of,correct\n";
-    buf_add(&b, header, strlen(header));
+    buf_puts(&b, header);
     pthread_mutex_lock(&s->mu);
     sqlite3_stmt *q = stmt(s, ST_EXPORT);
     sqlite3_bind_int(q, 1, cleaned ? 1 : 0);
@@ -240,36 +193,41 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
                 sh[k] = 0;
         }
         int pa = sqlite3_column_int(q, 10), pb = sqlite3_column_int(q, 11);
-        csv_int(&b, q, 0, 0);
+        if (sqlite3_column_type(q, 0) == SQLITE_NULL)
+            csv_field(&b, NULL, 1);
+        else
+            csv_int(&b, sqlite3_column_int64(q, 0), 1);
         csv_field(&b, col_text(q, 1), 0);
         csv_field(&b, col_text(q, 2), 0);
         csv_field(&b, col_text(q, 3), 0);
-        csv_int(&b, q, 4, 0);
-        csv_int(&b, q, 5, 0);
+        col_int(&b, q, 4);
+        col_int(&b, q, 5);
         csv_field(&b, col_text(q, 6), 0);
         for (int k = 0; k < 3; k++)
             csv_field(&b, cfg->stimuli[sh[k]].id, 0);
         csv_field(&b, cfg->stimuli[sh[pa]].id, 0);
         csv_field(&b, cfg->stimuli[sh[pb]].id, 0);
         csv_field(&b, cfg->stimuli[sh[3 - pa - pb]].id, 0);
-        csv_int(&b, q, 12, 0);
-        csv_time(&b, q, 13);
-        csv_time(&b, q, 14);
+        col_int(&b, q, 12);
+        col_time(&b, q, 13);
+        col_time(&b, q, 14);
         csv_field(&b, col_text(q, 16) ? col_text(q, 16) : col_text(q, 15), 0);
-        csv_int(&b, q, 17, 0);
+        col_int(&b, q, 17);
         csv_field(&b, col_text(q, 18), 0);
-        csv_int(&b, q, 19, 0);
-        csv_int(&b, q, 20, 1);
+        col_int(&b, q, 19);
+        col_int(&b, q, 20);
+        buf_add(&b, "\n", 1); /* LF, as this export always had (csv_end writes CRLF) */
     }
     sqlite3_reset(q);
     pthread_mutex_unlock(&s->mu);
-    if (step != SQLITE_DONE || b.oom) {
-        free(b.p);
-        if (b.oom)
-            set_err(errmsg, "export: out of memory");
-        return step != SQLITE_DONE ? db_err(s, "export", errmsg) : -1;
+    if (step != SQLITE_DONE) {
+        buf_free(&b);
+        return db_err(s, "export", errmsg);
     }
-    *csv = b.p;
-    *len = b.len;
+    *csv = buf_take(&b, len);
+    if (!*csv) {
+        set_err(errmsg, "export: out of memory");
+        return -1;
+    }
     return 0;
 }

@@ -43,7 +43,7 @@ $(STAMP_DEPS):
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing:$$missing"; \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing || exit 1; \
+	    apt-get -o DPkg::Lock::Timeout=900 update -qq && DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=900 install -y -qq $$missing || exit 1; \
 	  else echo "missing Debian packages; run:  sudo apt-get install -y$$missing"; exit 1; fi; \
 	fi
 	@# node --test --test-concurrency needs Node >= 18.19 (Debian 12 ships 18.20).

@@ -106,3 +106,17 @@ int psd_project(EigWork *w, double *a)
             a[(size_t)j * n + i] = a[(size_t)i * n + j];
     return 0;
 }
+
+int chol_factor(int n, double *a)
+{
+    if (n < 1)
+        return -1;
+    return LAPACKE_dpotrf(LAPACK_COL_MAJOR, 'L', n, a, n) == 0 ? 0 : -1;
+}
+
+int chol_solve(int n, const double *L, double *b, int nrhs)
+{
+    if (n < 1 || nrhs < 1)
+        return -1;
+    return LAPACKE_dpotrs(LAPACK_COL_MAJOR, 'L', n, nrhs, L, n, b, n) == 0 ? 0 : -1;
+}

@@ -27,4 +27,15 @@ int eig_sym(EigWork *w, const double *a, double *evals, double *evecs);
  * a <- U max(Λ, 0) Uᵀ.  Returns 0, or -1 on an eigensolver failure. */
 int psd_project(EigWork *w, double *a);
 
+/* Cholesky factor of the symmetric positive definite a (n x n, column-major,
+ * in place): the lower triangle becomes L with a = L Lᵀ (dpotrf); the strict
+ * upper triangle is left as it was.  Returns 0, or -1 if a is not positive
+ * definite (or n < 1). */
+int chol_factor(int n, double *a);
+
+/* Solves (L Lᵀ) x = b for nrhs right-hand sides with the factor of
+ * chol_factor (borrowed); b (n x nrhs, column-major) is overwritten by x
+ * (dpotrs).  Returns 0, or -1 on bad arguments. */
+int chol_solve(int n, const double *L, double *b, int nrhs);
+
 #endif

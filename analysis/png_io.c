@@ -111,3 +111,52 @@ Image *image_to_gray_mean(const Image *img)
     }
     return g;
 }
+
+Image *png_read_native(const char *path, char **errmsg)
+{
+    png_image pi;
+    memset(&pi, 0, sizeof pi);
+    pi.version = PNG_IMAGE_VERSION;
+    if (!png_image_begin_read_from_file(&pi, path)) {
+        *errmsg = xasprintf("cannot read %s: %s", path, pi.message);
+        return NULL;
+    }
+    int channels = (pi.format & PNG_FORMAT_FLAG_COLOR) ? 3 : 1;
+    png_image_free(&pi);
+    return png_read(path, channels, errmsg);
+}
+
+int png_encode(const Image *img, unsigned char **out, size_t *len, char **errmsg)
+{
+    png_image pi;
+    memset(&pi, 0, sizeof pi);
+    pi.version = PNG_IMAGE_VERSION;
+    pi.width = (png_uint_32)img->width;
+    pi.height = (png_uint_32)img->height;
+    *out = NULL;
+    *len = 0;
+    if (!valid_channels(img->channels)) {
+        *errmsg = xasprintf("cannot encode a PNG: channels must be 1, 3 or 4");
+        return -1;
+    }
+    pi.format = format_for(img->channels);
+    png_alloc_size_t size = 0;
+    /* First call sizes the buffer, the second fills it. */
+    if (!png_image_write_to_memory(&pi, NULL, &size, 0, img->pixels, 0, NULL) || size == 0) {
+        *errmsg = xasprintf("cannot encode a PNG: %s", pi.message);
+        return -1;
+    }
+    unsigned char *buf = malloc(size);
+    if (!buf) {
+        *errmsg = xasprintf("cannot encode a PNG: out of memory");
+        return -1;
+    }
+    if (!png_image_write_to_memory(&pi, buf, &size, 0, img->pixels, 0, NULL)) {
+        *errmsg = xasprintf("cannot encode a PNG: %s", pi.message);
+        free(buf);
+        return -1;
+    }
+    *out = buf;
+    *len = size;
+    return 0;
+}

@@ -6,6 +6,7 @@
 #ifndef TRIAD_PNG_IO_H
 #define TRIAD_PNG_IO_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 typedef struct {
@@ -23,6 +24,15 @@ Image *png_read(const char *path, int channels, char **errmsg);
 
 /* Writes img to path. Returns 0, or -1 with *errmsg set (the caller frees it). */
 int png_write(const char *path, const Image *img, char **errmsg);
+
+/* Reads path in its own colour: 1 channel if the file is gray (with or
+ * without alpha), else 3 (alpha is dropped, composited on black as libpng
+ * does).  NULL with *errmsg set on failure. */
+Image *png_read_native(const char *path, char **errmsg);
+
+/* PNG bytes of img in memory: *out (the caller frees) of *len bytes.
+ * Returns 0, or -1 with *errmsg set (the caller frees it). */
+int png_encode(const Image *img, unsigned char **out, size_t *len, char **errmsg);
 
 /* Achromatic copy of an RGB(A) image: the mean of R, G and B (paper §4,
  * "Stimuli"), rounded. Returns a new 1-channel image, or NULL. */

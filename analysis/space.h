@@ -140,9 +140,7 @@ int space_image_batch(const Space *sp, const SpaceImages *set, int count, const 
  * background 255 between tiles), or NULL with *errmsg. */
 Image *space_strips(const Space *sp, const SpaceImages *set, int steps, int gap, char **errmsg);
 
-/* PNG bytes of img in memory (fast zlib level, for HTTP replies); *out is
- * the caller's (free()). Returns 0 or -1 with *errmsg. */
-int space_png_encode(const Image *img, unsigned char **out, size_t *len, char **errmsg);
+/* PNG bytes for HTTP replies: png_encode (png_io.h). */
 
 /* ---- MERL tabulated BRDFs (Matusik et al. 2003) ------------------------ */
 

@@ -19,6 +19,7 @@
 #include "http.h"
 #include "log.h"
 #include "scheduler.h"
+#include "space_live.h"
 #include "store.h"
 #include "util.h"
 
@@ -59,6 +60,7 @@ int cmd_serve(int argc, char **argv)
     Scheduler *sch = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
+    SpaceLive *space = NULL;
 
     /* SIGINT/SIGTERM are taken by sigwait below; every thread started from
      * here on inherits the blocked mask. */
@@ -97,6 +99,11 @@ int cmd_serve(int argc, char **argv)
     sch = scheduler_start(store, cfg, &sel, &err);
     if (!sch)
         goto cleanup;
+    char sp_emb[PATH_MAX], sp_img[PATH_MAX], sp_brdf[PATH_MAX]; /* the perceptual space (issue 9) */
+    SpaceLiveOptions spo = space_live_options(cfg, store, sp_emb, sp_img, sp_brdf);
+    space = space_live_new(&spo, &err);
+    if (!space)
+        goto cleanup;
     App app = {
         .cfg = cfg,
         .store = store,
@@ -104,6 +111,7 @@ int cmd_serve(int argc, char **argv)
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
+        .space = space,
     };
     d = http_start(&app, &port, &err);
     if (!d)
@@ -129,6 +137,7 @@ int cmd_serve(int argc, char **argv)
 cleanup:
     http_stop(d);        /* no request runs after this */
     scheduler_stop(sch); /* waits for a selector call in progress */
+    space_live_free(space);
     store_close(store);  /* every answer was committed when acknowledged */
     if (lock_fd >= 0)
         close(lock_fd);

@@ -22,4 +22,6 @@ int cmd_mturk(int argc, char **argv);   /* cmd_mturk.c: triad mturk question */
 int cmd_restore(int argc, char **argv); /* cmd_restore.c: triad restore BACKUP DB */
 int cmd_import(int argc, char **argv);  /* cmd_import.c: triad import CONFIG FILE */
 
+int cmd_space(int argc, char **argv);   /* cmd_space.c: triad space strips|image|brdf|info|serve */
+
 #endif

@@ -62,10 +62,16 @@ static const Field fields[] = {
     {"sampling", "final_cv", T_BOOL, 0, 1, NULL, 0, OFF(sampling.final_cv), 0, NULL},
     {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
     {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
+    /* the perceptual space (issue 9, server/space_live.c) */
+    {"space", "dimensions", T_INT, 1, 1000, NULL, 4, OFF(space.dimensions), 0, NULL},
+    {"space", "length_scale", T_NUM, 0, 1e12, NULL, 0, OFF(space.length_scale), 0, NULL},
+    {"space", "embedding", T_STR, 0, 0, "", 0, OFF(space.embedding), 0, NULL},
+    {"space", "images", T_STR, 0, 0, "", 0, OFF(space.images), 0, NULL},
+    {"space", "brdf_dir", T_STR, 0, 0, "", 0, OFF(space.brdf_dir), 0, NULL},
 };
 #define N_FIELDS (sizeof fields / sizeof fields[0])
 
-static const char *const sections[] = {"listen", "protocol", "sampling"};
+static const char *const sections[] = {"listen", "protocol", "sampling", "space"};
 
 typedef struct {
     Config *cfg;

@@ -47,6 +47,16 @@ typedef struct {
     int64_t seed;   /* 0 = from the clock/OS */
 } SamplingConfig;
 
+/* The perceptual space (issue 9): paths are as written in the file ("" =
+ * unset); server/space_live.c resolves them against Config.dir. */
+typedef struct {
+    int dimensions;      /* axes of the space, capped by the embedding's (default 4) */
+    double length_scale; /* l of Eq. 11; 0 = from the data */
+    char *embedding;     /* a `triad fit` JSON/CSV used until a final embedding exists */
+    char *images;        /* folder of ID.png display renders; "" = the stimuli's images */
+    char *brdf_dir;      /* folder of ID.binary MERL BRDFs; "" = stimuli[].data if all set */
+} SpaceConfig;
+
 typedef struct {
     char *path;            /* the config file as given */
     char *dir;             /* its folder */
@@ -68,6 +78,7 @@ typedef struct {
     int n_training;
     ProtocolConfig protocol;
     SamplingConfig sampling;
+    SpaceConfig space;
 } Config;
 
 /* Loads and validates the config at path. Returns a new Config (free with

@@ -13,7 +13,8 @@
 #include "log.h"
 #include "util.h"
 
-enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2 };
+/* ROUTE_OFFLINE: served without a store too (`triad space serve`). */
+enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2, ROUTE_OFFLINE = 4 };
 
 typedef struct {
     const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD when ROUTE_PREFIX */
@@ -41,7 +42,10 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/export/imported.csv", handle_export_imported, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
-    {"GET", "/", handle_static, ROUTE_PREFIX},
+    {"GET", "/api/v1/space", handle_space, ROUTE_OFFLINE},
+    {"GET", "/api/v1/space/image", handle_space_image, ROUTE_OFFLINE},
+    {"GET", "/api/v1/space/brdf", handle_space_brdf, ROUTE_OFFLINE},
+    {"GET", "/", handle_static, ROUTE_PREFIX | ROUTE_OFFLINE},
     {NULL, NULL, NULL, 0},
 };
 
@@ -105,6 +109,11 @@ static enum MHD_Result queue(Request *r, unsigned status, struct MHD_Response *r
     enum MHD_Result ret = MHD_queue_response(r->conn, status, resp);
     MHD_destroy_response(resp);
     return ret;
+}
+
+enum MHD_Result http_reply_response(Request *r, unsigned status, struct MHD_Response *resp)
+{
+    return queue(r, status, resp);
 }
 
 enum MHD_Result http_reply_json(Request *r, unsigned status, json_t *body)
@@ -227,6 +236,8 @@ static enum MHD_Result dispatch(Request *r)
             continue;
         }
         memcpy(r->param, param, sizeof param);
+        if (!r->app->store && !(rt->flags & ROUTE_OFFLINE))
+            return http_reply_error(r, ERR_UNAVAILABLE, "this server only serves the perceptual space");
         if (rt->flags & ROUTE_ADMIN) {
             const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Authorization");
             if (!auth_bearer_ok(h, r->app->admin_token)) {

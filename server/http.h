@@ -31,6 +31,7 @@ typedef struct {
     const char *admin_token; /* from the environment */
     const char *static_root; /* realpath of cfg->static_dir */
     int64_t started_at;
+    struct SpaceLive *space; /* the perceptual space (server/space_live.h); may be NULL */
 } App;
 
 typedef struct {
@@ -56,6 +57,10 @@ enum MHD_Result http_reply_error(Request *r, ErrCode code, const char *message);
  * Content-Disposition filename. */
 enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *content_type,
                                  const char *data, size_t len, const char *filename);
+
+/* Queues resp (destroyed here) with the common headers; for replies the
+ * helpers above do not cover (own Cache-Control, a file descriptor). */
+enum MHD_Result http_reply_response(Request *r, unsigned status, struct MHD_Response *resp);
 
 /* The request's body as a JSON object, or NULL after queueing the error reply
  * (*result gets the queueing result). */
@@ -93,5 +98,9 @@ enum MHD_Result handle_export_assignments(Request *r);
 enum MHD_Result handle_export_embedding(Request *r);
 enum MHD_Result handle_export_backup(Request *r);
 enum MHD_Result handle_export_imported(Request *r);
+/* The perceptual space (issue 9): handlers_space.c. */
+enum MHD_Result handle_space(Request *r);
+enum MHD_Result handle_space_image(Request *r);
+enum MHD_Result handle_space_brdf(Request *r);
 
 #endif

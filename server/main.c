@@ -22,6 +22,7 @@ static const Command commands[] = {
     {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]   restore a backup (server stopped)"},
     {"import", cmd_import, "CONFIG FILE [--format classic|salmon]   add triplet data"},
     {"simulate", cmd_simulate, "URL --workers N [--type T]   a simulated crowd plays HITs"},
+    {"space", cmd_space, "strips|image|brdf|info|serve   the perceptual space (paper §6-7)"},
     {NULL, NULL, NULL},
 };
 

@@ -1,4 +1,5 @@
-/* png_io.c: PNG I/O through libpng's simplified API (no setjmp needed). */
+/* png_io.c: PNG I/O through libpng's simplified API (no setjmp needed), and
+ * fast in-memory encoding through the full API (png_encode, its setjmp here). */
 #include "png_io.h"
 
 #include <png.h>
@@ -126,37 +127,80 @@ Image *png_read_native(const char *path, char **errmsg)
     return png_read(path, channels, errmsg);
 }
 
+/* png_encode: the full libpng API (its setjmp stays here) so that the
+ * compression suits interactive replies: zlib level 1 and the Sub filter
+ * only, about 5x faster than the simplified API's defaults at a few percent
+ * more bytes on rendered images. */
+typedef struct {
+    unsigned char *buf;
+    size_t len, cap;
+    int oom;
+} MemOut;
+
+static void mem_write(png_structp png, png_bytep data, png_size_t n)
+{
+    MemOut *m = png_get_io_ptr(png);
+    if (m->oom)
+        return;
+    if (m->len + n > m->cap) {
+        size_t cap = m->cap ? m->cap : 65536;
+        while (cap < m->len + n)
+            cap *= 2;
+        unsigned char *nb = realloc(m->buf, cap);
+        if (!nb) {
+            m->oom = 1;
+            return;
+        }
+        m->buf = nb;
+        m->cap = cap;
+    }
+    memcpy(m->buf + m->len, data, n);
+    m->len += n;
+}
+
+static void mem_flush(png_structp png) { (void)png; }
+
 int png_encode(const Image *img, unsigned char **out, size_t *len, char **errmsg)
 {
-    png_image pi;
-    memset(&pi, 0, sizeof pi);
-    pi.version = PNG_IMAGE_VERSION;
-    pi.width = (png_uint_32)img->width;
-    pi.height = (png_uint_32)img->height;
     *out = NULL;
     *len = 0;
     if (!valid_channels(img->channels)) {
         *errmsg = xasprintf("cannot encode a PNG: channels must be 1, 3 or 4");
         return -1;
     }
-    pi.format = format_for(img->channels);
-    png_alloc_size_t size = 0;
-    /* First call sizes the buffer, the second fills it. */
-    if (!png_image_write_to_memory(&pi, NULL, &size, 0, img->pixels, 0, NULL) || size == 0) {
-        *errmsg = xasprintf("cannot encode a PNG: %s", pi.message);
-        return -1;
-    }
-    unsigned char *buf = malloc(size);
-    if (!buf) {
+    MemOut m = {NULL, 0, 0, 0};
+    png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL, NULL, NULL);
+    png_infop info = png ? png_create_info_struct(png) : NULL;
+    if (!png || !info) {
+        png_destroy_write_struct(&png, NULL);
         *errmsg = xasprintf("cannot encode a PNG: out of memory");
         return -1;
     }
-    if (!png_image_write_to_memory(&pi, buf, &size, 0, img->pixels, 0, NULL)) {
-        *errmsg = xasprintf("cannot encode a PNG: %s", pi.message);
-        free(buf);
+    if (setjmp(png_jmpbuf(png))) {
+        png_destroy_write_struct(&png, &info);
+        free(m.buf);
+        *errmsg = xasprintf("cannot encode a PNG: libpng error");
         return -1;
     }
-    *out = buf;
-    *len = size;
+    png_set_write_fn(png, &m, mem_write, mem_flush);
+    int type = img->channels == 1 ? PNG_COLOR_TYPE_GRAY
+                                  : img->channels == 3 ? PNG_COLOR_TYPE_RGB : PNG_COLOR_TYPE_RGBA;
+    png_set_IHDR(png, info, (png_uint_32)img->width, (png_uint_32)img->height, 8, type,
+                 PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+    png_set_compression_level(png, 1);
+    png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_SUB);
+    png_write_info(png, info);
+    size_t stride = (size_t)img->width * (size_t)img->channels;
+    for (int y = 0; y < img->height; y++)
+        png_write_row(png, img->pixels + (size_t)y * stride);
+    png_write_end(png, info);
+    png_destroy_write_struct(&png, &info);
+    if (m.oom) {
+        free(m.buf);
+        *errmsg = xasprintf("cannot encode a PNG: out of memory");
+        return -1;
+    }
+    *out = m.buf;
+    *len = m.len;
     return 0;
 }

@@ -124,6 +124,7 @@ int cmd_serve(int argc, char **argv)
     printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
     printf("participant link: %s/?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
            "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base);
+    printf("perceptual editor: %s/editor.html\n", base);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);

@@ -25,6 +25,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->variance_target = 0.99;
     s->ig_variance_target = 1.0;
     s->model = RESP_SOFTMAX;
+    s->rescore_asked = 1;
     s->gnmds = gnmds_default_settings();
     ig_default_settings(&s->ig);
     select_default_settings(&s->select);
@@ -188,7 +189,10 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     out->t_posterior = now_s() - t;
     t = now_s();
     size_t nc = 0;
-    if (select_candidates(n, asked, nasked, &st.select, seed, &cand, &nc, errmsg) < 0)
+    /* The posterior already holds the answers to asked triplets, so their
+     * IG is that of one more response (issue 8: the pool never runs dry). */
+    if (select_candidates(n, asked, st.rescore_asked ? 0 : nasked, &st.select, seed, &cand, &nc,
+                          errmsg) < 0)
         goto cleanup;
     out->n_candidates = nc;
     cig = malloc((nc ? nc : 1) * sizeof *cig);

@@ -29,6 +29,8 @@ typedef struct {
     double ig_variance_target; /* the info-gain model uses the leading components holding
                                   this fraction of the variance, at most d (default 1 = all d) */
     RespModelKind model;     /* response model (default softmax) */
+    int rescore_asked;       /* 1 (default): already-asked triplets stay candidates, scored by
+                                the information of one more response; 0: only unasked ones */
     GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above */
     IgSettings ig;
     SelectSettings select;
@@ -60,8 +62,9 @@ typedef struct {
 void adaptive_default_settings(AdaptiveSettings *s);
 
 /* Runs steps 1-5 for n stimuli on the responses resp[nresp] (borrowed; any
- * weights; identical records are merged), excluding the asked triplets
- * asked[3*nasked] (borrowed) from the candidates, for a batch of batch_size.
+ * weights; identical records are merged), for a batch of batch_size; the
+ * asked triplets asked[3*nasked] (borrowed) are excluded from the candidates
+ * only when s->rescore_asked is 0.
  * warm_K (n*n, borrowed, may be NULL) starts the solver.  s may be NULL for
  * the defaults.  Fills *out (the caller's; release with
  * adaptive_result_clear).  Returns 0, or -1 with *errmsg (caller frees):

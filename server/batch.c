@@ -55,6 +55,7 @@ void selector_output_clear(SelectorOutput *out)
     free(out->triplets);
     free(out->score);
     free(out->metrics_json);
+    free(out->fallback);
     memset(out, 0, sizeof *out);
 }
 

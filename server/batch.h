@@ -42,6 +42,10 @@ typedef struct {
     char *metrics_json; /* a JSON object stored with the batch, or NULL */
     int converged;      /* nonzero: no next batch, the experiment is finished (e.g. mean
                            info gain below min_mean_info_gain); triplets are then ignored */
+    const char *selector; /* static string or NULL: the batch is recorded as this
+                             selector's (e.g. "random" for a fallback), NULL = the selector's */
+    char *fallback;     /* NULL, or why the batch is not the selector's own choice (recorded
+                           with the batch, shown in the API and the dashboard) */
 } SelectorOutput;
 
 typedef struct Selector {
@@ -76,7 +80,7 @@ void selector_output_clear(SelectorOutput *out);
 
 /* The random selector: n distinct triplets not in asked[], uniform over the
  * unseen ones; when fewer than n are unseen, all unseen ones plus a uniform
- * draw of already-asked ones. Used for batch 1 and as the "random" selector. */
+ * draw of already-asked ones, so a batch is always min(n, C(N,3)) triplets. Used for batch 1 and as the "random" selector. */
 int selector_random_create(const Config *cfg, Selector *sel, char **errmsg);
 
 /* Draws n distinct unordered triplets of N stimuli uniformly, avoiding the

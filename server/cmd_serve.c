@@ -16,6 +16,7 @@
 #include "batch.h"
 #include "commands.h"
 #include "config.h"
+#include "config_warn.h"
 #include "http.h"
 #include "log.h"
 #include "scheduler.h"
@@ -72,6 +73,13 @@ int cmd_serve(int argc, char **argv)
     cfg = config_load(argv[1], &err);
     if (!cfg)
         goto cleanup;
+    char **warn = NULL; /* sizes that cannot work well (issue 8): logged, not fatal */
+    int n_warn = config_warnings(cfg, &warn);
+    for (int i = 0; i < n_warn; i++) {
+        LOG(LOG_WARN, "%s: %s", cfg->path, warn[i]);
+        free(warn[i]);
+    }
+    free(warn);
     const char *token = getenv(cfg->admin_token_env);
     if (!token || strlen(token) < AUTH_MIN_TOKEN_LEN) {
         set_err(&err, "%s: admin_token_env: the environment variable %s must hold the admin token"

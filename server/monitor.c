@@ -7,7 +7,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "log.h"
 #include "store_embedding.h"
+#include "util.h"
 #include "store_internal.h"
 
 int64_t monitor_parse_iso_ms(const char *s)
@@ -93,6 +95,25 @@ static json_int_t int_at(json_t *o, const char *key)
     return json_integer_value(json_object_get(o, key));
 }
 
+json_t *monitor_log_json(int max)
+{
+    LogEntry e[LOG_RING];
+    long n_warn = 0, n_error = 0;
+    if (max > LOG_RING)
+        max = LOG_RING;
+    int n = log_recent(e, max < 0 ? 0 : max, &n_warn, &n_error);
+    json_t *recent = json_array();
+    for (int k = 0; recent && k < n; k++) {
+        char at[32];
+        format_iso_ms(e[k].at_ms, at);
+        json_array_append_new(recent, json_pack("{s:s, s:s, s:s}", "at", at, "level",
+                                                e[k].level == LOG_ERROR ? "error" : "warn",
+                                                "message", e[k].message));
+    }
+    return json_pack("{s:I, s:I, s:o}", "warnings", (json_int_t)n_warn, "errors",
+                     (json_int_t)n_error, "recent", recent ? recent : json_array());
+}
+
 int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
 {
     const Config *cfg = s->cfg;
@@ -168,6 +189,8 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     json_object_set_new(st, "sampling", sampling);
     json_object_set_new(st, "stimuli", stimuli);
     json_object_set_new(st, "imported_triplets", json_integer((json_int_t)imported));
+    json_t *lg = monitor_log_json(MONITOR_LOG_RECENT);
+    json_object_set_new(st, "server_log", lg ? lg : json_null());
     *out = st;
     return 0;
 }
@@ -291,6 +314,8 @@ int monitor_convergence_json(Store *s, json_t **out, char **errmsg)
             metric(fm, "cv_error_sd"));
         if (!row || json_array_append_new(series, row) < 0)
             goto oom;
+        json_t *fb = json_object_get(b, "fallback");
+        json_object_set_new(row, "fallback", fb ? json_incref(fb) : json_null());
         json_t *curve = fit ? lambda_curve(fit) : NULL;
         if (curve) {
             json_decref(lambda_cv);

@@ -19,8 +19,16 @@
  * responses_per_hour, window_s, eta_s, batch_eta_s}, "participants.in_progress",
  * "sampling" {batch_size, responses_per_triplet, max_iterations,
  * min_mean_info_gain}, "stimuli" [{id, image}] and "imported_triplets" (the
- * count `triad import` added). 0, or -1 + *errmsg. */
+ * count `triad import` added), and "server_log" (monitor_log_json of the
+ * MONITOR_LOG_RECENT newest). 0, or -1 + *errmsg. */
 int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg);
+
+#define MONITOR_LOG_RECENT 20
+
+/* The server's recent warnings and errors (log.h), a new reference or NULL:
+ * {warnings, errors (counts since the start), recent: [{at, level
+ * ("warn"|"error"), message}], newest first, at most max}. */
+json_t *monitor_log_json(int max);
 
 /* {series: [{batch, state, selector, responses_accepted,
  * responses_accepted_cumulative, mean_ig, fit, responses_fitted, lambda,

@@ -39,7 +39,7 @@ int batch_ensure_first(Store *store, const Config *cfg, char **errmsg)
     int n = triplets_draw(batch_seed(st.seed, 1), cfg->n_stimuli, cfg->sampling.batch_size, NULL,
                           0, tri);
     int rc = n > 0 ? store_batch_commit(store, 1, "random", (const int(*)[3])tri, NULL, n, NULL,
-                                        now_ms(), errmsg)
+                                        NULL, now_ms(), errmsg)
                    : -1;
     if (n <= 0)
         set_err(errmsg, "cannot draw batch 1");
@@ -102,8 +102,9 @@ int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
                 cfg->sampling.batch_size);
         goto cleanup;
     }
-    int c = store_batch_commit(store, st.last_index + 1, sel->name, (const int(*)[3])out.triplets,
-                               out.score, out.n, out.metrics_json, now_ms(), errmsg);
+    int c = store_batch_commit(store, st.last_index + 1, out.selector ? out.selector : sel->name,
+                               (const int(*)[3])out.triplets, out.score, out.n, out.metrics_json,
+                               out.fallback, now_ms(), errmsg);
     if (c < 0)
         goto cleanup;
     if (c == 0)

@@ -13,6 +13,15 @@
 #include "store_embedding.h"
 #include "util.h"
 
+static int tri_cmp(const void *pa, const void *pb)
+{
+    const int *x = pa, *y = pb;
+    for (int k = 0; k < 3; k++)
+        if (x[k] != y[k])
+            return (x[k] > y[k]) - (x[k] < y[k]);
+    return 0;
+}
+
 typedef struct {
     const Config *cfg;
     AdaptiveSettings st;
@@ -83,6 +92,45 @@ static void keep_K(Adaptive *a, AdaptiveResult *r)
 
 static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg);
 
+/* Appends to tri[*n] (the first *n chosen, capacity in->batch_size) random
+ * triplets not yet in it, preferring ones never asked, until the batch is
+ * full or C(N,3) is exhausted.  Returns how many it added, or -1 (no memory). */
+static int top_up(const SelectorInput *in, int (*tri)[3], int *n)
+{
+    int want = in->batch_size, have = *n, added = 0;
+    if (have >= want)
+        return 0;
+    /* Avoid the asked ones and those already chosen (triplets_draw wants sorted). */
+    size_t na = (size_t)in->n_asked + (size_t)have;
+    int(*avoid)[3] = malloc((na + 1) * sizeof *avoid);
+    int(*draw)[3] = malloc(((size_t)want + 1) * sizeof *draw);
+    if (!avoid || !draw) {
+        free(avoid);
+        free(draw);
+        return -1;
+    }
+    if (in->n_asked)
+        memcpy(avoid, in->asked, (size_t)in->n_asked * sizeof *avoid);
+    memcpy(avoid + in->n_asked, tri, (size_t)have * sizeof *avoid);
+    qsort(avoid, na, sizeof *avoid, tri_cmp);
+    /* Unseen ones first, then a uniform draw of the avoided ones; min(want, C(N,3)) distinct. */
+    int m = triplets_draw(in->seed ^ 0x9e3779b97f4a7c15ULL, in->n_stimuli, want,
+                          (const int(*)[3])avoid, (int)na, draw);
+    for (int q = 0; q < m && have < want; q++) {
+        int dup = 0;
+        for (int p = 0; p < *n && !dup; p++)
+            dup = !tri_cmp(tri[p], draw[q]);
+        if (!dup) {
+            memcpy(tri[have++], draw[q], sizeof *tri);
+            added++;
+        }
+    }
+    *n = have;
+    free(avoid);
+    free(draw);
+    return m < 0 ? -1 : added;
+}
+
 static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, char **errmsg)
 {
     Adaptive *a = ctx;
@@ -92,10 +140,11 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
     memset(out, 0, sizeof *out);
     const char *model = resp_model_name(a->st.model);
     if (step(a, in, &r, &err) < 0) {
-        /* Keep the experiment going: a random batch, the reason in its metrics. */
+        /* Keep the experiment going: a random batch, recorded as a fallback
+         * with its reason (the batch's selector is then "random"). */
         LOG(LOG_WARN, "adaptive: batch %d: %s; drawing it at random", in->batch_index,
             err ? err : "error");
-        int(*tri)[3] = malloc((size_t)in->batch_size * sizeof *tri);
+        int(*tri)[3] = malloc(((size_t)in->batch_size + 1) * sizeof *tri);
         int n = tri ? triplets_draw(in->seed, in->n_stimuli, in->batch_size, in->asked, in->n_asked, tri)
                     : -1;
         if (n <= 0) {
@@ -106,6 +155,8 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         }
         out->triplets = tri;
         out->n = n;
+        out->selector = "random";
+        out->fallback = xasprintf("adaptive step failed: %s", err ? err : "error");
         json_t *m = json_pack("{s:s, s:s}", "fallback", "random", "error", err ? err : "error");
         out->metrics_json = m ? json_dumps(m, JSON_COMPACT) : NULL;
         json_decref(m);
@@ -117,7 +168,9 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         set_err(errmsg, "adaptive: out of memory");
         goto cleanup;
     }
-    int converged = r.count == 0 || r.mean_ig < a->cfg->sampling.min_mean_info_gain;
+    /* Converged when the chosen batch would carry too little information;
+     * never because the candidates ran out (then the batch is topped up). */
+    int converged = r.count > 0 && r.mean_ig < a->cfg->sampling.min_mean_info_gain;
     /* The fit row first: if we die before the batch commits, the redo
      * replaces it (same kind and batch).  At convergence this fit is the
      * final one, unless final_cv asks for a cross-validated λ. */
@@ -140,17 +193,40 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
             a->cfg->sampling.min_mean_info_gain);
         out->converged = 1;
     } else {
+        /* Every batch is batch_size triplets (issue 8): when the scored
+         * candidates run short, random ones fill it, stored without a score. */
+        size_t cap = (size_t)in->batch_size > r.count ? (size_t)in->batch_size : r.count;
         out->n = (int)r.count;
-        out->triplets = malloc(r.count * sizeof *out->triplets);
-        out->score = malloc(r.count * sizeof *out->score);
-        out->metrics_json = json_dumps(m, JSON_COMPACT);
-        if (!out->triplets || !out->score || !out->metrics_json) {
+        out->triplets = malloc((cap + 1) * sizeof *out->triplets);
+        out->score = malloc((cap + 1) * sizeof *out->score);
+        if (!out->triplets || !out->score) {
             selector_output_clear(out);
             set_err(errmsg, "adaptive: out of memory");
             goto cleanup;
         }
         memcpy(out->triplets, r.abc, r.count * 3 * sizeof(int));
         memcpy(out->score, r.ig, r.count * sizeof(double));
+        int added = top_up(in, out->triplets, &out->n);
+        if (added < 0) {
+            selector_output_clear(out);
+            set_err(errmsg, "adaptive: out of memory");
+            goto cleanup;
+        }
+        for (int q = (int)r.count; q < out->n; q++)
+            out->score[q] = NAN;
+        if (added > 0) {
+            LOG(LOG_WARN,
+                "adaptive: batch %d: only %zu scored candidates for batch_size %d; %d random "
+                "triplets top it up",
+                in->batch_index, r.count, in->batch_size, added);
+            json_object_set_new(m, "topped_up", json_integer(added));
+        }
+        out->metrics_json = json_dumps(m, JSON_COMPACT);
+        if (!out->metrics_json) {
+            selector_output_clear(out);
+            set_err(errmsg, "adaptive: out of memory");
+            goto cleanup;
+        }
     }
     keep_K(a, &r);
     rc = 0;
@@ -263,6 +339,7 @@ int selector_adaptive_create(const Config *cfg, Selector *sel, char **errmsg)
     adaptive_default_settings(&a->st);
     a->st.lambda = cfg->sampling.lambda;
     a->st.dimensions = cfg->sampling.dimensions;
+    a->st.rescore_asked = cfg->sampling.rescore_asked;
     if (resp_model_parse(cfg->sampling.response_model ? cfg->sampling.response_model : "softmax",
                          &a->st.model) < 0) {
         set_err(errmsg, "sampling.response_model: unknown '%s'", cfg->sampling.response_model);

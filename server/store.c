@@ -55,6 +55,14 @@ static const struct {
      " AND t.tb = bt.b AND t.tc = bt.c)"
      " ORDER BY bt.n_accepted + bt.n_pending,"
      " (bt.shuffle_key | ?3) - (bt.shuffle_key & ?3) LIMIT 1"},
+    /* When the current batch has nothing this session has not seen: the
+     * least-answered unseen triplet of any batch (issue 8; a full scan, rare). */
+    {ST_PICK_TRIPLET_ANY,
+     "SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt WHERE"
+     " NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?1 AND t.ta = bt.a"
+     " AND t.tb = bt.b AND t.tc = bt.c)"
+     " ORDER BY bt.n_accepted + bt.n_pending,"
+     " (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
     {ST_TRIAL_SERVE_TEST,
      "UPDATE trials SET triplet = ?1, ta = ?2, tb = ?3, tc = ?4, s0 = ?5, s1 = ?6, s2 = ?7,"
      " served_at = ?8 WHERE id = ?9"},
@@ -94,7 +102,8 @@ static const struct {
     {ST_BATCH_COMPLETE,
      "UPDATE batches SET state = 'complete', completed_at = ?1 WHERE idx = ?2 AND state = 'active'"},
     {ST_BATCH_INSERT,
-     "INSERT INTO batches (idx, state, selector, created_at, metrics) VALUES (?1, 'active', ?2, ?3, ?4)"},
+     "INSERT INTO batches (idx, state, selector, created_at, metrics, fallback)"
+     " VALUES (?1, 'active', ?2, ?3, ?4, ?5)"},
     {ST_BT_INSERT,
      "INSERT INTO batch_triplets (batch, a, b, c, score, shuffle_key) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"},
     {ST_STALE,
@@ -110,7 +119,7 @@ static const struct {
     {ST_BATCH_LIST,
      "SELECT b.idx, b.state, b.selector, b.created_at, b.completed_at, b.metrics, count(bt.id),"
      " coalesce(sum(min(bt.n_accepted, ?1)), 0), coalesce(sum(bt.n_pending), 0),"
-     " coalesce(sum(bt.n_accepted), 0) FROM batches b LEFT JOIN batch_triplets bt"
+     " coalesce(sum(bt.n_accepted), 0), b.fallback FROM batches b LEFT JOIN batch_triplets bt"
      " ON bt.batch = b.idx GROUP BY b.idx ORDER BY b.idx"},
     {ST_PARTICIPANTS,
      "SELECT id, worker_id, assignment_id, hit_id, state, outcome, training_errors,"

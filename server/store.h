@@ -99,12 +99,14 @@ int store_selector_input(Store *s, Triplet **responses, int *n_responses, int (*
                          int *n_asked, char **errmsg);
 
 /* Commits batch `index` with its triplets (a < b < c, distinct), optional
- * scores and metrics JSON, atomically, only if the last batch is index - 1 and
+ * scores and metrics JSON, and fallback (NULL, or why the batch is not its
+ * selector's own choice: then `selector` names the fallback, e.g. "random"),
+ * atomically, only if the last batch is index - 1 and
  * complete (or there is none and index is 1) and the experiment is running.
  * Returns 0 when inserted, 1 when the condition fails (nothing done), -1 on error. */
 int store_batch_commit(Store *s, int index, const char *selector, const int (*triplets)[3],
-                       const double *score, int n, const char *metrics_json, int64_t now,
-                       char **errmsg);
+                       const double *score, int n, const char *metrics_json,
+                       const char *fallback, int64_t now, char **errmsg);
 
 /* Marks the experiment converged (idempotent). 0 or -1. */
 int store_set_converged(Store *s, int64_t now, char **errmsg);

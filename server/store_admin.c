@@ -74,6 +74,10 @@ int store_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
                               (json_int_t)sqlite3_column_int64(q, 9), "responses_pending",
                               (json_int_t)sqlite3_column_int64(q, 8));
         accepted_total += sqlite3_column_int64(q, 9);
+        if (b) /* why the batch is a fallback (issue 8), or null */
+            json_object_set_new(b, "fallback", sqlite3_column_type(q, 10) == SQLITE_NULL
+                                                   ? json_null()
+                                                   : json_string(col_text(q, 10)));
         if (b && sqlite3_column_type(q, 5) != SQLITE_NULL) {
             json_t *m = json_loads(col_text(q, 5), 0, NULL);
             json_object_set_new(b, "metrics", m ? m : json_null());

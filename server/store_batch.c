@@ -1,5 +1,6 @@
 /* store_batch.c: batch rows: state, completion, the selector's snapshot, and
  * the atomic commit of the next batch (issue 2 §6). */
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -146,8 +147,8 @@ cleanup:
 }
 
 int store_batch_commit(Store *s, int index, const char *selector, const int (*triplets)[3],
-                       const double *score, int n, const char *metrics_json, int64_t now,
-                       char **errmsg)
+                       const double *score, int n, const char *metrics_json,
+                       const char *fallback, int64_t now, char **errmsg)
 {
     int rc = -1;
     BatchState st;
@@ -165,6 +166,7 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
     bind_text(q, 2, selector);
     sqlite3_bind_int64(q, 3, now);
     bind_text(q, 4, metrics_json);
+    bind_text(q, 5, fallback);
     if (step_done(s, q, errmsg) < 0)
         goto cleanup;
     for (int i = 0; i < n; i++) {
@@ -178,7 +180,7 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
         sqlite3_bind_int(q, 1, index);
         for (int k = 0; k < 3; k++)
             sqlite3_bind_int(q, 2 + k, t[k]);
-        if (score)
+        if (score && isfinite(score[i])) /* NAN: no score (e.g. a top-up) */
             sqlite3_bind_double(q, 5, score[i]);
         sqlite3_bind_int64(q, 6, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
         if (step_done(s, q, errmsg) < 0)
@@ -186,7 +188,11 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
     }
     if (tx_commit(s, errmsg) < 0)
         goto cleanup;
-    LOG(LOG_INFO, "batch %d committed: %d triplets from the %s selector", index, n, selector);
+    if (fallback)
+        LOG(LOG_WARN, "batch %d committed: %d triplets from the %s selector, a fallback (%s)",
+            index, n, selector, fallback);
+    else
+        LOG(LOG_INFO, "batch %d committed: %d triplets from the %s selector", index, n, selector);
     rc = 0;
 cleanup:
     if (rc != 0)

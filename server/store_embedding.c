@@ -200,7 +200,8 @@ int store_batches_json(Store *s, int with_K, json_t **out, char **errmsg)
     const Config *cfg = s->cfg;
     pthread_mutex_lock(&s->mu);
     sqlite3_exec(s->db, "BEGIN", NULL, NULL, NULL); /* one snapshot */
-    if (prep(s, "SELECT idx, state, selector, created_at, completed_at, metrics FROM batches ORDER BY idx",
+    if (prep(s, "SELECT idx, state, selector, created_at, completed_at, metrics, fallback"
+                " FROM batches ORDER BY idx",
              &qb, errmsg) < 0 ||
         /* served by UNIQUE (batch, a, b, c) */
         prep(s, "SELECT a, b, c, score, n_accepted FROM batch_triplets WHERE batch = ?1"
@@ -216,6 +217,9 @@ int store_batches_json(Store *s, int with_K, json_t **out, char **errmsg)
                               text_json(qb, 5));
         if (!b)
             goto oom;
+        json_object_set_new(b, "fallback", sqlite3_column_type(qb, 6) == SQLITE_NULL
+                                               ? json_null()
+                                               : json_string(col_text(qb, 6)));
         json_t *tri = json_array();
         double sum = 0;
         int cnt = 0, nscored = 0;

@@ -27,6 +27,7 @@ typedef enum {
     ST_TRIAL_BY_PUBLIC,
     ST_TRIAL_SHOWN,
     ST_PICK_TRIPLET,
+    ST_PICK_TRIPLET_ANY,
     ST_TRIAL_SERVE_TEST,
     ST_PENDING_INC,
     ST_TRIAL_SERVE,
@@ -63,6 +64,7 @@ struct Store {
     pthread_mutex_t mu;  /* serializes every call */
     const Config *cfg;   /* borrowed, set by store_bind_config */
     Xrng rng;             /* trial orders, ids, tie-break salts; under mu */
+    int short_batch_warned; /* last batch whose running short was logged (store_session.c) */
 };
 
 /* The statement, reset and with its bindings cleared. */

@@ -308,10 +308,24 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
     sqlite3_bind_int64(q, 2, sess->id);
     sqlite3_bind_int64(q, 3, sess->salt);
     int rc = sqlite3_step(q);
+    if (rc == SQLITE_DONE) {
+        /* The batch ran short (fewer triplets than test_trials): never a 500,
+         * the least-answered unseen triplet of any batch instead (issue 8). */
+        sqlite3_reset(q);
+        if (s->short_batch_warned != batch) {
+            s->short_batch_warned = batch;
+            LOG(LOG_WARN, "batch %d has no triplet session %lld has not seen: serving the "
+                "least-answered unseen triplets of earlier batches", batch, (long long)sess->id);
+        }
+        q = stmt(s, ST_PICK_TRIPLET_ANY);
+        sqlite3_bind_int64(q, 1, sess->id);
+        sqlite3_bind_int64(q, 2, sess->salt);
+        rc = sqlite3_step(q);
+    }
     if (rc != SQLITE_ROW) {
         /* Unreachable while test_trials <= batch_size (config.c checks it). */
         if (rc == SQLITE_DONE)
-            set_err(errmsg, "batch %d has no triplet this session has not seen", batch);
+            set_err(errmsg, "no batch has a triplet session %lld has not seen", (long long)sess->id);
         else
             db_err(s, "picking a triplet", errmsg);
         sqlite3_reset(q);

@@ -117,6 +117,7 @@
         index: pick(b, ['index', 'batch', 'id']),
         state: pick(b, ['state', 'status']) || '',
         selector: pick(b, ['selector']) || '',
+        fallback: pick(b, ['fallback']) || null,
         triplets: pick(b, ['n_triplets', 'triplet_count', 'triplets']),
         // responses_counted: accepted responses that count toward completion
         // (at most responses_per_triplet per triplet).
@@ -278,7 +279,7 @@
       var tr = el('tr');
       tr.appendChild(el('td', null, String(b.index)));
       tr.appendChild(el('td', null, String(b.state).replace(/_/g, ' ')));
-      tr.appendChild(el('td', null, b.selector || '–'));
+      tr.appendChild(selectorCell(b));
       tr.appendChild(el('td', { 'class': 'num' }, fmtInt(b.triplets)));
       var td = el('td', { 'class': 'wide' });
       var frac = num(b.accepted) && num(b.needed) && b.needed > 0 ? Math.min(1, b.accepted / b.needed) : 0;
@@ -643,6 +644,51 @@
     });
   }
 
+  /* ---------- server warnings and errors, batch fallbacks (issue 8) ---------- */
+
+  // The selector cell of a batch: a batch its selector could not choose
+  // says so, with the reason on hover and below.
+  function selectorCell(b) {
+    var td = el('td', null, b.selector || '–');
+    if (b.fallback) {
+      td.appendChild(document.createTextNode(' '));
+      td.appendChild(el('span', { 'class': 'pill fallback', title: b.fallback }, 'fallback'));
+      td.appendChild(el('div', { 'class': 'small muted' }, b.fallback));
+    }
+    return td;
+  }
+
+  var LOG_RECENT_S = 600; // what the header badge counts as recent
+
+  // status.server_log: {warnings, errors, recent: [{at, level, message}]}.
+  function renderServerLog(s) {
+    var lg = pick(s, ['server_log']), list = $('log-list'), badge = $('log-badge');
+    list.textContent = '';
+    var recent = lg && Array.isArray(lg.recent) ? lg.recent : [];
+    if (!lg) {
+      $('log-summary').textContent = 'This server does not report its warnings.';
+      badge.hidden = true;
+      return;
+    }
+    var now = Date.now(), nErr = 0, nWarn = 0;
+    recent.forEach(function (e) {
+      var t = Date.parse(e.at);
+      if (isFinite(t) && now - t <= LOG_RECENT_S * 1000) { if (e.level === 'error') nErr++; else nWarn++; }
+      var li = el('li');
+      li.appendChild(el('span', { 'class': 'log-level ' + (e.level === 'error' ? 'error' : 'warn') }, e.level));
+      li.appendChild(el('span', { 'class': 'muted' }, fmtTime(e.at) + ' '));
+      li.appendChild(document.createTextNode(e.message || ''));
+      list.appendChild(li);
+    });
+    $('log-summary').textContent = recent.length
+      ? fmtInt(lg.errors) + ' errors and ' + fmtInt(lg.warnings) + ' warnings since the server started; the newest first.'
+      : 'No warnings or errors since the server started.';
+    badge.hidden = !(nErr || nWarn);
+    badge.className = 'badge log-badge ' + (nErr ? 'log-error' : 'log-warn');
+    badge.textContent = nErr ? nErr + (nErr === 1 ? ' error' : ' errors') + ' in 10 min'
+      : nWarn + (nWarn === 1 ? ' warning' : ' warnings') + ' in 10 min';
+  }
+
   /* ---------- refresh loop ---------- */
 
   function settle(p) { return p.then(function (v) { return { ok: true, v: v }; }, function (e) { return { ok: false, e: e }; }); }
@@ -672,6 +718,7 @@
       });
       state.embedding = v(3);
       renderStatus(status);
+      renderServerLog(status);
       renderBatches(batches);
       renderConvergence(convergenceSeries(conv, batches));
       renderTimeline(conv);

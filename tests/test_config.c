@@ -12,6 +12,7 @@
 #include <cmocka.h>
 
 #include "config.h"
+#include "config_warn.h"
 
 static char dir[64];
 static char path[128];
@@ -268,6 +269,46 @@ static void bad_stimuli(void **state)
 #undef TRY
 }
 
+/* Sizes that load but cannot work well are warned about (issue 8 §4). */
+static int count_warnings(const char *text, const char *words)
+{
+    write_file(path, text);
+    char *err = NULL, **w = NULL;
+    Config *cfg = config_load(path, &err);
+    if (!cfg)
+        fail_msg("%s", err);
+    int n = config_warnings(cfg, &w), hit = 0;
+    assert_true(n >= 0);
+    for (int i = 0; i < n; i++) {
+        hit += words && strstr(w[i], words) != NULL;
+        free(w[i]);
+    }
+    free(w);
+    config_free(cfg);
+    return words ? hit : n;
+}
+
+static void warnings_about_sizes_that_cannot_work(void **state)
+{
+    (void)state;
+    /* 15 batches of 4 of the 4 triplets there are; one slip rejects; training rejects nobody. */
+    const char *bad = "{" BASE ", " SMALL "}";
+    assert_int_equal(count_warnings(bad, "only 4"), 1);
+    assert_int_equal(count_warnings(bad, "one inconsistent repeat rejects"), 1);
+    assert_int_equal(count_warnings(bad, "rejects nobody"), 1);
+    assert_int_equal(count_warnings("{" BASE ", \"protocol\": {\"training_trials\": 1, "
+                                    "\"training_max_errors\": 0, \"test_trials\": 2, "
+                                    "\"validation_trials\": 2, \"validation_min_consistency\": 0.5},"
+                                    " \"sampling\": {\"batch_size\": 4, \"max_iterations\": 1,"
+                                    " \"selector\": \"random\"}}", NULL),
+                     0);
+    assert_int_equal(count_warnings("{" BASE ", \"protocol\": {\"training_trials\": 1, "
+                                    "\"test_trials\": 2, \"validation_trials\": 1},"
+                                    " \"sampling\": {\"batch_size\": 4, \"max_iterations\": 1,"
+                                    " \"min_mean_info_gain\": 2}}", "log2(3)"),
+                     1);
+}
+
 static void bad_training_and_cross_checks(void **state)
 {
     (void)state;
@@ -313,6 +354,7 @@ int main(void)
         cmocka_unit_test(missing_required_keys),
         cmocka_unit_test(bad_stimuli),
         cmocka_unit_test(bad_training_and_cross_checks),
+        cmocka_unit_test(warnings_about_sizes_that_cannot_work),
     };
     return cmocka_run_group_tests_name("config", tests, setup, teardown);
 }

@@ -405,6 +405,43 @@ static void assignment_is_fewest_first_and_never_twice(void **state)
     free(b);
 }
 
+/* Issue 8: a batch with fewer triplets than test_trials never gives a 500;
+ * the session is served the least-answered unseen triplets of other batches,
+ * and the batch records a fallback reason. */
+static void a_short_batch_is_served_from_earlier_batches(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    char *err = NULL;
+    int completed = 0;
+    char *o = play(fx, "P1", 1, &now, &completed);
+    free(o);
+    o = play(fx, "P2", 1, &now, &completed);
+    free(o);
+    assert_true(completed);
+    int tri[1][3] = {{0, 1, 2}};
+    assert_int_equal(store_batch_commit(fx->store, 2, "random", (const int(*)[3])tri, NULL, 1, NULL,
+                                        "adaptive step failed: test", now, &err), 0);
+    assert_int_equal(sql_int(fx, "SELECT fallback = 'adaptive step failed: test' FROM batches WHERE idx = 2"), 1);
+    o = play(fx, "P3", 1, &now, NULL);
+    assert_string_equal(o, "accepted");
+    free(o);
+    const char *q = "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+                    " JOIN batch_triplets bt ON bt.id = t.triplet"
+                    " WHERE s.worker_id = 'P3' AND t.kind = 'test' AND bt.batch = %d";
+    char sql[512];
+    snprintf(sql, sizeof sql, q, 2);
+    assert_int_equal(sql_int(fx, sql), 1);
+    snprintf(sql, sizeof sql, q, 1);
+    assert_int_equal(sql_int(fx, sql), 2);
+    json_t *st = NULL;
+    assert_int_equal(store_status_json(fx->store, now, &st, &err), 0);
+    json_t *b2 = json_array_get(json_object_get(st, "batches"), 1);
+    assert_string_equal(json_string_value(json_object_get(b2, "fallback")), "adaptive step failed: test");
+    assert_true(json_is_null(json_object_get(json_array_get(json_object_get(st, "batches"), 0), "fallback")));
+    json_decref(st);
+}
+
 static void batches_complete_and_advance_exactly_once(void **state)
 {
     Fx *fx = *state;
@@ -438,8 +475,8 @@ static void batches_complete_and_advance_exactly_once(void **state)
     assert_int_equal(batch_advance(fx->store, fx->cfg, &sel, &err), 1);
     assert_int_equal(batch_advance(fx->store, fx->cfg, &sel, &err), 0);
     int tri[1][3] = {{0, 1, 2}};
-    assert_int_equal(store_batch_commit(fx->store, 2, "random", (const int(*)[3])tri, NULL, 1, NULL, now, &err), 1);
-    assert_int_equal(store_batch_commit(fx->store, 4, "random", (const int(*)[3])tri, NULL, 1, NULL, now, &err), 1);
+    assert_int_equal(store_batch_commit(fx->store, 2, "random", (const int(*)[3])tri, NULL, 1, NULL, NULL, now, &err), 1);
+    assert_int_equal(store_batch_commit(fx->store, 4, "random", (const int(*)[3])tri, NULL, 1, NULL, NULL, now, &err), 1);
     assert_int_equal(sql_int(fx, "SELECT count(*) FROM batches"), 2);
     assert_int_equal(sql_int(fx, "SELECT count(*) FROM batch_triplets WHERE batch = 2"), 4);
     /* Batch 2 has only triplets not in batch 1. */
@@ -532,6 +569,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(training_failure_blocks_the_experiment, setup, teardown),
         cmocka_unit_test_setup_teardown(assignment_is_fewest_first_and_never_twice, setup, teardown),
         cmocka_unit_test_setup_teardown(batches_complete_and_advance_exactly_once, setup, teardown),
+        cmocka_unit_test_setup_teardown(a_short_batch_is_served_from_earlier_batches, setup, teardown),
         cmocka_unit_test_setup_teardown(status_participants_and_reopen, setup, teardown),
     };
     return cmocka_run_group_tests_name("store", tests, NULL, NULL);

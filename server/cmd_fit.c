@@ -28,6 +28,7 @@ typedef struct {
     int dims;
     double min_variance;
     const char *config;
+    const char *names; /* --names FILE */
     const char *out;
     const char *embedding;
     const char *lambdas;
@@ -53,9 +54,12 @@ static void usage(const char *cmd, FILE *f)
 {
     fprintf(f,
             "usage: triad %s [options] %s\n"
-            "  --format F        auto | export | odd | classic | merl (default auto)\n"
+            "  --format F        auto | export | odd | classic | salmon | merl | next (default\n"
+            "                    auto: decided by the CSV header or the JSON's keys; a\n"
+            "                    headerless 3-column CSV needs --format odd or classic)\n"
             "  --config FILE     experiment config: stimulus ids (index = position), and\n"
             "                    sampling.lambda / sampling.dimensions as defaults\n"
+            "  --names FILE      stimulus names, one a line (index = position)\n"
             "  --lambda L        trace weight (default 26, or the config's)\n"
             "  --dims D          embedding dimension; 0 = smallest holding 99%% (default)\n"
             "  --tol T           relative duality gap to stop at (default 1e-4)\n"
@@ -115,6 +119,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         {"holdout", required_argument, 0, 'H'},  {"seed", required_argument, 0, 's'},
         {"threads", required_argument, 0, 't'},  {"tol", required_argument, 0, 'T'},
         {"max-iter", required_argument, 0, 'm'}, {"help", no_argument, 0, 'h'},
+        {"names", required_argument, 0, 'N'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     o->lambda = 26;
@@ -142,6 +147,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         case 'l': o->lambda = strtod(optarg, &end); lambda_given = 1; break;
         case 'd': o->dims = (int)strtol(optarg, &end, 10); dims_given = 1; break;
         case 'c': o->config = optarg; break;
+        case 'N': o->names = optarg; break;
         case 'o': o->out = optarg; break;
         case 'e': o->embedding = optarg; break;
         case 'L': o->lambdas = optarg; break;
@@ -164,8 +170,20 @@ static int parse_opts(int argc, char **argv, Opts *o)
         fprintf(stderr, "triad: --dims >= 0, --repeats >= 1, --threads >= 1, --lambda >= 0\n");
         return -2;
     }
+    if (o->config && o->names) {
+        fprintf(stderr, "triad: --config and --names both name the stimuli: give one\n");
+        return -2;
+    }
     if (o->config && load_config(o, lambda_given, dims_given) != 0)
         return -3;
+    if (o->names) {
+        char *err = NULL;
+        if (responses_read_names(o->names, &o->ids, &o->nids, &err) != 0) {
+            fprintf(stderr, "triad: %s\n", err);
+            free(err);
+            return -3;
+        }
+    }
     return optind;
 }
 
@@ -177,11 +195,9 @@ static int read_responses(const Opts *o, const char *path, ResponseSet *rs)
         free(err);
         return -1;
     }
-    fprintf(stderr, "triad: %s: %d stimuli, %.0f responses in %zu distinct records",
-            path, rs->n, rs->responses, rs->count);
-    if (rs->skipped)
-        fprintf(stderr, " (%zu rows skipped: training, rejected or not accepted)", rs->skipped);
-    fprintf(stderr, "\n");
+    char *sum = responses_summary(path, rs);
+    fprintf(stderr, "triad: %s\n", sum ? sum : path);
+    free(sum);
     return 0;
 }
 

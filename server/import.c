@@ -55,6 +55,24 @@ static int col_of(const CsvReader *r, const char *name)
     return -1;
 }
 
+/* The column of a classic role by any of its published names (head,near,far;
+ * head,close,far; anchor,positive,negative), or Salmon's. */
+static int role_col(const CsvReader *r, ImportFormat fmt, int role)
+{
+    static const char *const classic[3][4] = {{"head", "anchor", NULL},
+                                              {"near", "close", "positive", NULL},
+                                              {"far", "negative", NULL}};
+    static const char *const salmon[3] = {"head", "winner", "loser"};
+    if (fmt == IMPORT_SALMON)
+        return col_of(r, salmon[role]);
+    for (int q = 0; classic[role][q]; q++) {
+        int c = col_of(r, classic[role][q]);
+        if (c >= 0)
+            return c;
+    }
+    return -1;
+}
+
 int import_parse(const char *text, ImportFormat fmt, const char *const *ids, int n_ids, ImportRow **rows,
                  int *n_rows, char **errmsg)
 {
@@ -75,11 +93,11 @@ int import_parse(const char *text, ImportFormat fmt, const char *const *ids, int
             *errmsg = xasprintf("the file has no records");
         goto cleanup;
     }
-    if (col_of(&r, names[0]) >= 0) {
+    if (role_col(&r, fmt, 0) >= 0) {
         have_header = 1;
         int *cols[3] = {&c_head, &c_near, &c_far};
         for (int k = 0; k < 3; k++)
-            if ((*cols[k] = col_of(&r, names[k])) < 0) {
+            if ((*cols[k] = role_col(&r, fmt, k)) < 0) {
                 *errmsg = xasprintf("line 1: the header has no '%s' column", names[k]);
                 goto cleanup;
             }

@@ -2,9 +2,10 @@
  *
  * Both formats are "classic" triplets: head h was judged closer to `near`
  * than to `far` (TRIPLET_CLASSIC in analysis/triplets.h).
- *   classic  a CSV with a header naming head,near,far (any order; an optional
- *            worker_id column), or no header and the first three columns in
- *            that order.
+ *   classic  a CSV with a header naming head,near,far (or head,close,far, or
+ *            anchor,positive,negative; any order; an optional worker_id
+ *            column), or no header and the first three columns in that order
+ *            (the format names the order: there is no other kind to import).
  *   salmon   Salmon's responses.csv (the dashboard's "responses" download):
  *            columns head, winner, loser (winner is the one closer to head);
  *            puid becomes the worker id; other columns are ignored.

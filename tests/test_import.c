@@ -31,6 +31,17 @@ static void classic_with_header_any_order(void **state)
     assert_null(rows[1].worker);
     assert_int_equal(rows[1].line, 3);
     import_rows_free(rows, n);
+    /* the other published header names: head,close,far and anchor,positive,negative */
+    static const char *const other[] = {"head,close,far\nchrome,brass,nickel\n",
+                                        "anchor,positive,negative\nchrome,brass,nickel\n"};
+    for (int q = 0; q < 2; q++) {
+        assert_int_equal(import_parse(other[q], IMPORT_CLASSIC, ids, 5, &rows, &n, &err), 0);
+        assert_int_equal(n, 1);
+        assert_int_equal(rows[0].head, 0);
+        assert_int_equal(rows[0].near, 1);
+        assert_int_equal(rows[0].far, 4);
+        import_rows_free(rows, n);
+    }
 }
 
 static void classic_without_header(void **state)

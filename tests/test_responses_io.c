@@ -1,4 +1,4 @@
-/* test_responses_io.c: the four response formats, name mapping, aggregation, errors. */
+/* test_responses_io.c: every response format on small files of real shape, name mapping, aggregation, errors. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -89,14 +89,23 @@ static void plain_csv_formats(void **state)
     assert_true(find(&rs, 0, 1, 2, TRIPLET_ODD)->w == 2);
     assert_non_null(find(&rs, 2, 3, 1, TRIPLET_ODD));
     responses_free(&rs);
-    /* the same file as classic triplets: head 1 near 0 is not merged with head 0 near 1 */
+    /* the header says i,j,k: reading it as classic triplets is an error, not a guess */
+    assert_int_equal(responses_read(p, RESP_CLASSIC, NULL, 0, &rs, &err), -1);
+    assert_non_null(strstr(err, "header names odd columns"));
+    free(err);
+    err = NULL;
+    unlink(p);
+    free(p);
+    /* headerless: classic as asked; head 1 near 0 is not merged with head 0 near 1 */
+    p = write_tmp("0,1,2\n1,0,2\n0,1,2\n");
     assert_int_equal(responses_read(p, RESP_CLASSIC, NULL, 0, &rs, &err), 0);
-    assert_int_equal(rs.count, 3);
+    assert_int_equal(rs.count, 2);
+    assert_int_equal(rs.rows, 3);
     assert_non_null(find(&rs, 1, 0, 2, TRIPLET_CLASSIC));
     responses_free(&rs);
     unlink(p);
     free(p);
-    /* names, no header: alphabetical */
+    /* names with a header: alphabetical */
     p = write_tmp("head,near,far\ncat,dog,fish\nfish,cat,dog\n");
     assert_int_equal(responses_read(p, RESP_CLASSIC, NULL, 0, &rs, &err), 0);
     assert_int_equal(rs.n, 3);
@@ -157,6 +166,193 @@ static void merl_json_votes(void **state)
     assert_int_equal(responses_format_parse("nope"), -1);
 }
 
+/* Zappos' published shape: 283,770 headerless "head,close,far" rows. */
+static void headerless_csv_needs_a_format(void **state)
+{
+    (void)state;
+    char *p = write_tmp("12,40,7\n12,7,40\n3,40,7\n");
+    ResponseSet rs;
+    char *err = NULL;
+    assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), -1);
+    assert_non_null(strstr(err, "ambiguous"));
+    assert_non_null(strstr(err, "first row: 12,40,7"));
+    assert_non_null(strstr(err, "--format"));
+    free(err);
+    err = NULL;
+    assert_int_equal(responses_read(p, RESP_CLASSIC, NULL, 0, &rs, &err), 0);
+    assert_int_equal(rs.count, 3); /* no merging: three distinct classic triplets */
+    assert_int_equal(rs.format, RESP_CLASSIC);
+    char *sum = responses_summary(p, &rs);
+    assert_non_null(strstr(sum, "classic (no header, --format classic): 3 rows, 3 responses"));
+    free(sum);
+    responses_free(&rs);
+    /* export and salmon need their header */
+    assert_int_equal(responses_read(p, RESP_EXPORT, NULL, 0, &rs, &err), -1);
+    assert_non_null(strstr(err, "needs a header"));
+    free(err);
+    unlink(p);
+    free(p);
+    /* an unknown header is not data either */
+    p = write_tmp("query,left,right,picked\n1,2,3,2\n");
+    err = NULL;
+    assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), -1);
+    assert_non_null(strstr(err, "unrecognised CSV header"));
+    free(err);
+    unlink(p);
+    free(p);
+}
+
+static void classic_headers_by_name(void **state)
+{
+    (void)state;
+    static const char *const files[] = {
+        "head,close,far\n12,40,7\n3,40,7\n",
+        "\xEF\xBB\xBF" "Anchor,Positive,Negative\n12,40,7\n3,40,7\n",
+        "worker_id,far,head,near\nw1,7,12,40\nw2,7,3,40\n",
+        "head,near,far\n12,40,7\n3,40,7\n",
+    };
+    for (size_t q = 0; q < sizeof files / sizeof files[0]; q++) {
+        char *p = write_tmp(files[q]);
+        ResponseSet rs;
+        char *err = NULL;
+        assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), 0);
+        assert_int_equal(rs.format, RESP_CLASSIC);
+        assert_int_equal(rs.n, 41); /* integer names are indices: no header word became a stimulus */
+        assert_int_equal(rs.count, 2);
+        assert_non_null(find(&rs, 12, 40, 7, TRIPLET_CLASSIC));
+        assert_non_null(find(&rs, 3, 40, 7, TRIPLET_CLASSIC));
+        responses_free(&rs);
+        /* --format classic agrees with the header */
+        assert_int_equal(responses_read(p, RESP_CLASSIC, NULL, 0, &rs, &err), 0);
+        responses_free(&rs);
+        /* --format odd does not */
+        assert_int_equal(responses_read(p, RESP_ODD, NULL, 0, &rs, &err), -1);
+        free(err);
+        unlink(p);
+        free(p);
+    }
+}
+
+/* Salmon's responses.csv (the dashboard download): indices plus *_html and
+ * *_filename columns; winner is the choice nearer the head. */
+static void salmon_responses_csv(void **state)
+{
+    (void)state;
+    char *p = write_tmp(
+        "puid,head,left,right,winner,loser,sampler,score,response_time,network_latency,"
+        "time_received,head_html,left_html,right_html,winner_html,loser_html,head_filename,"
+        "left_filename,right_filename,winner_filename,loser_filename,datetime_received\n"
+        "p1,0,1,2,2,1,ARR,0.5,1.2,0.1,1700000000,<img src='/static/targets/a.png' />,x,x,x,x,"
+        "a.png,b.png,c.png,c.png,b.png,2023-11-14T22:13:20\n"
+        "p1,3.0,0.0,1.0,0.0,1.0,ARR,0.5,1.2,0.1,1700000001,x,x,x,x,x,d.png,a.png,b.png,a.png,"
+        "b.png,2023-11-14T22:13:21\n"
+        "p2,0,1,2,3,1,ARR,0.5,1.2,0.1,1700000002,x,x,x,x,x,a.png,b.png,c.png,d.png,b.png,t\n");
+    ResponseSet rs;
+    char *err = NULL;
+    assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), 0);
+    assert_int_equal(rs.format, RESP_SALMON);
+    assert_int_equal(rs.rows, 3);
+    assert_int_equal(rs.skip[RESP_SKIP_BAD_WINNER], 1); /* winner 3 was not shown */
+    assert_int_equal(rs.skipped, 1);
+    assert_int_equal(rs.n, 4);
+    assert_string_equal(rs.ids[0], "a.png"); /* named by the file's own filename columns */
+    assert_string_equal(rs.ids[3], "d.png");
+    assert_non_null(find(&rs, 0, 2, 1, TRIPLET_CLASSIC));
+    assert_non_null(find(&rs, 3, 0, 1, TRIPLET_CLASSIC));
+    char *sum = responses_summary(p, &rs);
+    assert_non_null(strstr(sum, "1 rows skipped (1 winner not one of the two choices)"));
+    free(sum);
+    responses_free(&rs);
+    /* with a names list the indices are positions in it */
+    const char *ids[] = {"A", "B", "C", "D"};
+    assert_int_equal(responses_read(p, RESP_SALMON, ids, 4, &rs, &err), 0);
+    assert_string_equal(rs.ids[0], "A");
+    assert_non_null(find(&rs, 3, 0, 1, TRIPLET_CLASSIC));
+    responses_free(&rs);
+    unlink(p);
+    free(p);
+}
+
+/* NEXT's participant responses (PoolBasedTripletMDS): per-participant lists
+ * of queries with target_indices labelled center/left/right, target_winner. */
+static void next_json_queries(void **state)
+{
+    (void)state;
+    char *p = write_tmp(
+        "{\"participant_responses\": {\"exp_p1\": ["
+        "{\"alg_label\": \"Test\", \"target_indices\": ["
+        "{\"target_id\": 4, \"label\": \"center\", \"primary_description\": \"egg4.png\"},"
+        "{\"target_id\": 1, \"label\": \"left\", \"primary_description\": \"egg1.png\"},"
+        "{\"target_id\": 0, \"label\": \"right\", \"primary_description\": \"egg0.png\"}],"
+        " \"target_winner\": 0, \"timestamp_query_generated\": \"2016-01-01 00:00:00\"},"
+        "{\"target_indices\": ["
+        "{\"target_id\": 2, \"label\": \"center\", \"primary_description\": \"egg2.png\"},"
+        "{\"target_id\": 3, \"label\": \"left\", \"primary_description\": \"egg3.png\"},"
+        "{\"target_id\": 4, \"label\": \"right\", \"primary_description\": \"egg4.png\"}]}],"
+        " \"exp_p2\": [{\"target_indices\": ["
+        "{\"target_id\": 2, \"label\": \"center\", \"primary_description\": \"egg2.png\"},"
+        "{\"target_id\": 3, \"label\": \"left\", \"primary_description\": \"egg3.png\"},"
+        "{\"target_id\": 1, \"label\": \"right\", \"primary_description\": \"egg1.png\"}],"
+        " \"target_winner\": {\"target_id\": 3}}]}}");
+    ResponseSet rs;
+    char *err = NULL;
+    assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), 0);
+    assert_int_equal(rs.format, RESP_NEXT);
+    assert_int_equal(rs.rows, 3);
+    assert_int_equal(rs.skip[RESP_SKIP_UNANSWERED], 1);
+    assert_int_equal(rs.n, 5);
+    assert_string_equal(rs.ids[4], "egg4.png");
+    assert_non_null(find(&rs, 4, 0, 1, TRIPLET_CLASSIC)); /* center 4 nearer the winner 0 */
+    assert_non_null(find(&rs, 2, 3, 1, TRIPLET_CLASSIC));
+    responses_free(&rs);
+    assert_int_equal(responses_read(p, RESP_MERL, NULL, 0, &rs, &err), -1);
+    assert_non_null(strstr(err, "JSON is next's"));
+    free(err);
+    unlink(p);
+    free(p);
+    /* a bare list, targets as plain ids */
+    p = write_tmp("[{\"target_indices\": [{\"target_id\": \"a\", \"label\": \"center\"},"
+                  "{\"target_id\": \"b\", \"label\": \"left\"}, {\"target_id\": \"c\","
+                  " \"label\": \"right\"}], \"target_winner\": \"c\"}]");
+    err = NULL;
+    assert_int_equal(responses_read(p, RESP_NEXT, NULL, 0, &rs, &err), 0);
+    assert_int_equal(rs.n, 3);
+    assert_non_null(find(&rs, 0, 2, 1, TRIPLET_CLASSIC));
+    responses_free(&rs);
+    unlink(p);
+    free(p);
+    /* a malformed query names itself */
+    p = write_tmp("[{\"target_indices\": [{\"target_id\": 1, \"label\": \"left\"}],"
+                  " \"target_winner\": 1}]");
+    assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), -1);
+    assert_non_null(strstr(err, "query 1"));
+    free(err);
+    unlink(p);
+    free(p);
+}
+
+static void names_file(void **state)
+{
+    (void)state;
+    char *p = write_tmp("name\nshoe_a\n# a comment\nshoe_b\n\nshoe_c,extra column\n");
+    char **names = NULL, *err = NULL;
+    int n = 0;
+    assert_int_equal(responses_read_names(p, &names, &n, &err), 0);
+    assert_int_equal(n, 3);
+    assert_string_equal(names[2], "shoe_c");
+    for (int q = 0; q < n; q++)
+        free(names[q]);
+    free(names);
+    unlink(p);
+    free(p);
+    p = write_tmp("a\nb\na\n");
+    assert_int_equal(responses_read_names(p, &names, &n, &err), -1);
+    assert_non_null(strstr(err, "twice"));
+    free(err);
+    unlink(p);
+    free(p);
+}
+
 static void aggregate_merges_and_drops(void **state)
 {
     (void)state;
@@ -175,6 +371,11 @@ int main(void)
         cmocka_unit_test(export_csv_filters_and_maps),
         cmocka_unit_test(plain_csv_formats),
         cmocka_unit_test(merl_json_votes),
+        cmocka_unit_test(headerless_csv_needs_a_format),
+        cmocka_unit_test(classic_headers_by_name),
+        cmocka_unit_test(salmon_responses_csv),
+        cmocka_unit_test(next_json_queries),
+        cmocka_unit_test(names_file),
         cmocka_unit_test(aggregate_merges_and_drops),
     };
     return cmocka_run_group_tests_name("responses_io", tests, NULL, NULL);

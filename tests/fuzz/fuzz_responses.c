@@ -29,7 +29,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     static const char *const ids[] = {"a", "b", "c", "d", "0", "1", "chrome"};
     if (size < 1)
         return 0;
-    ResponseFormat fmt = (ResponseFormat)((data[0] & 7) % 5);
+    ResponseFormat fmt = (ResponseFormat)((data[0] & 7) % 7);
     int with_ids = (data[0] >> 3) & 1;
     fuzz_write(path, data + 1, size - 1);
     ResponseSet rs;

@@ -46,19 +46,19 @@ test('fit writes CSV and JSON, eval scores held-out triplets', () => {
     assert.ok(js.gap <= 1e-4);
     assert.equal(js.coordinates.length, names.length);
     assert.ok(Math.abs(js.variance_explained.reduce((s, v) => s + v, 0) - 1) < 1e-9);
-    const ev = execFileSync(BIN, ['eval', '--embedding', out + '.csv', join(dir, 'held.csv')],
-                            { encoding: 'utf8' });
+    const ev = execFileSync(BIN, ['eval', '--format', 'odd', '--embedding', out + '.csv',
+                             join(dir, 'held.csv')], { encoding: 'utf8' });
     const pct = Number(/majority agreement ([0-9.]+)%/.exec(ev)[1]);
     assert.ok(pct >= 90, ev);
     // the JSON embedding works too, and gives the same figure
-    const ev2 = execFileSync(BIN, ['eval', '--embedding', out + '.json', join(dir, 'held.csv')],
+    const ev2 = execFileSync(BIN, ['eval', '--format', 'odd', '--embedding', out + '.json', join(dir, 'held.csv')],
                              { encoding: 'utf8' });
     assert.equal(ev2, ev);
     // and so does the server's embedding.csv layout (id,index,dim_1..): index is no coordinate
     const server = ['id,index,' + csv[0].split(',').slice(1).map((_, k) => 'dim_' + (k + 1)).join(',')]
       .concat(csv.slice(1).map((l, i) => { const f = l.split(','); return [f[0], i, ...f.slice(1)].join(','); }));
     writeFileSync(join(dir, 'server-embedding.csv'), server.join('\r\n') + '\r\n');
-    const ev3 = execFileSync(BIN, ['eval', '--embedding', join(dir, 'server-embedding.csv'), join(dir, 'held.csv')],
+    const ev3 = execFileSync(BIN, ['eval', '--format', 'odd', '--embedding', join(dir, 'server-embedding.csv'), join(dir, 'held.csv')],
                              { encoding: 'utf8' });
     assert.equal(ev3, ev);
   } finally {
@@ -72,8 +72,8 @@ test('cv writes curves, plot and the embedding at the best lambda', () => {
     const names = ['p0', 'p1', 'p2', 'p3', 'p4', 'p5', 'p6'];
     writeFileSync(join(dir, 'r.csv'), lineTriplets(names).map(r => r.join(',')).join('\n'));
     const out = join(dir, 'cv');
-    const r = spawnSync(BIN, ['cv', '--lambdas', '0.1,1,10', '--repeats', '2', '--out', out,
-                              join(dir, 'r.csv')], { encoding: 'utf8' });
+    const r = spawnSync(BIN, ['cv', '--format', 'odd', '--lambdas', '0.1,1,10', '--repeats', '2',
+                              '--out', out, join(dir, 'r.csv')], { encoding: 'utf8' });
     assert.equal(r.status, 0, r.stderr);
     const best = Number(r.stdout.trim());
     assert.ok([0.1, 1, 10].includes(best));
@@ -93,9 +93,20 @@ test('bad input gives a clear error and a non-zero status', () => {
   const dir = mkdtempSync(join(tmpdir(), 'triad-cli-'));
   try {
     writeFileSync(join(dir, 'bad.csv'), '0,1,2\n0,1\n');
-    let r = spawnSync(BIN, ['fit', join(dir, 'bad.csv')], { encoding: 'utf8' });
+    let r = spawnSync(BIN, ['fit', '--format', 'odd', join(dir, 'bad.csv')], { encoding: 'utf8' });
     assert.equal(r.status, 1);
     assert.match(r.stderr, /bad\.csv:2: 2 fields/);
+    // a headerless CSV is never guessed: the error shows the first row and asks for --format
+    writeFileSync(join(dir, 'zappos.csv'), '12,40,7\n12,7,40\n');
+    r = spawnSync(BIN, ['fit', join(dir, 'zappos.csv')], { encoding: 'utf8' });
+    assert.equal(r.status, 1);
+    assert.match(r.stderr, /first row: 12,40,7\).*--format odd.*--format classic/);
+    // a head,close,far header is read as classic triplets, and the summary says so
+    writeFileSync(join(dir, 'close.csv'), 'head,close,far\n0,1,2\n0,1,3\n1,2,3\n2,3,0\n3,2,1\n');
+    r = spawnSync(BIN, ['fit', '--lambda', '1', '--out', join(dir, 'c'), join(dir, 'close.csv')],
+                  { encoding: 'utf8' });
+    assert.equal(r.status, 0, r.stderr);
+    assert.match(r.stderr, /classic \(header head,close,far\): 5 rows, 5 responses, 4 stimuli/);
     r = spawnSync(BIN, ['fit', join(dir, 'missing.csv')], { encoding: 'utf8' });
     assert.equal(r.status, 1);
     assert.match(r.stderr, /missing\.csv/);

@@ -38,6 +38,8 @@ void cv_result_free(CvResult *r)
     free(r->val_mean);
     free(r->val_sd);
     free(r->rank_mean);
+    free(r->uncertified);
+    free(r->local);
     memset(r, 0, sizeof *r);
 }
 
@@ -76,6 +78,7 @@ typedef struct {
     int nlambda;
     /* results [repeat * nlambda + l] */
     double *train, *val, *rank;
+    unsigned char *status; /* GnmdsStatus of each solve */
     /* work distribution */
     pthread_mutex_t mu;
     int next, done, total, solves, unsolved, failed;
@@ -136,13 +139,14 @@ static int run_split(Job *j, int rep, char **errmsg)
         if (r1 != 0 || r2 != 0)
             goto cleanup;
         size_t at = (size_t)rep * j->nlambda + l;
-        j->train[at] = 100 * (1 - mt.agreement);
-        j->val[at] = 100 * (1 - mv.agreement);
+        j->train[at] = 1 - mt.agreement;
+        j->val[at] = 1 - mv.agreement;
         j->rank[at] = d99;
+        j->status[at] = (unsigned char)info.status;
         pthread_mutex_lock(&j->mu);
         j->done++;
         j->solves++;
-        if (info.status != GNMDS_SOLVED)
+        if (info.status != GNMDS_SOLVED && info.status != GNMDS_LOCAL)
             j->unsolved++;
         if (j->s->progress)
             j->s->progress(j->s->progress_ctx, j->done, j->total, gs.lambda, &info);
@@ -264,9 +268,10 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     j.train = calloc(cells, sizeof(double));
     j.val = calloc(cells, sizeof(double));
     j.rank = calloc(cells, sizeof(double));
+    j.status = calloc(cells, 1);
     int nth = s->threads < s->repeats ? s->threads : s->repeats;
     th = calloc((size_t)nth, sizeof(pthread_t));
-    if (!j.train || !j.val || !j.rank || !th) {
+    if (!j.train || !j.val || !j.rank || !j.status || !th) {
         put_err(errmsg, "cv: out of memory");
         goto cleanup;
     }
@@ -298,8 +303,10 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
     out->val_mean = malloc((size_t)nl * sizeof(double));
     out->val_sd = malloc((size_t)nl * sizeof(double));
     out->rank_mean = malloc((size_t)nl * sizeof(double));
+    out->uncertified = calloc((size_t)nl, sizeof(int));
+    out->local = calloc((size_t)nl, sizeof(int));
     if (!out->lambda || !out->train_mean || !out->train_sd || !out->val_mean || !out->val_sd ||
-        !out->rank_mean) {
+        !out->rank_mean || !out->uncertified || !out->local) {
         put_err(errmsg, "cv: out of memory");
         goto cleanup;
     }
@@ -312,6 +319,10 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
             st += j.train[at];
             sv += j.val[at];
             sr += j.rank[at];
+            if (j.status[at] == GNMDS_LOCAL)
+                out->local[o]++;
+            else if (j.status[at] != GNMDS_SOLVED)
+                out->uncertified[o]++;
         }
         st /= R;
         sv /= R;
@@ -327,11 +338,27 @@ int cv_run(int n, const Triplet *t, size_t count, const CvSettings *s, CvResult 
         out->val_sd[o] = R > 1 ? sqrt(qv / (R - 1)) : 0;
         out->rank_mean[o] = sr / R;
     }
-    out->best = 0;
+    out->argmin = 0;
     for (int o = 1; o < nl; o++)
-        if (out->val_mean[o] < out->val_mean[out->best] - 1e-12)
-            out->best = o;
+        if (out->val_mean[o] < out->val_mean[out->argmin] - 1e-12)
+            out->argmin = o;
+    out->rule = s->rule;
+    out->threshold = out->val_mean[out->argmin] + out->val_sd[out->argmin] / sqrt((double)R);
+    out->best = out->argmin;
+    if (s->rule == CV_RULE_ONE_SE) /* the largest λ within one standard error */
+        for (int o = nl - 1; o > out->argmin; o--)
+            if (out->val_mean[o] <= out->threshold + 1e-12) {
+                out->best = o;
+                break;
+            }
     out->best_lambda = out->lambda[out->best];
+    out->at_edge = 0;
+    if (nl > 1) {
+        if (out->best == 0 || out->argmin == 0)
+            out->at_edge = -1;
+        else if (out->best == nl - 1 || out->argmin == nl - 1)
+            out->at_edge = 1;
+    }
     out->solves = j.solves;
     out->unsolved = j.unsolved;
     clock_gettime(CLOCK_MONOTONIC, &t1);
@@ -345,11 +372,34 @@ cleanup:
     free(j.train);
     free(j.val);
     free(j.rank);
+    free(j.status);
     free(th);
     free(k);
     free(group);
     free(grid);
     return rc;
+}
+
+const char *cv_rule_name(CvRule r)
+{
+    return r == CV_RULE_MIN ? "min" : "one_se";
+}
+
+int cv_rule_parse(const char *name)
+{
+    if (!strcmp(name, "one_se") || !strcmp(name, "1se"))
+        return CV_RULE_ONE_SE;
+    if (!strcmp(name, "min") || !strcmp(name, "argmin"))
+        return CV_RULE_MIN;
+    return -1;
+}
+
+static json_t *iarr(const int *v, int n)
+{
+    json_t *a = json_array();
+    for (int q = 0; q < n; q++)
+        json_array_append_new(a, json_integer(v[q]));
+    return a;
 }
 
 static json_t *arr(const double *v, int n)
@@ -364,18 +414,24 @@ int cv_write_json(const CvResult *r, const char *path, char **errmsg)
 {
     json_t *o = json_object();
     json_object_set_new(o, "lambda", arr(r->lambda, r->nlambda));
-    json_object_set_new(o, "train_error_mean", arr(r->train_mean, r->nlambda));
-    json_object_set_new(o, "train_error_sd", arr(r->train_sd, r->nlambda));
+    json_object_set_new(o, "training_error_mean", arr(r->train_mean, r->nlambda));
+    json_object_set_new(o, "training_error_sd", arr(r->train_sd, r->nlambda));
     json_object_set_new(o, "validation_error_mean", arr(r->val_mean, r->nlambda));
     json_object_set_new(o, "validation_error_sd", arr(r->val_sd, r->nlambda));
     json_object_set_new(o, "rank_mean", arr(r->rank_mean, r->nlambda));
+    json_object_set_new(o, "uncertified", iarr(r->uncertified, r->nlambda));
+    json_object_set_new(o, "local_lambda0", iarr(r->local, r->nlambda));
     json_object_set_new(o, "best_lambda", json_real(r->best_lambda));
+    json_object_set_new(o, "rule", json_string(cv_rule_name(r->rule)));
+    json_object_set_new(o, "argmin_lambda", json_real(r->lambda[r->argmin]));
+    json_object_set_new(o, "one_se_threshold", json_real(r->threshold));
+    json_object_set_new(o, "at_grid_edge", json_string(r->at_edge < 0 ? "low" :
+                                                       r->at_edge > 0 ? "high" : "no"));
     json_object_set_new(o, "repeats", json_integer(r->repeats));
     json_object_set_new(o, "solves", json_integer(r->solves));
     json_object_set_new(o, "uncertified_solves", json_integer(r->unsolved));
     json_object_set_new(o, "seconds", json_real(r->seconds));
-    json_object_set_new(o, "error_unit", json_string("percent of triplets whose majority "
-                                                     "answer the embedding contradicts"));
+    json_object_set_new(o, "error_unit", json_string(CV_ERROR_UNIT));
     int rc = json_dump_file(o, path, JSON_INDENT(1) | JSON_REAL_PRECISION(8));
     json_decref(o);
     if (rc != 0) {

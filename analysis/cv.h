@@ -3,10 +3,17 @@
  * For each of `repeats` random 4:1 splits of the triplets (a triplet and all
  * its responses fall on the same side, so a held-out majority answer is never
  * seen in training), the program is solved along the whole λ grid with warm
- * starts, and the training and validation errors are the percentages of
+ * starts, and the training and validation errors are the FRACTIONS (0..1) of
  * triplets whose majority answer the embedding contradicts (triplets without
- * a strict majority are not scored).  The best λ has the lowest mean
- * validation error (the smallest such λ on ties).
+ * a strict majority are not scored) -- the one error definition of triad
+ * (embedding.h, majority_agreement).  The chosen λ follows `rule`:
+ *   CV_RULE_ONE_SE (default)  the largest λ (the simplest embedding) whose mean
+ *                             validation error is within one standard error
+ *                             (sd / √repeats) of the minimum;
+ *   CV_RULE_MIN               the λ of the minimum (the smallest such λ on ties).
+ * A choice at either end of the grid is flagged (the optimum may lie outside);
+ * solves that ended without a certificate are counted per λ, and λ = 0 solves
+ * (a KKT residual, GNMDS_LOCAL) separately.
  */
 #ifndef TRIAD_CV_H
 #define TRIAD_CV_H
@@ -17,6 +24,11 @@
 #include "gnmds.h"
 #include "triplets.h"
 
+typedef enum { CV_RULE_ONE_SE = 0, CV_RULE_MIN = 1 } CvRule;
+
+/* The unit of every error figure, as written into JSON. */
+#define CV_ERROR_UNIT "fraction of triplets whose majority answer the embedding contradicts"
+
 typedef struct {
     const double *lambdas; /* grid (borrowed); NULL = 0, 1, ..., 100 (the paper's) */
     int nlambda;
@@ -25,6 +37,7 @@ typedef struct {
     uint64_t seed;         /* split seed (default 1) */
     double min_variance;   /* the "rank" reported is the dimension holding this (0.99) */
     int threads;           /* splits solved concurrently (default 1) */
+    CvRule rule;           /* how the λ is chosen (default CV_RULE_ONE_SE) */
     GnmdsSettings solver;  /* λ is overwritten by the grid */
     /* progress, called after each solve from the calling thread's workers (may be NULL) */
     void (*progress)(void *ctx, int done, int total, double lambda, const GnmdsInfo *info);
@@ -34,11 +47,18 @@ typedef struct {
 typedef struct {
     int nlambda;
     double *lambda;                 /* nlambda each, owned */
-    double *train_mean, *train_sd;  /* % error on the training triplets */
-    double *val_mean, *val_sd;      /* % error on the held-out triplets */
+    double *train_mean, *train_sd;  /* error fraction on the training triplets */
+    double *val_mean, *val_sd;      /* error fraction on the held-out triplets */
     double *rank_mean;              /* dimension holding min_variance */
-    int best;                       /* index of the best λ */
+    int *uncertified;               /* per λ: solves that hit a limit (no certificate) */
+    int *local;                     /* per λ: λ = 0 solves (GNMDS_LOCAL) */
+    int best;                       /* index of the chosen λ (by rule) */
     double best_lambda;
+    int argmin;                     /* index of the lowest mean validation error */
+    double threshold;               /* ONE_SE: val_mean[argmin] + its standard error */
+    CvRule rule;
+    int at_edge;                    /* -1 / +1: the choice or the minimum is the grid's
+                                       smallest / largest λ; 0 inside */
     int repeats;
     int solves, unsolved;           /* solves run; those not certified (limit hit) */
     double seconds;
@@ -57,6 +77,10 @@ void cv_result_free(CvResult *r); /* NULL is fine */
 
 /* Writes the curves as JSON to path.  Returns 0 or -1 with *errmsg set. */
 int cv_write_json(const CvResult *r, const char *path, char **errmsg);
+
+/* The rule's name ("one_se", "min") and its parser (-1 if unknown). */
+const char *cv_rule_name(CvRule r);
+int cv_rule_parse(const char *name);
 
 /* Writes a Fig. 3-style plot (training and validation error ± sd against λ,
  * best λ marked) as PNG.  Returns 0 or -1 with *errmsg set. */

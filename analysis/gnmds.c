@@ -159,6 +159,7 @@ const char *gnmds_status_name(GnmdsStatus status)
     case GNMDS_SOLVED: return "solved";
     case GNMDS_MAX_ITERATIONS: return "max_iterations";
     case GNMDS_TIME_LIMIT: return "time_limit";
+    case GNMDS_LOCAL: return "local_lambda0";
     case GNMDS_NUMERICAL_ERROR: return "numerical_error";
     }
     return "unknown";
@@ -1054,13 +1055,20 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, double *dy2, dou
     return cg;
 }
 
-/* The ADMM penalty for a given λ.  Small λ means a large-trace K against
- * duals of fixed size, so a smaller ρ balances the two; measured on the
+/* The ADMM penalty for a given λ and data.  Small λ means a large-trace K
+ * against duals of fixed size, so a smaller ρ balances the two; measured on the
  * synthetic paper-size instance (λ = 0.2: 2,544 iterations instead of more than
- * 6,000 with ρ = 1; λ = 26: ρ = 1 was best) and checked on MERL. */
-static double rho_for(double lambda)
+ * 6,000 with ρ = 1; λ = 26: ρ = 1 was best) and checked on MERL.  More
+ * response weight W makes the same λ relatively weaker (Σ w ξ grows with W,
+ * λ Tr K does not), so beyond W_ref = 10,000 responses λ is taken at its
+ * effective size λ·√(W_ref / W): measured at N = 100, λ = 26 (tests/bench/
+ * bench_scale.c), the best fixed ρ was ≈ 1 at 10k responses, 0.1–0.3 at 100k
+ * and 0.3 at 1M, where ρ = 1 took 13,888 iterations and ρ = 0.3 1,968. */
+static double rho_for(const GnmdsSolver *s, double lambda)
 {
-    double r = 0.1 * pow(lambda, 0.7);
+    const double w_ref = 1e4;
+    double eff = s->wsum > w_ref ? lambda * sqrt(w_ref / s->wsum) : lambda;
+    double r = 0.1 * pow(eff, 0.7);
     return r < 0.02 ? 0.02 : (r > 1 ? 1 : r);
 }
 
@@ -1122,7 +1130,7 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
         memcpy(s->prev_w, c, s->dim * sizeof(double));
         s->prev_lambda = l1;
     }
-    double rho_new = rho_for(lam);
+    double rho_new = rho_for(s, lam);
     if (rho_new != s->rho) {
         /* keep the unscaled duals α = -ρu and S = -ρβU when ρ changes */
         cblas_dscal((int)nr, s->rho / rho_new, s->u, 1);
@@ -1233,6 +1241,8 @@ int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *
 
 done:
     /* Keep the iterate for the next solve; return the best primal. */
+    if (status == GNMDS_SOLVED && lam == 0 && nr > 0)
+        status = GNMDS_LOCAL; /* the λ = 0 bound is not global */
     s->have_solution = 1;
     out.status = status;
     out.objective = pbest;

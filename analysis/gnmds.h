@@ -24,7 +24,7 @@
  * which is exact for the same reason and closes the gap sooner.
  * At λ = 0 the program has no scale; the bound used there, Σα - Tr K·μ⁺,
  * holds only over {Tr K' ≤ Tr K}, so a λ = 0 result is a KKT-residual
- * solution, not a global certificate.
+ * solution, not a global certificate: it ends as GNMDS_LOCAL, never SOLVED.
  *
  * The method is over-relaxed ADMM (Boyd et al. 2011) on the split
  * y = A(K), Z = K: a conjugate-gradient solve with A*A + βI, the closed-form
@@ -46,6 +46,8 @@ typedef enum {
     GNMDS_SOLVED = 0,          /* certified: relative gap ≤ tol */
     GNMDS_MAX_ITERATIONS = 1,  /* iteration limit hit; K is the best iterate, gap honest */
     GNMDS_TIME_LIMIT = 2,      /* time limit hit; likewise */
+    GNMDS_LOCAL = 3,           /* λ = 0: gap ≤ tol, but the bound holds only over
+                                  {Tr K' ≤ Tr K} (a KKT residual, not a certificate) */
     GNMDS_NUMERICAL_ERROR = -1 /* eigensolver failure or non-finite values */
 } GnmdsStatus;
 

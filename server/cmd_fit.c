@@ -16,7 +16,10 @@
 #include <string.h>
 #include <time.h>
 
+#include <sqlite3.h>
+
 #include "commands.h"
+#include "config.h"
 #include "cv.h"
 #include "embedding.h"
 #include "gnmds.h"
@@ -39,6 +42,8 @@ typedef struct {
     double tol;
     int max_iter;
     int verbose;
+    CvRule rule;        /* --rule */
+    int lambda_given;
     char **ids; /* from --config, owned */
     int nids;
 } Opts;
@@ -60,14 +65,18 @@ static void usage(const char *cmd, FILE *f)
             "  --config FILE     experiment config: stimulus ids (index = position), and\n"
             "                    sampling.lambda / sampling.dimensions as defaults\n"
             "  --names FILE      stimulus names, one a line (index = position)\n"
-            "  --lambda L        trace weight (default 26, or the config's)\n"
+            "  --lambda L        trace weight (default: the lambda of the study's final fit\n"
+            "                    when --config names a database that has one, else the\n"
+            "                    config's sampling.lambda, else 26)\n"
             "  --dims D          embedding dimension; 0 = smallest holding 99%% (default)\n"
             "  --tol T           relative duality gap to stop at (default 1e-4)\n"
             "  --max-iter N      solver iteration limit (default 20000)\n"
             "  --out PREFIX      output prefix (default: embedding, cv)\n"
             "  cv:   --lambdas A:B:S or a,b,c (default 0:100:1)  --repeats R (10)\n"
             "        --holdout F (0.2)  --seed S (1)  --threads T (1)\n"
-            "  eval: --embedding FILE (CSV id,x1..xd, the server's embedding.csv, or the JSON of triad fit)\n"
+            "        --rule one_se | min: the largest lambda within one standard error of\n"
+            "        the lowest validation error (default), or the lowest itself\n"
+            "  eval: --embedding FILE (embedding.csv: id,index,dim_1..; or the JSON of triad fit)\n"
             "  -v                solver progress on stderr\n",
             cmd,
             !strcmp(cmd, "eval") ? "(--embedding EMB HELDOUT | TRAIN HELDOUT)" : "RESPONSES");
@@ -108,6 +117,32 @@ static int load_config(Opts *o, int lambda_given, int dims_given)
     return 0;
 }
 
+/* The λ of the study's final fit (the cross-validated one when final_cv is
+ * on), read from the database the config names, if it exists and has one. */
+static void study_lambda(Opts *o)
+{
+    char *err = NULL;
+    Config *cfg = config_load(o->config, &err);
+    free(err);
+    if (!cfg || !cfg->database) {
+        config_free(cfg);
+        return;
+    }
+    sqlite3 *db = NULL;
+    sqlite3_stmt *q = NULL;
+    if (sqlite3_open_v2(cfg->database, &db, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK &&
+        sqlite3_prepare_v2(db, "SELECT lambda, batch FROM embeddings WHERE kind = 'final' "
+                           "ORDER BY batch DESC LIMIT 1", -1, &q, NULL) == SQLITE_OK &&
+        sqlite3_step(q) == SQLITE_ROW) {
+        o->lambda = sqlite3_column_double(q, 0);
+        fprintf(stderr, "triad: lambda %g from the study's final fit (%s)\n", o->lambda,
+                cfg->database);
+    }
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    config_free(cfg);
+}
+
 /* Parses the common options; returns the index of the first operand or -1/-2. */
 static int parse_opts(int argc, char **argv, Opts *o)
 {
@@ -119,7 +154,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         {"holdout", required_argument, 0, 'H'},  {"seed", required_argument, 0, 's'},
         {"threads", required_argument, 0, 't'},  {"tol", required_argument, 0, 'T'},
         {"max-iter", required_argument, 0, 'm'}, {"help", no_argument, 0, 'h'},
-        {"names", required_argument, 0, 'N'},
+        {"names", required_argument, 0, 'N'},    {"rule", required_argument, 0, 'R'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     o->lambda = 26;
@@ -148,6 +183,15 @@ static int parse_opts(int argc, char **argv, Opts *o)
         case 'd': o->dims = (int)strtol(optarg, &end, 10); dims_given = 1; break;
         case 'c': o->config = optarg; break;
         case 'N': o->names = optarg; break;
+        case 'R': {
+            int r = cv_rule_parse(optarg);
+            if (r < 0) {
+                fprintf(stderr, "triad: unknown --rule '%s' (one_se or min)\n", optarg);
+                return -2;
+            }
+            o->rule = (CvRule)r;
+            break;
+        }
         case 'o': o->out = optarg; break;
         case 'e': o->embedding = optarg; break;
         case 'L': o->lambdas = optarg; break;
@@ -174,8 +218,11 @@ static int parse_opts(int argc, char **argv, Opts *o)
         fprintf(stderr, "triad: --config and --names both name the stimuli: give one\n");
         return -2;
     }
+    o->lambda_given = lambda_given;
     if (o->config && load_config(o, lambda_given, dims_given) != 0)
         return -3;
+    if (o->config && !lambda_given)
+        study_lambda(o);
     if (o->names) {
         char *err = NULL;
         if (responses_read_names(o->names, &o->ids, &o->nids, &err) != 0) {
@@ -212,7 +259,7 @@ static GnmdsSettings solver_settings(const Opts *o, double lambda)
 }
 
 static int write_embedding(const char *prefix, const ResponseSet *rs, const Embedding *e,
-                           double lambda, const GnmdsInfo *info)
+                           double lambda, const GnmdsInfo *info, double train_err)
 {
     char *csv = NULL, *js = NULL;
     int rc = -1;
@@ -223,12 +270,13 @@ static int write_embedding(const char *prefix, const ResponseSet *rs, const Embe
         fprintf(stderr, "triad: %s: %s\n", csv, strerror(errno));
         goto cleanup;
     }
-    fprintf(f, "id");
+    /* the server's embedding.csv layout (server/exports.c): id,index,dim_1..dim_d */
+    fprintf(f, "id,index");
     for (int c = 0; c < e->d; c++)
-        fprintf(f, ",x%d", c + 1);
+        fprintf(f, ",dim_%d", c + 1);
     fprintf(f, "\n");
     for (int i = 0; i < e->n; i++) {
-        fprintf(f, "%s", rs->ids[i]);
+        fprintf(f, "%s,%d", rs->ids[i], i);
         for (int c = 0; c < e->d; c++)
             fprintf(f, ",%.10g", e->X[(size_t)i * e->d + c]);
         fprintf(f, "\n");
@@ -258,7 +306,8 @@ static int write_embedding(const char *prefix, const ResponseSet *rs, const Embe
     json_object_set_new(o, "dual_bound", json_real(info->dual_bound));
     json_object_set_new(o, "gap", json_real(info->gap));
     json_object_set_new(o, "status", json_string(gnmds_status_name(info->status)));
-    json_object_set_new(o, "training_error", json_real(info->training_error));
+    json_object_set_new(o, "training_error", json_real(train_err));
+    json_object_set_new(o, "error_unit", json_string(CV_ERROR_UNIT));
     json_object_set_new(o, "iterations", json_integer(info->iterations));
     json_object_set_new(o, "seconds", json_real(info->seconds));
     json_object_set_new(o, "responses", json_real(rs->responses));
@@ -277,8 +326,10 @@ cleanup:
     return rc;
 }
 
-/* Fits rs at λ; fills e (caller frees) and info. */
-static int fit(const Opts *o, const ResponseSet *rs, double lambda, Embedding *e, GnmdsInfo *info)
+/* Fits rs at λ; fills e (caller frees), info and *train_err (triad's error,
+ * cv.h: the fraction of training triplets whose majority answer e contradicts). */
+static int fit(const Opts *o, const ResponseSet *rs, double lambda, Embedding *e, GnmdsInfo *info,
+               double *train_err)
 {
     char *err = NULL;
     int rc = -1;
@@ -290,14 +341,23 @@ static int fit(const Opts *o, const ResponseSet *rs, double lambda, Embedding *e
         fprintf(stderr, "triad: %s\n", err ? err : "out of memory");
         goto cleanup;
     }
+    MajorityResult mr;
+    if (majority_agreement(e->n, e->d, e->X, rs->t, rs->count, &mr, &err) != 0) {
+        fprintf(stderr, "triad: %s\n", err);
+        goto cleanup;
+    }
+    *train_err = 1 - mr.agreement;
     double top = 0;
     for (int c = 0; c < e->d; c++)
         top += e->explained[c];
     fprintf(stderr, "triad: lambda %g: %s, objective %.6g, gap %.2e, %d iterations, %.3f s; "
-            "training error %.2f%%; %d dimensions hold %.1f%% of the variance\n",
+            "training_error %.4f; %d dimensions hold %.1f%% of the variance\n",
             lambda, gnmds_status_name(info->status), info->objective, info->gap,
-            info->iterations, info->seconds, 100 * info->training_error, e->d, 100 * top);
-    if (info->status != GNMDS_SOLVED)
+            info->iterations, info->seconds, *train_err, e->d, 100 * top);
+    if (info->status == GNMDS_LOCAL)
+        fprintf(stderr, "triad: note: lambda 0 has no global certificate (gap %.2e is a KKT "
+                "residual over embeddings of no larger trace)\n", info->gap);
+    else if (info->status != GNMDS_SOLVED)
         fprintf(stderr, "triad: warning: not certified (gap %.2e > tol %.2e)\n", info->gap,
                 o->tol);
     rc = 0;
@@ -322,8 +382,9 @@ int cmd_fit(int argc, char **argv)
     GnmdsInfo info;
     if (read_responses(&o, argv[first], &rs) != 0)
         goto done;
-    if (fit(&o, &rs, o.lambda, &e, &info) == 0 &&
-        write_embedding(o.out ? o.out : "embedding", &rs, &e, o.lambda, &info) == 0)
+    double te = NAN;
+    if (fit(&o, &rs, o.lambda, &e, &info, &te) == 0 &&
+        write_embedding(o.out ? o.out : "embedding", &rs, &e, o.lambda, &info, te) == 0)
         rc = 0;
     embedding_free(&e);
     responses_free(&rs);
@@ -423,6 +484,7 @@ int cmd_cv(int argc, char **argv)
     cs.holdout = o.holdout;
     cs.seed = o.seed;
     cs.threads = o.threads;
+    cs.rule = o.rule;
     cs.min_variance = o.min_variance;
     cs.solver = solver_settings(&o, 0);
     cs.solver.verbose = 0;
@@ -440,14 +502,27 @@ int cmd_cv(int argc, char **argv)
         fprintf(stderr, "triad: %s\n", err);
         goto done;
     }
-    fprintf(stderr, "triad: %d solves in %.1f s (%d not certified); best lambda %g: "
-            "validation error %.2f%% +- %.2f, training %.2f%%, rank %.1f; wrote %s and %s\n",
-            r.solves, r.seconds, r.unsolved, r.best_lambda, r.val_mean[r.best], r.val_sd[r.best],
-            r.train_mean[r.best], r.rank_mean[r.best], js, png);
+    fprintf(stderr, "triad: %d solves in %.1f s (%d not certified); lambda %g by the %s rule "
+            "(lowest validation_error at lambda %g, %.4f; threshold %.4f): validation_error "
+            "%.4f +- %.4f, training_error %.4f, rank %.1f; wrote %s and %s\n",
+            r.solves, r.seconds, r.unsolved, r.best_lambda, cv_rule_name(r.rule),
+            r.lambda[r.argmin], r.val_mean[r.argmin], r.threshold, r.val_mean[r.best],
+            r.val_sd[r.best], r.train_mean[r.best], r.rank_mean[r.best], js, png);
+    if (r.at_edge)
+        fprintf(stderr, "triad: warning: the %s is at the %s end of the grid (lambda %g): the "
+                "best lambda may lie outside it; widen --lambdas\n",
+                r.best == 0 || r.best == r.nlambda - 1 ? "chosen lambda" : "lowest error",
+                r.at_edge < 0 ? "low" : "high", r.at_edge < 0 ? r.lambda[0]
+                                                              : r.lambda[r.nlambda - 1]);
+    for (int l = 0; l < r.nlambda; l++)
+        if (r.uncertified[l])
+            fprintf(stderr, "triad: warning: lambda %g: %d of %d solves not certified (limit "
+                    "hit)\n", r.lambda[l], r.uncertified[l], r.repeats);
     printf("%g\n", r.best_lambda);
     GnmdsInfo info;
-    if (fit(&o, &rs, r.best_lambda, &e, &info) == 0 &&
-        write_embedding(emb, &rs, &e, r.best_lambda, &info) == 0)
+    double te = NAN;
+    if (fit(&o, &rs, r.best_lambda, &e, &info, &te) == 0 &&
+        write_embedding(emb, &rs, &e, r.best_lambda, &info, te) == 0)
         rc = 0;
 done:
     free(err);
@@ -462,7 +537,8 @@ done:
     return rc;
 }
 
-/* Reads an embedding CSV (id,x1..xd) or the JSON of `triad fit`. */
+/* Reads an embedding CSV (id,index,dim_1..dim_d, as triad fit and the server
+ * write it; also the older id,x1..xd) or the JSON of `triad fit`. */
 static int read_embedding(const char *path, char ***ids, int *n, int *d, double **X)
 {
     size_t len = strlen(path);
@@ -580,7 +656,9 @@ int cmd_eval(int argc, char **argv)
             goto done;
     } else {
         GnmdsInfo info;
-        if (read_responses(&o, argv[first], &tr) != 0 || fit(&o, &tr, o.lambda, &e, &info) != 0)
+        double te;
+        if (read_responses(&o, argv[first], &tr) != 0 ||
+            fit(&o, &tr, o.lambda, &e, &info, &te) != 0)
             goto done;
         n = e.n;
         d = e.d;
@@ -603,9 +681,9 @@ int cmd_eval(int argc, char **argv)
     }
     size_t scored = mr.triplets - mr.ties;
     printf("majority agreement %.2f%% (%zu of %zu triplets with a strict majority; %zu ties not "
-           "scored; %.2f%% of all %zu)\n",
+           "scored; %.2f%% of all %zu); error %.4f\n",
            100 * mr.agreement, mr.agree, scored, mr.ties,
-           mr.triplets ? 100.0 * mr.agree / mr.triplets : 0.0, mr.triplets);
+           mr.triplets ? 100.0 * mr.agree / mr.triplets : 0.0, mr.triplets, 1 - mr.agreement);
     rc = 0;
 done:
     for (int i = 0; i < n && ids; i++)

@@ -179,14 +179,16 @@ static json_t *metric(json_t *metrics, const char *key)
     return json_is_number(v) ? json_real(json_number_value(v)) : json_null();
 }
 
-/* A stored percent curve (cv.h reports % of triplets) as fractions, like
- * every other error in the convergence reply. */
-static json_t *fractions(json_t *percent)
+/* A stored error curve as fractions, like every other error in the
+ * convergence reply: curves stored before cv.h switched to fractions say
+ * "percent ..." in their error_unit and are divided by 100. */
+static json_t *fractions(json_t *curve, const char *unit)
 {
+    double div = unit && !strncmp(unit, "percent", 7) ? 100.0 : 1.0;
     json_t *out = json_array(), *v;
     size_t i;
-    json_array_foreach(percent, i, v)
-        json_array_append_new(out, json_is_number(v) ? json_real(json_number_value(v) / 100.0)
+    json_array_foreach(curve, i, v)
+        json_array_append_new(out, json_is_number(v) ? json_real(json_number_value(v) / div)
                                                      : json_null());
     return out;
 }
@@ -198,12 +200,20 @@ static json_t *lambda_curve(json_t *fit)
     json_t *cv = json_object_get(json_object_get(fit, "metrics"), "cv");
     if (!json_is_object(cv) || !json_is_array(json_object_get(cv, "lambda")))
         return NULL;
-    return json_pack("{s:O, s:o, s:o, s:o, s:o, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?}",
-                     "lambda", json_object_get(cv, "lambda"), "train_mean",
-                     fractions(json_object_get(cv, "training_error_mean")), "train_sd",
-                     fractions(json_object_get(cv, "training_error_sd")), "val_mean",
-                     fractions(json_object_get(cv, "validation_error_mean")), "val_sd",
-                     fractions(json_object_get(cv, "validation_error_sd")), "rank_mean",
+    const char *unit = json_string_value(json_object_get(cv, "error_unit"));
+    return json_pack("{s:O, s:o, s:o, s:o, s:o, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, "
+                     "s:O?, s:O?, s:O?}",
+                     "lambda", json_object_get(cv, "lambda"), "training_error_mean",
+                     fractions(json_object_get(cv, "training_error_mean"), unit),
+                     "training_error_sd",
+                     fractions(json_object_get(cv, "training_error_sd"), unit),
+                     "validation_error_mean",
+                     fractions(json_object_get(cv, "validation_error_mean"), unit),
+                     "validation_error_sd",
+                     fractions(json_object_get(cv, "validation_error_sd"), unit), "uncertified",
+                     json_object_get(cv, "uncertified"), "rule", json_object_get(cv, "rule"),
+                     "argmin_lambda", json_object_get(cv, "argmin_lambda"), "at_grid_edge",
+                     json_object_get(cv, "at_grid_edge"), "rank_mean",
                      json_object_get(cv, "rank_mean"), "best_lambda",
                      json_object_get(cv, "best_lambda"), "lambda_configured",
                      json_object_get(cv, "lambda_configured"), "repeats",

@@ -8,6 +8,7 @@
 
 #include "adaptive.h"
 #include "cv.h"
+#include "embedding.h"
 #include "log.h"
 #include "store.h"
 #include "store_embedding.h"
@@ -29,7 +30,8 @@ static void destroy(void *ctx)
     free(a);
 }
 
-static json_t *metrics_json(const AdaptiveResult *r, const char *model, int responses)
+static json_t *metrics_json(const AdaptiveResult *r, const char *model, int responses,
+                            const Triplet *t, size_t nt)
 {
     json_t *m = json_pack(
         "{s:f, s:f, s:f, s:f, s:I, s:f, s:f, s:f, s:s, s:i, s:i, s:i, s:s, s:f, s:f, s:i, s:I}",
@@ -42,7 +44,11 @@ static json_t *metrics_json(const AdaptiveResult *r, const char *model, int resp
         (json_int_t)r->n_records);
     if (!m)
         return NULL;
-    json_object_set_new(m, "training_error", json_real(r->fit.training_error));
+    /* training_error: triad's one error (cv.h), the fraction of training
+     * triplets whose majority answer the embedding contradicts */
+    MajorityResult mr;
+    if (r->X && r->d > 0 && majority_agreement(r->n, r->d, r->X, t, nt, &mr, NULL) == 0)
+        json_object_set_new(m, "training_error", json_real(1 - mr.agreement));
     json_object_set_new(m, "posterior", json_pack("{s:f, s:f, s:f, s:f, s:f}", "sigma_prior",
                                                   r->posterior.sigma_prior, "mean_sd",
                                                   r->posterior.mean_sd, "mean_ess",
@@ -112,7 +118,8 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         free(err);
         return 0;
     }
-    json_t *m = metrics_json(&r, model, in->n_responses);
+    json_t *m = metrics_json(&r, model, in->n_responses, in->responses,
+                             (size_t)in->n_responses);
     if (!m) {
         set_err(errmsg, "adaptive: out of memory");
         goto cleanup;
@@ -161,9 +168,9 @@ cleanup:
 }
 
 /* λ by cross-validation on all accepted responses (§5.2, Fig. 3); the
- * curves as JSON into *cvj (new reference; errors in percent, as cv.h), and
- * the validation error at the best λ with its sd across the splits, as
- * fractions, in err_sd[0..1]. */
+ * curves as JSON into *cvj (new reference; errors as fractions, as cv.h), and
+ * the validation error at the chosen λ with its sd across the splits in
+ * err_sd[0..1]. */
 static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, double err_sd[2],
                     json_t **cvj, char **errmsg)
 {
@@ -184,14 +191,25 @@ static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, do
         json_array_append_new(rk, json_real(cr.rank_mean[k]));
     }
     *best = cr.best_lambda;
-    err_sd[0] = cr.val_mean[cr.best] / 100.0;
-    err_sd[1] = cr.val_sd[cr.best] / 100.0;
+    err_sd[0] = cr.val_mean[cr.best];
+    err_sd[1] = cr.val_sd[cr.best];
+    json_t *unc = json_array();
+    for (int k = 0; k < cr.nlambda; k++)
+        json_array_append_new(unc, json_integer(cr.uncertified[k]));
     *cvj = json_pack("{s:f, s:f, s:i, s:i, s:f, s:o, s:o, s:o, s:o, s:o, s:o, s:s}",
                      "best_lambda", cr.best_lambda, "lambda_configured", a->st.lambda, "repeats",
                      cr.repeats, "unsolved", cr.unsolved, "seconds", cr.seconds, "lambda", lam,
                      "validation_error_mean", vm, "validation_error_sd", vs, "training_error_mean",
-                     tm, "training_error_sd", ts, "rank_mean", rk, "error_unit",
-                     "percent of triplets whose majority answer the embedding contradicts");
+                     tm, "training_error_sd", ts, "rank_mean", rk, "error_unit", CV_ERROR_UNIT);
+    if (*cvj) {
+        json_object_set_new(*cvj, "uncertified", unc);
+        json_object_set_new(*cvj, "rule", json_string(cv_rule_name(cr.rule)));
+        json_object_set_new(*cvj, "argmin_lambda", json_real(cr.lambda[cr.argmin]));
+        json_object_set_new(*cvj, "at_grid_edge", json_string(cr.at_edge < 0 ? "low" :
+                                                               cr.at_edge > 0 ? "high" : "no"));
+    } else {
+        json_decref(unc);
+    }
     LOG(LOG_INFO, "adaptive: final cross-validation: best lambda %g (configured %g), %.1f s",
         cr.best_lambda, a->st.lambda, cr.seconds);
     cv_result_free(&cr);
@@ -226,7 +244,8 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
         return -1;
     }
     const char *model = resp_model_name(a->st.model);
-    json_t *m = metrics_json(&r, model, in->n_responses);
+    json_t *m = metrics_json(&r, model, in->n_responses, in->responses,
+                             (size_t)in->n_responses);
     if (m && cvj) {
         json_object_set_new(m, "cv", cvj);
         /* The convergence view's cv_error: held-out error at the chosen λ. */

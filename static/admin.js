@@ -171,8 +171,8 @@
       });
     } else if (Array.isArray(c.lambda)) {
       out.lambda = c.lambda;
-      out.tm = c.train_mean || []; out.ts = c.train_sd || [];
-      out.vm = c.val_mean || c.validation_mean || []; out.vs = c.val_sd || c.validation_sd || [];
+      out.tm = c.training_error_mean || c.train_mean || []; out.ts = c.training_error_sd || c.train_sd || [];
+      out.vm = c.validation_error_mean || c.val_mean || []; out.vs = c.validation_error_sd || c.val_sd || [];
     }
     return out.lambda.length ? out : null;
   }

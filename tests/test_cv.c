@@ -88,17 +88,29 @@ static void cv_curves_are_sane_and_deterministic(void **state)
     assert_int_equal(a.unsolved, 0);
     for (int l = 0; l < 5; l++) {
         assert_true(a.lambda[l] == grid[l]);
-        assert_true(a.train_mean[l] >= 0 && a.train_mean[l] <= 100);
-        assert_true(a.val_mean[l] >= 0 && a.val_mean[l] <= 100);
+        /* errors are fractions */
+        assert_true(a.train_mean[l] >= 0 && a.train_mean[l] <= 1);
+        assert_true(a.val_mean[l] >= 0 && a.val_mean[l] <= 1);
         assert_true(a.train_sd[l] >= 0 && a.val_sd[l] >= 0);
-        assert_true(a.val_mean[a.best] <= a.val_mean[l]);
+        assert_true(a.val_mean[a.argmin] <= a.val_mean[l]);
         assert_true(a.rank_mean[l] >= 1);
+        assert_int_equal(a.uncertified[l], 0);
+        assert_int_equal(a.local[l], 0);
     }
+    /* the default one-standard-error rule: the largest λ within one standard
+     * error of the minimum, never a smaller λ than the argmin */
+    assert_int_equal(a.rule, CV_RULE_ONE_SE);
+    assert_true(fabs(a.threshold - (a.val_mean[a.argmin] + a.val_sd[a.argmin] / sqrt(3.0))) < 1e-12);
+    assert_true(a.best >= a.argmin);
+    assert_true(a.val_mean[a.best] <= a.threshold + 1e-12);
+    for (int l = a.best + 1; l < 5; l++)
+        assert_true(a.val_mean[l] > a.threshold);
+    assert_int_equal(a.at_edge, a.best == 4 || a.argmin == 4 ? 1 : a.argmin == 0 ? -1 : 0);
     /* λ trades violations for rank: large λ fits worse and has lower rank */
     assert_true(a.train_mean[0] <= a.train_mean[4]);
     assert_true(a.rank_mean[0] >= a.rank_mean[4]);
     /* the planted 2-D structure is learnt: held-out error well below chance */
-    assert_true(a.val_mean[a.best] < 25);
+    assert_true(a.val_mean[a.best] < 0.25);
     assert_true(a.best_lambda == grid[a.best]);
     /* same seed, two threads: the same numbers */
     s.threads = 2;
@@ -106,6 +118,24 @@ static void cv_curves_are_sane_and_deterministic(void **state)
     for (int l = 0; l < 5; l++)
         assert_true(fabs(a.val_mean[l] - b.val_mean[l]) < 1e-9);
     cv_result_free(&b);
+    /* the argmin rule, as an option */
+    s.rule = CV_RULE_MIN;
+    assert_int_equal(cv_run(n, t, m, &s, &b, &err), 0);
+    assert_int_equal(b.best, a.argmin);
+    assert_int_equal(b.rule, CV_RULE_MIN);
+    cv_result_free(&b);
+    /* λ = 0 solves are counted apart: no certificate, but no limit hit either */
+    double g0[] = {0, 4};
+    s.lambdas = g0;
+    s.nlambda = 2;
+    s.rule = CV_RULE_ONE_SE;
+    assert_int_equal(cv_run(n, t, m, &s, &b, &err), 0);
+    assert_int_equal(b.local[0] + b.uncertified[0], 3);
+    assert_int_equal(b.local[1], 0);
+    assert_int_not_equal(b.at_edge, 0); /* two λ: any choice is at an edge */
+    cv_result_free(&b);
+    s.lambdas = grid;
+    s.nlambda = 5;
     /* outputs */
     char js[] = "/tmp/triad-test-cv-XXXXXX";
     int fd = mkstemp(js);
@@ -117,6 +147,9 @@ static void cv_curves_are_sane_and_deterministic(void **state)
     assert_non_null(root);
     assert_int_equal(json_array_size(json_object_get(root, "validation_error_mean")), 5);
     assert_true(json_real_value(json_object_get(root, "best_lambda")) == a.best_lambda);
+    assert_string_equal(json_string_value(json_object_get(root, "rule")), "one_se");
+    assert_non_null(strstr(json_string_value(json_object_get(root, "error_unit")), "fraction"));
+    assert_int_equal(json_array_size(json_object_get(root, "uncertified")), 5);
     json_decref(root);
     assert_int_equal(cv_write_png(&a, png, &err), 0);
     Image *img = png_read(png, 3, &err);

@@ -222,6 +222,9 @@ static void degenerate_sets_are_solved(void **state)
     assert_int_equal(gnmds_solve(g, NULL, K, &info, NULL), 0);
     assert_psd_centred(K, 4);
     assert_true(info.objective <= 3 + 1e-6);
+    /* ... and says it is no certificate */
+    assert_int_equal(info.status, GNMDS_LOCAL);
+    assert_string_equal(gnmds_status_name(info.status), "local_lambda0");
     /* an iteration limit is reported honestly */
     Triplet u[2] = {{0, 1, 2, TRIPLET_CLASSIC, 1}, {1, 3, 0, TRIPLET_CLASSIC, 2}};
     s = gnmds_default_settings();

@@ -191,11 +191,19 @@ test('a mean information gain below min_mean_info_gain ends the experiment with 
     assert.equal(row.lambda, em.final.lambda);
     assert.equal(cv.lambda_configured, 1);
     const best = cv.lambda.indexOf(cv.best_lambda);
-    assert.ok(Math.abs(row.cv_error - cv.val_mean[best]) < 1e-12);
-    assert.ok(Math.abs(row.cv_error - em.final.metrics.cv.validation_error_mean[best] / 100) < 1e-12);
-    for (const k of ['train_mean', 'train_sd', 'val_mean', 'val_sd'])
+    // one name and one unit (fractions) for the curves in the stored metrics and the API
+    assert.ok(Math.abs(row.cv_error - cv.validation_error_mean[best]) < 1e-12);
+    assert.ok(Math.abs(row.cv_error - em.final.metrics.cv.validation_error_mean[best]) < 1e-12);
+    for (const k of ['training_error_mean', 'training_error_sd', 'validation_error_mean', 'validation_error_sd'])
       for (const v of cv[k]) assert.ok(v >= 0 && v <= 1, k + ' ' + v);
-    assert.ok(Math.abs(Math.min(...cv.val_mean) - row.cv_error) < 1e-12, "the best λ has the lowest validation error");
+    // the one-standard-error rule: the largest λ within one standard error of the minimum
+    assert.equal(cv.rule, 'one_se');
+    const vm = cv.validation_error_mean, lo = vm.indexOf(Math.min(...vm));
+    const se = cv.validation_error_sd[lo] / Math.sqrt(cv.repeats);
+    assert.ok(row.cv_error <= vm[lo] + se + 1e-12, 'within one standard error of the minimum');
+    for (let k = best + 1; k < vm.length; k++) assert.ok(vm[k] > vm[lo] + se - 1e-12, 'the largest such λ');
+    assert.equal(cv.argmin_lambda, cv.lambda[lo]);
+    assert.equal(cv.uncertified.length, 101);
     const csv = embeddingCsv((await adminText(srv.url, '/api/v1/admin/export/embedding.csv?which=final')).text);
     assert.equal(csv.header.length, 2 + em.final.dims);
   } finally {

@@ -37,12 +37,13 @@ test('fit writes CSV and JSON, eval scores held-out triplets', () => {
     assert.equal(r.status, 0, r.stderr);
     assert.match(r.stderr, /solved/);
     const csv = readFileSync(out + '.csv', 'utf8').trim().split('\n');
-    assert.match(csv[0], /^id,x1/);
+    assert.match(csv[0], /^id,index,dim_1/); // the server's embedding.csv layout
     assert.equal(csv.length, 1 + names.length);
     assert.equal(csv[1].split(',')[0], 'a0');
     const js = JSON.parse(readFileSync(out + '.json', 'utf8'));
     assert.deepEqual(js.ids, names);
     assert.equal(js.status, 'solved');
+    assert.ok(js.training_error >= 0 && js.training_error <= 0.1, 'a fraction of majority triplets');
     assert.ok(js.gap <= 1e-4);
     assert.equal(js.coordinates.length, names.length);
     assert.ok(Math.abs(js.variance_explained.reduce((s, v) => s + v, 0) - 1) < 1e-9);
@@ -54,10 +55,10 @@ test('fit writes CSV and JSON, eval scores held-out triplets', () => {
     const ev2 = execFileSync(BIN, ['eval', '--format', 'odd', '--embedding', out + '.json', join(dir, 'held.csv')],
                              { encoding: 'utf8' });
     assert.equal(ev2, ev);
-    // and so does the server's embedding.csv layout (id,index,dim_1..): index is no coordinate
-    const server = ['id,index,' + csv[0].split(',').slice(1).map((_, k) => 'dim_' + (k + 1)).join(',')]
-      .concat(csv.slice(1).map((l, i) => { const f = l.split(','); return [f[0], i, ...f.slice(1)].join(','); }));
-    writeFileSync(join(dir, 'server-embedding.csv'), server.join('\r\n') + '\r\n');
+    // and so does the older id,x1.. layout (no index column), with CRLF lines
+    const older = ['id,' + csv[0].split(',').slice(2).map((_, k) => 'x' + (k + 1)).join(',')]
+      .concat(csv.slice(1).map(l => { const f = l.split(','); return [f[0], ...f.slice(2)].join(','); }));
+    writeFileSync(join(dir, 'server-embedding.csv'), older.join('\r\n') + '\r\n');
     const ev3 = execFileSync(BIN, ['eval', '--format', 'odd', '--embedding', join(dir, 'server-embedding.csv'), join(dir, 'held.csv')],
                              { encoding: 'utf8' });
     assert.equal(ev3, ev);

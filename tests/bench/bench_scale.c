@@ -1,0 +1,145 @@
+/* bench_scale.c: how the certified solve grows with responses M and stimuli N
+ * (issue 13).  Printed figures, never pass/fail.
+ *
+ * Instances: a planted 4-D embedding of N points (standard normal), M
+ * responses to uniformly random triplets (repeats allowed, so identical
+ * responses merge into weights), each choosing the closest pair after
+ * Gaussian noise of 0.1 x the mean squared distance (tests/synth.h's model).
+ * Every solve runs to the certified gap 1e-4 (or the iteration limit).
+ *
+ *   default: the growth over M at N = 100, λ = 26 (10k, 100k, 1M responses),
+ *            and over N at 100k responses (N = 100, 200, 400)
+ *   TRIAD_BENCH_SCALE="N:M:LAMBDA,..."   other instances, e.g. 1000:1000000:26
+ * CPU time is the process's (all threads), RSS the peak so far.
+ */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+#include <time.h>
+
+#include "gnmds.h"
+#include "../synth.h"
+
+static double now_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static long peak_rss_mb(void)
+{
+    struct rusage ru;
+    getrusage(RUSAGE_SELF, &ru);
+    return ru.ru_maxrss / 1024;
+}
+
+/* M random-triplet responses on a planted 4-D embedding of n points. */
+static Triplet *make_instance(uint64_t seed, int n, size_t m)
+{
+    SynthRng r = {seed};
+    int d = 4;
+    double *X = malloc((size_t)n * d * sizeof(double));
+    Triplet *t = malloc(m * sizeof(Triplet));
+    if (!X || !t) {
+        free(X);
+        free(t);
+        return NULL;
+    }
+    for (int q = 0; q < n * d; q++)
+        X[q] = synth_normal(&r);
+    double mean = 0;
+    for (int a = 0; a < n; a++)
+        for (int b = 0; b < a; b++)
+            mean += synth_d2(X, d, a, b);
+    mean /= 0.5 * n * (n - 1);
+    for (size_t q = 0; q < m; q++) {
+        int a, b, c;
+        do {
+            a = (int)(synth_next(&r) % (uint64_t)n);
+            b = (int)(synth_next(&r) % (uint64_t)n);
+            c = (int)(synth_next(&r) % (uint64_t)n);
+        } while (a == b || a == c || b == c);
+        double e1 = synth_d2(X, d, a, b) + 0.1 * mean * synth_normal(&r);
+        double e2 = synth_d2(X, d, a, c) + 0.1 * mean * synth_normal(&r);
+        double e3 = synth_d2(X, d, b, c) + 0.1 * mean * synth_normal(&r);
+        Triplet x = {a, b, c, TRIPLET_ODD, 1.0};
+        if (e2 < e1 && e2 <= e3)
+            x = (Triplet){a, c, b, TRIPLET_ODD, 1.0};
+        else if (e3 < e1 && e3 < e2)
+            x = (Triplet){b, c, a, TRIPLET_ODD, 1.0};
+        t[q] = x;
+    }
+    free(X);
+    return t;
+}
+
+static void run(int n, size_t m, double lambda)
+{
+    Triplet *t = make_instance(2021 + (uint64_t)n, n, m);
+    if (!t) {
+        printf("N = %d, M = %zu: out of memory\n", n, m);
+        return;
+    }
+    GnmdsSettings s = gnmds_default_settings();
+    s.lambda = lambda;
+    s.max_iterations = 100000;
+    if (getenv("TRIAD_BENCH_SCALE_MAXSEC"))
+        s.max_seconds = atof(getenv("TRIAD_BENCH_SCALE_MAXSEC"));
+    s.verbose = getenv("TRIAD_BENCH_SCALE_VERBOSE") ? 2 : 0;
+    char *err = NULL;
+    double c0 = cpu_s(), w0 = now_s();
+    GnmdsSolver *g = gnmds_init(n, t, m, &s, &err);
+    double csetup = cpu_s() - c0;
+    GnmdsInfo info;
+    if (!g || gnmds_solve(g, NULL, NULL, &info, &err) != 0) {
+        printf("N = %d, M = %zu: solver error: %s\n", n, m, err ? err : "?");
+        free(err);
+        gnmds_finish(g);
+        free(t);
+        return;
+    }
+    printf("N = %5d  M = %8zu  records %8zu  lambda %g: %s, gap %.2e, %d iterations, %d CG, "
+           "%.2f s CPU (setup %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
+           n, m, gnmds_records(g), lambda, gnmds_status_name(info.status), info.gap,
+           info.iterations, info.cg_iterations, cpu_s() - c0, csetup, now_s() - w0,
+           info.training_error, peak_rss_mb());
+    gnmds_finish(g);
+    free(t);
+}
+
+int main(void)
+{
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    const char *spec = getenv("TRIAD_BENCH_SCALE");
+    if (spec) {
+        char *dup = strdup(spec), *save = NULL;
+        for (char *tok = strtok_r(dup, ",", &save); tok; tok = strtok_r(NULL, ",", &save)) {
+            int n;
+            double m, lam;
+            if (sscanf(tok, "%d:%lf:%lf", &n, &m, &lam) != 3 || n < 3 || m < 1 || lam < 0) {
+                printf("bad TRIAD_BENCH_SCALE entry '%s' (want N:M:LAMBDA)\n", tok);
+                continue;
+            }
+            run(n, (size_t)m, lam);
+        }
+        free(dup);
+        return 0;
+    }
+    printf("growth over responses M (N = 100, lambda 26):\n");
+    run(100, 10000, 26);
+    run(100, 100000, 26);
+    run(100, 1000000, 26);
+    printf("growth over stimuli N (M = 100,000, lambda 26):\n");
+    run(200, 100000, 26);
+    run(400, 100000, 26);
+    return 0;
+}

@@ -9,6 +9,7 @@
  *       ../shared/data/merl100/havran_stpeters (100 RGB 256²) when present;
  *   (c) BRDF export: 4 synthetic 90x90x180 .binary files (35 MB each) in build/,
  *       interpolated into a fifth, against reading the 4 and writing 1 plainly.
+ * The editor's grid at its 128-pixel thumbnails too.
  * Wall and process CPU time; with other engineers' jobs on the machine, CPU time
  * and the ratios are the steadier figures. TRIAD_BENCH_SKIP_BRDF=1 skips (c). */
 #include <dirent.h>
@@ -107,6 +108,18 @@ static void run_set(const Space *sp, const SpaceImages *set, const char *label)
             image_free(space_image_at(sp, set, x, &err));
         }
     stop(t, reps / 5, "20-image grid, 20 single images");
+    /* the editor's grid asks for 128-pixel thumbnails */
+    SpaceImages *small = space_images_resized(set, 128, &err);
+    t = start();
+    for (int r = 0; r < reps / 5; r++) {
+        for (int k = 0; k < 20; k++)
+            random_point(sp, xs + k * d);
+        space_image_batch(sp, small, 20, xs, out, &err);
+        for (int k = 0; k < 20; k++)
+            image_free(out[k]);
+    }
+    stop(t, reps / 5, "20-image grid at 128 px (the editor's), batch");
+    space_images_free(small);
 }
 
 static SpaceImages *random_set(int n, int size, int ch)

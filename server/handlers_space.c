@@ -18,10 +18,13 @@
 #define MIN_SIZE 16
 #define MAX_SIZE 1024
 
+/* The view the request's v= names (the current one, or the one before a
+ * rebuild), else the current one. */
 static SpaceView *acquire(Request *r, enum MHD_Result *res)
 {
     const char *why = NULL;
-    SpaceView *v = space_live_acquire(r->app->space, &why);
+    const char *ver = MHD_lookup_connection_value(r->conn, MHD_GET_ARGUMENT_KIND, "v");
+    SpaceView *v = space_live_acquire_version(r->app->space, ver, &why);
     if (!v)
         *res = http_reply_error(r, ERR_UNAVAILABLE, why);
     return v;

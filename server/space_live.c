@@ -52,6 +52,7 @@ struct SpaceLive {
     pthread_mutex_t mu; /* cur, the check state */
     SpaceLiveOptions o; /* strings owned (copies) */
     SpaceView *cur;
+    SpaceView *prev;    /* the view cur replaced, kept for requests that name its version */
     const char *why;    /* why there is no view */
     int64_t checked_ms;
     int64_t final_created; /* created_at of the final fit in cur or tried; 0 = none */
@@ -285,6 +286,7 @@ void space_live_free(SpaceLive *sl)
     if (!sl)
         return;
     space_view_release(sl->cur);
+    space_view_release(sl->prev);
     free((char *)sl->o.embedding);
     free((char *)sl->o.images);
     free((char *)sl->o.brdf_dir);
@@ -308,7 +310,8 @@ static int check_final(SpaceLive *sl, char **errmsg)
     space_source_free(&src);
     if (!v)
         return -1;
-    space_view_release(sl->cur);
+    space_view_release(sl->prev);
+    sl->prev = sl->cur;
     sl->cur = v;
     LOG(LOG_INFO, "perceptual space: now the experiment's final embedding (%s, %d axes)",
         v->version, space_dims(v->space));
@@ -358,6 +361,11 @@ fail:
 
 SpaceView *space_live_acquire(SpaceLive *sl, const char **why)
 {
+    return space_live_acquire_version(sl, NULL, why);
+}
+
+SpaceView *space_live_acquire_version(SpaceLive *sl, const char *version, const char **why)
+{
     if (!sl) {
         *why = "no perceptual space is configured";
         return NULL;
@@ -372,6 +380,9 @@ SpaceView *space_live_acquire(SpaceLive *sl, const char **why)
         free(err);
     }
     SpaceView *v = sl->cur;
+    if (version && sl->prev && !strcmp(version, sl->prev->version) &&
+        !(v && !strcmp(version, v->version)))
+        v = sl->prev;
     if (v) {
         pthread_mutex_lock(&v->mu);
         v->refs++;

@@ -51,6 +51,10 @@ void space_live_free(SpaceLive *sl);
  * Release it with space_view_release. */
 SpaceView *space_live_acquire(SpaceLive *sl, const char **why);
 void space_view_release(SpaceView *v);
+/* The same, but the view before the current one when version names it: an
+ * editor opened before a rebuild keeps drawing from the space it started
+ * with (its coordinates mean nothing in the new one) until it reloads. */
+SpaceView *space_live_acquire_version(SpaceLive *sl, const char *version, const char **why);
 
 /* Borrowed from the view. */
 const Space *space_view_space(const SpaceView *v);

@@ -207,7 +207,7 @@ export async function mountEditor(root, options = {}) {
     exp.append(coordsBtn);
     if (space.brdf) {
       const brdfLink = el('a', { class: 'ed-export-brdf button', href: '#', download: 'triad-space.binary', text: 'Export BRDF (.binary)' });
-      brdfLink.addEventListener('click', () => { brdfLink.href = `${o.api}/brdf?x=${point.join(',')}`; });
+      brdfLink.addEventListener('click', () => { brdfLink.href = `${o.api}/brdf?x=${point.join(',')}&v=${encodeURIComponent(space.version)}`; });
       exp.append(brdfLink);
     }
     utils.append(exp);

@@ -190,6 +190,15 @@ test('no space configured: 503 with a reason; a broken space config stops the st
     await srv.stop();
     exp.cleanup();
   }
+  const zero = spaceExperiment({ space: { dimensions: 0 } });
+  try {
+    const { runFailing } = await import('./helpers.mjs');
+    const r = await runFailing(zero.config);
+    assert.notEqual(r.code, 0);
+    assert.match(r.stderr, /space\.dimensions: must be an integer in \[1, 1000\]/);
+  } finally {
+    zero.cleanup();
+  }
   const bad = spaceExperiment({ space: { images: 'nowhere' } });
   try {
     const { runFailing } = await import('./helpers.mjs');
@@ -210,7 +219,8 @@ test('the space follows the experiment: the final embedding takes over at conver
   });
   const srv = await startServer(exp.config);
   try {
-    assert.equal((await api(srv.url, 'GET', '/api/v1/space')).json.source.kind, 'file');
+    const first = (await api(srv.url, 'GET', '/api/v1/space')).json;
+    assert.equal(first.source.kind, 'file');
     const sim = await new Promise((resolve, reject) => execFile(BIN, ['simulate', srv.url, '--workers', '40', '--type', 'diligent',
       '--concurrency', '4', '--seed', '3', '--quiet'], { timeout: 60000 }, (err, stdout, stderr) =>
       (err && err.code !== 1 ? reject(new Error(stderr)) : resolve(stdout))));
@@ -229,6 +239,12 @@ test('the space follows the experiment: the final embedding takes over at conver
     for (const p of s.stimuli) p.x.forEach((v, c) => assert.ok(Math.abs(v - em.coordinates[p.id][c]) < 1e-9));
     const img = await getBytes(`${srv.url}/api/v1/space/image?x=${s.centre.join(',')}`);
     assert.equal(img.status, 200);
+    assert.equal(img.headers.get('x-space-version'), s.version);
+    // an editor opened before the switch names its version and keeps its space
+    const old = await getBytes(`${srv.url}/api/v1/space/image?x=${first.centre.join(',')}&v=${encodeURIComponent(first.version)}`);
+    assert.equal(old.status, 200);
+    assert.equal(old.headers.get('x-space-version'), first.version);
+    assert.notEqual(first.version, s.version);
   } finally {
     await srv.stop();
     exp.cleanup();

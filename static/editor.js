@@ -272,10 +272,19 @@ export async function mountEditor(root, options = {}) {
   }
 
   // ---------- rendering ----------
-  let frame = 0;
+  // While a slider is dragged the large view follows every frame, the grid (15-20 images)
+  // at most every GRID_MS, with a trailing update, so a drag does not flood the server.
+  const GRID_MS = 120;
+  let frame = 0, gridTimer = 0, lastGrid = 0;
   function scheduleRender() {
     if (frame) return;
-    frame = requestAnimationFrame(() => { frame = 0; render(); });
+    frame = requestAnimationFrame(() => {
+      frame = 0;
+      const wait = lastGrid + GRID_MS - performance.now();
+      if (wait <= 0) { render(); return; }
+      render(false);
+      if (!gridTimer) gridTimer = setTimeout(() => { gridTimer = 0; render(); }, wait);
+    });
   }
   function renderGrid() {
     if (!withGrid) return;
@@ -298,7 +307,7 @@ export async function mountEditor(root, options = {}) {
       }
     }
   }
-  function render() {
+  function render(andGrid = true) {
     if (destroyed) return;
     for (let a = 0; a < d; a++) {
       if (Number(sliders[a].input.value) !== point[a]) sliders[a].input.value = String(point[a]);
@@ -309,6 +318,8 @@ export async function mountEditor(root, options = {}) {
     coords.textContent = `(${point.map(fmt).join(', ')})`;
     undoBtn.disabled = past.length === 0;
     redoBtn.disabled = future.length === 0;
+    if (!andGrid) return;
+    lastGrid = performance.now();
     renderGrid();
   }
   render();
@@ -329,6 +340,7 @@ export async function mountEditor(root, options = {}) {
     destroy() {
       destroyed = true;
       if (frame) cancelAnimationFrame(frame);
+      if (gridTimer) clearTimeout(gridTimer);
       root.replaceChildren();
       root.classList.remove('ed-root', 'ed-has-target');
     },

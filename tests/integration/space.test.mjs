@@ -164,6 +164,23 @@ test('GET /api/v1/space/brdf: a valid .binary; at a stimulus its own BRDF', asyn
     await srv.stop();
     exp.cleanup();
   }
+  // BRDFs named by stimuli[].data instead of space.brdf_dir
+  const exp3 = spaceExperiment();
+  const cfg3 = JSON.parse(readFileSync(exp3.config, 'utf8'));
+  delete cfg3.space.brdf_dir;
+  cfg3.stimuli = cfg3.stimuli.map((st) => ({ ...st, data: `brdf/${st.id}.binary` }));
+  writeFileSync(exp3.config, JSON.stringify(cfg3));
+  const srv3 = await startServer(exp3.config);
+  try {
+    const s = (await api(srv3.url, 'GET', '/api/v1/space')).json;
+    assert.equal(s.brdf, true);
+    const r = await getBytes(`${srv3.url}/api/v1/space/brdf?x=${s.stimuli[2].x.join(',')}`);
+    assert.equal(r.status, 200);
+    assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * 5) - (2 + 5 / 100)) < 1e-9);
+  } finally {
+    await srv3.stop();
+    exp3.cleanup();
+  }
   // without BRDF files: 404
   const exp2 = spaceExperiment({ brdf: false });
   const srv2 = await startServer(exp2.config);

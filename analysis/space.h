@@ -39,7 +39,9 @@
  *       503 {"error": {"code": "unavailable", ...}} when there is no space.
  *   GET /api/v1/space/image?x=x1,x2,...,xd[&size=S][&v=VERSION]
  *       200 image/png of z* at x (exactly d comma-separated numbers); size
- *       (16-1024) is the longer side in pixels, default the image set's.
+ *       (16-1024) is the longer side in pixels, default the image set's; v
+ *       names the space the client mounted (the current one, or the one just
+ *       before a rebuild, which is kept), and makes the reply cacheable.
  *       400 on a bad x or size, 503 without a space or an image set.
  *   GET /api/v1/space/brdf?x=x1,...,xd
  *       200 application/octet-stream, a MERL .binary; 404 when no BRDF files

@@ -2,9 +2,10 @@
 # `make run` and `make test` first install what a fresh Debian 12 machine lacks.
 
 CC      ?= cc
-PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke
+PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke cairo
 DEBS    := build-essential pkg-config libmicrohttpd-dev libjansson-dev libsqlite3-dev \
-           libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3
+           libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3 \
+           libcairo2-dev fonts-dejavu-core
 BUILD   := build
 WARN    := -std=c11 -Wall -Wextra -Wstrict-prototypes -Wwrite-strings -pedantic -Werror
 OPT     ?= -O2 -g

@@ -443,14 +443,35 @@ int cv_write_json(const CvResult *r, const char *path, char **errmsg)
 
 int cv_write_png(const CvResult *r, const char *path, char **errmsg)
 {
+    /* uncertified λ (some split hit a limit) are drawn hollow */
+    unsigned char *flag = calloc((size_t)r->nlambda, 1);
+    if (!flag) {
+        put_err(errmsg, "cv: out of memory");
+        return -1;
+    }
+    int any = 0;
+    for (int l = 0; l < r->nlambda; l++)
+        any |= flag[l] = r->uncertified && r->uncertified[l] > 0;
     PlotSeries ser[2] = {
-        {r->lambda, r->train_mean, r->train_sd, r->nlambda, {40, 90, 200}, "TRAINING"},
-        {r->lambda, r->val_mean, r->val_sd, r->nlambda, {220, 60, 40}, "VALIDATION"},
+        {r->lambda, r->train_mean, r->train_sd, flag, r->nlambda, {37, 99, 235}, "training", 0, 0},
+        {r->lambda, r->val_mean, r->val_sd, flag, r->nlambda, {220, 38, 38}, "validation", 0, 0},
     };
-    PlotSpec spec = plot_default_spec();
-    spec.title = "CROSS-VALIDATION ERROR (FIG. 3)";
-    spec.xlabel = "LAMBDA";
-    spec.ylabel = "ERROR %";
-    spec.vline = r->best_lambda;
-    return plot_lines(path, &spec, ser, 2, errmsg);
+    char vl[96], note[160];
+    snprintf(vl, sizeof vl, "λ = %g (%s)", r->best_lambda,
+             r->rule == CV_RULE_MIN ? "lowest error" : "one-SE rule");
+    snprintf(note, sizeof note, "mean ± sd over %d random splits%s%s", r->repeats, any ? "; hollow: not every solve certified" : "",
+             r->at_edge ? "; the choice is at the edge of the grid" : "");
+    PlotPanel p = plot_default_panel();
+    p.title = "Cross-validation of λ";
+    p.xlabel = "λ";
+    p.ylabel = "error (majority triplets contradicted)";
+    p.y_percent = 1;
+    p.vline = r->best_lambda;
+    p.vline_label = vl;
+    p.note = note;
+    p.series = ser;
+    p.nseries = 2;
+    int rc = plot_lines(path, &p, errmsg);
+    free(flag);
+    return rc;
 }

@@ -83,7 +83,8 @@ const char *cv_rule_name(CvRule r);
 int cv_rule_parse(const char *name);
 
 /* Writes a Fig. 3-style plot (training and validation error ± sd against λ,
- * best λ marked) as PNG.  Returns 0 or -1 with *errmsg set. */
+ * the chosen λ marked, uncertified λ hollow) with analysis/plot.h, as PNG,
+ * SVG or PDF by path's extension.  Returns 0 or -1 with *errmsg set. */
 int cv_write_png(const CvResult *r, const char *path, char **errmsg);
 
 #endif

@@ -14,6 +14,7 @@ int cmd_simulate(int argc, char **argv);
 int cmd_fit(int argc, char **argv);
 int cmd_cv(int argc, char **argv);
 int cmd_eval(int argc, char **argv);
+int cmd_plot(int argc, char **argv); /* cmd_plot.c (issue 13): figures */
 
 /* triad stimuli SRC_DIR DST_DIR ...: achromatic stimulus PNGs (cmd_stimuli.c). */
 int cmd_stimuli(int argc, char **argv);

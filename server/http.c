@@ -41,6 +41,7 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/export/imported.csv", handle_export_imported, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/figures/*", handle_admin_figure, ROUTE_ADMIN},
     {"GET", "/", handle_static, ROUTE_PREFIX},
     {NULL, NULL, NULL, 0},
 };

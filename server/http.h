@@ -93,5 +93,7 @@ enum MHD_Result handle_export_assignments(Request *r);
 enum MHD_Result handle_export_embedding(Request *r);
 enum MHD_Result handle_export_backup(Request *r);
 enum MHD_Result handle_export_imported(Request *r);
+/* handlers_figures.c (issue 13): GET /api/v1/admin/figures/KIND.FMT */
+enum MHD_Result handle_admin_figure(Request *r);
 
 #endif

@@ -17,6 +17,7 @@ static const Command commands[] = {
     {"fit", cmd_fit, "fit a perceptual embedding (GNMDS, Eq. 7-9) to responses"},
     {"cv", cmd_cv, "choose lambda by cross-validation (Fig. 3), then fit"},
     {"eval", cmd_eval, "majority agreement of an embedding with held-out responses"},
+    {"plot", cmd_plot, "embedding|cv|convergence FILE [--out F.pdf]   figures (PNG, SVG, PDF)"},
     {"stimuli", cmd_stimuli, "SRC DST (--list FILE | NAME...)   achromatic stimulus PNGs (paper §4)"},
     {"mturk", cmd_mturk, "question --url URL [--frame-height H]   ExternalQuestion XML for a HIT"},
     {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]   restore a backup (server stopped)"},

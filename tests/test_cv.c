@@ -1,5 +1,6 @@
 /* test_cv.c: λ cross-validation (Fig. 3), its JSON/PNG outputs, the plot
  * module, and the embedding helpers (Eq. 9, majority agreement). */
+#define _GNU_SOURCE 1 /* memmem */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -154,7 +155,7 @@ static void cv_curves_are_sane_and_deterministic(void **state)
     assert_int_equal(cv_write_png(&a, png, &err), 0);
     Image *img = png_read(png, 3, &err);
     assert_non_null(img);
-    assert_int_equal(img->width, 800);
+    assert_int_equal(img->width, 1800); /* 6 in at 300 dpi */
     image_free(img);
     unlink(js);
     unlink(png);
@@ -185,35 +186,66 @@ static void cv_refuses_bad_input(void **state)
     free(err);
 }
 
-static int count_colour(const Image *img, const uint8_t rgb[3])
-{
-    int c = 0;
-    for (int q = 0; q < img->width * img->height; q++)
-        c += !memcmp(img->pixels + 3 * q, rgb, 3);
-    return c;
-}
-
-static void plot_draws_series_and_text(void **state)
+/* The figures are real PNG / SVG / PDF with text in a real font. */
+static void plot_writes_png_svg_pdf(void **state)
 {
     (void)state;
-    double x[3] = {0, 1, 2}, y[3] = {1, 3, 2};
-    PlotSeries s = {x, y, NULL, 3, {200, 0, 0}, "A"};
-    PlotSpec spec = plot_default_spec();
-    spec.width = 300;
-    spec.height = 200;
-    spec.title = "T";
-    Image *img = plot_render(&spec, &s, 1, NULL);
-    assert_non_null(img);
-    assert_true(count_colour(img, s.rgb) > 100); /* the line (and legend swatch) */
-    const uint8_t black[3] = {0, 0, 0};
-    int before = count_colour(img, black);
-    plot_text(img, 0, 0, 1, "8", black); /* '8' has 17 lit pixels */
-    assert_true(count_colour(img, black) >= before + 10);
-    image_free(img);
-    spec.width = 10;
+    double x[3] = {0, 1, 2}, y[3] = {0.1, 0.3, 0.2}, e[3] = {0.02, 0.05, 0.01};
+    unsigned char fl[3] = {0, 1, 0};
+    PlotSeries s = {x, y, e, fl, 3, {200, 0, 0}, "validation", 1, 0};
+    PlotPanel p = plot_default_panel();
+    p.title = "Title";
+    p.xlabel = "λ";
+    p.ylabel = "error";
+    p.y_percent = 1;
+    p.vline = 1;
+    p.vline_label = "λ = 1";
+    p.series = &s;
+    p.nseries = 1;
+    PlotPage pg = plot_default_page();
+    unsigned char *buf = NULL;
+    size_t len = 0;
     char *err = NULL;
-    assert_null(plot_render(&spec, &s, 1, &err));
+    assert_int_equal(plot_render(PLOT_PNG, &pg, &p, 1, &buf, &len, &err), 0);
+    assert_true(len > 1000 && !memcmp(buf + 1, "PNG", 3));
+    /* print resolution: 6 x 4 in at 300 dpi */
+    assert_int_equal((buf[16] << 24) | (buf[17] << 16) | (buf[18] << 8) | buf[19], 1800);
+    assert_int_equal((buf[20] << 24) | (buf[21] << 16) | (buf[22] << 8) | buf[23], 1200);
+    free(buf);
+    assert_int_equal(plot_render(PLOT_SVG, &pg, &p, 1, &buf, &len, &err), 0);
+    assert_non_null(memmem(buf, len, "<svg", 4));
+    assert_non_null(memmem(buf, len, "glyph", 5)); /* text as font glyphs, not pixels */
+    free(buf);
+    assert_int_equal(plot_render(PLOT_PDF, &pg, &p, 1, &buf, &len, &err), 0);
+    assert_true(!memcmp(buf, "%PDF", 4));
+    assert_non_null(memmem(buf, len, "DejaVu", 6)); /* the font is embedded */
+    free(buf);
+    /* two panels, a scatter */
+    PlotPanel two[2] = {p, p};
+    assert_int_equal(plot_render(PLOT_PNG, &pg, two, 2, &buf, &len, &err), 0);
+    free(buf);
+    const char *labels[3] = {"a", "b", "c"};
+    const char *images[3] = {NULL, "/nonexistent.png", NULL};
+    PlotScatter sc = {x, y, 3, labels, images, 0, "Embedding", "dimension 1", "dimension 2", NULL};
+    int missing = 0;
+    assert_int_equal(plot_scatter_render(PLOT_SVG, &pg, &sc, &buf, &len, &missing, &err), 0);
+    assert_int_equal(missing, 1);
+    free(buf);
+    /* errors */
+    pg.width_pt = 10;
+    assert_int_equal(plot_render(PLOT_PNG, &pg, &p, 1, &buf, &len, &err), -1);
+    assert_non_null(strstr(err, "out of range"));
     free(err);
+    err = NULL;
+    pg = plot_default_page();
+    double nanv[1] = {NAN};
+    PlotSeries none = {nanv, nanv, NULL, NULL, 1, {0, 0, 0}, NULL, 0, 0};
+    p.series = &none;
+    assert_int_equal(plot_render(PLOT_PNG, &pg, &p, 1, &buf, &len, &err), -1);
+    assert_non_null(strstr(err, "no finite points"));
+    free(err);
+    assert_int_equal(plot_format_parse("fig.PDF"), PLOT_PDF);
+    assert_int_equal(plot_format_parse("fig.jpg"), -1);
 }
 
 int main(void)
@@ -223,7 +255,7 @@ int main(void)
         cmocka_unit_test(majority_counts_ties_and_answers),
         cmocka_unit_test(cv_curves_are_sane_and_deterministic),
         cmocka_unit_test(cv_refuses_bad_input),
-        cmocka_unit_test(plot_draws_series_and_text),
+        cmocka_unit_test(plot_writes_png_svg_pdf),
     };
     return cmocka_run_group_tests_name("cv", tests, NULL, NULL);
 }

@@ -179,23 +179,24 @@ static int plot_png(const char *path, const Point *pa, const Point *pr, int nb)
     for (int a = 0; a < 2; a++)
         for (int i = 0; i < nb; i++) {
             x[a][i] = arms[a][i].responses;
-            yh[a][i] = 100 * arms[a][i].held_err;
-            yt[a][i] = 100 * arms[a][i].truth_err;
+            yh[a][i] = arms[a][i].held_err;
+            yt[a][i] = arms[a][i].truth_err;
         }
     PlotSeries ser[4] = {
-        {x[0], yh[0], NULL, nb, {200, 30, 30}, "adaptive held-out"},
-        {x[1], yh[1], NULL, nb, {30, 60, 200}, "random held-out"},
-        {x[0], yt[0], NULL, nb, {240, 150, 150}, "adaptive vs truth"},
-        {x[1], yt[1], NULL, nb, {150, 170, 240}, "random vs truth"},
+        {x[0], yh[0], NULL, NULL, nb, {200, 30, 30}, "adaptive held-out", 1, 0},
+        {x[1], yh[1], NULL, NULL, nb, {30, 60, 200}, "random held-out", 1, 0},
+        {x[0], yt[0], NULL, NULL, nb, {200, 30, 30}, "adaptive vs truth", 0, 1},
+        {x[1], yt[1], NULL, NULL, nb, {30, 60, 200}, "random vs truth", 0, 1},
     };
-    PlotSpec sp = plot_default_spec();
-    sp.title = "Adaptive vs random selection, N 39";
+    PlotPanel sp = plot_default_panel();
+    sp.title = "Adaptive vs random selection, N = 39";
     sp.xlabel = "accepted responses";
-    sp.ylabel = "triplet error %";
-    sp.ymin = 0;
-    sp.ymax = 0; /* from the data */
+    sp.ylabel = "triplet error";
+    sp.y_percent = 1;
+    sp.series = ser;
+    sp.nseries = 4;
     char *err = NULL;
-    int rc = plot_lines(path, &sp, ser, 4, &err);
+    int rc = plot_lines(path, &sp, &err);
     if (rc < 0) {
         fprintf(stderr, "bench: %s\n", err);
         free(err);

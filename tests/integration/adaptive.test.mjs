@@ -13,6 +13,12 @@ async function adminText(url, path) {
   return { status: r.status, type: r.headers.get('content-type'), disposition: r.headers.get('content-disposition'), text: await r.text() };
 }
 
+// GET with the admin token, the body as bytes.
+async function adminBytes(url, path) {
+  const r = await fetch(url + path, { headers: { Authorization: 'Bearer ' + TOKEN } });
+  return { status: r.status, type: r.headers.get('content-type'), disposition: r.headers.get('content-disposition'), bytes: Buffer.from(await r.arrayBuffer()) };
+}
+
 // embedding.csv -> {header, rows: {id: {index, x: [..]}}}
 function embeddingCsv(text) {
   const lines = text.trim().split(/\r?\n/);
@@ -206,6 +212,23 @@ test('a mean information gain below min_mean_info_gain ends the experiment with 
     assert.equal(cv.uncertified.length, 101);
     const csv = embeddingCsv((await adminText(srv.url, '/api/v1/admin/export/embedding.csv?which=final')).text);
     assert.equal(csv.header.length, 2 + em.final.dims);
+    // the dashboard's figure downloads, drawn by the same code as `triad plot`
+    const png = await adminBytes(srv.url, '/api/v1/admin/figures/embedding.png?which=final&dims=1,2');
+    assert.equal(png.status, 200);
+    assert.equal(png.type, 'image/png');
+    assert.equal(png.bytes.subarray(1, 4).toString(), 'PNG');
+    assert.equal(png.bytes.readUInt32BE(16), 1800, '6 in at 300 dpi');
+    assert.match(png.disposition, /embedding\.png/);
+    const svg = await adminBytes(srv.url, '/api/v1/admin/figures/cv.svg');
+    assert.equal(svg.status, 200);
+    assert.match(svg.bytes.toString(), /<svg/);
+    const pdf = await adminBytes(srv.url, '/api/v1/admin/figures/convergence.pdf');
+    assert.equal(pdf.status, 200);
+    assert.equal(pdf.bytes.subarray(0, 4).toString(), '%PDF');
+    assert.equal((await adminBytes(srv.url, '/api/v1/admin/figures/embedding.png?dims=1,99')).status, 400);
+    assert.equal((await adminBytes(srv.url, '/api/v1/admin/figures/nope.png')).status, 404);
+    assert.equal((await adminBytes(srv.url, '/api/v1/admin/figures/cv.jpg')).status, 404);
+    assert.equal((await fetch(srv.url + '/api/v1/admin/figures/cv.png')).status, 401, 'admin only');
   } finally {
     await srv.stop();
     exp.cleanup();

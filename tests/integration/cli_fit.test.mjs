@@ -85,6 +85,27 @@ test('cv writes curves, plot and the embedding at the best lambda', () => {
     assert.ok(existsSync(out + '.png'));
     assert.equal(readFileSync(out + '.png').subarray(1, 4).toString(), 'PNG');
     assert.ok(existsSync(out + '-embedding.csv'));
+    assert.equal(js.rule, 'one_se');
+    assert.ok(js.validation_error_mean.every(v => v >= 0 && v <= 1), 'fractions');
+    // triad plot: the same figures as the dashboard's downloads, in three formats
+    for (const [kind, input, file] of [['cv', out + '.json', 'cv.pdf'], ['cv', out + '.json', 'cv.svg'],
+                                       ['embedding', out + '-embedding.csv', 'emb.png'],
+                                       ['embedding', out + '-embedding.json', 'emb.pdf']]) {
+      const p = spawnSync(BIN, ['plot', kind, input, '--out', join(dir, file)], { encoding: 'utf8' });
+      assert.equal(p.status, 0, p.stderr);
+    }
+    assert.equal(readFileSync(join(dir, 'cv.pdf')).subarray(0, 4).toString(), '%PDF');
+    assert.match(readFileSync(join(dir, 'cv.svg'), 'utf8'), /<svg/);
+    assert.equal(readFileSync(join(dir, 'emb.png')).readUInt32BE(16), 1800);
+    let p = spawnSync(BIN, ['plot', 'embedding', out + '-embedding.json', '--dims', '1,40', '--out', join(dir, 'x.png')],
+                      { encoding: 'utf8' });
+    assert.equal(p.status, 1);
+    assert.match(p.stderr, /dimensions 1 and 40/);
+    p = spawnSync(BIN, ['plot', 'cv', out + '.json', '--out', join(dir, 'x.jpg')], { encoding: 'utf8' });
+    assert.equal(p.status, 2);
+    p = spawnSync(BIN, ['plot', 'cv', out + '-embedding.json', '--out', join(dir, 'x.png')], { encoding: 'utf8' });
+    assert.equal(p.status, 1);
+    assert.match(p.stderr, /cross-validation JSON needs/);
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }

@@ -1060,13 +1060,16 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, double *dy2, dou
  * synthetic paper-size instance (λ = 0.2: 2,544 iterations instead of more than
  * 6,000 with ρ = 1; λ = 26: ρ = 1 was best) and checked on MERL.  More
  * response weight W makes the same λ relatively weaker (Σ w ξ grows with W,
- * λ Tr K does not), so beyond W_ref = 10,000 responses λ is taken at its
- * effective size λ·√(W_ref / W): measured at N = 100, λ = 26 (tests/bench/
- * bench_scale.c), the best fixed ρ was ≈ 1 at 10k responses, 0.1–0.3 at 100k
- * and 0.3 at 1M, where ρ = 1 took 13,888 iterations and ρ = 0.3 1,968. */
+ * λ Tr K does not), so beyond W_ref = 100,000 responses λ is taken at its
+ * effective size λ·√(W_ref / W).  Measured (tests/bench/bench_scale.c, N = 100,
+ * λ = 26): at 1M responses fixed ρ = 1 took 13,888 iterations, 0.3 took 1,968
+ * and 0.1 3,184.  Below W_ref the best ρ is not a function of W alone (MERL,
+ * 93k votes on 34k records, wants ρ ≈ 1; a synthetic 100k on 77k records wants
+ * 0.1-0.3), so ρ stays as it was there: every earlier benchmark and CSDP check
+ * runs unchanged. */
 static double rho_for(const GnmdsSolver *s, double lambda)
 {
-    const double w_ref = 1e4;
+    const double w_ref = 1e5;
     double eff = s->wsum > w_ref ? lambda * sqrt(w_ref / s->wsum) : lambda;
     double r = 0.1 * pow(eff, 0.7);
     return r < 0.02 ? 0.02 : (r > 1 ? 1 : r);

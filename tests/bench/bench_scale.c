@@ -8,7 +8,8 @@
  * Every solve runs to the certified gap 1e-4 (or the iteration limit).
  *
  *   default: the growth over M at N = 100, λ = 26 (10k, 100k, 1M responses),
- *            and over N at 100k responses (N = 100, 200, 400)
+ *            and over N at 100k responses (N = 100, 200, 400), then the CPU
+ *            time of the dense kernels (dsyevr, Cholesky) at N = 100, 400, 1000
  *   TRIAD_BENCH_SCALE="N:M:LAMBDA,..."   other instances, e.g. 1000:1000000:26
  * CPU time is the process's (all threads), RSS the peak so far.
  */
@@ -19,6 +20,7 @@
 #include <time.h>
 
 #include "gnmds.h"
+#include "lapack.h"
 #include "../synth.h"
 
 static double now_s(void)
@@ -82,6 +84,33 @@ static Triplet *make_instance(uint64_t seed, int n, size_t m)
     return t;
 }
 
+/* CPU seconds of the two dense n x n kernels an ADMM step and a certificate
+ * check need: the PSD projection (dsyevr, every iteration) and a Cholesky
+ * factorisation (what a θ ≥ μ(α) test would cost). */
+static void kernels(int n)
+{
+    double *a = malloc((size_t)n * n * sizeof(double)), *ev = malloc((size_t)n * sizeof(double));
+    double *vec = malloc((size_t)n * n * sizeof(double));
+    EigWork *w = eig_work_new(n);
+    if (!a || !ev || !vec || !w)
+        goto done;
+    SynthRng r = {7};
+    for (int j = 0; j < n; j++)
+        for (int i = 0; i <= j; i++)
+            a[(size_t)j * n + i] = a[(size_t)i * n + j] = synth_normal(&r) + (i == j ? 2.0 * n : 0);
+    double c0 = cpu_s();
+    eig_sym(w, a, ev, vec);
+    double c1 = cpu_s();
+    chol_factor(n, a);
+    double c2 = cpu_s();
+    printf("N = %5d: dsyevr %.3f s CPU, Cholesky %.3f s CPU\n", n, c1 - c0, c2 - c1);
+done:
+    eig_work_free(w);
+    free(a);
+    free(ev);
+    free(vec);
+}
+
 static void run(int n, size_t m, double lambda)
 {
     Triplet *t = make_instance(2021 + (uint64_t)n, n, m);
@@ -141,5 +170,9 @@ int main(void)
     printf("growth over stimuli N (M = 100,000, lambda 26):\n");
     run(200, 100000, 26);
     run(400, 100000, 26);
+    printf("dense kernels per step (N = 1,000 with 1M responses: TRIAD_BENCH_SCALE=1000:1000000:26):\n");
+    kernels(100);
+    kernels(400);
+    kernels(1000);
     return 0;
 }

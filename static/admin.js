@@ -161,6 +161,8 @@
     if (!c) return null;
     var pts = Array.isArray(c) ? c : c.points || c.curve;
     var out = { best: pick(c, ['best_lambda', 'best']), lambda: [], tm: [], ts: [], vm: [], vs: [],
+      rule: pick(c, ['rule']), edge: pick(c, ['at_grid_edge']),
+      uncertified: (pick(c, ['uncertified']) || []).reduce(function (a, v) { return a + (num(v) ? v : 0); }, 0),
       repeats: pick(c, ['repeats']), configured: pick(c, ['lambda_configured']), responses: pick(c, ['responses']) };
     if (Array.isArray(pts)) {
       pts.forEach(function (p) {
@@ -420,7 +422,9 @@
     var best = curve.best;
     $('lambda-meta').textContent = 'mean ± sd over ' + (num(curve.repeats) ? curve.repeats + ' random 4:1 splits' : 'the folds') +
       (num(curve.responses) ? ' of ' + fmtInt(curve.responses) + ' responses' : '') +
-      (num(best) ? '; best λ = ' + best + ' (dashed)' : '') +
+      (num(best) ? '; chosen λ = ' + best + ' (dashed' + (curve.rule === 'one_se' ? ', one-standard-error rule' : curve.rule === 'min' ? ', lowest error' : '') + ')' : '') +
+      (curve.edge === 'low' || curve.edge === 'high' ? ' at the ' + curve.edge + ' end of the grid' : '') +
+      (curve.uncertified ? '; ' + curve.uncertified + ' solves not certified' : '') +
       (num(curve.configured) ? ', configured λ = ' + curve.configured : '');
     var faint = function (c) { return { stroke: c, width: 0.5, points: { show: false }, label: '±sd', value: function (u, v) { return fmtPct(v); } }; };
     plot('lambda', box, {

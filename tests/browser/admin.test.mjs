@@ -215,7 +215,7 @@ test('an adaptive run to converged: IG, errors, scatter with thumbnails, lambda 
       assert.equal(await page.isVisible('#' + id + '-empty'), false, id);
     }
     assert.match(await page.textContent('#err-meta'), /final fit after batch 3 at λ = \d+.*held-out error \d/);
-    assert.match(await page.textContent('#lambda-meta'), /10 random 4:1 splits.*best λ = \d+/);
+    assert.match(await page.textContent('#lambda-meta'), /10 random 4:1 splits.*chosen λ = \d+ \(dashed, one-standard-error rule\)/);
 
     // The scatter: 6 stimuli, each drawn as its thumbnail.
     await page.waitForFunction(() => document.getElementById('emb-canvas').getAttribute('data-thumbnails') === '6');

@@ -5,6 +5,8 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';
+import { writeFileSync, readFileSync } from 'node:fs';
+import { join } from 'node:path';
 import { makeExperiment, startServer, api, admin, sleep, BIN, TOKEN } from './helpers.mjs';
 
 // GET with the admin token, the body as text.
@@ -183,7 +185,7 @@ test('a mean information gain below min_mean_info_gain ends the experiment with 
     const em = await waitFor(async () => {
       const e = (await admin(srv.url, '/api/v1/admin/embedding')).json;
       return e.experiment_state === 'converged' ? e : null;
-    }, 'converged');
+    }, 'converged', 120000); // the final λ CV (101 λ × 10 splits) is slow on a loaded machine
     assert.equal(em.final.batch, 1);
     assert.ok(em.final.mean_ig < 2);
     const b = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
@@ -232,6 +234,14 @@ test('a mean information gain below min_mean_info_gain ends the experiment with 
     assert.equal((await adminBytes(srv.url, '/api/v1/admin/figures/nope.png')).status, 404);
     assert.equal((await adminBytes(srv.url, '/api/v1/admin/figures/cv.jpg')).status, 404);
     assert.equal((await fetch(srv.url + '/api/v1/admin/figures/cv.png')).status, 401, 'admin only');
+    // triad fit --config refits at the study's final (cross-validated) λ, not the config's
+    const resp = await adminText(srv.url, '/api/v1/admin/export/responses.csv?cleaned=1');
+    writeFileSync(join(exp.dir, 'cleaned.csv'), resp.text);
+    const fit = await new Promise(res => execFile(BIN, ['fit', '--config', exp.config, '--out', join(exp.dir, 'refit'),
+      join(exp.dir, 'cleaned.csv')], (e, out, err) => res({ code: e ? e.code : 0, err })));
+    assert.equal(fit.code, 0, fit.err);
+    assert.match(fit.err, new RegExp('lambda ' + em.final.lambda + " from the study's final fit"));
+    assert.equal(JSON.parse(readFileSync(join(exp.dir, 'refit.json'), 'utf8')).lambda, em.final.lambda);
   } finally {
     await srv.stop();
     exp.cleanup();

@@ -199,31 +199,40 @@ static void bench_merl(void)
         goto done;
     }
     printf("(b) CV over lambda = %g..%g step %g (%d values) x %d splits 4:1, %d threads: %.1f s "
-           "wall, %.1f s CPU, %d solves, %d uncertified; best lambda %g (validation error "
-           "%.2f%% +- %.2f, training %.2f%%)\n", lo, hi, step, ng, r.repeats, cs.threads,
-           now_s() - t0, cpu_s() - c0, r.solves, r.unsolved, r.best_lambda, r.val_mean[r.best],
-           r.val_sd[r.best], r.train_mean[r.best]);
-    GnmdsSettings s = gnmds_default_settings();
-    s.lambda = r.best_lambda;
-    GnmdsSolver *g = gnmds_init(tr.n, tr.t, tr.count, &s, &err);
-    double *K = malloc((size_t)tr.n * tr.n * sizeof(double));
-    Embedding e;
-    MajorityResult mr;
-    if (g && gnmds_solve(g, NULL, K, &info, &err) == 0 &&
-        embedding_from_gram(tr.n, K, 0, 0.99, &e, &err) == 0 &&
-        majority_agreement(tr.n, e.d, e.X, te.t, te.count, &mr, &err) == 0) {
-        size_t scored = mr.triplets - mr.ties;
-        printf("(b) answers_test.json at lambda %g (%d dims hold 99%%): majority agreement "
-               "%.2f%% of %zu triplets with a strict majority (%zu ties not scored; %.2f%% of "
-               "all %zu); target 84%%, Lagunas et al. 81.99%%\n", r.best_lambda, e.d,
-               100 * mr.agreement, scored, mr.ties, 100.0 * mr.agree / mr.triplets, mr.triplets);
-        embedding_free(&e);
-    } else {
-        printf("(b) final fit failed: %s\n", err);
-        free(err);
+           "wall, %.1f s CPU, %d solves, %d uncertified; one-SE rule: lambda %g (validation "
+           "error %.4f +- %.4f, training %.4f); lowest validation error: lambda %g (%.4f, "
+           "threshold %.4f)%s\n", lo, hi, step, ng, r.repeats, cs.threads, now_s() - t0,
+           cpu_s() - c0, r.solves, r.unsolved, r.best_lambda, r.val_mean[r.best],
+           r.val_sd[r.best], r.train_mean[r.best], r.lambda[r.argmin], r.val_mean[r.argmin],
+           r.threshold, r.at_edge ? " (at the grid's edge)" : "");
+    /* held-out agreement at both choices */
+    double pick[2] = {r.best_lambda, r.lambda[r.argmin]};
+    const char *why[2] = {"one-SE", "argmin"};
+    for (int c = 0; c < (pick[0] == pick[1] ? 1 : 2); c++) {
+        GnmdsSettings s = gnmds_default_settings();
+        s.lambda = pick[c];
+        GnmdsSolver *g = gnmds_init(tr.n, tr.t, tr.count, &s, &err);
+        double *K = malloc((size_t)tr.n * tr.n * sizeof(double));
+        Embedding e;
+        MajorityResult mr;
+        if (g && gnmds_solve(g, NULL, K, &info, &err) == 0 &&
+            embedding_from_gram(tr.n, K, 0, 0.99, &e, &err) == 0 &&
+            majority_agreement(tr.n, e.d, e.X, te.t, te.count, &mr, &err) == 0) {
+            size_t scored = mr.triplets - mr.ties;
+            printf("(b) answers_test.json at the %s lambda %g (%d dims hold 99%%): majority "
+                   "agreement %.2f%% of %zu triplets with a strict majority (%zu ties not "
+                   "scored; %.2f%% of all %zu); target 84%%, Lagunas et al. 81.99%%\n", why[c],
+                   pick[c], e.d, 100 * mr.agreement, scored, mr.ties,
+                   100.0 * mr.agree / mr.triplets, mr.triplets);
+            embedding_free(&e);
+        } else {
+            printf("(b) final fit failed: %s\n", err);
+            free(err);
+            err = NULL;
+        }
+        free(K);
+        gnmds_finish(g);
     }
-    free(K);
-    gnmds_finish(g);
     cv_result_free(&r);
 done:
     responses_free(&tr);
@@ -265,9 +274,9 @@ static void bench_sweep(void)
         free(err);
     } else {
         printf("(c) %d solves in %.1f s wall, %.1f s CPU (%.3f s wall each), %d not certified; "
-               "best lambda %g, validation error %.2f%% +- %.2f, training %.2f%%, rank %.1f "
-               "(target 60 s)\n", r.solves, r.seconds, cpu_s() - c0, r.seconds / r.solves,
-               r.unsolved, r.best_lambda,
+               "one-SE lambda %g (argmin %g), validation error %.4f +- %.4f, training %.4f, "
+               "rank %.1f (target 60 s)\n", r.solves, r.seconds, cpu_s() - c0,
+               r.seconds / r.solves, r.unsolved, r.best_lambda, r.lambda[r.argmin],
                r.val_mean[r.best], r.val_sd[r.best], r.train_mean[r.best], r.rank_mean[r.best]);
         cv_result_free(&r);
     }

@@ -11,6 +11,7 @@
 #include <math.h>
 #include <unistd.h>
 #include <cmocka.h>
+#include <cairo.h>
 #include <jansson.h>
 
 #include "cv.h"
@@ -257,5 +258,7 @@ int main(void)
         cmocka_unit_test(cv_refuses_bad_input),
         cmocka_unit_test(plot_writes_png_svg_pdf),
     };
-    return cmocka_run_group_tests_name("cv", tests, NULL, NULL);
+    int rc = cmocka_run_group_tests_name("cv", tests, NULL, NULL);
+    cairo_debug_reset_static_data(); /* cairo's font caches, so leak checkers see none */
+    return rc;
 }

@@ -12,6 +12,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "match_config.h"
 #include "util.h"
 
 typedef enum { T_STR, T_INT, T_BOOL, T_NUM, T_I64 } FieldType;
@@ -37,6 +38,7 @@ static const Field fields[] = {
     {"", "admin_token_env", T_STR, 0, 0, "TRIAD_ADMIN_TOKEN", 0, OFF(admin_token_env), F_NONEMPTY, NULL},
     {"", "static_dir", T_STR, 0, 0, NULL, 0, OFF(static_dir), F_REQUIRED | F_PATH | F_NONEMPTY, NULL},
     {"", "public_url", T_STR, 0, 0, "", 0, OFF(public_url), 0, NULL},
+    {"", "kind", T_STR, 0, 0, "triplet", 0, OFF(kind), 0, "triplet|matching"},
     {"listen", "address", T_STR, 0, 0, "127.0.0.1", 0, OFF(listen_address), F_NONEMPTY, NULL},
     {"listen", "port", T_INT, 0, 65535, NULL, 8080, OFF(listen_port), 0, NULL},
     {"listen", "timeout_s", T_INT, 1, 3600, NULL, 30, OFF(listen_timeout_s), 0, NULL},
@@ -221,7 +223,8 @@ static int walk_object(Loader *L, const char *section, json_t *obj)
                         return -1;
                     is_section = 1;
                 }
-            if (is_section || !strcmp(key, "stimuli") || !strcmp(key, "training"))
+            if (is_section || !strcmp(key, "stimuli") || !strcmp(key, "training") ||
+                !strcmp(key, "matching"))
                 continue;
         }
         size_t i = 0;
@@ -434,12 +437,17 @@ static int cross_checks(Loader *L)
         return fail(L, "protocol", "test_trials",
                     "must not exceed sampling.batch_size (a participant never sees a triplet twice)");
     int64_t n = cfg->n_stimuli, all = n * (n - 1) * (n - 2) / 6;
-    if (s->batch_size > all) {
+    if (s->batch_size > all && strcmp(cfg->kind, "matching")) { /* matching: no triplets */
         snprintf(buf, sizeof buf, "is %d but %d stimuli give only %lld triplets", s->batch_size,
                  cfg->n_stimuli, (long long)all);
         return fail(L, "sampling", "batch_size", buf);
     }
     return 0;
+}
+
+static int stimulus_index_cb(const void *cfg, const char *id)
+{
+    return config_stimulus_index(cfg, id);
 }
 
 Config *config_load(const char *path, char **errmsg)
@@ -495,6 +503,14 @@ Config *config_load(const char *path, char **errmsg)
     if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
         cross_checks(&L) < 0)
         goto fail;
+    json_t *m = json_object_get(root, "matching"); /* issue 10: match_config.c */
+    if (!strcmp(cfg->kind, "matching") != !!m) {
+        fail(&L, "", m ? "matching" : "kind",
+             m ? "only with \"kind\": \"matching\"" : "\"matching\" needs a matching section");
+        goto fail;
+    }
+    if (m && !(cfg->matching = match_config_parse(m, path, stimulus_index_cb, cfg, errmsg)))
+        goto fail;
     cfg->public_url_set = cfg->public_url[0] != '\0';
     if (!cfg->public_url_set) {
         free(cfg->public_url);
@@ -529,6 +545,7 @@ void config_free(Config *cfg)
     }
     free(cfg->stimuli);
     free(cfg->training);
+    match_config_free(cfg->matching);
     free(cfg->path);
     free(cfg->dir);
     free(cfg);

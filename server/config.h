@@ -68,6 +68,8 @@ typedef struct {
     int n_training;
     ProtocolConfig protocol;
     SamplingConfig sampling;
+    char *kind;            /* "triplet" (default) or "matching" (issue 10) */
+    struct MatchConfig *matching; /* kind "matching": the matching section (match_config.h), else NULL */
 } Config;
 
 /* Loads and validates the config at path. Returns a new Config (free with

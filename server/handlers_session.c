@@ -52,12 +52,9 @@ static int opt_string(json_t *body, const char *key, const char **out)
     return 0;
 }
 
-enum MHD_Result handle_session_start(Request *r)
+int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,
+                        enum MHD_Result *ret)
 {
-    enum MHD_Result ret;
-    json_t *body = http_json_body(r, &ret), *reply = NULL;
-    if (!body)
-        return ret;
     char msg[160];
     const char *worker = NULL, *assignment = NULL, *hit = NULL, *submit = NULL;
     static const char *const keys[] = {"worker_id", "assignment_id", "hit_id", "turk_submit_to"};
@@ -65,49 +62,61 @@ enum MHD_Result handle_session_start(Request *r)
     for (int i = 0; i < 4; i++)
         if (opt_string(body, keys[i], vals[i]) < 0) {
             snprintf(msg, sizeof msg, "%s must be a string", keys[i]);
-            ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
-            goto cleanup;
+            *ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
+            return -1;
         }
     if (assignment && !strcmp(assignment, MTURK_PREVIEW)) {
-        ret = http_reply_error(r, ERR_PREVIEW, NULL);
-        goto cleanup;
+        *ret = http_reply_error(r, ERR_PREVIEW, NULL);
+        return -1;
     }
     if (!worker) {
-        ret = http_reply_error(r, ERR_BAD_REQUEST, "worker_id is required");
-        goto cleanup;
+        *ret = http_reply_error(r, ERR_BAD_REQUEST, "worker_id is required");
+        return -1;
     }
     for (int i = 0; i < 3; i++)
         if (*vals[i] && !valid_platform_id(*vals[i])) {
             snprintf(msg, sizeof msg, "%s must be 1-128 characters of [A-Za-z0-9._:@-]", keys[i]);
-            ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
-            goto cleanup;
+            *ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
+            return -1;
         }
     if (submit && !valid_submit_url(submit)) {
-        ret = http_reply_error(r, ERR_BAD_REQUEST, "turk_submit_to must be an http(s) URL");
-        goto cleanup;
+        *ret = http_reply_error(r, ERR_BAD_REQUEST, "turk_submit_to must be an http(s) URL");
+        return -1;
     }
-    char submit_buf[520];
     if (submit) { /* the page appends "/mturk/externalSubmit" */
-        snprintf(submit_buf, sizeof submit_buf, "%s", submit);
-        size_t n = strlen(submit_buf);
-        while (n > 0 && submit_buf[n - 1] == '/')
-            submit_buf[--n] = '\0';
-        submit = submit_buf;
+        snprintf(buf->submit, sizeof buf->submit, "%s", submit);
+        size_t n = strlen(buf->submit);
+        while (n > 0 && buf->submit[n - 1] == '/')
+            buf->submit[--n] = '\0';
+        submit = buf->submit;
     }
-    char ua[256] = "";
+    buf->ua[0] = '\0';
     const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "User-Agent");
     if (h) {
         size_t k = 0;
-        for (const unsigned char *p = (const unsigned char *)h; *p && k + 1 < sizeof ua; p++)
-            ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
-        ua[k] = '\0';
+        for (const unsigned char *p = (const unsigned char *)h; *p && k + 1 < sizeof buf->ua; p++)
+            buf->ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
+        buf->ua[k] = '\0';
     }
-    SessionStart in = {worker, assignment, hit, submit, h ? ua : NULL};
+    *in = (SessionStart){worker, assignment, hit, submit, h ? buf->ua : NULL};
+    return 0;
+}
+
+enum MHD_Result handle_session_start(Request *r)
+{
+    enum MHD_Result ret;
+    json_t *body = http_json_body(r, &ret), *reply = NULL;
+    if (!body)
+        return ret;
+    SessionStart in;
+    SessionStartBuf buf;
+    if (session_start_parse(r, body, &in, &buf, &ret) < 0)
+        goto cleanup;
     char *err = NULL;
     ErrCode code = store_session_start(r->app->store, &in, now_ms(), &reply, &err);
     if (code == ERR_NONE) {
         int resumed = json_is_true(json_object_get(reply, "resumed"));
-        LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", worker);
+        LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", in.worker_id);
         ret = http_reply_json(r, resumed ? MHD_HTTP_OK : MHD_HTTP_CREATED, reply);
         reply = NULL;
     } else {
@@ -121,7 +130,7 @@ cleanup:
 }
 
 /* Session tokens are 48 hex digits; anything else cannot be one. */
-static int plausible_token(const char *t)
+int plausible_token(const char *t)
 {
     size_t n = strlen(t);
     if (n != 48)

@@ -41,6 +41,17 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/export/imported.csv", handle_export_imported, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
+    /* The matching study (issue 10): handlers_match.c. */
+    {"POST", "/api/v1/match/sessions", handle_match_start, 0},
+    {"GET", "/api/v1/match/sessions/*", handle_match_state, 0},
+    {"POST", "/api/v1/match/sessions/*/intro", handle_match_intro, 0},
+    {"POST", "/api/v1/match/sessions/*/ops", handle_match_ops, 0},
+    {"POST", "/api/v1/match/sessions/*/finish", handle_match_finish, 0},
+    {"POST", "/api/v1/match/sessions/*/rating", handle_match_rating, 0},
+    {"GET", "/api/v1/admin/match/analysis", handle_match_analysis, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/match.json", handle_match_export_json, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/match_trials.csv", handle_match_export_trials, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/match_ops.csv", handle_match_export_ops, ROUTE_ADMIN},
     {"GET", "/", handle_static, ROUTE_PREFIX},
     {NULL, NULL, NULL, 0},
 };

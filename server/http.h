@@ -31,6 +31,7 @@ typedef struct {
     const char *admin_token; /* from the environment */
     const char *static_root; /* realpath of cfg->static_dir */
     int64_t started_at;
+    struct MatchApp *match;  /* kind "matching" (issue 10, match_app.h), else NULL */
 } App;
 
 typedef struct {
@@ -71,6 +72,20 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg);
 /* Stops it; NULL is fine. */
 void http_stop(struct MHD_Daemon *d);
 
+/* Platform fields of a session start (handlers_session.c), shared by the
+ * triplet and the matching study (issue 10): worker_id (required),
+ * assignment_id, hit_id, turk_submit_to, checked as for triplet studies; the
+ * MTurk preview is refused. *in points into body and *buf. Returns 0, or -1
+ * after queueing the error reply (*ret). */
+typedef struct {
+    char submit[520];
+    char ua[256];
+} SessionStartBuf;
+int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,
+                        enum MHD_Result *ret);
+/* Whether t can be a session token (48 lowercase hex digits). */
+int plausible_token(const char *t);
+
 /* Handlers (handlers_session.c, handlers_admin.c, static_files.c). */
 enum MHD_Result handle_session_start(Request *r);
 enum MHD_Result handle_session_trial(Request *r);
@@ -93,5 +108,16 @@ enum MHD_Result handle_export_assignments(Request *r);
 enum MHD_Result handle_export_embedding(Request *r);
 enum MHD_Result handle_export_backup(Request *r);
 enum MHD_Result handle_export_imported(Request *r);
+/* The matching study (issue 10): handlers_match.c. */
+enum MHD_Result handle_match_start(Request *r);
+enum MHD_Result handle_match_state(Request *r);
+enum MHD_Result handle_match_intro(Request *r);
+enum MHD_Result handle_match_ops(Request *r);
+enum MHD_Result handle_match_finish(Request *r);
+enum MHD_Result handle_match_rating(Request *r);
+enum MHD_Result handle_match_analysis(Request *r);
+enum MHD_Result handle_match_export_json(Request *r);
+enum MHD_Result handle_match_export_trials(Request *r);
+enum MHD_Result handle_match_export_ops(Request *r);
 
 #endif

@@ -22,6 +22,7 @@ static const Command commands[] = {
     {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]   restore a backup (server stopped)"},
     {"import", cmd_import, "CONFIG FILE [--format classic|salmon]   add triplet data"},
     {"simulate", cmd_simulate, "URL --workers N [--type T]   a simulated crowd plays HITs"},
+    {"match-simulate", cmd_match_simulate, "URL --workers N   simulated matchers play a matching study"},
     {NULL, NULL, NULL},
 };
 

@@ -426,6 +426,8 @@ static int cross_checks(Loader *L)
     ProtocolConfig *p = &cfg->protocol;
     SamplingConfig *s = &cfg->sampling;
     char buf[256];
+    if (!strcmp(cfg->kind, "matching")) /* issue 10: no triplets, protocol/sampling unused */
+        return 0;
     if (p->training_trials > cfg->n_training) {
         snprintf(buf, sizeof buf, "is %d but training lists only %d triplets", p->training_trials,
                  cfg->n_training);
@@ -437,7 +439,7 @@ static int cross_checks(Loader *L)
         return fail(L, "protocol", "test_trials",
                     "must not exceed sampling.batch_size (a participant never sees a triplet twice)");
     int64_t n = cfg->n_stimuli, all = n * (n - 1) * (n - 2) / 6;
-    if (s->batch_size > all && strcmp(cfg->kind, "matching")) { /* matching: no triplets */
+    if (s->batch_size > all) {
         snprintf(buf, sizeof buf, "is %d but %d stimuli give only %lld triplets", s->batch_size,
                  cfg->n_stimuli, (long long)all);
         return fail(L, "sampling", "batch_size", buf);
@@ -500,15 +502,15 @@ Config *config_load(const char *path, char **errmsg)
         fail(&L, "", "static_dir", buf);
         goto fail;
     }
-    if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
-        cross_checks(&L) < 0)
-        goto fail;
     json_t *m = json_object_get(root, "matching"); /* issue 10: match_config.c */
     if (!strcmp(cfg->kind, "matching") != !!m) {
         fail(&L, "", m ? "matching" : "kind",
              m ? "only with \"kind\": \"matching\"" : "\"matching\" needs a matching section");
         goto fail;
     }
+    if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
+        cross_checks(&L) < 0)
+        goto fail;
     if (m && !(cfg->matching = match_config_parse(m, path, stimulus_index_cb, cfg, errmsg)))
         goto fail;
     cfg->public_url_set = cfg->public_url[0] != '\0';

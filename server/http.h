@@ -32,6 +32,7 @@ typedef struct {
     const char *static_root; /* realpath of cfg->static_dir */
     int64_t started_at;
     struct MatchApp *match;  /* kind "matching" (issue 10, match_app.h), else NULL */
+    struct SpaceLive *space; /* the perceptual space (server/space_live.h); may be NULL */
 } App;
 
 typedef struct {
@@ -57,6 +58,10 @@ enum MHD_Result http_reply_error(Request *r, ErrCode code, const char *message);
  * Content-Disposition filename. */
 enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *content_type,
                                  const char *data, size_t len, const char *filename);
+
+/* Queues resp (destroyed here) with the common headers; for replies the
+ * helpers above do not cover (own Cache-Control, a file descriptor). */
+enum MHD_Result http_reply_response(Request *r, unsigned status, struct MHD_Response *resp);
 
 /* The request's body as a JSON object, or NULL after queueing the error reply
  * (*result gets the queueing result). */
@@ -119,5 +124,9 @@ enum MHD_Result handle_match_analysis(Request *r);
 enum MHD_Result handle_match_export_json(Request *r);
 enum MHD_Result handle_match_export_trials(Request *r);
 enum MHD_Result handle_match_export_ops(Request *r);
+/* The perceptual space (issue 9): handlers_space.c. */
+enum MHD_Result handle_space(Request *r);
+enum MHD_Result handle_space_image(Request *r);
+enum MHD_Result handle_space_brdf(Request *r);
 
 #endif

@@ -23,6 +23,7 @@ static const Command commands[] = {
     {"import", cmd_import, "CONFIG FILE [--format classic|salmon]   add triplet data"},
     {"simulate", cmd_simulate, "URL --workers N [--type T]   a simulated crowd plays HITs"},
     {"match-simulate", cmd_match_simulate, "URL --workers N   simulated matchers play a matching study"},
+    {"space", cmd_space, "strips|image|brdf|info|serve   the perceptual space (paper §6-7)"},
     {NULL, NULL, NULL},
 };
 

@@ -18,6 +18,7 @@
 #include "config.h"
 #include "http.h"
 #include "log.h"
+#include "match_app.h"
 #include "scheduler.h"
 #include "space_live.h"
 #include "store.h"
@@ -61,6 +62,8 @@ int cmd_serve(int argc, char **argv)
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
     SpaceLive *space = NULL;
+    SpaceView *match_view = NULL; /* kind matching: the space the study is set in, held */
+    MatchApp *match = NULL;
 
     /* SIGINT/SIGTERM are taken by sigwait below; every thread started from
      * here on inherits the blocked mask. */
@@ -84,7 +87,8 @@ int cmd_serve(int argc, char **argv)
         set_err(&err, "%s: static_dir: cannot resolve %s", cfg->path, cfg->static_dir);
         goto cleanup;
     }
-    if (selector_create(cfg->sampling.selector, cfg, &sel, &err) < 0) {
+    int matching = cfg->matching != NULL; /* issue 10: no triplets, no batches, no scheduler */
+    if (!matching && selector_create(cfg->sampling.selector, cfg, &sel, &err) < 0) {
         char *e = xasprintf("%s: %s", cfg->path, err);
         free(err);
         err = e;
@@ -94,16 +98,28 @@ int cmd_serve(int argc, char **argv)
     if (lock_fd < 0)
         goto cleanup;
     store = store_open(cfg->database, &err);
-    if (!store || store_bind_config(store, cfg, &err) < 0 || batch_ensure_first(store, cfg, &err) < 0)
+    if (!store || store_bind_config(store, cfg, &err) < 0 ||
+        (!matching && batch_ensure_first(store, cfg, &err) < 0))
         goto cleanup;
-    sch = scheduler_start(store, cfg, &sel, &err);
-    if (!sch)
+    sch = matching ? NULL : scheduler_start(store, cfg, &sel, &err);
+    if (!sch && !matching)
         goto cleanup;
     char sp_emb[PATH_MAX], sp_img[PATH_MAX], sp_brdf[PATH_MAX]; /* the perceptual space (issue 9) */
     SpaceLiveOptions spo = space_live_options(cfg, store, sp_emb, sp_img, sp_brdf);
     space = space_live_new(&spo, &err);
     if (!space)
         goto cleanup;
+    if (matching) { /* the study is set and measured in the space it starts with */
+        const char *why = NULL;
+        if (!(match_view = space_live_acquire(space, &why))) {
+            set_err(&err, "%s: a matching study needs a perceptual space (space.embedding): %s",
+                    cfg->path, why ? why : "none");
+            goto cleanup;
+        }
+        match = match_app_new(store, cfg, space_view_space(match_view), spo.images, 1, &err);
+        if (!match)
+            goto cleanup;
+    }
     App app = {
         .cfg = cfg,
         .store = store,
@@ -112,6 +128,7 @@ int cmd_serve(int argc, char **argv)
         .static_root = static_root,
         .started_at = now_ms(),
         .space = space,
+        .match = match,
     };
     d = http_start(&app, &port, &err);
     if (!d)
@@ -122,8 +139,9 @@ int cmd_serve(int argc, char **argv)
     printf("triad: experiment '%s', %d stimuli, database %s\n", cfg->name, cfg->n_stimuli,
            cfg->database);
     printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
-    printf("participant link: %s/?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
-           "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base);
+    printf("participant link: %s/%s?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
+           "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base,
+           matching ? "match.html" : "");
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);
@@ -137,6 +155,8 @@ int cmd_serve(int argc, char **argv)
 cleanup:
     http_stop(d);        /* no request runs after this */
     scheduler_stop(sch); /* waits for a selector call in progress */
+    match_app_free(match);
+    space_view_release(match_view);
     space_live_free(space);
     store_close(store);  /* every answer was committed when acknowledged */
     if (lock_fd >= 0)

@@ -18,13 +18,13 @@ typedef struct MatchApp {
 } MatchApp;
 
 struct Space;
-struct SpaceImages;
 
-/* Builds the study on store s for cfg (kind "matching") in the space sp with
- * its display images (both borrowed; they must outlive the MatchApp, and
- * images may be NULL: then no image metrics). NULL + *errmsg. */
+/* Builds the study on store s for cfg (kind "matching") in the space sp
+ * (borrowed; it must outlive the MatchApp). With with_images, the display
+ * images are loaded for the image metrics from image_folder/ID.png (NULL:
+ * the stimuli's images), as the space's own. NULL + *errmsg. */
 MatchApp *match_app_new(Store *s, const Config *cfg, const struct Space *sp,
-                        const struct SpaceImages *images, char **errmsg);
+                        const char *image_folder, int with_images, char **errmsg);
 void match_app_free(MatchApp *a);
 
 #endif

@@ -169,7 +169,8 @@ int match_analysis_json(const MatchMetricSpace *sp, json_t *dump, int curves, js
             goto oom;
         json_object_del(t, "ops");
         for (int m = 0; m < MATCH_METRICS; m++)
-            json_object_set_new(t, match_metric_name(m),
+            if (m != MATCH_METRIC_RATING) /* the dump's integer rating stays */
+                json_object_set_new(t, match_metric_name(m),
                                 num_or_null(match_metric_value(&r.rec[i], &r.st[i], m)));
         for (int k = 0; k < MATCH_OP_TYPES; k++) {
             char key[16];
@@ -283,12 +284,22 @@ cleanup:
     return rc;
 }
 
+/* Numbers at full precision (%.17g round-trips a double), so that the
+ * exported points and client times are exactly those recorded. */
+static void csv_real(Buf *b, double v, int first)
+{
+    if (!first)
+        buf_puts(b, ",");
+    if (isfinite(v))
+        buf_printf(b, "%.17g", v);
+}
+
 static void csv_point(Buf *b, json_t *a)
 {
     Buf p = {0};
     size_t i;
     json_t *v;
-    json_array_foreach(a, i, v) buf_printf(&p, "%s%.10g", i ? " " : "", json_number_value(v));
+    json_array_foreach(a, i, v) buf_printf(&p, "%s%.17g", i ? " " : "", json_number_value(v));
     size_t len;
     char *s = buf_take(&p, &len);
     csv_field(b, s ? s : "", 0);
@@ -300,7 +311,7 @@ static void csv_json(Buf *b, json_t *v, int first)
     if (json_is_integer(v))
         csv_int(b, json_integer_value(v), first);
     else if (json_is_number(v))
-        csv_num(b, json_number_value(v), first);
+        csv_real(b, json_number_value(v), first);
     else if (json_is_string(v))
         csv_field(b, json_string_value(v), first);
     else
@@ -379,7 +390,7 @@ int match_ops_csv(json_t *dump, char **csv, size_t *len, char **errmsg)
             csv_int(&b, json_integer_value(json_object_get(op, "server_ms")) - started, 0);
             json_t *pt = json_object_get(op, "point");
             for (int x = 0; x < d; x++)
-                csv_num(&b, json_number_value(json_array_get(pt, (size_t)x)), 0);
+                csv_real(&b, json_number_value(json_array_get(pt, (size_t)x)), 0);
             csv_end(&b);
         }
     }

@@ -1,0 +1,215 @@
+// match.test.mjs: a participant's whole matching study (issue 10) in real
+// headless Chromium against the real `triad serve` ($TRIAD_BIN): the
+// introduction's wait, the practice trial, every trial with grid clicks,
+// slider moves, undo and redo through the real editor (static/editor.js), the
+// review's ratings, and the MTurk and Prolific completions; then the server's
+// record must hold exactly the operations made. The space is the
+// repository's demo space. Screenshots go to build/screenshots/match-*.png
+// (laptop and phone width).
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import os from 'node:os';
+import path from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
+const SHOTS = path.join(ROOT, 'build', 'screenshots');
+const BIN = process.env.TRIAD_BIN;
+const TOKEN = 'browser-test-admin-token-0123456789';
+const WAIT = 30000;
+const LAPTOP = { width: 1280, height: 800 };
+const PHONE = { width: 390, height: 844 };
+const INTRO_MS = 1200;
+const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+  '--disable-background-networking', '--disable-component-update', '--disable-sync'];
+const METALS = JSON.parse(fs.readFileSync(path.join(ROOT, 'config', 'demo-space.json'), 'utf8')).ids;
+
+let tmp, server, base, output = '';
+const contexts = [];
+
+before(async () => {
+  tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'triad-match-browser-'));
+  fs.mkdirSync(SHOTS, { recursive: true });
+  const cfg = {
+    name: 'match-browser', kind: 'matching', listen: { address: '127.0.0.1', port: 0 },
+    database: path.join(tmp, 'match.db'), admin_token_env: 'TRIAD_ADMIN_TOKEN', static_dir: path.join(ROOT, 'static'),
+    stimuli: METALS.map((id) => ({ id, image: `stimuli/merl-metals/${id}.png` })),
+    space: { embedding: path.join(ROOT, 'config', 'demo-space.json'), images: path.join(ROOT, 'static', 'space', 'stpeters') },
+    matching: {
+      intro_min_ms: INTRO_MS,
+      training: { start: 'gold-paint', target: 'nickel' },
+      tasks: [
+        { id: 'specular_shape', prompt: 'Match the shape and sharpness of the highlight.', start: 'grease-covered-steel', target: 'ss440' },
+        { id: 'glossy', prompt: 'Make the material as mirror-like as the target.', start: 'aventurnine', target: 'chrome' },
+      ],
+    },
+  };
+  const file = path.join(tmp, 'config.json');
+  fs.writeFileSync(file, JSON.stringify(cfg, null, 2));
+  server = spawn(BIN, ['serve', file], { env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN }, stdio: ['ignore', 'pipe', 'pipe'] });
+  base = await new Promise((resolve, reject) => {
+    const timer = setTimeout(() => reject(new Error('no listening line:\n' + output)), WAIT);
+    const onData = (chunk) => {
+      output += chunk;
+      const m = output.match(/listening on http:\/\/127\.0\.0\.1:(\d+)/);
+      if (m) { clearTimeout(timer); resolve(`http://127.0.0.1:${m[1]}/`); }
+    };
+    server.stdout.on('data', onData);
+    server.stderr.on('data', onData);
+    server.on('exit', (code) => { clearTimeout(timer); reject(new Error(`triad serve exited (${code}):\n${output}`)); });
+  });
+});
+
+after(async () => {
+  for (const c of contexts) await c.close().catch(() => {});
+  if (server && server.exitCode === null) server.kill('SIGTERM');
+  if (tmp) fs.rmSync(tmp, { recursive: true, force: true });
+});
+
+async function open(viewport, query) {
+  const dir = fs.mkdtempSync(path.join(tmp, 'profile-'));
+  const context = await chromium.launchPersistentContext(dir, { executablePath: '/usr/bin/chromium', args: CHROMIUM_ARGS, headless: true, viewport });
+  contexts.push(context);
+  context.setDefaultTimeout(WAIT);
+  const page = context.pages()[0] || (await context.newPage());
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  // The MTurk submit target is another site: answer it locally.
+  await context.route('https://workersandbox.mturk.com/**', (route) => route.fulfill({ status: 200, contentType: 'text/html', body: '<p>submitted</p>' }));
+  await page.goto(base + 'match.html?' + query);
+  return { context, page, errors };
+}
+
+const admin = async (p) => (await fetch(base + p, { headers: { Authorization: 'Bearer ' + TOKEN } })).json();
+
+// All images of the editor have loaded (the grid re-renders after each click;
+// cells off the box have no image).
+async function settled(page) {
+  await page.waitForFunction(() => [...document.querySelectorAll('#editor img')].filter((i) => i.getAttribute('src')).every((i) => i.complete && i.naturalWidth > 0));
+}
+
+async function waitTrial(page, title) {
+  await page.waitForFunction((t) => document.body.dataset.screen === 'trial' && document.getElementById('trial-title').textContent === t, title);
+  await page.waitForSelector('#editor .ed-slider');
+  await settled(page);
+}
+
+async function saved(page) {
+  await page.waitForFunction(() => document.getElementById('save-state').textContent === 'Saved');
+}
+
+test('one participant completes the matching study in Chromium (laptop), every operation recorded', async () => {
+  const { page, errors } = await open(LAPTOP, 'workerId=WB1&assignmentId=AB1&hitId=HB&turkSubmitTo=https%3A%2F%2Fworkersandbox.mturk.com');
+  // the introduction cannot be left at once
+  await page.waitForSelector('#screen-intro:not([hidden])');
+  assert.equal(await page.isDisabled('#intro-go'), true);
+  assert.match(await page.textContent('#intro-wait'), /Please read this first/);
+  await page.screenshot({ path: path.join(SHOTS, 'match-intro-laptop.png') });
+  await page.waitForFunction(() => !document.getElementById('intro-go').disabled);
+  await page.click('#intro-go');
+  // practice: one grid click, then Done
+  await waitTrial(page, 'Practice');
+  assert.equal(await page.locator('#editor .ed-target-img').count(), 1);
+  const cell = page.locator('#editor .ed-cell:not(.ed-current):not([disabled])').first();
+  const col = Number(await cell.getAttribute('data-col'));
+  await cell.click();
+  await saved(page);
+  await page.click('#trial-done');
+  const made = []; // [condition, types]
+  for (let i = 1; i <= 4; i++) {
+    await waitTrial(page, `Trial ${i} of 4`);
+    const withGrid = (await page.locator('#editor .ed-cell').count()) > 0;
+    const types = [];
+    if (withGrid) {
+      await page.locator('#editor .ed-cell:not(.ed-current):not([disabled])').last().click();
+      types.push('grid');
+      await settled(page);
+      if (i <= 2) await page.screenshot({ path: path.join(SHOTS, 'match-trial-grid-laptop.png') });
+    } else if (i <= 2 || !fs.existsSync(path.join(SHOTS, 'match-trial-sliders-laptop.png'))) {
+      await page.screenshot({ path: path.join(SHOTS, 'match-trial-sliders-laptop.png') });
+    }
+    // a slider moved with the keyboard (fires input and change, as a drag does)
+    await page.focus('#editor .ed-slider[data-axis="0"]');
+    await page.keyboard.press('ArrowRight');
+    types.push('slider');
+    await saved(page);
+    await page.click('#editor .ed-undo');
+    types.push('undo');
+    await page.click('#editor .ed-redo');
+    types.push('redo');
+    await saved(page);
+    await page.click('#trial-done');
+    made.push([withGrid ? 1 : 3, types]);
+  }
+  assert.equal(made.filter(([c]) => c === 1).length, 2);
+  // the review: each result beside its target, a rating each
+  await page.waitForSelector('#screen-review:not([hidden])');
+  await page.waitForFunction(() => [...document.querySelectorAll('#review-list img')].every((i) => i.complete && i.naturalWidth > 0));
+  assert.equal(await page.locator('#review-list li').count(), 4);
+  await page.screenshot({ path: path.join(SHOTS, 'match-review-laptop.png'), fullPage: true });
+  const items = page.locator('#review-list li');
+  for (let k = 0; k < 4; k++) {
+    await items.nth(k).locator('label').nth(3).click(); // rating 4
+    await page.waitForFunction((n) => document.querySelectorAll('#review-list input:checked').length >= n || document.body.dataset.screen === 'done', k + 1);
+  }
+  await page.waitForSelector('#screen-done:not([hidden])');
+  assert.equal(await page.isVisible('#mturk-form'), true);
+  assert.match(await page.getAttribute('#mturk-form', 'action'), /^https:\/\/workersandbox\.mturk\.com\/mturk\/externalSubmit$/);
+  const code = await page.inputValue('#mturk-code');
+  assert.match(code, /^[0-9A-F]{10}$/);
+  await page.screenshot({ path: path.join(SHOTS, 'match-done-laptop.png') });
+  assert.deepEqual(errors, []);
+  // the server's record: exactly the operations made, in order
+  const dump = (await admin('api/v1/admin/export/match.json')).study;
+  const mine = dump.trials.filter((t) => t.worker_id === 'WB1');
+  assert.equal(mine.length, 5);
+  assert.deepEqual(mine[0].ops.map((o) => o.type), ['grid']);
+  assert.equal(mine[0].ops[0].col, col + 2); // the column 0-4 (the editor's offset -2..2)
+  mine.slice(1).forEach((t, k) => {
+    assert.equal(t.condition, made[k][0]);
+    assert.deepEqual(t.ops.map((o) => o.type), made[k][1]);
+    assert.deepEqual(t.final, t.ops.at(-1).point);
+    assert.equal(t.rating, 4);
+    for (const o of t.ops) assert.ok(Math.abs(o.client_ms - o.server_ms) < 60000); // the client clock is epoch ms
+  });
+  const an = await admin('api/v1/admin/match/analysis');
+  assert.equal(an.trials.length, 4);
+  assert.ok(an.trials.every((t) => t.time_s > 0 && t.image_mse >= 0));
+});
+
+test('a Prolific participant on a phone: practice, trials without edits, completion link', async () => {
+  const { page, errors } = await open(PHONE, 'PROLIFIC_PID=PB2&STUDY_ID=ST&SESSION_ID=SE');
+  await page.waitForSelector('#screen-intro:not([hidden])');
+  await page.screenshot({ path: path.join(SHOTS, 'match-intro-phone.png') });
+  await page.waitForFunction(() => !document.getElementById('intro-go').disabled);
+  await page.click('#intro-go');
+  await waitTrial(page, 'Practice');
+  await page.screenshot({ path: path.join(SHOTS, 'match-trial-phone.png'), fullPage: true });
+  // a reload resumes the same session and trial
+  await page.reload();
+  await waitTrial(page, 'Practice');
+  await page.click('#trial-done');
+  for (let i = 1; i <= 4; i++) {
+    await waitTrial(page, `Trial ${i} of 4`);
+    await page.click('#trial-done');
+  }
+  await page.waitForSelector('#screen-review:not([hidden])');
+  await page.screenshot({ path: path.join(SHOTS, 'match-review-phone.png'), fullPage: true });
+  const items = page.locator('#review-list li');
+  for (let k = 0; k < 4; k++) {
+    await items.nth(k).locator('label').nth(1).click();
+    await page.waitForFunction((n) => document.querySelectorAll('#review-list input:checked').length >= n || document.body.dataset.screen === 'done', k + 1);
+  }
+  await page.waitForSelector('#screen-done:not([hidden])');
+  assert.match(await page.getAttribute('#done-prolific-link', 'href'), /^https:\/\/app\.prolific\.com\/submissions\/complete\?cc=[0-9A-F]{10}$/);
+  await page.screenshot({ path: path.join(SHOTS, 'match-done-phone.png') });
+  assert.deepEqual(errors, []);
+  const dump = (await admin('api/v1/admin/export/match.json')).study;
+  const mine = dump.trials.filter((t) => t.worker_id === 'PB2');
+  assert.equal(mine.length, 5);
+  assert.ok(mine.every((t) => t.ops.length === 0 && t.finished_at));
+  assert.ok(mine.slice(1).every((t) => t.rating === 2));
+});

@@ -69,7 +69,7 @@ after(async () => {
   if (tmp) fs.rmSync(tmp, { recursive: true, force: true });
 });
 
-async function open(viewport, query) {
+async function open(viewport, query, page_ = 'match.html?') {
   const dir = fs.mkdtempSync(path.join(tmp, 'profile-'));
   const context = await chromium.launchPersistentContext(dir, { executablePath: '/usr/bin/chromium', args: CHROMIUM_ARGS, headless: true, viewport });
   contexts.push(context);
@@ -79,7 +79,7 @@ async function open(viewport, query) {
   page.on('pageerror', (e) => errors.push(e.message));
   // The MTurk submit target is another site: answer it locally.
   await context.route('https://workersandbox.mturk.com/**', (route) => route.fulfill({ status: 200, contentType: 'text/html', body: '<p>submitted</p>' }));
-  await page.goto(base + 'match.html?' + query);
+  await page.goto(base + page_ + query);
   return { context, page, errors };
 }
 
@@ -212,4 +212,20 @@ test('a Prolific participant on a phone: practice, trials without edits, complet
   assert.equal(mine.length, 5);
   assert.ok(mine.every((t) => t.ops.length === 0 && t.finished_at));
   assert.ok(mine.slice(1).every((t) => t.rating === 2));
+});
+
+test('the dashboard shows the matching panel: summaries, tests, error curves', async () => {
+  const { page, errors } = await open(LAPTOP, '', 'admin.html');
+  await page.fill('#token', TOKEN);
+  await page.click('#login-form button[type=submit]');
+  await page.waitForSelector('#match-card:not([hidden])');
+  await page.waitForFunction(() => document.querySelectorAll('#match-summary tbody tr').length > 0);
+  // all tasks + 2 tasks, each in 2 conditions
+  assert.equal(await page.locator('#match-summary tbody tr').count(), 6);
+  assert.ok((await page.locator('#match-tests tbody tr').count()) >= 3 * 6);
+  assert.equal(await page.locator('#match-curves svg').count(), 2);
+  assert.ok((await page.locator('#match-curves svg path').count()) >= 2 + 4); // axes + a line per trial
+  await page.locator('#match-card').scrollIntoViewIfNeeded();
+  await page.locator('#match-card').screenshot({ path: path.join(SHOTS, 'match-admin-laptop.png') });
+  assert.deepEqual(errors, []);
 });

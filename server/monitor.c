@@ -7,7 +7,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "log.h"
 #include "store_embedding.h"
+#include "util.h"
 #include "store_internal.h"
 
 int64_t monitor_parse_iso_ms(const char *s)
@@ -93,6 +95,25 @@ static json_int_t int_at(json_t *o, const char *key)
     return json_integer_value(json_object_get(o, key));
 }
 
+json_t *monitor_log_json(int max)
+{
+    LogEntry e[LOG_RING];
+    long n_warn = 0, n_error = 0;
+    if (max > LOG_RING)
+        max = LOG_RING;
+    int n = log_recent(e, max < 0 ? 0 : max, &n_warn, &n_error);
+    json_t *recent = json_array();
+    for (int k = 0; recent && k < n; k++) {
+        char at[32];
+        format_iso_ms(e[k].at_ms, at);
+        json_array_append_new(recent, json_pack("{s:s, s:s, s:s}", "at", at, "level",
+                                                e[k].level == LOG_ERROR ? "error" : "warn",
+                                                "message", e[k].message));
+    }
+    return json_pack("{s:I, s:I, s:o}", "warnings", (json_int_t)n_warn, "errors",
+                     (json_int_t)n_error, "recent", recent ? recent : json_array());
+}
+
 int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
 {
     const Config *cfg = s->cfg;
@@ -168,6 +189,8 @@ int monitor_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     json_object_set_new(st, "sampling", sampling);
     json_object_set_new(st, "stimuli", stimuli);
     json_object_set_new(st, "imported_triplets", json_integer((json_int_t)imported));
+    json_t *lg = monitor_log_json(MONITOR_LOG_RECENT);
+    json_object_set_new(st, "server_log", lg ? lg : json_null());
     *out = st;
     return 0;
 }
@@ -179,14 +202,16 @@ static json_t *metric(json_t *metrics, const char *key)
     return json_is_number(v) ? json_real(json_number_value(v)) : json_null();
 }
 
-/* A stored percent curve (cv.h reports % of triplets) as fractions, like
- * every other error in the convergence reply. */
-static json_t *fractions(json_t *percent)
+/* A stored error curve as fractions, like every other error in the
+ * convergence reply: curves stored before cv.h switched to fractions say
+ * "percent ..." in their error_unit and are divided by 100. */
+static json_t *fractions(json_t *curve, const char *unit)
 {
+    double div = unit && !strncmp(unit, "percent", 7) ? 100.0 : 1.0;
     json_t *out = json_array(), *v;
     size_t i;
-    json_array_foreach(percent, i, v)
-        json_array_append_new(out, json_is_number(v) ? json_real(json_number_value(v) / 100.0)
+    json_array_foreach(curve, i, v)
+        json_array_append_new(out, json_is_number(v) ? json_real(json_number_value(v) / div)
                                                      : json_null());
     return out;
 }
@@ -198,12 +223,20 @@ static json_t *lambda_curve(json_t *fit)
     json_t *cv = json_object_get(json_object_get(fit, "metrics"), "cv");
     if (!json_is_object(cv) || !json_is_array(json_object_get(cv, "lambda")))
         return NULL;
-    return json_pack("{s:O, s:o, s:o, s:o, s:o, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?}",
-                     "lambda", json_object_get(cv, "lambda"), "train_mean",
-                     fractions(json_object_get(cv, "training_error_mean")), "train_sd",
-                     fractions(json_object_get(cv, "training_error_sd")), "val_mean",
-                     fractions(json_object_get(cv, "validation_error_mean")), "val_sd",
-                     fractions(json_object_get(cv, "validation_error_sd")), "rank_mean",
+    const char *unit = json_string_value(json_object_get(cv, "error_unit"));
+    return json_pack("{s:O, s:o, s:o, s:o, s:o, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, s:O?, "
+                     "s:O?, s:O?, s:O?}",
+                     "lambda", json_object_get(cv, "lambda"), "training_error_mean",
+                     fractions(json_object_get(cv, "training_error_mean"), unit),
+                     "training_error_sd",
+                     fractions(json_object_get(cv, "training_error_sd"), unit),
+                     "validation_error_mean",
+                     fractions(json_object_get(cv, "validation_error_mean"), unit),
+                     "validation_error_sd",
+                     fractions(json_object_get(cv, "validation_error_sd"), unit), "uncertified",
+                     json_object_get(cv, "uncertified"), "rule", json_object_get(cv, "rule"),
+                     "argmin_lambda", json_object_get(cv, "argmin_lambda"), "at_grid_edge",
+                     json_object_get(cv, "at_grid_edge"), "rank_mean",
                      json_object_get(cv, "rank_mean"), "best_lambda",
                      json_object_get(cv, "best_lambda"), "lambda_configured",
                      json_object_get(cv, "lambda_configured"), "repeats",
@@ -291,6 +324,8 @@ int monitor_convergence_json(Store *s, json_t **out, char **errmsg)
             metric(fm, "cv_error_sd"));
         if (!row || json_array_append_new(series, row) < 0)
             goto oom;
+        json_t *fb = json_object_get(b, "fallback");
+        json_object_set_new(row, "fallback", fb ? json_incref(fb) : json_null());
         json_t *curve = fit ? lambda_curve(fit) : NULL;
         if (curve) {
             json_decref(lambda_cv);

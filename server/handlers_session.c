@@ -104,6 +104,8 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
 
 enum MHD_Result handle_session_start(Request *r)
 {
+    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+        return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     enum MHD_Result ret;
     json_t *body = http_json_body(r, &ret), *reply = NULL;
     if (!body)
@@ -143,6 +145,8 @@ int plausible_token(const char *t)
 
 enum MHD_Result handle_session_trial(Request *r)
 {
+    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+        return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
     json_t *reply = NULL;
@@ -156,6 +160,8 @@ enum MHD_Result handle_session_trial(Request *r)
 
 enum MHD_Result handle_session_answer(Request *r)
 {
+    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+        return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
     enum MHD_Result ret;

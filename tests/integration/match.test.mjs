@@ -78,7 +78,10 @@ test('matching protocol over HTTP: platforms, introduction, operations, finish, 
   const base = srv.url;
   try {
     // the triplet endpoints have nothing to serve; the matching ones do
-    assert.equal((await post(base, '/api/v1/sessions', { worker_id: 'W' })).status, 503);
+    let r0;
+    r0 = await post(base, '/api/v1/sessions', { worker_id: 'W' });
+    assert.equal(r0.status, 404);
+    assert.match(r0.json.error.message, /matching study/);
     // MTurk preview and platform ids are checked as for triplet studies
     let r = await post(base, '/api/v1/match/sessions', { worker_id: 'W', assignment_id: 'ASSIGNMENT_ID_NOT_AVAILABLE' });
     assert.equal(r.json.error.code, 'preview');
@@ -95,6 +98,7 @@ test('matching protocol over HTTP: platforms, introduction, operations, finish, 
     r = await api(base, 'GET', `/api/v1/match/sessions/${s}`);
     assert.equal(r.json.phase, 'intro');
     assert.equal(r.json.dims, 3);
+    assert.equal((await api(base, 'GET', `/api/v1/sessions/${s}/trial`)).status, 404); // not a triplet session
     assert.equal((await post(base, `/api/v1/match/sessions/${s}/intro`, {})).status, 425);
     assert.ok(r.json.intro_remaining_ms > 0);
     await sleep(1600 - (Date.now() - started));

@@ -22,7 +22,7 @@ const TOKEN = 'browser-test-admin-token-0123456789';
 const WAIT = 30000;
 const LAPTOP = { width: 1280, height: 800 };
 const PHONE = { width: 390, height: 844 };
-const INTRO_MS = 1200;
+const INTRO_MS = 3000;
 const CHROMIUM_ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
   '--disable-background-networking', '--disable-component-update', '--disable-sync'];
 const METALS = JSON.parse(fs.readFileSync(path.join(ROOT, 'config', 'demo-space.json'), 'utf8')).ids;
@@ -74,9 +74,19 @@ async function open(viewport, query, page_ = 'match.html?') {
   const context = await chromium.launchPersistentContext(dir, { executablePath: '/usr/bin/chromium', args: CHROMIUM_ARGS, headless: true, viewport });
   contexts.push(context);
   context.setDefaultTimeout(WAIT);
+  // What the introduction's wait line said first (read without racing the countdown).
+  await context.addInitScript(() => {
+    document.addEventListener('DOMContentLoaded', () => {
+      const w = document.getElementById('intro-wait');
+      if (!w) return;
+      new MutationObserver(() => { if (!window.__introWait && w.textContent) window.__introWait = { text: w.textContent, disabled: document.getElementById('intro-go').disabled }; })
+        .observe(w, { childList: true, characterData: true, subtree: true });
+    });
+  });
   const page = context.pages()[0] || (await context.newPage());
   const errors = [];
   page.on('pageerror', (e) => errors.push(e.message));
+  page.on('console', (m) => { if (m.type() === 'error') errors.push(m.text()); }); // CSP violations, failed loads
   // The MTurk submit target is another site: answer it locally.
   await context.route('https://workersandbox.mturk.com/**', (route) => route.fulfill({ status: 200, contentType: 'text/html', body: '<p>submitted</p>' }));
   await page.goto(base + page_ + query);
@@ -105,8 +115,9 @@ test('one participant completes the matching study in Chromium (laptop), every o
   const { page, errors } = await open(LAPTOP, 'workerId=WB1&assignmentId=AB1&hitId=HB&turkSubmitTo=https%3A%2F%2Fworkersandbox.mturk.com');
   // the introduction cannot be left at once
   await page.waitForSelector('#screen-intro:not([hidden])');
-  assert.equal(await page.isDisabled('#intro-go'), true);
-  assert.match(await page.textContent('#intro-wait'), /Please read this first/);
+  const first = await page.waitForFunction(() => window.__introWait).then((h) => h.jsonValue());
+  assert.match(first.text, /Please read this first/);
+  assert.equal(first.disabled, true);
   await page.screenshot({ path: path.join(SHOTS, 'match-intro-laptop.png') });
   await page.waitForFunction(() => !document.getElementById('intro-go').disabled);
   await page.click('#intro-go');

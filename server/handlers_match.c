@@ -264,10 +264,11 @@ enum MHD_Result handle_match_rating(Request *r)
 
 /* ---- admin ---- */
 
-static int query_flag(Request *r, const char *key, int dflt)
+/* ?curves=0 none, =space distances only, otherwise (default) with the cube-root error. */
+static int curves_mode(Request *r)
 {
-    const char *v = MHD_lookup_connection_value(r->conn, MHD_GET_ARGUMENT_KIND, key);
-    return v ? strcmp(v, "0") != 0 : dflt;
+    const char *v = MHD_lookup_connection_value(r->conn, MHD_GET_ARGUMENT_KIND, "curves");
+    return !v ? 2 : !strcmp(v, "0") ? 0 : !strcmp(v, "space") ? 1 : 2;
 }
 
 /* The dump and, if analysis is not NULL, the analysis; replies itself on failure. */
@@ -294,7 +295,7 @@ enum MHD_Result handle_match_analysis(Request *r)
         return not_matching(r);
     json_t *dump, *an;
     enum MHD_Result ret;
-    if (load(r, &dump, &an, query_flag(r, "curves", 1), &ret) < 0)
+    if (load(r, &dump, &an, curves_mode(r), &ret) < 0)
         return ret;
     json_decref(dump);
     return http_reply_json(r, MHD_HTTP_OK, an);
@@ -306,7 +307,7 @@ enum MHD_Result handle_match_export_json(Request *r)
         return not_matching(r);
     json_t *dump, *an;
     enum MHD_Result ret;
-    if (load(r, &dump, &an, 1, &ret) < 0)
+    if (load(r, &dump, &an, 2, &ret) < 0)
         return ret;
     /* The raw record (every trial with its operations) and the analysis. */
     json_t *body = json_pack("{s:o, s:o}", "study", dump, "analysis", an);

@@ -250,10 +250,13 @@ int match_analysis_json(const MatchMetricSpace *sp, json_t *dump, int curves, js
         json_t *jc = json_array();
         if (!jc || json_object_set_new(root, "curves", jc) < 0)
             goto oom;
+        MatchMetricSpace cheap = *sp; /* curves == 1: distances in the space only */
+        if (curves == 1)
+            cheap.render = NULL;
         for (int i = 0; i < r.n; i++) {
             MatchCurvePoint *c;
             int nc2;
-            if (match_error_curve(sp, &r.rec[i], &c, &nc2, errmsg) < 0)
+            if (match_error_curve(&cheap, &r.rec[i], &c, &nc2, errmsg) < 0)
                 goto cleanup;
             json_t *ts = json_array(), *ds = json_array(), *cs = json_array();
             for (int k2 = 0; k2 < nc2; k2++) {

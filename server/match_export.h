@@ -18,8 +18,9 @@
  * tests: [{task, metric, a, b, n, mean_a, mean_b, mean_diff, t, df, p_t,
  * w_plus, n_nonzero, p_w, exact}], grid_use: [{task, n, mean_share, t, p_t,
  * w_plus, p_w, exact}] (grid vs slider operations in condition 1), and with
- * curves: curves: [{participant, task, condition, t_s: [...], space_dist:
- * [...], cuberoot: [...]}]}. Only task trials of sessions that finished
+ * curves > 0: curves: [{participant, task, condition, t_s: [...], space_dist:
+ * [...], cuberoot: [...]}]} (curves 1: cuberoot all null, no image is
+ * rendered per operation; 2: both, an image per operation). Only task trials of sessions that finished
  * them enter the statistics; training is listed, never analysed.
  * *out is the caller's. 0 or -1 + *errmsg. */
 int match_analysis_json(const MatchMetricSpace *sp, json_t *dump, int curves, json_t **out,

@@ -119,7 +119,9 @@ async function pump() {
   saveState();
   try {
     while (T.queue.length) {
-      const batch = T.queue.slice(0, 50);
+      // Keep a request well under the server's 16 KiB body cap, whatever the dimensions.
+      const per = 90 + 24 * (T.trial.current ? T.trial.current.length : 4);
+      const batch = T.queue.slice(0, Math.max(1, Math.min(50, Math.floor(12000 / per))));
       const trialId = T.trial.id;
       const reply = await call('POST', `match/sessions/${session}/ops`, { trial_id: trialId, ops: batch });
       if (T.trial.id !== trialId) break;

@@ -143,7 +143,7 @@
   function load() {
     var t = token();
     if (!t) return;
-    fetch(API + 'match/analysis', { headers: { Authorization: 'Bearer ' + t }, cache: 'no-store' })
+    fetch(API + 'match/analysis?curves=space', { headers: { Authorization: 'Bearer ' + t }, cache: 'no-store' })
       .then(function (r) {
         if (r.status === 404) { card.hidden = true; clearInterval(timer); timer = null; return null; }
         return r.ok ? r.json() : null;
@@ -174,7 +174,7 @@
     });
   });
   load();
-  timer = setInterval(load, 10000);
+  timer = setInterval(load, 30000); // each load runs the whole analysis on the server
   window.addEventListener('storage', load);
   document.addEventListener('visibilitychange', function () { if (!document.hidden) load(); });
   // admin.js stores the token when the researcher signs in: look again soon after.

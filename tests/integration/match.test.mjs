@@ -246,7 +246,17 @@ test('simulated matchers: the logs reproduce in the exports, the analysis tells 
     const an = (await admin(srv.url, '/api/v1/admin/match/analysis')).json;
     assert.equal(an.trials.length, 8 * 6);
     assert.equal(an.curves.length, 8 * 6);
-    for (const c of an.curves) assert.equal(c.t_s.length, c.space_dist.length);
+    for (const c of an.curves) {
+      assert.equal(c.t_s.length, c.space_dist.length);
+      assert.equal(c.t_s.length, c.cuberoot.length);
+      assert.ok(c.cuberoot.every((v) => v >= 0));
+    }
+    // the dashboard's cheap curves: the same distances, no image metric per operation
+    const cheap = (await admin(srv.url, '/api/v1/admin/match/analysis?curves=space')).json;
+    cheap.curves.forEach((c, i) => {
+      assert.deepEqual(c.space_dist, an.curves[i].space_dist);
+      assert.ok(c.cuberoot.every((v) => v === null));
+    });
     for (const metric of ['space_dist', 'param_mse', 'rating']) {
       const t = byCondition(an.tests, metric);
       assert.equal(t.n, 8);

@@ -150,6 +150,7 @@ int cmd_serve(int argc, char **argv)
     printf("participant link: %s/%s?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
            "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base,
            matching ? "match.html" : "");
+    printf("perceptual editor: %s/editor.html\n", base);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);

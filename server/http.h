@@ -124,6 +124,8 @@ enum MHD_Result handle_match_analysis(Request *r);
 enum MHD_Result handle_match_export_json(Request *r);
 enum MHD_Result handle_match_export_trials(Request *r);
 enum MHD_Result handle_match_export_ops(Request *r);
+/* handlers_figures.c (issue 13): GET /api/v1/admin/figures/KIND.FMT */
+enum MHD_Result handle_admin_figure(Request *r);
 /* The perceptual space (issue 9): handlers_space.c. */
 enum MHD_Result handle_space(Request *r);
 enum MHD_Result handle_space_image(Request *r);

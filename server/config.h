@@ -79,6 +79,8 @@ typedef struct {
     int n_training;
     ProtocolConfig protocol;
     SamplingConfig sampling;
+    char *kind;            /* "triplet" (default) or "matching" (issue 10) */
+    struct MatchConfig *matching; /* kind "matching": the matching section (match_config.h), else NULL */
     SpaceConfig space;
 } Config;
 

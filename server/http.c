@@ -46,6 +46,17 @@ static const Route routes[] = {
     {"GET", "/api/v1/space", handle_space, ROUTE_OFFLINE},
     {"GET", "/api/v1/space/image", handle_space_image, ROUTE_OFFLINE},
     {"GET", "/api/v1/space/brdf", handle_space_brdf, ROUTE_OFFLINE},
+    /* The matching study (issue 10): handlers_match.c. */
+    {"POST", "/api/v1/match/sessions", handle_match_start, 0},
+    {"GET", "/api/v1/match/sessions/*", handle_match_state, 0},
+    {"POST", "/api/v1/match/sessions/*/intro", handle_match_intro, 0},
+    {"POST", "/api/v1/match/sessions/*/ops", handle_match_ops, 0},
+    {"POST", "/api/v1/match/sessions/*/finish", handle_match_finish, 0},
+    {"POST", "/api/v1/match/sessions/*/rating", handle_match_rating, 0},
+    {"GET", "/api/v1/admin/match/analysis", handle_match_analysis, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/match.json", handle_match_export_json, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/match_trials.csv", handle_match_export_trials, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/export/match_ops.csv", handle_match_export_ops, ROUTE_ADMIN},
     {"GET", "/", handle_static, ROUTE_PREFIX | ROUTE_OFFLINE},
     {NULL, NULL, NULL, 0},
 };

@@ -26,6 +26,8 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->ig_variance_target = 1.0;
     s->model = RESP_SOFTMAX;
     s->rescore_asked = 1;
+    s->exclude = NULL;
+    s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
     ig_default_settings(&s->ig);
     select_default_settings(&s->select);
@@ -95,7 +97,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     GnmdsSolver *solver = NULL;
     IgPosterior *post = NULL;
     Triplet *rec = NULL;
-    int *cand = NULL;
+    int *cand = NULL, *skip_buf = NULL;
     double *cig = NULL, *Xig = NULL;
     size_t *chosen = NULL;
     double t0 = now_s(), t;
@@ -191,8 +193,21 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     size_t nc = 0;
     /* The posterior already holds the answers to asked triplets, so their
      * IG is that of one more response (issue 8: the pool never runs dry). */
-    if (select_candidates(n, asked, st.rescore_asked ? 0 : nasked, &st.select, seed, &cand, &nc,
-                          errmsg) < 0)
+    size_t nskip = (st.rescore_asked ? 0 : nasked) + (st.exclude ? st.nexclude : 0);
+    const int *skip = st.rescore_asked ? NULL : asked;
+    if (st.exclude && st.nexclude) {
+        skip_buf = malloc((nskip + 1) * 3 * sizeof *skip_buf);
+        if (!skip_buf) {
+            set_err(errmsg, "adaptive step: out of memory");
+            goto cleanup;
+        }
+        size_t na = st.rescore_asked ? 0 : nasked;
+        if (na)
+            memcpy(skip_buf, asked, na * 3 * sizeof *skip_buf);
+        memcpy(skip_buf + 3 * na, st.exclude, st.nexclude * 3 * sizeof *skip_buf);
+        skip = skip_buf;
+    }
+    if (select_candidates(n, skip, nskip, &st.select, seed, &cand, &nc, errmsg) < 0)
         goto cleanup;
     out->n_candidates = nc;
     cig = malloc((nc ? nc : 1) * sizeof *cig);
@@ -245,6 +260,7 @@ cleanup:
     ig_posterior_free(post);
     free(rec);
     free(cand);
+    free(skip_buf);
     free(cig);
     free(Xig);
     free(chosen);

@@ -31,6 +31,9 @@ typedef struct {
     RespModelKind model;     /* response model (default softmax) */
     int rescore_asked;       /* 1 (default): already-asked triplets stay candidates, scored by
                                 the information of one more response; 0: only unasked ones */
+    const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
+                                benchmark's held-out triplets; NULL (default) for none */
+    size_t nexclude;
     GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above */
     IgSettings ig;
     SelectSettings select;

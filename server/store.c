@@ -55,6 +55,20 @@ static const struct {
      " AND t.tb = bt.b AND t.tc = bt.c)"
      " ORDER BY bt.n_accepted + bt.n_pending,"
      " (bt.shuffle_key | ?3) - (bt.shuffle_key & ?3) LIMIT 1"},
+    /* Validation anchors (issue 8): the least-answered unseen triplet of a
+     * random batch, for a test trial that a validation trial may repeat. */
+    {ST_PICK_ANCHOR,
+     "SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt JOIN batches b ON b.idx = bt.batch"
+     " WHERE b.selector = 'random' AND NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?1"
+     " AND t.ta = bt.a AND t.tb = bt.b AND t.tc = bt.c)"
+     " ORDER BY bt.n_accepted + bt.n_pending,"
+     " (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
+    /* Validation trials of the session, and its test trials from random batches so far. */
+    {ST_ANCHOR_NEED,
+     "SELECT (SELECT count(*) FROM trials WHERE session = ?1 AND kind = 'validation'),"
+     " (SELECT count(*) FROM trials t JOIN batch_triplets bt ON bt.id = t.triplet"
+     " JOIN batches b ON b.idx = bt.batch WHERE t.session = ?1 AND t.kind = 'test'"
+     " AND b.selector = 'random')"},
     /* When the current batch has nothing this session has not seen: the
      * least-answered unseen triplet of any batch (issue 8; a full scan, rare). */
     {ST_PICK_TRIPLET_ANY,
@@ -68,8 +82,11 @@ static const struct {
      " served_at = ?8 WHERE id = ?9"},
     {ST_PENDING_INC, "UPDATE batch_triplets SET n_pending = n_pending + 1 WHERE id = ?1"},
     {ST_TRIAL_SERVE, "UPDATE trials SET served_at = ?1 WHERE id = ?2"},
+    /* Column 9: whether the trial's triplet is from a random batch (an anchor). */
     {ST_VAL_CANDIDATES,
-     "SELECT t.id, t.idx, t.triplet, t.ta, t.tb, t.tc, t.s0, t.s1, t.s2 FROM trials t"
+     "SELECT t.id, t.idx, t.triplet, t.ta, t.tb, t.tc, t.s0, t.s1, t.s2,"
+     " EXISTS (SELECT 1 FROM batch_triplets bt JOIN batches b ON b.idx = bt.batch"
+     " WHERE bt.id = t.triplet AND b.selector = 'random') FROM trials t"
      " WHERE t.session = ?1 AND t.kind = 'test' AND t.answered_at IS NOT NULL"
      " AND NOT EXISTS (SELECT 1 FROM trials v WHERE v.session = ?1 AND v.repeat_of = t.id)"
      " ORDER BY t.idx"},
@@ -97,6 +114,7 @@ static const struct {
     {ST_FLAG_REJECTED,
      "UPDATE trials SET rejected = 1 WHERE session = ?1 AND kind IN ('test', 'validation')"},
     {ST_BATCH_LAST, "SELECT idx, state FROM batches ORDER BY idx DESC LIMIT 1"},
+    {ST_BATCH_CURRENT, "SELECT idx, selector FROM batches ORDER BY idx DESC LIMIT 1"},
     {ST_BATCH_COUNTS, "SELECT count(*), coalesce(sum(state = 'complete'), 0) FROM batches"},
     {ST_BATCH_UNMET, "SELECT count(*) FROM batch_triplets WHERE batch = ?1 AND n_accepted < ?2"},
     {ST_BATCH_COMPLETE,

@@ -293,21 +293,59 @@ cleanup:
 
 /* ---- serving a trial ---- */
 
+/* Whether this test trial should be a validation anchor (issue 8): while
+ * the current batch is not random and the session has served fewer test
+ * trials from random batches than it has validation trials.  Validation
+ * repeats are drawn from those anchors, so an honest worker is judged on
+ * triplets as clear as a random batch's, not on the ambiguous ones that
+ * adaptive selection seeks.  1 yes, 0 no, -1 error. */
+static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_selector,
+                        char **errmsg)
+{
+    if (!batch_selector || !strcmp(batch_selector, "random"))
+        return 0; /* every trial of a random batch is one */
+    sqlite3_stmt *q = stmt(s, ST_ANCHOR_NEED);
+    sqlite3_bind_int64(q, 1, sess->id);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        return db_err(s, "validation anchors", errmsg);
+    }
+    int need = sqlite3_column_int(q, 0) - sqlite3_column_int(q, 1);
+    sqlite3_reset(q);
+    return need > 0;
+}
+
 static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, ST_BATCH_LAST);
+    sqlite3_stmt *q = stmt(s, ST_BATCH_CURRENT);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
         set_err(errmsg, "no batch to serve from");
         return -1;
     }
     int batch = sqlite3_column_int(q, 0);
+    char *selector = xstrdup(col_text(q, 1));
     sqlite3_reset(q);
-    q = stmt(s, ST_PICK_TRIPLET);
-    sqlite3_bind_int(q, 1, batch);
-    sqlite3_bind_int64(q, 2, sess->id);
-    sqlite3_bind_int64(q, 3, sess->salt);
-    int rc = sqlite3_step(q);
+    int anchor = wants_anchor(s, sess, selector, errmsg);
+    free(selector);
+    if (anchor < 0)
+        return -1;
+    int rc = SQLITE_DONE;
+    if (anchor) {
+        q = stmt(s, ST_PICK_ANCHOR);
+        sqlite3_bind_int64(q, 1, sess->id);
+        sqlite3_bind_int64(q, 2, sess->salt);
+        rc = sqlite3_step(q);
+        if (rc != SQLITE_ROW)
+            sqlite3_reset(q); /* none left: the current batch's */
+    }
+    if (rc != SQLITE_ROW) {
+        q = stmt(s, ST_PICK_TRIPLET);
+        sqlite3_bind_int(q, 1, batch);
+        sqlite3_bind_int64(q, 2, sess->id);
+        sqlite3_bind_int64(q, 3, sess->salt);
+        rc = sqlite3_step(q);
+    }
     if (rc == SQLITE_DONE) {
         /* The batch ran short (fewer triplets than test_trials): never a 500,
          * the least-answered unseen triplet of any batch instead (issue 8). */
@@ -360,6 +398,7 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
 typedef struct {
     int64_t id, triplet;
     int idx, t[3], s[3];
+    int anchor; /* its triplet is from a random batch */
 } Candidate;
 
 static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64_t now,
@@ -389,6 +428,7 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
             x->t[k] = sqlite3_column_int(q, 3 + k);
             x->s[k] = sqlite3_column_int(q, 6 + k);
         }
+        x->anchor = sqlite3_column_int(q, 9);
     }
     sqlite3_reset(q);
     if (step != SQLITE_DONE) {
@@ -399,6 +439,14 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
         set_err(errmsg, "no earlier test trial to repeat at trial %d", t->idx);
         goto cleanup;
     }
+    /* Only anchors (trials from random batches) when there are any: a repeat
+     * measures the worker, not how ambiguous the model's choice was. */
+    int na = 0;
+    for (int i = 0; i < n; i++)
+        if (c[i].anchor)
+            c[na++] = c[i];
+    if (na > 0)
+        n = na;
     /* Uniform among the earlier, not yet repeated test trials; not the one just
      * before, if there is another, so the repeat is not obvious. */
     int m = n;

@@ -442,6 +442,45 @@ static void a_short_batch_is_served_from_earlier_batches(void **state)
     json_decref(st);
 }
 
+/* Issue 8 §2: while the current batch is adaptive, a session's first test
+ * trials come from a random batch (one per validation trial), and every
+ * validation trial repeats one of those, so an honest worker is judged on
+ * triplets as clear as a random batch's. */
+static void validation_repeats_triplets_of_a_random_batch(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    char *err = NULL;
+    int completed = 0;
+    char *o = play(fx, "P1", 1, &now, &completed);
+    free(o);
+    o = play(fx, "P2", 1, &now, &completed);
+    free(o);
+    assert_true(completed);
+    int tri[4][3] = {{0, 1, 5}, {1, 2, 5}, {2, 3, 5}, {3, 4, 5}};
+    assert_int_equal(store_batch_commit(fx->store, 2, "adaptive", (const int(*)[3])tri, NULL, 4,
+                                        NULL, NULL, now, &err), 0);
+    for (int w = 0; w < 2; w++) { /* two complete batch 2 (= max_iterations) */
+        char name[8];
+        snprintf(name, sizeof name, "V%d", w);
+        o = play(fx, name, 1, &now, NULL);
+        free(o);
+    }
+    /* One anchor per session (validation_trials 1), from batch 1; the rest from batch 2. */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+                                 " JOIN batch_triplets bt ON bt.id = t.triplet WHERE s.worker_id LIKE 'V%'"
+                                 " AND t.kind = 'test' AND bt.batch = 1"), 2);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+                                 " JOIN batch_triplets bt ON bt.id = t.triplet WHERE s.worker_id LIKE 'V%'"
+                                 " AND t.kind = 'test' AND bt.batch = 2"), 4);
+    /* Every validation trial repeats a batch-1 trial. */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials v JOIN sessions s ON s.id = v.session"
+                                 " JOIN trials o ON o.id = v.repeat_of JOIN batch_triplets bt"
+                                 " ON bt.id = o.triplet WHERE s.worker_id LIKE 'V%' AND bt.batch = 1"), 2);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials v JOIN sessions s ON s.id = v.session"
+                                 " WHERE s.worker_id LIKE 'V%' AND v.kind = 'validation'"), 2);
+}
+
 static void batches_complete_and_advance_exactly_once(void **state)
 {
     Fx *fx = *state;
@@ -570,6 +609,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(assignment_is_fewest_first_and_never_twice, setup, teardown),
         cmocka_unit_test_setup_teardown(batches_complete_and_advance_exactly_once, setup, teardown),
         cmocka_unit_test_setup_teardown(a_short_batch_is_served_from_earlier_batches, setup, teardown),
+        cmocka_unit_test_setup_teardown(validation_repeats_triplets_of_a_random_batch, setup, teardown),
         cmocka_unit_test_setup_teardown(status_participants_and_reopen, setup, teardown),
     };
     return cmocka_run_group_tests_name("store", tests, NULL, NULL);

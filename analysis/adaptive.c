@@ -25,7 +25,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->variance_target = 0.99;
     s->ig_variance_target = 1.0;
     s->model = RESP_SOFTMAX;
-    s->rescore_asked = 1;
+    s->rescore_asked = 0;
     s->exclude = NULL;
     s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
@@ -191,8 +191,8 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     out->t_posterior = now_s() - t;
     t = now_s();
     size_t nc = 0;
-    /* The posterior already holds the answers to asked triplets, so their
-     * IG is that of one more response (issue 8: the pool never runs dry). */
+    /* With rescore_asked the asked triplets stay candidates: the posterior
+     * already holds their answers, so their IG is that of one more response. */
     size_t nskip = (st.rescore_asked ? 0 : nasked) + (st.exclude ? st.nexclude : 0);
     const int *skip = st.rescore_asked ? NULL : asked;
     if (st.exclude && st.nexclude) {

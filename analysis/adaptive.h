@@ -29,8 +29,9 @@ typedef struct {
     double ig_variance_target; /* the info-gain model uses the leading components holding
                                   this fraction of the variance, at most d (default 1 = all d) */
     RespModelKind model;     /* response model (default softmax) */
-    int rescore_asked;       /* 1 (default): already-asked triplets stay candidates, scored by
-                                the information of one more response; 0: only unasked ones */
+    int rescore_asked;       /* 1: already-asked triplets stay candidates, scored by the
+                                information of one more response; 0 (default): only unasked
+                                ones (measured better: tests/README.md, bench_adaptive) */
     const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
                                 benchmark's held-out triplets; NULL (default) for none */
     size_t nexclude;

@@ -60,7 +60,7 @@ static const Field fields[] = {
     {"sampling", "lambda", T_NUM, 0, 1e9, NULL, 26, OFF(sampling.lambda), 0, NULL},
     {"sampling", "response_model", T_STR, 0, 0, "softmax", 0, OFF(sampling.response_model), 0, "softmax|crowd_kernel"},
     {"sampling", "final_cv", T_BOOL, 0, 1, NULL, 0, OFF(sampling.final_cv), 0, NULL},
-    {"sampling", "rescore_asked", T_BOOL, 0, 1, NULL, 1, OFF(sampling.rescore_asked), 0, NULL},
+    {"sampling", "rescore_asked", T_BOOL, 0, 1, NULL, 0, OFF(sampling.rescore_asked), 0, NULL},
     {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
     {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
 };

@@ -43,7 +43,7 @@ typedef struct {
     double lambda;
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */
     int final_cv;         /* bool: λ cross-validation on the final data (issue 4) */
-    int rescore_asked;    /* bool: asked triplets stay adaptive candidates (issue 8; default 1) */
+    int rescore_asked;    /* bool: asked triplets stay adaptive candidates (issue 8; default 0) */
     int dimensions;
     int64_t seed;   /* 0 = from the clock/OS */
 } SamplingConfig;

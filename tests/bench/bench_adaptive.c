@@ -1,20 +1,39 @@
-/* bench_adaptive.c: adaptive (information gain) vs random triplet selection
- * with the same simulated crowd, at the paper's size (N = 39 stimuli, 4-D
- * planted embedding, batches of 400 triplets x 5 responses, 15 batches).
+/* bench_adaptive.c: adaptive (information gain) vs random triplet selection,
+ * measured in what a researcher pays for: paid sessions (HITs), counting the
+ * ones that training and validation reject (issue 8 §1).
  *
- * The crowd: each response perceives the three Euclidean distances of the
- * planted embedding plus N(0, noise²) each and picks the closest pair (a
- * Thurstonian observer, deliberately not the softmax the selector assumes).
- * A triplet's k-th response is a function of (triplet, k) only, so both arms
- * see the same answers to the same question.
+ * Grid: N stimuli x crowd noise x seeds.  Each seed plants a 4-D truth
+ * (standard normal coordinates), draws a held-out set of HELD triplets that
+ * neither arm is ever offered, and plays both arms with batches of BATCH
+ * triplets x REPS accepted responses.
  *
- * Reported per batch and arm: accepted responses so far, held-out triplet
- * error (1000 random triplets never offered to either arm, labelled by the
- * majority of 5 crowd responses), error against the noise-free truth over
- * all C(39,3) triplets, Procrustes error against the truth, mean IG of the
- * batch, and the step's timings; plus IG scoring time for all 9,139 triplets.
- * Writes build/bench_adaptive.json and build/bench_adaptive.png.
- * Not a timed test: it prints figures.
+ * The protocol model follows the server (server/store_session.c): a session
+ * is TRAIN training trials (at most TRAIN_MAX_ERR errors), TEST test trials
+ * and VAL validation repeats (accepted if at least MIN_CONS of them agree with
+ * the original).  Test trials go to the current batch's least-answered
+ * triplets (ties at random); under adaptive batches the first VAL test trials
+ * are anchors from batch 1 (random) and validation repeats only those, as
+ * the server does.  The crowd: 90% diligent (a Thurstonian observer: each of
+ * the three distances of the truth plus N(0, noise²), the closest pair wins),
+ * 5% random clickers, 5% inconsistent workers (diligent, but a repeat never
+ * matches).  Every session started is paid; only accepted sessions' test
+ * answers are used.  Both arms draw the worker types from the same stream.
+ *
+ * Per batch and arm: accepted responses, paid sessions, and the error on the
+ * held-out triplets against the noise-free truth (the fraction whose
+ * closest pair the embedding gets wrong).  Per cell: random's final error,
+ * the responses and paid sessions adaptive needs to reach it (linear
+ * interpolation between batches) as ratios to random's, the honest-worker
+ * rejection rate of each arm, the largest per-batch excess of adaptive's
+ * error over random's, and the adaptive step time.
+ *
+ * Settings (environment): BENCH_FULL=1 runs N 39,60,100 x noise 0.1,0.2,0.5;
+ * the default (quick) runs N 39 x noise 0.2,0.5.  BENCH_N, BENCH_NOISE
+ * (comma lists), BENCH_SEEDS (3), BENCH_BATCHES (15), BENCH_LAMBDA,
+ * BENCH_DIMS, BENCH_TOL (the refits' GNMDS tolerance, default the adaptive
+ * step's), BENCH_RESCORE (1; 0 = only never-asked candidates),
+ * BENCH_ANCHORS (1; 0 = repeats of any test trial, the old protocol).
+ * Writes build/bench_adaptive.json.  Not a timed test: it prints figures.
  */
 #include <math.h>
 #include <stdio.h>
@@ -27,20 +46,34 @@
 #include "adaptive.h"
 #include "batch_select.h"
 #include "infogain.h"
-#include "lapack.h"
-#include "plot.h"
 #include "xrng.h"
 
-#define N 39
 #define D_TRUE 4
 #define BATCH 400
 #define REPS 5
-#define BATCHES 15
+#define MAX_BATCHES 40
 #define HELD 1000
+#define TRAIN 10
+#define TRAIN_MAX_ERR 2
+#define TEST 100
+#define VAL 10
+#define MIN_CONS 0.8
+#define MAX_SEEDS 10
 
-static double truth[N * D_TRUE];
-static int batches = BATCHES;
-static double noise_sd;
+enum { W_DILIGENT, W_RANDOM, W_INCONSISTENT };
+
+/* One cell's world: truth, held-out set, answer counters. */
+typedef struct {
+    int n;
+    double noise;
+    uint64_t seed;
+    double *truth;          /* n x D_TRUE */
+    int held[HELD * 3];
+    int held_label[HELD];   /* noise-free closest pair: 0 ab, 1 ac, 2 bc */
+    unsigned short *kcount; /* answers so far per triplet rank (the crowd's k) */
+} World;
+
+static int batches = 15, use_rescore = 1, use_anchors = 1;
 
 static double edist(const double *X, int d, int a, int b)
 {
@@ -50,196 +83,43 @@ static double edist(const double *X, int d, int a, int b)
     return sqrt(s);
 }
 
-/* The k-th crowd response to {a<b<c}: 0 = pair ab, 1 = ac, 2 = bc. */
-static int crowd(int a, int b, int c, int k)
-{
-    Xrng r;
-    xrng_seed(&r, select_rank(a, b, c) * 977 + (uint64_t)k + 12345);
-    double d0 = edist(truth, D_TRUE, a, b) + noise_sd * xrng_normal(&r);
-    double d1 = edist(truth, D_TRUE, a, c) + noise_sd * xrng_normal(&r);
-    double d2 = edist(truth, D_TRUE, b, c) + noise_sd * xrng_normal(&r);
-    return d0 <= d1 && d0 <= d2 ? 0 : (d1 <= d2 ? 1 : 2);
-}
-
-static Triplet as_triplet(int a, int b, int c, int ans)
-{
-    return ans == 0 ? (Triplet){a, b, c, TRIPLET_ODD, 1}
-           : ans == 1 ? (Triplet){a, c, b, TRIPLET_ODD, 1}
-                      : (Triplet){b, c, a, TRIPLET_ODD, 1};
-}
-
-/* Which pair X says is closest. */
 static int predict(const double *X, int d, int a, int b, int c)
 {
     double d0 = edist(X, d, a, b), d1 = edist(X, d, a, c), d2 = edist(X, d, b, c);
     return d0 < d1 && d0 < d2 ? 0 : (d1 < d2 ? 1 : 2);
 }
 
-/* Procrustes error: min over rotation R and scale s of ||s X R - T|| / ||T||
- * (both centred, X padded with zero columns to a common width).  Via the
- * polar factor of M = Xᵀ T: R = M (MᵀM)^-½. */
-static double procrustes(const double *X, int d)
+/* The k-th crowd answer to {a<b<c} (a function of the triplet and k only). */
+static int crowd(const World *w, int a, int b, int c, int k)
 {
-    int p = d > D_TRUE ? d : D_TRUE;
-    double *A = calloc((size_t)N * p, sizeof *A), *T = calloc((size_t)N * p, sizeof *T);
-    double M[64 * 64] = {0}, MtM[64 * 64] = {0}, ev[64], U[64 * 64], R[64 * 64] = {0};
-    for (int i = 0; i < N; i++) {
-        for (int k = 0; k < d; k++)
-            A[i * p + k] = X[i * d + k];
-        for (int k = 0; k < D_TRUE; k++)
-            T[i * p + k] = truth[i * D_TRUE + k];
-    }
-    for (int k = 0; k < p; k++) {
-        double ma = 0, mt = 0;
-        for (int i = 0; i < N; i++) {
-            ma += A[i * p + k] / N;
-            mt += T[i * p + k] / N;
-        }
-        for (int i = 0; i < N; i++) {
-            A[i * p + k] -= ma;
-            T[i * p + k] -= mt;
-        }
-    }
-    for (int a = 0; a < p; a++)
-        for (int b = 0; b < p; b++)
-            for (int i = 0; i < N; i++)
-                M[a * p + b] += A[i * p + a] * T[i * p + b];
-    for (int a = 0; a < p; a++)
-        for (int b = 0; b < p; b++)
-            for (int k = 0; k < p; k++)
-                MtM[a + b * p] += M[k * p + a] * M[k * p + b];
-    EigWork *w = eig_work_new(p);
-    eig_sym(w, MtM, ev, U);
-    eig_work_free(w);
-    /* (MᵀM)^-½ = U Λ^-½ Uᵀ (pseudo-inverse on the null space). */
-    double S[64 * 64] = {0};
-    for (int k = 0; k < p; k++) {
-        if (ev[k] <= 1e-12 * ev[p - 1])
-            continue;
-        double f = 1.0 / sqrt(ev[k]);
-        for (int a = 0; a < p; a++)
-            for (int b = 0; b < p; b++)
-                S[a * p + b] += f * U[k * p + a] * U[k * p + b];
-    }
-    for (int a = 0; a < p; a++)
-        for (int b = 0; b < p; b++)
-            for (int k = 0; k < p; k++)
-                R[a * p + b] += M[a * p + k] * S[k * p + b];
-    /* best scale s = tr(Rᵀ M) / ||A||² */
-    double num = 0, den = 0, tt = 0, err = 0;
-    for (int a = 0; a < p * p; a++)
-        num += R[a] * M[a];
-    for (int q = 0; q < N * p; q++) {
-        den += A[q] * A[q];
-        tt += T[q] * T[q];
-    }
-    double s = den > 0 ? num / den : 0;
-    for (int i = 0; i < N; i++)
-        for (int b = 0; b < p; b++) {
-            double v = 0;
-            for (int a = 0; a < p; a++)
-                v += A[i * p + a] * R[a * p + b];
-            v = s * v - T[i * p + b];
-            err += v * v;
-        }
-    free(A);
-    free(T);
-    return sqrt(err / tt);
+    Xrng r;
+    xrng_seed(&r, (select_rank(a, b, c) * 977 + (uint64_t)k + 12345) ^ (w->seed * 0x9e3779b97f4a7c15ULL));
+    double d0 = edist(w->truth, D_TRUE, a, b) + w->noise * xrng_normal(&r);
+    double d1 = edist(w->truth, D_TRUE, a, c) + w->noise * xrng_normal(&r);
+    double d2 = edist(w->truth, D_TRUE, b, c) + w->noise * xrng_normal(&r);
+    return d0 <= d1 && d0 <= d2 ? 0 : (d1 <= d2 ? 1 : 2);
 }
 
-typedef struct {
-    int responses;
-    double held_err, truth_err, procrustes, mean_ig, t_fit, t_post, t_score, t_total, theta;
-    int d, d_ig;
-} Point;
+static int next_answer(World *w, const int *t)
+{
+    uint64_t r = select_rank(t[0], t[1], t[2]);
+    return crowd(w, t[0], t[1], t[2], w->kcount[r]++);
+}
 
-static int held[HELD * 3], held_label[HELD];
+static Triplet as_triplet(const int *t, int ans)
+{
+    int a = t[0], b = t[1], c = t[2];
+    return ans == 0 ? (Triplet){a, b, c, TRIPLET_ODD, 1}
+           : ans == 1 ? (Triplet){a, c, b, TRIPLET_ODD, 1}
+                      : (Triplet){b, c, a, TRIPLET_ODD, 1};
+}
 
-static void evaluate(const double *X, int d, Point *pt)
+static double held_error(const World *w, const double *X, int d)
 {
     int wrong = 0;
     for (int q = 0; q < HELD; q++)
-        wrong += predict(X, d, held[3 * q], held[3 * q + 1], held[3 * q + 2]) != held_label[q];
-    pt->held_err = (double)wrong / HELD;
-    int tw = 0, tn = 0;
-    for (int a = 0; a < N; a++)
-        for (int b = a + 1; b < N; b++)
-            for (int c = b + 1; c < N; c++, tn++)
-                tw += predict(X, d, a, b, c) != predict(truth, D_TRUE, a, b, c);
-    pt->truth_err = (double)tw / tn;
-    pt->procrustes = procrustes(X, d);
-}
-
-
-/* Held-out and truth error vs responses, both arms (analysis/plot.h). */
-static int plot_png(const char *path, const Point *pa, const Point *pr, int nb)
-{
-    double x[2][BATCHES], yh[2][BATCHES], yt[2][BATCHES];
-    const Point *arms[2] = {pa, pr};
-    for (int a = 0; a < 2; a++)
-        for (int i = 0; i < nb; i++) {
-            x[a][i] = arms[a][i].responses;
-            yh[a][i] = 100 * arms[a][i].held_err;
-            yt[a][i] = 100 * arms[a][i].truth_err;
-        }
-    PlotSeries ser[4] = {
-        {x[0], yh[0], NULL, nb, {200, 30, 30}, "adaptive held-out"},
-        {x[1], yh[1], NULL, nb, {30, 60, 200}, "random held-out"},
-        {x[0], yt[0], NULL, nb, {240, 150, 150}, "adaptive vs truth"},
-        {x[1], yt[1], NULL, nb, {150, 170, 240}, "random vs truth"},
-    };
-    PlotSpec sp = plot_default_spec();
-    sp.title = "Adaptive vs random selection, N 39";
-    sp.xlabel = "accepted responses";
-    sp.ylabel = "triplet error %";
-    sp.ymin = 0;
-    sp.ymax = 0; /* from the data */
-    char *err = NULL;
-    int rc = plot_lines(path, &sp, ser, 4, &err);
-    if (rc < 0) {
-        fprintf(stderr, "bench: %s\n", err);
-        free(err);
-    }
-    return rc;
-}
-
-static json_t *arm_json(const Point *p, int nb)
-{
-    json_t *a = json_array();
-    for (int i = 0; i < nb; i++)
-        json_array_append_new(
-            a, json_pack("{s:i,s:i,s:i,s:i,s:f,s:f,s:f,s:f,s:f,s:f,s:f,s:f,s:f}", "batch", i + 1,
-                         "responses", p[i].responses, "d", p[i].d, "d_ig", p[i].d_ig, "held_out_error",
-                         p[i].held_err, "truth_error", p[i].truth_err, "procrustes", p[i].procrustes,
-                         "mean_ig_next_batch", p[i].mean_ig, "theta", p[i].theta, "fit_s", p[i].t_fit,
-                         "posterior_s", p[i].t_post, "score_ms", p[i].t_score * 1e3, "step_s",
-                         p[i].t_total));
-    return a;
-}
-
-/* Responses the arm needed to reach err (held-out, or truth error with
- * truth set), linearly interpolated; -1 if never. */
-static double responses_to_reach(const Point *p, int nb, double err, int truth)
-{
-    for (int i = 0; i < nb; i++) {
-        double e = truth ? p[i].truth_err : p[i].held_err;
-        if (e <= err) {
-            if (i == 0)
-                return p[0].responses;
-            double e0 = truth ? p[i - 1].truth_err : p[i - 1].held_err;
-            double f = (e0 - err) / (e0 - e);
-            return p[i - 1].responses + f * (p[i].responses - p[i - 1].responses);
-        }
-    }
-    return -1;
-}
-
-/* Median time of scoring all 9,139 triplets (best of 21 runs is too kind on
- * a shared machine, the median is honest). */
-static int dcmp(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return x < y ? -1 : x > y;
+        wrong += predict(X, d, w->held[3 * q], w->held[3 * q + 1], w->held[3 * q + 2]) != w->held_label[q];
+    return (double)wrong / HELD;
 }
 
 static double now_s(void)
@@ -249,174 +129,489 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static double scoring_ms(void)
+typedef struct {
+    int responses, sessions;
+    double err, step_s, mean_ig;
+} Point;
+
+typedef struct {
+    Point pt[MAX_BATCHES];
+    int honest_sessions, honest_rejected;
+    int sessions, rejected_training, rejected_validation;
+} Arm;
+
+/* A batch under collection: triplets and accepted answers per triplet. */
+typedef struct {
+    int n;
+    int *abc;
+    int *acc;
+} Pool;
+
+/* The k least-answered entries of p (ties at random), avoiding ranks in
+ * taken[ntaken]; their indices into out[].  Returns how many. */
+static int least_answered(const Pool *p, int k, Xrng *r, const uint64_t *taken, int ntaken, int *out)
 {
-    RespModel m = {RESP_SOFTMAX, 0.5};
-    Triplet t[2000];
-    Xrng r;
-    xrng_seed(&r, 5);
-    for (int q = 0; q < 2000; q++) {
-        int a, b, c;
-        do {
-            a = (int)xrng_below(&r, N);
-            b = (int)xrng_below(&r, N);
-            c = (int)xrng_below(&r, N);
-        } while (a == b || a == c || b == c);
-        t[q] = as_triplet(a, b, c, predict(truth, D_TRUE, a, b, c));
+    int got = 0;
+    double *key = malloc((size_t)p->n * sizeof *key);
+    int *idx = malloc((size_t)p->n * sizeof *idx);
+    for (int i = 0; i < p->n; i++) {
+        key[i] = p->acc[i] + xrng_uniform(r) * 0.5;
+        idx[i] = i;
     }
-    IgPosterior *p = NULL;
-    if (ig_posterior_build(&m, truth, N, D_TRUE, t, 2000, NULL, &p, NULL, NULL) < 0)
-        return -1;
-    int *abc = NULL;
-    size_t nc = 0;
-    select_candidates(N, NULL, 0, NULL, 1, &abc, &nc, NULL);
-    double *ig = malloc(nc * sizeof *ig), times[21];
-    for (int k = 0; k < 21; k++) {
-        double t0 = now_s();
-        ig_score(p, abc, nc, ig);
-        times[k] = (now_s() - t0) * 1e3;
+    /* partial selection sort is fine at these sizes: sort indices by key */
+    for (int i = 1; i < p->n; i++) {
+        int v = idx[i];
+        int j = i - 1;
+        while (j >= 0 && key[idx[j]] > key[v]) {
+            idx[j + 1] = idx[j];
+            j--;
+        }
+        idx[j + 1] = v;
     }
-    qsort(times, 21, sizeof *times, dcmp);
-    free(ig);
-    free(abc);
-    ig_posterior_free(p);
-    return times[10];
+    for (int i = 0; i < p->n && got < k; i++) {
+        const int *t = p->abc + 3 * idx[i];
+        uint64_t rk = select_rank(t[0], t[1], t[2]);
+        int dup = 0;
+        for (int q = 0; q < ntaken && !dup; q++)
+            dup = taken[q] == rk;
+        if (!dup)
+            out[got++] = idx[i];
+    }
+    free(key);
+    free(idx);
+    return got;
 }
 
-/* Runs one arm; adaptive != 0 selects by IG.  Fills pts[BATCHES]. */
-static int run_arm(int adaptive, const AdaptiveSettings *st, Point *pts, double *score_ms)
+static int pool_done(const Pool *p)
 {
-    int *asked = malloc((size_t)(BATCHES * BATCH + HELD) * 3 * sizeof *asked);
-    Triplet *resp = malloc((size_t)BATCHES * BATCH * REPS * sizeof *resp);
-    size_t na = 0, nr = 0;
-    double *K = NULL;
-    /* The held-out triplets are never offered. */
-    memcpy(asked, held, sizeof held);
-    na = HELD;
-    int *batch = NULL;
+    for (int i = 0; i < p->n; i++)
+        if (p->acc[i] < REPS)
+            return 0;
+    return 1;
+}
+
+/* Plays sessions until the current batch cur is complete; appends accepted
+ * test answers to resp.  b1 is batch 1 (anchors), anchors whether to use them. */
+static void collect(World *w, Pool *cur, Pool *b1, int anchors, Xrng *types, Xrng *r, Triplet *resp,
+                    size_t *nr, Arm *arm)
+{
+    int ti[TEST], ai[VAL], ans[TEST], nt;
+    uint64_t taken[TEST];
+    while (!pool_done(cur)) {
+        double u = xrng_uniform(types);
+        int type = u < 0.9 ? W_DILIGENT : u < 0.95 ? W_RANDOM : W_INCONSISTENT;
+        arm->sessions++;
+        if (type == W_DILIGENT)
+            arm->honest_sessions++;
+        if (type == W_RANDOM) { /* training: each answer right with probability 1/3 */
+            int errors = 0;
+            for (int q = 0; q < TRAIN; q++)
+                errors += xrng_below(types, 3) != 0;
+            if (errors > TRAIN_MAX_ERR) {
+                arm->rejected_training++;
+                continue;
+            }
+        }
+        int na = anchors ? least_answered(b1, VAL, r, NULL, 0, ai) : 0;
+        for (int q = 0; q < na; q++) {
+            const int *t = b1->abc + 3 * ai[q];
+            taken[q] = select_rank(t[0], t[1], t[2]);
+        }
+        nt = least_answered(cur, TEST - na, r, taken, na, ti);
+        /* The session's test triplets: anchors first, then the batch's. */
+        const int *tri[TEST];
+        for (int q = 0; q < na; q++)
+            tri[q] = b1->abc + 3 * ai[q];
+        for (int q = 0; q < nt; q++)
+            tri[na + q] = cur->abc + 3 * ti[q];
+        int ntest = na + nt;
+        for (int q = 0; q < ntest; q++)
+            ans[q] = type == W_RANDOM ? (int)xrng_below(r, 3) : next_answer(w, tri[q]);
+        /* Validation: VAL distinct repeats of anchors, or of any test trial. */
+        int elig = na > 0 ? na : ntest, order[TEST];
+        for (int q = 0; q < elig; q++)
+            order[q] = q;
+        int nval = VAL < elig ? VAL : elig, ok = 0;
+        for (int q = 0; q < nval; q++) {
+            int j = q + (int)xrng_below(r, (uint64_t)(elig - q));
+            int x = order[q];
+            order[q] = order[j];
+            order[j] = x;
+            int o = order[q], rep;
+            if (type == W_RANDOM)
+                rep = (int)xrng_below(r, 3);
+            else if (type == W_INCONSISTENT)
+                rep = (ans[o] + 1 + (int)xrng_below(r, 2)) % 3;
+            else
+                rep = next_answer(w, tri[o]);
+            ok += rep == ans[o];
+        }
+        if (nval > 0 && (double)ok / nval < MIN_CONS - 1e-12) {
+            arm->rejected_validation++;
+            if (type == W_DILIGENT)
+                arm->honest_rejected++;
+            continue;
+        }
+        for (int q = 0; q < ntest; q++)
+            resp[(*nr)++] = as_triplet(tri[q], ans[q]);
+        for (int q = 0; q < na; q++)
+            b1->acc[ai[q]]++;
+        for (int q = 0; q < nt; q++)
+            cur->acc[ti[q]]++;
+    }
+}
+
+static int pool_set(Pool *p, int *abc, int n)
+{
+    free(p->abc);
+    free(p->acc);
+    p->abc = abc;
+    p->n = n;
+    p->acc = calloc((size_t)n + 1, sizeof *p->acc);
+    return p->acc ? 0 : -1;
+}
+
+/* One arm of one cell. */
+static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm)
+{
+    memset(arm, 0, sizeof *arm);
+    memset(w->kcount, 0, (size_t)select_num_triplets(w->n) * sizeof *w->kcount);
+    AdaptiveSettings st = *st0;
+    st.exclude = w->held;
+    st.nexclude = HELD;
+    size_t cap = (size_t)batches * BATCH * REPS * 3 + 100000;
+    Triplet *resp = malloc(cap * sizeof *resp);
+    int *asked = malloc(((size_t)batches * BATCH + HELD) * 3 * sizeof *asked);
+    size_t nr = 0, na = HELD;
+    memcpy(asked, w->held, sizeof w->held);
+    Xrng types, r;
+    xrng_seed(&types, w->seed * 31 + 7); /* the same crowd in both arms */
+    xrng_seed(&r, w->seed * 37 + (uint64_t)adaptive);
+    Pool cur = {0}, b1 = {0};
+    int *abc = NULL;
     size_t nb = 0;
+    double *K = NULL;
     char *err = NULL;
-    if (select_random(N, asked, na, BATCH, 2021, &batch, &nb, &err) < 0)
-        return -1;
+    int rc = -1;
+    if (select_random(w->n, asked, na, BATCH, w->seed + 2021, &abc, &nb, &err) < 0)
+        goto done;
+    int *abc1 = malloc(nb * 3 * sizeof *abc1);
+    memcpy(abc1, abc, nb * 3 * sizeof *abc1);
+    pool_set(&b1, abc1, (int)nb);
+    pool_set(&cur, abc, (int)nb);
     for (int it = 0; it < batches; it++) {
-        for (size_t q = 0; q < nb; q++) {
-            int a = batch[3 * q], b = batch[3 * q + 1], c = batch[3 * q + 2];
-            memcpy(asked + 3 * na++, batch + 3 * q, 3 * sizeof(int));
-            for (int k = 0; k < REPS; k++)
-                resp[nr++] = as_triplet(a, b, c, crowd(a, b, c, k));
-        }
-        free(batch);
-        batch = NULL;
-        /* Refit (and, adaptive, select the next batch). */
+        for (int q = 0; q < cur.n; q++)
+            memcpy(asked + 3 * na++, cur.abc + 3 * q, 3 * sizeof(int));
+        /* Batch 1 is the anchors' own batch; random arms need no anchors. */
+        collect(w, &cur, &b1, use_anchors && adaptive && it > 0, &types, &r, resp, &nr, arm);
+        if (it == 0)
+            memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
         AdaptiveResult res;
-        if (adaptive_step(N, resp, nr, asked, na, BATCH, K, st, (uint64_t)it + 1, &res, &err) < 0) {
-            fprintf(stderr, "bench: %s\n", err);
-            free(err);
-            return -1;
-        }
-        Point *pt = &pts[it];
+        double t0 = now_s();
+        if (adaptive_step(w->n, resp, nr, asked, na, BATCH, K, &st, (uint64_t)it + 1 + w->seed * 100,
+                          &res, &err) < 0)
+            goto done;
+        Point *pt = &arm->pt[it];
+        pt->step_s = now_s() - t0;
         pt->responses = (int)nr;
-        pt->d = res.d;
-        pt->d_ig = res.d_ig;
-        pt->theta = res.noise.theta;
+        pt->sessions = arm->sessions;
+        pt->err = held_error(w, res.X, res.d);
         pt->mean_ig = res.mean_ig;
-        pt->t_fit = res.t_fit;
-        pt->t_post = res.t_posterior;
-        pt->t_score = res.t_score;
-        pt->t_total = res.t_total;
-        evaluate(res.X, res.d, pt);
         free(K);
         K = res.K;
         res.K = NULL;
+        int *next = NULL;
+        size_t nn = 0;
         if (adaptive) {
-            batch = res.abc;
-            nb = res.count;
+            next = res.abc;
+            nn = res.count;
             res.abc = NULL;
-        } else if (select_random(N, asked, na, BATCH, 2021 + (uint64_t)it + 1, &batch, &nb, &err) < 0) {
-            return -1;
+        } else if (select_random(w->n, asked, na, BATCH, w->seed + 2021 + (uint64_t)it + 1, &next, &nn,
+                                 &err) < 0) {
+            adaptive_result_clear(&res);
+            goto done;
         }
-        if (score_ms && it == batches - 1)
-            *score_ms = res.t_score * 1e3;
-        printf("  %-8s batch %2d  responses %5d  d %d/%d  theta %.3f  held-out err %.4f  truth err %.4f"
-               "  procrustes %.4f  mean IG %.5f  fit %.2fs post %.2fs score %.1fms step %.2fs\n",
-               adaptive ? "adaptive" : "random", it + 1, pt->responses, pt->d, pt->d_ig, pt->theta,
-               pt->held_err, pt->truth_err, pt->procrustes, pt->mean_ig, pt->t_fit, pt->t_post,
-               pt->t_score * 1e3, pt->t_total);
-        fflush(stdout);
         adaptive_result_clear(&res);
+        pool_set(&cur, next, (int)nn);
     }
-    free(batch);
+    rc = 0;
+done:
+    if (err) {
+        fprintf(stderr, "bench: %s\n", err);
+        free(err);
+    }
+    free(cur.abc);
+    free(cur.acc);
+    free(b1.abc);
+    free(b1.acc);
     free(K);
-    free(asked);
     free(resp);
-    return 0;
+    free(asked);
+    return rc;
+}
+
+/* Responses (or sessions) the arm needs to reach err; -1 if never. */
+static double to_reach(const Arm *a, double err, int sessions)
+{
+    for (int i = 0; i < batches; i++) {
+        double x1 = sessions ? a->pt[i].sessions : a->pt[i].responses;
+        if (a->pt[i].err <= err) {
+            if (i == 0)
+                return x1;
+            double x0 = sessions ? a->pt[i - 1].sessions : a->pt[i - 1].responses;
+            double e0 = a->pt[i - 1].err, e1 = a->pt[i].err;
+            double f = e0 > e1 ? (e0 - err) / (e0 - e1) : 1;
+            return x0 + f * (x1 - x0);
+        }
+    }
+    return -1;
+}
+
+static void world_init(World *w, int n, double noise, uint64_t seed)
+{
+    w->n = n;
+    w->noise = noise;
+    w->seed = seed;
+    w->truth = malloc((size_t)n * D_TRUE * sizeof *w->truth);
+    w->kcount = calloc((size_t)select_num_triplets(n), sizeof *w->kcount);
+    Xrng r;
+    xrng_seed(&r, 39 + seed * 1000 + (uint64_t)n);
+    for (int q = 0; q < n * D_TRUE; q++)
+        w->truth[q] = xrng_normal(&r);
+    int *all = NULL;
+    size_t nall = 0;
+    select_random(n, NULL, 0, HELD, 777 + seed, &all, &nall, NULL);
+    memcpy(w->held, all, sizeof w->held);
+    for (int q = 0; q < HELD; q++)
+        w->held_label[q] = predict(w->truth, D_TRUE, all[3 * q], all[3 * q + 1], all[3 * q + 2]);
+    free(all);
+}
+
+static void world_free(World *w)
+{
+    free(w->truth);
+    free(w->kcount);
+}
+
+static int parse_list(const char *s, double *v, int max)
+{
+    int n = 0;
+    while (s && *s && n < max) {
+        char *end;
+        v[n++] = strtod(s, &end);
+        s = *end == ',' ? end + 1 : end;
+        if (end == s && *s)
+            break;
+    }
+    return n;
+}
+
+static void mean_sd(const double *v, int n, double *m, double *sd, double *lo, double *hi)
+{
+    double s = 0, ss = 0;
+    *lo = INFINITY;
+    *hi = -INFINITY;
+    for (int i = 0; i < n; i++) {
+        s += v[i];
+        *lo = fmin(*lo, v[i]);
+        *hi = fmax(*hi, v[i]);
+    }
+    *m = n ? s / n : NAN;
+    for (int i = 0; i < n; i++)
+        ss += (v[i] - *m) * (v[i] - *m);
+    *sd = n > 1 ? sqrt(ss / (n - 1)) : 0;
+}
+
+static double scoring_ms(int n)
+{
+    World w;
+    world_init(&w, n, 0.2, 1);
+    RespModel m = {RESP_SOFTMAX, 0.5};
+    Triplet *t = malloc(2000 * sizeof *t);
+    Xrng r;
+    xrng_seed(&r, 5);
+    for (int q = 0; q < 2000; q++) {
+        int x[3];
+        do {
+            x[0] = (int)xrng_below(&r, (uint64_t)n);
+            x[1] = (int)xrng_below(&r, (uint64_t)n);
+            x[2] = (int)xrng_below(&r, (uint64_t)n);
+        } while (x[0] == x[1] || x[0] == x[2] || x[1] == x[2]);
+        t[q] = as_triplet(x, predict(w.truth, D_TRUE, x[0], x[1], x[2]));
+    }
+    IgPosterior *p = NULL;
+    double med = -1;
+    if (ig_posterior_build(&m, w.truth, n, D_TRUE, t, 2000, NULL, &p, NULL, NULL) == 0) {
+        int *abc = NULL;
+        size_t nc = 0;
+        select_candidates(n, NULL, 0, NULL, 1, &abc, &nc, NULL);
+        double *ig = malloc(nc * sizeof *ig), times[11];
+        for (int k = 0; k < 11; k++) {
+            double t0 = now_s();
+            ig_score(p, abc, nc, ig);
+            times[k] = (now_s() - t0) * 1e3;
+        }
+        for (int i = 1; i < 11; i++) /* median */
+            for (int j = i; j > 0 && times[j - 1] > times[j]; j--) {
+                double x = times[j];
+                times[j] = times[j - 1];
+                times[j - 1] = x;
+            }
+        med = times[5];
+        free(ig);
+        free(abc);
+        ig_posterior_free(p);
+    }
+    free(t);
+    world_free(&w);
+    return med;
 }
 
 int main(void)
 {
-    const char *ns = getenv("BENCH_NOISE");
-    noise_sd = ns ? atof(ns) : 0.5;
-    Xrng r;
-    xrng_seed(&r, 39);
-    for (int q = 0; q < N * D_TRUE; q++)
-        truth[q] = xrng_normal(&r);
-    /* held-out set: distinct random triplets, majority of 5 responses */
-    int *all = NULL;
-    size_t nall = 0;
-    select_random(N, NULL, 0, HELD, 777, &all, &nall, NULL);
-    for (int q = 0; q < HELD; q++) {
-        memcpy(held + 3 * q, all + 3 * q, 3 * sizeof(int));
-        int votes[3] = {0, 0, 0};
-        for (int k = 0; k < 5; k++)
-            votes[crowd(held[3 * q], held[3 * q + 1], held[3 * q + 2], 100 + k)]++;
-        held_label[q] = votes[0] >= votes[1] && votes[0] >= votes[2] ? 0 : (votes[1] >= votes[2] ? 1 : 2);
-    }
-    free(all);
+    int full = getenv("BENCH_FULL") && atoi(getenv("BENCH_FULL"));
+    double ns[8], noises[8];
+    int nn = parse_list(getenv("BENCH_N") ? getenv("BENCH_N") : full ? "39,60,100" : "39", ns, 8);
+    int nz = parse_list(getenv("BENCH_NOISE") ? getenv("BENCH_NOISE") : full ? "0.1,0.2,0.5" : "0.2,0.5",
+                        noises, 8);
+    int seeds = getenv("BENCH_SEEDS") ? atoi(getenv("BENCH_SEEDS")) : 3;
+    if (seeds < 1 || seeds > MAX_SEEDS)
+        seeds = 3;
+    if (getenv("BENCH_BATCHES"))
+        batches = atoi(getenv("BENCH_BATCHES"));
+    if (batches < 2 || batches > MAX_BATCHES)
+        batches = 15;
+    if (getenv("BENCH_RESCORE"))
+        use_rescore = atoi(getenv("BENCH_RESCORE"));
+    if (getenv("BENCH_ANCHORS"))
+        use_anchors = atoi(getenv("BENCH_ANCHORS"));
     AdaptiveSettings st;
     adaptive_default_settings(&st);
-    const char *ls = getenv("BENCH_LAMBDA");
-    if (ls)
-        st.lambda = atof(ls);
-    const char *ds = getenv("BENCH_DIMS");
-    if (ds)
-        st.dimensions = atoi(ds);
-    const char *is = getenv("BENCH_IGVAR");
-    if (is)
-        st.ig_variance_target = atof(is);
-    const char *bs = getenv("BENCH_BATCHES");
-    batches = bs ? atoi(bs) : BATCHES;
-    printf("adaptive vs random: N=%d, %d-D truth, noise %.2f, %d batches x %d triplets x %d responses, lambda %g\n",
-           N, D_TRUE, noise_sd, BATCHES, BATCH, REPS, st.lambda);
-    static Point pa[BATCHES], pr[BATCHES];
-    double score_ms = 0;
-    double sms = scoring_ms();
-    printf("IG scoring of all 9139 triplets (N=39, S=64, 4-D): median %.2f ms of 21 runs\n", sms);
-    if (run_arm(1, &st, pa, &score_ms) < 0 || run_arm(0, &st, pr, NULL) < 0)
-        return 1;
-    /* The target: adaptive reaches random's final error with <= 2/3 of the
-     * responses.  Held-out error is noisy (1,000 triplets with noisy
-     * labels), so the noise-free truth error is reported too. */
-    double ratio[2];
-    for (int m = 0; m < 2; m++) {
-        double fin = m ? pr[batches - 1].truth_err : pr[batches - 1].held_err;
-        double need = responses_to_reach(pa, batches, fin, m);
-        ratio[m] = need < 0 ? -1.0 : need / pr[batches - 1].responses;
-        printf("random's final %s error %.4f after %d responses; adaptive reaches it after %s%.0f responses"
-               " (ratio %.2f; target <= 0.67)\n",
-               m ? "truth" : "held-out", fin, pr[batches - 1].responses, need < 0 ? "never, " : "", need,
-               ratio[m]);
-    }
-    json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:f,s:f,s:f,s:o,s:o,s:f,s:f}", "n", N, "truth_dims", D_TRUE,
-                            "batch_size", BATCH, "responses_per_triplet", REPS, "noise", noise_sd,
-                            "lambda", st.lambda, "ig_scoring_ms_all_9139", sms, "adaptive",
-                            arm_json(pa, batches), "random", arm_json(pr, batches),
-                            "ratio_held_out", ratio[0], "ratio_truth", ratio[1]);
+    if (getenv("BENCH_LAMBDA"))
+        st.lambda = atof(getenv("BENCH_LAMBDA"));
+    if (getenv("BENCH_DIMS"))
+        st.dimensions = atoi(getenv("BENCH_DIMS"));
+    if (getenv("BENCH_TOL"))
+        st.gnmds.tol = atof(getenv("BENCH_TOL"));
+    st.rescore_asked = use_rescore;
+    printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
+           "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
+           "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
+           "lambda %g, gnmds tol %g, rescore_asked %d, anchors %d\n",
+           D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda,
+           st.gnmds.tol, use_rescore, use_anchors);
+    printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
+           st.ig.samples, scoring_ms(39));
+    fflush(stdout);
+    json_t *cells = json_array();
+    char table[8192];
+    int tl = snprintf(table, sizeof table,
+                      "\n|   N | noise | random final err | adaptive final err | responses ratio | "
+                      "paid-session ratio | honest rejected adaptive / random | worst batch excess "
+                      "(mean, sd) | adaptive step s (median / max) |\n|---|---|---|---|---|---|---|---|---|\n");
+    for (int a = 0; a < nn; a++)
+        for (int b = 0; b < nz; b++) {
+            int n = (int)ns[a];
+            double noise = noises[b];
+            double fin_r[MAX_SEEDS], fin_a[MAX_SEEDS], rr[MAX_SEEDS], sr[MAX_SEEDS], hra[MAX_SEEDS],
+                hrr[MAX_SEEDS], steps[MAX_SEEDS * MAX_BATCHES];
+            double diff[MAX_BATCHES][MAX_SEEDS];
+            int nsteps = 0;
+            json_t *cj = json_array();
+            for (int s = 0; s < seeds; s++) {
+                World w;
+                world_init(&w, n, noise, (uint64_t)s + 1);
+                static Arm ad, ra;
+                if (run_arm(&w, 1, &st, &ad) < 0 || run_arm(&w, 0, &st, &ra) < 0)
+                    return 1;
+                double fr = ra.pt[batches - 1].err;
+                double need_r = to_reach(&ad, fr, 0), need_s = to_reach(&ad, fr, 1);
+                fin_r[s] = fr;
+                fin_a[s] = ad.pt[batches - 1].err;
+                rr[s] = need_r < 0 ? NAN : need_r / ra.pt[batches - 1].responses;
+                sr[s] = need_s < 0 ? NAN : need_s / ra.pt[batches - 1].sessions;
+                hra[s] = ad.honest_sessions ? (double)ad.honest_rejected / ad.honest_sessions : 0;
+                hrr[s] = ra.honest_sessions ? (double)ra.honest_rejected / ra.honest_sessions : 0;
+                json_t *ba = json_array(), *br = json_array();
+                for (int i = 0; i < batches; i++) {
+                    diff[i][s] = ad.pt[i].err - ra.pt[i].err;
+                    if (i > 0)
+                        steps[nsteps++] = ad.pt[i].step_s;
+                    json_array_append_new(ba, json_pack("{s:i,s:i,s:f,s:f,s:f}", "responses",
+                                                        ad.pt[i].responses, "sessions", ad.pt[i].sessions,
+                                                        "error", ad.pt[i].err, "step_s", ad.pt[i].step_s,
+                                                        "mean_ig_next", ad.pt[i].mean_ig));
+                    json_array_append_new(br, json_pack("{s:i,s:i,s:f}", "responses", ra.pt[i].responses,
+                                                        "sessions", ra.pt[i].sessions, "error",
+                                                        ra.pt[i].err));
+                }
+                json_array_append_new(
+                    cj, json_pack("{s:i,s:o,s:o,s:f,s:f,s:f,s:f,s:{s:i,s:i,s:i,s:i},s:{s:i,s:i,s:i,s:i}}",
+                                  "seed", s + 1, "adaptive", ba, "random", br, "ratio_responses", rr[s],
+                                  "ratio_sessions", sr[s], "honest_rejected_adaptive", hra[s],
+                                  "honest_rejected_random", hrr[s], "adaptive_counts", "sessions",
+                                  ad.sessions, "honest", ad.honest_sessions, "rejected_training",
+                                  ad.rejected_training, "rejected_validation", ad.rejected_validation,
+                                  "random_counts", "sessions", ra.sessions, "honest", ra.honest_sessions,
+                                  "rejected_training", ra.rejected_training, "rejected_validation",
+                                  ra.rejected_validation));
+                printf("N %3d noise %.2f seed %d: random final %.4f (%d resp, %d sessions); adaptive final "
+                       "%.4f (%d resp, %d sessions); to reach random's: responses x%.2f, sessions x%.2f; "
+                       "honest rejected %.1f%% / %.1f%%\n",
+                       n, noise, s + 1, fr, ra.pt[batches - 1].responses, ra.pt[batches - 1].sessions,
+                       fin_a[s], ad.pt[batches - 1].responses, ad.pt[batches - 1].sessions, rr[s], sr[s],
+                       100 * hra[s], 100 * hrr[s]);
+                printf("   per batch error (adaptive/random):");
+                for (int i = 0; i < batches; i++)
+                    printf(" %.3f/%.3f", ad.pt[i].err, ra.pt[i].err);
+                printf("\n");
+                fflush(stdout);
+                world_free(&w);
+            }
+            double m, sd, lo, hi, m2, sd2, lo2, hi2;
+            char c1[64], c2[64], c3[64], c4[64], c5[64], c6[64], c7[64];
+            mean_sd(fin_r, seeds, &m, &sd, &lo, &hi);
+            snprintf(c1, sizeof c1, "%.2f%% ± %.2f", 100 * m, 100 * sd);
+            mean_sd(fin_a, seeds, &m, &sd, &lo, &hi);
+            snprintf(c2, sizeof c2, "%.2f%% ± %.2f", 100 * m, 100 * sd);
+            mean_sd(rr, seeds, &m, &sd, &lo, &hi);
+            snprintf(c3, sizeof c3, isnan(m) ? "never in some seed" : "%.2f (%.2f–%.2f)", m, lo, hi);
+            mean_sd(sr, seeds, &m, &sd, &lo, &hi);
+            snprintf(c4, sizeof c4, isnan(m) ? "never in some seed" : "%.2f (%.2f–%.2f)", m, lo, hi);
+            mean_sd(hra, seeds, &m, &sd, &lo, &hi);
+            mean_sd(hrr, seeds, &m2, &sd2, &lo2, &hi2);
+            snprintf(c5, sizeof c5, "%.1f%% / %.1f%%", 100 * m, 100 * m2);
+            double worst = -INFINITY, worst_sd = 0;
+            for (int i = 0; i < batches; i++) {
+                mean_sd(diff[i], seeds, &m, &sd, &lo, &hi);
+                if (m > worst) {
+                    worst = m;
+                    worst_sd = sd;
+                }
+            }
+            snprintf(c6, sizeof c6, "%+.2f pp (%.2f)", 100 * worst, 100 * worst_sd);
+            for (int i = 1; i < nsteps; i++)
+                for (int j = i; j > 0 && steps[j - 1] > steps[j]; j--) {
+                    double x = steps[j];
+                    steps[j] = steps[j - 1];
+                    steps[j - 1] = x;
+                }
+            snprintf(c7, sizeof c7, "%.2f / %.2f", nsteps ? steps[nsteps / 2] : NAN,
+                     nsteps ? steps[nsteps - 1] : NAN);
+            tl += snprintf(table + tl, sizeof table - (size_t)tl, "| %3d | %.1f | %s | %s | %s | %s | %s | %s | %s |\n",
+                           n, noise, c1, c2, c3, c4, c5, c6, c7);
+            json_array_append_new(cells, json_pack("{s:i,s:f,s:o}", "n", n, "noise", noise, "seeds", cj));
+        }
+    printf("%s", table);
+    printf("(ratios: what adaptive needs to reach random's final held-out error, over what random "
+           "used, mean (min–max) over seeds; worst batch excess: the largest mean over seeds of "
+           "adaptive's minus random's error at the same batch, with its sd)\n");
     const char *jpath = getenv("BENCH_JSON") ? getenv("BENCH_JSON") : "build/bench_adaptive.json";
-    const char *ppath = getenv("BENCH_PNG") ? getenv("BENCH_PNG") : "build/bench_adaptive.png";
-    if (json_dump_file(out, jpath, JSON_INDENT(2)) == 0)
+    json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:f,s:i,s:i,s:o}", "batches", batches, "batch_size", BATCH,
+                            "responses_per_triplet", REPS, "seeds", seeds, "lambda", st.lambda,
+                            "rescore_asked", use_rescore, "anchors", use_anchors, "cells", cells);
+    if (json_dump_file(out, jpath, JSON_INDENT(1)) == 0)
         printf("wrote %s\n", jpath);
     json_decref(out);
-    if (plot_png(ppath, pa, pr, batches) == 0)
-        printf("wrote %s\n", ppath);
     return 0;
 }

@@ -89,12 +89,9 @@ test('simulated workers drive adaptive batches to converged; batches and embeddi
       assert.ok(e.metrics.durations_ms.total > 0);
       assert.equal(e.K, undefined, 'K only with ?K=1');
     }
-    // Distinct triplets within a batch; a later batch may ask one again
-    // (sampling.rescore_asked: the IG of one more response).
-    for (const b of batches) {
-      const keys = b.triplets.map((t) => [...t.stimuli].sort().join(' '));
-      assert.equal(new Set(keys).size, keys.length);
-    }
+    // Every triplet is asked once over the whole experiment.
+    const keys = batches.flatMap((b) => b.triplets.map((t) => [...t.stimuli].sort().join(' ')));
+    assert.equal(new Set(keys).size, keys.length);
     const withK = await admin(srv.url, '/api/v1/admin/batches?K=1');
     assert.equal(withK.json.batches[1].embedding.K.length, 10);
 

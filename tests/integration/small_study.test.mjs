@@ -32,7 +32,7 @@ async function smallStudy(rescoreAsked) {
   const exp = makeExperiment({
     n: 12,
     protocol: { delay_ms: 2, training_trials: 2, training_max_errors: 0, test_trials: 30, validation_trials: 3, validation_min_consistency: 0.6 },
-    sampling: { selector: 'adaptive', batch_size: 100, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, seed: 3, rescore_asked: rescoreAsked },
+    sampling: { selector: 'adaptive', batch_size: 100, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, seed: 3, ...(rescoreAsked === undefined ? {} : { rescore_asked: rescoreAsked }) },
   });
   const srv = await startServer(exp.config);
   try {
@@ -62,18 +62,17 @@ async function smallStudy(rescoreAsked) {
 }
 
 test('12 stimuli, batch_size 100, test_trials 30, max_iterations 4: adaptive runs to converged', async () => {
-  const { b } = await smallStudy(true);
-  // Asked triplets stay candidates: every adaptive triplet has its IG.
-  for (const x of b.slice(1)) assert.ok(x.triplets.every((t) => t.info_gain >= 0), 'scored');
-});
-
-test('the same study scoring only never-asked triplets: batch 3 is topped up at random', async () => {
-  const { b, log } = await smallStudy(false);
-  // 100 + 100 asked leave 20 never-asked for batch 3: 80 come unscored.
+  const { b, log } = await smallStudy(undefined);
+  // 100 + 100 asked leave 20 never-asked for batch 3: 80 random ones top it up.
   const unscored = b[2].triplets.filter((t) => t.info_gain === undefined).length;
   assert.equal(unscored, 80);
   assert.equal(b[2].metrics.topped_up, 80);
   assert.match(log, /random triplets top it up/);
+});
+
+test('the same study with sampling.rescore_asked: asked triplets stay candidates, all scored', async () => {
+  const { b } = await smallStudy(true);
+  for (const x of b.slice(1)) assert.ok(x.triplets.every((t) => t.info_gain >= 0), 'scored');
 });
 
 test('a failed adaptive step gives a random batch recorded as a fallback with its reason', async () => {

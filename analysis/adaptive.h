@@ -22,6 +22,11 @@
 #include "response_model.h"
 #include "triplets.h"
 
+/* The refit's solver settings between batches (adaptive_default_settings):
+ * relative gap 1e-3 (the solver's default is 1e-4) and at most 0.5 s. */
+#define ADAPTIVE_STEP_TOL 1e-3
+#define ADAPTIVE_STEP_MAX_SECONDS 0.5
+
 typedef struct {
     double lambda;           /* GNMDS trace weight (default 26, the paper's CV value) */
     int dimensions;          /* embedding dimension; 0 = smallest with >= 99% variance */
@@ -35,7 +40,8 @@ typedef struct {
     const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
                                 benchmark's held-out triplets; NULL (default) for none */
     size_t nexclude;
-    GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above */
+    GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above;
+                                tol and max_seconds default to the ADAPTIVE_STEP_* above */
     IgSettings ig;
     SelectSettings select;
 } AdaptiveSettings;

@@ -39,6 +39,8 @@ typedef struct {
     int responses_per_triplet;
     int max_iterations;
     double min_mean_info_gain;
+    double min_prediction_change; /* adaptive: converged when fewer than this fraction of probe
+                                     triplets change answer between refits (0 = off; issue 8) */
     char *selector; /* "adaptive" or "random" */
     double lambda;
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */

@@ -27,7 +27,56 @@ typedef struct {
     AdaptiveSettings st;
     int n;
     double *K; /* the last fit's K (warm start), or NULL */
+    double *X_prev; /* the last refit's embedding (n x d_prev), or NULL */
+    int d_prev;
 } Adaptive;
+
+#define PROBE_TRIPLETS 2000
+
+static int closest_pair(const double *X, int d, int a, int b, int c)
+{
+    double dab = 0, dac = 0, dbc = 0;
+    for (int k = 0; k < d; k++) {
+        double xa = X[a * d + k], xb = X[b * d + k], xc = X[c * d + k];
+        dab += (xa - xb) * (xa - xb);
+        dac += (xa - xc) * (xa - xc);
+        dbc += (xb - xc) * (xb - xc);
+    }
+    return dab < dac && dab < dbc ? 0 : (dac < dbc ? 1 : 2);
+}
+
+/* The fraction of PROBE_TRIPLETS fixed random triplets whose predicted
+ * closest pair differs between the last refit and X (n x d): how much the
+ * embedding still moves (issue 8: converged = settled, not "the untried
+ * triplets ran out").  -1 when there is no previous refit.  Keeps X. */
+static double prediction_change(Adaptive *a, const double *X, int d)
+{
+    double change = -1;
+    if (a->X_prev) {
+        Xrng r;
+        xrng_seed(&r, 0x5eed1e55ULL);
+        int changed = 0;
+        for (int q = 0; q < PROBE_TRIPLETS; q++) {
+            int x = (int)xrng_below(&r, (uint64_t)a->n), y, z;
+            do
+                y = (int)xrng_below(&r, (uint64_t)a->n);
+            while (y == x);
+            do
+                z = (int)xrng_below(&r, (uint64_t)a->n);
+            while (z == x || z == y);
+            changed += closest_pair(a->X_prev, a->d_prev, x, y, z) != closest_pair(X, d, x, y, z);
+        }
+        change = (double)changed / PROBE_TRIPLETS;
+    }
+    double *copy = malloc((size_t)a->n * (size_t)d * sizeof *copy);
+    if (copy) {
+        memcpy(copy, X, (size_t)a->n * (size_t)d * sizeof *copy);
+        free(a->X_prev);
+        a->X_prev = copy;
+        a->d_prev = d;
+    }
+    return change;
+}
 
 static void destroy(void *ctx)
 {
@@ -35,6 +84,7 @@ static void destroy(void *ctx)
     if (!a)
         return;
     free(a->K);
+    free(a->X_prev);
     free(a);
 }
 
@@ -168,9 +218,17 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         set_err(errmsg, "adaptive: out of memory");
         goto cleanup;
     }
-    /* Converged when the chosen batch would carry too little information;
-     * never because the candidates ran out (then the batch is topped up). */
-    int converged = r.count > 0 && r.mean_ig < a->cfg->sampling.min_mean_info_gain;
+    /* Converged when the chosen batch would carry too little information,
+     * or (min_prediction_change) when the embedding has settled; never
+     * because the candidates ran out (then the batch is topped up). */
+    double change = prediction_change(a, r.X, r.d);
+    json_object_set_new(m, "prediction_change", change >= 0 ? json_real(change) : json_null());
+    int settled = change >= 0 && change < a->cfg->sampling.min_prediction_change;
+    int converged = (r.count > 0 && r.mean_ig < a->cfg->sampling.min_mean_info_gain) || settled;
+    if (settled)
+        LOG(LOG_INFO, "adaptive: %.2f%% of probe triplets changed answer since the last refit "
+            "(< min_prediction_change %.2f%%): the embedding has settled", 100 * change,
+            100 * a->cfg->sampling.min_prediction_change);
     /* The fit row first: if we die before the batch commits, the redo
      * replaces it (same kind and batch).  At convergence this fit is the
      * final one, unless final_cv asks for a cross-validated λ. */
@@ -189,8 +247,9 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         in->batch_index, r.mean_ig, r.count, r.n_candidates, r.t_fit * 1e3, model, r.noise.theta,
         r.d, r.t_total * 1e3);
     if (converged) {
-        LOG(LOG_INFO, "adaptive: mean IG %.3g < min_mean_info_gain %.3g: converged", r.mean_ig,
-            a->cfg->sampling.min_mean_info_gain);
+        if (!settled)
+            LOG(LOG_INFO, "adaptive: mean IG %.3g < min_mean_info_gain %.3g: converged", r.mean_ig,
+                a->cfg->sampling.min_mean_info_gain);
         out->converged = 1;
     } else {
         /* Every batch is batch_size triplets (issue 8): when the scored
@@ -296,6 +355,11 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
     }
     AdaptiveSettings st = a->st;
     st.lambda = lambda;
+    /* The final embedding is certified at the solver's own tolerance, with
+     * no time limit (the steps between batches are looser, adaptive.h). */
+    GnmdsSettings gd = gnmds_default_settings();
+    st.gnmds.tol = gd.tol;
+    st.gnmds.max_seconds = 0;
     if (adaptive_step(a->n, in->responses, (size_t)in->n_responses, (const int *)in->asked,
                       (size_t)in->n_asked, in->batch_size, a->K, &st, in->seed, &r, errmsg) < 0) {
         json_decref(cvj);

@@ -55,14 +55,16 @@ static const struct {
      " AND t.tb = bt.b AND t.tc = bt.c)"
      " ORDER BY bt.n_accepted + bt.n_pending,"
      " (bt.shuffle_key | ?3) - (bt.shuffle_key & ?3) LIMIT 1"},
-    /* Validation anchors (issue 8): the least-answered unseen triplet of a
-     * random batch, for a test trial that a validation trial may repeat. */
+    /* Validation anchors (issue 8): an unseen triplet of a random batch, for
+     * a test trial that a validation trial may repeat; uniform (a per-session
+     * permutation), not least-answered: the anchors that honest workers
+     * answer inconsistently get released with the rejected session, and
+     * least-answered would serve exactly those again. */
     {ST_PICK_ANCHOR,
      "SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt JOIN batches b ON b.idx = bt.batch"
      " WHERE b.selector = 'random' AND NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?1"
      " AND t.ta = bt.a AND t.tb = bt.b AND t.tc = bt.c)"
-     " ORDER BY bt.n_accepted + bt.n_pending,"
-     " (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
+     " ORDER BY (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
     /* Validation trials of the session, and its test trials from random batches so far. */
     {ST_ANCHOR_NEED,
      "SELECT (SELECT count(*) FROM trials WHERE session = ?1 AND kind = 'validation'),"

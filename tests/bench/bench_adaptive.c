@@ -12,8 +12,8 @@
  * and VAL validation repeats (accepted if at least MIN_CONS of them agree with
  * the original).  Test trials go to the current batch's least-answered
  * triplets (ties at random); under adaptive batches the first VAL test trials
- * are anchors from batch 1 (random) and validation repeats only those, as
- * the server does.  The crowd: 90% diligent (a Thurstonian observer: each of
+ * are anchors, uniform from batch 1 (random), and validation repeats only
+ * those, as the server does.  The crowd: 90% diligent (a Thurstonian observer: each of
  * the three distances of the truth plus N(0, noise²), the closest pair wins),
  * 5% random clickers, 5% inconsistent workers (diligent, but a repeat never
  * matches).  Every session started is paid; only accepted sessions' test
@@ -30,8 +30,8 @@
  * Settings (environment): BENCH_FULL=1 runs N 39,60,100 x noise 0.1,0.2,0.5;
  * the default (quick) runs N 39 x noise 0.2,0.5.  BENCH_N, BENCH_NOISE
  * (comma lists), BENCH_SEEDS (3), BENCH_BATCHES (15), BENCH_LAMBDA,
- * BENCH_DIMS, BENCH_TOL (the refits' GNMDS tolerance, default the adaptive
- * step's), BENCH_RESCORE (1; 0 = only never-asked candidates),
+ * BENCH_DIMS, BENCH_TOL and BENCH_MAXSEC (the refits' GNMDS tolerance and
+ * time limit; default the adaptive step's), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
  * BENCH_ANCHORS (1; 0 = repeats of any test trial, the old protocol).
  * Writes build/bench_adaptive.json.  Not a timed test: it prints figures.
  */
@@ -73,7 +73,7 @@ typedef struct {
     unsigned short *kcount; /* answers so far per triplet rank (the crowd's k) */
 } World;
 
-static int batches = 15, use_rescore = 1, use_anchors = 1;
+static int batches = 15, use_rescore = -1, use_anchors = 1;
 
 static double edist(const double *X, int d, int a, int b)
 {
@@ -129,9 +129,18 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+/* CPU time of this thread: the step's own work on a shared machine (the
+ * solver runs single-threaded, as in the server). */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 typedef struct {
     int responses, sessions;
-    double err, step_s, mean_ig;
+    double err, step_s, step_cpu_s, mean_ig;
 } Point;
 
 typedef struct {
@@ -212,7 +221,16 @@ static void collect(World *w, Pool *cur, Pool *b1, int anchors, Xrng *types, Xrn
                 continue;
             }
         }
-        int na = anchors ? least_answered(b1, VAL, r, NULL, 0, ai) : 0;
+        /* Anchors uniformly from batch 1 (as the server: least-answered would
+         * re-serve the ones that got honest workers rejected). */
+        int na = 0;
+        while (anchors && na < VAL && na < b1->n) {
+            int x = (int)xrng_below(r, (uint64_t)b1->n), dup = 0;
+            for (int q = 0; q < na && !dup; q++)
+                dup = ai[q] == x;
+            if (!dup)
+                ai[na++] = x;
+        }
         for (int q = 0; q < na; q++) {
             const int *t = b1->abc + 3 * ai[q];
             taken[q] = select_rank(t[0], t[1], t[2]);
@@ -307,12 +325,13 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         if (it == 0)
             memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
         AdaptiveResult res;
-        double t0 = now_s();
+        double t0 = now_s(), c0 = cpu_s();
         if (adaptive_step(w->n, resp, nr, asked, na, BATCH, K, &st, (uint64_t)it + 1 + w->seed * 100,
                           &res, &err) < 0)
             goto done;
         Point *pt = &arm->pt[it];
         pt->step_s = now_s() - t0;
+        pt->step_cpu_s = cpu_s() - c0;
         pt->responses = (int)nr;
         pt->sessions = arm->sessions;
         pt->err = held_error(w, res.X, res.d);
@@ -493,13 +512,17 @@ int main(void)
         st.dimensions = atoi(getenv("BENCH_DIMS"));
     if (getenv("BENCH_TOL"))
         st.gnmds.tol = atof(getenv("BENCH_TOL"));
-    st.rescore_asked = use_rescore;
+    if (getenv("BENCH_MAXSEC"))
+        st.gnmds.max_seconds = atof(getenv("BENCH_MAXSEC"));
+    if (use_rescore >= 0)
+        st.rescore_asked = use_rescore;
+    use_rescore = st.rescore_asked;
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g, gnmds tol %g, rescore_asked %d, anchors %d\n",
+           "lambda %g, gnmds tol %g max %g s, rescore_asked %d, anchors %d\n",
            D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda,
-           st.gnmds.tol, use_rescore, use_anchors);
+           st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);
@@ -508,13 +531,13 @@ int main(void)
     int tl = snprintf(table, sizeof table,
                       "\n|   N | noise | random final err | adaptive final err | responses ratio | "
                       "paid-session ratio | honest rejected adaptive / random | worst batch excess "
-                      "(mean, sd) | adaptive step s (median / max) |\n|---|---|---|---|---|---|---|---|---|\n");
+                      "(mean, sd) | adaptive step s, wall (CPU), median / max |\n|---|---|---|---|---|---|---|---|---|\n");
     for (int a = 0; a < nn; a++)
         for (int b = 0; b < nz; b++) {
             int n = (int)ns[a];
             double noise = noises[b];
             double fin_r[MAX_SEEDS], fin_a[MAX_SEEDS], rr[MAX_SEEDS], sr[MAX_SEEDS], hra[MAX_SEEDS],
-                hrr[MAX_SEEDS], steps[MAX_SEEDS * MAX_BATCHES];
+                hrr[MAX_SEEDS], steps[MAX_SEEDS * MAX_BATCHES], cpus[MAX_SEEDS * MAX_BATCHES];
             double diff[MAX_BATCHES][MAX_SEEDS];
             int nsteps = 0;
             json_t *cj = json_array();
@@ -535,11 +558,14 @@ int main(void)
                 json_t *ba = json_array(), *br = json_array();
                 for (int i = 0; i < batches; i++) {
                     diff[i][s] = ad.pt[i].err - ra.pt[i].err;
-                    if (i > 0)
+                    if (i > 0) {
+                        cpus[nsteps] = ad.pt[i].step_cpu_s;
                         steps[nsteps++] = ad.pt[i].step_s;
-                    json_array_append_new(ba, json_pack("{s:i,s:i,s:f,s:f,s:f}", "responses",
+                    }
+                    json_array_append_new(ba, json_pack("{s:i,s:i,s:f,s:f,s:f,s:f}", "responses",
                                                         ad.pt[i].responses, "sessions", ad.pt[i].sessions,
                                                         "error", ad.pt[i].err, "step_s", ad.pt[i].step_s,
+                                                        "step_cpu_s", ad.pt[i].step_cpu_s,
                                                         "mean_ig_next", ad.pt[i].mean_ig));
                     json_array_append_new(br, json_pack("{s:i,s:i,s:f}", "responses", ra.pt[i].responses,
                                                         "sessions", ra.pt[i].sessions, "error",
@@ -596,8 +622,15 @@ int main(void)
                     steps[j] = steps[j - 1];
                     steps[j - 1] = x;
                 }
-            snprintf(c7, sizeof c7, "%.2f / %.2f", nsteps ? steps[nsteps / 2] : NAN,
-                     nsteps ? steps[nsteps - 1] : NAN);
+            for (int i = 1; i < nsteps; i++)
+                for (int j = i; j > 0 && cpus[j - 1] > cpus[j]; j--) {
+                    double x = cpus[j];
+                    cpus[j] = cpus[j - 1];
+                    cpus[j - 1] = x;
+                }
+            snprintf(c7, sizeof c7, "%.2f / %.2f (CPU %.2f / %.2f)", nsteps ? steps[nsteps / 2] : NAN,
+                     nsteps ? steps[nsteps - 1] : NAN, nsteps ? cpus[nsteps / 2] : NAN,
+                     nsteps ? cpus[nsteps - 1] : NAN);
             tl += snprintf(table + tl, sizeof table - (size_t)tl, "| %3d | %.1f | %s | %s | %s | %s | %s | %s | %s |\n",
                            n, noise, c1, c2, c3, c4, c5, c6, c7);
             json_array_append_new(cells, json_pack("{s:i,s:f,s:o}", "n", n, "noise", noise, "seeds", cj));

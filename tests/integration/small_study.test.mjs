@@ -104,3 +104,30 @@ test('a failed adaptive step gives a random batch recorded as a fallback with it
     exp.cleanup();
   }
 });
+
+test('sampling.min_prediction_change ends the study once the embedding has settled', async () => {
+  const exp = makeExperiment({
+    n: 12,
+    protocol: { delay_ms: 2, training_trials: 2, training_max_errors: 0, test_trials: 30, validation_trials: 3, validation_min_consistency: 0.6 },
+    sampling: { selector: 'adaptive', batch_size: 100, responses_per_triplet: 2, max_iterations: 6, min_mean_info_gain: 0, min_prediction_change: 0.9, lambda: 2, seed: 3 },
+  });
+  const srv = await startServer(exp.config);
+  try {
+    const sim = await simulate(srv.url, ['--workers', '80', '--type', 'diligent', '--concurrency', '4', '--seed', '5', '--quiet']);
+    assert.equal(sim.out.errors, 0, sim.stderr);
+    const st = await waitFor(async () => {
+      const s = (await admin(srv.url, '/api/v1/admin/status')).json;
+      return s.experiment.state === 'converged' ? s : null;
+    }, 'converged');
+    // The refit after batch 1 has nothing to compare with; after batch 2 fewer
+    // than 90% of the probe triplets changed answer: settled, 2 batches.
+    assert.equal(st.batches.length, 2);
+    assert.equal(st.batches[1].metrics.prediction_change, null);
+    const em = (await admin(srv.url, '/api/v1/admin/embedding')).json;
+    assert.ok(em.final.metrics.prediction_change < 0.9, JSON.stringify(em.final.metrics));
+    assert.match(srv.stderr(), /the embedding has settled/);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});

@@ -122,6 +122,12 @@ static double held_error(const World *w, const double *X, int d)
     return (double)wrong / HELD;
 }
 
+/* A JSON number, or null for NaN (jansson refuses NaN). */
+static json_t *jnum(double v)
+{
+    return isfinite(v) ? json_real(v) : json_null();
+}
+
 static double now_s(void)
 {
     struct timespec ts;
@@ -441,6 +447,26 @@ static void mean_sd(const double *v, int n, double *m, double *sd, double *lo, d
     *sd = n > 1 ? sqrt(ss / (n - 1)) : 0;
 }
 
+/* "mean (min–max)" over the seeds whose ratio is finite, with "k/n seeds"
+ * when adaptive never reached random's final error in some. */
+static void ratio_cell(const double *v, int n, char *out, size_t cap)
+{
+    double f[MAX_SEEDS], m, sd, lo, hi;
+    int k = 0;
+    for (int i = 0; i < n; i++)
+        if (isfinite(v[i]))
+            f[k++] = v[i];
+    if (!k) {
+        snprintf(out, cap, "never (0/%d seeds)", n);
+        return;
+    }
+    mean_sd(f, k, &m, &sd, &lo, &hi);
+    if (k == n)
+        snprintf(out, cap, "%.2f (%.2f–%.2f)", m, lo, hi);
+    else
+        snprintf(out, cap, "%.2f (%.2f–%.2f) in %d/%d seeds; never in the rest", m, lo, hi, k, n);
+}
+
 static double scoring_ms(int n)
 {
     World w;
@@ -572,9 +598,9 @@ int main(void)
                                                         ra.pt[i].err));
                 }
                 json_array_append_new(
-                    cj, json_pack("{s:i,s:o,s:o,s:f,s:f,s:f,s:f,s:{s:i,s:i,s:i,s:i},s:{s:i,s:i,s:i,s:i}}",
-                                  "seed", s + 1, "adaptive", ba, "random", br, "ratio_responses", rr[s],
-                                  "ratio_sessions", sr[s], "honest_rejected_adaptive", hra[s],
+                    cj, json_pack("{s:i,s:o,s:o,s:o,s:o,s:f,s:f,s:{s:i,s:i,s:i,s:i},s:{s:i,s:i,s:i,s:i}}",
+                                  "seed", s + 1, "adaptive", ba, "random", br, "ratio_responses",
+                                  jnum(rr[s]), "ratio_sessions", jnum(sr[s]), "honest_rejected_adaptive", hra[s],
                                   "honest_rejected_random", hrr[s], "adaptive_counts", "sessions",
                                   ad.sessions, "honest", ad.honest_sessions, "rejected_training",
                                   ad.rejected_training, "rejected_validation", ad.rejected_validation,
@@ -600,10 +626,8 @@ int main(void)
             snprintf(c1, sizeof c1, "%.2f%% ± %.2f", 100 * m, 100 * sd);
             mean_sd(fin_a, seeds, &m, &sd, &lo, &hi);
             snprintf(c2, sizeof c2, "%.2f%% ± %.2f", 100 * m, 100 * sd);
-            mean_sd(rr, seeds, &m, &sd, &lo, &hi);
-            snprintf(c3, sizeof c3, isnan(m) ? "never in some seed" : "%.2f (%.2f–%.2f)", m, lo, hi);
-            mean_sd(sr, seeds, &m, &sd, &lo, &hi);
-            snprintf(c4, sizeof c4, isnan(m) ? "never in some seed" : "%.2f (%.2f–%.2f)", m, lo, hi);
+            ratio_cell(rr, seeds, c3, sizeof c3);
+            ratio_cell(sr, seeds, c4, sizeof c4);
             mean_sd(hra, seeds, &m, &sd, &lo, &hi);
             mean_sd(hrr, seeds, &m2, &sd2, &lo2, &hi2);
             snprintf(c5, sizeof c5, "%.1f%% / %.1f%%", 100 * m, 100 * m2);

@@ -20,6 +20,7 @@
 #include "http.h"
 #include "log.h"
 #include "scheduler.h"
+#include "space_live.h"
 #include "store.h"
 #include "util.h"
 
@@ -60,6 +61,7 @@ int cmd_serve(int argc, char **argv)
     Scheduler *sch = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
+    SpaceLive *space = NULL;
 
     /* SIGINT/SIGTERM are taken by sigwait below; every thread started from
      * here on inherits the blocked mask. */
@@ -105,6 +107,11 @@ int cmd_serve(int argc, char **argv)
     sch = scheduler_start(store, cfg, &sel, &err);
     if (!sch)
         goto cleanup;
+    char sp_emb[PATH_MAX], sp_img[PATH_MAX], sp_brdf[PATH_MAX]; /* the perceptual space (issue 9) */
+    SpaceLiveOptions spo = space_live_options(cfg, store, sp_emb, sp_img, sp_brdf);
+    space = space_live_new(&spo, &err);
+    if (!space)
+        goto cleanup;
     App app = {
         .cfg = cfg,
         .store = store,
@@ -112,6 +119,7 @@ int cmd_serve(int argc, char **argv)
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
+        .space = space,
     };
     d = http_start(&app, &port, &err);
     if (!d)
@@ -124,6 +132,7 @@ int cmd_serve(int argc, char **argv)
     printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
     printf("participant link: %s/?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
            "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base);
+    printf("perceptual editor: %s/editor.html\n", base);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);
@@ -137,6 +146,7 @@ int cmd_serve(int argc, char **argv)
 cleanup:
     http_stop(d);        /* no request runs after this */
     scheduler_stop(sch); /* waits for a selector call in progress */
+    space_live_free(space);
     store_close(store);  /* every answer was committed when acknowledged */
     if (lock_fd >= 0)
         close(lock_fd);

@@ -14,6 +14,7 @@ int cmd_simulate(int argc, char **argv);
 int cmd_fit(int argc, char **argv);
 int cmd_cv(int argc, char **argv);
 int cmd_eval(int argc, char **argv);
+int cmd_plot(int argc, char **argv); /* cmd_plot.c (issue 13): figures */
 
 /* triad stimuli SRC_DIR DST_DIR ...: achromatic stimulus PNGs (cmd_stimuli.c). */
 int cmd_stimuli(int argc, char **argv);
@@ -21,5 +22,7 @@ int cmd_stimuli(int argc, char **argv);
 int cmd_mturk(int argc, char **argv);   /* cmd_mturk.c: triad mturk question */
 int cmd_restore(int argc, char **argv); /* cmd_restore.c: triad restore BACKUP DB */
 int cmd_import(int argc, char **argv);  /* cmd_import.c: triad import CONFIG FILE */
+
+int cmd_space(int argc, char **argv);   /* cmd_space.c: triad space strips|image|brdf|info|serve */
 
 #endif

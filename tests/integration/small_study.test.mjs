@@ -32,7 +32,7 @@ async function smallStudy(rescoreAsked) {
   const exp = makeExperiment({
     n: 12,
     protocol: { delay_ms: 2, training_trials: 2, training_max_errors: 0, test_trials: 30, validation_trials: 3, validation_min_consistency: 0.6 },
-    sampling: { selector: 'adaptive', batch_size: 100, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, seed: 3, rescore_asked: rescoreAsked },
+    sampling: { selector: 'adaptive', batch_size: 100, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, seed: 3, ...(rescoreAsked === undefined ? {} : { rescore_asked: rescoreAsked }) },
   });
   const srv = await startServer(exp.config);
   try {
@@ -62,18 +62,17 @@ async function smallStudy(rescoreAsked) {
 }
 
 test('12 stimuli, batch_size 100, test_trials 30, max_iterations 4: adaptive runs to converged', async () => {
-  const { b } = await smallStudy(true);
-  // Asked triplets stay candidates: every adaptive triplet has its IG.
-  for (const x of b.slice(1)) assert.ok(x.triplets.every((t) => t.info_gain >= 0), 'scored');
-});
-
-test('the same study scoring only never-asked triplets: batch 3 is topped up at random', async () => {
-  const { b, log } = await smallStudy(false);
-  // 100 + 100 asked leave 20 never-asked for batch 3: 80 come unscored.
+  const { b, log } = await smallStudy(undefined);
+  // 100 + 100 asked leave 20 never-asked for batch 3: 80 random ones top it up.
   const unscored = b[2].triplets.filter((t) => t.info_gain === undefined).length;
   assert.equal(unscored, 80);
   assert.equal(b[2].metrics.topped_up, 80);
   assert.match(log, /random triplets top it up/);
+});
+
+test('the same study with sampling.rescore_asked: asked triplets stay candidates, all scored', async () => {
+  const { b } = await smallStudy(true);
+  for (const x of b.slice(1)) assert.ok(x.triplets.every((t) => t.info_gain >= 0), 'scored');
 });
 
 test('a failed adaptive step gives a random batch recorded as a fallback with its reason', async () => {
@@ -100,6 +99,33 @@ test('a failed adaptive step gives a random batch recorded as a fallback with it
     assert.equal(conv.series[1].fallback, b2.fallback);
     assert.equal(conv.series[0].fallback, null);
     assert.ok(st.server_log.recent.some((e) => e.level === 'warn' && /fallback/.test(e.message)), JSON.stringify(st.server_log));
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});
+
+test('sampling.min_prediction_change ends the study once the embedding has settled', async () => {
+  const exp = makeExperiment({
+    n: 12,
+    protocol: { delay_ms: 2, training_trials: 2, training_max_errors: 0, test_trials: 30, validation_trials: 3, validation_min_consistency: 0.6 },
+    sampling: { selector: 'adaptive', batch_size: 100, responses_per_triplet: 2, max_iterations: 6, min_mean_info_gain: 0, min_prediction_change: 0.9, lambda: 2, seed: 3 },
+  });
+  const srv = await startServer(exp.config);
+  try {
+    const sim = await simulate(srv.url, ['--workers', '80', '--type', 'diligent', '--concurrency', '4', '--seed', '5', '--quiet']);
+    assert.equal(sim.out.errors, 0, sim.stderr);
+    const st = await waitFor(async () => {
+      const s = (await admin(srv.url, '/api/v1/admin/status')).json;
+      return s.experiment.state === 'converged' ? s : null;
+    }, 'converged');
+    // The refit after batch 1 has nothing to compare with; after batch 2 fewer
+    // than 90% of the probe triplets changed answer: settled, 2 batches.
+    assert.equal(st.batches.length, 2);
+    assert.equal(st.batches[1].metrics.prediction_change, null);
+    const em = (await admin(srv.url, '/api/v1/admin/embedding')).json;
+    assert.ok(em.final.metrics.prediction_change < 0.9, JSON.stringify(em.final.metrics));
+    assert.match(srv.stderr(), /the embedding has settled/);
   } finally {
     await srv.stop();
     exp.cleanup();

@@ -12,6 +12,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "client_addr.h"
 #include "util.h"
 
 typedef enum { T_STR, T_INT, T_BOOL, T_NUM, T_I64 } FieldType;
@@ -43,6 +44,7 @@ static const Field fields[] = {
     {"listen", "max_connections", T_INT, 1, 100000, NULL, 1000, OFF(listen_max_connections), 0, NULL},
     {"listen", "max_connections_per_ip", T_INT, 0, 100000, NULL, 64, OFF(listen_max_connections_per_ip), 0, NULL},
     {"listen", "threads", T_INT, 1, 64, NULL, 4, OFF(listen_threads), 0, NULL},
+    {"listen", "trusted_proxies", T_STR, 0, 0, "", 0, OFF(listen_trusted_proxies), 0, NULL},
     {"protocol", "delay_ms", T_INT, 0, 600000, NULL, 3000, OFF(protocol.delay_ms), 0, NULL},
     {"protocol", "training_trials", T_INT, 0, 1000, NULL, 10, OFF(protocol.training_trials), 0, NULL},
     {"protocol", "training_max_errors", T_INT, 0, 1000, NULL, 2, OFF(protocol.training_max_errors), 0, NULL},
@@ -492,6 +494,12 @@ Config *config_load(const char *path, char **errmsg)
         fail(&L, "", "static_dir", buf);
         goto fail;
     }
+    char *perr = NULL;
+    if (proxy_list_parse(cfg->listen_trusted_proxies, &cfg->trusted_proxies, &perr) < 0) {
+        fail(&L, "listen", "trusted_proxies", perr ? perr : "out of memory");
+        free(perr);
+        goto fail;
+    }
     if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
         cross_checks(&L) < 0)
         goto fail;
@@ -529,6 +537,7 @@ void config_free(Config *cfg)
     }
     free(cfg->stimuli);
     free(cfg->training);
+    proxy_list_free(cfg->trusted_proxies);
     free(cfg->path);
     free(cfg->dir);
     free(cfg);

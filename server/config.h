@@ -57,6 +57,8 @@ typedef struct {
     int listen_max_connections;        /* at most this many open connections */
     int listen_max_connections_per_ip; /* per client address; 0 = no limit */
     int listen_threads;    /* HTTP worker threads */
+    char *listen_trusted_proxies;       /* as given: addresses/CIDRs, "" = none */
+    struct ProxyList *trusted_proxies;  /* parsed from it (client_addr.h); owned */
     char *database;        /* resolved */
     char *admin_token_env;
     char *static_dir;      /* resolved */

@@ -10,6 +10,7 @@
 #include <sys/socket.h>
 
 #include "auth.h"
+#include "client_addr.h"
 #include "log.h"
 #include "util.h"
 
@@ -196,16 +197,10 @@ json_t *http_json_body(Request *r, enum MHD_Result *result)
 
 void http_client_addr(Request *r, char out[64])
 {
-    snprintf(out, 64, "?");
     const union MHD_ConnectionInfo *ci =
         MHD_get_connection_info(r->conn, MHD_CONNECTION_INFO_CLIENT_ADDRESS);
-    if (!ci || !ci->client_addr)
-        return;
-    const struct sockaddr *sa = ci->client_addr;
-    if (sa->sa_family == AF_INET)
-        inet_ntop(AF_INET, &((const struct sockaddr_in *)(const void *)sa)->sin_addr, out, 64);
-    else if (sa->sa_family == AF_INET6)
-        inet_ntop(AF_INET6, &((const struct sockaddr_in6 *)(const void *)sa)->sin6_addr, out, 64);
+    const char *xff = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "X-Forwarded-For");
+    client_addr_resolve(r->app->cfg->trusted_proxies, ci ? ci->client_addr : NULL, xff, out, 64);
 }
 
 static enum MHD_Result dispatch(Request *r)

@@ -61,7 +61,8 @@ enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *conten
  * (*result gets the queueing result). */
 json_t *http_json_body(Request *r, enum MHD_Result *result);
 
-/* The client's address as text (for logs), into out[64]. */
+/* The client's address as text, into out[64]: the TCP peer, or the client it
+ * forwards for when the peer is in listen.trusted_proxies (client_addr.h). */
 void http_client_addr(Request *r, char out[64]);
 
 /* Starts the daemon on cfg's address and port with app (borrowed). Writes the

@@ -12,6 +12,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "access.h"
 #include "auth.h"
 #include "batch.h"
 #include "commands.h"
@@ -21,6 +22,7 @@
 #include "scheduler.h"
 #include "store.h"
 #include "util.h"
+#include "wire_images.h"
 
 /* One server per database: two would both run a scheduler and sweep each
  * other's sessions. A POSIX record lock on DATABASE.lock, held while we run
@@ -59,6 +61,8 @@ int cmd_serve(int argc, char **argv)
     Scheduler *sch = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
+    WireImages *wire = NULL;
+    Access *access = NULL;
 
     /* SIGINT/SIGTERM are taken by sigwait below; every thread started from
      * here on inherits the blocked mask. */
@@ -88,6 +92,18 @@ int cmd_serve(int argc, char **argv)
         err = e;
         goto cleanup;
     }
+    wire = wire_images_load(cfg, &err); /* the stimuli as served (issue 11) */
+    if (!wire) {
+        char *e = xasprintf("%s: %s", cfg->path, err);
+        free(err);
+        err = e;
+        goto cleanup;
+    }
+    access = access_new(&cfg->access);
+    if (!access) {
+        set_err(&err, "out of memory");
+        goto cleanup;
+    }
     lock_fd = lock_database(cfg->database, &err);
     if (lock_fd < 0)
         goto cleanup;
@@ -104,6 +120,8 @@ int cmd_serve(int argc, char **argv)
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
+        .wire = wire,
+        .access = access,
     };
     d = http_start(&app, &port, &err);
     if (!d)
@@ -133,6 +151,8 @@ cleanup:
     if (lock_fd >= 0)
         close(lock_fd);
     selector_destroy(&sel);
+    wire_images_free(wire);
+    access_free(access);
     if (err)
         fprintf(stderr, "triad serve: %s\n", err);
     free(err);

@@ -18,8 +18,10 @@
  * A mix is written type:weight,... (e.g. diligent:0.8,random:0.2); each
  * worker draws its type from it with the seed.
  *
- * Stimulus ids: the trial's "stimuli" array when the server sends one, else
- * the file name of each image URL without its extension.  Ground truth is a
+ * Stimulus ids: image URLs are opaque (issue 11), so what a trial shows comes
+ * from the experimenter's side, GET /api/v1/admin/sessions/{s}/trials/{t},
+ * with the admin token from $TRIAD_ADMIN_TOKEN (--admin-token-env NAME);
+ * never from the participant API. Only random workers need no token.  Ground truth is a
  * CSV with a header row; the column named id (or stimulus, name; else the
  * first column) holds the id and every other numeric column except one
  * named index (the server's embedding.csv) a coordinate.
@@ -59,6 +61,7 @@ typedef struct {
     uint64_t seed;
     char prefix[64];
     int quiet;
+    const char *admin_token; /* for the trial truth; NULL if only random workers */
     /* ground truth: known points, plus generated ones (under lock) */
     Point *pts;
     int npts, cap, dim;
@@ -220,26 +223,36 @@ done:
 
 /* ---- one worker ---- */
 
-/* "stimulus id" of an image URL: the file name without extension. */
-static void id_from_url(const char *url, char *out, size_t cap)
+/* The stimulus ids trial tid of session token shows, from the admin API, into
+ * ids. Returns 0, or -1 with *err set. */
+static int trial_truth(const Sim *sim, HttpClient *hc, const char *token, const char *tid,
+                       char ids[3][128], char **err)
 {
-    const char *q = strpbrk(url, "?#");
-    size_t len = q ? (size_t)(q - url) : strlen(url);
-    const char *b = url;
-    for (size_t i = 0; i < len; i++)
-        if (url[i] == '/')
-            b = url + i + 1;
-    size_t bl = (size_t)(url + len - b);
-    const char *dot = NULL;
-    for (size_t i = 0; i < bl; i++)
-        if (b[i] == '.')
-            dot = b + i;
-    if (dot)
-        bl = (size_t)(dot - b);
-    if (bl >= cap)
-        bl = cap - 1;
-    memcpy(out, b, bl);
-    out[bl] = '\0';
+    char path[256], hdr[600];
+    snprintf(path, sizeof path, "/api/v1/admin/sessions/%s/trials/%s", token, tid);
+    snprintf(hdr, sizeof hdr, "Authorization: Bearer %s\r\n", sim->admin_token);
+    HttpResponse resp = {0};
+    if (http_request(hc, "GET", path, NULL, NULL, 0, hdr, &resp, err) < 0)
+        return -1;
+    json_t *j = resp.status == 200 ? json_loads(resp.body, 0, NULL) : NULL;
+    json_t *stim = json_object_get(j, "stimuli");
+    int rc = json_array_size(stim) == 3 ? 0 : -1;
+    for (int i = 0; i < 3 && rc == 0; i++) {
+        const char *id = json_string_value(json_array_get(stim, (size_t)i));
+        if (!id)
+            rc = -1;
+        else
+            snprintf(ids[i], sizeof ids[i], "%s", id);
+    }
+    if (rc < 0) {
+        char *e = malloc(160);
+        if (e)
+            snprintf(e, 160, "admin trial truth: HTTP %d (is the admin token right?)", resp.status);
+        *err = e;
+    }
+    json_decref(j);
+    http_response_clear(&resp);
+    return rc;
 }
 
 typedef struct {
@@ -409,7 +422,7 @@ static int play(Sim *sim, HttpClient *hc, int w)
             break;
         }
         json_t *trial = json_object_get(j, "trial");
-        json_t *images = json_object_get(trial, "images"), *stim = json_object_get(trial, "stimuli");
+        json_t *images = json_object_get(trial, "images");
         const char *tid = json_string_value(json_object_get(trial, "id"));
         if (!trial || !tid || json_array_size(images) != 3) {
             /* No trial right now: wait a little (bounded). */
@@ -421,16 +434,9 @@ static int play(Sim *sim, HttpClient *hc, int w)
             continue;
         }
         idle = 0;
-        char ids[3][128];
-        for (int i = 0; i < 3; i++) {
-            const char *sid = json_string_value(json_array_get(stim, (size_t)i));
-            if (sid)
-                snprintf(ids[i], sizeof ids[i], "%s", sid);
-            else
-                id_from_url(json_string_value(json_array_get(images, (size_t)i)) ?
-                                json_string_value(json_array_get(images, (size_t)i)) : "",
-                            ids[i], sizeof ids[i]);
-        }
+        char ids[3][128] = {"", "", ""};
+        if (type != W_RANDOM && trial_truth(sim, hc, token, tid, ids, &err) < 0)
+            goto done;
         double wait = json_number_value(json_object_get(trial, "enable_after_ms"));
         int pa, pb;
         if (answer(sim, type, &r, ids, mem, &nmem, MEMCAP, &pa, &pb) < 0) {
@@ -551,7 +557,9 @@ static int usage(void)
     fprintf(stderr,
             "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|T:w,...]\n"
             "                      [--truth embedding.csv] [--noise s] [--concurrency k] [--seed s]\n"
-            "                      [--prefix worker_id_prefix] [--quiet]\n");
+            "                      [--prefix worker_id_prefix] [--admin-token-env NAME] [--quiet]\n"
+            "  Non-random workers read what each trial shows from the admin API, with the\n"
+            "  token in $TRIAD_ADMIN_TOKEN (or $NAME).\n");
     return 2;
 }
 
@@ -564,7 +572,7 @@ int cmd_simulate(int argc, char **argv)
     sim.seed = 1;
     sim.mix[W_DILIGENT] = 1;
     sim.dim = TRUTH_DIM_DEFAULT;
-    const char *truth = NULL, *prefix = NULL;
+    const char *truth = NULL, *prefix = NULL, *token_env = "TRIAD_ADMIN_TOKEN";
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--workers") && v) {
@@ -591,6 +599,9 @@ int cmd_simulate(int argc, char **argv)
         } else if (!strcmp(a, "--prefix") && v) {
             prefix = v;
             i++;
+        } else if (!strcmp(a, "--admin-token-env") && v) {
+            token_env = v;
+            i++;
         } else if (!strcmp(a, "--quiet")) {
             sim.quiet = 1;
         } else if (!strcmp(a, "-h") || !strcmp(a, "--help")) {
@@ -604,6 +615,15 @@ int cmd_simulate(int argc, char **argv)
     }
     if (!sim.url || sim.workers < 0 || sim.concurrency < 1 || sim.noise < 0)
         return usage();
+    sim.admin_token = getenv(token_env);
+    int need_truth = 0;
+    for (int t = 0; t < W_TYPES; t++)
+        need_truth |= t != W_RANDOM && sim.mix[t] > 0;
+    if (need_truth && (!sim.admin_token || !sim.admin_token[0])) {
+        fprintf(stderr, "triad simulate: $%s must hold the admin token: what a trial shows comes"
+                        " from the admin API (the participant API does not say)\n", token_env);
+        return 2;
+    }
     if (prefix)
         snprintf(sim.prefix, sizeof sim.prefix, "%s", prefix);
     else

@@ -32,7 +32,17 @@ typedef struct {
     int assignment_timeout_s;
     int allow_repeat_workers; /* bool */
     char *completion_code;    /* "" = a random code per session */
+    int image_variants;       /* K pixel variants per stimulus on the wire; 0 = the files (issue 11) */
 } ProtocolConfig;
+
+/* Who may take part (issue 11): the study's entry key and the rate limits. */
+typedef struct {
+    char *entry_key;             /* "" = none; else the participant link must carry key=... */
+    int session_starts_per_ip;   /* new sessions per client address per window; 0 = no limit */
+    int session_start_window_s;
+    int admin_failures_per_ip;   /* failed admin authentications per address per window */
+    int admin_failure_window_s;
+} AccessConfig;
 
 typedef struct {
     int batch_size;
@@ -70,6 +80,7 @@ typedef struct {
     int n_training;
     ProtocolConfig protocol;
     SamplingConfig sampling;
+    AccessConfig access;
 } Config;
 
 /* Loads and validates the config at path. Returns a new Config (free with

@@ -16,6 +16,7 @@ static const ErrRow rows[] = {
     {ERR_BAD_REQUEST, 400, "bad_request", "a field is missing or invalid"},
     {ERR_PREVIEW, 400, "preview", "this is an MTurk preview: accept the HIT to start"},
     {ERR_UNAUTHORIZED, 401, "unauthorized", "a valid 'Authorization: Bearer <token>' header is required"},
+    {ERR_ENTRY_KEY, 403, "entry_key", "this study needs the entry key of its participant link"},
     {ERR_NOT_FOUND, 404, "not_found", "no such resource"},
     {ERR_UNKNOWN_SESSION, 404, "unknown_session", "no such session"},
     {ERR_UNKNOWN_TRIAL, 404, "unknown_trial", "no such trial in this session"},
@@ -28,6 +29,7 @@ static const ErrRow rows[] = {
     {ERR_TOO_LARGE, 413, "payload_too_large", "the request body is too large"},
     {ERR_UNSUPPORTED_TYPE, 415, "unsupported_media_type", "the request body must be application/json"},
     {ERR_TOO_EARLY, 425, "too_early", "the answer came before the minimum viewing time"},
+    {ERR_RATE_LIMITED, 429, "rate_limited", "too many requests from this address; try again later"},
     {ERR_INTERNAL, 500, "internal", "internal server error"},
     {ERR_UNAVAILABLE, 503, "unavailable", "the service is not ready"},
 };

@@ -9,6 +9,7 @@ typedef enum {
     ERR_BAD_REQUEST,        /* 400 a field is missing or has the wrong type/range */
     ERR_PREVIEW,            /* 400 MTurk preview (ASSIGNMENT_ID_NOT_AVAILABLE) starts no session */
     ERR_UNAUTHORIZED,       /* 401 admin endpoint without a valid Bearer token */
+    ERR_ENTRY_KEY,          /* 403 the study's entry key is missing or wrong */
     ERR_NOT_FOUND,          /* 404 no such path */
     ERR_UNKNOWN_SESSION,    /* 404 no such session token */
     ERR_UNKNOWN_TRIAL,      /* 404 no such trial in this session */
@@ -21,6 +22,7 @@ typedef enum {
     ERR_TOO_LARGE,          /* 413 request body over the cap */
     ERR_UNSUPPORTED_TYPE,   /* 415 body is not application/json */
     ERR_TOO_EARLY,          /* 425 answer sooner than delay_ms after serving */
+    ERR_RATE_LIMITED,       /* 429 too many requests of this kind from this address */
     ERR_INTERNAL,           /* 500 */
     ERR_UNAVAILABLE,        /* 503 e.g. no batch yet */
     ERR_COUNT_

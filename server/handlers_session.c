@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "access.h"
 #include "http.h"
 #include "log.h"
 #include "protocol.h"
@@ -76,14 +77,19 @@ enum MHD_Result handle_session_start(Request *r)
         ret = http_reply_error(r, ERR_BAD_REQUEST, "worker_id is required");
         goto cleanup;
     }
+    char addr_key[64] = ""; /* issue 11: entry key, starts per address */
+    if (access_session_gate(r, body, addr_key, &ret) < 0)
+        goto cleanup;
     for (int i = 0; i < 3; i++)
         if (*vals[i] && !valid_platform_id(*vals[i])) {
             snprintf(msg, sizeof msg, "%s must be 1-128 characters of [A-Za-z0-9._:@-]", keys[i]);
             ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
+            access_session_release(r, addr_key);
             goto cleanup;
         }
     if (submit && !valid_submit_url(submit)) {
         ret = http_reply_error(r, ERR_BAD_REQUEST, "turk_submit_to must be an http(s) URL");
+        access_session_release(r, addr_key);
         goto cleanup;
     }
     char submit_buf[520];
@@ -105,6 +111,8 @@ enum MHD_Result handle_session_start(Request *r)
     SessionStart in = {worker, assignment, hit, submit, h ? ua : NULL};
     char *err = NULL;
     ErrCode code = store_session_start(r->app->store, &in, now_ms(), &reply, &err);
+    if (code != ERR_NONE || json_is_true(json_object_get(reply, "resumed")))
+        access_session_release(r, addr_key); /* only new sessions count */
     if (code == ERR_NONE) {
         int resumed = json_is_true(json_object_get(reply, "resumed"));
         LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", worker);
@@ -168,9 +176,9 @@ enum MHD_Result handle_session_answer(Request *r)
         goto cleanup;
     }
     double rt_ms = json_is_number(rt) ? json_number_value(rt) : -1;
-    if (!(rt_ms >= 0 && rt_ms <= 86400000.0)) {
+    if (!(rt_ms >= 1 && rt_ms <= 86400000.0)) { /* 0 is no human's time (issue 11) */
         ret = http_reply_error(r, ERR_BAD_REQUEST,
-                               "rt_ms must be the response time in milliseconds (0 to 86400000)");
+                               "rt_ms must be the response time in milliseconds (1 to 86400000)");
         goto cleanup;
     }
     int completed = 0;

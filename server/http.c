@@ -9,6 +9,7 @@
 #include <sys/resource.h>
 #include <sys/socket.h>
 
+#include "access.h"
 #include "auth.h"
 #include "client_addr.h"
 #include "log.h"
@@ -29,6 +30,7 @@ static const Route routes[] = {
     {"POST", "/api/v1/sessions", handle_session_start, 0},
     {"GET", "/api/v1/sessions/*/trial", handle_session_trial, 0},
     {"POST", "/api/v1/sessions/*/answer", handle_session_answer, 0},
+    {"GET", "/api/v1/sessions/*/trials/*/images/*", handle_trial_image, 0},
     {"GET", "/api/v1/health", handle_health, 0},
     {"GET", "/api/v1/admin/status", handle_monitor_status, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/participants", handle_monitor_participants, ROUTE_ADMIN},
@@ -42,6 +44,7 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/export/imported.csv", handle_export_imported, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/sessions/*/trials/*", handle_admin_trial, ROUTE_ADMIN},
     {"GET", "/", handle_static, ROUTE_PREFIX},
     {NULL, NULL, NULL, 0},
 };
@@ -63,20 +66,26 @@ static enum MHD_Result count_content_length(void *cls, enum MHD_ValueKind kind, 
     return MHD_YES;
 }
 
-/* Whether path matches pattern; the '*' segment goes to param. */
-static int match(const Route *rt, const char *path, char *param, size_t param_size)
+/* Whether path matches pattern; the first '*' segment goes to param, the
+ * next ones to more[0], more[1]. */
+static int match(const Route *rt, const char *path, char *param, size_t param_size,
+                 char more[2][64])
 {
     if (rt->flags & ROUTE_PREFIX)
         return strncmp(path, "/api/", 5) != 0 && strcmp(path, "/api") != 0;
     const char *p = rt->pattern, *u = path;
+    int star = 0;
     while (*p) {
         if (*p == '*') {
             const char *end = strchr(u, '/');
             size_t n = end ? (size_t)(end - u) : strlen(u);
-            if (n == 0 || n >= param_size)
+            char *dst = star == 0 ? param : star <= 2 ? more[star - 1] : NULL;
+            size_t cap = star == 0 ? param_size : 64;
+            if (n == 0 || n >= cap || !dst)
                 return 0;
-            memcpy(param, u, n);
-            param[n] = '\0';
+            memcpy(dst, u, n);
+            dst[n] = '\0';
+            star++;
             u += n;
             p++;
         } else if (*p++ != *u++) {
@@ -208,8 +217,8 @@ static enum MHD_Result dispatch(Request *r)
     char allow[64] = "";
     int path_known = 0;
     for (const Route *rt = routes; rt->handler; rt++) {
-        char param[sizeof r->param];
-        if (!match(rt, r->url, param, sizeof param))
+        char param[sizeof r->param], more[2][64] = {"", ""};
+        if (!match(rt, r->url, param, sizeof param, more))
             continue;
         path_known = 1;
         int head_ok = !strcmp(rt->method, "GET") && !strcmp(r->method, "HEAD"); /* MHD drops the body */
@@ -222,13 +231,14 @@ static enum MHD_Result dispatch(Request *r)
             continue;
         }
         memcpy(r->param, param, sizeof param);
+        memcpy(r->params, more, sizeof more);
         if (rt->flags & ROUTE_ADMIN) {
+            enum MHD_Result locked;
+            if (access_admin_gate(r, &locked) < 0) /* too many failures from here */
+                return locked;
             const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Authorization");
             if (!auth_bearer_ok(h, r->app->admin_token)) {
-                char addr[64];
-                http_client_addr(r, addr);
-                LOG(LOG_WARN, "admin auth failed: %s %s from %s (%s)", r->method, r->url, addr,
-                    h ? "wrong token" : "no Authorization header");
+                access_admin_failed(r, h ? "wrong token" : "no Authorization header");
                 return http_reply_error(r, ERR_UNAUTHORIZED, NULL);
             }
         }

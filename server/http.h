@@ -31,6 +31,8 @@ typedef struct {
     const char *admin_token; /* from the environment */
     const char *static_root; /* realpath of cfg->static_dir */
     int64_t started_at;
+    const struct WireImages *wire; /* the stimuli as served (wire_images.h) */
+    struct Access *access;         /* entry key and rate limits (access.h); NULL = none */
 } App;
 
 typedef struct {
@@ -41,6 +43,7 @@ typedef struct {
     const char *body; /* NUL-terminated; body_len bytes */
     size_t body_len;
     char param[160];  /* the '*' segment of the route, e.g. the session token */
+    char params[2][64]; /* further '*' segments, in order (e.g. trial id, image position) */
 } Request;
 
 typedef enum MHD_Result (*Handler)(Request *r);
@@ -83,6 +86,9 @@ enum MHD_Result handle_admin_export_responses(Request *r);
 enum MHD_Result handle_admin_batches(Request *r);   /* handlers_adaptive.c */
 enum MHD_Result handle_admin_embedding(Request *r); /* handlers_adaptive.c */
 enum MHD_Result handle_static(Request *r);
+/* Opaque stimulus images and the admin-side trial truth (issue 11): handlers_wire.c. */
+enum MHD_Result handle_trial_image(Request *r);
+enum MHD_Result handle_admin_trial(Request *r);
 /* Monitoring and exports (issue 5): handlers_monitor.c, handlers_export.c.
  * status and participants extend handle_admin_status/_participants. */
 enum MHD_Result handle_monitor_status(Request *r);

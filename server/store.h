@@ -65,11 +65,16 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
 ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
                             char **errmsg);
 
+/* A client's rt_ms may exceed the server's own served-to-answered time by at
+ * most this (clock rates, timer granularity); beyond it the answer is refused. */
+#define RT_TOLERANCE_MS 2000
+
 /* Records the answer (positions pa != pb in 0..2, already checked) to trial_id.
  * Reply {state, ...}; a repeat of the same answer gets the stored first reply.
  * *batch_completed is set to 1 when this answer completed the current batch.
  * ERR_UNKNOWN_SESSION, ERR_UNKNOWN_TRIAL, ERR_NOT_CURRENT, ERR_ALREADY_ANSWERED,
- * ERR_TOO_EARLY, ERR_SESSION_DONE. */
+ * ERR_TOO_EARLY, ERR_SESSION_DONE, ERR_BAD_REQUEST (rt_ms longer than the
+ * server measured, + RT_TOLERANCE_MS; *errmsg says so). */
 ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,
                              int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
                              char **errmsg);

@@ -8,6 +8,7 @@
 #include "log.h"
 #include "protocol.h"
 #include "store_internal.h"
+#include "wire_images.h"
 
 typedef struct {
     int64_t id;
@@ -425,32 +426,6 @@ static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, cha
     return step_done(s, q, errmsg);
 }
 
-/* The image URL of a stimulus: its path under static_dir, percent-encoded,
- * relative (so the page also works under a path prefix). */
-static json_t *image_url(const Config *cfg, int stim)
-{
-    const char *p = cfg->stimuli[stim].image;
-    size_t n = strlen(p);
-    char *out = malloc(3 * n + 1), *o = out;
-    if (!out)
-        return NULL;
-    static const char hex[] = "0123456789ABCDEF";
-    for (const unsigned char *c = (const unsigned char *)p; *c; c++) {
-        if ((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') ||
-            strchr("/-._~", *c)) {
-            *o++ = (char)*c;
-        } else {
-            *o++ = '%';
-            *o++ = hex[*c >> 4];
-            *o++ = hex[*c & 15];
-        }
-    }
-    *o = '\0';
-    json_t *j = json_string(out);
-    free(out);
-    return j;
-}
-
 static json_t *done_reply(const SessionRow *sess)
 {
     json_t *r = json_pack("{s:s, s:s, s:s}", "state", "done", "outcome", outcome_name(sess->outcome),
@@ -462,7 +437,8 @@ static json_t *done_reply(const SessionRow *sess)
     return r;
 }
 
-static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRow *t)
+static json_t *trial_reply(const Store *s, const char *token, const SessionRow *sess,
+                           const TrialRow *t)
 {
     int training = t->kind == SLOT_TRAINING;
     int index = training ? t->idx : t->idx - sess->n_training;
@@ -471,7 +447,7 @@ static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRo
     format_iso_ms(t->served_at, served);
     json_t *images = json_array();
     for (int k = 0; k < 3 && images; k++)
-        json_array_append_new(images, image_url(s->cfg, t->s[k]));
+        json_array_append_new(images, wire_image_url(token, t->public_id, k)); /* opaque */
     return json_pack("{s:s, s:{s:s, s:s, s:i, s:i, s:o, s:i, s:s}}", "state",
                      phase_name(sess->phase), "trial", "id", t->public_id, "phase",
                      training ? "training" : "experiment", "index", index, "total", total,
@@ -514,7 +490,7 @@ ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **r
     sqlite3_bind_int64(q, 2, sess.id);
     if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
         goto cleanup;
-    *reply = trial_reply(s, &sess, &t);
+    *reply = trial_reply(s, token, &sess, &t);
     code = *reply ? ERR_NONE : ERR_INTERNAL;
 cleanup:
     if (code != ERR_NONE)
@@ -599,6 +575,12 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
     }
     if (now - t.served_at < p->delay_ms) { /* the 3-second rule; nothing stored */
         code = ERR_TOO_EARLY;
+        goto cleanup;
+    }
+    if (rt_ms > now - t.served_at + RT_TOLERANCE_MS) { /* issue 11: longer than it has been */
+        set_err(errmsg, "rt_ms %lld is longer than the %lld ms since the trial was served",
+                (long long)rt_ms, (long long)(now - t.served_at));
+        code = ERR_BAD_REQUEST;
         goto cleanup;
     }
     int correct = -1; /* training: right answer; validation: consistent; test: none */

@@ -10,6 +10,7 @@
  *             (assignmentId=ASSIGNMENT_ID_NOT_AVAILABLE is the HIT preview)
  *   Prolific: PROLIFIC_PID, STUDY_ID, SESSION_ID
  *   other:    worker_id (optional; else a random id kept in this browser)
+ *   any:      key (the study's entry key, when the config sets access.entry_key)
  * The session id is kept in localStorage, so a reload resumes the same trial.
  */
 'use strict';
@@ -176,6 +177,7 @@
   async function startSession() {
     const body = { worker_id: who.worker_id };
     for (const k of ['assignment_id', 'hit_id', 'turk_submit_to']) if (who[k]) body[k] = who[k];
+    if (params.get('key')) body.entry_key = params.get('key');
     try {
       // With an assignment id the server resumes the same worker's session, so a retry
       // after a lost reply is safe; without one it would look like a repeat worker.
@@ -189,6 +191,11 @@
         if (e.code === 'repeat_worker' || (e.status === 409 && !e.code)) {
           fail('Our records show that you have already taken part in this study, which can be done only once. ' +
             'Thank you for your interest!', null, 'Already taken part');
+        } else if (e.code === 'entry_key') {
+          fail('This link is not complete. Please open the study again from the link you were given, ' +
+            'exactly as it is.', null, 'Incomplete study link');
+        } else if (e.code === 'rate_limited') {
+          fail('Too many sessions were started from your network just now. Please try again later.', startSession);
         } else if (e.code === 'experiment_finished' || e.status === 410) {
           fail('This study has collected all the answers it needs and takes no more participants. ' +
             'Thank you for your interest!', null, 'The study is complete');
@@ -372,7 +379,7 @@
     const trial = T.trial;
     const pair = T.selected.slice().sort((a, b) => a - b);
     // Response time: from all three pictures shown to the confirmation.
-    const body = { trial_id: trial.id, pair, rt_ms: Math.round(performance.now() - T.shownAt) };
+    const body = { trial_id: trial.id, pair, rt_ms: Math.max(1, Math.round(performance.now() - T.shownAt)) };
     T.busy = true;
     renderChoices();
     let reply;

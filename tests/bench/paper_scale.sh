@@ -28,7 +28,7 @@ done
 cat > "$DIR/config.json" <<JSON
 {"name":"paper-scale","listen":{"address":"127.0.0.1","port":0},"database":"exp.db",
  "admin_token_env":"TRIAD_BENCH_TOKEN","static_dir":"static","stimuli":[$stim],"training":[$train],
- "protocol":{"delay_ms":1,"training_trials":10,"training_max_errors":2,"test_trials":100,
+ "protocol":{"delay_ms":1,"training_trials":10,"training_max_errors":2,"test_trials":100,"image_variants":0,
              "validation_trials":10,"validation_min_consistency":0.8},
  "sampling":{"selector":"$SELECTOR","batch_size":400,"responses_per_triplet":5,"max_iterations":15,
              "min_mean_info_gain":1e-6,"lambda":26,"seed":2021}}
@@ -44,6 +44,7 @@ done
 echo "server $URL, selector $SELECTOR, $WORKERS workers (load: $(cut -d' ' -f1-3 /proc/loadavg))"
 T0=$(date +%s.%N)
 "$BIN" simulate "$URL" --workers "$WORKERS" --concurrency 8 --noise "$NOISE" --seed 7 --quiet \
+  --admin-token-env TRIAD_BENCH_TOKEN \
   --type diligent:0.9,random:0.04,biased:0.03,inconsistent:0.03
 T1=$(date +%s.%N)
 # Wait for the last step (final embedding) and print the per-batch figures.

@@ -151,7 +151,8 @@ async function waitScreen(page, name) {
 /* Which positions to choose. Training triplets hold two copies of one image:
  * those are the answer. Otherwise a fixed rule by image (the two alphabetically
  * first), so a validation repeat in a new order gets the same stimuli. */
-function choose(srcs, { wrong = false } = {}) {
+function choose(ids, { wrong = false } = {}) {
+  const srcs = ids;
   for (let i = 0; i < 3; i++) {
     for (let j = i + 1; j < 3; j++) {
       if (srcs[i] === srcs[j]) return wrong ? [i, 3 - i - j] : [i, j];
@@ -160,8 +161,18 @@ function choose(srcs, { wrong = false } = {}) {
   return [0, 1, 2].sort((a, b) => (srcs[a] < srcs[b] ? -1 : srcs[a] > srcs[b] ? 1 : 0)).slice(0, 2);
 }
 
+/* What a trial shows (stimulus ids by position), from the admin side: the
+ * page's image URLs are opaque (issue 11). */
+async function truthOf(srcs) {
+  const m = (srcs[0] || '').match(/api\/v1\/sessions\/([0-9a-f]+)\/trials\/([0-9a-f]+)\/images\/\d$/);
+  if (!m) return srcs;
+  const res = await fetch(`${base}api/v1/admin/sessions/${m[1]}/trials/${m[2]}`, { headers: { Authorization: 'Bearer ' + TOKEN } });
+  assert.equal(res.status, 200, 'trial truth from the admin API');
+  return (await res.json()).stimuli;
+}
+
 async function currentTrial(page) {
-  return page.evaluate(() => {
+  const t = await page.evaluate(() => {
     const s = document.getElementById('screen-trial');
     return {
       id: s.dataset.trialId, phase: s.dataset.phase, state: s.dataset.state,
@@ -170,6 +181,8 @@ async function currentTrial(page) {
       progress: document.getElementById('progress-label').textContent,
     };
   });
+  t.ids = t.srcs.every(Boolean) ? await truthOf(t.srcs) : [];
+  return t;
 }
 
 /* Checks, from the recorded states, that trial id was disabled with a visible
@@ -235,7 +248,7 @@ async function play(page, trials, { mode, wrongTraining = 0, onTrial, shotPrefix
     const bad = t.phase === 'training' && wrong < wrongTraining;
     // positional: always the first two positions in the experiment, which a
     // validation repeat (images in a new order) exposes as inconsistent.
-    const pick = positional && t.phase === 'experiment' ? [0, 1] : choose(t.srcs, { wrong: bad });
+    const pick = positional && t.phase === 'experiment' ? [0, 1] : choose(t.ids, { wrong: bad });
     if (bad) wrong++;
     if (mode === 'keys') {
       for (const p of pick) await page.keyboard.press(String(p + 1));
@@ -457,7 +470,7 @@ test('the page rides out network failures, too_early and an answer from another 
   // Trial 1: the answer survives a reset connection and a too_early reply.
   await page.waitForSelector('#screen-trial[data-state="ready"]');
   let t = await currentTrial(page);
-  for (const p of choose(t.srcs)) await page.click(`#choices .choice[data-pos="${p}"]`);
+  for (const p of choose(t.ids)) await page.click(`#choices .choice[data-pos="${p}"]`);
   await page.click('#confirm');
   await page.waitForSelector('#screen-trial[data-state="feedback"]', { timeout: WAIT });
   assert.match(await page.textContent('#feedback-text'), /correct/i);
@@ -478,13 +491,13 @@ test('the page rides out network failures, too_early and an answer from another 
     return null;
   });
   assert.ok(session, 'the session id is kept in localStorage');
-  const pick = choose(t.srcs);
+  const pick = choose(t.ids);
   const res = await fetch(`${base}api/v1/sessions/${session}/answer`, {
     method: 'POST', headers: { 'Content-Type': 'application/json' },
     body: JSON.stringify({ trial_id: t.id, pair: pick, rt_ms: 1234 }),
   });
   assert.equal(res.status, 200, await res.text());
-  const wrongPick = choose(t.srcs, { wrong: true });
+  const wrongPick = choose(t.ids, { wrong: true });
   for (const p of wrongPick) await page.click(`#choices .choice[data-pos="${p}"]`);
   await page.click('#confirm');
   await page.waitForFunction((id) => {

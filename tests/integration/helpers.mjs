@@ -5,14 +5,11 @@ import { spawn } from 'node:child_process';
 import { mkdtempSync, mkdirSync, writeFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
+import { grayPng } from './admin_helpers.mjs';
 
 export const BIN = process.env.TRIAD_BIN || new URL('../../build/triad', import.meta.url).pathname;
 export const TOKEN = 'test-admin-token-0123456789';
 
-// A valid 1x1 gray PNG.
-const PNG = Buffer.from(
-  'iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAAAAAA6fptVAAAACklEQVR4nGNoAAAAggCBd81ytgAAAABJRU5ErkJggg==',
-  'base64');
 
 export const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
@@ -24,7 +21,8 @@ export function makeExperiment({ n = 6, protocol = {}, sampling = {}, extra = {}
   mkdirSync(join(dir, 'static', 'img'), { recursive: true });
   const stimuli = [];
   for (let i = 0; i < n; i++) {
-    writeFileSync(join(dir, 'static', 'img', `s${i}.png`), PNG);
+    // 16x16 gray: room for the server's pixel variants (protocol.image_variants).
+    writeFileSync(join(dir, 'static', 'img', `s${i}.png`), grayPng(16, 40 + ((i * 37) % 200)));
     stimuli.push({ id: `s${i}`, image: `img/s${i}.png` });
   }
   writeFileSync(join(dir, 'static', 'index.html'), '<!doctype html><title>triad test</title>\n');
@@ -105,13 +103,28 @@ export async function api(base, method, path, body, headers = {}) {
   const text = await res.text();
   let json = null;
   try { json = JSON.parse(text); } catch { /* not JSON */ }
+  // A served trial's image URLs are opaque (issue 11): the tests learn what it
+  // shows from the admin side, as an experimenter could, never from the page's API.
+  const m = method === 'GET' && res.status === 200 && path.match(/^\/api\/v1\/sessions\/([0-9a-f]{48})\/trial$/);
+  if (m && json && json.trial) json.trial.stimuli = await trialTruth(base, m[1], json.trial.id);
   return { status: res.status, json, text, headers: res.headers };
+}
+
+// The stimulus ids a served trial shows, from GET /api/v1/admin/sessions/{s}/trials/{t}.
+export async function trialTruth(base, session, trialId, token = TOKEN) {
+  const res = await fetch(`${base}/api/v1/admin/sessions/${session}/trials/${trialId}`, { headers: { Authorization: 'Bearer ' + token } });
+  if (res.status !== 200) throw new Error(`trial truth: ${res.status} ${await res.text()}`);
+  return (await res.json()).stimuli;
 }
 
 export const admin = (base, path) => api(base, 'GET', path, undefined, { Authorization: 'Bearer ' + TOKEN });
 
-// Stimulus id shown at each position, from the image URLs ("img/s3.png" -> "s3").
-export const shownIds = (trial) => trial.images.map((u) => u.match(/([^/]+)\.png$/)[1]);
+// Stimulus id shown at each position ("s3"): the admin-side truth that api()
+// attaches to every served trial (the image URLs name nothing).
+export const shownIds = (trial) => {
+  if (!trial.stimuli) throw new Error('trial without its admin-side truth (fetch it through api())');
+  return trial.stimuli.slice();
+};
 
 // The right training answer: the two equal images.
 export function trainingPair(trial) {

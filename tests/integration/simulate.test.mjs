@@ -6,11 +6,11 @@ import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';
 import { writeFileSync } from 'node:fs';
 import { join } from 'node:path';
-import { makeExperiment, startServer, admin, parseCsv, BIN } from './helpers.mjs';
+import { makeExperiment, startServer, admin, parseCsv, BIN, TOKEN } from './helpers.mjs';
 
 function simulate(url, args) {
   return new Promise((resolve, reject) => {
-    execFile(BIN, ['simulate', url, ...args], { timeout: 60000 }, (err, stdout, stderr) => {
+    execFile(BIN, ['simulate', url, ...args], { timeout: 60000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => {
       try { resolve({ code: err ? err.code : 0, out: JSON.parse(stdout), stderr }); } catch { reject(new Error(`simulate: ${stdout} ${stderr}`)); }
     });
   });

@@ -30,6 +30,7 @@
 #include "selector_adaptive.h"
 #include "store.h"
 #include "store_embedding.h"
+#include "store_wire.h"
 
 #define NSTIM 10
 
@@ -92,12 +93,6 @@ static Store *open_store(const Config *cfg)
     return s;
 }
 
-static int id_of(const char *url)
-{
-    const char *b = strrchr(url, '/');
-    return atoi((b ? b + 1 : url) + 1);
-}
-
 static double d2(int a, int b)
 {
     return (truth[a][0] - truth[b][0]) * (truth[a][0] - truth[b][0]) +
@@ -123,10 +118,12 @@ static void play(Store *s, int worker)
             json_decref(rep);
             return;
         }
-        json_t *t = json_object_get(rep, "trial"), *im = json_object_get(t, "images");
-        int ids[3];
-        for (int k = 0; k < 3; k++)
-            ids[k] = id_of(json_string_value(json_array_get(im, (size_t)k)));
+        json_t *t = json_object_get(rep, "trial");
+        /* What the trial shows: the admin-side lookup (image URLs are opaque). */
+        WireTrial wt;
+        assert_int_equal(store_wire_trial(s, token, json_string_value(json_object_get(t, "id")), &wt,
+                                          &err), ERR_NONE);
+        int ids[3] = {wt.shown[0], wt.shown[1], wt.shown[2]};
         static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
         int best = 0;
         for (int q = 1; q < 3; q++)

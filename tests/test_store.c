@@ -19,6 +19,7 @@
 #include "scheduler.h"
 #include "migrations.h"
 #include "store.h"
+#include "store_wire.h"
 
 #define T0 1800000000000LL /* a fixed "now" (2027) */
 #define DELAY 100
@@ -130,9 +131,17 @@ static const char *get_trial(Fx *fx, const char *token, int64_t now, char id[32]
     if (t) {
         snprintf(id, 32, "%s", json_string_value(json_object_get(t, "id")));
         snprintf(phase, 16, "%s", json_string_value(json_object_get(t, "phase")));
+        /* The image URLs are opaque (issue 11): what is shown comes from the
+         * admin-side lookup, and the URLs name the trial, not a stimulus. */
+        WireTrial wt;
+        char *werr = NULL;
+        assert_int_equal(store_wire_trial(fx->store, token, id, &wt, &werr), ERR_NONE);
         for (int k = 0; k < 3; k++) {
             const char *url = json_string_value(json_array_get(json_object_get(t, "images"), (size_t)k));
-            shown[k] = url[1] - '0'; /* "sN.png" */
+            char want[160];
+            snprintf(want, sizeof want, "api/v1/sessions/%s/trials/%s/images/%d", token, id, k);
+            assert_string_equal(url, want);
+            shown[k] = wt.shown[k];
         }
     }
     json_decref(r);

@@ -14,7 +14,7 @@
 static int numeric_column(const char *name)
 {
     static const char *const cols[] = {"session", "batch", "trial_index", "rt_ms", "rejected",
-                                       "repeat_of", "correct", NULL};
+                                       "repeat_of", "correct", "server_rt_ms", NULL};
     for (const char *const *c = cols; *c; c++)
         if (!strcmp(*c, name))
             return 1;

@@ -28,9 +28,15 @@ static const char *arg(Request *r, const char *name)
     return MHD_lookup_connection_value(r->conn, MHD_GET_ARGUMENT_KIND, name);
 }
 
-/* ?cleaned=1|0 (default 0 = raw, like responses.csv); -1 if malformed. */
+/* ?cleaned=1|0 (default 0 = raw, like responses.csv); -1 if malformed.
+ * ?confirmed=1 (issue 11): cleaned, of reconciled-confirmed sessions only: 2. */
 static int cleaned_arg(Request *r)
 {
+    const char *k = arg(r, "confirmed");
+    if (k && (!strcmp(k, "1") || !strcmp(k, "true") || !strcmp(k, "yes")))
+        return 2;
+    if (k && strcmp(k, "0") && strcmp(k, "false") && strcmp(k, "no"))
+        return -1;
     const char *c = arg(r, "cleaned");
     if (!c || !strcmp(c, "0") || !strcmp(c, "false") || !strcmp(c, "no"))
         return 0;
@@ -69,13 +75,14 @@ enum MHD_Result handle_admin_export_responses(Request *r)
 {
     int cleaned = cleaned_arg(r);
     if (cleaned < 0)
-        return http_reply_error(r, ERR_BAD_REQUEST, "cleaned must be 1 or 0");
+        return http_reply_error(r, ERR_BAD_REQUEST, "cleaned and confirmed must be 1 or 0");
     char *body = NULL, *err = NULL;
     size_t len = 0;
     if (store_export_csv(r->app->store, cleaned, &body, &len, &err) < 0)
         return internal(r, err);
     return reply_body(r, "text/csv; charset=utf-8", body, len,
-                      cleaned ? "responses-cleaned.csv" : "responses-raw.csv");
+                      cleaned == 2 ? "responses-confirmed.csv"
+                      : cleaned    ? "responses-cleaned.csv" : "responses-raw.csv");
 }
 
 enum MHD_Result handle_export_responses_json(Request *r)

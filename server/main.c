@@ -21,6 +21,7 @@ static const Command commands[] = {
     {"mturk", cmd_mturk, "question --url URL [--frame-height H]   ExternalQuestion XML for a HIT"},
     {"restore", cmd_restore, "BACKUP.db DATABASE.db [--force]   restore a backup (server stopped)"},
     {"import", cmd_import, "CONFIG FILE [--format classic|salmon]   add triplet data"},
+    {"reconcile", cmd_reconcile, "CONFIG FILE   mark sessions confirmed/unmatched from MTurk/Prolific records"},
     {"simulate", cmd_simulate, "URL --workers N [--type T]   a simulated crowd plays HITs"},
     {NULL, NULL, NULL},
 };

@@ -119,12 +119,14 @@ static const struct {
     {ST_EXPORT,
      "SELECT s.id, s.worker_id, s.assignment_id, s.hit_id, bt.batch, t.idx, t.kind, t.s0, t.s1,"
      " t.s2, t.pos_a, t.pos_b, t.rt_ms, t.served_at, t.answered_at, s.state, s.outcome,"
-     " t.rejected, t.public_id, o.idx, t.correct"
+     " t.rejected, t.public_id, o.idx, t.correct, t.server_rt_ms"
      " FROM trials t JOIN sessions s ON s.id = t.session"
      " LEFT JOIN batch_triplets bt ON bt.id = t.triplet"
      " LEFT JOIN trials o ON o.id = t.repeat_of"
      " WHERE t.answered_at IS NOT NULL"
      " AND (?1 = 0 OR (t.kind = 'test' AND s.outcome = 'accepted'))"
+     " AND (?2 = 0 OR EXISTS (SELECT 1 FROM reconciliation rc"
+     "                        WHERE rc.session = s.id AND rc.state = 'confirmed'))"
      " ORDER BY t.session, t.idx"},
     {ST_TRIAL_COUNT, "SELECT count(*) FROM trials"},
 };

@@ -123,7 +123,9 @@ int store_status_json(Store *s, int64_t now, json_t **out, char **errmsg);
 int store_participants_json(Store *s, json_t **out, char **errmsg);
 
 /* The responses CSV of the shared contract; cleaned = test trials of accepted
- * sessions only, else every answered trial. *csv (malloc'ed, *len bytes) is
+ * sessions only, else every answered trial; cleaned = 2: of accepted sessions
+ * that `triad reconcile` confirmed (issue 11). The last column, server_rt_ms,
+ * is the server's served-to-answered time beside the client's rt_ms. *csv (malloc'ed, *len bytes) is
  * the caller's. 0 or -1. */
 int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errmsg);
 

@@ -179,11 +179,13 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
     Buf b = {0};
     const char *header = "session,worker_id,assignment_id,hit_id,batch,trial_index,kind,"
                          "stimulus_0,stimulus_1,stimulus_2,chosen_a,chosen_b,odd,rt_ms,"
-                         "served_at,answered_at,outcome,rejected,trial_id,repeat_of,correct\n";
+                         "served_at,answered_at,outcome,rejected,trial_id,repeat_of,correct,"
+                         "server_rt_ms\n";
     buf_puts(&b, header);
     pthread_mutex_lock(&s->mu);
     sqlite3_stmt *q = stmt(s, ST_EXPORT);
     sqlite3_bind_int(q, 1, cleaned ? 1 : 0);
+    sqlite3_bind_int(q, 2, cleaned == 2); /* confirmed sessions only (issue 11) */
     int step;
     while ((step = sqlite3_step(q)) == SQLITE_ROW) {
         int sh[3];
@@ -216,6 +218,7 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
         csv_field(&b, col_text(q, 18), 0);
         col_int(&b, q, 19);
         col_int(&b, q, 20);
+        col_int(&b, q, 21); /* server_rt_ms */
         buf_add(&b, "\n", 1); /* LF, as this export always had (csv_end writes CRLF) */
     }
     sqlite3_reset(q);

@@ -160,7 +160,7 @@ test('responses JSON: the same rows and columns as the CSV, typed', async () => 
     j.responses.forEach((o, i) => {
       for (const c of csv.header) {
         const v = csv.rows[i][c];
-        assert.equal(o[c], v === '' ? null : ['session', 'batch', 'trial_index', 'rt_ms', 'rejected', 'repeat_of', 'correct'].includes(c) ? Number(v) : v, c);
+        assert.equal(o[c], v === '' ? null : ['session', 'batch', 'trial_index', 'rt_ms', 'rejected', 'repeat_of', 'correct', 'server_rt_ms'].includes(c) ? Number(v) : v, c);
       }
     });
   }

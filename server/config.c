@@ -58,7 +58,7 @@ static const Field fields[] = {
     {"access", "entry_key", T_STR, 0, 0, "", 0, OFF(access.entry_key), 0, NULL},
     {"access", "session_starts_per_ip", T_INT, 0, 1000000, NULL, 0, OFF(access.session_starts_per_ip), 0, NULL},
     {"access", "session_start_window_s", T_INT, 1, 7 * 86400, NULL, 3600, OFF(access.session_start_window_s), 0, NULL},
-    {"access", "admin_failures_per_ip", T_INT, 1, 100000, NULL, 10, OFF(access.admin_failures_per_ip), 0, NULL},
+    {"access", "admin_failures_per_ip", T_INT, 1, 100000, NULL, 60, OFF(access.admin_failures_per_ip), 0, NULL},
     {"access", "admin_failure_window_s", T_INT, 1, 86400, NULL, 600, OFF(access.admin_failure_window_s), 0, NULL},
     {"sampling", "batch_size", T_INT, 1, 10000000, NULL, 400, OFF(sampling.batch_size), 0, NULL},
     {"sampling", "responses_per_triplet", T_INT, 1, 1000, NULL, 5, OFF(sampling.responses_per_triplet), 0, NULL},

@@ -27,7 +27,7 @@ function embeddingCsv(text) {
 
 function simulate(url, args) {
   return new Promise((resolve, reject) => {
-    execFile(BIN, ['simulate', url, ...args], { timeout: 60000 }, (err, stdout, stderr) => {
+    execFile(BIN, ['simulate', url, ...args], { timeout: 60000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => {
       if (err && err.code !== 1) return reject(new Error(`simulate: ${err.message} ${stderr}`));
       try { resolve({ code: err ? err.code : 0, out: JSON.parse(stdout), stderr }); } catch (e) { reject(new Error(`simulate output: ${stdout} ${stderr}`)); }
     });

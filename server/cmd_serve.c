@@ -99,6 +99,8 @@ int cmd_serve(int argc, char **argv)
         err = e;
         goto cleanup;
     }
+    LOG(LOG_INFO, "stimuli on the wire: %d x %d variant%s, %zu bytes in memory", cfg->n_stimuli,
+        wire_images_variants(wire), wire_images_variants(wire) > 1 ? "s" : "", wire_images_bytes(wire));
     access = access_new(&cfg->access);
     if (!access) {
         set_err(&err, "out of memory");
@@ -133,7 +135,8 @@ int cmd_serve(int argc, char **argv)
            cfg->database);
     printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
     printf("participant link: %s/?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
-           "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base);
+           "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com%s%s\n", base,
+           cfg->access.entry_key[0] ? "&key=" : "", cfg->access.entry_key);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);

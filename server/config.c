@@ -441,6 +441,10 @@ static int cross_checks(Loader *L)
     if (p->test_trials > s->batch_size)
         return fail(L, "protocol", "test_trials",
                     "must not exceed sampling.batch_size (a participant never sees a triplet twice)");
+    for (const char *k = cfg->access.entry_key; *k; k++) /* it goes into links as is */
+        if (!((*k >= 'a' && *k <= 'z') || (*k >= 'A' && *k <= 'Z') || (*k >= '0' && *k <= '9') ||
+              *k == '-' || *k == '_' || *k == '.' || *k == '~') || k - cfg->access.entry_key >= 128)
+            return fail(L, "access", "entry_key", "must be at most 128 characters of [A-Za-z0-9._~-]");
     int64_t n = cfg->n_stimuli, all = n * (n - 1) * (n - 2) / 6;
     if (s->batch_size > all) {
         snprintf(buf, sizeof buf, "is %d but %d stimuli give only %lld triplets", s->batch_size,

@@ -223,6 +223,37 @@ static void http_limits(void **state)
     expect_error("{" BASE ", \"listen\": {\"threads\": 65}}", "listen.threads", "64");
 }
 
+/* Issue 11: trusted proxies, the access section and image variants: defaults
+ * and errors naming the key. */
+static void field_keys(void **state)
+{
+    (void)state;
+    write_file(path, "{" BASE ", " SMALL "}");
+    char *err = NULL;
+    Config *cfg = config_load(path, &err);
+    assert_non_null(cfg);
+    assert_string_equal(cfg->listen_trusted_proxies, "");
+    assert_int_equal(cfg->protocol.image_variants, 4);
+    assert_string_equal(cfg->access.entry_key, "");
+    assert_int_equal(cfg->access.session_starts_per_ip, 0);
+    assert_int_equal(cfg->access.admin_failures_per_ip, 60);
+    config_free(cfg);
+    write_file(path, "{" BASE ", " SMALL ", \"listen\": {\"trusted_proxies\": \"10.0.0.0/8, ::1\"},"
+                     " \"access\": {\"entry_key\": \"ab-C.9~_\", \"session_starts_per_ip\": 5}}");
+    cfg = config_load(path, &err);
+    assert_non_null(cfg);
+    assert_string_equal(cfg->access.entry_key, "ab-C.9~_");
+    assert_int_equal(cfg->access.session_starts_per_ip, 5);
+    config_free(cfg);
+    expect_error("{" BASE ", \"listen\": {\"trusted_proxies\": \"10.0.0.0/40\"}}",
+                 "listen.trusted_proxies", "prefix length");
+    expect_error("{" BASE ", \"listen\": {\"trusted_proxies\": \"proxy.local\"}}",
+                 "listen.trusted_proxies", "proxy.local");
+    expect_error("{" BASE ", " SMALL ", \"access\": {\"entry_key\": \"a b\"}}", "access.entry_key", "[A-Za-z0-9._~-]");
+    expect_error("{" BASE ", \"access\": {\"colour\": 1}}", "access.colour", "unknown key");
+    expect_error("{" BASE ", \"protocol\": {\"image_variants\": 17}}", "protocol.image_variants", "16");
+}
+
 static void missing_required_keys(void **state)
 {
     (void)state;
@@ -310,6 +341,7 @@ int main(void)
         cmocka_unit_test(syntax_errors_name_line_and_column),
         cmocka_unit_test(unknown_and_mistyped_keys),
         cmocka_unit_test(http_limits),
+        cmocka_unit_test(field_keys),
         cmocka_unit_test(missing_required_keys),
         cmocka_unit_test(bad_stimuli),
         cmocka_unit_test(bad_training_and_cross_checks),

@@ -37,6 +37,7 @@ async function run(variants) {
   const srv = await startServer(config, { timeoutMs: 60000 });
   const startMs = Date.now() - t0;
   const pid = srv.proc.pid;
+  const startCpu = cpuMs(pid); // decoding and encoding the variants, mostly
   const lat = [], staticLat = [];
   let bytes = 0, images = 0, cachedBytes = 0, cpuImg = 0;
   for (let h = 0; h < HITS; h++) {
@@ -73,7 +74,7 @@ async function run(variants) {
   const log = srv.stderr().match(/stimuli on the wire: .*/);
   await srv.stop();
   rmSync(dir, { recursive: true, force: true });
-  return { variants, startMs, memory: log ? log[0] : '', bytesPerHit: bytes / HITS, cachedStaticBytesPerHit: cachedBytes / HITS,
+  return { variants, startMs, startCpu, memory: log ? log[0] : '', bytesPerHit: bytes / HITS, cachedStaticBytesPerHit: cachedBytes / HITS,
     meanImage: bytes / images, p50: pct(lat, 0.5), p99: pct(lat, 0.99), staticP50: pct(staticLat, 0.5), staticP99: pct(staticLat, 0.99),
     serverCpuMsPerImage: cpuImg / images };
 }
@@ -83,7 +84,7 @@ const fileMean = stimuli.reduce((a, s) => a + statSync(join(ROOT, 'static', s.im
 console.log(`wire cost: ${HITS} HITs of 120 trials, 27 stimuli (mean file ${(fileMean / 1024).toFixed(1)} KiB), load ${load}`);
 for (const v of [4, 0]) {
   const r = await run(v);
-  console.log(`image_variants ${v}: ${r.memory}; start ${r.startMs} ms`);
+  console.log(`image_variants ${v}: ${r.memory}; start ${r.startMs} ms wall, ${r.startCpu.toFixed(0)} ms CPU`);
   console.log(`  per HIT: ${(r.bytesPerHit / 1048576).toFixed(2)} MiB over per-trial URLs (mean image ${(r.meanImage / 1024).toFixed(1)} KiB)` +
     ` vs ${(r.cachedStaticBytesPerHit / 1048576).toFixed(2)} MiB with cached static URLs (${(r.bytesPerHit / r.cachedStaticBytesPerHit).toFixed(1)}x)`);
   console.log(`  image GET: p50 ${r.p50.toFixed(2)} ms, p99 ${r.p99.toFixed(2)} ms (static file: p50 ${r.staticP50.toFixed(2)}, p99 ${r.staticP99.toFixed(2)});` +

@@ -15,7 +15,8 @@
 #include "log.h"
 #include "util.h"
 
-enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2 };
+/* ROUTE_OFFLINE: served without a store too (`triad space serve`). */
+enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2, ROUTE_OFFLINE = 4 };
 
 typedef struct {
     const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD when ROUTE_PREFIX */
@@ -45,7 +46,10 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/sessions/*/trials/*", handle_admin_trial, ROUTE_ADMIN},
-    {"GET", "/", handle_static, ROUTE_PREFIX},
+    {"GET", "/api/v1/space", handle_space, ROUTE_OFFLINE},
+    {"GET", "/api/v1/space/image", handle_space_image, ROUTE_OFFLINE},
+    {"GET", "/api/v1/space/brdf", handle_space_brdf, ROUTE_OFFLINE},
+    {"GET", "/", handle_static, ROUTE_PREFIX | ROUTE_OFFLINE},
     {NULL, NULL, NULL, 0},
 };
 
@@ -115,6 +119,11 @@ static enum MHD_Result queue(Request *r, unsigned status, struct MHD_Response *r
     enum MHD_Result ret = MHD_queue_response(r->conn, status, resp);
     MHD_destroy_response(resp);
     return ret;
+}
+
+enum MHD_Result http_reply_response(Request *r, unsigned status, struct MHD_Response *resp)
+{
+    return queue(r, status, resp);
 }
 
 enum MHD_Result http_reply_json(Request *r, unsigned status, json_t *body)
@@ -232,6 +241,8 @@ static enum MHD_Result dispatch(Request *r)
         }
         memcpy(r->param, param, sizeof param);
         memcpy(r->params, more, sizeof more);
+        if (!r->app->store && !(rt->flags & ROUTE_OFFLINE))
+            return http_reply_error(r, ERR_UNAVAILABLE, "this server only serves the perceptual space");
         if (rt->flags & ROUTE_ADMIN) {
             enum MHD_Result locked;
             if (access_admin_gate(r, &locked) < 0) /* too many failures from here */

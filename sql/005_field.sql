@@ -14,8 +14,10 @@ CREATE TABLE platform_records (
     status          TEXT    NOT NULL,            -- as the platform gives it, e.g. Approved, AWAITING REVIEW
     completion_code TEXT,                        -- what the worker entered, when the file has it
     imported_at     INTEGER NOT NULL,
-    UNIQUE (platform, worker_id, assignment_id)  -- serves: matching a session to its record
+    UNIQUE (platform, worker_id, assignment_id)  -- a re-import updates, never duplicates
 );
+-- serves: matching a session to its record (by worker and assignment, or worker alone)
+CREATE INDEX platform_records_worker ON platform_records(worker_id, assignment_id);
 
 -- The reconciliation of each session with the records: confirmed (the
 -- platform has it as submitted, same worker and assignment) or unmatched.

@@ -47,6 +47,11 @@ static const struct {
      " served_at, answered_at, pos_a, pos_b, reply, repeat_of FROM trials"
      " WHERE session = ?1 AND public_id = ?2"},
     {ST_TRIAL_SHOWN, "SELECT s0, s1, s2, pos_a, pos_b FROM trials WHERE id = ?1"},
+    {ST_WIRE_TRIAL, /* a served trial's images and truth, read-only */
+     "SELECT s.salt, t.id, t.kind, t.s0, t.s1, t.s2, t.served_at, t.answered_at,"
+     " o.id, o.s0, o.s1, o.s2, o.public_id"
+     " FROM sessions s LEFT JOIN trials t ON t.session = s.id AND t.public_id = ?2"
+     " LEFT JOIN trials o ON o.id = t.repeat_of WHERE s.token = ?1"},
     /* Fewest accepted-or-pending responses first, never a triplet this session
      * has seen; ties broken by a per-session permutation (key XOR salt). */
     {ST_PICK_TRIPLET,

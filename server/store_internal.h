@@ -26,6 +26,7 @@ typedef enum {
     ST_TRIAL_AT,
     ST_TRIAL_BY_PUBLIC,
     ST_TRIAL_SHOWN,
+    ST_WIRE_TRIAL, /* store_wire.c (issue 11) */
     ST_PICK_TRIPLET,
     ST_PICK_TRIPLET_ANY,
     ST_TRIAL_SERVE_TEST,

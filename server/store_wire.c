@@ -1,19 +1,11 @@
 /* store_wire.c: read-only lookups for the image and trial-truth endpoints.
- * One autocommit SELECT each (no transaction, no write); the statements are
- * prepared per call like the admin queries (store_embedding.c), under the
- * store's mutex. */
+ * One autocommit SELECT (no transaction, no write), prepared once with the
+ * store's statements (ST_WIRE_TRIAL), under the store's mutex. */
 #include <stdlib.h>
 #include <string.h>
 
 #include "store_internal.h"
 #include "store_wire.h"
-
-static int prepare(Store *s, const char *sql, sqlite3_stmt **q, char **errmsg)
-{
-    if (sqlite3_prepare_v2(s->db, sql, -1, q, NULL) != SQLITE_OK)
-        return db_err(s, "preparing a wire lookup", errmsg);
-    return 0;
-}
 
 ErrCode store_wire_trial(Store *s, const char *token, const char *public_id, WireTrial *out,
                          char **errmsg)
@@ -22,13 +14,7 @@ ErrCode store_wire_trial(Store *s, const char *token, const char *public_id, Wir
     ErrCode code = ERR_INTERNAL;
     sqlite3_stmt *q = NULL;
     pthread_mutex_lock(&s->mu);
-    if (prepare(s,
-                "SELECT s.salt, t.id, t.kind, t.s0, t.s1, t.s2, t.served_at, t.answered_at,"
-                " o.id, o.s0, o.s1, o.s2, o.public_id"
-                " FROM sessions s LEFT JOIN trials t ON t.session = s.id AND t.public_id = ?2"
-                " LEFT JOIN trials o ON o.id = t.repeat_of WHERE s.token = ?1",
-                &q, errmsg) < 0)
-        goto cleanup;
+    q = stmt(s, ST_WIRE_TRIAL);
     bind_text(q, 1, token);
     bind_text(q, 2, public_id);
     int rc = sqlite3_step(q);
@@ -61,7 +47,8 @@ ErrCode store_wire_trial(Store *s, const char *token, const char *public_id, Wir
     }
     code = ERR_NONE;
 cleanup:
-    sqlite3_finalize(q);
+    if (q)
+        sqlite3_reset(q);
     pthread_mutex_unlock(&s->mu);
     return code;
 }

@@ -34,7 +34,8 @@ function simulate(url, args) {
   });
 }
 
-async function waitFor(fn, what, ms = 20000) {
+// Generous: the final λ cross-validation took 26 s on the shared 2-core machine at load 31.
+async function waitFor(fn, what, ms = 90000) {
   const end = Date.now() + ms;
   for (;;) {
     const v = await fn();

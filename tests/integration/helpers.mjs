@@ -99,7 +99,15 @@ export async function api(base, method, path, body, headers = {}) {
     init.headers['Content-Type'] = init.headers['Content-Type'] || 'application/json';
     init.body = typeof body === 'string' ? body : JSON.stringify(body);
   }
-  const res = await fetch(base + path, init);
+  let res;
+  try {
+    res = await fetch(base + path, init);
+  } catch (e) {
+    // A pooled keep-alive connection the server closed at that moment (tests
+    // with a short listen.timeout_s on a busy machine): a GET is safe to retry.
+    if (method !== 'GET' && method !== 'HEAD') throw e;
+    res = await fetch(base + path, init);
+  }
   const text = await res.text();
   let json = null;
   try { json = JSON.parse(text); } catch { /* not JSON */ }

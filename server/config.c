@@ -55,6 +55,7 @@ static const Field fields[] = {
     {"protocol", "allow_repeat_workers", T_BOOL, 0, 1, NULL, 0, OFF(protocol.allow_repeat_workers), 0, NULL},
     {"protocol", "completion_code", T_STR, 0, 0, "", 0, OFF(protocol.completion_code), 0, NULL},
     {"protocol", "image_variants", T_INT, 0, 16, NULL, 4, OFF(protocol.image_variants), 0, NULL},
+    {"protocol", "image_padding", T_BOOL, 0, 1, NULL, 1, OFF(protocol.image_padding), 0, NULL},
     {"access", "entry_key", T_STR, 0, 0, "", 0, OFF(access.entry_key), 0, NULL},
     {"access", "session_starts_per_ip", T_INT, 0, 1000000, NULL, 0, OFF(access.session_starts_per_ip), 0, NULL},
     {"access", "session_start_window_s", T_INT, 1, 7 * 86400, NULL, 3600, OFF(access.session_start_window_s), 0, NULL},

@@ -33,6 +33,7 @@ typedef struct {
     int allow_repeat_workers; /* bool */
     char *completion_code;    /* "" = a random code per session */
     int image_variants;       /* K pixel variants per stimulus on the wire; 0 = the files (issue 11) */
+    int image_padding;        /* bool: pad every variant to one length (issue 11) */
 } ProtocolConfig;
 
 /* Who may take part (issue 11): the study's entry key and the rate limits. */

@@ -169,6 +169,63 @@ static int make_variants(const char *path, int K, uint64_t key, int stim, Blob *
     return rc;
 }
 
+static uint32_t crc32_png(const unsigned char *p, size_t n)
+{
+    uint32_t c = 0xffffffffu;
+    for (size_t i = 0; i < n; i++) {
+        c ^= p[i];
+        for (int k = 0; k < 8; k++)
+            c = c & 1 ? 0xedb88320u ^ (c >> 1) : c >> 1;
+    }
+    return c ^ 0xffffffffu;
+}
+
+static void put32(unsigned char *p, uint32_t v)
+{
+    p[0] = (unsigned char)(v >> 24);
+    p[1] = (unsigned char)(v >> 16);
+    p[2] = (unsigned char)(v >> 8);
+    p[3] = (unsigned char)v;
+}
+
+/* Every variant of every stimulus gets the same length, so Content-Length
+ * says nothing: a private ancillary chunk "paDd" of zeros goes before IEND
+ * (decoders skip unknown ancillary chunks). The padded length is the largest
+ * variant's plus one chunk header. */
+static int pad_to_one_size(WireImages *w, char **errmsg)
+{
+    size_t n = (size_t)w->n_stimuli * (size_t)w->K, target = 0;
+    for (size_t b = 0; b < n; b++)
+        if (w->blobs[b].len > target)
+            target = w->blobs[b].len;
+    target += 12; /* length, type, CRC of the padding chunk */
+    for (size_t b = 0; b < n; b++) {
+        Blob *bl = &w->blobs[b];
+        if (bl->len < 12 + 8 || memcmp(bl->data + bl->len - 12, "\0\0\0\0IEND", 8)) {
+            set_err(errmsg, "a re-encoded PNG does not end with IEND");
+            return -1;
+        }
+        size_t pad = target - bl->len - 12; /* the chunk's data length */
+        unsigned char *nd = malloc(target);
+        if (!nd) {
+            set_err(errmsg, "out of memory");
+            return -1;
+        }
+        size_t head = bl->len - 12; /* everything before IEND */
+        memcpy(nd, bl->data, head);
+        unsigned char *c = nd + head;
+        put32(c, (uint32_t)pad);
+        memcpy(c + 4, "paDd", 4);
+        memset(c + 8, 0, pad);
+        put32(c + 8 + pad, crc32_png(c + 4, 4 + pad));
+        memcpy(c + 12 + pad, bl->data + head, 12); /* IEND */
+        free(bl->data);
+        bl->data = nd;
+        bl->len = target;
+    }
+    return 0;
+}
+
 WireImages *wire_images_load(const Config *cfg, char **errmsg)
 {
     int K = cfg->protocol.image_variants;
@@ -212,6 +269,8 @@ WireImages *wire_images_load(const Config *cfg, char **errmsg)
             goto fail;
         }
     }
+    if (K > 0 && cfg->protocol.image_padding && pad_to_one_size(w, errmsg) < 0)
+        goto fail;
     for (size_t b = 0; b < (size_t)w->n_stimuli * (size_t)w->K; b++)
         w->total += w->blobs[b].len;
     return w;

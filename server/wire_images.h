@@ -13,6 +13,9 @@
  *   - a validation repeat shows each stimulus in a different variant than its
  *     original trial did,
  * so neither a training pair nor a repeat can be found by comparing bytes.
+ * With protocol.image_padding (default), all variants of all stimuli are
+ * padded to one length (a private ancillary PNG chunk of zeros), so neither
+ * can they by Content-Length.
  * K = 0 serves every stimulus file's own bytes (no variants).
  *
  * Variants are PNG, encoded at start-up and kept in memory (read-only after

@@ -235,6 +235,7 @@ static void field_keys(void **state)
     assert_non_null(cfg);
     assert_string_equal(cfg->listen_trusted_proxies, "");
     assert_int_equal(cfg->protocol.image_variants, 4);
+    assert_int_equal(cfg->protocol.image_padding, 1);
     assert_string_equal(cfg->access.entry_key, "");
     assert_int_equal(cfg->access.session_starts_per_ip, 0);
     assert_int_equal(cfg->access.admin_failures_per_ip, 60);

@@ -56,13 +56,19 @@ static void variants_are_distinct_and_imperceptible(void **state)
         im->pixels[i] = (uint8_t)(i * 7 % 256);
     snprintf(path, sizeof path, "%s/a.png", dir);
     assert_int_equal(png_write(path, im, &err), 0);
-    char sid[] = "a", simg[] = "a.png";
-    ConfigStimulus st = {.id = sid, .image = simg};
+    char sid[] = "a", simg[] = "a.png", sid2[] = "b", simg2[] = "b.png", path2[256];
+    Image *im2 = image_new(40, 30, 3); /* a second stimulus, of another PNG size */
+    for (int i = 0; i < 40 * 30 * 3; i++)
+        im2->pixels[i] = (uint8_t)((i * 2654435761u) >> 24);
+    snprintf(path2, sizeof path2, "%s/b.png", dir);
+    assert_int_equal(png_write(path2, im2, &err), 0);
+    ConfigStimulus st[2] = {{.id = sid, .image = simg}, {.id = sid2, .image = simg2}};
     Config cfg = {0};
     cfg.static_dir = dir;
-    cfg.stimuli = &st;
-    cfg.n_stimuli = 1;
+    cfg.stimuli = st;
+    cfg.n_stimuli = 2;
     cfg.protocol.image_variants = 4;
+    cfg.protocol.image_padding = 1;
     cfg.sampling.seed = 3;
     WireImages *w = wire_images_load(&cfg, &err);
     assert_non_null(w);
@@ -95,9 +101,24 @@ static void variants_are_distinct_and_imperceptible(void **state)
         image_free(d);
         unlink(vp);
     }
+    for (int v = 1; v < 4; v++)
+        assert_int_equal(len[v], len[0]); /* one size: Content-Length tells nothing */
+    size_t len2 = 0;
+    assert_non_null(wire_images_get(w, 1, 2, &len2, NULL));
+    assert_int_equal(len2, len[0]);
     assert_null(wire_images_get(w, 0, 4, &len[0], NULL));
-    assert_null(wire_images_get(w, 1, 0, &len[0], NULL));
     wire_images_free(w);
+    /* Without padding the sizes are the encoder's. */
+    cfg.protocol.image_padding = 0;
+    w = wire_images_load(&cfg, &err);
+    assert_non_null(w);
+    size_t l0 = 0, l1 = 0;
+    assert_non_null(wire_images_get(w, 0, 0, &l0, NULL));
+    assert_non_null(wire_images_get(w, 1, 0, &l1, NULL));
+    assert_int_not_equal(l0, l1);
+    assert_null(wire_images_get(w, 2, 0, &len[0], NULL));
+    wire_images_free(w);
+    cfg.n_stimuli = 1;
     /* K = 0: the file's own bytes. */
     cfg.protocol.image_variants = 0;
     w = wire_images_load(&cfg, &err);
@@ -121,6 +142,8 @@ static void variants_are_distinct_and_imperceptible(void **state)
     free(err);
     image_free(one);
     image_free(im);
+    image_free(im2);
+    unlink(path2);
     unlink(path);
     rmdir(dir);
 }

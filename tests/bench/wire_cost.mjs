@@ -1,7 +1,7 @@
 // wire_cost.mjs: what identity-free stimuli cost on the wire (issue 11).
 // Plays whole HITs (10 training + 100 test + 10 validation trials) on the
 // demo's 27 MERL stimuli (static/stimuli/merl-metals, 298x298 gray PNG) with
-// protocol.image_variants 4 and 0, fetching every image from its per-trial
+// protocol.image_variants 4 (padded or not) and 0, fetching every image from its per-trial
 // URL, and compares with the former static URLs (/stimuli/...png) that a
 // browser cache would fetch once per stimulus. Reports bytes per HIT, image
 // GET latency (p50/p99, ms) and the server's CPU time per image.
@@ -24,13 +24,13 @@ const cpuMs = (pid) => {
 };
 const pct = (xs, p) => { const s = [...xs].sort((a, b) => a - b); return s[Math.min(s.length - 1, Math.floor(p * s.length))]; };
 
-async function run(variants) {
+async function run(variants, padding = true) {
   const dir = mkdtempSync(join(tmpdir(), 'triad-wire-'));
   const config = join(dir, 'config.json');
   writeFileSync(config, JSON.stringify({
     name: 'wire-cost', listen: { address: '127.0.0.1', port: 0 }, database: join(dir, 'exp.db'),
     admin_token_env: 'TRIAD_TEST_TOKEN', static_dir: join(ROOT, 'static'), stimuli, training,
-    protocol: { delay_ms: 0, training_trials: 10, training_max_errors: 10, test_trials: 100, validation_trials: 10, image_variants: variants },
+    protocol: { delay_ms: 0, training_trials: 10, training_max_errors: 10, test_trials: 100, validation_trials: 10, image_variants: variants, image_padding: padding },
     sampling: { selector: 'random', batch_size: 400, responses_per_triplet: 50, max_iterations: 2, seed: 5 },
   }));
   const t0 = Date.now();
@@ -74,7 +74,7 @@ async function run(variants) {
   const log = srv.stderr().match(/stimuli on the wire: .*/);
   await srv.stop();
   rmSync(dir, { recursive: true, force: true });
-  return { variants, startMs, startCpu, memory: log ? log[0] : '', bytesPerHit: bytes / HITS, cachedStaticBytesPerHit: cachedBytes / HITS,
+  return { variants, padding, startMs, startCpu, memory: log ? log[0] : '', bytesPerHit: bytes / HITS, cachedStaticBytesPerHit: cachedBytes / HITS,
     meanImage: bytes / images, p50: pct(lat, 0.5), p99: pct(lat, 0.99), staticP50: pct(staticLat, 0.5), staticP99: pct(staticLat, 0.99),
     serverCpuMsPerImage: cpuImg / images };
 }
@@ -82,9 +82,9 @@ async function run(variants) {
 const load = loadavg().map((x) => x.toFixed(2)).join(' ');
 const fileMean = stimuli.reduce((a, s) => a + statSync(join(ROOT, 'static', s.image)).size, 0) / stimuli.length;
 console.log(`wire cost: ${HITS} HITs of 120 trials, 27 stimuli (mean file ${(fileMean / 1024).toFixed(1)} KiB), load ${load}`);
-for (const v of [4, 0]) {
-  const r = await run(v);
-  console.log(`image_variants ${v}: ${r.memory}; start ${r.startMs} ms wall, ${r.startCpu.toFixed(0)} ms CPU`);
+for (const [v, pad] of [[4, true], [4, false], [0, false]]) {
+  const r = await run(v, pad);
+  console.log(`image_variants ${v}${v ? ', image_padding ' + pad : ''}: ${r.memory}; start ${r.startMs} ms wall, ${r.startCpu.toFixed(0)} ms CPU`);
   console.log(`  per HIT: ${(r.bytesPerHit / 1048576).toFixed(2)} MiB over per-trial URLs (mean image ${(r.meanImage / 1024).toFixed(1)} KiB)` +
     ` vs ${(r.cachedStaticBytesPerHit / 1048576).toFixed(2)} MiB with cached static URLs (${(r.bytesPerHit / r.cachedStaticBytesPerHit).toFixed(1)}x)`);
   console.log(`  image GET: p50 ${r.p50.toFixed(2)} ms, p99 ${r.p99.toFixed(2)} ms (static file: p50 ${r.staticP50.toFixed(2)}, p99 ${r.staticP99.toFixed(2)});` +

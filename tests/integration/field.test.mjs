@@ -43,6 +43,7 @@ test('image URLs are per trial and position, name no stimulus, and training copi
       assert.match(r.headers.get('cache-control'), /private/);
       bodies.push(Buffer.from(await r.arrayBuffer()));
     }
+    assert.equal(new Set(bodies.map((b) => b.length)).size, 1, 'one size for every image (protocol.image_padding)');
     const [p, q] = trainingPair(t); // the truth says which two are the same stimulus
     assert.notEqual(sha(bodies[p]), sha(bodies[q]), 'the two copies are different bytes');
     const again = Buffer.from(await (await fetch(`${base}/${t.images[p]}`)).arrayBuffer());

@@ -46,6 +46,7 @@ static const Route routes[] = {
     {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
     {"GET", "/api/v1/admin/sessions/*/trials/*", handle_admin_trial, ROUTE_ADMIN},
+    {"GET", "/api/v1/admin/figures/*", handle_admin_figure, ROUTE_ADMIN},
     {"GET", "/api/v1/space", handle_space, ROUTE_OFFLINE},
     {"GET", "/api/v1/space/image", handle_space_image, ROUTE_OFFLINE},
     {"GET", "/api/v1/space/brdf", handle_space_brdf, ROUTE_OFFLINE},

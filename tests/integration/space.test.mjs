@@ -9,7 +9,7 @@ import { execFile } from 'node:child_process';
 import { writeFileSync, mkdirSync, readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { deflateSync } from 'node:zlib';
-import { makeExperiment, startServer, api, admin, sleep, BIN } from './helpers.mjs';
+import { makeExperiment, startServer, api, admin, sleep, BIN, TOKEN } from './helpers.mjs';
 
 // ---- a minimal PNG writer (8-bit gray, filter 0) ----
 const CRC = new Int32Array(256).map((_, n) => {
@@ -222,7 +222,7 @@ test('the space follows the experiment: the final embedding takes over at conver
     const first = (await api(srv.url, 'GET', '/api/v1/space')).json;
     assert.equal(first.source.kind, 'file');
     const sim = await new Promise((resolve, reject) => execFile(BIN, ['simulate', srv.url, '--workers', '40', '--type', 'diligent',
-      '--concurrency', '4', '--seed', '3', '--quiet'], { timeout: 60000 }, (err, stdout, stderr) =>
+      '--concurrency', '4', '--seed', '3', '--quiet'], { timeout: 60000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) =>
       (err && err.code !== 1 ? reject(new Error(stderr)) : resolve(stdout))));
     assert.ok(sim);
     let s;

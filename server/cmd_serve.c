@@ -12,6 +12,7 @@
 #include <string.h>
 #include <unistd.h>
 
+#include "access.h"
 #include "auth.h"
 #include "batch.h"
 #include "commands.h"
@@ -24,6 +25,7 @@
 #include "space_live.h"
 #include "store.h"
 #include "util.h"
+#include "wire_images.h"
 
 /* One server per database: two would both run a scheduler and sweep each
  * other's sessions. A POSIX record lock on DATABASE.lock, held while we run
@@ -62,6 +64,8 @@ int cmd_serve(int argc, char **argv)
     Scheduler *sch = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
+    WireImages *wire = NULL;
+    Access *access = NULL;
     SpaceLive *space = NULL;
     SpaceView *match_view = NULL; /* kind matching: the space the study is set in, held */
     MatchApp *match = NULL;
@@ -102,6 +106,20 @@ int cmd_serve(int argc, char **argv)
         err = e;
         goto cleanup;
     }
+    wire = wire_images_load(cfg, &err); /* the stimuli as served (issue 11) */
+    if (!wire) {
+        char *e = xasprintf("%s: %s", cfg->path, err);
+        free(err);
+        err = e;
+        goto cleanup;
+    }
+    LOG(LOG_INFO, "stimuli on the wire: %d x %d variant%s, %zu bytes in memory", cfg->n_stimuli,
+        wire_images_variants(wire), wire_images_variants(wire) > 1 ? "s" : "", wire_images_bytes(wire));
+    access = access_new(&cfg->access);
+    if (!access) {
+        set_err(&err, "out of memory");
+        goto cleanup;
+    }
     lock_fd = lock_database(cfg->database, &err);
     if (lock_fd < 0)
         goto cleanup;
@@ -135,6 +153,8 @@ int cmd_serve(int argc, char **argv)
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
+        .wire = wire,
+        .access = access,
         .space = space,
         .match = match,
     };
@@ -148,8 +168,8 @@ int cmd_serve(int argc, char **argv)
            cfg->database);
     printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
     printf("participant link: %s/%s?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
-           "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base,
-           matching ? "match.html" : "");
+           "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com%s%s\n", base,
+           matching ? "match.html" : "", cfg->access.entry_key[0] ? "&key=" : "", cfg->access.entry_key);
     printf("perceptual editor: %s/editor.html\n", base);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
@@ -171,6 +191,8 @@ cleanup:
     if (lock_fd >= 0)
         close(lock_fd);
     selector_destroy(&sel);
+    wire_images_free(wire);
+    access_free(access);
     if (err)
         fprintf(stderr, "triad serve: %s\n", err);
     free(err);

@@ -12,6 +12,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "client_addr.h"
 #include "match_config.h"
 #include "util.h"
 
@@ -45,6 +46,7 @@ static const Field fields[] = {
     {"listen", "max_connections", T_INT, 1, 100000, NULL, 1000, OFF(listen_max_connections), 0, NULL},
     {"listen", "max_connections_per_ip", T_INT, 0, 100000, NULL, 64, OFF(listen_max_connections_per_ip), 0, NULL},
     {"listen", "threads", T_INT, 1, 64, NULL, 4, OFF(listen_threads), 0, NULL},
+    {"listen", "trusted_proxies", T_STR, 0, 0, "", 0, OFF(listen_trusted_proxies), 0, NULL},
     {"protocol", "delay_ms", T_INT, 0, 600000, NULL, 3000, OFF(protocol.delay_ms), 0, NULL},
     {"protocol", "training_trials", T_INT, 0, 1000, NULL, 10, OFF(protocol.training_trials), 0, NULL},
     {"protocol", "training_max_errors", T_INT, 0, 1000, NULL, 2, OFF(protocol.training_max_errors), 0, NULL},
@@ -54,6 +56,13 @@ static const Field fields[] = {
     {"protocol", "assignment_timeout_s", T_INT, 1, 30 * 86400, NULL, 3600, OFF(protocol.assignment_timeout_s), 0, NULL},
     {"protocol", "allow_repeat_workers", T_BOOL, 0, 1, NULL, 0, OFF(protocol.allow_repeat_workers), 0, NULL},
     {"protocol", "completion_code", T_STR, 0, 0, "", 0, OFF(protocol.completion_code), 0, NULL},
+    {"protocol", "image_variants", T_INT, 0, 16, NULL, 4, OFF(protocol.image_variants), 0, NULL},
+    {"protocol", "image_padding", T_BOOL, 0, 1, NULL, 1, OFF(protocol.image_padding), 0, NULL},
+    {"access", "entry_key", T_STR, 0, 0, "", 0, OFF(access.entry_key), 0, NULL},
+    {"access", "session_starts_per_ip", T_INT, 0, 1000000, NULL, 0, OFF(access.session_starts_per_ip), 0, NULL},
+    {"access", "session_start_window_s", T_INT, 1, 7 * 86400, NULL, 3600, OFF(access.session_start_window_s), 0, NULL},
+    {"access", "admin_failures_per_ip", T_INT, 1, 100000, NULL, 60, OFF(access.admin_failures_per_ip), 0, NULL},
+    {"access", "admin_failure_window_s", T_INT, 1, 86400, NULL, 600, OFF(access.admin_failure_window_s), 0, NULL},
     {"sampling", "batch_size", T_INT, 1, 10000000, NULL, 400, OFF(sampling.batch_size), 0, NULL},
     {"sampling", "responses_per_triplet", T_INT, 1, 1000, NULL, 5, OFF(sampling.responses_per_triplet), 0, NULL},
     {"sampling", "max_iterations", T_INT, 1, 100000, NULL, 15, OFF(sampling.max_iterations), 0, NULL},
@@ -75,7 +84,7 @@ static const Field fields[] = {
 };
 #define N_FIELDS (sizeof fields / sizeof fields[0])
 
-static const char *const sections[] = {"listen", "protocol", "sampling", "space"};
+static const char *const sections[] = {"listen", "protocol", "sampling", "space", "access"};
 
 typedef struct {
     Config *cfg;
@@ -446,6 +455,10 @@ static int cross_checks(Loader *L)
     if (p->test_trials > s->batch_size)
         return fail(L, "protocol", "test_trials",
                     "must not exceed sampling.batch_size (a participant never sees a triplet twice)");
+    for (const char *k = cfg->access.entry_key; *k; k++) /* it goes into links as is */
+        if (!((*k >= 'a' && *k <= 'z') || (*k >= 'A' && *k <= 'Z') || (*k >= '0' && *k <= '9') ||
+              *k == '-' || *k == '_' || *k == '.' || *k == '~') || k - cfg->access.entry_key >= 128)
+            return fail(L, "access", "entry_key", "must be at most 128 characters of [A-Za-z0-9._~-]");
     int64_t n = cfg->n_stimuli, all = n * (n - 1) * (n - 2) / 6;
     if (s->batch_size > all) {
         snprintf(buf, sizeof buf, "is %d but %d stimuli give only %lld triplets", s->batch_size,
@@ -516,6 +529,12 @@ Config *config_load(const char *path, char **errmsg)
              m ? "only with \"kind\": \"matching\"" : "\"matching\" needs a matching section");
         goto fail;
     }
+    char *perr = NULL;
+    if (proxy_list_parse(cfg->listen_trusted_proxies, &cfg->trusted_proxies, &perr) < 0) {
+        fail(&L, "listen", "trusted_proxies", perr ? perr : "out of memory");
+        free(perr);
+        goto fail;
+    }
     if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
         cross_checks(&L) < 0)
         goto fail;
@@ -556,6 +575,7 @@ void config_free(Config *cfg)
     free(cfg->stimuli);
     free(cfg->training);
     match_config_free(cfg->matching);
+    proxy_list_free(cfg->trusted_proxies);
     free(cfg->path);
     free(cfg->dir);
     free(cfg);

@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "access.h"
 #include "http.h"
 #include "log.h"
 #include "match_app.h"
@@ -44,6 +45,8 @@ enum MHD_Result handle_match_start(Request *r)
         char *err = NULL;
         ErrCode code = match_session_start(m->store, &in, now_ms(), &out, &err);
         int resumed = code == ERR_NONE && json_is_true(json_object_get(out, "resumed"));
+        if (code != ERR_NONE || resumed)
+            access_session_release(r, buf.addr_key); /* only new sessions count */
         if (code == ERR_NONE)
             LOG(LOG_INFO, "matching session %s for worker %s", resumed ? "resumed" : "started",
                 in.worker_id);

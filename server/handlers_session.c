@@ -6,6 +6,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "access.h"
 #include "http.h"
 #include "log.h"
 #include "protocol.h"
@@ -99,7 +100,10 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
         buf->ua[k] = '\0';
     }
     *in = (SessionStart){worker, assignment, hit, submit, h ? buf->ua : NULL};
-    return 0;
+    /* issue 11: the entry key and the starts per address, once the body is valid;
+     * the caller gives the reservation back unless a new session was created */
+    buf->addr_key[0] = '\0';
+    return access_session_gate(r, body, buf->addr_key, ret);
 }
 
 enum MHD_Result handle_session_start(Request *r)
@@ -116,6 +120,8 @@ enum MHD_Result handle_session_start(Request *r)
         goto cleanup;
     char *err = NULL;
     ErrCode code = store_session_start(r->app->store, &in, now_ms(), &reply, &err);
+    if (code != ERR_NONE || json_is_true(json_object_get(reply, "resumed")))
+        access_session_release(r, buf.addr_key); /* only new sessions count */
     if (code == ERR_NONE) {
         int resumed = json_is_true(json_object_get(reply, "resumed"));
         LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", in.worker_id);
@@ -183,9 +189,9 @@ enum MHD_Result handle_session_answer(Request *r)
         goto cleanup;
     }
     double rt_ms = json_is_number(rt) ? json_number_value(rt) : -1;
-    if (!(rt_ms >= 0 && rt_ms <= 86400000.0)) {
+    if (!(rt_ms >= 1 && rt_ms <= 86400000.0)) { /* 0 is no human's time (issue 11) */
         ret = http_reply_error(r, ERR_BAD_REQUEST,
-                               "rt_ms must be the response time in milliseconds (0 to 86400000)");
+                               "rt_ms must be the response time in milliseconds (1 to 86400000)");
         goto cleanup;
     }
     int completed = 0;

@@ -32,6 +32,8 @@ typedef struct {
     const char *static_root; /* realpath of cfg->static_dir */
     int64_t started_at;
     struct MatchApp *match;  /* kind "matching" (issue 10, match_app.h), else NULL */
+    const struct WireImages *wire; /* the stimuli as served (wire_images.h) */
+    struct Access *access;         /* entry key and rate limits (access.h); NULL = none */
     struct SpaceLive *space; /* the perceptual space (server/space_live.h); may be NULL */
 } App;
 
@@ -43,6 +45,7 @@ typedef struct {
     const char *body; /* NUL-terminated; body_len bytes */
     size_t body_len;
     char param[160];  /* the '*' segment of the route, e.g. the session token */
+    char params[2][64]; /* further '*' segments, in order (e.g. trial id, image position) */
 } Request;
 
 typedef enum MHD_Result (*Handler)(Request *r);
@@ -67,7 +70,8 @@ enum MHD_Result http_reply_response(Request *r, unsigned status, struct MHD_Resp
  * (*result gets the queueing result). */
 json_t *http_json_body(Request *r, enum MHD_Result *result);
 
-/* The client's address as text (for logs), into out[64]. */
+/* The client's address as text, into out[64]: the TCP peer, or the client it
+ * forwards for when the peer is in listen.trusted_proxies (client_addr.h). */
 void http_client_addr(Request *r, char out[64]);
 
 /* Starts the daemon on cfg's address and port with app (borrowed). Writes the
@@ -80,11 +84,15 @@ void http_stop(struct MHD_Daemon *d);
 /* Platform fields of a session start (handlers_session.c), shared by the
  * triplet and the matching study (issue 10): worker_id (required),
  * assignment_id, hit_id, turk_submit_to, checked as for triplet studies; the
- * MTurk preview is refused. *in points into body and *buf. Returns 0, or -1
- * after queueing the error reply (*ret). */
+ * MTurk preview is refused; then the entry key and the per-address limit
+ * (access.h), whose reservation the caller gives back with
+ * access_session_release(r, buf->addr_key) unless a new session was created.
+ * *in points into body and *buf. Returns 0, or -1 after queueing the error
+ * reply (*ret). */
 typedef struct {
     char submit[520];
     char ua[256];
+    char addr_key[64]; /* the start's reservation in the per-address limit (access.h) */
 } SessionStartBuf;
 int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,
                         enum MHD_Result *ret);
@@ -102,6 +110,9 @@ enum MHD_Result handle_admin_export_responses(Request *r);
 enum MHD_Result handle_admin_batches(Request *r);   /* handlers_adaptive.c */
 enum MHD_Result handle_admin_embedding(Request *r); /* handlers_adaptive.c */
 enum MHD_Result handle_static(Request *r);
+/* Opaque stimulus images and the admin-side trial truth (issue 11): handlers_wire.c. */
+enum MHD_Result handle_trial_image(Request *r);
+enum MHD_Result handle_admin_trial(Request *r);
 /* Monitoring and exports (issue 5): handlers_monitor.c, handlers_export.c.
  * status and participants extend handle_admin_status/_participants. */
 enum MHD_Result handle_monitor_status(Request *r);

@@ -35,14 +35,15 @@ function embeddingCsv(text) {
 
 function simulate(url, args) {
   return new Promise((resolve, reject) => {
-    execFile(BIN, ['simulate', url, ...args], { timeout: 60000 }, (err, stdout, stderr) => {
+    execFile(BIN, ['simulate', url, ...args], { timeout: 60000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => {
       if (err && err.code !== 1) return reject(new Error(`simulate: ${err.message} ${stderr}`));
       try { resolve({ code: err ? err.code : 0, out: JSON.parse(stdout), stderr }); } catch (e) { reject(new Error(`simulate output: ${stdout} ${stderr}`)); }
     });
   });
 }
 
-async function waitFor(fn, what, ms = 20000) {
+// Generous: the final λ cross-validation took 26 s on the shared 2-core machine at load 31.
+async function waitFor(fn, what, ms = 90000) {
   const end = Date.now() + ms;
   for (;;) {
     const v = await fn();

@@ -106,15 +106,19 @@ int cmd_serve(int argc, char **argv)
         err = e;
         goto cleanup;
     }
-    wire = wire_images_load(cfg, &err); /* the stimuli as served (issue 11) */
-    if (!wire) {
-        char *e = xasprintf("%s: %s", cfg->path, err);
-        free(err);
-        err = e;
-        goto cleanup;
+    /* the stimuli as served (issue 11); a matching study shows no triplet trials */
+    if (!matching) {
+        wire = wire_images_load(cfg, &err);
+        if (!wire) {
+            char *e = xasprintf("%s: %s", cfg->path, err);
+            free(err);
+            err = e;
+            goto cleanup;
+        }
+        LOG(LOG_INFO, "stimuli on the wire: %d x %d variant%s, %zu bytes in memory", cfg->n_stimuli,
+            wire_images_variants(wire), wire_images_variants(wire) > 1 ? "s" : "",
+            wire_images_bytes(wire));
     }
-    LOG(LOG_INFO, "stimuli on the wire: %d x %d variant%s, %zu bytes in memory", cfg->n_stimuli,
-        wire_images_variants(wire), wire_images_variants(wire) > 1 ? "s" : "", wire_images_bytes(wire));
     access = access_new(&cfg->access);
     if (!access) {
         set_err(&err, "out of memory");

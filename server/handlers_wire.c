@@ -49,6 +49,8 @@ enum MHD_Result handle_trial_image(Request *r)
         return ret;
     }
     const WireImages *w = r->app->wire;
+    if (!w) /* a matching study serves no triplet images */
+        return http_reply_error(r, ERR_NOT_FOUND, NULL);
     int variants[3];
     wire_trial_variants(wire_images_variants(w), wt.salt, wt.trial, wt.shown, wt.orig_trial,
                         wt.orig_trial ? wt.orig_shown : NULL, variants);

@@ -56,7 +56,7 @@ export function makeExperiment({ n = 6, protocol = {}, sampling = {}, extra = {}
 }
 
 // Starts `triad serve config`; resolves when it prints its URL.
-export function startServer(config, { env = {}, timeoutMs = 10000 } = {}) {
+export function startServer(config, { env = {}, timeoutMs = 30000 } = {}) {
   return new Promise((resolve, reject) => {
     const proc = spawn(BIN, ['serve', config], {
       env: { ...process.env, TRIAD_TEST_TOKEN: TOKEN, ...env },

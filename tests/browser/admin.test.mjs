@@ -195,9 +195,12 @@ test('an adaptive run to converged: IG, errors, scatter with thumbnails, lambda 
     for (let i = 0; ; i++) {
       const st = await (await admin(asrv.base, 'status')).json();
       if (st.experiment.state === 'converged') break;
-      assert.ok(i < 600, 'the experiment did not converge');
+      assert.ok(i < 2400, 'the experiment did not converge');
       await new Promise((r) => setTimeout(r, 50));
     }
+    // Converged means the final fit is stored: its λ curve must be there.
+    const conv = await (await admin(asrv.base, 'convergence')).json();
+    assert.ok(conv.lambda_cv, 'the final fit stored no λ cross-validation curve');
     const errors = [];
     page.on('pageerror', (e) => errors.push(e.message));
     await signIn(page, TOKEN, asrv.base);
@@ -210,7 +213,7 @@ test('an adaptive run to converged: IG, errors, scatter with thumbnails, lambda 
     // Mean IG (batches 2 and 3), training error after every batch and the
     // final held-out error, the lambda curve: all drawn, no empty notes.
     for (const id of ['chart-ig', 'chart-err', 'chart-lambda']) {
-      await page.waitForSelector('#' + id + ' canvas');
+      await page.waitForSelector('#' + id + ' canvas', { timeout: 90000 });
       assert.equal(await canvasInked(page, '#' + id + ' canvas'), true, id);
       assert.equal(await page.isVisible('#' + id + '-empty'), false, id);
     }

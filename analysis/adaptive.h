@@ -22,6 +22,11 @@
 #include "response_model.h"
 #include "triplets.h"
 
+/* The refit's solver settings between batches (adaptive_default_settings):
+ * relative gap 1e-3 (the solver's default is 1e-4) and at most 0.5 s. */
+#define ADAPTIVE_STEP_TOL 1e-3
+#define ADAPTIVE_STEP_MAX_SECONDS 0.5
+
 typedef struct {
     double lambda;           /* GNMDS trace weight (default 26, the paper's CV value) */
     int dimensions;          /* embedding dimension; 0 = smallest with >= 99% variance */
@@ -29,9 +34,14 @@ typedef struct {
     double ig_variance_target; /* the info-gain model uses the leading components holding
                                   this fraction of the variance, at most d (default 1 = all d) */
     RespModelKind model;     /* response model (default softmax) */
-    int rescore_asked;       /* 1 (default): already-asked triplets stay candidates, scored by
-                                the information of one more response; 0: only unasked ones */
-    GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above */
+    int rescore_asked;       /* 1: already-asked triplets stay candidates, scored by the
+                                information of one more response; 0 (default): only unasked
+                                ones (measured better: tests/README.md, bench_adaptive) */
+    const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
+                                benchmark's held-out triplets; NULL (default) for none */
+    size_t nexclude;
+    GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above;
+                                tol and max_seconds default to the ADAPTIVE_STEP_* above */
     IgSettings ig;
     SelectSettings select;
 } AdaptiveSettings;

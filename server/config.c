@@ -12,6 +12,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "match_config.h"
 #include "util.h"
 
 typedef enum { T_STR, T_INT, T_BOOL, T_NUM, T_I64 } FieldType;
@@ -37,6 +38,7 @@ static const Field fields[] = {
     {"", "admin_token_env", T_STR, 0, 0, "TRIAD_ADMIN_TOKEN", 0, OFF(admin_token_env), F_NONEMPTY, NULL},
     {"", "static_dir", T_STR, 0, 0, NULL, 0, OFF(static_dir), F_REQUIRED | F_PATH | F_NONEMPTY, NULL},
     {"", "public_url", T_STR, 0, 0, "", 0, OFF(public_url), 0, NULL},
+    {"", "kind", T_STR, 0, 0, "triplet", 0, OFF(kind), 0, "triplet|matching"},
     {"listen", "address", T_STR, 0, 0, "127.0.0.1", 0, OFF(listen_address), F_NONEMPTY, NULL},
     {"listen", "port", T_INT, 0, 65535, NULL, 8080, OFF(listen_port), 0, NULL},
     {"listen", "timeout_s", T_INT, 1, 3600, NULL, 30, OFF(listen_timeout_s), 0, NULL},
@@ -56,11 +58,12 @@ static const Field fields[] = {
     {"sampling", "responses_per_triplet", T_INT, 1, 1000, NULL, 5, OFF(sampling.responses_per_triplet), 0, NULL},
     {"sampling", "max_iterations", T_INT, 1, 100000, NULL, 15, OFF(sampling.max_iterations), 0, NULL},
     {"sampling", "min_mean_info_gain", T_NUM, 0, 1e9, NULL, 1e-6, OFF(sampling.min_mean_info_gain), 0, NULL},
+    {"sampling", "min_prediction_change", T_NUM, 0, 1, NULL, 0, OFF(sampling.min_prediction_change), 0, NULL},
     {"sampling", "selector", T_STR, 0, 0, "adaptive", 0, OFF(sampling.selector), 0, "adaptive|random"},
     {"sampling", "lambda", T_NUM, 0, 1e9, NULL, 26, OFF(sampling.lambda), 0, NULL},
     {"sampling", "response_model", T_STR, 0, 0, "softmax", 0, OFF(sampling.response_model), 0, "softmax|crowd_kernel"},
     {"sampling", "final_cv", T_BOOL, 0, 1, NULL, 0, OFF(sampling.final_cv), 0, NULL},
-    {"sampling", "rescore_asked", T_BOOL, 0, 1, NULL, 1, OFF(sampling.rescore_asked), 0, NULL},
+    {"sampling", "rescore_asked", T_BOOL, 0, 1, NULL, 0, OFF(sampling.rescore_asked), 0, NULL},
     {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
     {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
     /* the perceptual space (issue 9, server/space_live.c) */
@@ -228,7 +231,8 @@ static int walk_object(Loader *L, const char *section, json_t *obj)
                         return -1;
                     is_section = 1;
                 }
-            if (is_section || !strcmp(key, "stimuli") || !strcmp(key, "training"))
+            if (is_section || !strcmp(key, "stimuli") || !strcmp(key, "training") ||
+                !strcmp(key, "matching"))
                 continue;
         }
         size_t i = 0;
@@ -430,6 +434,8 @@ static int cross_checks(Loader *L)
     ProtocolConfig *p = &cfg->protocol;
     SamplingConfig *s = &cfg->sampling;
     char buf[256];
+    if (!strcmp(cfg->kind, "matching")) /* issue 10: no triplets, protocol/sampling unused */
+        return 0;
     if (p->training_trials > cfg->n_training) {
         snprintf(buf, sizeof buf, "is %d but training lists only %d triplets", p->training_trials,
                  cfg->n_training);
@@ -447,6 +453,11 @@ static int cross_checks(Loader *L)
         return fail(L, "sampling", "batch_size", buf);
     }
     return 0;
+}
+
+static int stimulus_index_cb(const void *cfg, const char *id)
+{
+    return config_stimulus_index(cfg, id);
 }
 
 Config *config_load(const char *path, char **errmsg)
@@ -499,8 +510,16 @@ Config *config_load(const char *path, char **errmsg)
         fail(&L, "", "static_dir", buf);
         goto fail;
     }
+    json_t *m = json_object_get(root, "matching"); /* issue 10: match_config.c */
+    if (!strcmp(cfg->kind, "matching") != !!m) {
+        fail(&L, "", m ? "matching" : "kind",
+             m ? "only with \"kind\": \"matching\"" : "\"matching\" needs a matching section");
+        goto fail;
+    }
     if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
         cross_checks(&L) < 0)
+        goto fail;
+    if (m && !(cfg->matching = match_config_parse(m, path, stimulus_index_cb, cfg, errmsg)))
         goto fail;
     cfg->public_url_set = cfg->public_url[0] != '\0';
     if (!cfg->public_url_set) {
@@ -536,6 +555,7 @@ void config_free(Config *cfg)
     }
     free(cfg->stimuli);
     free(cfg->training);
+    match_config_free(cfg->matching);
     free(cfg->path);
     free(cfg->dir);
     free(cfg);

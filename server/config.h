@@ -39,11 +39,13 @@ typedef struct {
     int responses_per_triplet;
     int max_iterations;
     double min_mean_info_gain;
+    double min_prediction_change; /* adaptive: converged when fewer than this fraction of probe
+                                     triplets change answer between refits (0 = off; issue 8) */
     char *selector; /* "adaptive" or "random" */
     double lambda;
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */
     int final_cv;         /* bool: λ cross-validation on the final data (issue 4) */
-    int rescore_asked;    /* bool: asked triplets stay adaptive candidates (issue 8; default 1) */
+    int rescore_asked;    /* bool: asked triplets stay adaptive candidates (issue 8; default 0) */
     int dimensions;
     int64_t seed;   /* 0 = from the clock/OS */
 } SamplingConfig;
@@ -79,6 +81,8 @@ typedef struct {
     int n_training;
     ProtocolConfig protocol;
     SamplingConfig sampling;
+    char *kind;            /* "triplet" (default) or "matching" (issue 10) */
+    struct MatchConfig *matching; /* kind "matching": the matching section (match_config.h), else NULL */
     SpaceConfig space;
 } Config;
 

@@ -20,6 +20,7 @@
 #include "log.h"
 #include "scheduler.h"
 #include "store.h"
+#include "store_writer.h"
 #include "util.h"
 
 /* One server per database: two would both run a scheduler and sweep each
@@ -57,6 +58,7 @@ int cmd_serve(int argc, char **argv)
     Config *cfg = NULL;
     Store *store = NULL;
     Scheduler *sch = NULL;
+    StoreWriter *writer = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
 
@@ -97,10 +99,14 @@ int cmd_serve(int argc, char **argv)
     sch = scheduler_start(store, cfg, &sel, &err);
     if (!sch)
         goto cleanup;
+    writer = store_writer_start(store, STORE_WRITER_MAX_BATCH, &err);
+    if (!writer)
+        goto cleanup;
     App app = {
         .cfg = cfg,
         .store = store,
         .scheduler = sch,
+        .writer = writer,
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
@@ -127,7 +133,11 @@ int cmd_serve(int argc, char **argv)
     LOG(LOG_INFO, "signal %d: shutting down", sig);
     rc = 0;
 cleanup:
+    /* Queued participant calls are committed and answered first; a request
+     * that still arrives runs synchronously in the writer's stead. */
+    store_writer_stop(writer);
     http_stop(d);        /* no request runs after this */
+    store_writer_free(writer);
     scheduler_stop(sch); /* waits for a selector call in progress */
     store_close(store);  /* every answer was committed when acknowledged */
     if (lock_fd >= 0)

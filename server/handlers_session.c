@@ -52,6 +52,62 @@ static int opt_string(json_t *body, const char *key, const char **out)
     return 0;
 }
 
+/* A participant call on its way through the store writer (http_defer): the
+ * operation and everything its inputs point to. */
+typedef struct {
+    WriterOp op;        /* first member: a WriterOp * is a Call * */
+    json_t *body;       /* the request body; op's strings point into it */
+    char token[64];
+    char submit[520];
+    char ua[256];
+} Call;
+
+static Call *call_new(WriterOpKind kind, json_t *body)
+{
+    Call *c = calloc(1, sizeof *c);
+    if (!c)
+        return NULL;
+    c->op.kind = kind;
+    c->body = body;
+    return c;
+}
+
+static void call_release(WriterOp *op)
+{
+    Call *c = (Call *)op;
+    json_decref(c->body);
+    json_decref(op->reply);
+    free(op->err);
+    free(c);
+}
+
+static enum MHD_Result finish_start(Request *r, WriterOp *op)
+{
+    if (op->code != ERR_NONE)
+        return http_reply_error(r, op->code, op->err);
+    int resumed = json_is_true(json_object_get(op->reply, "resumed"));
+    LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", op->start.worker_id);
+    json_t *reply = op->reply;
+    op->reply = NULL;
+    return http_reply_json(r, resumed ? MHD_HTTP_OK : MHD_HTTP_CREATED, reply);
+}
+
+static enum MHD_Result finish_trial(Request *r, WriterOp *op)
+{
+    if (op->code != ERR_NONE)
+        return http_reply_error(r, op->code, op->err);
+    json_t *reply = op->reply;
+    op->reply = NULL;
+    return http_reply_json(r, MHD_HTTP_OK, reply);
+}
+
+static enum MHD_Result finish_answer(Request *r, WriterOp *op)
+{
+    if (op->code == ERR_NONE && op->batch_completed)
+        scheduler_notify(r->app->scheduler); /* never waits for the next batch */
+    return finish_trial(r, op);
+}
+
 enum MHD_Result handle_session_start(Request *r)
 {
     enum MHD_Result ret;
@@ -86,34 +142,28 @@ enum MHD_Result handle_session_start(Request *r)
         ret = http_reply_error(r, ERR_BAD_REQUEST, "turk_submit_to must be an http(s) URL");
         goto cleanup;
     }
-    char submit_buf[520];
-    if (submit) { /* the page appends "/mturk/externalSubmit" */
-        snprintf(submit_buf, sizeof submit_buf, "%s", submit);
-        size_t n = strlen(submit_buf);
-        while (n > 0 && submit_buf[n - 1] == '/')
-            submit_buf[--n] = '\0';
-        submit = submit_buf;
+    Call *c = call_new(WOP_SESSION_START, body);
+    if (!c) {
+        ret = http_reply_error(r, ERR_INTERNAL, "out of memory");
+        goto cleanup;
     }
-    char ua[256] = "";
+    body = NULL; /* the call's now */
+    if (submit) { /* the page appends "/mturk/externalSubmit" */
+        snprintf(c->submit, sizeof c->submit, "%s", submit);
+        size_t n = strlen(c->submit);
+        while (n > 0 && c->submit[n - 1] == '/')
+            c->submit[--n] = '\0';
+        submit = c->submit;
+    }
     const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "User-Agent");
     if (h) {
         size_t k = 0;
-        for (const unsigned char *p = (const unsigned char *)h; *p && k + 1 < sizeof ua; p++)
-            ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
-        ua[k] = '\0';
+        for (const unsigned char *p = (const unsigned char *)h; *p && k + 1 < sizeof c->ua; p++)
+            c->ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
+        c->ua[k] = '\0';
     }
-    SessionStart in = {worker, assignment, hit, submit, h ? ua : NULL};
-    char *err = NULL;
-    ErrCode code = store_session_start(r->app->store, &in, now_ms(), &reply, &err);
-    if (code == ERR_NONE) {
-        int resumed = json_is_true(json_object_get(reply, "resumed"));
-        LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", worker);
-        ret = http_reply_json(r, resumed ? MHD_HTTP_OK : MHD_HTTP_CREATED, reply);
-        reply = NULL;
-    } else {
-        ret = http_reply_error(r, code, err);
-    }
-    free(err);
+    c->op.start = (SessionStart){worker, assignment, hit, submit, h ? c->ua : NULL};
+    return http_defer(r, &c->op, finish_start, call_release);
 cleanup:
     json_decref(body);
     json_decref(reply);
@@ -136,13 +186,12 @@ enum MHD_Result handle_session_trial(Request *r)
 {
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
-    json_t *reply = NULL;
-    char *err = NULL;
-    ErrCode code = store_session_trial(r->app->store, r->param, now_ms(), &reply, &err);
-    enum MHD_Result ret =
-        code == ERR_NONE ? http_reply_json(r, MHD_HTTP_OK, reply) : http_reply_error(r, code, err);
-    free(err);
-    return ret;
+    Call *c = call_new(WOP_TRIAL, NULL);
+    if (!c)
+        return http_reply_error(r, ERR_INTERNAL, "out of memory");
+    snprintf(c->token, sizeof c->token, "%s", r->param);
+    c->op.token = c->token;
+    return http_defer(r, &c->op, finish_trial, call_release);
 }
 
 enum MHD_Result handle_session_answer(Request *r)
@@ -173,20 +222,18 @@ enum MHD_Result handle_session_answer(Request *r)
                                "rt_ms must be the response time in milliseconds (0 to 86400000)");
         goto cleanup;
     }
-    int completed = 0;
-    char *err = NULL;
-    ErrCode code = store_session_answer(
-        r->app->store, r->param, json_string_value(tid), (int)json_integer_value(p0),
-        (int)json_integer_value(p1), (int64_t)llround(rt_ms), now_ms(), &reply, &completed, &err);
-    if (code == ERR_NONE) {
-        if (completed)
-            scheduler_notify(r->app->scheduler); /* never waits for the next batch */
-        ret = http_reply_json(r, MHD_HTTP_OK, reply);
-        reply = NULL;
-    } else {
-        ret = http_reply_error(r, code, err);
+    Call *c = call_new(WOP_ANSWER, body);
+    if (!c) {
+        ret = http_reply_error(r, ERR_INTERNAL, "out of memory");
+        goto cleanup;
     }
-    free(err);
+    snprintf(c->token, sizeof c->token, "%s", r->param);
+    c->op.token = c->token;
+    c->op.trial_id = json_string_value(tid);
+    c->op.pa = (int)json_integer_value(p0);
+    c->op.pb = (int)json_integer_value(p1);
+    c->op.rt_ms = (int64_t)llround(rt_ms);
+    return http_defer(r, &c->op, finish_answer, call_release);
 cleanup:
     json_decref(body);
     json_decref(reply);

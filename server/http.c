@@ -2,6 +2,7 @@
 #include "http.h"
 
 #include <arpa/inet.h>
+#include <stdatomic.h>
 #include <netinet/in.h>
 #include <stdlib.h>
 #include <string.h>
@@ -50,6 +51,12 @@ typedef struct {
     size_t len;
     int too_large;
     int refused; /* a reply was queued from the headers alone; ignore the body */
+    struct MHD_Connection *conn;
+    WriterOp *op;          /* a deferred operation (http_defer), or NULL */
+    HttpFinish finish;
+    void (*release)(WriterOp *op);
+    atomic_int op_done;    /* set by the writer before it resumes the connection */
+    int finished;          /* finish was called */
 } ReqState;
 
 static enum MHD_Result count_content_length(void *cls, enum MHD_ValueKind kind, const char *key,
@@ -257,6 +264,46 @@ static enum MHD_Result dispatch(Request *r)
     return http_reply_error(r, ERR_NOT_FOUND, NULL);
 }
 
+static void op_done(WriterOp *op, void *cls)
+{
+    (void)op;
+    ReqState *st = cls;
+    atomic_store(&st->op_done, 1);
+    MHD_resume_connection(st->conn);
+}
+
+enum MHD_Result http_defer(Request *r, WriterOp *op, HttpFinish finish,
+                           void (*release)(WriterOp *op))
+{
+    ReqState *st = r->state;
+    st->op = op;
+    st->finish = finish;
+    st->release = release;
+    if (!r->app->writer) { /* no writer: one call, one transaction */
+        char *err = NULL;
+        op->reply = NULL;
+        op->batch_completed = 0;
+        int64_t now = now_ms();
+        Store *s = r->app->store;
+        if (op->kind == WOP_SESSION_START)
+            op->code = store_session_start(s, &op->start, now, &op->reply, &err);
+        else if (op->kind == WOP_TRIAL)
+            op->code = store_session_trial(s, op->token, now, &op->reply, &err);
+        else
+            op->code = store_session_answer(s, op->token, op->trial_id, op->pa, op->pb, op->rt_ms,
+                                            now, &op->reply, &op->batch_completed, &err);
+        op->err = err;
+        atomic_store(&st->op_done, 1);
+        st->finished = 1;
+        return finish(r, op);
+    }
+    op->done = op_done;
+    op->done_cls = st;
+    MHD_suspend_connection(r->conn); /* before submitting: done may come at once */
+    store_writer_submit(r->app->writer, op);
+    return MHD_YES;
+}
+
 static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const char *url,
                                  const char *method, const char *version, const char *upload,
                                  size_t *upload_size, void **req_cls)
@@ -264,11 +311,13 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
     (void)version;
     App *app = cls;
     ReqState *st = *req_cls;
-    Request r = {.conn = conn, .app = app, .method = method, .url = url};
+    Request r = {.conn = conn, .app = app, .method = method, .url = url, .state = st};
     if (!st) { /* first call: headers only */
         st = calloc(1, sizeof *st);
         if (!st)
             return MHD_NO;
+        st->conn = conn;
+        r.state = st;
         *req_cls = st;
         /* Two Content-Lengths, or one with chunked encoding, frame the body
          * ambiguously (request smuggling behind a proxy): refuse. */
@@ -290,6 +339,13 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
     if (st->refused) {
         *upload_size = 0;
         return MHD_YES;
+    }
+    if (st->op) { /* resumed: the deferred operation is done */
+        if (st->finished || !atomic_load(&st->op_done))
+            return MHD_YES;
+        st->finished = 1;
+        snprintf(r.param, sizeof r.param, "%s", st->op->token ? st->op->token : "");
+        return st->finish(&r, st->op);
     }
     if (*upload_size) { /* a piece of the body */
         if (!st->too_large && st->len + *upload_size <= HTTP_MAX_BODY) {
@@ -321,6 +377,8 @@ static void completed_cb(void *cls, struct MHD_Connection *conn, void **req_cls,
     (void)toe;
     ReqState *st = *req_cls;
     if (st) {
+        if (st->op && st->release)
+            st->release(st->op);
         free(st->body);
         free(st);
     }
@@ -376,7 +434,7 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
     const Config *cfg = app->cfg;
     struct sockaddr_storage ss;
     memset(&ss, 0, sizeof ss);
-    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG;
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG | MHD_ALLOW_SUSPEND_RESUME;
     struct sockaddr_in *v4 = (struct sockaddr_in *)&ss;
     struct sockaddr_in6 *v6 = (struct sockaddr_in6 *)&ss;
     if (inet_pton(AF_INET, cfg->listen_address, &v4->sin_addr) == 1) {

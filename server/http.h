@@ -19,6 +19,7 @@
 #include "errors.h"
 #include "scheduler.h"
 #include "store.h"
+#include "store_writer.h"
 
 /* Bodies above this are refused with 413 (API bodies are a few hundred bytes). */
 #define HTTP_MAX_BODY 16384
@@ -28,6 +29,7 @@ typedef struct {
     const Config *cfg;
     Store *store;
     Scheduler *scheduler;
+    StoreWriter *writer;     /* group commit of participant calls; NULL = call the store directly */
     const char *admin_token; /* from the environment */
     const char *static_root; /* realpath of cfg->static_dir */
     int64_t started_at;
@@ -41,9 +43,22 @@ typedef struct {
     const char *body; /* NUL-terminated; body_len bytes */
     size_t body_len;
     char param[160];  /* the '*' segment of the route, e.g. the session token */
+    void *state;      /* http.c's per-request state */
 } Request;
 
 typedef enum MHD_Result (*Handler)(Request *r);
+
+/* Queues the reply of a deferred operation, once it is done (see http_defer). */
+typedef enum MHD_Result (*HttpFinish)(Request *r, WriterOp *op);
+
+/* Runs op through the app's store writer without holding an HTTP thread: the
+ * connection is suspended, and once op is committed finish(r, op) queues the
+ * reply (r then has the same method, url and param; body is gone). op and
+ * what it points to become the request's: release(op) frees them when the
+ * request ends. Without a writer (app->writer NULL) op runs at once, in its
+ * own transaction. Returns what the handler returns. */
+enum MHD_Result http_defer(Request *r, WriterOp *op, HttpFinish finish,
+                           void (*release)(WriterOp *op));
 
 /* Queues body (stolen: decref'ed here) as JSON with the given status. */
 enum MHD_Result http_reply_json(Request *r, unsigned status, json_t *body);

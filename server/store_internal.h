@@ -85,6 +85,18 @@ void tx_rollback(Store *s);
 /* Sets *errmsg from the connection's last error, prefixed with what. Returns -1. */
 int db_err(Store *s, const char *what, char **errmsg);
 
+/* store_session_start / _trial / _answer inside the caller's transaction
+ * (the caller holds mu, began it, and commits or rolls back; on an error
+ * return these may have written part of their work, so the caller rolls back
+ * to a savepoint). store_writer.c runs many of them in one transaction. */
+ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+                         char **errmsg);
+ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
+                         char **errmsg);
+ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
+                          int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
+                          char **errmsg);
+
 /* Abandons stale sessions inside the caller's transaction. */
 int sweep_locked(Store *s, int64_t now, int *released, char **errmsg);
 

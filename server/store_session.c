@@ -147,8 +147,8 @@ static int insert_trial(Store *s, int64_t session, int idx, SlotKind kind, int i
     return step_done(s, q, errmsg);
 }
 
-ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_t **reply,
-                            char **errmsg)
+ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+                         char **errmsg)
 {
     const Config *cfg = s->cfg;
     const ProtocolConfig *p = &cfg->protocol;
@@ -156,9 +156,6 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     SlotKind *kinds = NULL;
     int *items = NULL;
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
-        goto cleanup;
     /* The same worker on the same assignment (a lost reply, another browser)
      * gets their session back instead of a repeat_worker refusal. */
     sqlite3_stmt *q;
@@ -171,7 +168,7 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
                                col_text(q, 1), "resumed", 1);
         sqlite3_reset(q);
         if (*reply) {
-            code = tx_commit(s, errmsg) < 0 ? ERR_INTERNAL : ERR_NONE;
+            code = ERR_NONE;
             goto cleanup;
         }
     }
@@ -276,16 +273,11 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     for (int i = 0; i < n_exp; i++)
         if (insert_trial(s, session, n_training + i, kinds[i], -1, NULL, NULL, errmsg) < 0)
             goto cleanup;
-    if (tx_commit(s, errmsg) < 0)
-        goto cleanup;
     *reply = json_pack("{s:s, s:s}", "session", token, "state", phase_name(start));
     code = *reply ? ERR_NONE : ERR_INTERNAL;
     if (!*reply)
         set_err(errmsg, "out of memory");
 cleanup:
-    if (code != ERR_NONE)
-        tx_rollback(s);
-    pthread_mutex_unlock(&s->mu);
     free(items);
     free(kinds);
     return code;
@@ -479,26 +471,19 @@ static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRo
                      "served_at", served);
 }
 
-ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
-                            char **errmsg)
+ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
+                         char **errmsg)
 {
     ErrCode code = ERR_INTERNAL;
     SessionRow sess = {0};
     TrialRow t = {0};
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
-        goto cleanup;
-    if (sweep_locked(s, now, NULL, errmsg) < 0)
-        goto cleanup;
     int found = load_session(s, token, &sess, errmsg);
     if (found != 0) {
         code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
         goto cleanup;
     }
     if (sess.phase == PHASE_DONE) {
-        if (tx_commit(s, errmsg) < 0) /* the sweep may have ended sessions */
-            goto cleanup;
         *reply = done_reply(&sess);
         code = *reply ? ERR_NONE : ERR_INTERNAL;
         goto cleanup;
@@ -507,21 +492,22 @@ ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **r
         set_err(errmsg, "session %lld has no trial %d", (long long)sess.id, sess.current_idx);
         goto cleanup;
     }
-    if (t.served_at < 0 && serve(s, &sess, &t, now, errmsg) < 0)
-        goto cleanup;
-    sqlite3_stmt *q = stmt(s, ST_SESSION_TOUCH);
-    sqlite3_bind_int64(q, 1, now);
-    sqlite3_bind_int64(q, 2, sess.id);
-    if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
-        goto cleanup;
+    /* Only the first request serves the trial (and counts as activity); a
+     * re-read writes nothing. */
+    if (t.served_at < 0) {
+        if (serve(s, &sess, &t, now, errmsg) < 0)
+            goto cleanup;
+        sqlite3_stmt *q = stmt(s, ST_SESSION_TOUCH);
+        sqlite3_bind_int64(q, 1, now);
+        sqlite3_bind_int64(q, 2, sess.id);
+        if (step_done(s, q, errmsg) < 0)
+            goto cleanup;
+    }
     *reply = trial_reply(s, &sess, &t);
     code = *reply ? ERR_NONE : ERR_INTERNAL;
 cleanup:
-    if (code != ERR_NONE)
-        tx_rollback(s);
     if (code == ERR_INTERNAL && errmsg && !*errmsg)
         set_err(errmsg, "out of memory");
-    pthread_mutex_unlock(&s->mu);
     session_row_clear(&sess);
     free(t.reply);
     return code;
@@ -545,9 +531,9 @@ static int settle(Store *s, int64_t session, Outcome outcome, char **errmsg)
     return 0;
 }
 
-ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,
-                             int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
-                             char **errmsg)
+ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
+                          int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
+                          char **errmsg)
 {
     const ProtocolConfig *p = &s->cfg->protocol;
     ErrCode code = ERR_INTERNAL;
@@ -561,9 +547,6 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
         pa = pb;
         pb = x;
     }
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
-        goto cleanup;
     int found = load_session(s, token, &sess, errmsg);
     if (found != 0) {
         code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
@@ -585,8 +568,7 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
             set_err(errmsg, "stored reply of trial %lld: %s", (long long)t.id, jerr.text);
             goto cleanup;
         }
-        tx_rollback(s);
-        code = ERR_NONE;
+        code = ERR_NONE; /* nothing written */
         goto cleanup;
     }
     if (sess.phase == PHASE_DONE) {
@@ -675,7 +657,7 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
         sqlite3_bind_int64(q, 6, now);
     sqlite3_bind_int64(q, 7, now);
     sqlite3_bind_int64(q, 8, sess.id);
-    if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
+    if (step_done(s, q, errmsg) < 0)
         goto cleanup;
     if (next == PHASE_DONE)
         LOG(LOG_INFO, "session %lld (worker %s) done: %s", (long long)sess.id, sess.worker_id,
@@ -683,17 +665,76 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
     code = ERR_NONE;
 cleanup:
     if (code != ERR_NONE) {
-        tx_rollback(s);
         json_decref(*reply);
         *reply = NULL;
         *batch_completed = 0;
         if (code == ERR_INTERNAL && errmsg && !*errmsg)
             set_err(errmsg, "out of memory");
     }
-    pthread_mutex_unlock(&s->mu);
     session_row_clear(&sess);
     free(t.reply);
     free(reply_text);
+    return code;
+}
+
+/* ---- one call, one transaction (direct callers; the server batches them
+ * through store_writer.c instead) ---- */
+
+static int call_begin(Store *s, char **errmsg)
+{
+    pthread_mutex_lock(&s->mu);
+    if (tx_begin(s, errmsg) < 0) {
+        pthread_mutex_unlock(&s->mu);
+        return -1;
+    }
+    return 0;
+}
+
+/* Commits on success, else rolls back; a failed commit drops the reply. */
+static ErrCode call_end(Store *s, ErrCode code, json_t **reply, char **errmsg)
+{
+    if (code == ERR_NONE && tx_commit(s, errmsg) < 0) {
+        code = ERR_INTERNAL;
+        json_decref(*reply);
+        *reply = NULL;
+    }
+    if (code != ERR_NONE)
+        tx_rollback(s);
+    pthread_mutex_unlock(&s->mu);
+    return code;
+}
+
+ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+                            char **errmsg)
+{
+    *reply = NULL;
+    if (call_begin(s, errmsg) < 0)
+        return ERR_INTERNAL;
+    return call_end(s, session_start_tx(s, in, now, reply, errmsg), reply, errmsg);
+}
+
+ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
+                            char **errmsg)
+{
+    *reply = NULL;
+    if (call_begin(s, errmsg) < 0)
+        return ERR_INTERNAL;
+    return call_end(s, session_trial_tx(s, token, now, reply, errmsg), reply, errmsg);
+}
+
+ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,
+                             int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
+                             char **errmsg)
+{
+    *reply = NULL;
+    *batch_completed = 0;
+    if (call_begin(s, errmsg) < 0)
+        return ERR_INTERNAL;
+    ErrCode code = session_answer_tx(s, token, trial_id, pa, pb, rt_ms, now, reply,
+                                     batch_completed, errmsg);
+    code = call_end(s, code, reply, errmsg);
+    if (code != ERR_NONE)
+        *batch_completed = 0;
     return code;
 }
 

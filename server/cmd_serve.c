@@ -5,6 +5,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
@@ -70,6 +71,12 @@ int cmd_serve(int argc, char **argv)
     sigaddset(&sigs, SIGTERM);
     pthread_sigmask(SIG_BLOCK, &sigs, NULL);
     signal(SIGPIPE, SIG_IGN);
+    /* SQLite frees its statement journals and temporary b-trees after every
+     * operation; glibc would hand that memory back with madvise each time
+     * (a TLB shootdown on every core: more than a third of the server's CPU
+     * under load). Keep up to 64 MB of free memory instead. */
+    mallopt(M_TRIM_THRESHOLD, 64 << 20);
+    mallopt(M_MMAP_THRESHOLD, 4 << 20);
 
     cfg = config_load(argv[1], &err);
     if (!cfg)

@@ -49,12 +49,14 @@ static const struct {
     {ST_TRIAL_SHOWN, "SELECT s0, s1, s2, pos_a, pos_b FROM trials WHERE id = ?1"},
     /* Fewest accepted-or-pending responses first, never a triplet this session
      * has seen; ties broken by a per-session permutation (key XOR salt). */
+    /* The batch is sorted first (a co-routine, never flattened: LIMIT -1) and
+     * the "not seen" probe runs only until the first fit, not on every row. */
     {ST_PICK_TRIPLET,
-     "SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt WHERE bt.batch = ?1"
-     " AND NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?2 AND t.ta = bt.a"
-     " AND t.tb = bt.b AND t.tc = bt.c)"
-     " ORDER BY bt.n_accepted + bt.n_pending,"
-     " (bt.shuffle_key | ?3) - (bt.shuffle_key & ?3) LIMIT 1"},
+     "SELECT c.id, c.a, c.b, c.c FROM (SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt"
+     " WHERE bt.batch = ?1 ORDER BY bt.n_accepted + bt.n_pending,"
+     " (bt.shuffle_key | ?3) - (bt.shuffle_key & ?3) LIMIT -1) c"
+     " WHERE NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?2 AND t.ta = c.a"
+     " AND t.tb = c.b AND t.tc = c.c) LIMIT 1"},
     {ST_TRIAL_SERVE_TEST,
      "UPDATE trials SET triplet = ?1, ta = ?2, tb = ?3, tc = ?4, s0 = ?5, s1 = ?6, s2 = ?7,"
      " served_at = ?8 WHERE id = ?9"},

@@ -4,6 +4,7 @@
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "log.h"
 #include "store_internal.h"
@@ -20,7 +21,16 @@ struct StoreWriter {
     int stopping; /* submit runs operations itself */
     sqlite3_stmt *sp_begin, *sp_release, *sp_rollback; /* under store->mu */
     StoreWriterStats stats;
+    double kind_ms[3]; /* per WriterOpKind: time running (under store->mu) */
+    long kind_n[3];
 };
+
+static double mono_ms(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
+}
 
 /* One operation inside the open transaction, in its own savepoint. */
 static void run_op(StoreWriter *w, WriterOp *op)
@@ -33,6 +43,7 @@ static void run_op(StoreWriter *w, WriterOp *op)
     if (step_done(s, w->sp_begin, &op->err) < 0)
         return;
     int64_t now = now_ms();
+    double t0 = mono_ms();
     switch (op->kind) {
     case WOP_SESSION_START:
         op->code = session_start_tx(s, &op->start, now, &op->reply, &op->err);
@@ -45,6 +56,8 @@ static void run_op(StoreWriter *w, WriterOp *op)
                                      &op->reply, &op->batch_completed, &op->err);
         break;
     }
+    w->kind_ms[op->kind] += mono_ms() - t0;
+    w->kind_n[op->kind]++;
     if (op->code != ERR_NONE) {
         /* A refusal or failure leaves nothing behind; the batch goes on. */
         json_decref(op->reply);
@@ -74,6 +87,7 @@ static void run_batch(StoreWriter *w, WriterOp *head, int n)
     Store *s = w->store;
     char *err = NULL;
     pthread_mutex_lock(&s->mu);
+    double t0 = mono_ms();
     int ok = tx_begin(s, &err) == 0;
     int ran = 0;
     for (WriterOp *op = head; op; op = op->next) {
@@ -90,12 +104,14 @@ static void run_batch(StoreWriter *w, WriterOp *head, int n)
         }
         ran = 1;
     }
+    double t1 = mono_ms();
     if (ok && ran && tx_commit(s, &err) < 0) {
         tx_rollback(s);
         for (WriterOp *op = head; op; op = op->next)
             fail_op(op, err ? err : "commit failed");
         ok = 0;
     }
+    double t2 = mono_ms();
     pthread_mutex_unlock(&s->mu);
     if (err)
         LOG(LOG_ERROR, "store writer: a batch of %d failed: %s", n, err);
@@ -103,6 +119,8 @@ static void run_batch(StoreWriter *w, WriterOp *head, int n)
     pthread_mutex_lock(&w->mu);
     w->stats.ops += (uint64_t)n;
     w->stats.commits += ok && ran;
+    w->stats.run_ms += t1 - t0;
+    w->stats.commit_ms += t2 - t1;
     if ((uint64_t)n > w->stats.max_batch_seen)
         w->stats.max_batch_seen = (uint64_t)n;
     pthread_mutex_unlock(&w->mu);
@@ -225,9 +243,14 @@ void store_writer_stop(StoreWriter *w)
     pthread_join(w->thread, NULL);
     StoreWriterStats st;
     store_writer_stats(w, &st);
-    LOG(LOG_INFO, "store writer: %llu operations in %llu commits (largest batch %llu)",
+    LOG(LOG_INFO, "store writer: %llu operations in %llu commits (largest batch %llu);"
+        " %.0f ms running them, %.0f ms committing",
         (unsigned long long)st.ops, (unsigned long long)st.commits,
-        (unsigned long long)st.max_batch_seen);
+        (unsigned long long)st.max_batch_seen, st.run_ms, st.commit_ms);
+    LOG(LOG_INFO, "store writer: mean ms per start %.3f, trial %.3f, answer %.3f",
+        w->kind_n[0] ? w->kind_ms[0] / (double)w->kind_n[0] : 0,
+        w->kind_n[1] ? w->kind_ms[1] / (double)w->kind_n[1] : 0,
+        w->kind_n[2] ? w->kind_ms[2] / (double)w->kind_n[2] : 0);
 }
 
 void store_writer_free(StoreWriter *w)

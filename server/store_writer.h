@@ -76,6 +76,8 @@ typedef struct {
     uint64_t ops;     /* operations run */
     uint64_t commits; /* transactions committed (= fsyncs of the WAL) */
     uint64_t max_batch_seen;
+    double run_ms;    /* time spent running operations (wall, under the store lock) */
+    double commit_ms; /* time spent in COMMIT (the fsync) */
 } StoreWriterStats;
 
 void store_writer_stats(StoreWriter *w, StoreWriterStats *out);

@@ -3,6 +3,7 @@
 // right after an acknowledged answer.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
+import { execFileSync } from 'node:child_process';
 import { makeExperiment, startServer, api, admin, playSession, startSession, sleep, trainingPair, consistentPair, parseCsv } from './helpers.mjs';
 
 test('a restart keeps sessions, trials, answers and batches', async () => {
@@ -55,6 +56,100 @@ test('kill -9 loses no acknowledged answer', async () => {
     assert.deepEqual(rows.map((r) => r.trial_id), acked);
     const me = (await admin(srv.url, '/api/v1/admin/participants')).json.participants[0];
     assert.equal(me.answered, 4);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});
+
+// 20 kill -9s while 24 participants answer flat out: every acknowledged
+// answer is in the database afterwards, and the batch counters agree with
+// the trials (n_pending = served test trials of unfinished sessions,
+// n_accepted = test trials of accepted sessions).
+test('20 kill -9s under load lose no acknowledged answer and keep batch counters consistent', { timeout: 180000 }, async () => {
+  const exp = makeExperiment({
+    n: 10,
+    protocol: { delay_ms: 5, test_trials: 6, validation_trials: 1, validation_min_consistency: 0 },
+    sampling: { batch_size: 40, responses_per_triplet: 3, max_iterations: 1000 },
+  });
+  let srv = await startServer(exp.config);
+  let up = Promise.resolve(srv);
+  const acked = []; // `${session}/${trial_id}`
+  let stop = false, errors = 0;
+  // One request, retried across kills until the server (whichever) answers.
+  async function call(method, path, body) {
+    for (let attempt = 0; attempt < 400; attempt++) {
+      const s = await up;
+      try {
+        return await api(s.url, method, path, body);
+      } catch {
+        await sleep(10); // the server is down: wait for the next one
+      }
+    }
+    throw new Error(`${method} ${path}: no server for 4 s`);
+  }
+  async function participant(k) {
+    let gen = 0;
+    while (!stop) {
+      const worker = `K${k}G${gen++}`;
+      const st = await call('POST', '/api/v1/sessions', { worker_id: worker, assignment_id: `A${worker}` });
+      if (st.status !== 201 && st.status !== 200) { errors++; return; }
+      const session = st.json.session;
+      for (let step = 0; step < 100 && !stop; step++) {
+        const t = await call('GET', `/api/v1/sessions/${session}/trial`);
+        if (t.status !== 200) { errors++; return; }
+        if (t.json.state === 'done') break;
+        const trial = t.json.trial;
+        await sleep(8);
+        const pair = trial.phase === 'training' ? trainingPair(trial) : consistentPair(trial);
+        const a = await call('POST', `/api/v1/sessions/${session}/answer`, { trial_id: trial.id, pair, rt_ms: 8 });
+        if (a.status !== 200) { errors++; return; }
+        acked.push(`${session}/${trial.id}`);
+      }
+    }
+  }
+  const players = Array.from({ length: 24 }, (_, k) => participant(k));
+  const keepAlive = setInterval(() => {}, 1000); // the test waits on sockets only at times
+  try {
+    for (let kill = 0; kill < 20; kill++) {
+      // Kill while answers are flowing: after a few new acknowledgements
+      // (bounded in time, so a slow machine only makes the test slower).
+      const before = acked.length;
+      for (let i = 0; i < 150 && acked.length < before + 4 + (kill % 5) * 3; i++) await sleep(20);
+      let release, fail;
+      up = new Promise((res, rej) => { release = res; fail = rej; });
+      up.catch(() => {});
+      await srv.stop('SIGKILL');
+      try {
+        srv = await startServer(exp.config);
+      } catch (e) {
+        fail(e);
+        throw e;
+      }
+      release(srv);
+    }
+    await sleep(200);
+  } finally {
+    stop = true;
+    await Promise.all(players);
+    clearInterval(keepAlive);
+  }
+  try {
+    assert.equal(errors, 0, 'no request was refused');
+    assert.ok(acked.length >= 100, `load: ${acked.length} acknowledged answers`);
+    await srv.stop('SIGKILL');
+    const sql = (q) => execFileSync('sqlite3', [exp.db, q], { encoding: 'utf8' }).trim();
+    const stored = new Set(sql("SELECT s.token || '/' || t.public_id FROM trials t JOIN sessions s"
+      + ' ON s.id = t.session WHERE t.answered_at IS NOT NULL').split('\n'));
+    const lost = acked.filter((a) => !stored.has(a));
+    assert.deepEqual(lost, [], `${lost.length} of ${acked.length} acknowledged answers lost`);
+    const bad = sql('SELECT count(*) FROM batch_triplets bt WHERE'
+      + " bt.n_pending <> (SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+      + "  WHERE t.triplet = bt.id AND t.kind = 'test' AND s.state <> 'done')"
+      + " OR bt.n_accepted <> (SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+      + "  WHERE t.triplet = bt.id AND t.kind = 'test' AND s.outcome = 'accepted')");
+    assert.equal(bad, '0', 'batch counters agree with the trials');
+    assert.ok(Number(sql("SELECT count(*) FROM sessions WHERE outcome = 'accepted'")) > 0);
   } finally {
     await srv.stop();
     exp.cleanup();

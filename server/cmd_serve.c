@@ -60,6 +60,7 @@ int cmd_serve(int argc, char **argv)
     Store *store = NULL;
     Scheduler *sch = NULL;
     StoreWriter *writer = NULL;
+    Deadlines *deadlines = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
 
@@ -109,11 +110,15 @@ int cmd_serve(int argc, char **argv)
     writer = store_writer_start(store, STORE_WRITER_MAX_BATCH, &err);
     if (!writer)
         goto cleanup;
+    deadlines = deadlines_start(cfg->listen_request_timeout_s, &err);
+    if (!deadlines)
+        goto cleanup;
     App app = {
         .cfg = cfg,
         .store = store,
         .scheduler = sch,
         .writer = writer,
+        .deadlines = deadlines,
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
@@ -144,6 +149,7 @@ cleanup:
      * that still arrives runs synchronously in the writer's stead. */
     store_writer_stop(writer);
     http_stop(d);        /* no request runs after this */
+    deadlines_stop(deadlines);
     store_writer_free(writer);
     scheduler_stop(sch); /* waits for a selector call in progress */
     store_close(store);  /* every answer was committed when acknowledged */

@@ -54,6 +54,7 @@ typedef struct {
     char *listen_address;
     int listen_port;       /* 0 = any free port */
     int listen_timeout_s;  /* idle connection timeout (slow or stalled clients) */
+    int listen_request_timeout_s; /* a request's headers and body must arrive within this */
     int listen_max_connections;        /* at most this many open connections */
     int listen_max_connections_per_ip; /* per client address; 0 = no limit */
     int listen_threads;    /* HTTP worker threads */

@@ -109,6 +109,17 @@ static enum MHD_Result queue(Request *r, unsigned status, struct MHD_Response *r
     if (!resp)
         return MHD_NO;
     common_headers(resp);
+    if (r->app->deadlines) {
+        /* An idle keep-alive connection ends at the request deadline (or the
+         * idle timeout); say so, so that clients close it first instead of
+         * racing the close. */
+        const Config *cfg = r->app->cfg;
+        int idle = cfg->listen_request_timeout_s < cfg->listen_timeout_s ? cfg->listen_request_timeout_s
+                                                                          : cfg->listen_timeout_s;
+        char ka[32];
+        snprintf(ka, sizeof ka, "timeout=%d", idle);
+        MHD_add_response_header(resp, "Keep-Alive", ka);
+    }
     enum MHD_Result ret = MHD_queue_response(r->conn, status, resp);
     MHD_destroy_response(resp);
     return ret;
@@ -364,6 +375,7 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
     }
     if (st->too_large)
         return http_reply_error(&r, ERR_TOO_LARGE, NULL);
+    deadlines_request_in(conn); /* all of it is in: the clock stops */
     r.body = st->body ? st->body : "";
     r.body_len = st->len;
     return dispatch(&r);
@@ -372,9 +384,10 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
 static void completed_cb(void *cls, struct MHD_Connection *conn, void **req_cls,
                          enum MHD_RequestTerminationCode toe)
 {
-    (void)cls;
-    (void)conn;
+    App *app = cls;
     (void)toe;
+    if (app->deadlines)
+        deadlines_request_end(conn); /* the next request's clock starts now */
     ReqState *st = *req_cls;
     if (st) {
         if (st->op && st->release)
@@ -454,6 +467,14 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
      * SQLite's own files (WAL, backups), fail: keep 64 descriptors spare. */
     unsigned max_conn = (unsigned)cfg->listen_max_connections;
     struct rlimit rl;
+    /* Raise the soft limit as far as the hard one allows (thousands of
+     * participants, each a connection), then cap to what we got. */
+    if (getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY &&
+        rl.rlim_cur < (rlim_t)max_conn + 64) {
+        rlim_t want = (rlim_t)max_conn + 64;
+        rl.rlim_cur = rl.rlim_max == RLIM_INFINITY || rl.rlim_max > want ? want : rl.rlim_max;
+        setrlimit(RLIMIT_NOFILE, &rl);
+    }
     if (getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) {
         rlim_t cap = rl.rlim_cur > 64 + 16 ? rl.rlim_cur - 64 : 16;
         if (max_conn > cap)
@@ -463,12 +484,16 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
         flags, 0, NULL, NULL, access_cb, app, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
         MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&ss,
         MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->listen_threads,
-        MHD_OPTION_NOTIFY_COMPLETED, completed_cb, NULL,
+        MHD_OPTION_NOTIFY_COMPLETED, completed_cb, app,
+        MHD_OPTION_NOTIFY_CONNECTION, app->deadlines ? deadlines_notify : NULL, app->deadlines,
         /* An idle (or slowloris) connection is closed after timeout_s. */
         MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->listen_timeout_s,
         MHD_OPTION_CONNECTION_LIMIT, max_conn,
         MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)cfg->listen_max_connections_per_ip,
-        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(64 * 1024), MHD_OPTION_UNESCAPE_CALLBACK,
+        /* MHD clears the whole pool on every request, so each open connection
+         * costs this much RSS; up to 32 KB it is malloc'ed (no mmap/munmap
+         * per connection). API requests are a few KB of headers + 16 KB body. */
+        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(16 * 1024), MHD_OPTION_UNESCAPE_CALLBACK,
         unescape_cb, NULL, MHD_OPTION_END);
     if (!d) {
         set_err(errmsg, "cannot listen on %s:%d (in use? permission?)", cfg->listen_address,

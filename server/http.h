@@ -20,6 +20,7 @@
 #include "scheduler.h"
 #include "store.h"
 #include "store_writer.h"
+#include "http_deadline.h"
 
 /* Bodies above this are refused with 413 (API bodies are a few hundred bytes). */
 #define HTTP_MAX_BODY 16384
@@ -30,6 +31,7 @@ typedef struct {
     Store *store;
     Scheduler *scheduler;
     StoreWriter *writer;     /* group commit of participant calls; NULL = call the store directly */
+    Deadlines *deadlines;    /* per-request deadlines; NULL = only MHD's idle timeout */
     const char *admin_token; /* from the environment */
     const char *static_root; /* realpath of cfg->static_dir */
     int64_t started_at;

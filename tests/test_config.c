@@ -203,24 +203,27 @@ static void http_limits(void **state)
     Config *cfg = config_load(path, &err);
     assert_non_null(cfg);
     assert_int_equal(cfg->listen_timeout_s, 30);
-    assert_int_equal(cfg->listen_max_connections, 1000);
+    assert_int_equal(cfg->listen_max_connections, 10000);
     assert_int_equal(cfg->listen_max_connections_per_ip, 64);
     assert_int_equal(cfg->listen_threads, 4);
+    assert_int_equal(cfg->listen_request_timeout_s, 10);
     config_free(cfg);
     write_file(path, "{" BASE ", " SMALL ", \"listen\": {\"timeout_s\": 5, \"max_connections\": 10,"
-                     " \"max_connections_per_ip\": 0, \"threads\": 1}}");
+                     " \"max_connections_per_ip\": 0, \"threads\": 1, \"request_timeout_s\": 2}}");
     cfg = config_load(path, &err);
     assert_non_null(cfg);
     assert_int_equal(cfg->listen_timeout_s, 5);
     assert_int_equal(cfg->listen_max_connections, 10);
     assert_int_equal(cfg->listen_max_connections_per_ip, 0);
     assert_int_equal(cfg->listen_threads, 1);
+    assert_int_equal(cfg->listen_request_timeout_s, 2);
     config_free(cfg);
     expect_error("{" BASE ", \"listen\": {\"timeout_s\": 0}}", "listen.timeout_s", "integer");
     expect_error("{" BASE ", \"listen\": {\"max_connections\": 0}}", "listen.max_connections", NULL);
     expect_error("{" BASE ", \"listen\": {\"max_connections_per_ip\": -1}}",
                  "listen.max_connections_per_ip", NULL);
     expect_error("{" BASE ", \"listen\": {\"threads\": 65}}", "listen.threads", "64");
+    expect_error("{" BASE ", \"listen\": {\"request_timeout_s\": 0}}", "listen.request_timeout_s", NULL);
 }
 
 static void missing_required_keys(void **state)

@@ -14,10 +14,10 @@
 #include "log.h"
 #include "util.h"
 
-enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2 };
+enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2, ROUTE_NO_HEAD = 4 };
 
 typedef struct {
-    const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD when ROUTE_PREFIX */
+    const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD, unless ROUTE_NO_HEAD */
     const char *pattern; /* '*' matches one non-empty path segment */
     Handler handler;
     int flags;
@@ -27,7 +27,9 @@ typedef struct {
  * the final row (NULL handler) is the 404. */
 static const Route routes[] = {
     {"POST", "/api/v1/sessions", handle_session_start, 0},
-    {"GET", "/api/v1/sessions/*/trial", handle_session_trial, 0},
+    /* GET serves the trial (assigns a triplet, starts the delay clock): a
+     * HEAD must not, so it gets 405. */
+    {"GET", "/api/v1/sessions/*/trial", handle_session_trial, ROUTE_NO_HEAD},
     {"POST", "/api/v1/sessions/*/answer", handle_session_answer, 0},
     {"GET", "/api/v1/health", handle_health, 0},
     {"GET", "/api/v1/admin/status", handle_monitor_status, ROUTE_ADMIN},
@@ -187,10 +189,23 @@ enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *conten
     return queue(r, status, resp);
 }
 
+/* Whether a Content-Type is application/json exactly (any case), optionally
+ * followed by parameters: "application/json; charset=utf-8" yes,
+ * "application/jsonx" no. */
+static int is_json_type(const char *ctype)
+{
+    if (strncasecmp(ctype, "application/json", 16) != 0)
+        return 0;
+    const char *p = ctype + 16;
+    while (*p == ' ' || *p == '\t')
+        p++;
+    return *p == '\0' || *p == ';';
+}
+
 json_t *http_json_body(Request *r, enum MHD_Result *result)
 {
     const char *ctype = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Content-Type");
-    if (ctype && strncasecmp(ctype, "application/json", 16) != 0) {
+    if (ctype && !is_json_type(ctype)) {
         *result = http_reply_error(r, ERR_UNSUPPORTED_TYPE, NULL);
         return NULL;
     }
@@ -235,7 +250,8 @@ static enum MHD_Result dispatch(Request *r)
         if (!match(rt, r->url, param, sizeof param))
             continue;
         path_known = 1;
-        int head_ok = !strcmp(rt->method, "GET") && !strcmp(r->method, "HEAD"); /* MHD drops the body */
+        int head_ok = !strcmp(rt->method, "GET") && !strcmp(r->method, "HEAD") &&
+                      !(rt->flags & ROUTE_NO_HEAD); /* MHD drops the body */
         if (strcmp(rt->method, r->method) && !head_ok) {
             if (!strstr(allow, rt->method)) {
                 if (allow[0])
@@ -315,11 +331,52 @@ enum MHD_Result http_defer(Request *r, WriterOp *op, HttpFinish finish,
     return MHD_YES;
 }
 
+/* The request's headers in arrival order (key and value pointers into MHD's
+ * read buffer, where it parsed them in place). */
+typedef struct {
+    const char *key[128], *value[128];
+    int n, overflow, hosts;
+} HeaderList;
+
+static enum MHD_Result collect_header(void *cls, enum MHD_ValueKind kind, const char *key,
+                                      const char *value)
+{
+    (void)kind;
+    HeaderList *h = cls;
+    if (!strcasecmp(key, "Host"))
+        h->hosts++;
+    if (h->n == 128) {
+        h->overflow = 1;
+        return MHD_NO;
+    }
+    h->key[h->n] = key;
+    h->value[h->n++] = value ? value : "";
+    return MHD_YES;
+}
+
+/* Whether a header value held a NUL byte. MHD 0.9.75 keeps C strings, so
+ * "X: a<NUL>b" reads as "a". But it parses the lines in place: each value
+ * ends where its line ended (CR LF or LF, both overwritten with NULs) and the
+ * next header's name starts right after. A value whose end is anything else
+ * was cut short by a NUL (or is a folded line, which RFC 9112 lets us refuse). */
+static int header_nul(const HeaderList *h)
+{
+    for (int i = 0; i < h->n; i++) {
+        const char *end = h->value[i] + strlen(h->value[i]);
+        if (i + 1 < h->n) {
+            if (h->key[i + 1] != end + 1 && !(h->key[i + 1] == end + 2 && end[1] == '\0'))
+                return 1;
+        } else if (end[1] != '\0') { /* the last line: CR LF or LF, then the empty line */
+            return 1;
+        }
+    }
+    return 0;
+}
+
 static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const char *url,
                                  const char *method, const char *version, const char *upload,
                                  size_t *upload_size, void **req_cls)
 {
-    (void)version;
     App *app = cls;
     ReqState *st = *req_cls;
     Request r = {.conn = conn, .app = app, .method = method, .url = url, .state = st};
@@ -330,6 +387,21 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
         st->conn = conn;
         r.state = st;
         *req_cls = st;
+        HeaderList hl = {.n = 0};
+        MHD_get_connection_values(conn, MHD_HEADER_KIND, collect_header, &hl);
+        const char *why = NULL;
+        if (strcmp(version, MHD_HTTP_VERSION_1_1) && strcmp(version, MHD_HTTP_VERSION_1_0))
+            why = "unsupported HTTP version (HTTP/1.0 and HTTP/1.1 are)";
+        else if (hl.overflow)
+            why = "too many header fields";
+        else if (header_nul(&hl))
+            why = "a header field contains a NUL byte or is folded over lines";
+        else if (!strcmp(version, MHD_HTTP_VERSION_1_1) && hl.hosts != 1)
+            why = hl.hosts ? "more than one Host header" : "HTTP/1.1 requests need a Host header";
+        if (why) {
+            st->refused = 1;
+            return http_reply_error(&r, ERR_BAD_REQUEST, why);
+        }
         /* Two Content-Lengths, or one with chunked encoding, frame the body
          * ambiguously (request smuggling behind a proxy): refuse. */
         int n_cl = 0;

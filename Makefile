@@ -2,9 +2,10 @@
 # `make run` and `make test` first install what a fresh Debian 12 machine lacks.
 
 CC      ?= cc
-PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke
+PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke cairo
 DEBS    := build-essential pkg-config libmicrohttpd-dev libjansson-dev libsqlite3-dev \
-           libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3
+           libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3 \
+           libcairo2-dev fonts-dejavu-core
 BUILD   := build
 WARN    := -std=c11 -Wall -Wextra -Wstrict-prototypes -Wwrite-strings -pedantic -Werror
 OPT     ?= -O2 -g
@@ -43,7 +44,7 @@ $(STAMP_DEPS):
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing:$$missing"; \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing || exit 1; \
+	    apt-get -o DPkg::Lock::Timeout=900 update -qq && DEBIAN_FRONTEND=noninteractive apt-get -o DPkg::Lock::Timeout=900 install -y -qq $$missing || exit 1; \
 	  else echo "missing Debian packages; run:  sudo apt-get install -y$$missing"; exit 1; fi; \
 	fi
 	@# node --test --test-concurrency needs Node >= 18.19 (Debian 12 ships 18.20).

@@ -17,9 +17,11 @@
 #include "batch.h"
 #include "commands.h"
 #include "config.h"
+#include "config_warn.h"
 #include "http.h"
 #include "log.h"
 #include "scheduler.h"
+#include "space_live.h"
 #include "store.h"
 #include "store_writer.h"
 #include "util.h"
@@ -63,6 +65,7 @@ int cmd_serve(int argc, char **argv)
     Deadlines *deadlines = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
+    SpaceLive *space = NULL;
 
     /* SIGINT/SIGTERM are taken by sigwait below; every thread started from
      * here on inherits the blocked mask. */
@@ -82,6 +85,13 @@ int cmd_serve(int argc, char **argv)
     cfg = config_load(argv[1], &err);
     if (!cfg)
         goto cleanup;
+    char **warn = NULL; /* sizes that cannot work well (issue 8): logged, not fatal */
+    int n_warn = config_warnings(cfg, &warn);
+    for (int i = 0; i < n_warn; i++) {
+        LOG(LOG_WARN, "%s: %s", cfg->path, warn[i]);
+        free(warn[i]);
+    }
+    free(warn);
     const char *token = getenv(cfg->admin_token_env);
     if (!token || strlen(token) < AUTH_MIN_TOKEN_LEN) {
         set_err(&err, "%s: admin_token_env: the environment variable %s must hold the admin token"
@@ -113,6 +123,11 @@ int cmd_serve(int argc, char **argv)
     deadlines = deadlines_start(cfg->listen_request_timeout_s, &err);
     if (!deadlines)
         goto cleanup;
+    char sp_emb[PATH_MAX], sp_img[PATH_MAX], sp_brdf[PATH_MAX]; /* the perceptual space (issue 9) */
+    SpaceLiveOptions spo = space_live_options(cfg, store, sp_emb, sp_img, sp_brdf);
+    space = space_live_new(&spo, &err);
+    if (!space)
+        goto cleanup;
     App app = {
         .cfg = cfg,
         .store = store,
@@ -122,6 +137,7 @@ int cmd_serve(int argc, char **argv)
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
+        .space = space,
     };
     d = http_start(&app, &port, &err);
     if (!d)
@@ -134,6 +150,7 @@ int cmd_serve(int argc, char **argv)
     printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
     printf("participant link: %s/?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
            "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base);
+    printf("perceptual editor: %s/editor.html\n", base);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);
@@ -152,6 +169,7 @@ cleanup:
     deadlines_stop(deadlines);
     store_writer_free(writer);
     scheduler_stop(sch); /* waits for a selector call in progress */
+    space_live_free(space);
     store_close(store);  /* every answer was committed when acknowledged */
     if (lock_fd >= 0)
         close(lock_fd);

@@ -147,6 +147,38 @@ static int insert_trial(Store *s, int64_t session, int idx, SlotKind kind, int i
     return step_done(s, q, errmsg);
 }
 
+/* Which experiment trials of a session are test and which validation: the
+ * protocol's plan, drawn from the session's own salt so that it can be drawn
+ * again whenever a trial row is created. kinds has n_test + n_val slots. */
+static int plan_experiment(int64_t salt, int n_test, int n_val, SlotKind *kinds)
+{
+    Xrng r;
+    xrng_seed(&r, (uint64_t)salt ^ 0x9e3779b97f4a7c15ULL);
+    return protocol_plan_experiment(&r, n_test, n_val, kinds);
+}
+
+/* Creates the row of experiment trial idx (not yet served) from the plan.
+ * Sessions started before rows were created lazily already have every row. */
+static int materialize(Store *s, const SessionRow *sess, int idx, char **errmsg)
+{
+    const ProtocolConfig *p = &s->cfg->protocol;
+    int n_exp = sess->n_trials - sess->n_training;
+    int n_val = p->validation_trials, n_test = n_exp - n_val;
+    SlotKind *kinds = malloc(((size_t)n_exp + 1) * sizeof *kinds);
+    if (!kinds) {
+        set_err(errmsg, "out of memory");
+        return -1;
+    }
+    /* The plan of the config the session started with; if the protocol's
+     * counts changed since, the rest of the session is test trials. */
+    if (n_test < 1 || plan_experiment(sess->salt, n_test, n_val, kinds) < 0)
+        for (int i = 0; i < n_exp; i++)
+            kinds[i] = SLOT_TEST;
+    int rc = insert_trial(s, sess->id, idx, kinds[idx - sess->n_training], -1, NULL, NULL, errmsg);
+    free(kinds);
+    return rc;
+}
+
 ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
                          char **errmsg)
 {
@@ -236,7 +268,8 @@ ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t *
     sqlite3_bind_int(q, 8, n_total);
     sqlite3_bind_int(q, 9, n_training);
     bind_text(q, 10, ccode);
-    sqlite3_bind_int64(q, 11, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
+    int64_t salt = (int64_t)(xrng_next(&s->rng) >> 2);
+    sqlite3_bind_int64(q, 11, salt);
     sqlite3_bind_int64(q, 12, now);
     if (step_done(s, q, errmsg) < 0)
         goto cleanup;
@@ -265,14 +298,14 @@ ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t *
         if (insert_trial(s, session, i, SLOT_TRAINING, items[i], shown, correct, errmsg) < 0)
             goto cleanup;
     }
-    if (protocol_plan_experiment(&s->rng, p->test_trials, p->validation_trials, kinds) < 0) {
+    /* The experiment trials' rows are created one by one as they are first
+     * served (materialize below): their plan is a function of the salt, so a
+     * session start costs its training rows only, not 100+ inserts. */
+    if (plan_experiment(salt, p->test_trials, p->validation_trials, kinds) < 0) {
         set_err(errmsg, "cannot plan %d validation trials among %d test trials",
                 p->validation_trials, p->test_trials);
         goto cleanup;
     }
-    for (int i = 0; i < n_exp; i++)
-        if (insert_trial(s, session, n_training + i, kinds[i], -1, NULL, NULL, errmsg) < 0)
-            goto cleanup;
     *reply = json_pack("{s:s, s:s}", "session", token, "state", phase_name(start));
     code = *reply ? ERR_NONE : ERR_INTERNAL;
     if (!*reply)
@@ -502,8 +535,15 @@ ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **repl
         code = *reply ? ERR_NONE : ERR_INTERNAL;
         goto cleanup;
     }
-    if (load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg) != 0) {
-        set_err(errmsg, "session %lld has no trial %d", (long long)sess.id, sess.current_idx);
+    found = load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg);
+    if (found == 1 && sess.current_idx >= sess.n_training && sess.current_idx < sess.n_trials) {
+        if (materialize(s, &sess, sess.current_idx, errmsg) < 0)
+            goto cleanup;
+        found = load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg);
+    }
+    if (found != 0) {
+        if (found > 0)
+            set_err(errmsg, "session %lld has no trial %d", (long long)sess.id, sess.current_idx);
         goto cleanup;
     }
     /* Only the first request serves the trial (and counts as activity); a

@@ -21,16 +21,19 @@ struct StoreWriter {
     int stopping; /* submit runs operations itself */
     sqlite3_stmt *sp_begin, *sp_release, *sp_rollback; /* under store->mu */
     StoreWriterStats stats;
-    double kind_ms[3]; /* per WriterOpKind: time running (under store->mu) */
+    double kind_ms[3];     /* per WriterOpKind: time running (under store->mu) */
+    double kind_cpu_ms[3]; /* the writer thread's CPU time in them */
     long kind_n[3];
 };
 
-static double mono_ms(void)
+static double clock_ms(clockid_t id)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(id, &ts);
     return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec / 1e6;
 }
+
+static double mono_ms(void) { return clock_ms(CLOCK_MONOTONIC); }
 
 /* One operation inside the open transaction, in its own savepoint. */
 static void run_op(StoreWriter *w, WriterOp *op)
@@ -43,7 +46,7 @@ static void run_op(StoreWriter *w, WriterOp *op)
     if (step_done(s, w->sp_begin, &op->err) < 0)
         return;
     int64_t now = now_ms();
-    double t0 = mono_ms();
+    double t0 = mono_ms(), c0 = clock_ms(CLOCK_THREAD_CPUTIME_ID);
     switch (op->kind) {
     case WOP_SESSION_START:
         op->code = session_start_tx(s, &op->start, now, &op->reply, &op->err);
@@ -57,6 +60,7 @@ static void run_op(StoreWriter *w, WriterOp *op)
         break;
     }
     w->kind_ms[op->kind] += mono_ms() - t0;
+    w->kind_cpu_ms[op->kind] += clock_ms(CLOCK_THREAD_CPUTIME_ID) - c0;
     w->kind_n[op->kind]++;
     if (op->code != ERR_NONE) {
         /* A refusal or failure leaves nothing behind; the batch goes on. */
@@ -247,10 +251,13 @@ void store_writer_stop(StoreWriter *w)
         " %.0f ms running them, %.0f ms committing",
         (unsigned long long)st.ops, (unsigned long long)st.commits,
         (unsigned long long)st.max_batch_seen, st.run_ms, st.commit_ms);
-    LOG(LOG_INFO, "store writer: mean ms per start %.3f, trial %.3f, answer %.3f",
-        w->kind_n[0] ? w->kind_ms[0] / (double)w->kind_n[0] : 0,
-        w->kind_n[1] ? w->kind_ms[1] / (double)w->kind_n[1] : 0,
-        w->kind_n[2] ? w->kind_ms[2] / (double)w->kind_n[2] : 0);
+    double m[3], c[3];
+    for (int k = 0; k < 3; k++) {
+        m[k] = w->kind_n[k] ? w->kind_ms[k] / (double)w->kind_n[k] : 0;
+        c[k] = w->kind_n[k] ? w->kind_cpu_ms[k] / (double)w->kind_n[k] : 0;
+    }
+    LOG(LOG_INFO, "store writer: mean ms per start %.3f (CPU %.3f), trial %.3f (CPU %.3f),"
+        " answer %.3f (CPU %.3f)", m[0], c[0], m[1], c[1], m[2], c[2]);
 }
 
 void store_writer_free(StoreWriter *w)

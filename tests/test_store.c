@@ -262,11 +262,13 @@ static void a_session_from_start_to_acceptance(void **state)
     assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials WHERE answered_at IS NOT NULL"), 1);
     assert_int_equal(sql_int(fx, "SELECT answered_at - served_at FROM trials WHERE answered_at IS NOT NULL"),
                      DELAY);
-    /* A planned but not current trial (its id is not public) is refused. */
+    /* A planned but not current trial (its id is not public) is refused. Only
+     * training rows exist before they are served (experiment rows are created
+     * when first served), so take training trial 1. */
     sqlite3 *db;
     sqlite3_open(fx->cfg->database, &db);
     sqlite3_stmt *st;
-    sqlite3_prepare_v2(db, "SELECT public_id FROM trials WHERE idx = 4 AND session = 1", -1, &st, NULL);
+    sqlite3_prepare_v2(db, "SELECT public_id FROM trials WHERE idx = 1 AND session = 1", -1, &st, NULL);
     assert_int_equal(sqlite3_step(st), SQLITE_ROW);
     char later[32];
     snprintf(later, sizeof later, "%s", sqlite3_column_text(st, 0));

@@ -58,8 +58,7 @@ typedef struct {
     WriterOp op;        /* first member: a WriterOp * is a Call * */
     json_t *body;       /* the request body; op's strings point into it */
     char token[64];
-    char submit[520];
-    char ua[256];
+    SessionStartBuf buf;
 } Call;
 
 static Call *call_new(WriterOpKind kind, json_t *body)
@@ -108,12 +107,9 @@ static enum MHD_Result finish_answer(Request *r, WriterOp *op)
     return finish_trial(r, op);
 }
 
-enum MHD_Result handle_session_start(Request *r)
+int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,
+                        enum MHD_Result *ret)
 {
-    enum MHD_Result ret;
-    json_t *body = http_json_body(r, &ret), *reply = NULL;
-    if (!body)
-        return ret;
     char msg[160];
     const char *worker = NULL, *assignment = NULL, *hit = NULL, *submit = NULL;
     static const char *const keys[] = {"worker_id", "assignment_id", "hit_id", "turk_submit_to"};
@@ -121,57 +117,68 @@ enum MHD_Result handle_session_start(Request *r)
     for (int i = 0; i < 4; i++)
         if (opt_string(body, keys[i], vals[i]) < 0) {
             snprintf(msg, sizeof msg, "%s must be a string", keys[i]);
-            ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
-            goto cleanup;
+            *ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
+            return -1;
         }
     if (assignment && !strcmp(assignment, MTURK_PREVIEW)) {
-        ret = http_reply_error(r, ERR_PREVIEW, NULL);
-        goto cleanup;
+        *ret = http_reply_error(r, ERR_PREVIEW, NULL);
+        return -1;
     }
     if (!worker) {
-        ret = http_reply_error(r, ERR_BAD_REQUEST, "worker_id is required");
-        goto cleanup;
+        *ret = http_reply_error(r, ERR_BAD_REQUEST, "worker_id is required");
+        return -1;
     }
     for (int i = 0; i < 3; i++)
         if (*vals[i] && !valid_platform_id(*vals[i])) {
             snprintf(msg, sizeof msg, "%s must be 1-128 characters of [A-Za-z0-9._:@-]", keys[i]);
-            ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
-            goto cleanup;
+            *ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
+            return -1;
         }
     if (submit && !valid_submit_url(submit)) {
-        ret = http_reply_error(r, ERR_BAD_REQUEST, "turk_submit_to must be an http(s) URL");
-        goto cleanup;
+        *ret = http_reply_error(r, ERR_BAD_REQUEST, "turk_submit_to must be an http(s) URL");
+        return -1;
     }
-    Call *c = call_new(WOP_SESSION_START, body);
-    if (!c) {
-        ret = http_reply_error(r, ERR_INTERNAL, "out of memory");
-        goto cleanup;
-    }
-    body = NULL; /* the call's now */
     if (submit) { /* the page appends "/mturk/externalSubmit" */
-        snprintf(c->submit, sizeof c->submit, "%s", submit);
-        size_t n = strlen(c->submit);
-        while (n > 0 && c->submit[n - 1] == '/')
-            c->submit[--n] = '\0';
-        submit = c->submit;
+        snprintf(buf->submit, sizeof buf->submit, "%s", submit);
+        size_t n = strlen(buf->submit);
+        while (n > 0 && buf->submit[n - 1] == '/')
+            buf->submit[--n] = '\0';
+        submit = buf->submit;
     }
+    buf->ua[0] = '\0';
     const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "User-Agent");
     if (h) {
         size_t k = 0;
-        for (const unsigned char *p = (const unsigned char *)h; *p && k + 1 < sizeof c->ua; p++)
-            c->ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
-        c->ua[k] = '\0';
+        for (const unsigned char *p = (const unsigned char *)h; *p && k + 1 < sizeof buf->ua; p++)
+            buf->ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
+        buf->ua[k] = '\0';
     }
-    c->op.start = (SessionStart){worker, assignment, hit, submit, h ? c->ua : NULL};
+    *in = (SessionStart){worker, assignment, hit, submit, h ? buf->ua : NULL};
+    return 0;
+}
+
+enum MHD_Result handle_session_start(Request *r)
+{
+    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+        return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
+    enum MHD_Result ret;
+    json_t *body = http_json_body(r, &ret);
+    if (!body)
+        return ret;
+    Call *c = call_new(WOP_SESSION_START, body);
+    if (!c) {
+        json_decref(body);
+        return http_reply_error(r, ERR_INTERNAL, "out of memory");
+    }
+    if (session_start_parse(r, body, &c->op.start, &c->buf, &ret) < 0) {
+        call_release(&c->op);
+        return ret;
+    }
     return http_defer(r, &c->op, finish_start, call_release);
-cleanup:
-    json_decref(body);
-    json_decref(reply);
-    return ret;
 }
 
 /* Session tokens are 48 hex digits; anything else cannot be one. */
-static int plausible_token(const char *t)
+int plausible_token(const char *t)
 {
     size_t n = strlen(t);
     if (n != 48)
@@ -184,6 +191,8 @@ static int plausible_token(const char *t)
 
 enum MHD_Result handle_session_trial(Request *r)
 {
+    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+        return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
     Call *c = call_new(WOP_TRIAL, NULL);
@@ -196,6 +205,8 @@ enum MHD_Result handle_session_trial(Request *r)
 
 enum MHD_Result handle_session_answer(Request *r)
 {
+    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+        return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
     enum MHD_Result ret;

@@ -5,6 +5,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <malloc.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
@@ -24,6 +25,7 @@
 #include "scheduler.h"
 #include "space_live.h"
 #include "store.h"
+#include "store_writer.h"
 #include "util.h"
 #include "wire_images.h"
 
@@ -62,6 +64,8 @@ int cmd_serve(int argc, char **argv)
     Config *cfg = NULL;
     Store *store = NULL;
     Scheduler *sch = NULL;
+    StoreWriter *writer = NULL;
+    Deadlines *deadlines = NULL;
     struct MHD_Daemon *d = NULL;
     Selector sel = {0};
     WireImages *wire = NULL;
@@ -78,6 +82,12 @@ int cmd_serve(int argc, char **argv)
     sigaddset(&sigs, SIGTERM);
     pthread_sigmask(SIG_BLOCK, &sigs, NULL);
     signal(SIGPIPE, SIG_IGN);
+    /* SQLite frees its statement journals and temporary b-trees after every
+     * operation; glibc would hand that memory back with madvise each time
+     * (a TLB shootdown on every core: more than a third of the server's CPU
+     * under load). Keep up to 64 MB of free memory instead. */
+    mallopt(M_TRIM_THRESHOLD, 64 << 20);
+    mallopt(M_MMAP_THRESHOLD, 4 << 20);
 
     cfg = config_load(argv[1], &err);
     if (!cfg)
@@ -134,6 +144,12 @@ int cmd_serve(int argc, char **argv)
     sch = matching ? NULL : scheduler_start(store, cfg, &sel, &err);
     if (!sch && !matching)
         goto cleanup;
+    writer = store_writer_start(store, STORE_WRITER_MAX_BATCH, &err);
+    if (!writer)
+        goto cleanup;
+    deadlines = deadlines_start(cfg->listen_request_timeout_s, &err);
+    if (!deadlines)
+        goto cleanup;
     char sp_emb[PATH_MAX], sp_img[PATH_MAX], sp_brdf[PATH_MAX]; /* the perceptual space (issue 9) */
     SpaceLiveOptions spo = space_live_options(cfg, store, sp_emb, sp_img, sp_brdf);
     space = space_live_new(&spo, &err);
@@ -154,6 +170,8 @@ int cmd_serve(int argc, char **argv)
         .cfg = cfg,
         .store = store,
         .scheduler = sch,
+        .writer = writer,
+        .deadlines = deadlines,
         .admin_token = token,
         .static_root = static_root,
         .started_at = now_ms(),
@@ -186,7 +204,12 @@ int cmd_serve(int argc, char **argv)
     LOG(LOG_INFO, "signal %d: shutting down", sig);
     rc = 0;
 cleanup:
+    /* Queued participant calls are committed and answered first; a request
+     * that still arrives runs synchronously in the writer's stead. */
+    store_writer_stop(writer);
     http_stop(d);        /* no request runs after this */
+    deadlines_stop(deadlines);
+    store_writer_free(writer);
     scheduler_stop(sch); /* waits for a selector call in progress */
     match_app_free(match);
     space_view_release(match_view);

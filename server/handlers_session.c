@@ -53,6 +53,63 @@ static int opt_string(json_t *body, const char *key, const char **out)
     return 0;
 }
 
+/* A participant call on its way through the store writer (http_defer): the
+ * operation and everything its inputs point to. */
+typedef struct {
+    WriterOp op;        /* first member: a WriterOp * is a Call * */
+    json_t *body;       /* the request body; op's strings point into it */
+    char token[64];
+    SessionStartBuf buf;
+} Call;
+
+static Call *call_new(WriterOpKind kind, json_t *body)
+{
+    Call *c = calloc(1, sizeof *c);
+    if (!c)
+        return NULL;
+    c->op.kind = kind;
+    c->body = body;
+    return c;
+}
+
+static void call_release(WriterOp *op)
+{
+    Call *c = (Call *)op;
+    json_decref(c->body);
+    json_decref(op->reply);
+    free(op->err);
+    free(c);
+}
+
+static enum MHD_Result finish_start(Request *r, WriterOp *op)
+{
+    int resumed = op->code == ERR_NONE && json_is_true(json_object_get(op->reply, "resumed"));
+    if (op->code != ERR_NONE || resumed) /* only new sessions count (access.h) */
+        access_session_release(r, ((Call *)op)->buf.addr_key);
+    if (op->code != ERR_NONE)
+        return http_reply_error(r, op->code, op->err);
+    LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", op->start.worker_id);
+    json_t *reply = op->reply;
+    op->reply = NULL;
+    return http_reply_json(r, resumed ? MHD_HTTP_OK : MHD_HTTP_CREATED, reply);
+}
+
+static enum MHD_Result finish_trial(Request *r, WriterOp *op)
+{
+    if (op->code != ERR_NONE)
+        return http_reply_error(r, op->code, op->err);
+    json_t *reply = op->reply;
+    op->reply = NULL;
+    return http_reply_json(r, MHD_HTTP_OK, reply);
+}
+
+static enum MHD_Result finish_answer(Request *r, WriterOp *op)
+{
+    if (op->code == ERR_NONE && op->batch_completed)
+        scheduler_notify(r->app->scheduler); /* never waits for the next batch */
+    return finish_trial(r, op);
+}
+
 int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,
                         enum MHD_Result *ret)
 {
@@ -111,30 +168,19 @@ enum MHD_Result handle_session_start(Request *r)
     if (r->app->match) /* issue 10: a matching server has its own session endpoints */
         return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     enum MHD_Result ret;
-    json_t *body = http_json_body(r, &ret), *reply = NULL;
+    json_t *body = http_json_body(r, &ret);
     if (!body)
         return ret;
-    SessionStart in;
-    SessionStartBuf buf;
-    if (session_start_parse(r, body, &in, &buf, &ret) < 0)
-        goto cleanup;
-    char *err = NULL;
-    ErrCode code = store_session_start(r->app->store, &in, now_ms(), &reply, &err);
-    if (code != ERR_NONE || json_is_true(json_object_get(reply, "resumed")))
-        access_session_release(r, buf.addr_key); /* only new sessions count */
-    if (code == ERR_NONE) {
-        int resumed = json_is_true(json_object_get(reply, "resumed"));
-        LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", in.worker_id);
-        ret = http_reply_json(r, resumed ? MHD_HTTP_OK : MHD_HTTP_CREATED, reply);
-        reply = NULL;
-    } else {
-        ret = http_reply_error(r, code, err);
+    Call *c = call_new(WOP_SESSION_START, body);
+    if (!c) {
+        json_decref(body);
+        return http_reply_error(r, ERR_INTERNAL, "out of memory");
     }
-    free(err);
-cleanup:
-    json_decref(body);
-    json_decref(reply);
-    return ret;
+    if (session_start_parse(r, body, &c->op.start, &c->buf, &ret) < 0) {
+        call_release(&c->op);
+        return ret;
+    }
+    return http_defer(r, &c->op, finish_start, call_release);
 }
 
 /* Session tokens are 48 hex digits; anything else cannot be one. */
@@ -155,13 +201,12 @@ enum MHD_Result handle_session_trial(Request *r)
         return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
-    json_t *reply = NULL;
-    char *err = NULL;
-    ErrCode code = store_session_trial(r->app->store, r->param, now_ms(), &reply, &err);
-    enum MHD_Result ret =
-        code == ERR_NONE ? http_reply_json(r, MHD_HTTP_OK, reply) : http_reply_error(r, code, err);
-    free(err);
-    return ret;
+    Call *c = call_new(WOP_TRIAL, NULL);
+    if (!c)
+        return http_reply_error(r, ERR_INTERNAL, "out of memory");
+    snprintf(c->token, sizeof c->token, "%s", r->param);
+    c->op.token = c->token;
+    return http_defer(r, &c->op, finish_trial, call_release);
 }
 
 enum MHD_Result handle_session_answer(Request *r)
@@ -194,20 +239,18 @@ enum MHD_Result handle_session_answer(Request *r)
                                "rt_ms must be the response time in milliseconds (1 to 86400000)");
         goto cleanup;
     }
-    int completed = 0;
-    char *err = NULL;
-    ErrCode code = store_session_answer(
-        r->app->store, r->param, json_string_value(tid), (int)json_integer_value(p0),
-        (int)json_integer_value(p1), (int64_t)llround(rt_ms), now_ms(), &reply, &completed, &err);
-    if (code == ERR_NONE) {
-        if (completed)
-            scheduler_notify(r->app->scheduler); /* never waits for the next batch */
-        ret = http_reply_json(r, MHD_HTTP_OK, reply);
-        reply = NULL;
-    } else {
-        ret = http_reply_error(r, code, err);
+    Call *c = call_new(WOP_ANSWER, body);
+    if (!c) {
+        ret = http_reply_error(r, ERR_INTERNAL, "out of memory");
+        goto cleanup;
     }
-    free(err);
+    snprintf(c->token, sizeof c->token, "%s", r->param);
+    c->op.token = c->token;
+    c->op.trial_id = json_string_value(tid);
+    c->op.pa = (int)json_integer_value(p0);
+    c->op.pb = (int)json_integer_value(p1);
+    c->op.rt_ms = (int64_t)llround(rt_ms);
+    return http_defer(r, &c->op, finish_answer, call_release);
 cleanup:
     json_decref(body);
     json_decref(reply);

@@ -2,6 +2,7 @@
 #include "http.h"
 
 #include <arpa/inet.h>
+#include <stdatomic.h>
 #include <netinet/in.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,10 +17,10 @@
 #include "util.h"
 
 /* ROUTE_OFFLINE: served without a store too (`triad space serve`). */
-enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2, ROUTE_OFFLINE = 4 };
+enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2, ROUTE_OFFLINE = 4, ROUTE_NO_HEAD = 8 };
 
 typedef struct {
-    const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD when ROUTE_PREFIX */
+    const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD, unless ROUTE_NO_HEAD */
     const char *pattern; /* '*' matches one non-empty path segment */
     Handler handler;
     int flags;
@@ -29,7 +30,9 @@ typedef struct {
  * the final row (NULL handler) is the 404. */
 static const Route routes[] = {
     {"POST", "/api/v1/sessions", handle_session_start, 0},
-    {"GET", "/api/v1/sessions/*/trial", handle_session_trial, 0},
+    /* GET serves the trial (assigns a triplet, starts the delay clock): a
+     * HEAD must not, so it gets 405. */
+    {"GET", "/api/v1/sessions/*/trial", handle_session_trial, ROUTE_NO_HEAD},
     {"POST", "/api/v1/sessions/*/answer", handle_session_answer, 0},
     {"GET", "/api/v1/sessions/*/trials/*/images/*", handle_trial_image, 0},
     {"GET", "/api/v1/health", handle_health, 0},
@@ -70,6 +73,12 @@ typedef struct {
     size_t len;
     int too_large;
     int refused; /* a reply was queued from the headers alone; ignore the body */
+    struct MHD_Connection *conn;
+    WriterOp *op;          /* a deferred operation (http_defer), or NULL */
+    HttpFinish finish;
+    void (*release)(WriterOp *op);
+    atomic_int op_done;    /* set by the writer before it resumes the connection */
+    int finished;          /* finish was called */
 } ReqState;
 
 static enum MHD_Result count_content_length(void *cls, enum MHD_ValueKind kind, const char *key,
@@ -128,6 +137,17 @@ static enum MHD_Result queue(Request *r, unsigned status, struct MHD_Response *r
     if (!resp)
         return MHD_NO;
     common_headers(resp);
+    if (r->app->deadlines) {
+        /* An idle keep-alive connection ends at the request deadline (or the
+         * idle timeout); say so, so that clients close it first instead of
+         * racing the close. */
+        const Config *cfg = r->app->cfg;
+        int idle = cfg->listen_request_timeout_s < cfg->listen_timeout_s ? cfg->listen_request_timeout_s
+                                                                          : cfg->listen_timeout_s;
+        char ka[32];
+        snprintf(ka, sizeof ka, "timeout=%d", idle);
+        MHD_add_response_header(resp, "Keep-Alive", ka);
+    }
     enum MHD_Result ret = MHD_queue_response(r->conn, status, resp);
     MHD_destroy_response(resp);
     return ret;
@@ -200,10 +220,23 @@ enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *conten
     return queue(r, status, resp);
 }
 
+/* Whether a Content-Type is application/json exactly (any case), optionally
+ * followed by parameters: "application/json; charset=utf-8" yes,
+ * "application/jsonx" no. */
+static int is_json_type(const char *ctype)
+{
+    if (strncasecmp(ctype, "application/json", 16) != 0)
+        return 0;
+    const char *p = ctype + 16;
+    while (*p == ' ' || *p == '\t')
+        p++;
+    return *p == '\0' || *p == ';';
+}
+
 json_t *http_json_body(Request *r, enum MHD_Result *result)
 {
     const char *ctype = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Content-Type");
-    if (ctype && strncasecmp(ctype, "application/json", 16) != 0) {
+    if (ctype && !is_json_type(ctype)) {
         *result = http_reply_error(r, ERR_UNSUPPORTED_TYPE, NULL);
         return NULL;
     }
@@ -242,7 +275,8 @@ static enum MHD_Result dispatch(Request *r)
         if (!match(rt, r->url, param, sizeof param, more))
             continue;
         path_known = 1;
-        int head_ok = !strcmp(rt->method, "GET") && !strcmp(r->method, "HEAD"); /* MHD drops the body */
+        int head_ok = !strcmp(rt->method, "GET") && !strcmp(r->method, "HEAD") &&
+                      !(rt->flags & ROUTE_NO_HEAD); /* MHD drops the body */
         if (strcmp(rt->method, r->method) && !head_ok) {
             if (!strstr(allow, rt->method)) {
                 if (allow[0])
@@ -285,19 +319,117 @@ static enum MHD_Result dispatch(Request *r)
     return http_reply_error(r, ERR_NOT_FOUND, NULL);
 }
 
+static void op_done(WriterOp *op, void *cls)
+{
+    (void)op;
+    ReqState *st = cls;
+    atomic_store(&st->op_done, 1);
+    MHD_resume_connection(st->conn);
+}
+
+enum MHD_Result http_defer(Request *r, WriterOp *op, HttpFinish finish,
+                           void (*release)(WriterOp *op))
+{
+    ReqState *st = r->state;
+    st->op = op;
+    st->finish = finish;
+    st->release = release;
+    if (!r->app->writer) { /* no writer: one call, one transaction */
+        char *err = NULL;
+        op->reply = NULL;
+        op->batch_completed = 0;
+        int64_t now = now_ms();
+        Store *s = r->app->store;
+        if (op->kind == WOP_SESSION_START)
+            op->code = store_session_start(s, &op->start, now, &op->reply, &err);
+        else if (op->kind == WOP_TRIAL)
+            op->code = store_session_trial(s, op->token, now, &op->reply, &err);
+        else
+            op->code = store_session_answer(s, op->token, op->trial_id, op->pa, op->pb, op->rt_ms,
+                                            now, &op->reply, &op->batch_completed, &err);
+        op->err = err;
+        atomic_store(&st->op_done, 1);
+        st->finished = 1;
+        return finish(r, op);
+    }
+    op->done = op_done;
+    op->done_cls = st;
+    MHD_suspend_connection(r->conn); /* before submitting: done may come at once */
+    store_writer_submit(r->app->writer, op);
+    return MHD_YES;
+}
+
+/* The request's headers in arrival order (key and value pointers into MHD's
+ * read buffer, where it parsed them in place). */
+typedef struct {
+    const char *key[128], *value[128];
+    int n, overflow, hosts;
+} HeaderList;
+
+static enum MHD_Result collect_header(void *cls, enum MHD_ValueKind kind, const char *key,
+                                      const char *value)
+{
+    (void)kind;
+    HeaderList *h = cls;
+    if (!strcasecmp(key, "Host"))
+        h->hosts++;
+    if (h->n == 128) {
+        h->overflow = 1;
+        return MHD_NO;
+    }
+    h->key[h->n] = key;
+    h->value[h->n++] = value ? value : "";
+    return MHD_YES;
+}
+
+/* Whether a header value held a NUL byte. MHD 0.9.75 keeps C strings, so
+ * "X: a<NUL>b" reads as "a". But it parses the lines in place: each value
+ * ends where its line ended (CR LF or LF, both overwritten with NULs) and the
+ * next header's name starts right after. A value whose end is anything else
+ * was cut short by a NUL (or is a folded line, which RFC 9112 lets us refuse). */
+static int header_nul(const HeaderList *h)
+{
+    for (int i = 0; i < h->n; i++) {
+        const char *end = h->value[i] + strlen(h->value[i]);
+        if (i + 1 < h->n) {
+            if (h->key[i + 1] != end + 1 && !(h->key[i + 1] == end + 2 && end[1] == '\0'))
+                return 1;
+        } else if (end[1] != '\0') { /* the last line: CR LF or LF, then the empty line */
+            return 1;
+        }
+    }
+    return 0;
+}
+
 static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const char *url,
                                  const char *method, const char *version, const char *upload,
                                  size_t *upload_size, void **req_cls)
 {
-    (void)version;
     App *app = cls;
     ReqState *st = *req_cls;
-    Request r = {.conn = conn, .app = app, .method = method, .url = url};
+    Request r = {.conn = conn, .app = app, .method = method, .url = url, .state = st};
     if (!st) { /* first call: headers only */
         st = calloc(1, sizeof *st);
         if (!st)
             return MHD_NO;
+        st->conn = conn;
+        r.state = st;
         *req_cls = st;
+        HeaderList hl = {.n = 0};
+        MHD_get_connection_values(conn, MHD_HEADER_KIND, collect_header, &hl);
+        const char *why = NULL;
+        if (strcmp(version, MHD_HTTP_VERSION_1_1) && strcmp(version, MHD_HTTP_VERSION_1_0))
+            why = "unsupported HTTP version (HTTP/1.0 and HTTP/1.1 are)";
+        else if (hl.overflow)
+            why = "too many header fields";
+        else if (header_nul(&hl))
+            why = "a header field contains a NUL byte or is folded over lines";
+        else if (!strcmp(version, MHD_HTTP_VERSION_1_1) && hl.hosts != 1)
+            why = hl.hosts ? "more than one Host header" : "HTTP/1.1 requests need a Host header";
+        if (why) {
+            st->refused = 1;
+            return http_reply_error(&r, ERR_BAD_REQUEST, why);
+        }
         /* Two Content-Lengths, or one with chunked encoding, frame the body
          * ambiguously (request smuggling behind a proxy): refuse. */
         int n_cl = 0;
@@ -319,6 +451,13 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
         *upload_size = 0;
         return MHD_YES;
     }
+    if (st->op) { /* resumed: the deferred operation is done */
+        if (st->finished || !atomic_load(&st->op_done))
+            return MHD_YES;
+        st->finished = 1;
+        snprintf(r.param, sizeof r.param, "%s", st->op->token ? st->op->token : "");
+        return st->finish(&r, st->op);
+    }
     if (*upload_size) { /* a piece of the body */
         if (!st->too_large && st->len + *upload_size <= HTTP_MAX_BODY) {
             char *nb = realloc(st->body, st->len + *upload_size + 1);
@@ -336,6 +475,7 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
     }
     if (st->too_large)
         return http_reply_error(&r, ERR_TOO_LARGE, NULL);
+    deadlines_request_in(conn); /* all of it is in: the clock stops */
     r.body = st->body ? st->body : "";
     r.body_len = st->len;
     return dispatch(&r);
@@ -344,11 +484,14 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
 static void completed_cb(void *cls, struct MHD_Connection *conn, void **req_cls,
                          enum MHD_RequestTerminationCode toe)
 {
-    (void)cls;
-    (void)conn;
+    App *app = cls;
     (void)toe;
+    if (app->deadlines)
+        deadlines_request_end(conn); /* the next request's clock starts now */
     ReqState *st = *req_cls;
     if (st) {
+        if (st->op && st->release)
+            st->release(st->op);
         free(st->body);
         free(st);
     }
@@ -404,7 +547,7 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
     const Config *cfg = app->cfg;
     struct sockaddr_storage ss;
     memset(&ss, 0, sizeof ss);
-    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG;
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG | MHD_ALLOW_SUSPEND_RESUME;
     struct sockaddr_in *v4 = (struct sockaddr_in *)&ss;
     struct sockaddr_in6 *v6 = (struct sockaddr_in6 *)&ss;
     if (inet_pton(AF_INET, cfg->listen_address, &v4->sin_addr) == 1) {
@@ -424,6 +567,14 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
      * SQLite's own files (WAL, backups), fail: keep 64 descriptors spare. */
     unsigned max_conn = (unsigned)cfg->listen_max_connections;
     struct rlimit rl;
+    /* Raise the soft limit as far as the hard one allows (thousands of
+     * participants, each a connection), then cap to what we got. */
+    if (getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY &&
+        rl.rlim_cur < (rlim_t)max_conn + 64) {
+        rlim_t want = (rlim_t)max_conn + 64;
+        rl.rlim_cur = rl.rlim_max == RLIM_INFINITY || rl.rlim_max > want ? want : rl.rlim_max;
+        setrlimit(RLIMIT_NOFILE, &rl);
+    }
     if (getrlimit(RLIMIT_NOFILE, &rl) == 0 && rl.rlim_cur != RLIM_INFINITY) {
         rlim_t cap = rl.rlim_cur > 64 + 16 ? rl.rlim_cur - 64 : 16;
         if (max_conn > cap)
@@ -433,12 +584,16 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
         flags, 0, NULL, NULL, access_cb, app, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
         MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&ss,
         MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->listen_threads,
-        MHD_OPTION_NOTIFY_COMPLETED, completed_cb, NULL,
+        MHD_OPTION_NOTIFY_COMPLETED, completed_cb, app,
+        MHD_OPTION_NOTIFY_CONNECTION, app->deadlines ? deadlines_notify : NULL, app->deadlines,
         /* An idle (or slowloris) connection is closed after timeout_s. */
         MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->listen_timeout_s,
         MHD_OPTION_CONNECTION_LIMIT, max_conn,
         MHD_OPTION_PER_IP_CONNECTION_LIMIT, (unsigned)cfg->listen_max_connections_per_ip,
-        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(64 * 1024), MHD_OPTION_UNESCAPE_CALLBACK,
+        /* MHD clears the whole pool on every request, so each open connection
+         * costs this much RSS; up to 32 KB it is malloc'ed (no mmap/munmap
+         * per connection). API requests are a few KB of headers + 16 KB body. */
+        MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(16 * 1024), MHD_OPTION_UNESCAPE_CALLBACK,
         unescape_cb, NULL, MHD_OPTION_END);
     if (!d) {
         set_err(errmsg, "cannot listen on %s:%d (in use? permission?)", cfg->listen_address,

@@ -148,8 +148,40 @@ static int insert_trial(Store *s, int64_t session, int idx, SlotKind kind, int i
     return step_done(s, q, errmsg);
 }
 
-ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_t **reply,
-                            char **errmsg)
+/* Which experiment trials of a session are test and which validation: the
+ * protocol's plan, drawn from the session's own salt so that it can be drawn
+ * again whenever a trial row is created. kinds has n_test + n_val slots. */
+static int plan_experiment(int64_t salt, int n_test, int n_val, SlotKind *kinds)
+{
+    Xrng r;
+    xrng_seed(&r, (uint64_t)salt ^ 0x9e3779b97f4a7c15ULL);
+    return protocol_plan_experiment(&r, n_test, n_val, kinds);
+}
+
+/* Creates the row of experiment trial idx (not yet served) from the plan.
+ * Sessions started before rows were created lazily already have every row. */
+static int materialize(Store *s, const SessionRow *sess, int idx, char **errmsg)
+{
+    const ProtocolConfig *p = &s->cfg->protocol;
+    int n_exp = sess->n_trials - sess->n_training;
+    int n_val = p->validation_trials, n_test = n_exp - n_val;
+    SlotKind *kinds = malloc(((size_t)n_exp + 1) * sizeof *kinds);
+    if (!kinds) {
+        set_err(errmsg, "out of memory");
+        return -1;
+    }
+    /* The plan of the config the session started with; if the protocol's
+     * counts changed since, the rest of the session is test trials. */
+    if (n_test < 1 || plan_experiment(sess->salt, n_test, n_val, kinds) < 0)
+        for (int i = 0; i < n_exp; i++)
+            kinds[i] = SLOT_TEST;
+    int rc = insert_trial(s, sess->id, idx, kinds[idx - sess->n_training], -1, NULL, NULL, errmsg);
+    free(kinds);
+    return rc;
+}
+
+ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+                         char **errmsg)
 {
     const Config *cfg = s->cfg;
     const ProtocolConfig *p = &cfg->protocol;
@@ -157,9 +189,6 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     SlotKind *kinds = NULL;
     int *items = NULL;
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
-        goto cleanup;
     /* The same worker on the same assignment (a lost reply, another browser)
      * gets their session back instead of a repeat_worker refusal. */
     sqlite3_stmt *q;
@@ -172,7 +201,7 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
                                col_text(q, 1), "resumed", 1);
         sqlite3_reset(q);
         if (*reply) {
-            code = tx_commit(s, errmsg) < 0 ? ERR_INTERNAL : ERR_NONE;
+            code = ERR_NONE;
             goto cleanup;
         }
     }
@@ -240,7 +269,8 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     sqlite3_bind_int(q, 8, n_total);
     sqlite3_bind_int(q, 9, n_training);
     bind_text(q, 10, ccode);
-    sqlite3_bind_int64(q, 11, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
+    int64_t salt = (int64_t)(xrng_next(&s->rng) >> 2);
+    sqlite3_bind_int64(q, 11, salt);
     sqlite3_bind_int64(q, 12, now);
     if (step_done(s, q, errmsg) < 0)
         goto cleanup;
@@ -269,24 +299,19 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
         if (insert_trial(s, session, i, SLOT_TRAINING, items[i], shown, correct, errmsg) < 0)
             goto cleanup;
     }
-    if (protocol_plan_experiment(&s->rng, p->test_trials, p->validation_trials, kinds) < 0) {
+    /* The experiment trials' rows are created one by one as they are first
+     * served (materialize below): their plan is a function of the salt, so a
+     * session start costs its training rows only, not 100+ inserts. */
+    if (plan_experiment(salt, p->test_trials, p->validation_trials, kinds) < 0) {
         set_err(errmsg, "cannot plan %d validation trials among %d test trials",
                 p->validation_trials, p->test_trials);
         goto cleanup;
     }
-    for (int i = 0; i < n_exp; i++)
-        if (insert_trial(s, session, n_training + i, kinds[i], -1, NULL, NULL, errmsg) < 0)
-            goto cleanup;
-    if (tx_commit(s, errmsg) < 0)
-        goto cleanup;
     *reply = json_pack("{s:s, s:s}", "session", token, "state", phase_name(start));
     code = *reply ? ERR_NONE : ERR_INTERNAL;
     if (!*reply)
         set_err(errmsg, "out of memory");
 cleanup:
-    if (code != ERR_NONE)
-        tx_rollback(s);
-    pthread_mutex_unlock(&s->mu);
     free(items);
     free(kinds);
     return code;
@@ -311,7 +336,14 @@ static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_sele
         sqlite3_reset(q);
         return db_err(s, "validation anchors", errmsg);
     }
-    int need = sqlite3_column_int(q, 0) - sqlite3_column_int(q, 1);
+    /* The session's planned validation trials: their rows exist only once
+     * served (materialize), so count the plan, as long as the protocol's
+     * counts are still those the session started with. */
+    const ProtocolConfig *p = &s->cfg->protocol;
+    int planned = sess->n_trials - sess->n_training == p->test_trials + p->validation_trials
+                      ? p->validation_trials
+                      : sqlite3_column_int(q, 0);
+    int need = planned - sqlite3_column_int(q, 1);
     sqlite3_reset(q);
     return need > 0;
 }
@@ -517,49 +549,50 @@ static json_t *trial_reply(const Store *s, const char *token, const SessionRow *
                      "served_at", served);
 }
 
-ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
-                            char **errmsg)
+ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
+                         char **errmsg)
 {
     ErrCode code = ERR_INTERNAL;
     SessionRow sess = {0};
     TrialRow t = {0};
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
-        goto cleanup;
-    if (sweep_locked(s, now, NULL, errmsg) < 0)
-        goto cleanup;
     int found = load_session(s, token, &sess, errmsg);
     if (found != 0) {
         code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
         goto cleanup;
     }
     if (sess.phase == PHASE_DONE) {
-        if (tx_commit(s, errmsg) < 0) /* the sweep may have ended sessions */
-            goto cleanup;
         *reply = done_reply(&sess);
         code = *reply ? ERR_NONE : ERR_INTERNAL;
         goto cleanup;
     }
-    if (load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg) != 0) {
-        set_err(errmsg, "session %lld has no trial %d", (long long)sess.id, sess.current_idx);
+    found = load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg);
+    if (found == 1 && sess.current_idx >= sess.n_training && sess.current_idx < sess.n_trials) {
+        if (materialize(s, &sess, sess.current_idx, errmsg) < 0)
+            goto cleanup;
+        found = load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg);
+    }
+    if (found != 0) {
+        if (found > 0)
+            set_err(errmsg, "session %lld has no trial %d", (long long)sess.id, sess.current_idx);
         goto cleanup;
     }
-    if (t.served_at < 0 && serve(s, &sess, &t, now, errmsg) < 0)
-        goto cleanup;
-    sqlite3_stmt *q = stmt(s, ST_SESSION_TOUCH);
-    sqlite3_bind_int64(q, 1, now);
-    sqlite3_bind_int64(q, 2, sess.id);
-    if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
-        goto cleanup;
+    /* Only the first request serves the trial (and counts as activity); a
+     * re-read writes nothing. */
+    if (t.served_at < 0) {
+        if (serve(s, &sess, &t, now, errmsg) < 0)
+            goto cleanup;
+        sqlite3_stmt *q = stmt(s, ST_SESSION_TOUCH);
+        sqlite3_bind_int64(q, 1, now);
+        sqlite3_bind_int64(q, 2, sess.id);
+        if (step_done(s, q, errmsg) < 0)
+            goto cleanup;
+    }
     *reply = trial_reply(s, token, &sess, &t);
     code = *reply ? ERR_NONE : ERR_INTERNAL;
 cleanup:
-    if (code != ERR_NONE)
-        tx_rollback(s);
     if (code == ERR_INTERNAL && errmsg && !*errmsg)
         set_err(errmsg, "out of memory");
-    pthread_mutex_unlock(&s->mu);
     session_row_clear(&sess);
     free(t.reply);
     return code;
@@ -583,9 +616,9 @@ static int settle(Store *s, int64_t session, Outcome outcome, char **errmsg)
     return 0;
 }
 
-ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,
-                             int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
-                             char **errmsg)
+ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
+                          int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
+                          char **errmsg)
 {
     const ProtocolConfig *p = &s->cfg->protocol;
     ErrCode code = ERR_INTERNAL;
@@ -599,9 +632,6 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
         pa = pb;
         pb = x;
     }
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
-        goto cleanup;
     int found = load_session(s, token, &sess, errmsg);
     if (found != 0) {
         code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
@@ -623,8 +653,7 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
             set_err(errmsg, "stored reply of trial %lld: %s", (long long)t.id, jerr.text);
             goto cleanup;
         }
-        tx_rollback(s);
-        code = ERR_NONE;
+        code = ERR_NONE; /* nothing written */
         goto cleanup;
     }
     if (sess.phase == PHASE_DONE) {
@@ -719,7 +748,7 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
         sqlite3_bind_int64(q, 6, now);
     sqlite3_bind_int64(q, 7, now);
     sqlite3_bind_int64(q, 8, sess.id);
-    if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
+    if (step_done(s, q, errmsg) < 0)
         goto cleanup;
     if (next == PHASE_DONE)
         LOG(LOG_INFO, "session %lld (worker %s) done: %s", (long long)sess.id, sess.worker_id,
@@ -727,17 +756,76 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
     code = ERR_NONE;
 cleanup:
     if (code != ERR_NONE) {
-        tx_rollback(s);
         json_decref(*reply);
         *reply = NULL;
         *batch_completed = 0;
         if (code == ERR_INTERNAL && errmsg && !*errmsg)
             set_err(errmsg, "out of memory");
     }
-    pthread_mutex_unlock(&s->mu);
     session_row_clear(&sess);
     free(t.reply);
     free(reply_text);
+    return code;
+}
+
+/* ---- one call, one transaction (direct callers; the server batches them
+ * through store_writer.c instead) ---- */
+
+static int call_begin(Store *s, char **errmsg)
+{
+    pthread_mutex_lock(&s->mu);
+    if (tx_begin(s, errmsg) < 0) {
+        pthread_mutex_unlock(&s->mu);
+        return -1;
+    }
+    return 0;
+}
+
+/* Commits on success, else rolls back; a failed commit drops the reply. */
+static ErrCode call_end(Store *s, ErrCode code, json_t **reply, char **errmsg)
+{
+    if (code == ERR_NONE && tx_commit(s, errmsg) < 0) {
+        code = ERR_INTERNAL;
+        json_decref(*reply);
+        *reply = NULL;
+    }
+    if (code != ERR_NONE)
+        tx_rollback(s);
+    pthread_mutex_unlock(&s->mu);
+    return code;
+}
+
+ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+                            char **errmsg)
+{
+    *reply = NULL;
+    if (call_begin(s, errmsg) < 0)
+        return ERR_INTERNAL;
+    return call_end(s, session_start_tx(s, in, now, reply, errmsg), reply, errmsg);
+}
+
+ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
+                            char **errmsg)
+{
+    *reply = NULL;
+    if (call_begin(s, errmsg) < 0)
+        return ERR_INTERNAL;
+    return call_end(s, session_trial_tx(s, token, now, reply, errmsg), reply, errmsg);
+}
+
+ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,
+                             int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
+                             char **errmsg)
+{
+    *reply = NULL;
+    *batch_completed = 0;
+    if (call_begin(s, errmsg) < 0)
+        return ERR_INTERNAL;
+    ErrCode code = session_answer_tx(s, token, trial_id, pa, pb, rt_ms, now, reply,
+                                     batch_completed, errmsg);
+    code = call_end(s, code, reply, errmsg);
+    if (code != ERR_NONE)
+        *batch_completed = 0;
     return code;
 }
 

@@ -29,12 +29,83 @@ struct IgPosterior {
 
 void ig_default_settings(IgSettings *s)
 {
-    s->samples = 64;
+    s->samples = 0;
     s->proposals = 64;
     s->threads = 2;
     s->max_rounds = 6;
     s->prior_scale = 0.5;
     s->seed = 1;
+    s->balanced = 1;
+}
+
+/* m draws of N(0, I_d) into e[m*d] from r.  balanced: antithetic pairs
+ * (e, -e), so the sample mean is 0, in random order, then whitened by the
+ * Cholesky factor of their sample second moment, so it is I exactly (when m
+ * is even and m > 2d; otherwise the pairs alone).  Each draw is still marginally close to N(0, I), and a
+ * Gaussian target's moments come out exact rather than to O(1/sqrt m). */
+static void normal_draws(Xrng *r, int m, int d, int balanced, double *e)
+{
+    if (!balanced) {
+        for (size_t q = 0; q < (size_t)m * d; q++)
+            e[q] = xrng_normal(r);
+        return;
+    }
+    for (int q = 0; q < m; q += 2)
+        for (int k = 0; k < d; k++) {
+            double v = xrng_normal(r);
+            e[(size_t)q * d + k] = v;
+            if (q + 1 < m)
+                e[(size_t)(q + 1) * d + k] = -v;
+        }
+    /* Shuffled, so that sample s of one stimulus is not the reflection of
+     * sample s of every other (the joint samples stay independent across
+     * stimuli; the shuffle measured better than joint antithetic pairs). */
+    for (int q = m - 1; q > 0; q--) {
+        int j = (int)(xrng_uniform(r) * (q + 1));
+        if (j > q)
+            j = q;
+        for (int k = 0; k < d; k++) {
+            double t = e[(size_t)q * d + k];
+            e[(size_t)q * d + k] = e[(size_t)j * d + k];
+            e[(size_t)j * d + k] = t;
+        }
+    }
+    if (m <= 2 * d || (m & 1))
+        return;
+    double c[MAX_DIM * MAX_DIM] = {0}, l[MAX_DIM * MAX_DIM];
+    for (int q = 0; q < m; q++) {
+        const double *x = e + (size_t)q * d;
+        for (int a = 0; a < d; a++)
+            for (int b = 0; b <= a; b++)
+                c[a * d + b] += x[a] * x[b] / m;
+    }
+    for (int a = 0; a < d; a++)
+        for (int b = 0; b < a; b++)
+            c[b * d + a] = c[a * d + b];
+    /* plain Cholesky; skip the whitening if it is not positive */
+    for (int i = 0; i < d; i++)
+        for (int j = 0; j <= i; j++) {
+            double s = c[i * d + j];
+            for (int k = 0; k < j; k++)
+                s -= l[i * d + k] * l[j * d + k];
+            if (i == j) {
+                if (!(s > 0))
+                    return;
+                l[i * d + i] = sqrt(s);
+            } else {
+                l[i * d + j] = s / l[j * d + j];
+            }
+        }
+    /* e <- L^-1 e (forward substitution) */
+    for (int q = 0; q < m; q++) {
+        double *x = e + (size_t)q * d;
+        for (int i = 0; i < d; i++) {
+            double s = x[i];
+            for (int k = 0; k < i; k++)
+                s -= l[i * d + k] * x[k];
+            x[i] = s / l[i * d + i];
+        }
+    }
 }
 
 /* Index of the unordered pair a < b among the n(n-1)/2 pairs. */
@@ -353,13 +424,12 @@ static int object_posterior(const RespModel *m, const double *X, int d, int i,
     for (round = 0; round < st->max_rounds; round++) {
         if (cholesky(qc, d, l) < 0)
             break;
+        normal_draws(&r, M, d, st->balanced, eps);
         for (int q = 0; q < M; q++) {
             double *zq = z + (size_t)q * d, *eq = eps + (size_t)q * d;
             double e2 = 0;
-            for (int k = 0; k < d; k++) {
-                eq[k] = xrng_normal(&r);
+            for (int k = 0; k < d; k++)
                 e2 += eq[k] * eq[k];
-            }
             for (int k = 0; k < d; k++) {
                 double v = qmu[k];
                 for (int j = 0; j <= k; j++)
@@ -485,7 +555,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     Entry *ent = NULL;
     int *start = NULL, *fillp = NULL;
     PerStim *per = NULL;
-    double *samples = NULL, *mus = NULL, *chol = NULL;
+    double *samples = NULL, *mus = NULL, *chol = NULL, *eps = NULL;
     *out = NULL;
     if (s)
         st = *s;
@@ -494,6 +564,14 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
     if (st.proposals < 8 || st.max_rounds < 1 || !(st.prior_scale > 0)) {
         put_err(errmsg, "info gain: need proposals >= 8, max_rounds >= 1, prior_scale > 0");
         goto cleanup;
+    }
+    if (st.samples == 0) {
+        /* As many samples as the scoring budget allows for all C(n,3)
+         * triplets, in [IG_SAMPLES_MIN, IG_SAMPLES_MAX], even. */
+        double nc = (double)n * (n - 1) * (n - 2) / 6;
+        double sv = n >= 3 ? IG_SCORE_BUDGET / nc : IG_SAMPLES_MAX;
+        int S = sv >= IG_SAMPLES_MAX ? IG_SAMPLES_MAX : sv <= IG_SAMPLES_MIN ? IG_SAMPLES_MIN : (int)sv;
+        st.samples = S & ~1;
     }
     p = posterior_new(m, st.samples, n, d, errmsg);
     if (!p)
@@ -604,13 +682,16 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
         sum_rounds += per[i].rounds;
     }
     /* S joint samples, each stimulus independently from its Gaussian. */
+    /* Per stimulus, S draws (balanced as the proposals), then the samples. */
     Xrng r;
     xrng_seed(&r, st.seed ^ 0x5851F42D4C957F2DULL);
-    for (int sidx = 0; sidx < S; sidx++)
-        for (int i = 0; i < n; i++) {
-            double e[MAX_DIM];
-            for (int k = 0; k < d; k++)
-                e[k] = xrng_normal(&r);
+    eps = malloc((size_t)S * d * sizeof *eps);
+    if (!eps)
+        goto oom;
+    for (int i = 0; i < n; i++) {
+        normal_draws(&r, S, d, st.balanced, eps);
+        for (int sidx = 0; sidx < S; sidx++) {
+            const double *e = eps + (size_t)sidx * d;
             const double *l = chol + (size_t)i * d * d;
             double *x = samples + ((size_t)sidx * n + i) * d;
             for (int k = 0; k < d; k++) {
@@ -620,6 +701,7 @@ int ig_posterior_build(const RespModel *m, const double *X, int n, int d,
                 x[k] = v;
             }
         }
+    }
     if (fill_tables(p, samples) < 0)
         goto oom;
     p->mean = mus;
@@ -643,6 +725,7 @@ cleanup:
     free(start);
     free(fillp);
     free(samples);
+    free(eps);
     free(per);
     free(mus);
     free(chol);

@@ -26,6 +26,17 @@
  * with each x_i^(s) ~ N(μ_i, C_i) independently.  A stimulus nobody has
  * answered about keeps the broad prior, so triplets with it score high.
  *
+ * Variance reduction (balanced, the default): each stimulus's standard
+ * normal draws, for the proposals and for the S samples, are antithetic
+ * pairs (e, -e) in random order, whitened so that their sample mean is 0
+ * and their sample covariance I exactly: the S samples of x_i have exactly
+ * the moments (μ_i, C_i), and importance sampling a near-Gaussian target is
+ * exact in its first two moments.  The order is shuffled per stimulus, so
+ * samples stay independent across stimuli.  The IG of one triplet still
+ * has Monte Carlo error from the joint (3d-dimensional) spread, falling as
+ * 1/sqrt(S); S defaults to what the scoring budget allows (IG_SCORE_BUDGET).
+ * Measured in tests/bench/bench_infogain.c (figures in tests/README.md).
+ *
  * Information gain of triplet {a,b,c} (the mutual information between its
  * next answer y and the embedding):
  *
@@ -46,12 +57,27 @@
 /* Largest embedding dimension the posterior handles. */
 #define IG_MAX_DIM 64
 
+/* Automatic sample count (samples = 0): S = IG_SCORE_BUDGET / C(n,3),
+ * clamped.  One evaluation is ~5-9 ns of CPU here (tests/README.md,
+ * bench_infogain), so scoring all triplets costs at most ~20 ms when the
+ * budget decides. */
+#define IG_SCORE_BUDGET 2.5e6
+#define IG_SAMPLES_MIN 64
+#define IG_SAMPLES_MAX 256
+
 typedef struct {
-    int samples;        /* S joint posterior samples (default 64) */
+    int samples;        /* S joint posterior samples; 0 (default): automatic, as many as
+                           IG_SCORE_BUDGET sample evaluations over all C(n,3) triplets
+                           allow, in [IG_SAMPLES_MIN, IG_SAMPLES_MAX] (256 at n = 39,
+                           64 from n = 50 on) */
     int proposals;      /* M importance proposals per stimulus and round (default 64) */
     int max_rounds;     /* importance-sampling rounds at most (default 6) */
     double prior_scale; /* σ_k as a fraction of the spread of coordinate k (default 0.5) */
     uint64_t seed;      /* sampling seed (default 1) */
+    int balanced;       /* 1 (default): the standard-normal draws of each stimulus's
+                           proposals and joint samples are antithetic pairs in random
+                           order, whitened to sample mean 0 and covariance I exactly;
+                           0: independent draws */
     int threads;        /* threads for the per-stimulus posteriors (default 2) */
 } IgSettings;
 

@@ -231,6 +231,58 @@ static void posterior_shrinks_with_data(void **state)
     free(t);
 }
 
+/* Spread over seeds of the mean |IG(seed) - IG(other seed)| over all
+ * triplets, for the draws given by `balanced`. */
+static double seed_spread(const RespModel *m, const double *X, int n, int d, const Triplet *t,
+                          size_t nt, int balanced)
+{
+    enum { SEEDS = 6 };
+    IgSettings st;
+    ig_default_settings(&st);
+    st.balanced = balanced;
+    int nc = n * (n - 1) * (n - 2) / 6;
+    double *ig = malloc((size_t)SEEDS * nc * sizeof *ig);
+    assert_non_null(ig);
+    for (int sd = 0; sd < SEEDS; sd++) {
+        st.seed = 100 + (uint64_t)sd;
+        IgPosterior *p = NULL;
+        assert_int_equal(ig_posterior_build(m, X, n, d, t, nt, &st, &p, NULL, NULL), 0);
+        int q = 0;
+        for (int a = 0; a < n; a++)
+            for (int b = a + 1; b < n; b++)
+                for (int c = b + 1; c < n; c++)
+                    ig[(size_t)sd * nc + q++] = ig_triplet(p, a, b, c);
+        ig_posterior_free(p);
+    }
+    double s = 0;
+    for (int x = 0; x < SEEDS; x++)
+        for (int y = 0; y < x; y++)
+            for (int q = 0; q < nc; q++)
+                s += fabs(ig[(size_t)x * nc + q] - ig[(size_t)y * nc + q]);
+    free(ig);
+    return s / (SEEDS * (SEEDS - 1) / 2) / nc;
+}
+
+static void balanced_draws_vary_less_across_seeds(void **state)
+{
+    (void)state;
+    enum { N = 12, D = 3 };
+    double X[N * D];
+    Xrng r;
+    xrng_seed(&r, 5);
+    for (int q = 0; q < N * D; q++)
+        X[q] = 1.5 * xrng_normal(&r);
+    Triplet *t = malloc(220 * 2 * sizeof *t);
+    assert_non_null(t);
+    size_t nt = planted_responses(X, N, D, 2, 11, 0.5, t);
+    RespModel m = {RESP_SOFTMAX, 0.5};
+    double plain = seed_spread(&m, X, N, D, t, nt, 0);
+    double balanced = seed_spread(&m, X, N, D, t, nt, 1);
+    assert_true(plain > 0);
+    assert_true(balanced < 0.9 * plain);
+    free(t);
+}
+
 static void build_rejects_bad_input(void **state)
 {
     (void)state;
@@ -265,6 +317,7 @@ int main(void)
         cmocka_unit_test(far_apart_samples_do_not_underflow),
         cmocka_unit_test(tables_match_plain_formula),
         cmocka_unit_test(posterior_shrinks_with_data),
+        cmocka_unit_test(balanced_draws_vary_less_across_seeds),
         cmocka_unit_test(build_rejects_bad_input),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

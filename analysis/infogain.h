@@ -59,17 +59,17 @@
 
 /* Automatic sample count (samples = 0): S = IG_SCORE_BUDGET / C(n,3),
  * clamped.  One evaluation is ~5-9 ns of CPU here (tests/README.md,
- * bench_infogain), so scoring all triplets costs at most ~20 ms when the
+ * bench_infogain), so scoring all triplets costs ~10-15 ms when the
  * budget decides. */
-#define IG_SCORE_BUDGET 2.5e6
+#define IG_SCORE_BUDGET 1.8e6
 #define IG_SAMPLES_MIN 64
-#define IG_SAMPLES_MAX 256
+#define IG_SAMPLES_MAX 192
 
 typedef struct {
     int samples;        /* S joint posterior samples; 0 (default): automatic, as many as
                            IG_SCORE_BUDGET sample evaluations over all C(n,3) triplets
-                           allow, in [IG_SAMPLES_MIN, IG_SAMPLES_MAX] (256 at n = 39,
-                           64 from n = 50 on) */
+                           allow, in [IG_SAMPLES_MIN, IG_SAMPLES_MAX] (192 at n = 39,
+                           64 from n = 45 on) */
     int proposals;      /* M importance proposals per stimulus and round (default 64) */
     int max_rounds;     /* importance-sampling rounds at most (default 6) */
     double prior_scale; /* σ_k as a fraction of the spread of coordinate k (default 0.5) */

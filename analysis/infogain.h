@@ -68,8 +68,8 @@
 typedef struct {
     int samples;        /* S joint posterior samples; 0 (default): automatic, as many as
                            IG_SCORE_BUDGET sample evaluations over all C(n,3) triplets
-                           allow, in [IG_SAMPLES_MIN, IG_SAMPLES_MAX] (192 at n = 39,
-                           64 from n = 45 on) */
+                           allow, in [IG_SAMPLES_MIN, IG_SAMPLES_MAX] (192 at n = 39, 90 at n = 50,
+                           64 from n = 56 on) */
     int proposals;      /* M importance proposals per stimulus and round (default 64) */
     int max_rounds;     /* importance-sampling rounds at most (default 6) */
     double prior_scale; /* σ_k as a fraction of the spread of coordinate k (default 0.5) */

@@ -44,6 +44,62 @@ static int lock_database(const char *database, char **err)
     return fd;
 }
 
+/* The start-up check of what the participant page needs (issue 12): the
+ * installed page (static_dir/index.html) and every local file it links
+ * (src="..." and href="..." without a scheme), and that the database does
+ * not lie in a served folder. The stimuli, consent and instructions files
+ * were checked by config_load. */
+static int check_served_files(const Config *cfg, const char *static_root, const char *study_root,
+                              char **err)
+{
+    char *index = xasprintf("%s/index.html", static_root);
+    FILE *f = index ? fopen(index, "r") : NULL;
+    if (!f) {
+        set_err(err, "%s: static_dir: %s/index.html is missing (static_dir is the installed page, "
+                "e.g. the repository's static/)", cfg->path, cfg->static_dir);
+        free(index);
+        return -1;
+    }
+    free(index);
+    char line[4096];
+    int rc = 0;
+    while (rc == 0 && fgets(line, sizeof line, f)) {
+        for (const char *p = line; rc == 0 && (p = strstr(p, "=\"")) != NULL; p += 2) {
+            int is_link = (p - line >= 3 && !strncmp(p - 3, "src", 3)) ||
+                          (p - line >= 4 && !strncmp(p - 4, "href", 4));
+            const char *v = p + 2;
+            size_t n = strcspn(v, "\"?#");
+            if (!is_link || n == 0 || n > 512 || memchr(v, ':', n) || v[0] == '/')
+                continue;
+            char *file = xasprintf("%s/%.*s", static_root, (int)n, v);
+            if (file && access(file, R_OK) != 0) {
+                set_err(err, "%s: static_dir: index.html links %.*s, which is missing", cfg->path,
+                        (int)n, v);
+                rc = -1;
+            }
+            free(file);
+        }
+    }
+    fclose(f);
+    if (rc < 0)
+        return -1;
+    char dbdir[PATH_MAX];
+    const char *slash = strrchr(cfg->database, '/');
+    char *d = slash ? xasprintf("%.*s", (int)(slash - cfg->database), cfg->database) : xstrdup(".");
+    int resolved = d && realpath(d[0] ? d : "/", dbdir) != NULL;
+    free(d);
+    for (int k = 0; resolved && k < 2; k++) {
+        const char *root = k ? study_root : static_root;
+        size_t n = root ? strlen(root) : 0;
+        if (root && !strncmp(dbdir, root, n) && (dbdir[n] == '/' || dbdir[n] == '\0')) {
+            set_err(err, "%s: database: %s lies in a served folder (%s): anyone could download it",
+                    cfg->path, cfg->database, root);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 int cmd_serve(int argc, char **argv)
 {
     if (argc != 2 || argv[1][0] == '-') {
@@ -53,7 +109,7 @@ int cmd_serve(int argc, char **argv)
     }
     int rc = 1, port = 0, lock_fd = -1;
     char *err = NULL;
-    char static_root[PATH_MAX];
+    char static_root[PATH_MAX], study_root[PATH_MAX];
     Config *cfg = NULL;
     Store *store = NULL;
     Scheduler *sch = NULL;
@@ -82,6 +138,12 @@ int cmd_serve(int argc, char **argv)
         set_err(&err, "%s: static_dir: cannot resolve %s", cfg->path, cfg->static_dir);
         goto cleanup;
     }
+    if (cfg->stimuli_dir[0] && !realpath(cfg->stimuli_dir, study_root)) {
+        set_err(&err, "%s: stimuli_dir: cannot resolve %s", cfg->path, cfg->stimuli_dir);
+        goto cleanup;
+    }
+    if (check_served_files(cfg, static_root, cfg->stimuli_dir[0] ? study_root : NULL, &err) < 0)
+        goto cleanup;
     if (selector_create(cfg->sampling.selector, cfg, &sel, &err) < 0) {
         char *e = xasprintf("%s: %s", cfg->path, err);
         free(err);
@@ -103,6 +165,7 @@ int cmd_serve(int argc, char **argv)
         .scheduler = sch,
         .admin_token = token,
         .static_root = static_root,
+        .study_root = cfg->stimuli_dir[0] ? study_root : NULL,
         .started_at = now_ms(),
     };
     d = http_start(&app, &port, &err);
@@ -116,6 +179,11 @@ int cmd_serve(int argc, char **argv)
     printf("listening on http://%s:%d\n", strchr(cfg->listen_address, ':') ? "[::1]" : cfg->listen_address, port);
     printf("participant link: %s/?workerId=EXAMPLE_WORKER&assignmentId=EXAMPLE_ASSIGNMENT"
            "&hitId=EXAMPLE_HIT&turkSubmitTo=https%%3A%%2F%%2Fworkersandbox.mturk.com\n", base);
+    /* Prolific's study URL: Prolific fills in the three placeholders. */
+    printf("prolific study URL: %s/?PROLIFIC_PID={{%%PROLIFIC_PID%%}}&STUDY_ID={{%%STUDY_ID%%}}"
+           "&SESSION_ID={{%%SESSION_ID%%}}\n", base);
+    if (cfg->study.kiosk)
+        printf("lab kiosk: %s/ (no platform ids; a fresh participant after each session)\n", base);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);

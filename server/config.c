@@ -8,6 +8,7 @@
 #include <jansson.h>
 #include <limits.h>
 #include <stddef.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -37,6 +38,7 @@ static const Field fields[] = {
     {"", "admin_token_env", T_STR, 0, 0, "TRIAD_ADMIN_TOKEN", 0, OFF(admin_token_env), F_NONEMPTY, NULL},
     {"", "static_dir", T_STR, 0, 0, NULL, 0, OFF(static_dir), F_REQUIRED | F_PATH | F_NONEMPTY, NULL},
     {"", "public_url", T_STR, 0, 0, "", 0, OFF(public_url), 0, NULL},
+    {"", "stimuli_dir", T_STR, 0, 0, "", 0, OFF(stimuli_dir), F_PATH, NULL},
     {"listen", "address", T_STR, 0, 0, "127.0.0.1", 0, OFF(listen_address), F_NONEMPTY, NULL},
     {"listen", "port", T_INT, 0, 65535, NULL, 8080, OFF(listen_port), 0, NULL},
     {"listen", "timeout_s", T_INT, 1, 3600, NULL, 30, OFF(listen_timeout_s), 0, NULL},
@@ -62,10 +64,25 @@ static const Field fields[] = {
     {"sampling", "final_cv", T_BOOL, 0, 1, NULL, 0, OFF(sampling.final_cv), 0, NULL},
     {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
     {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
+    /* The participant page's text and options (issue 12). */
+    {"study", "title", T_STR, 0, 0, "Which two look most alike?", 0, OFF(study.title), F_NONEMPTY, NULL},
+    {"study", "contact", T_STR, 0, 0, "", 0, OFF(study.contact), 0, NULL},
+    {"study", "consent_file", T_STR, 0, 0, "", 0, OFF(study.consent_file), F_PATH, NULL},
+    {"study", "instructions_file", T_STR, 0, 0, "", 0, OFF(study.instructions_file), F_PATH, NULL},
+    {"study", "item", T_STR, 0, 0, "picture", 0, OFF(study.item), F_NONEMPTY, NULL},
+    {"study", "items", T_STR, 0, 0, "pictures", 0, OFF(study.items), F_NONEMPTY, NULL},
+    {"study", "break_every", T_INT, 0, 100000, NULL, 0, OFF(study.break_every), 0, NULL},
+    {"study", "show_time_remaining", T_BOOL, 0, 1, NULL, 1, OFF(study.show_time_remaining), 0, NULL},
+    {"study", "seconds_per_trial", T_INT, 0, 600, NULL, 4, OFF(study.seconds_per_trial), 0, NULL},
+    {"study", "fallback_code", T_STR, 0, 0, "", 0, OFF(study.fallback_code), 0, NULL},
+    {"study", "kiosk", T_BOOL, 0, 1, NULL, 0, OFF(study.kiosk), 0, NULL},
+    {"prolific", "completed_code", T_STR, 0, 0, "", 0, OFF(prolific.completed_code), 0, NULL},
+    {"prolific", "screened_out_code", T_STR, 0, 0, "", 0, OFF(prolific.screened_out_code), 0, NULL},
+    {"prolific", "failure_code", T_STR, 0, 0, "", 0, OFF(prolific.failure_code), 0, NULL},
 };
 #define N_FIELDS (sizeof fields / sizeof fields[0])
 
-static const char *const sections[] = {"listen", "protocol", "sampling"};
+static const char *const sections[] = {"listen", "protocol", "sampling", "study", "prolific"};
 
 typedef struct {
     Config *cfg;
@@ -132,7 +149,7 @@ static int set_field(Loader *L, const Field *f, json_t *v)
             }
         }
         char **dst = (char **)(base + f->offset);
-        char *val = (f->flags & F_PATH) ? resolve(L->cfg->dir, s) : xstrdup(s);
+        char *val = (f->flags & F_PATH) && s[0] ? resolve(L->cfg->dir, s) : xstrdup(s);
         if (!val)
             return fail(L, f->section, f->key, "out of memory");
         free(*dst);
@@ -224,6 +241,9 @@ static int walk_object(Loader *L, const char *section, json_t *obj)
             if (is_section || !strcmp(key, "stimuli") || !strcmp(key, "training"))
                 continue;
         }
+        /* The study's two lists have their own parsers (parse_study_lists). */
+        if (!strcmp(section, "study") && (!strcmp(key, "preview") || !strcmp(key, "questions")))
+            continue;
         size_t i = 0;
         while (i < N_FIELDS && (strcmp(fields[i].section, section) || strcmp(fields[i].key, key)))
             i++;
@@ -301,18 +321,23 @@ static int parse_stimuli(Loader *L, json_t *arr)
                 continue;
             snprintf(key, sizeof key, "stimuli[%zu].%s", i, k);
             const char *str = plain_string(v);
-            if (strcmp(k, "id") && strcmp(k, "image") && strcmp(k, "data"))
-                return fail(L, "", key, "unknown key (expected id, image, data)");
+            if (strcmp(k, "id") && strcmp(k, "image") && strcmp(k, "data") && strcmp(k, "image_2x"))
+                return fail(L, "", key, "unknown key (expected id, image, image_2x, data)");
             if (!str)
                 return fail(L, "", key, "must be a string");
             if (!strcmp(k, "id")) {
                 if (!valid_id(str))
                     return fail(L, "", key, "must be 1-64 characters of [A-Za-z0-9._-]");
                 cs->id = xstrdup(str);
-            } else if (!strcmp(k, "image")) {
+            } else if (!strcmp(k, "image") || !strcmp(k, "image_2x")) {
                 if (!safe_relpath(str))
-                    return fail(L, "", key, "must be a relative path under static_dir without '..'");
-                cs->image = xstrdup(str);
+                    return fail(L, "", key, cfg->stimuli_dir[0]
+                                                ? "must be a relative path under stimuli_dir without '..'"
+                                                : "must be a relative path under static_dir without '..'");
+                char **dst = !strcmp(k, "image") ? &cs->image : &cs->image_2x;
+                free(*dst);
+                /* The URL path: a study's own folder is served at /study/. */
+                *dst = cfg->stimuli_dir[0] ? xasprintf("study/%s", str) : xstrdup(str);
             } else {
                 if (!str[0])
                     return fail(L, "", key, "must not be empty");
@@ -330,15 +355,24 @@ static int parse_stimuli(Loader *L, json_t *arr)
                 snprintf(key, sizeof key, "stimuli[%zu].id", i);
                 return fail(L, "", key, buf);
             }
-        char *img = xasprintf("%s/%s", cfg->static_dir, cs->image);
-        int ok = img && is_regular_file(img);
-        if (!ok) {
-            snprintf(buf, sizeof buf, "no such file: %s", img ? img : cs->image);
-            free(img);
-            snprintf(key, sizeof key, "stimuli[%zu].image", i);
-            return fail(L, "", key, buf);
+        for (int two = 0; two < 2; two++) {
+            const char *url = two ? cs->image_2x : cs->image;
+            if (!url)
+                continue;
+            char *img = cfg->stimuli_dir[0] ? xasprintf("%s/%s", cfg->stimuli_dir, url + 6)
+                                            : xasprintf("%s/%s", cfg->static_dir, url);
+            int ok = img && is_regular_file(img);
+            if (!ok) {
+                snprintf(buf, sizeof buf, "no such file: %s", img ? img : url);
+                free(img);
+                snprintf(key, sizeof key, "stimuli[%zu].%s", i, two ? "image_2x" : "image");
+                return fail(L, "", key, buf);
+            }
+            if (two)
+                free(img);
+            else
+                cs->file = img;
         }
-        free(img);
         if (cs->data && !is_regular_file(cs->data)) {
             snprintf(buf, sizeof buf, "no such file: %s", cs->data);
             snprintf(key, sizeof key, "stimuli[%zu].data", i);
@@ -442,6 +476,136 @@ static int cross_checks(Loader *L)
     return 0;
 }
 
+/* A whole text file (at most 256 KiB) into a new string; NULL with *why set. */
+static char *slurp(const char *path, const char **why)
+{
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        *why = "no such file";
+        return NULL;
+    }
+    enum { MAX = 256 * 1024 };
+    char *buf = malloc(MAX + 1);
+    size_t n = buf ? fread(buf, 1, MAX + 1, f) : 0;
+    int bad = ferror(f);
+    fclose(f);
+    if (!buf || bad || n > MAX || memchr(buf, '\0', n)) {
+        *why = !buf ? "out of memory" : bad ? "cannot read" : n > MAX ? "larger than 256 KiB" : "not a text file";
+        free(buf);
+        return NULL;
+    }
+    buf[n] = '\0';
+    return buf;
+}
+
+/* study.preview (three stimulus ids), study.questions, and the consent and
+ * instructions files. */
+static int parse_study_lists(Loader *L, json_t *study)
+{
+    Config *cfg = L->cfg;
+    StudyConfig *st = &cfg->study;
+    char key[96], buf[600];
+    json_t *pv = study ? json_object_get(study, "preview") : NULL;
+    for (int j = 0; j < 3; j++)
+        st->preview[j] = j; /* the first three stimuli */
+    if (pv) {
+        if (!json_is_array(pv) || json_array_size(pv) != 3)
+            return fail(L, "study", "preview", "must be an array of 3 stimulus ids");
+        for (int j = 0; j < 3; j++) {
+            const char *id = plain_string(json_array_get(pv, (size_t)j));
+            int idx = id ? config_stimulus_index(cfg, id) : -1;
+            if (idx < 0) {
+                snprintf(buf, sizeof buf, "element %d is not a stimulus id", j);
+                return fail(L, "study", "preview", buf);
+            }
+            st->preview[j] = idx;
+        }
+    }
+    json_t *qs = study ? json_object_get(study, "questions") : NULL;
+    if (qs) {
+        if (!json_is_array(qs) || json_array_size(qs) > 50)
+            return fail(L, "study", "questions", "must be an array of at most 50 {id, label, type, options?, required?}");
+        size_t n = json_array_size(qs);
+        st->questions = calloc(n ? n : 1, sizeof *st->questions);
+        if (!st->questions)
+            return fail(L, "study", "questions", "out of memory");
+        for (size_t i = 0; i < n; i++) {
+            json_t *q = json_array_get(qs, i), *v;
+            ConfigQuestion *cq = &st->questions[i];
+            st->n_questions = (int)i + 1;
+            snprintf(key, sizeof key, "questions[%zu]", i);
+            if (!json_is_object(q))
+                return fail(L, "study", key, "must be an object {id, label, type, options?, required?}");
+            const char *k;
+            json_object_foreach(q, k, v) {
+                if (is_comment(k))
+                    continue;
+                snprintf(key, sizeof key, "questions[%zu].%s", i, k);
+                if (!strcmp(k, "required")) {
+                    if (!json_is_boolean(v))
+                        return fail(L, "study", key, "must be true or false");
+                    cq->required = json_is_true(v);
+                } else if (!strcmp(k, "options")) {
+                    size_t m = json_array_size(v);
+                    if (!json_is_array(v) || m < 2 || m > 50)
+                        return fail(L, "study", key, "must be an array of 2-50 strings");
+                    cq->options = calloc(m, sizeof *cq->options);
+                    if (!cq->options)
+                        return fail(L, "study", key, "out of memory");
+                    for (size_t o = 0; o < m; o++) {
+                        const char *t = plain_string(json_array_get(v, o));
+                        if (!t || !t[0] || strlen(t) > 200)
+                            return fail(L, "study", key, "must be an array of 2-50 strings (1-200 characters)");
+                        cq->options[o] = xstrdup(t);
+                        cq->n_options = (int)o + 1;
+                    }
+                } else if (!strcmp(k, "id") || !strcmp(k, "label") || !strcmp(k, "type")) {
+                    const char *t = plain_string(v);
+                    if (!t)
+                        return fail(L, "study", key, "must be a string");
+                    if (!strcmp(k, "id") && !valid_id(t))
+                        return fail(L, "study", key, "must be 1-64 characters of [A-Za-z0-9._-]");
+                    if (!strcmp(k, "label") && (!t[0] || strlen(t) > 1000))
+                        return fail(L, "study", key, "must be 1-1000 characters");
+                    if (!strcmp(k, "type") && strcmp(t, "text") && strcmp(t, "number") && strcmp(t, "choice"))
+                        return fail(L, "study", key, "must be one of text|number|choice");
+                    char **dst = !strcmp(k, "id") ? &cq->id : !strcmp(k, "label") ? &cq->label : &cq->type;
+                    free(*dst);
+                    *dst = xstrdup(t);
+                } else {
+                    return fail(L, "study", key, "unknown key (expected id, label, type, options, required)");
+                }
+            }
+            snprintf(key, sizeof key, "questions[%zu]", i);
+            if (!cq->id || !cq->label || !cq->type)
+                return fail(L, "study", key, "needs id, label and type");
+            if (!strcmp(cq->type, "choice") != (cq->n_options > 0))
+                return fail(L, "study", key, "options are given for, and only for, type choice");
+            for (size_t j = 0; j < i; j++)
+                if (!strcmp(st->questions[j].id, cq->id))
+                    return fail(L, "study", key, "duplicate id");
+        }
+    }
+    const char *why = NULL;
+    if (st->consent_file[0] && !(st->consent_html = slurp(st->consent_file, &why))) {
+        snprintf(buf, sizeof buf, "%s: %s", why, st->consent_file);
+        return fail(L, "study", "consent_file", buf);
+    }
+    if (st->instructions_file[0] && !(st->instructions_html = slurp(st->instructions_file, &why))) {
+        snprintf(buf, sizeof buf, "%s: %s", why, st->instructions_file);
+        return fail(L, "study", "instructions_file", buf);
+    }
+    return 0;
+}
+
+int config_estimated_minutes(const Config *cfg)
+{
+    const ProtocolConfig *p = &cfg->protocol;
+    int64_t trials = (int64_t)p->training_trials + p->test_trials + p->validation_trials;
+    int64_t ms = trials * ((int64_t)p->delay_ms + 1000LL * cfg->study.seconds_per_trial) + 120000;
+    return (int)((ms + 59999) / 60000);
+}
+
 Config *config_load(const char *path, char **errmsg)
 {
     json_error_t jerr;
@@ -492,8 +656,14 @@ Config *config_load(const char *path, char **errmsg)
         fail(&L, "", "static_dir", buf);
         goto fail;
     }
+    if (cfg->stimuli_dir[0] && (stat(cfg->stimuli_dir, &st) != 0 || !S_ISDIR(st.st_mode))) {
+        char buf[256];
+        snprintf(buf, sizeof buf, "not a folder: %s", cfg->stimuli_dir);
+        fail(&L, "", "stimuli_dir", buf);
+        goto fail;
+    }
     if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
-        cross_checks(&L) < 0)
+        parse_study_lists(&L, json_object_get(root, "study")) < 0 || cross_checks(&L) < 0)
         goto fail;
     cfg->public_url_set = cfg->public_url[0] != '\0';
     if (!cfg->public_url_set) {
@@ -526,7 +696,21 @@ void config_free(Config *cfg)
         free(cfg->stimuli[i].id);
         free(cfg->stimuli[i].image);
         free(cfg->stimuli[i].data);
+        free(cfg->stimuli[i].file);
+        free(cfg->stimuli[i].image_2x);
     }
+    for (int i = 0; i < cfg->study.n_questions; i++) {
+        ConfigQuestion *q = &cfg->study.questions[i];
+        free(q->id);
+        free(q->label);
+        free(q->type);
+        for (int o = 0; o < q->n_options; o++)
+            free(q->options[o]);
+        free(q->options);
+    }
+    free(cfg->study.questions);
+    free(cfg->study.consent_html);
+    free(cfg->study.instructions_html);
     free(cfg->stimuli);
     free(cfg->training);
     free(cfg->path);

@@ -4,7 +4,8 @@
  * any other unknown key is an error. Every error names the file and the key
  * (e.g. "demo.json: protocol.delay_ms: must be an integer in [0, 600000]").
  * Relative paths (database, static_dir, stimuli[].data) resolve against the
- * config file's folder; stimuli[].image is a path under static_dir.
+ * config file's folder; stimuli[].image is a path under stimuli_dir when it is
+ * set (then served at /study/...), else under static_dir.
  */
 #ifndef TRIAD_CONFIG_H
 #define TRIAD_CONFIG_H
@@ -15,7 +16,46 @@ typedef struct {
     char *id;    /* unique, [A-Za-z0-9._-]+ */
     char *image; /* URL path under static_dir, e.g. "stimuli/m/chrome.png" */
     char *data;  /* resolved path of the optional extra data file, or NULL */
+    char *file;  /* resolved path of the image file (under stimuli_dir or static_dir) */
+    char *image_2x;  /* URL path of the optional double-resolution image (srcset), or NULL */
 } ConfigStimulus;
+
+/* One question of the optional end-of-study questions step (study.questions). */
+typedef struct {
+    char *id;       /* [A-Za-z0-9._-]+, the export column */
+    char *label;    /* shown to the participant */
+    char *type;     /* "text", "number" or "choice" */
+    char **options; /* type "choice": n_options strings */
+    int n_options;
+    int required;   /* bool */
+} ConfigQuestion;
+
+/* What the participant page shows (issue 12): the study's own text and wording. */
+typedef struct {
+    char *title;
+    char *contact;           /* who to write to; shown on consent and error screens */
+    char *consent_file;      /* resolved path, "" = the page's built-in text */
+    char *instructions_file; /* resolved path, "" = the page's built-in text */
+    char *consent_html;      /* the file's text, NULL if none */
+    char *instructions_html; /* the file's text, NULL if none */
+    char *item;              /* wording: one stimulus ("picture") */
+    char *items;             /* wording: several ("pictures") */
+    int break_every;         /* a rest break every k test trials; 0 = none */
+    int show_time_remaining; /* bool */
+    int seconds_per_trial;   /* looking and answering beyond delay_ms, for the duration estimate */
+    char *fallback_code;     /* shown on the error page; "" = none */
+    int kiosk;               /* bool: lab use, no platform ids, a fresh participant each time */
+    int preview[3];          /* stimulus indices of the MTurk preview's example trial */
+    ConfigQuestion *questions;
+    int n_questions;
+} StudyConfig;
+
+/* Prolific's fixed completion codes, per outcome (issue 12); "" = the session's own code. */
+typedef struct {
+    char *completed_code;    /* accepted and rejected_validation: they did the work */
+    char *screened_out_code; /* rejected_training */
+    char *failure_code;      /* a failure on our side: shown on the error page */
+} ProlificConfig;
 
 typedef struct {
     int stim[3]; /* stimulus indices as listed in the config */
@@ -60,6 +100,7 @@ typedef struct {
     char *database;        /* resolved */
     char *admin_token_env;
     char *static_dir;      /* resolved */
+    char *stimuli_dir;     /* resolved; "" = stimuli are under static_dir. Served at /study/ */
     char *public_url;      /* without a trailing '/'; defaults to http://address:port */
     int public_url_set;    /* whether the config gave public_url (else it is the default) */
     ConfigStimulus *stimuli;
@@ -68,6 +109,8 @@ typedef struct {
     int n_training;
     ProtocolConfig protocol;
     SamplingConfig sampling;
+    StudyConfig study;
+    ProlificConfig prolific;
 } Config;
 
 /* Loads and validates the config at path. Returns a new Config (free with
@@ -77,6 +120,10 @@ Config *config_load(const char *path, char **errmsg);
 
 /* Frees cfg and everything it owns; NULL is fine. */
 void config_free(Config *cfg);
+
+/* Estimated minutes for one participant: every trial's delay_ms plus
+ * study.seconds_per_trial, plus two minutes of reading; rounded up. */
+int config_estimated_minutes(const Config *cfg);
 
 /* Index of the stimulus with this id, or -1. */
 int config_stimulus_index(const Config *cfg, const char *id);

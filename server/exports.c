@@ -183,7 +183,9 @@ int exports_assignments_csv(Store *s, int64_t now, int reject_mask, char **body,
     {
         json_t *vc = json_object_get(p, "validation_consistency");
         char *reason = NULL;
-        const char *state = str_at(p, "state");
+        const char *state = str_at(p, "state"), *platform = str_at(p, "platform");
+        if (platform && strcmp(platform, "mturk"))
+            continue; /* MTurk rows only (Prolific has exports_prolific_csv) */
         MturkDecision d = mturk_decide(
             state && !strcmp(state, "done") ? str_at(p, "outcome") : state,
             str_at(p, "assignment_id"), reject_mask,
@@ -198,6 +200,60 @@ int exports_assignments_csv(Store *s, int64_t now, int reject_mask, char **body,
             csv_field(&b, d == MTURK_REJECT ? reason : "", 0);
             csv_end(&b);
         }
+        free(reason);
+    }
+    json_decref(reply);
+    return finish(&b, body, len, errmsg);
+}
+
+int exports_prolific_csv(Store *s, int64_t now, int reject_mask, char **body, size_t *len,
+                         char **errmsg)
+{
+    const ProtocolConfig *pc = &s->cfg->protocol;
+    json_t *reply = NULL, *p;
+    size_t i;
+    Buf b = {0};
+    if (monitor_participants_json(s, now, &reply, errmsg) < 0)
+        return -1;
+    /* One row per finished Prolific submission. participant_id and
+     * submission_id are Prolific's PROLIFIC_PID and SESSION_ID; action is
+     * APPROVE, REJECT (with the reason to send) or SCREENED_OUT (failed the
+     * practice: paid through the screened-out code, neither approved nor
+     * rejected). The APPROVE ids, pasted into Prolific's bulk approve, approve
+     * them all. */
+    buf_puts(&b, "participant_id,submission_id,study_id,outcome,completion_code,action,reason\r\n");
+    json_array_foreach(json_object_get(reply, "participants"), i, p)
+    {
+        const char *platform = str_at(p, "platform"), *state = str_at(p, "state");
+        const char *outcome = str_at(p, "outcome");
+        if (!platform || strcmp(platform, "prolific") || !state || strcmp(state, "done") || !outcome ||
+            !strcmp(outcome, "abandoned"))
+            continue;
+        json_t *vc = json_object_get(p, "validation_consistency");
+        char *reason = NULL;
+        const char *action = "SCREENED_OUT";
+        if (strcmp(outcome, "rejected_training")) {
+            /* mturk_decide needs an id; a Prolific session always has its PID. */
+            MturkDecision d = mturk_decide(
+                outcome, str_at(p, "worker_id"), reject_mask,
+                (int)json_integer_value(json_object_get(p, "training_errors")),
+                pc->training_max_errors, json_is_number(vc) ? json_number_value(vc) : -1,
+                pc->validation_min_consistency, &reason);
+            action = d == MTURK_REJECT ? "REJECT" : "APPROVE";
+        }
+        const char *code = !strcmp(outcome, "rejected_training") && s->cfg->prolific.screened_out_code[0]
+                               ? s->cfg->prolific.screened_out_code
+                           : strcmp(outcome, "rejected_training") && s->cfg->prolific.completed_code[0]
+                               ? s->cfg->prolific.completed_code
+                               : str_at(p, "completion_code");
+        csv_field(&b, str_at(p, "worker_id"), 1);
+        csv_field(&b, str_at(p, "assignment_id"), 0);
+        csv_field(&b, str_at(p, "hit_id"), 0);
+        csv_field(&b, outcome, 0);
+        csv_field(&b, code, 0);
+        csv_field(&b, action, 0);
+        csv_field(&b, reason ? reason : "", 0);
+        csv_end(&b);
         free(reason);
     }
     json_decref(reply);

@@ -28,6 +28,13 @@ int exports_assignments_csv(Store *s, int64_t now, int reject_mask, char **body,
 /* Parses "validation,training" / "none" into a reject mask; -1 if unknown. */
 int exports_reject_mask(const char *spec);
 
+/* Prolific's review file (issue 12): one row per finished Prolific session,
+ * participant_id,submission_id,study_id,outcome,completion_code,action,reason
+ * with action APPROVE, REJECT (reject_mask as for MTurk) or SCREENED_OUT.
+ * *body is the caller's to free. Returns 0 or -1 + *errmsg. */
+int exports_prolific_csv(Store *s, int64_t now, int reject_mask, char **body, size_t *len,
+                         char **errmsg);
+
 /* An embedding object (borrowed; from GET /admin/embedding: "points"
  * [{id, x}] or "coordinates" {id: [..]}) as CSV: id,index,dim_1..dim_d,
  * with `index` the stimulus position in `ids` (borrowed, n_ids; -1 when not

@@ -59,10 +59,11 @@ enum MHD_Result handle_session_start(Request *r)
     if (!body)
         return ret;
     char msg[160];
-    const char *worker = NULL, *assignment = NULL, *hit = NULL, *submit = NULL;
-    static const char *const keys[] = {"worker_id", "assignment_id", "hit_id", "turk_submit_to"};
-    const char **vals[] = {&worker, &assignment, &hit, &submit};
-    for (int i = 0; i < 4; i++)
+    const char *worker = NULL, *assignment = NULL, *hit = NULL, *submit = NULL, *platform = NULL;
+    static const char *const keys[] = {"worker_id", "assignment_id", "hit_id", "turk_submit_to",
+                                       "platform"};
+    const char **vals[] = {&worker, &assignment, &hit, &submit, &platform};
+    for (int i = 0; i < 5; i++)
         if (opt_string(body, keys[i], vals[i]) < 0) {
             snprintf(msg, sizeof msg, "%s must be a string", keys[i]);
             ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
@@ -70,6 +71,11 @@ enum MHD_Result handle_session_start(Request *r)
         }
     if (assignment && !strcmp(assignment, MTURK_PREVIEW)) {
         ret = http_reply_error(r, ERR_PREVIEW, NULL);
+        goto cleanup;
+    }
+    if (platform && strcmp(platform, "mturk") && strcmp(platform, "prolific") &&
+        strcmp(platform, "kiosk") && strcmp(platform, "none")) {
+        ret = http_reply_error(r, ERR_BAD_REQUEST, "platform must be mturk, prolific, kiosk or none");
         goto cleanup;
     }
     if (!worker) {
@@ -102,7 +108,7 @@ enum MHD_Result handle_session_start(Request *r)
             ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
         ua[k] = '\0';
     }
-    SessionStart in = {worker, assignment, hit, submit, h ? ua : NULL};
+    SessionStart in = {worker, assignment, hit, submit, h ? ua : NULL, platform};
     char *err = NULL;
     ErrCode code = store_session_start(r->app->store, &in, now_ms(), &reply, &err);
     if (code == ERR_NONE) {

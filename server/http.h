@@ -30,6 +30,7 @@ typedef struct {
     Scheduler *scheduler;
     const char *admin_token; /* from the environment */
     const char *static_root; /* realpath of cfg->static_dir */
+    const char *study_root;  /* realpath of cfg->stimuli_dir, served at /study/; NULL if none */
     int64_t started_at;
 } App;
 
@@ -93,5 +94,10 @@ enum MHD_Result handle_export_assignments(Request *r);
 enum MHD_Result handle_export_embedding(Request *r);
 enum MHD_Result handle_export_backup(Request *r);
 enum MHD_Result handle_export_imported(Request *r);
+/* A researcher's own study (issue 12): handlers_study.c. */
+enum MHD_Result handle_study_info(Request *r);
+enum MHD_Result handle_session_questions(Request *r);
+enum MHD_Result handle_export_questions(Request *r);
+enum MHD_Result handle_export_prolific(Request *r);
 
 #endif

@@ -81,12 +81,18 @@ static int safe_url_path(const char *url)
 
 enum MHD_Result handle_static(Request *r)
 {
-    const char *root = r->app->static_root;
-    if (!safe_url_path(r->url))
+    const char *root = r->app->static_root, *url = r->url;
+    if (!safe_url_path(url))
         return http_reply_error(r, ERR_NOT_FOUND, NULL);
-    size_t n = strlen(r->url);
+    /* A study's own stimuli folder (stimuli_dir) is served at /study/; the
+     * page itself always comes from the installed static_dir. */
+    if (r->app->study_root && !strncmp(url, "/study/", 7)) {
+        root = r->app->study_root;
+        url += 6;
+    }
+    size_t n = strlen(url);
     /* A folder path gets its index.html. */
-    char *path = xasprintf("%s%s%s", root, r->url, r->url[n - 1] == '/' ? "index.html" : "");
+    char *path = xasprintf("%s%s%s", root, url, url[n - 1] == '/' ? "index.html" : "");
     char real[PATH_MAX];
     int fd = -1;
     enum MHD_Result ret;

@@ -29,15 +29,15 @@ static const struct {
      " ORDER BY id DESC LIMIT 1"},
     {ST_SESSION_INSERT,
      "INSERT INTO sessions (token, worker_id, assignment_id, hit_id, turk_submit_to, user_agent,"
-     " state, n_trials, n_training, completion_code, salt, created_at, last_active_at)"
-     " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?12)"},
+     " state, n_trials, n_training, completion_code, salt, created_at, last_active_at, platform)"
+     " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?12, ?13)"},
     {ST_TRIAL_INSERT,
      "INSERT INTO trials (session, idx, public_id, kind, training_item, s0, s1, s2, correct_a,"
      " correct_b) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)"},
     {ST_SESSION_GET,
      "SELECT id, state, outcome, current_idx, n_trials, n_training, training_errors,"
      " completion_code, assignment_id, turk_submit_to, salt, validation_consistency, hit_id,"
-     " worker_id FROM sessions WHERE token = ?1"},
+     " worker_id, platform FROM sessions WHERE token = ?1"},
     {ST_TRIAL_AT,
      "SELECT id, idx, public_id, kind, training_item, triplet, s0, s1, s2, correct_a, correct_b,"
      " served_at, answered_at, pos_a, pos_b, reply, repeat_of FROM trials"
@@ -115,7 +115,7 @@ static const struct {
     {ST_PARTICIPANTS,
      "SELECT id, worker_id, assignment_id, hit_id, state, outcome, training_errors,"
      " validation_consistency, current_idx, n_trials, n_training, created_at, last_active_at,"
-     " finished_at, completion_code FROM sessions ORDER BY id"},
+     " finished_at, completion_code, platform FROM sessions ORDER BY id"},
     {ST_EXPORT,
      "SELECT s.id, s.worker_id, s.assignment_id, s.hit_id, bt.batch, t.idx, t.kind, t.s0, t.s1,"
      " t.s2, t.pos_a, t.pos_b, t.rt_ms, t.served_at, t.answered_at, s.state, s.outcome,"
@@ -127,6 +127,13 @@ static const struct {
      " AND (?1 = 0 OR (t.kind = 'test' AND s.outcome = 'accepted'))"
      " ORDER BY t.session, t.idx"},
     {ST_TRIAL_COUNT, "SELECT count(*) FROM trials"},
+    /* store_study.c (issue 12): the questions step, saved once per session. */
+    {ST_QUESTIONS_SAVE,
+     "INSERT INTO session_questions (session, answers, created_at) VALUES (?1, ?2, ?3)"
+     " ON CONFLICT (session) DO NOTHING"},
+    {ST_QUESTIONS_LIST,
+     "SELECT s.id, s.worker_id, s.platform, s.outcome, q.created_at, q.answers"
+     " FROM session_questions q JOIN sessions s ON s.id = q.session ORDER BY s.id"},
 };
 
 int db_err(Store *s, const char *what, char **errmsg)

@@ -49,6 +49,7 @@ typedef struct {
     const char *hit_id;
     const char *turk_submit_to;
     const char *user_agent;
+    const char *platform;       /* "mturk", "prolific", "kiosk", "none" or NULL (issue 12) */
 } SessionStart;
 
 /* Starts a session: plans its training and experiment trials.

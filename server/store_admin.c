@@ -141,6 +141,8 @@ int store_participants_json(Store *s, json_t **out, char **errmsg)
             "last_active_at", iso_or_null(q, 12), "finished_at", iso_or_null(q, 13),
             "completion_code", text_or_null(q, 14));
         if (p)
+            json_object_set_new(p, "platform", text_or_null(q, 15));
+        if (p)
             json_array_append_new(list, p);
     }
     sqlite3_reset(q);

@@ -54,6 +54,8 @@ typedef enum {
     ST_PARTICIPANTS,
     ST_EXPORT,
     ST_TRIAL_COUNT,
+    ST_QUESTIONS_SAVE, /* store_study.c (issue 12) */
+    ST_QUESTIONS_LIST,
     ST_COUNT_
 } StmtId;
 

@@ -16,6 +16,7 @@ typedef struct {
     int current_idx, n_trials, n_training, training_errors;
     int64_t salt;
     char *completion_code, *assignment_id, *turk_submit_to, *hit_id, *worker_id;
+    char *platform; /* NULL for sessions from before migration 007 */
 } SessionRow;
 
 typedef struct {
@@ -41,6 +42,7 @@ static void session_row_clear(SessionRow *r)
     free(r->turk_submit_to);
     free(r->hit_id);
     free(r->worker_id);
+    free(r->platform);
     memset(r, 0, sizeof *r);
 }
 
@@ -80,6 +82,7 @@ static int load_session(Store *s, const char *token, SessionRow *r, char **errms
     r->salt = sqlite3_column_int64(q, 10);
     r->hit_id = xstrdup(col_text(q, 12));
     r->worker_id = xstrdup(col_text(q, 13));
+    r->platform = xstrdup(col_text(q, 14));
     sqlite3_reset(q);
     return 0;
 }
@@ -241,6 +244,7 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     bind_text(q, 10, ccode);
     sqlite3_bind_int64(q, 11, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
     sqlite3_bind_int64(q, 12, now);
+    bind_text(q, 13, in->platform);
     if (step_done(s, q, errmsg) < 0)
         goto cleanup;
     int64_t session = sqlite3_last_insert_rowid(s->db);
@@ -427,9 +431,19 @@ static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, cha
 
 /* The image URL of a stimulus: its path under static_dir, percent-encoded,
  * relative (so the page also works under a path prefix). */
-static json_t *image_url(const Config *cfg, int stim)
+static json_t *url_json(const char *p);
+
+static json_t *image_url(const Config *cfg, int stim) { return url_json(cfg->stimuli[stim].image); }
+
+/* The double-resolution image for srcset (issue 12), or the 1x one. */
+static json_t *image_2x_url(const Config *cfg, int stim)
 {
-    const char *p = cfg->stimuli[stim].image;
+    const ConfigStimulus *c = &cfg->stimuli[stim];
+    return url_json(c->image_2x ? c->image_2x : c->image);
+}
+
+static json_t *url_json(const char *p)
+{
     size_t n = strlen(p);
     char *out = malloc(3 * n + 1), *o = out;
     if (!out)
@@ -451,10 +465,23 @@ static json_t *image_url(const Config *cfg, int stim)
     return j;
 }
 
-static json_t *done_reply(const SessionRow *sess)
+/* The code a finished session shows: Prolific's fixed code for the outcome
+ * when the study sets one (prolific.*_code), else the session's own. */
+static const char *completion_code_for(const Config *cfg, const SessionRow *sess)
+{
+    const char *own = sess->completion_code ? sess->completion_code : "";
+    if (!sess->platform || strcmp(sess->platform, "prolific"))
+        return own;
+    const char *fixed = sess->outcome == OUTCOME_REJECTED_TRAINING ? cfg->prolific.screened_out_code
+                        : sess->outcome == OUTCOME_ABANDONED       ? ""
+                                                                    : cfg->prolific.completed_code;
+    return fixed[0] ? fixed : own;
+}
+
+static json_t *done_reply(const Config *cfg, const SessionRow *sess)
 {
     json_t *r = json_pack("{s:s, s:s, s:s}", "state", "done", "outcome", outcome_name(sess->outcome),
-                          "completion_code", sess->completion_code ? sess->completion_code : "");
+                          "completion_code", completion_code_for(cfg, sess));
     if (r && sess->assignment_id)
         json_object_set_new(r, "assignment_id", json_string(sess->assignment_id));
     if (r && sess->turk_submit_to)
@@ -472,11 +499,21 @@ static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRo
     json_t *images = json_array();
     for (int k = 0; k < 3 && images; k++)
         json_array_append_new(images, image_url(s->cfg, t->s[k]));
-    return json_pack("{s:s, s:{s:s, s:s, s:i, s:i, s:o, s:i, s:s}}", "state",
-                     phase_name(sess->phase), "trial", "id", t->public_id, "phase",
-                     training ? "training" : "experiment", "index", index, "total", total,
-                     "images", images, "enable_after_ms", s->cfg->protocol.delay_ms,
-                     "served_at", served);
+    json_t *r = json_pack("{s:s, s:{s:s, s:s, s:i, s:i, s:o, s:i, s:s}}", "state",
+                          phase_name(sess->phase), "trial", "id", t->public_id, "phase",
+                          training ? "training" : "experiment", "index", index, "total", total,
+                          "images", images, "enable_after_ms", s->cfg->protocol.delay_ms,
+                          "served_at", served);
+    int any_2x = 0;
+    for (int k = 0; k < 3; k++)
+        any_2x |= s->cfg->stimuli[t->s[k]].image_2x != NULL;
+    if (r && any_2x) { /* srcset: the page shows 298 CSS px, 596 device px on 2x screens */
+        json_t *hi = json_array();
+        for (int k = 0; k < 3 && hi; k++)
+            json_array_append_new(hi, image_2x_url(s->cfg, t->s[k]));
+        json_object_set_new(json_object_get(r, "trial"), "images_2x", hi);
+    }
+    return r;
 }
 
 ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
@@ -499,7 +536,7 @@ ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **r
     if (sess.phase == PHASE_DONE) {
         if (tx_commit(s, errmsg) < 0) /* the sweep may have ended sessions */
             goto cleanup;
-        *reply = done_reply(&sess);
+        *reply = done_reply(s->cfg, &sess);
         code = *reply ? ERR_NONE : ERR_INTERNAL;
         goto cleanup;
     }
@@ -642,7 +679,7 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
     }
     sess.phase = next;
     sess.outcome = outcome;
-    json_t *r = next == PHASE_DONE ? done_reply(&sess)
+    json_t *r = next == PHASE_DONE ? done_reply(s->cfg, &sess)
                                    : json_pack("{s:s}", "state", phase_name(next));
     if (!r)
         goto cleanup;

@@ -1,7 +1,8 @@
 #!/bin/sh
 # embed.sh OUT.c FILE...: compiles the numbered migrations sql/NNN_name.sql into
 # the C table of server/migrations.h, so the triad binary carries its own schema.
-# The version of each migration is its number; they must be 1, 2, 3, ... in order.
+# The version of each migration is its number; numbers must increase (each
+# engineer's branch owns one number, so a branch may have gaps until merged).
 # Each file becomes an array of line strings (ISO C caps one literal at 4095 bytes).
 set -eu
 out=$1; shift
@@ -23,7 +24,8 @@ out=$1; shift
     base=$(basename "$f")
     num=$(echo "$base" | sed -n 's/^0*\([0-9][0-9]*\)_.*\.sql$/\1/p')
     [ -n "$num" ] || { echo "embed.sh: bad migration name $base" >&2; exit 1; }
-    [ "$num" -eq $((i + 1)) ] || { echo "embed.sh: $base: expected number $((i + 1))" >&2; exit 1; }
+    [ "$num" -gt "${last:-0}" ] || { echo "embed.sh: $base: numbers must increase (after ${last:-0})" >&2; exit 1; }
+    last=$num
     echo "    {$num, \"$base\", m$i},"
     i=$((i + 1))
   done

@@ -1,6 +1,6 @@
 /* cmd_stimuli.c: `triad stimuli`, turning renders into achromatic stimuli.
  *
- *   triad stimuli SRC_DIR DST_DIR [--json PREFIX] (--list FILE | NAME...)
+ *   triad stimuli SRC_DIR DST_DIR [--color] [--json PREFIX] (--list FILE | NAME...)
  *
  * For each NAME, reads SRC_DIR/NAME.png and writes DST_DIR/NAME.png as the
  * mean of R, G and B (paper §4, "Stimuli"). With --json, prints the config's
@@ -19,8 +19,9 @@
 #define MAX_STIMULI 4096
 
 static const char usage_text[] =
-    "usage: triad stimuli SRC_DIR DST_DIR [--json PREFIX] (--list FILE | NAME...)\n"
+    "usage: triad stimuli SRC_DIR DST_DIR [--color] [--json PREFIX] (--list FILE | NAME...)\n"
     "  Converts SRC_DIR/NAME.png to the achromatic DST_DIR/NAME.png (mean of R, G, B).\n"
+    "  --color        keep the colour (an 8-bit RGB PNG) instead\n"
     "  --list FILE    names, one per line ('#' starts a comment)\n"
     "  --json PREFIX  print the config's \"stimuli\" array, images at PREFIX/NAME.png\n";
 
@@ -121,6 +122,7 @@ int cmd_stimuli(int argc, char **argv)
     const char *src = NULL, *dst = NULL, *list = NULL, *prefix = NULL;
     NameList names = {NULL, 0};
     int status = 1, width0 = 0, height0 = 0;
+    StimuliOptions opt = {0, 0};
     char *json = NULL;
 
     for (int i = 1; i < argc; i++) {
@@ -128,6 +130,8 @@ int cmd_stimuli(int argc, char **argv)
             fputs(usage_text, stdout);
             status = 0;
             goto cleanup;
+        } else if (!strcmp(argv[i], "--color")) {
+            opt.color = 1;
         } else if (!strcmp(argv[i], "--list") || !strcmp(argv[i], "--json")) {
             if (i + 1 == argc)
                 goto usage;
@@ -163,7 +167,7 @@ int cmd_stimuli(int argc, char **argv)
         char *in = join_path(src, names.names[i]), *out = join_path(dst, names.names[i]);
         char *err = NULL;
         int w = 0, h = 0;
-        int rc = in && out ? stimuli_convert_file(in, out, &w, &h, &err) : -1;
+        int rc = in && out ? stimuli_prepare(in, out, NULL, &opt, &w, &h, NULL, &err) : -1;
         if (rc < 0)
             fprintf(stderr, "triad stimuli: %s\n", err ? err : "out of memory");
         free(in);
@@ -180,7 +184,8 @@ int cmd_stimuli(int argc, char **argv)
                 names.names[0], width0, height0);
         }
     }
-    fprintf(stderr, "triad stimuli: wrote %d achromatic PNG(s) to %s\n", names.n, dst);
+    fprintf(stderr, "triad stimuli: wrote %d %s PNG(s) to %s\n", names.n,
+            opt.color ? "colour" : "achromatic", dst);
 
     if (prefix) {
         json = stimuli_config_json((const char *const *)names.names, names.n, prefix);

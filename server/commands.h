@@ -21,5 +21,6 @@ int cmd_stimuli(int argc, char **argv);
 int cmd_mturk(int argc, char **argv);   /* cmd_mturk.c: triad mturk question */
 int cmd_restore(int argc, char **argv); /* cmd_restore.c: triad restore BACKUP DB */
 int cmd_import(int argc, char **argv);  /* cmd_import.c: triad import CONFIG FILE */
+int cmd_init(int argc, char **argv);    /* cmd_init.c: triad init DIR --stimuli IMAGE... */
 
 #endif

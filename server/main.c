@@ -13,6 +13,7 @@ typedef struct {
 } Command;
 
 static const Command commands[] = {
+    {"init", cmd_init, "DIR --stimuli IMAGE.png...   a new study folder (stimuli, texts, sized config)"},
     {"serve", cmd_serve, "CONFIG.json   serve the experiment (HTTP API, participant page)"},
     {"fit", cmd_fit, "fit a perceptual embedding (GNMDS, Eq. 7-9) to responses"},
     {"cv", cmd_cv, "choose lambda by cross-validation (Fig. 3), then fit"},

@@ -61,15 +61,27 @@ static Sizing size_for(int n)
     if (b > z.all)
         b = z.all / z.test_trials * z.test_trials;
     z.batch_size = (int)b;
-    z.responses = 5; /* the paper's 5 answers per triplet per batch */
-    /* Distinct triplets to ask: about twice all triplets for small N (the
-     * paper: 15 x 400 = 6000 for N = 27, 2925 triplets), growing as N ln N
-     * beyond (the order of triplets an embedding needs, Jamieson & Nowak 2011). */
+    /* The budget, in triplet-asks of 5 answers: about twice all triplets for
+     * small N (the paper: 15 x 400 = 6000 for N = 27, 2925 triplets), growing
+     * as N ln N beyond (the order of triplets an embedding needs, Jamieson &
+     * Nowak 2011). */
     double nln = n * log((double)n), ref = 27 * log(27.0);
     int64_t by_n = (int64_t)ceil(6000.0 * nln / ref);
     z.budget = 2 * z.all < by_n ? 2 * z.all : by_n;
-    int64_t it = (z.budget + z.batch_size - 1) / z.batch_size;
-    z.iterations = (int)(it < 3 ? 3 : it > 100 ? 100 : it);
+    /* Every batch after the first asks triplets not asked before (the
+     * adaptive selector picks among unasked ones), so at most all/batch_size
+     * batches can be full; a smaller batch could not give each participant
+     * test_trials distinct triplets and would stall. */
+    int64_t it = (z.budget + z.batch_size - 1) / z.batch_size, fresh = z.all / z.batch_size;
+    if (it > fresh)
+        it = fresh;
+    z.iterations = (int)(it < 1 ? 1 : it > 100 ? 100 : it);
+    /* 5 answers per triplet as in the paper; more when the batches cannot
+     * hold the budget, so the experiment still collects about 5 x budget
+     * answers (at most 20 per triplet). */
+    int64_t slots = (int64_t)z.iterations * z.batch_size;
+    int64_t r = (5 * z.budget + slots - 1) / slots;
+    z.responses = (int)(r < 5 ? 5 : r > 20 ? 20 : r);
     return z;
 }
 
@@ -276,13 +288,20 @@ static json_t *config_json(const char *name, const char *title, const char *stat
              "distinct triplets of the current batch and no batch can stall.",
              (long long)z->all, per_batch, z->test_trials);
     put(o, "batch_size", json_integer(z->batch_size), c);
-    put(o, "responses_per_triplet", json_integer(z->responses),
-        "The paper's 5 answers per triplet before a batch completes.");
     snprintf(c, sizeof c,
-             "Enough batches to ask about %lld distinct triplets: min(2 x all triplets, "
-             "6000 x N ln N / (27 ln 27)), i.e. the paper's 15 x 400 for N = 27, at least 3 batches. "
-             "%d batches x %d participants = %d accepted participants in all.",
-             (long long)z->budget, z->iterations, per_batch, z->iterations * per_batch);
+             "The paper's 5 answers per triplet, raised so that the experiment collects about "
+             "5 x %lld answers (the budget below) when the batches cannot hold that many triplets "
+             "(at most 20).",
+             (long long)z->budget);
+    put(o, "responses_per_triplet", json_integer(z->responses), c);
+    snprintf(c, sizeof c,
+             "Budget: %lld triplet-asks = min(2 x all triplets, 6000 x N ln N / (27 ln 27)) "
+             "(6000 = the paper's 15 x 400 for N = 27). Batches = budget / batch_size, but at "
+             "most all triplets / batch_size = %lld, because every later batch asks triplets not "
+             "asked before and a short batch would stall. %d batches x %d participants = %d "
+             "accepted participants in all. Raise it only with more stimuli.",
+             (long long)z->budget, (long long)(z->all / z->batch_size), z->iterations, per_batch,
+             z->iterations * per_batch);
     put(o, "max_iterations", json_integer(z->iterations), c);
     put(o, "min_mean_info_gain", json_real(1e-6), "Or stop when a new batch would gain less than this (bits).");
     put(o, "selector", json_string("adaptive"),

@@ -10,7 +10,13 @@
  *             (assignmentId=ASSIGNMENT_ID_NOT_AVAILABLE is the HIT preview)
  *   Prolific: PROLIFIC_PID, STUDY_ID, SESSION_ID
  *   other:    worker_id (optional; else a random id kept in this browser)
+ *   lab:      none; with study.kiosk every session is a fresh participant
  * The session id is kept in localStorage, so a reload resumes the same trial.
+ *
+ * The study (GET api/v1/study, issue 12) gives the title, texts, wording,
+ * duration, contact, breaks, questions and fallback codes, and says before
+ * consent whether the study still takes participants and whether this one
+ * has taken part already.
  */
 'use strict';
 
@@ -80,7 +86,7 @@
   })();
   document.body.classList.toggle('is-mturk', who.platform === 'mturk');
 
-  const sessionKey = 'triad:session:' + who.worker_id + ':' + who.assignment_id;
+  let sessionKey = 'triad:session:' + who.worker_id + ':' + who.assignment_id;
 
   /* ---------- screens ---------- */
 
@@ -100,6 +106,7 @@
     $('progress-bar').setAttribute('aria-valuenow', String(pct));
     const what = trial.phase === 'training' ? 'Practice' : 'Question';
     $('progress-label').textContent = what + ' ' + Math.min(done + 1, total) + ' of ' + total;
+    showTimeLeft(trial);
   }
 
   /* The error screen. retry: what "Try again" does; null for a final answer
@@ -109,6 +116,7 @@
     $('error-text').textContent = message;
     $('error-retry').hidden = !retry;
     $('error-retry').onclick = retry ? () => { show('loading'); retry(); } : null;
+    errorExtras(!!retry);
     show('error');
   }
 
@@ -164,6 +172,9 @@
 
   function describe(e) {
     if (e instanceof TypeError) return 'The server cannot be reached. Please check your connection.';
+    if (e instanceof ApiError && e.status >= 500) {
+      return 'Our server had a problem' + (e.code ? ' (' + e.code + ')' : '') + '. Please try again in a moment.';
+    }
     if (e instanceof ApiError) return e.message + (e.code ? ' (' + e.code + ')' : '');
     return String(e && e.message ? e.message : e);
   }
@@ -175,7 +186,7 @@
 
   async function startSession() {
     const body = { worker_id: who.worker_id };
-    for (const k of ['assignment_id', 'hit_id', 'turk_submit_to']) if (who[k]) body[k] = who[k];
+    for (const k of ['assignment_id', 'hit_id', 'turk_submit_to', 'platform']) if (who[k]) body[k] = who[k];
     try {
       // With an assignment id the server resumes the same worker's session, so a retry
       // after a lost reply is safe; without one it would look like a repeat worker.
@@ -251,6 +262,10 @@
       interlude(nextTrial, 0);
       return;
     }
+    if (breakDue(reply)) {
+      showBreak(nextTrial);
+      return;
+    }
     nextTrial();
   }
 
@@ -301,6 +316,7 @@
     $('countdown-fill').style.width = '100%';
     try {
       const imgs = buttons.map((b) => b.querySelector('img'));
+      setSrcset(imgs, trial);
       await Promise.all(imgs.map((img, i) => loadImage(img, trial.images[i])));
       // Decoded too, so the three appear in the same frame when 'loading' ends.
       await Promise.all(imgs.map((img) => (img.decode ? img.decode().catch(() => {}) : null)));
@@ -353,7 +369,7 @@
     $('confirm').disabled = !(open && T.selected.length === 2);
     $('prompt').innerHTML = T.selected.length === 2
       ? 'Press <strong>Confirm</strong> (or <kbd>Enter</kbd>) to continue.'
-      : 'Select the <strong>two</strong> pictures that look most alike.';
+      : 'Select the <strong>two</strong> ' + escapeHtml(W.items) + ' that look most alike.';
   }
 
   function toggle(pos) {
@@ -472,6 +488,10 @@
   function showDone(data) {
     clearInterval(T.timer);
     const outcome = data.outcome || 'accepted';
+    if (questionsDue(outcome)) {
+      showQuestions(() => showDone(data));
+      return;
+    }
     $('progress').hidden = true;
     $('done-title').textContent = outcome === 'accepted' ? 'Thank you!' : 'The study has ended';
     $('done-text').textContent = OUTCOME_TEXT[outcome] || 'The study has ended. Thank you for taking part.';
@@ -491,8 +511,16 @@
       $('done-code').hidden = !code;
       $('done-code-value').textContent = code;
       if (who.platform === 'prolific' && code) {
-        $('done-prolific-link').href = 'https://app.prolific.com/submissions/complete?cc=' + encodeURIComponent(code);
+        $('done-prolific-link').href = prolificReturnUrl(code);
         $('done-prolific').hidden = false;
+        if (outcome === 'rejected_training') {
+          $('done-text').textContent = 'Too many of the practice questions were answered wrongly, so the study ends here. ' +
+            'Please return to Prolific with the code below: you are screened out, which does not count against you.';
+        }
+      }
+      if (who.platform === 'kiosk') {
+        $('done-code').hidden = true;
+        $('done-kiosk').hidden = false;
       }
     }
     show('done');
@@ -514,8 +542,8 @@
 
   function showPreview() {
     $('preview-instructions').appendChild($('instructions-text').cloneNode(true)).removeAttribute('id');
-    let urls = [];
-    try { urls = JSON.parse($('example-images').textContent); } catch (e) { urls = []; }
+    const urls = STUDY && Array.isArray(STUDY.preview) ? STUDY.preview : [];
+    const hi = STUDY && Array.isArray(STUDY.preview_2x) ? STUDY.preview_2x : [];
     const box = $('preview-choices');
     urls.slice(0, 3).forEach((url, i) => {
       const fig = document.createElement('div');
@@ -526,7 +554,8 @@
       key.textContent = String(i + 1);
       const img = document.createElement('img');
       img.src = url;
-      img.alt = 'Example picture ' + (i + 1) + ' of 3';
+      if (hi[i] && hi[i] !== url) img.srcset = hi[i] + ' 2x';
+      img.alt = 'Example ' + W.item + ' ' + (i + 1) + ' of 3';
       img.width = 298;
       img.height = 298;
       fig.append(key, img);
@@ -548,9 +577,229 @@
     if (ev.persisted && session && document.body.dataset.screen === 'trial') nextTrial();
   });
 
-  if (who.preview) showPreview();
-  else if (who.platform === 'mturk' && !who.worker_id) {
-    fail('The page was opened without a worker id. Please open it from the HIT.', () => location.reload());
-  } else if (session) nextTrial(); // a reload: resume where the server says we are
-  else show('consent');
+
+  /* ---------- the study (issue 12): text, checks before consent, breaks,
+   * time left, questions, error extras, srcset, kiosk ---------- */
+
+  let STUDY = null; // GET api/v1/study
+  const W = { item: 'picture', items: 'pictures' }; // the study's wording
+  let breaksShown = new Set();
+
+  function escapeHtml(s) {
+    return String(s).replace(/[&<>"']/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;', "'": '&#39;' })[c]);
+  }
+
+  function capital(s) { return s ? s[0].toUpperCase() + s.slice(1) : s; }
+
+  function prolificReturnUrl(code) {
+    return 'https://app.prolific.com/submissions/complete?cc=' + encodeURIComponent(code);
+  }
+
+  /* The researcher's own HTML (consent.html, instructions.html) into el. It
+   * comes from the study's config, like the page itself; the page's CSP runs
+   * no scripts in it. */
+  function setHtml(el, html) {
+    if (typeof html === 'string' && html.trim()) el.innerHTML = html;
+  }
+
+  function applyStudy(st) {
+    STUDY = st;
+    if (st.item) W.item = String(st.item);
+    if (st.items) W.items = String(st.items);
+    if (st.title) {
+      document.title = st.title;
+      $('study-title').textContent = st.title;
+    }
+    setHtml($('consent-text'), st.consent_html);
+    setHtml($('instructions-text'), st.instructions_html);
+    const mins = Number(st.estimated_minutes) || 0;
+    $('consent-duration').textContent = mins ? 'It takes about ' + mins + ' minute' + (mins === 1 ? '' : 's') + '.' : '';
+    if (st.contact) $('consent-contact').textContent = 'If you have questions about the study, contact ' + st.contact + '.';
+    buttons.forEach((b, i) => { b.querySelector('img').alt = capital(W.item) + ' ' + (i + 1) + ' of 3'; });
+    $('choices').setAttribute('aria-label', 'Three ' + W.items);
+  }
+
+  /* Lab use: no platform ids; a participant keeps their id until "Next participant". */
+  function applyKiosk() {
+    let id = store.getItem('triad:kiosk-id');
+    if (!id) {
+      id = 'kiosk-' + randomId();
+      store.setItem('triad:kiosk-id', id);
+    }
+    Object.assign(who, { platform: 'kiosk', worker_id: id, assignment_id: '', hit_id: '', turk_submit_to: '' });
+    sessionKey = 'triad:session:' + who.worker_id + ':';
+  }
+
+  $('done-next-participant').addEventListener('click', () => {
+    store.removeItem(sessionKey);
+    store.removeItem('triad:kiosk-id');
+    location.reload();
+  });
+
+  /* "About N minutes left": the trials still to come, each delay_ms plus
+   * seconds_per_trial (the same estimate as the consent's duration). */
+  function showTimeLeft(trial) {
+    const el = $('time-left');
+    if (!STUDY || !STUDY.show_time_remaining) { el.hidden = true; return; }
+    const per = (Number(STUDY.delay_ms) || 0) + 1000 * (Number(STUDY.seconds_per_trial) || 0);
+    let left = Math.max(0, (Number(trial.total) || 0) - (Number(trial.index) || 0));
+    if (trial.phase === 'training') left += Number(STUDY.trials && STUDY.trials.experiment) || 0;
+    const mins = Math.ceil((left * per) / 60000);
+    el.textContent = mins <= 1 ? 'about a minute left' : 'about ' + mins + ' min left';
+    el.hidden = false;
+  }
+
+  /* A rest break after every break_every-th experiment answer (not after the last). */
+  function breakDue(reply) {
+    const k = STUDY ? Number(STUDY.break_every) || 0 : 0;
+    const t = T.trial;
+    if (!k || !t || t.phase !== 'experiment' || !reply || reply.state !== 'experiment') return false;
+    const answered = (Number(t.index) || 0) + 1;
+    if (answered % k !== 0 || answered >= (Number(t.total) || 0) || breaksShown.has(answered)) return false;
+    breaksShown.add(answered);
+    return true;
+  }
+
+  function showBreak(then) {
+    $('progress').hidden = true;
+    const left = (Number(T.trial.total) || 0) - (Number(T.trial.index) || 0) - 1;
+    $('break-text').textContent = 'Rest your eyes for a moment. Continue when you are ready: ' + left +
+      ' question' + (left === 1 ? '' : 's') + ' to go.';
+    show('break');
+    $('break-next').focus({ preventScroll: true });
+    $('break-next').onclick = () => { $('break-next').onclick = null; then(); };
+  }
+
+  /* The questions step: once, after the last trial, for those who did the study. */
+  const questionsKey = () => 'triad:questions:' + session;
+
+  function questionsDue(outcome) {
+    return !!(STUDY && Array.isArray(STUDY.questions) && STUDY.questions.length && session &&
+      (outcome === 'accepted' || outcome === 'rejected_validation') && !store.getItem(questionsKey()));
+  }
+
+  function showQuestions(then) {
+    const box = $('questions-fields');
+    box.textContent = '';
+    for (const q of STUDY.questions) {
+      const wrap = document.createElement('div');
+      wrap.className = 'question';
+      const id = 'q-' + q.id;
+      const label = document.createElement('label');
+      label.htmlFor = id;
+      label.textContent = q.label + (q.required ? ' (required)' : '');
+      let input;
+      if (q.type === 'choice') {
+        input = document.createElement('select');
+        input.add(new Option('Choose…', ''));
+        for (const o of q.options || []) input.add(new Option(o, o));
+      } else if (q.type === 'number') {
+        input = document.createElement('input');
+        input.type = 'number';
+        input.inputMode = 'decimal';
+      } else {
+        input = document.createElement('textarea');
+        input.rows = 3;
+        input.maxLength = 2000;
+      }
+      input.id = id;
+      input.name = q.id;
+      if (q.required) input.required = true;
+      wrap.append(label, input);
+      box.appendChild(wrap);
+    }
+    $('progress').hidden = true;
+    $('questions-error').hidden = true;
+    show('questions');
+    $('questions-form').onsubmit = async (ev) => {
+      ev.preventDefault();
+      const answers = {};
+      for (const q of STUDY.questions) {
+        const v = $('q-' + q.id).value.trim();
+        if (!v) {
+          if (q.required) { questionsError('Please answer: ' + q.label); return; }
+          continue;
+        }
+        if (q.type === 'number') {
+          if (!Number.isFinite(Number(v))) { questionsError('Please give a number: ' + q.label); return; }
+          answers[q.id] = Number(v);
+        } else answers[q.id] = v;
+      }
+      $('questions-submit').disabled = true;
+      try {
+        await requestRetry('POST', 'sessions/' + encodeURIComponent(session) + '/questions', { answers });
+        store.setItem(questionsKey(), '1');
+        then();
+      } catch (e) {
+        questionsError('Your answers could not be sent: ' + describe(e) + ' Press Continue to try again.');
+      } finally {
+        $('questions-submit').disabled = false;
+      }
+    };
+  }
+
+  function questionsError(text) {
+    $('questions-error').textContent = text;
+    $('questions-error').hidden = false;
+  }
+
+  /* The error screen's contact and, for a failure on our side (technical:
+   * there is a retry), the study's fallback code (Prolific: failure_code). */
+  function errorExtras(technical) {
+    const contact = STUDY && STUDY.contact;
+    $('error-contact').hidden = !contact;
+    if (contact) $('error-contact').textContent = 'If you need help, contact ' + contact + '.';
+    const code = STUDY ? (who.platform === 'prolific' ? STUDY.prolific_failure_code : STUDY.fallback_code) : '';
+    const showCode = technical && !!code && who.platform !== 'mturk' && who.platform !== 'kiosk';
+    $('error-code').hidden = !showCode;
+    $('error-code-value').textContent = showCode ? code : '';
+    $('error-prolific').hidden = !(showCode && who.platform === 'prolific');
+    if (showCode && who.platform === 'prolific') $('error-prolific-link').href = prolificReturnUrl(code);
+  }
+
+  /* High-density screens: the 2x images, where the study has them. */
+  function setSrcset(imgs, trial) {
+    const hi = Array.isArray(trial.images_2x) ? trial.images_2x : [];
+    imgs.forEach((img, i) => {
+      if (hi[i] && hi[i] !== trial.images[i]) img.srcset = hi[i] + ' 2x';
+      else img.removeAttribute('srcset');
+    });
+  }
+
+  /* Start-up: the study first, so that a finished study and a repeat worker
+   * hear it before reading the consent. */
+  async function boot() {
+    const q = new URLSearchParams();
+    if (who.worker_id) q.set('worker_id', who.worker_id);
+    if (who.assignment_id && !who.preview) q.set('assignment_id', who.assignment_id);
+    let st;
+    try {
+      st = await requestRetry('GET', 'study' + (q.toString() ? '?' + q : ''));
+    } catch (e) {
+      fail(describe(e), boot);
+      return;
+    }
+    applyStudy(st);
+    if (who.preview) { showPreview(); return; }
+    if (who.platform === 'mturk' && !who.worker_id) {
+      fail('The page was opened without a worker id. Please open it from the HIT.', () => location.reload());
+      return;
+    }
+    if (st.kiosk && who.platform === 'none') applyKiosk();
+    session = store.getItem(sessionKey);
+    if (session) { nextTrial(); return; } // a reload: resume where the server says we are
+    if (!st.accepting) {
+      fail('This study has collected all the answers it needs and takes no more participants. ' +
+        'Thank you for your interest!', null, 'The study is complete');
+      return;
+    }
+    if (st.taken_part && who.platform !== 'kiosk') {
+      fail('Our records show that you have already taken part in this study, which can be done only once. ' +
+        'Thank you for your interest!', null, 'Already taken part');
+      return;
+    }
+    show('consent');
+  }
+
+  boot();
 })();

@@ -281,7 +281,8 @@ test('MTurk preview shows an example and starts no session', { skip, timeout: 24
     assert.equal(await page.isVisible('#consent-yes'), false);
     await shot(page, name + '-preview');
     await context.close();
-    assert.deepEqual(apiCalls, [], 'the preview calls no API');
+    assert.deepEqual(apiCalls.map((c) => c.replace(/\?.*$/, '')), ['GET ' + base + 'api/v1/study'],
+      'the preview reads the study and starts nothing');
     assert.deepEqual(errors, []);
   }
   const res = await fetch(base + 'api/v1/admin/participants', { headers: { Authorization: 'Bearer ' + TOKEN } });
@@ -355,12 +356,10 @@ test('MTurk worker: consent, delay, clicks, reload resumes, submit form', { skip
   assert.deepEqual(errors, []);
   await context.close();
 
-  // The same worker in a fresh browser is refused (allow_repeat_workers false).
+  // The same worker in a fresh browser is refused (allow_repeat_workers false),
+  // before reading the consent.
   const second = await browser(DESKTOP);
   await second.page.goto(base + '?workerId=WCLICK&assignmentId=AOTHER&hitId=HCLICK&turkSubmitTo=' + encodeURIComponent(submitTo));
-  await waitScreen(second.page, 'consent');
-  await second.page.click('#consent-yes');
-  await second.page.click('#start');
   await waitScreen(second.page, 'error');
   assert.match(await second.page.textContent('#error-text'), /already taken part/);
   assert.equal(await second.page.isVisible('#error-retry'), false, 'no "Try again" for a final refusal');

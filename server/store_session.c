@@ -451,7 +451,7 @@ static json_t *url_json(const char *p)
     static const char hex[] = "0123456789ABCDEF";
     for (const unsigned char *c = (const unsigned char *)p; *c; c++) {
         if ((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') ||
-            strchr("/-._~", *c)) {
+            strchr("/-._~@", *c)) {
             *o++ = (char)*c;
         } else {
             *o++ = '%';

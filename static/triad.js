@@ -444,7 +444,7 @@
     text.classList.toggle('is-wrong', !reply.correct);
     text.textContent = reply.correct
       ? 'Correct! Those two are the most alike.'
-      : right ? 'Not quite: the two in green are the most alike.' : 'Not quite: look again at which two are most alike.';
+      : right ? 'Not quite: the two marked “Most alike” are the pair.' : 'Not quite: look again at which two are most alike.';
     $('prompt').hidden = true;
     text.hidden = false;
     $('confirm').hidden = true;
@@ -515,7 +515,7 @@
         $('done-prolific').hidden = false;
         if (outcome === 'rejected_training') {
           $('done-text').textContent = 'Too many of the practice questions were answered wrongly, so the study ends here. ' +
-            'Please return to Prolific with the code below: you are screened out, which does not count against you.';
+            'Please return to Prolific with the code below, which marks you as screened out.';
         }
       }
       if (who.platform === 'kiosk') {
@@ -710,6 +710,7 @@
     }
     $('progress').hidden = true;
     $('questions-error').hidden = true;
+    box.oninput = () => { $('questions-error').hidden = true; };
     show('questions');
     $('questions-form').onsubmit = async (ev) => {
       ev.preventDefault();

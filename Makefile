@@ -4,7 +4,8 @@
 CC      ?= cc
 PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke
 DEBS    := build-essential pkg-config libmicrohttpd-dev libjansson-dev libsqlite3-dev \
-           libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3
+           libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3 \
+           nginx openssl
 BUILD   := build
 WARN    := -std=c11 -Wall -Wextra -Wstrict-prototypes -Wwrite-strings -pedantic -Werror
 OPT     ?= -O2 -g
@@ -34,7 +35,7 @@ all: $(BUILD)/triad
 
 # Debian packages: install what is missing as root, otherwise print the command.
 deps: $(STAMP_DEPS)
-$(STAMP_DEPS):
+$(STAMP_DEPS): Makefile
 	@mkdir -p $(BUILD)
 	@missing=""; for p in $(DEBS); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; done; \

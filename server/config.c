@@ -13,6 +13,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "client_addr.h"
 #include "util.h"
 
 typedef enum { T_STR, T_INT, T_BOOL, T_NUM, T_I64 } FieldType;
@@ -45,6 +46,7 @@ static const Field fields[] = {
     {"listen", "max_connections", T_INT, 1, 100000, NULL, 1000, OFF(listen_max_connections), 0, NULL},
     {"listen", "max_connections_per_ip", T_INT, 0, 100000, NULL, 64, OFF(listen_max_connections_per_ip), 0, NULL},
     {"listen", "threads", T_INT, 1, 64, NULL, 4, OFF(listen_threads), 0, NULL},
+    {"listen", "trusted_proxies", T_STR, 0, 0, "", 0, OFF(listen_trusted_proxies), 0, NULL},
     {"protocol", "delay_ms", T_INT, 0, 600000, NULL, 3000, OFF(protocol.delay_ms), 0, NULL},
     {"protocol", "training_trials", T_INT, 0, 1000, NULL, 10, OFF(protocol.training_trials), 0, NULL},
     {"protocol", "training_max_errors", T_INT, 0, 1000, NULL, 2, OFF(protocol.training_max_errors), 0, NULL},
@@ -54,6 +56,12 @@ static const Field fields[] = {
     {"protocol", "assignment_timeout_s", T_INT, 1, 30 * 86400, NULL, 3600, OFF(protocol.assignment_timeout_s), 0, NULL},
     {"protocol", "allow_repeat_workers", T_BOOL, 0, 1, NULL, 0, OFF(protocol.allow_repeat_workers), 0, NULL},
     {"protocol", "completion_code", T_STR, 0, 0, "", 0, OFF(protocol.completion_code), 0, NULL},
+    {"protocol", "image_variants", T_INT, 0, 16, NULL, 4, OFF(protocol.image_variants), 0, NULL},
+    {"access", "entry_key", T_STR, 0, 0, "", 0, OFF(access.entry_key), 0, NULL},
+    {"access", "session_starts_per_ip", T_INT, 0, 1000000, NULL, 0, OFF(access.session_starts_per_ip), 0, NULL},
+    {"access", "session_start_window_s", T_INT, 1, 7 * 86400, NULL, 3600, OFF(access.session_start_window_s), 0, NULL},
+    {"access", "admin_failures_per_ip", T_INT, 1, 100000, NULL, 60, OFF(access.admin_failures_per_ip), 0, NULL},
+    {"access", "admin_failure_window_s", T_INT, 1, 86400, NULL, 600, OFF(access.admin_failure_window_s), 0, NULL},
     {"sampling", "batch_size", T_INT, 1, 10000000, NULL, 400, OFF(sampling.batch_size), 0, NULL},
     {"sampling", "responses_per_triplet", T_INT, 1, 1000, NULL, 5, OFF(sampling.responses_per_triplet), 0, NULL},
     {"sampling", "max_iterations", T_INT, 1, 100000, NULL, 15, OFF(sampling.max_iterations), 0, NULL},
@@ -82,7 +90,7 @@ static const Field fields[] = {
 };
 #define N_FIELDS (sizeof fields / sizeof fields[0])
 
-static const char *const sections[] = {"listen", "protocol", "sampling", "study", "prolific"};
+static const char *const sections[] = {"listen", "protocol", "sampling", "study", "prolific", "access"};
 
 typedef struct {
     Config *cfg;
@@ -369,7 +377,7 @@ static int parse_stimuli(Loader *L, json_t *arr)
                 return fail(L, "", key, buf);
             }
             if (two)
-                free(img);
+                cs->file_2x = img;
             else
                 cs->file = img;
         }
@@ -662,6 +670,12 @@ Config *config_load(const char *path, char **errmsg)
         fail(&L, "", "stimuli_dir", buf);
         goto fail;
     }
+    char *perr = NULL;
+    if (proxy_list_parse(cfg->listen_trusted_proxies, &cfg->trusted_proxies, &perr) < 0) {
+        fail(&L, "listen", "trusted_proxies", perr ? perr : "out of memory");
+        free(perr);
+        goto fail;
+    }
     if (parse_stimuli(&L, stim) < 0 || parse_training(&L, json_object_get(root, "training")) < 0 ||
         parse_study_lists(&L, json_object_get(root, "study")) < 0 || cross_checks(&L) < 0)
         goto fail;
@@ -698,6 +712,7 @@ void config_free(Config *cfg)
         free(cfg->stimuli[i].data);
         free(cfg->stimuli[i].file);
         free(cfg->stimuli[i].image_2x);
+        free(cfg->stimuli[i].file_2x);
     }
     for (int i = 0; i < cfg->study.n_questions; i++) {
         ConfigQuestion *q = &cfg->study.questions[i];
@@ -713,6 +728,7 @@ void config_free(Config *cfg)
     free(cfg->study.instructions_html);
     free(cfg->stimuli);
     free(cfg->training);
+    proxy_list_free(cfg->trusted_proxies);
     free(cfg->path);
     free(cfg->dir);
     free(cfg);

@@ -18,6 +18,7 @@ typedef struct {
     char *data;  /* resolved path of the optional extra data file, or NULL */
     char *file;  /* resolved path of the image file (under stimuli_dir or static_dir) */
     char *image_2x;  /* URL path of the optional double-resolution image (srcset), or NULL */
+    char *file_2x;   /* its resolved file path, or NULL */
 } ConfigStimulus;
 
 /* One question of the optional end-of-study questions step (study.questions). */
@@ -72,7 +73,17 @@ typedef struct {
     int assignment_timeout_s;
     int allow_repeat_workers; /* bool */
     char *completion_code;    /* "" = a random code per session */
+    int image_variants;       /* K pixel variants per stimulus on the wire; 0 = the files (issue 11) */
 } ProtocolConfig;
+
+/* Who may take part (issue 11): the study's entry key and the rate limits. */
+typedef struct {
+    char *entry_key;             /* "" = none; else the participant link must carry key=... */
+    int session_starts_per_ip;   /* new sessions per client address per window; 0 = no limit */
+    int session_start_window_s;
+    int admin_failures_per_ip;   /* failed admin authentications per address per window */
+    int admin_failure_window_s;
+} AccessConfig;
 
 typedef struct {
     int batch_size;
@@ -97,6 +108,8 @@ typedef struct {
     int listen_max_connections;        /* at most this many open connections */
     int listen_max_connections_per_ip; /* per client address; 0 = no limit */
     int listen_threads;    /* HTTP worker threads */
+    char *listen_trusted_proxies;       /* as given: addresses/CIDRs, "" = none */
+    struct ProxyList *trusted_proxies;  /* parsed from it (client_addr.h); owned */
     char *database;        /* resolved */
     char *admin_token_env;
     char *static_dir;      /* resolved */
@@ -111,6 +124,7 @@ typedef struct {
     SamplingConfig sampling;
     StudyConfig study;
     ProlificConfig prolific;
+    AccessConfig access;
 } Config;
 
 /* Loads and validates the config at path. Returns a new Config (free with

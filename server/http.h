@@ -32,6 +32,8 @@ typedef struct {
     const char *static_root; /* realpath of cfg->static_dir */
     const char *study_root;  /* realpath of cfg->stimuli_dir, served at /study/; NULL if none */
     int64_t started_at;
+    const struct WireImages *wire; /* the stimuli as served (wire_images.h) */
+    struct Access *access;         /* entry key and rate limits (access.h); NULL = none */
 } App;
 
 typedef struct {
@@ -42,6 +44,7 @@ typedef struct {
     const char *body; /* NUL-terminated; body_len bytes */
     size_t body_len;
     char param[160];  /* the '*' segment of the route, e.g. the session token */
+    char params[2][64]; /* further '*' segments, in order (e.g. trial id, image position) */
 } Request;
 
 typedef enum MHD_Result (*Handler)(Request *r);
@@ -62,7 +65,8 @@ enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *conten
  * (*result gets the queueing result). */
 json_t *http_json_body(Request *r, enum MHD_Result *result);
 
-/* The client's address as text (for logs), into out[64]. */
+/* The client's address as text, into out[64]: the TCP peer, or the client it
+ * forwards for when the peer is in listen.trusted_proxies (client_addr.h). */
 void http_client_addr(Request *r, char out[64]);
 
 /* Starts the daemon on cfg's address and port with app (borrowed). Writes the
@@ -83,6 +87,9 @@ enum MHD_Result handle_admin_export_responses(Request *r);
 enum MHD_Result handle_admin_batches(Request *r);   /* handlers_adaptive.c */
 enum MHD_Result handle_admin_embedding(Request *r); /* handlers_adaptive.c */
 enum MHD_Result handle_static(Request *r);
+/* Opaque stimulus images and the admin-side trial truth (issue 11): handlers_wire.c. */
+enum MHD_Result handle_trial_image(Request *r);
+enum MHD_Result handle_admin_trial(Request *r);
 /* Monitoring and exports (issue 5): handlers_monitor.c, handlers_export.c.
  * status and participants extend handle_admin_status/_participants. */
 enum MHD_Result handle_monitor_status(Request *r);

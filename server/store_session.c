@@ -8,6 +8,7 @@
 #include "log.h"
 #include "protocol.h"
 #include "store_internal.h"
+#include "wire_images.h"
 
 typedef struct {
     int64_t id;
@@ -429,42 +430,6 @@ static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, cha
     return step_done(s, q, errmsg);
 }
 
-/* The image URL of a stimulus: its path under static_dir, percent-encoded,
- * relative (so the page also works under a path prefix). */
-static json_t *url_json(const char *p);
-
-static json_t *image_url(const Config *cfg, int stim) { return url_json(cfg->stimuli[stim].image); }
-
-/* The double-resolution image for srcset (issue 12), or the 1x one. */
-static json_t *image_2x_url(const Config *cfg, int stim)
-{
-    const ConfigStimulus *c = &cfg->stimuli[stim];
-    return url_json(c->image_2x ? c->image_2x : c->image);
-}
-
-static json_t *url_json(const char *p)
-{
-    size_t n = strlen(p);
-    char *out = malloc(3 * n + 1), *o = out;
-    if (!out)
-        return NULL;
-    static const char hex[] = "0123456789ABCDEF";
-    for (const unsigned char *c = (const unsigned char *)p; *c; c++) {
-        if ((*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') || (*c >= '0' && *c <= '9') ||
-            strchr("/-._~@", *c)) {
-            *o++ = (char)*c;
-        } else {
-            *o++ = '%';
-            *o++ = hex[*c >> 4];
-            *o++ = hex[*c & 15];
-        }
-    }
-    *o = '\0';
-    json_t *j = json_string(out);
-    free(out);
-    return j;
-}
-
 /* The code a finished session shows: Prolific's fixed code for the outcome
  * when the study sets one (prolific.*_code), else the session's own. */
 static const char *completion_code_for(const Config *cfg, const SessionRow *sess)
@@ -489,7 +454,8 @@ static json_t *done_reply(const Config *cfg, const SessionRow *sess)
     return r;
 }
 
-static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRow *t)
+static json_t *trial_reply(const Store *s, const char *token, const SessionRow *sess,
+                           const TrialRow *t)
 {
     int training = t->kind == SLOT_TRAINING;
     int index = training ? t->idx : t->idx - sess->n_training;
@@ -498,7 +464,7 @@ static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRo
     format_iso_ms(t->served_at, served);
     json_t *images = json_array();
     for (int k = 0; k < 3 && images; k++)
-        json_array_append_new(images, image_url(s->cfg, t->s[k]));
+        json_array_append_new(images, wire_image_url(token, t->public_id, k)); /* opaque */
     json_t *r = json_pack("{s:s, s:{s:s, s:s, s:i, s:i, s:o, s:i, s:s}}", "state",
                           phase_name(sess->phase), "trial", "id", t->public_id, "phase",
                           training ? "training" : "experiment", "index", index, "total", total,
@@ -507,10 +473,10 @@ static json_t *trial_reply(const Store *s, const SessionRow *sess, const TrialRo
     int any_2x = 0;
     for (int k = 0; k < 3; k++)
         any_2x |= s->cfg->stimuli[t->s[k]].image_2x != NULL;
-    if (r && any_2x) { /* srcset: the page shows 298 CSS px, 596 device px on 2x screens */
+    if (r && any_2x) { /* srcset (issue 12): 298 CSS px, 596 device px on 2x screens */
         json_t *hi = json_array();
         for (int k = 0; k < 3 && hi; k++)
-            json_array_append_new(hi, image_2x_url(s->cfg, t->s[k]));
+            json_array_append_new(hi, wire_image_url_2x(token, t->public_id, k)); /* opaque */
         json_object_set_new(json_object_get(r, "trial"), "images_2x", hi);
     }
     return r;
@@ -551,7 +517,7 @@ ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **r
     sqlite3_bind_int64(q, 2, sess.id);
     if (step_done(s, q, errmsg) < 0 || tx_commit(s, errmsg) < 0)
         goto cleanup;
-    *reply = trial_reply(s, &sess, &t);
+    *reply = trial_reply(s, token, &sess, &t);
     code = *reply ? ERR_NONE : ERR_INTERNAL;
 cleanup:
     if (code != ERR_NONE)
@@ -636,6 +602,12 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
     }
     if (now - t.served_at < p->delay_ms) { /* the 3-second rule; nothing stored */
         code = ERR_TOO_EARLY;
+        goto cleanup;
+    }
+    if (rt_ms > now - t.served_at + RT_TOLERANCE_MS) { /* issue 11: longer than it has been */
+        set_err(errmsg, "rt_ms %lld is longer than the %lld ms since the trial was served",
+                (long long)rt_ms, (long long)(now - t.served_at));
+        code = ERR_BAD_REQUEST;
         goto cleanup;
     }
     int correct = -1; /* training: right answer; validation: consistent; test: none */

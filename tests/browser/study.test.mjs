@@ -104,6 +104,16 @@ function pick(srcs, wrong) {
   return [0, 1, 2].sort((a, b) => (srcs[a] < srcs[b] ? -1 : 1)).slice(0, 2);
 }
 
+/* What a trial shows (stimulus ids by position), from the admin side: the
+ * page's image URLs are opaque (issue 11). */
+async function truthOf(srcs) {
+  const m = (srcs[0] || '').match(/api\/v1\/sessions\/([0-9a-f]+)\/trials\/([0-9a-f]+)\/images\/\d$/);
+  if (!m) return srcs;
+  const res = await fetch(`${base}api/v1/admin/sessions/${m[1]}/trials/${m[2]}`, { headers: { Authorization: 'Bearer ' + TOKEN } });
+  assert.equal(res.status, 200, 'trial truth from the admin API');
+  return (await res.json()).stimuli;
+}
+
 /* Plays until done, questions or error; returns what it saw. */
 async function play(page, { wrong = false, shots = '', onBreak } = {}) {
   const seen = { breaks: 0, trials: 0, timeLeft: [] };
@@ -137,7 +147,7 @@ async function play(page, { wrong = false, shots = '', onBreak } = {}) {
     }));
     seen.trials++;
     if (t.left) seen.timeLeft.push(t.left);
-    for (const p of pick(t.srcs, wrong && t.phase === 'training')) await page.click(`#choices .choice[data-pos="${p}"]`);
+    for (const p of pick(await truthOf(t.srcs), wrong && t.phase === 'training')) await page.click(`#choices .choice[data-pos="${p}"]`);
     if (shots && seen.trials === 1) await shot(page, shots + '-selected');
     await page.click('#confirm');
     await page.waitForFunction((id) => document.body.dataset.screen !== 'trial' ||
@@ -178,8 +188,8 @@ test('Prolific participant completes: study text, break, time left, questions, f
   // The study's wording, and the 2x image on a 2x screen.
   assert.match(await page.textContent('#prompt'), /two<\/strong> discs|two discs/);
   const img = await page.$eval('#choices .choice img', (i) => ({ srcset: i.srcset, current: i.currentSrc, w: i.naturalWidth }));
-  assert.match(img.srcset, /^study\/disc-\d@2x\.png 2x$/);
-  assert.match(img.current, /@2x\.png$/);
+  assert.match(img.srcset, /^api\/v1\/sessions\/[0-9a-f]+\/trials\/[0-9a-f]+\/images\/0@2x 2x$/);
+  assert.match(img.current, /\/images\/0@2x$/);
   assert.equal(img.w, 298, 'the 596 px file at density 2: 298 CSS px');
   // Selection: black and white rings, >= 3:1 against the stage, and a word tag.
   await page.click('#choices .choice[data-pos="0"]');

@@ -9,7 +9,7 @@ import { existsSync, mkdirSync, mkdtempSync, readFileSync, readdirSync, rmSync, 
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { startServer, runFailing, admin, api, sleep, BIN } from './helpers.mjs';
+import { startServer, runFailing, admin, api, sleep, BIN, TOKEN } from './helpers.mjs';
 import { writeStimulus } from './png.mjs';
 
 const STATIC = fileURLToPath(new URL('../../static', import.meta.url));
@@ -144,7 +144,7 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
       // The crowd: 10 accepted participants (and a few more, refused at the end).
       const sim = await new Promise((resolve) => {
         execFile(BIN, ['simulate', srv.url, '--workers', '14', '--type', 'diligent', '--noise', '0.05', '--concurrency', '3', '--seed', '5', '--quiet'],
-          { timeout: 500000 }, (err, stdout, stderr) => resolve({ err, stdout, stderr }));
+          { timeout: 500000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => resolve({ err, stdout, stderr }));
       });
       let status;
       for (let i = 0; i < 600; i++) {

@@ -15,6 +15,7 @@ import path from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
 import { writeStimulus } from '../integration/png.mjs';
+import { ARGS, waitScreen, truthOf, play as playAs } from './study_helpers.mjs';
 
 const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
 const SHOTS = path.join(ROOT, 'build', 'screenshots');
@@ -23,8 +24,6 @@ const TOKEN = 'study-browser-token-0123456789';
 const WAIT = 30000;
 const LAPTOP = { width: 1280, height: 800 };
 const PHONE = { width: 390, height: 844 };
-const ARGS = ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-  '--disable-background-networking', '--disable-component-update', '--disable-sync'];
 const hasInit = !!BIN && /\binit\b/.test(spawnSync(BIN, ['--help'], { encoding: 'utf8' }).stdout || '');
 const skip = hasInit ? false : 'TRIAD_BIN has no `init` command';
 
@@ -94,69 +93,8 @@ async function browser(viewport, extra = {}) {
 }
 
 const shot = (page, name) => page.screenshot({ path: path.join(SHOTS, 'study-' + name + '.png'), fullPage: true });
-const waitScreen = (page, name) => page.waitForFunction((n) => document.body.dataset.screen === n, name);
+const play = (page, opts = {}) => playAs(page, { truth: (srcs) => truthOf(base, TOKEN, srcs), shot, ...opts });
 const adminGet = async (p) => (await fetch(base + p, { headers: { Authorization: 'Bearer ' + TOKEN } })).text();
-
-/* The position pair to pick: the two equal images in training (or not, when
- * wrong), else the two alphabetically first stimuli. */
-function pick(srcs, wrong) {
-  for (let i = 0; i < 3; i++) for (let j = i + 1; j < 3; j++) if (srcs[i] === srcs[j]) return wrong ? [i, 3 - i - j] : [i, j];
-  return [0, 1, 2].sort((a, b) => (srcs[a] < srcs[b] ? -1 : 1)).slice(0, 2);
-}
-
-/* What a trial shows (stimulus ids by position), from the admin side: the
- * page's image URLs are opaque (issue 11). */
-async function truthOf(srcs) {
-  const m = (srcs[0] || '').match(/api\/v1\/sessions\/([0-9a-f]+)\/trials\/([0-9a-f]+)\/images\/\d$/);
-  if (!m) return srcs;
-  const res = await fetch(`${base}api/v1/admin/sessions/${m[1]}/trials/${m[2]}`, { headers: { Authorization: 'Bearer ' + TOKEN } });
-  assert.equal(res.status, 200, 'trial truth from the admin API');
-  return (await res.json()).stimuli;
-}
-
-/* Plays until done, questions or error; returns what it saw. */
-async function play(page, { wrong = false, shots = '', onBreak } = {}) {
-  const seen = { breaks: 0, trials: 0, timeLeft: [] };
-  for (let n = 0; n < 60; n++) {
-    const s = await (await page.waitForFunction(() => {
-      const s = document.body.dataset.screen;
-      if (s === 'trial') return document.getElementById('screen-trial').dataset.state === 'ready' ||
-        document.getElementById('screen-trial').dataset.state === 'feedback' ? 'trial' : false;
-      return ['done', 'error', 'questions', 'interlude', 'break'].includes(s) ? s : false;
-    })).jsonValue();
-    if (s === 'done' || s === 'error' || s === 'questions') return { ...seen, screen: s };
-    if (s === 'interlude') { await page.click('#interlude-next'); await page.waitForFunction(() => document.body.dataset.screen !== 'interlude'); continue; }
-    if (s === 'break') {
-      seen.breaks++;
-      if (onBreak) await onBreak();
-      await page.click('#break-next');
-      await page.waitForFunction(() => document.body.dataset.screen !== 'break');
-      continue;
-    }
-    if ((await page.getAttribute('#screen-trial', 'data-state')) === 'feedback') {
-      await page.click('#feedback-next');
-      await page.waitForFunction(() => document.body.dataset.screen !== 'trial' ||
-        document.getElementById('screen-trial').dataset.state !== 'feedback');
-      continue;
-    }
-    const t = await page.evaluate(() => ({
-      id: document.getElementById('screen-trial').dataset.trialId,
-      phase: document.getElementById('screen-trial').dataset.phase,
-      srcs: Array.from(document.querySelectorAll('#choices img'), (i) => i.getAttribute('src')),
-      left: document.getElementById('time-left').hidden ? null : document.getElementById('time-left').textContent,
-    }));
-    seen.trials++;
-    if (t.left) seen.timeLeft.push(t.left);
-    for (const p of pick(await truthOf(t.srcs), wrong && t.phase === 'training')) await page.click(`#choices .choice[data-pos="${p}"]`);
-    if (shots && seen.trials === 1) await shot(page, shots + '-selected');
-    await page.click('#confirm');
-    await page.waitForFunction((id) => document.body.dataset.screen !== 'trial' ||
-      document.getElementById('screen-trial').dataset.trialId !== id ||
-      document.getElementById('screen-trial').dataset.state === 'feedback', t.id);
-    if (shots && seen.trials === 1 && (await page.getAttribute('#screen-trial', 'data-state')) === 'feedback') await shot(page, shots + '-feedback');
-  }
-  throw new Error('session did not end');
-}
 
 function contrast(a, b) {
   const lum = ([r, g, b2]) => {

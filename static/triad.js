@@ -633,7 +633,8 @@
       id = 'kiosk-' + randomId();
       store.setItem('triad:kiosk-id', id);
     }
-    Object.assign(who, { platform: 'kiosk', worker_id: id, assignment_id: '', hit_id: '', turk_submit_to: '' });
+    Object.assign(who, { platform: 'kiosk', preview: false, worker_id: id, assignment_id: '', hit_id: '', turk_submit_to: '' });
+    document.body.classList.remove('is-mturk');
     sessionKey = 'triad:session:' + who.worker_id + ':';
   }
 
@@ -788,12 +789,12 @@
       return;
     }
     applyStudy(st);
-    if (who.preview) { showPreview(); return; }
+    if (st.kiosk) applyKiosk(); // lab use: whatever ids the URL carries
+    else if (who.preview) { showPreview(); return; }
     if (who.platform === 'mturk' && !who.worker_id) {
       fail('The page was opened without a worker id. Please open it from the HIT.', () => location.reload());
       return;
     }
-    if (st.kiosk && who.platform === 'none') applyKiosk();
     session = store.getItem(sessionKey);
     if (session) { nextTrial(); return; } // a reload: resume where the server says we are
     if (!st.accepting) {

@@ -3,7 +3,8 @@
 // participants who complete (with a rest break, time left and the questions
 // step) and who are screened out, each with the study's fixed code; the
 // repeat-worker check before consent; the error page's contact and fallback
-// code; the 3:1 selection rings with their word tags; srcset on a 2x screen.
+// code; the 3:1 selection rings with their word tags; srcset on a 2x screen;
+// the lab kiosk mode.
 // Screenshots of every new screen at laptop and phone width go to
 // build/screenshots/study-*.png.
 import { test, before, after } from 'node:test';
@@ -241,5 +242,47 @@ test('a failure on our side: friendly error page with contact and the failure co
     assert.equal(await page.isVisible('#error-retry'), true);
     await shot(page, name + '-error');
     await context.close();
+  }
+});
+
+test('lab kiosk: no platform ids, a fresh participant after "Next participant"', { skip, timeout: 240000 }, async () => {
+  // The same study folder, served in kiosk mode with its own database.
+  const dir = path.join(tmp, 'study');
+  const cfg = JSON.parse(fs.readFileSync(path.join(dir, 'config.json'), 'utf8'));
+  cfg.database = 'kiosk.db';
+  cfg.study.kiosk = true;
+  cfg.study.questions = [];
+  const file = path.join(dir, 'kiosk.json');
+  fs.writeFileSync(file, JSON.stringify(cfg, null, 2));
+  const k = spawn(BIN, ['serve', file], { env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN }, stdio: ['ignore', 'pipe', 'pipe'] });
+  let out = '';
+  const kbase = await new Promise((resolve, reject) => {
+    const timer = setTimeout(() => reject(new Error('no listening line:\n' + out)), WAIT);
+    const onData = (d) => { out += d; const m = out.match(/listening on http:\/\/127\.0\.0\.1:(\d+)/); if (m) { clearTimeout(timer); resolve(`http://127.0.0.1:${m[1]}/`); } };
+    k.stdout.on('data', onData);
+    k.stderr.on('data', onData);
+  });
+  try {
+    assert.match(out, /lab kiosk: http:\/\/127\.0\.0\.1:\d+\/ \(no platform ids/);
+    const { context, page, errors } = await browser(LAPTOP);
+    await page.goto(kbase + '?PROLIFIC_PID=IGNORED&STUDY_ID=S&SESSION_ID=X');
+    await waitScreen(page, 'consent');
+    await page.click('#consent-yes');
+    await page.click('#start');
+    const r = await playAs(page, { truth: (srcs) => truthOf(kbase, TOKEN, srcs), shot });
+    assert.equal(r.screen, 'done');
+    assert.equal(await page.isVisible('#done-code'), false, 'no code in the lab');
+    assert.equal(await page.isVisible('#done-next-participant'), true);
+    await shot(page, 'laptop-done-kiosk');
+    await page.click('#done-next-participant');
+    await waitScreen(page, 'consent'); // the next participant, not "already taken part"
+    const parts = JSON.parse(await (await fetch(kbase + 'api/v1/admin/participants', { headers: { Authorization: 'Bearer ' + TOKEN } })).text());
+    assert.equal(parts.participants.length, 1);
+    assert.match(parts.participants[0].worker_id, /^kiosk-[0-9a-f]{18}$/);
+    assert.equal(parts.participants[0].platform, 'kiosk');
+    assert.deepEqual(errors, []);
+    await context.close();
+  } finally {
+    k.kill('SIGTERM');
   }
 });

@@ -302,6 +302,74 @@ static void bad_training_and_cross_checks(void **state)
 #undef TRY
 }
 
+/* issue 12: the study section, its lists, stimuli_dir and the duration estimate. */
+static void study_section(void **state)
+{
+    (void)state;
+    char p[200];
+    snprintf(p, sizeof p, "%s/consent.html", dir);
+    write_file(p, "<p>Consent</p>\n");
+    snprintf(p, sizeof p, "%s/own", dir);
+    mkdir(p, 0700);
+    for (int i = 0; i < 4; i++) {
+        snprintf(p, sizeof p, "%s/own/s%d.png", dir, i);
+        write_file(p, "png");
+    }
+    snprintf(p, sizeof p, "%s/own/s1@2x.png", dir);
+    write_file(p, "png");
+#define OWN                                                                                       \
+    "\"database\": \"exp.db\", \"static_dir\": \"static\", \"stimuli_dir\": \"own\", \"stimuli\": [" \
+    "{\"id\": \"s0\", \"image\": \"s0.png\"}, {\"id\": \"s1\", \"image\": \"s1.png\", \"image_2x\": " \
+    "\"s1@2x.png\"}, {\"id\": \"s2\", \"image\": \"s2.png\"}, {\"id\": \"s3\", \"image\": \"s3.png\"}], " TRAINING
+    write_file(path, "{" OWN ", " SMALL ", \"study\": {\"title\": \"T\", \"consent_file\": \"consent.html\", "
+                     "\"break_every\": 2, \"preview\": [\"s3\", \"s2\", \"s1\"], \"questions\": ["
+                     "{\"id\": \"age\", \"label\": \"Age\", \"type\": \"number\"}, {\"id\": \"hand\", "
+                     "\"label\": \"Hand\", \"type\": \"choice\", \"options\": [\"l\", \"r\"], \"required\": true}]}, "
+                     "\"prolific\": {\"completed_code\": \"C1\", \"screened_out_code\": \"S1\"}}");
+    char *err = NULL;
+    Config *cfg = config_load(path, &err);
+    if (!cfg)
+        fail_msg("%s", err);
+    assert_string_equal(cfg->stimuli[0].image, "study/s0.png"); /* served at /study/ */
+    assert_string_equal(cfg->stimuli[1].image_2x, "study/s1@2x.png");
+    assert_non_null(strstr(cfg->stimuli[1].file_2x, "/own/s1@2x.png"));
+    assert_null(cfg->stimuli[0].image_2x);
+    assert_string_equal(cfg->study.title, "T");
+    assert_string_equal(cfg->study.consent_html, "<p>Consent</p>\n");
+    assert_null(cfg->study.instructions_html);
+    assert_string_equal(cfg->study.items, "pictures");
+    assert_int_equal(cfg->study.break_every, 2);
+    assert_int_equal(cfg->study.preview[0], 3);
+    assert_int_equal(cfg->study.n_questions, 2);
+    assert_int_equal(cfg->study.questions[1].n_options, 2);
+    assert_true(cfg->study.questions[1].required);
+    assert_string_equal(cfg->prolific.completed_code, "C1");
+    assert_string_equal(cfg->prolific.failure_code, "");
+    /* (1 + 2 + 1) trials x (3 s + 4 s) + 2 min = 148 s -> 3 minutes */
+    assert_int_equal(config_estimated_minutes(cfg), 3);
+    config_free(cfg);
+
+    expect_error("{" OWN ", " SMALL ", \"study\": {\"consent_file\": \"nope.html\"}}", "study.consent_file",
+                 "no such file");
+    expect_error("{" OWN ", " SMALL ", \"study\": {\"preview\": [\"s0\", \"s1\"]}}", "study.preview",
+                 "3 stimulus ids");
+    expect_error("{" OWN ", " SMALL ", \"study\": {\"preview\": [\"s0\", \"s1\", \"zz\"]}}", "study.preview",
+                 "element 2");
+    expect_error("{" OWN ", " SMALL ", \"study\": {\"questions\": [{\"id\": \"a\", \"label\": \"A\", "
+                 "\"type\": \"choice\"}]}}", "study.questions[0]", "only for, type choice");
+    expect_error("{" OWN ", " SMALL ", \"study\": {\"questions\": [{\"id\": \"a\", \"label\": \"A\", "
+                 "\"type\": \"date\"}]}}", "study.questions[0].type", "text|number|choice");
+    expect_error("{" OWN ", " SMALL ", \"study\": {\"questions\": [{\"id\": \"a\", \"label\": \"A\", \"type\": "
+                 "\"text\"}, {\"id\": \"a\", \"label\": \"B\", \"type\": \"text\"}]}}", "study.questions[1]",
+                 "duplicate id");
+    expect_error("{" OWN ", " SMALL ", \"study\": {\"colour\": true}}", "study.colour", "unknown key");
+    expect_error("{" OWN ", " SMALL ", \"stimuli_dir\": \"missing\"}", "stimuli_dir", "not a folder");
+    /* Under stimuli_dir the image must be there, not under static_dir. */
+    expect_error("{\"database\": \"exp.db\", \"static_dir\": \"static\", \"stimuli_dir\": \"own\", " STIMULI
+                 ", " TRAINING ", " SMALL "}", "stimuli[0].image", "no such file");
+#undef OWN
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -313,6 +381,7 @@ int main(void)
         cmocka_unit_test(missing_required_keys),
         cmocka_unit_test(bad_stimuli),
         cmocka_unit_test(bad_training_and_cross_checks),
+        cmocka_unit_test(study_section),
     };
     return cmocka_run_group_tests_name("config", tests, setup, teardown);
 }

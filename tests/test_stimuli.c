@@ -331,6 +331,62 @@ static void command_refuses_bad_input(void **state)
     free(dst);
 }
 
+/* issue 12: --color keeps RGB; fitting averages areas and keeps the aspect;
+ * the 2x copy exists only when the source is large enough. */
+static void prepare_colour_fit_and_2x(void **state)
+{
+    Fixture *fx = *state;
+    char src[256], dst[256], dst2[256];
+    snprintf(src, sizeof src, "%s/big.png", fx->dir);
+    Image *img = image_new(80, 40, 3);
+    assert_non_null(img);
+    for (int y = 0; y < 40; y++)
+        for (int x = 0; x < 80; x++) { /* left half red, right half blue */
+            uint8_t *px = img->pixels + ((size_t)y * 80 + x) * 3;
+            px[0] = x < 40 ? 200 : 0;
+            px[2] = x < 40 ? 0 : 100;
+        }
+    char *err = NULL;
+    assert_int_equal(png_write(src, img, &err), 0);
+    image_free(img);
+    snprintf(dst, sizeof dst, "%s/fit.png", fx->dir);
+    snprintf(dst2, sizeof dst2, "%s/fit@2x.png", fx->dir);
+    StimuliOptions opt = {1, 20};
+    int w = 0, h = 0, two = -1;
+    assert_int_equal(stimuli_prepare(src, dst, dst2, &opt, &w, &h, &two, &err), 0);
+    assert_int_equal(w, 20); /* 80 x 40 fitted into 20 x 20 */
+    assert_int_equal(h, 10);
+    assert_int_equal(two, 1); /* 80 x 40 >= 2 x 20 in width, and 40 >= 40 */
+    Image *out = png_read(dst, 3, &err);
+    assert_non_null(out);
+    assert_int_equal(out->pixels[0], 200); /* colour kept */
+    assert_int_equal(out->pixels[2], 0);
+    assert_int_equal(out->pixels[(size_t)(19) * 3 + 2], 100);
+    image_free(out);
+    out = png_read(dst2, 1, &err);
+    assert_non_null(out);
+    assert_int_equal(out->width, 40);
+    image_free(out);
+    /* Grey, and too small for a 2x copy. */
+    opt = (StimuliOptions){0, 30};
+    remove(dst2);
+    assert_int_equal(stimuli_prepare(src, dst, dst2, &opt, &w, &h, &two, &err), 0);
+    assert_int_equal(two, 0);
+    assert_int_equal(w, 30);
+    assert_int_equal(h, 15);
+    assert_int_equal(access(dst2, F_OK), -1);
+    out = png_read(dst, 3, &err);
+    assert_int_equal(out->pixels[0], 67); /* mean of (200, 0, 0) */
+    assert_int_equal(out->pixels[1], 67);
+    image_free(out);
+    /* A small image is never enlarged. */
+    Image *small = image_new(5, 5, 1);
+    Image *same = stimuli_fit(small, 298, 298);
+    assert_int_equal(same->width, 5);
+    image_free(small);
+    image_free(same);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -341,6 +397,7 @@ int main(void)
         cmocka_unit_test(config_json_lists_ids_and_images),
         cmocka_unit_test(command_converts_named_and_listed),
         cmocka_unit_test(command_refuses_bad_input),
+        cmocka_unit_test(prepare_colour_fit_and_2x),
     };
     return cmocka_run_group_tests_name("stimuli", tests, setup, teardown);
 }

@@ -363,7 +363,8 @@ static void study_section(void **state)
                  "\"text\"}, {\"id\": \"a\", \"label\": \"B\", \"type\": \"text\"}]}}", "study.questions[1]",
                  "duplicate id");
     expect_error("{" OWN ", " SMALL ", \"study\": {\"colour\": true}}", "study.colour", "unknown key");
-    expect_error("{" OWN ", " SMALL ", \"stimuli_dir\": \"missing\"}", "stimuli_dir", "not a folder");
+    expect_error("{\"database\": \"exp.db\", \"static_dir\": \"static\", \"stimuli_dir\": \"missing\", " STIMULI
+                 ", " TRAINING ", " SMALL "}", "stimuli_dir", "not a folder");
     /* Under stimuli_dir the image must be there, not under static_dir. */
     expect_error("{\"database\": \"exp.db\", \"static_dir\": \"static\", \"stimuli_dir\": \"own\", " STIMULI
                  ", " TRAINING ", " SMALL "}", "stimuli[0].image", "no such file");

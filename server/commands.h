@@ -24,4 +24,6 @@ int cmd_import(int argc, char **argv);  /* cmd_import.c: triad import CONFIG FIL
 int cmd_init(int argc, char **argv);    /* cmd_init.c: triad init DIR --stimuli IMAGE... */
 int cmd_reconcile(int argc, char **argv); /* cmd_reconcile.c: triad reconcile CONFIG FILE */
 
+int cmd_space(int argc, char **argv);   /* cmd_space.c: triad space strips|image|brdf|info|serve */
+
 #endif

@@ -45,6 +45,7 @@ static const char usage_text[] =
 typedef struct {
     int64_t all;          /* n choose 3 distinct triplets */
     int test_trials, validation_trials, batch_size, responses, iterations;
+    double min_consistency; /* one inconsistent repeat never rejects on its own */
     int64_t budget;       /* distinct triplets the experiment aims to ask */
 } Sizing;
 
@@ -52,9 +53,17 @@ static Sizing size_for(int n)
 {
     Sizing z;
     z.all = (int64_t)n * (n - 1) * (n - 2) / 6;
-    /* 100 test trials as in the paper (§4), fewer when there are fewer triplets. */
-    z.test_trials = z.all < 100 ? (int)z.all : 100;
-    z.validation_trials = z.test_trials >= 10 ? z.test_trials / 10 : 1;
+    /* 100 test trials as in the paper (§4), at most half the triplets: a
+     * participant who sees most of a batch overshoots responses_per_triplet
+     * while others are still at work (config_warn.c). */
+    int64_t half = z.all / 2 > 0 ? z.all / 2 : 1;
+    z.test_trials = half < 100 ? (int)half : 100;
+    /* A tenth of them repeated (the paper's 10 of 100), at least 3 so that
+     * one slip is not a failure; at most 80% consistency required (the
+     * paper's), lower when one slip would already fall below it. */
+    z.validation_trials = z.test_trials / 10 > 3 ? z.test_trials / 10 : z.test_trials < 3 ? z.test_trials : 3;
+    double one_slip = floor(100.0 * (z.validation_trials - 1) / z.validation_trials) / 100.0;
+    z.min_consistency = one_slip < 0.8 ? one_slip : 0.8;
     /* The paper's batch is 4 x test_trials (400); at most all triplets, and a
      * multiple of test_trials so a batch takes a whole number of participants. */
     int64_t b = 4LL * z.test_trials;
@@ -268,12 +277,14 @@ static json_t *config_json(const char *name, const char *title, const char *stat
     put(o, "training_max_errors", json_integer(2), "More than 2 wrong practice answers ends the session.");
     snprintf(c, sizeof c,
              "%d stimuli give %lld distinct triplets; each participant answers %d of them "
-             "(the paper's 100, or all when there are fewer).",
+             "(the paper's 100, at most half of all triplets).",
              n, (long long)z->all, z->test_trials);
     put(o, "test_trials", json_integer(z->test_trials), c);
     put(o, "validation_trials", json_integer(z->validation_trials),
-        "Hidden repeats of earlier test triplets (a tenth), to check consistency.");
-    put(o, "validation_min_consistency", json_real(0.8), "Below 80% consistent repeats the answers are rejected.");
+        "Hidden repeats of earlier test triplets (a tenth, at least 3), to check consistency.");
+    snprintf(c, sizeof c, "Below %.0f%% consistent repeats the answers are rejected (the paper's 80%%, "
+             "or less so that one inconsistent repeat alone never rejects).", 100 * z->min_consistency);
+    put(o, "validation_min_consistency", json_real(z->min_consistency), c);
     put(o, "assignment_timeout_s", json_integer(3600), "An abandoned session gives its triplets back after an hour.");
     put(o, "allow_repeat_workers", json_false(), "One session per participant.");
     put(o, "completion_code", json_string(""), "Empty: a random code per session (MTurk, other platforms).");
@@ -304,8 +315,10 @@ static json_t *config_json(const char *name, const char *title, const char *stat
              z->iterations * per_batch);
     put(o, "max_iterations", json_integer(z->iterations), c);
     put(o, "min_mean_info_gain", json_real(1e-6), "Or stop when a new batch would gain less than this (bits).");
-    put(o, "selector", json_string("adaptive"),
-        "Batch 1 random, later batches the triplets of highest information gain (§4).");
+    put(o, "selector", json_string(z->iterations > 1 ? "adaptive" : "random"),
+        z->iterations > 1 ? "Batch 1 random, later batches the triplets of highest information gain (§4)."
+                          : "One batch holds all the triplets there are, so there is nothing to choose "
+                            "adaptively: random (adaptive needs 2 batches or more, about 20 stimuli).");
     put(o, "lambda", json_integer(26),
         "GNMDS trace weight (Eq. 7) while collecting; final_cv picks the final one.");
     put(o, "final_cv", json_true(),

@@ -44,16 +44,19 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
     assert.equal(png[25], 2, 'colour kept (RGB)');
     assert.equal(readFileSync(join(dir, 'stimuli', 'img-3@2x.png')).readUInt32BE(16), 596, '2x width');
     const cfg = JSON.parse(readFileSync(join(dir, 'config.json'), 'utf8'));
-    // N = 8: 56 triplets, all 56 per participant, one batch of all of them (a
-    // second could ask nothing new); the budget of 2 x 56 asks of 5 answers
-    // becomes 10 answers per triplet: 10 participants.
-    assert.equal(cfg.protocol.test_trials, 56);
-    assert.equal(cfg.protocol.validation_trials, 5);
+    // N = 8: 56 triplets, half of them (28) per participant, one batch of all
+    // of them (a second could ask nothing new, so the random selector); the
+    // budget of 2 x 56 asks of 5 answers becomes 10 answers per triplet:
+    // 56 x 10 / 28 = 20 participants.
+    assert.equal(cfg.protocol.test_trials, 28);
+    assert.equal(cfg.protocol.validation_trials, 3);
+    assert.equal(cfg.protocol.validation_min_consistency, 0.66);
     assert.equal(cfg.sampling.batch_size, 56);
     assert.equal(cfg.sampling.responses_per_triplet, 10);
     assert.equal(cfg.sampling.max_iterations, 1);
-    assert.match(cfg.sampling['// batch_size'], /a batch takes exactly 10 accepted participants/);
-    assert.match(cfg.sampling['// max_iterations'], /1 batches x 10 participants = 10/);
+    assert.equal(cfg.sampling.selector, 'random');
+    assert.match(cfg.sampling['// batch_size'], /a batch takes exactly 20 accepted participants/);
+    assert.match(cfg.sampling['// max_iterations'], /1 batches x 20 participants = 20/);
     assert.equal(cfg.training.length, 10);
     for (const t of cfg.training) {
       const odd = 3 - t.pair[0] - t.pair[1];
@@ -133,17 +136,19 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
       assert.equal(info.json.consent_html, '<p>My consent text.</p>\n');
       assert.match(info.json.instructions_html, /three pictures/);
       assert.equal(info.json.contact, 'Dr. Example, study@example.org');
-      // (10 + 56 + 5) trials x (5 ms + 4 s) + 2 min = 6.7 -> 7 minutes
-      assert.equal(info.json.estimated_minutes, 7);
+      // (10 + 28 + 3) trials x (5 ms + 4 s) + 2 min = 4.7 -> 5 minutes
+      assert.equal(info.json.estimated_minutes, 5);
       assert.deepEqual(info.json.preview, ['study/img-0.png', 'study/img-1.png', 'study/img-2.png']);
       assert.deepEqual(info.json.preview_2x, ['study/img-0@2x.png', 'study/img-1@2x.png', 'study/img-2@2x.png']);
       assert.equal(info.json.accepting, true);
       assert.equal(info.json.taken_part, false);
       assert.equal(info.json.break_every, 20);
 
-      // The crowd: 10 accepted participants (and a few more, refused at the end).
+      // The crowd: 20 accepted participants (and a few more, refused at the end).
+      // No config warning at start (config_warn.c) for what init chose.
+      assert.doesNotMatch(srv.stderr(), / warn /, srv.stderr());
       const sim = await new Promise((resolve) => {
-        execFile(BIN, ['simulate', srv.url, '--workers', '14', '--type', 'diligent', '--noise', '0.05', '--concurrency', '3', '--seed', '5', '--quiet'],
+        execFile(BIN, ['simulate', srv.url, '--workers', '26', '--type', 'diligent', '--noise', '0.05', '--concurrency', '3', '--seed', '5', '--quiet'],
           { timeout: 500000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => resolve({ err, stdout, stderr }));
       });
       let status;
@@ -153,7 +158,7 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
         await sleep(250);
       }
       assert.equal(status.experiment.state, 'converged', JSON.stringify(status) + sim.stderr);
-      assert.ok(JSON.parse(sim.stdout).outcomes.accepted >= 10, sim.stdout);
+      assert.ok(JSON.parse(sim.stdout).outcomes.accepted >= 20, sim.stdout);
       const batches = JSON.parse((await admin(srv.url, '/api/v1/admin/batches')).text).batches;
       assert.equal(batches.length, 1);
       assert.ok(batches[0].triplets.every((t) => t.accepted >= 10));

@@ -16,7 +16,7 @@ let exp, srv, browser, userDir;
 function simulate(base, args) {
   const bin = process.env.TRIAD_BIN || path.join(repo, 'build', 'triad');
   return new Promise((resolve, reject) => {
-    execFile(bin, ['simulate', base, ...args], { timeout: 60000 }, (err, stdout, stderr) => {
+    execFile(bin, ['simulate', base, ...args], { timeout: 60000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => {
       if (err && err.code !== 1) return reject(new Error('simulate: ' + err.message + ' ' + stderr));
       try { resolve(JSON.parse(stdout)); } catch (e) { reject(new Error('simulate output: ' + stdout + stderr)); }
     });

@@ -118,7 +118,7 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
     bad = await runFailing(join(dir, 'other.json'));
     assert.match(bad.stderr, /database: .* lies in a served folder/);
 
-    const srv = await startServer(join(dir, 'config.json'));
+    const srv = await startServer(join(dir, 'config.json'), { timeoutMs: 60000 });
     try {
       assert.match(srv.stdout(), /prolific study URL: http:\/\/127\.0\.0\.1:\d+\/\?PROLIFIC_PID=\{\{%PROLIFIC_PID%\}\}&STUDY_ID=\{\{%STUDY_ID%\}\}&SESSION_ID=\{\{%SESSION_ID%\}\}/);
       // The page is the installed one, the pictures the study's own.

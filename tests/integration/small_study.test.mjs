@@ -8,11 +8,11 @@
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';
-import { makeExperiment, startServer, admin, sleep, BIN } from './helpers.mjs';
+import { makeExperiment, startServer, admin, sleep, BIN, TOKEN } from './helpers.mjs';
 
 function simulate(url, args) {
   return new Promise((resolve, reject) => {
-    execFile(BIN, ['simulate', url, ...args], { timeout: 120000 }, (err, stdout, stderr) => {
+    execFile(BIN, ['simulate', url, ...args], { timeout: 120000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => {
       try { resolve({ code: err ? err.code : 0, out: JSON.parse(stdout), stderr }); } catch { reject(new Error(`simulate: ${stdout} ${stderr}`)); }
     });
   });

@@ -201,10 +201,11 @@ WireImages *wire_images_load(const Config *cfg, char **errmsg)
          * files are the resolved paths (under stimuli_dir or static_dir). */
         int i = j % w->n_stimuli, hi = j >= w->n_stimuli;
         const char *file = hi ? cfg->stimuli[i].file_2x : cfg->stimuli[i].file;
-        if (!file)
+        if (hi && !file)
             continue;
         Blob *dst = hi ? w->blobs2 : w->blobs;
-        char *path = xstrdup(file);
+        /* (a Config built by hand, without config_load, has no resolved file) */
+        char *path = file ? xstrdup(file) : xasprintf("%s/%s", cfg->static_dir, cfg->stimuli[i].image);
         char *e = NULL;
         int rc = -1;
         if (!path)

@@ -2,10 +2,11 @@
 # `make run` and `make test` first install what a fresh Debian 12 machine lacks.
 
 CC      ?= cc
-PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke
+PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke cairo
 DEBS    := build-essential pkg-config libmicrohttpd-dev libjansson-dev libsqlite3-dev \
            libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3 \
-           nginx openssl
+           nginx openssl \
+           libcairo2-dev fonts-dejavu-core
 BUILD   := build
 WARN    := -std=c11 -Wall -Wextra -Wstrict-prototypes -Wwrite-strings -pedantic -Werror
 OPT     ?= -O2 -g

@@ -218,6 +218,7 @@ int cmd_serve(int argc, char **argv)
            "&SESSION_ID={{%%SESSION_ID%%}}\n", base);
     if (cfg->study.kiosk)
         printf("lab kiosk: %s/ (no platform ids; a fresh participant after each session)\n", base);
+    printf("perceptual editor: %s/editor.html\n", base);
     printf("admin dashboard: %s/admin.html (token from $%s)\n", base, cfg->admin_token_env);
     printf("admin API: curl -H \"Authorization: Bearer $%s\" %s/api/v1/admin/status\n",
            cfg->admin_token_env, base);

@@ -57,6 +57,7 @@ static const Field fields[] = {
     {"protocol", "allow_repeat_workers", T_BOOL, 0, 1, NULL, 0, OFF(protocol.allow_repeat_workers), 0, NULL},
     {"protocol", "completion_code", T_STR, 0, 0, "", 0, OFF(protocol.completion_code), 0, NULL},
     {"protocol", "image_variants", T_INT, 0, 16, NULL, 4, OFF(protocol.image_variants), 0, NULL},
+    {"protocol", "image_padding", T_BOOL, 0, 1, NULL, 1, OFF(protocol.image_padding), 0, NULL},
     {"access", "entry_key", T_STR, 0, 0, "", 0, OFF(access.entry_key), 0, NULL},
     {"access", "session_starts_per_ip", T_INT, 0, 1000000, NULL, 0, OFF(access.session_starts_per_ip), 0, NULL},
     {"access", "session_start_window_s", T_INT, 1, 7 * 86400, NULL, 3600, OFF(access.session_start_window_s), 0, NULL},
@@ -482,6 +483,10 @@ static int cross_checks(Loader *L)
     if (p->test_trials > s->batch_size)
         return fail(L, "protocol", "test_trials",
                     "must not exceed sampling.batch_size (a participant never sees a triplet twice)");
+    for (const char *k = cfg->access.entry_key; *k; k++) /* it goes into links as is */
+        if (!((*k >= 'a' && *k <= 'z') || (*k >= 'A' && *k <= 'Z') || (*k >= '0' && *k <= '9') ||
+              *k == '-' || *k == '_' || *k == '.' || *k == '~') || k - cfg->access.entry_key >= 128)
+            return fail(L, "access", "entry_key", "must be at most 128 characters of [A-Za-z0-9._~-]");
     int64_t n = cfg->n_stimuli, all = n * (n - 1) * (n - 2) / 6;
     if (s->batch_size > all) {
         snprintf(buf, sizeof buf, "is %d but %d stimuli give only %lld triplets", s->batch_size,

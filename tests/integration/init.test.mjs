@@ -144,6 +144,24 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
       assert.equal(info.json.taken_part, false);
       assert.equal(info.json.break_every, 20);
 
+      // A trial's images on the wire: opaque URLs, 298 px, and 596 px at @2x
+      // (srcset), each size padded to one length (Content-Length tells nothing).
+      const sess = await api(srv.url, 'POST', '/api/v1/sessions', { worker_id: 'WIRE1', platform: 'none' });
+      assert.equal(sess.status, 201, sess.text);
+      const tr = (await api(srv.url, 'GET', `/api/v1/sessions/${sess.json.session}/trial`)).json.trial;
+      assert.equal(tr.images_2x.length, 3);
+      const lens = { 1: new Set(), 2: new Set() };
+      for (let p = 0; p < 3; p++) {
+        for (const [scale, url] of [[1, tr.images[p]], [2, tr.images_2x[p]]]) {
+          assert.match(url, scale === 2 ? /\/images\/\d@2x$/ : /\/images\/\d$/);
+          const b = Buffer.from(await (await fetch(srv.url + '/' + url)).arrayBuffer());
+          assert.equal(b.readUInt32BE(16), 298 * scale, url);
+          lens[scale].add(b.length);
+        }
+      }
+      assert.equal(lens[1].size, 1, 'one length for every 1x image');
+      assert.equal(lens[2].size, 1, 'one length for every 2x image');
+
       // The crowd: 20 accepted participants (and a few more, refused at the end).
       // No config warning at start (config_warn.c) for what init chose.
       assert.doesNotMatch(srv.stderr(), / warn /, srv.stderr());
@@ -158,7 +176,7 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
         await sleep(250);
       }
       assert.equal(status.experiment.state, 'converged', JSON.stringify(status) + sim.stderr);
-      assert.ok(JSON.parse(sim.stdout).outcomes.accepted >= 20, sim.stdout);
+      assert.ok(JSON.parse(sim.stdout).outcomes.accepted >= 19, sim.stdout); // (+ WIRE1's session, unfinished)
       const batches = JSON.parse((await admin(srv.url, '/api/v1/admin/batches')).text).batches;
       assert.equal(batches.length, 1);
       assert.ok(batches[0].triplets.every((t) => t.accepted >= 10));

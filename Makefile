@@ -5,6 +5,7 @@ CC      ?= cc
 PKGS    := libmicrohttpd jansson sqlite3 libpng openblas lapacke cairo
 DEBS    := build-essential pkg-config libmicrohttpd-dev libjansson-dev libsqlite3-dev \
            libpng-dev libopenblas-dev liblapacke-dev libcmocka-dev coinor-csdp chromium sqlite3 \
+           nginx openssl \
            libcairo2-dev fonts-dejavu-core
 BUILD   := build
 WARN    := -std=c11 -Wall -Wextra -Wstrict-prototypes -Wwrite-strings -pedantic -Werror
@@ -35,7 +36,7 @@ all: $(BUILD)/triad
 
 # Debian packages: install what is missing as root, otherwise print the command.
 deps: $(STAMP_DEPS)
-$(STAMP_DEPS):
+$(STAMP_DEPS): Makefile
 	@mkdir -p $(BUILD)
 	@missing=""; for p in $(DEBS); do \
 	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'ok installed' || missing="$$missing $$p"; done; \

@@ -114,10 +114,11 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
                         enum MHD_Result *ret)
 {
     char msg[160];
-    const char *worker = NULL, *assignment = NULL, *hit = NULL, *submit = NULL;
-    static const char *const keys[] = {"worker_id", "assignment_id", "hit_id", "turk_submit_to"};
-    const char **vals[] = {&worker, &assignment, &hit, &submit};
-    for (int i = 0; i < 4; i++)
+    const char *worker = NULL, *assignment = NULL, *hit = NULL, *submit = NULL, *platform = NULL;
+    static const char *const keys[] = {"worker_id", "assignment_id", "hit_id", "turk_submit_to",
+                                       "platform"};
+    const char **vals[] = {&worker, &assignment, &hit, &submit, &platform};
+    for (int i = 0; i < 5; i++)
         if (opt_string(body, keys[i], vals[i]) < 0) {
             snprintf(msg, sizeof msg, "%s must be a string", keys[i]);
             *ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
@@ -125,6 +126,11 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
         }
     if (assignment && !strcmp(assignment, MTURK_PREVIEW)) {
         *ret = http_reply_error(r, ERR_PREVIEW, NULL);
+        return -1;
+    }
+    if (platform && strcmp(platform, "mturk") && strcmp(platform, "prolific") &&
+        strcmp(platform, "kiosk") && strcmp(platform, "none")) {
+        *ret = http_reply_error(r, ERR_BAD_REQUEST, "platform must be mturk, prolific, kiosk or none");
         return -1;
     }
     if (!worker) {
@@ -156,7 +162,7 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
             buf->ua[k++] = (*p >= 0x20 && *p < 0x7f) ? (char)*p : '?';
         buf->ua[k] = '\0';
     }
-    *in = (SessionStart){worker, assignment, hit, submit, h ? buf->ua : NULL};
+    *in = (SessionStart){worker, assignment, hit, submit, h ? buf->ua : NULL, platform};
     /* issue 11: the entry key and the starts per address, once the body is valid;
      * the caller gives the reservation back unless a new session was created */
     buf->addr_key[0] = '\0';

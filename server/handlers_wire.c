@@ -38,8 +38,9 @@ static ErrCode lookup(Request *r, WireTrial *wt, char **err)
 enum MHD_Result handle_trial_image(Request *r)
 {
     const char *pos = r->params[1];
-    if (!(pos[0] >= '0' && pos[0] <= '2' && pos[1] == '\0'))
-        return http_reply_error(r, ERR_NOT_FOUND, "image positions are 0, 1 and 2");
+    int hi = pos[0] && !strcmp(pos + 1, "@2x"); /* the double-resolution image (srcset, issue 12) */
+    if (!(pos[0] >= '0' && pos[0] <= '2' && (pos[1] == '\0' || hi)))
+        return http_reply_error(r, ERR_NOT_FOUND, "image positions are 0, 1 and 2 (or 0@2x, 1@2x, 2@2x)");
     WireTrial wt;
     char *err = NULL;
     ErrCode code = lookup(r, &wt, &err);
@@ -57,7 +58,8 @@ enum MHD_Result handle_trial_image(Request *r)
     int p = pos[0] - '0';
     size_t len = 0;
     const char *type = NULL;
-    const unsigned char *data = wire_images_get(w, wt.shown[p], variants[p], &len, &type);
+    const unsigned char *data = hi ? wire_images_get_2x(w, wt.shown[p], variants[p], &len, &type)
+                                   : wire_images_get(w, wt.shown[p], variants[p], &len, &type);
     if (!data)
         return http_reply_error(r, ERR_INTERNAL, "a trial shows a stimulus that is not loaded");
     struct MHD_Response *resp =

@@ -34,6 +34,7 @@ typedef struct {
     Deadlines *deadlines;    /* per-request deadlines; NULL = only MHD's idle timeout */
     const char *admin_token; /* from the environment */
     const char *static_root; /* realpath of cfg->static_dir */
+    const char *study_root;  /* realpath of cfg->stimuli_dir, served at /study/; NULL if none */
     int64_t started_at;
     struct MatchApp *match;  /* kind "matching" (issue 10, match_app.h), else NULL */
     const struct WireImages *wire; /* the stimuli as served (wire_images.h) */
@@ -152,6 +153,11 @@ enum MHD_Result handle_match_analysis(Request *r);
 enum MHD_Result handle_match_export_json(Request *r);
 enum MHD_Result handle_match_export_trials(Request *r);
 enum MHD_Result handle_match_export_ops(Request *r);
+/* A researcher's own study (issue 12): handlers_study.c. */
+enum MHD_Result handle_study_info(Request *r);
+enum MHD_Result handle_session_questions(Request *r);
+enum MHD_Result handle_export_questions(Request *r);
+enum MHD_Result handle_export_prolific(Request *r);
 /* handlers_figures.c (issue 13): GET /api/v1/admin/figures/KIND.FMT */
 enum MHD_Result handle_admin_figure(Request *r);
 /* The perceptual space (issue 9): handlers_space.c. */

@@ -17,6 +17,7 @@ typedef struct {
     int current_idx, n_trials, n_training, training_errors;
     int64_t salt;
     char *completion_code, *assignment_id, *turk_submit_to, *hit_id, *worker_id;
+    char *platform; /* NULL for sessions from before migration 007 */
 } SessionRow;
 
 typedef struct {
@@ -42,6 +43,7 @@ static void session_row_clear(SessionRow *r)
     free(r->turk_submit_to);
     free(r->hit_id);
     free(r->worker_id);
+    free(r->platform);
     memset(r, 0, sizeof *r);
 }
 
@@ -81,6 +83,7 @@ static int load_session(Store *s, const char *token, SessionRow *r, char **errms
     r->salt = sqlite3_column_int64(q, 10);
     r->hit_id = xstrdup(col_text(q, 12));
     r->worker_id = xstrdup(col_text(q, 13));
+    r->platform = xstrdup(col_text(q, 14));
     sqlite3_reset(q);
     return 0;
 }
@@ -272,6 +275,7 @@ ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t *
     int64_t salt = (int64_t)(xrng_next(&s->rng) >> 2);
     sqlite3_bind_int64(q, 11, salt);
     sqlite3_bind_int64(q, 12, now);
+    bind_text(q, 13, in->platform);
     if (step_done(s, q, errmsg) < 0)
         goto cleanup;
     int64_t session = sqlite3_last_insert_rowid(s->db);
@@ -520,10 +524,23 @@ static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, cha
     return step_done(s, q, errmsg);
 }
 
-static json_t *done_reply(const SessionRow *sess)
+/* The code a finished session shows: Prolific's fixed code for the outcome
+ * when the study sets one (prolific.*_code), else the session's own. */
+static const char *completion_code_for(const Config *cfg, const SessionRow *sess)
+{
+    const char *own = sess->completion_code ? sess->completion_code : "";
+    if (!sess->platform || strcmp(sess->platform, "prolific"))
+        return own;
+    const char *fixed = sess->outcome == OUTCOME_REJECTED_TRAINING ? cfg->prolific.screened_out_code
+                        : sess->outcome == OUTCOME_ABANDONED       ? ""
+                                                                    : cfg->prolific.completed_code;
+    return fixed[0] ? fixed : own;
+}
+
+static json_t *done_reply(const Config *cfg, const SessionRow *sess)
 {
     json_t *r = json_pack("{s:s, s:s, s:s}", "state", "done", "outcome", outcome_name(sess->outcome),
-                          "completion_code", sess->completion_code ? sess->completion_code : "");
+                          "completion_code", completion_code_for(cfg, sess));
     if (r && sess->assignment_id)
         json_object_set_new(r, "assignment_id", json_string(sess->assignment_id));
     if (r && sess->turk_submit_to)
@@ -542,11 +559,21 @@ static json_t *trial_reply(const Store *s, const char *token, const SessionRow *
     json_t *images = json_array();
     for (int k = 0; k < 3 && images; k++)
         json_array_append_new(images, wire_image_url(token, t->public_id, k)); /* opaque */
-    return json_pack("{s:s, s:{s:s, s:s, s:i, s:i, s:o, s:i, s:s}}", "state",
-                     phase_name(sess->phase), "trial", "id", t->public_id, "phase",
-                     training ? "training" : "experiment", "index", index, "total", total,
-                     "images", images, "enable_after_ms", s->cfg->protocol.delay_ms,
-                     "served_at", served);
+    json_t *r = json_pack("{s:s, s:{s:s, s:s, s:i, s:i, s:o, s:i, s:s}}", "state",
+                          phase_name(sess->phase), "trial", "id", t->public_id, "phase",
+                          training ? "training" : "experiment", "index", index, "total", total,
+                          "images", images, "enable_after_ms", s->cfg->protocol.delay_ms,
+                          "served_at", served);
+    int any_2x = 0;
+    for (int k = 0; k < 3; k++)
+        any_2x |= s->cfg->stimuli[t->s[k]].image_2x != NULL;
+    if (r && any_2x) { /* srcset (issue 12): 298 CSS px, 596 device px on 2x screens */
+        json_t *hi = json_array();
+        for (int k = 0; k < 3 && hi; k++)
+            json_array_append_new(hi, wire_image_url_2x(token, t->public_id, k)); /* opaque */
+        json_object_set_new(json_object_get(r, "trial"), "images_2x", hi);
+    }
+    return r;
 }
 
 ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
@@ -562,7 +589,7 @@ ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **repl
         goto cleanup;
     }
     if (sess.phase == PHASE_DONE) {
-        *reply = done_reply(&sess);
+        *reply = done_reply(s->cfg, &sess);
         code = *reply ? ERR_NONE : ERR_INTERNAL;
         goto cleanup;
     }
@@ -715,7 +742,7 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
     }
     sess.phase = next;
     sess.outcome = outcome;
-    json_t *r = next == PHASE_DONE ? done_reply(&sess)
+    json_t *r = next == PHASE_DONE ? done_reply(s->cfg, &sess)
                                    : json_pack("{s:s}", "state", phase_name(next));
     if (!r)
         goto cleanup;

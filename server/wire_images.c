@@ -17,6 +17,7 @@ typedef struct {
 struct WireImages {
     int n_stimuli, K;     /* K >= 1 blobs per stimulus */
     Blob *blobs;          /* [stim * K + v] */
+    Blob *blobs2;         /* the same for stimuli[].image_2x (srcset); empty blobs where none */
     const char **types;   /* [stim]: media type */
     size_t total;
 };
@@ -192,15 +193,17 @@ static void put32(unsigned char *p, uint32_t v)
  * says nothing: a private ancillary chunk "paDd" of zeros goes before IEND
  * (decoders skip unknown ancillary chunks). The padded length is the largest
  * variant's plus one chunk header. */
-static int pad_to_one_size(WireImages *w, char **errmsg)
+static int pad_to_one_size(Blob *blobs, size_t n, char **errmsg)
 {
-    size_t n = (size_t)w->n_stimuli * (size_t)w->K, target = 0;
+    size_t target = 0;
     for (size_t b = 0; b < n; b++)
-        if (w->blobs[b].len > target)
-            target = w->blobs[b].len;
+        if (blobs[b].len > target)
+            target = blobs[b].len;
     target += 12; /* length, type, CRC of the padding chunk */
     for (size_t b = 0; b < n; b++) {
-        Blob *bl = &w->blobs[b];
+        Blob *bl = &blobs[b];
+        if (!bl->data)
+            continue; /* a stimulus without a 2x copy (issue 12) */
         if (bl->len < 12 + 8 || memcmp(bl->data + bl->len - 12, "\0\0\0\0IEND", 8)) {
             set_err(errmsg, "a re-encoded PNG does not end with IEND");
             return -1;
@@ -237,8 +240,9 @@ WireImages *wire_images_load(const Config *cfg, char **errmsg)
     w->n_stimuli = cfg->n_stimuli;
     w->K = K > 0 ? K : 1;
     w->blobs = calloc((size_t)w->n_stimuli * (size_t)w->K, sizeof *w->blobs);
+    w->blobs2 = calloc((size_t)w->n_stimuli * (size_t)w->K, sizeof *w->blobs2);
     w->types = calloc((size_t)w->n_stimuli + 1, sizeof *w->types);
-    if (!w->blobs || !w->types) {
+    if (!w->blobs || !w->blobs2 || !w->types) {
         set_err(errmsg, "out of memory");
         goto fail;
     }
@@ -251,16 +255,24 @@ WireImages *wire_images_load(const Config *cfg, char **errmsg)
         set_err(errmsg, "cannot read /dev/urandom");
         goto fail;
     }
-    for (int i = 0; i < w->n_stimuli; i++) {
-        char *path = xasprintf("%s/%s", cfg->static_dir, cfg->stimuli[i].image);
+    for (int j = 0; j < 2 * w->n_stimuli; j++) {
+        /* j < n: the images; then the 2x ones (issue 12), where the config has them. The
+         * files are the resolved paths (under stimuli_dir or static_dir). */
+        int i = j % w->n_stimuli, hi = j >= w->n_stimuli;
+        const char *file = hi ? cfg->stimuli[i].file_2x : cfg->stimuli[i].file;
+        if (hi && !file)
+            continue;
+        Blob *dst = hi ? w->blobs2 : w->blobs;
+        /* (a Config built by hand, without config_load, has no resolved file) */
+        char *path = file ? xstrdup(file) : xasprintf("%s/%s", cfg->static_dir, cfg->stimuli[i].image);
         char *e = NULL;
         int rc = -1;
         if (!path)
             set_err(&e, "out of memory");
         else if (K > 0)
-            rc = make_variants(path, K, key, i, &w->blobs[(size_t)i * (size_t)w->K], &e);
+            rc = make_variants(path, K, key, i, &dst[(size_t)i * (size_t)w->K], &e);
         else
-            rc = read_file(path, &w->blobs[i], &e);
+            rc = read_file(path, &dst[(size_t)i * (size_t)w->K], &e);
         w->types[i] = K > 0 ? "image/png" : type_of(cfg->stimuli[i].image);
         free(path);
         if (rc < 0) {
@@ -269,10 +281,13 @@ WireImages *wire_images_load(const Config *cfg, char **errmsg)
             goto fail;
         }
     }
-    if (K > 0 && cfg->protocol.image_padding && pad_to_one_size(w, errmsg) < 0)
+    /* The 1x and the 2x images (srcset, issue 12) each padded to their own one length. */
+    size_t n_blobs = (size_t)w->n_stimuli * (size_t)w->K;
+    if (K > 0 && cfg->protocol.image_padding &&
+        (pad_to_one_size(w->blobs, n_blobs, errmsg) < 0 || pad_to_one_size(w->blobs2, n_blobs, errmsg) < 0))
         goto fail;
     for (size_t b = 0; b < (size_t)w->n_stimuli * (size_t)w->K; b++)
-        w->total += w->blobs[b].len;
+        w->total += w->blobs[b].len + w->blobs2[b].len;
     return w;
 fail:
     wire_images_free(w);
@@ -287,6 +302,10 @@ void wire_images_free(WireImages *w)
         for (size_t b = 0; b < (size_t)w->n_stimuli * (size_t)w->K; b++)
             free(w->blobs[b].data);
     free(w->blobs);
+    if (w->blobs2)
+        for (size_t b = 0; b < (size_t)w->n_stimuli * (size_t)w->K; b++)
+            free(w->blobs2[b].data);
+    free(w->blobs2);
     free(w->types);
     free(w);
 }
@@ -301,6 +320,20 @@ const unsigned char *wire_images_get(const WireImages *w, int stim, int variant,
     if (!w || stim < 0 || stim >= w->n_stimuli || variant < 0 || variant >= w->K)
         return NULL;
     const Blob *b = &w->blobs[(size_t)stim * (size_t)w->K + (size_t)variant];
+    *len = b->len;
+    if (content_type)
+        *content_type = w->types[stim];
+    return b->data;
+}
+
+const unsigned char *wire_images_get_2x(const WireImages *w, int stim, int variant, size_t *len,
+                                        const char **content_type)
+{
+    if (!w || stim < 0 || stim >= w->n_stimuli || variant < 0 || variant >= w->K)
+        return NULL;
+    const Blob *b = &w->blobs2[(size_t)stim * (size_t)w->K + (size_t)variant];
+    if (!b->data)
+        return wire_images_get(w, stim, variant, len, content_type);
     *len = b->len;
     if (content_type)
         *content_type = w->types[stim];
@@ -366,5 +399,12 @@ json_t *wire_image_url(const char *token, const char *trial_public_id, int pos)
 {
     char url[256];
     snprintf(url, sizeof url, "api/v1/sessions/%s/trials/%s/images/%d", token, trial_public_id, pos);
+    return json_string(url);
+}
+
+json_t *wire_image_url_2x(const char *token, const char *trial_public_id, int pos)
+{
+    char url[256];
+    snprintf(url, sizeof url, "api/v1/sessions/%s/trials/%s/images/%d@2x", token, trial_public_id, pos);
     return json_string(url);
 }

@@ -50,6 +50,11 @@ int wire_images_variants(const WireImages *w);
 const unsigned char *wire_images_get(const WireImages *w, int stim, int variant, size_t *len,
                                      const char **content_type);
 
+/* The same for the stimulus's double-resolution image (stimuli[].image_2x,
+ * issue 12); the 1x bytes when it has none. */
+const unsigned char *wire_images_get_2x(const WireImages *w, int stim, int variant, size_t *len,
+                                        const char **content_type);
+
 /* Total bytes held by all variants. */
 size_t wire_images_bytes(const WireImages *w);
 
@@ -66,5 +71,8 @@ void wire_trial_variants(int K, int64_t salt, int64_t trial, const int shown[3],
  * works under a path prefix): "api/v1/sessions/TOKEN/trials/TRIAL/images/POS".
  * A new JSON string, or NULL without memory. */
 json_t *wire_image_url(const char *token, const char *trial_public_id, int pos);
+
+/* The URL of its double-resolution image: the same with "@2x" after pos (issue 12). */
+json_t *wire_image_url_2x(const char *token, const char *trial_public_id, int pos);
 
 #endif

@@ -189,7 +189,7 @@ static void config_section(void **state)
 
 static json_t *start(Fx *fx, const char *worker, const char *assignment)
 {
-    SessionStart in = {worker, assignment, "HIT", NULL, "test"};
+    SessionStart in = {worker, assignment, "HIT", NULL, "test", NULL};
     json_t *reply = NULL;
     char *err = NULL;
     ErrCode code = match_session_start(fx->m, &in, 1000000, &reply, &err);
@@ -232,7 +232,7 @@ static void full_protocol(void **state)
     s = start(fx, "W1", "A1");
     assert_true(json_is_true(json_object_get(s, "resumed")));
     json_decref(s);
-    SessionStart again = {"W1", "A2", NULL, NULL, NULL};
+    SessionStart again = {"W1", "A2", NULL, NULL, NULL, NULL};
     json_t *j = NULL;
     char *err = NULL;
     assert_int_equal(match_session_start(fx->m, &again, 1000001, &j, &err), ERR_REPEAT_WORKER);

@@ -25,6 +25,7 @@
 #include <netinet/tcp.h>
 #include <signal.h>
 #include <stdint.h>
+#include <limits.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -440,18 +441,26 @@ static int start_server(const char *bin, const char *dir, const Scenario *sc)
                      "%s{\"stimuli\":[\"m%d\",\"m%d\",\"m%d\"],\"pair\":[0,1]}", i ? "," : "", i, i,
                      (i + 13) % 39);
     }
+    /* The installed page (the repository's static/, the bench runs from its root);
+     * the stimuli are the study's own folder (stimuli_dir). */
+    char page[PATH_MAX];
+    if (!realpath("static", page)) {
+        perror("bench_http: static/ (run from the repository root)");
+        exit(1);
+    }
     char *cfg = NULL;
     if (asprintf(&cfg,
                  "{\"name\":\"bench\",\"listen\":{\"address\":\"127.0.0.1\",\"port\":0,"
                  "\"max_connections\":10000,\"max_connections_per_ip\":0},"
                  "\"database\":\"exp.db\",\"admin_token_env\":\"TRIAD_BENCH_TOKEN\","
-                 "\"static_dir\":\"static\",\"stimuli\":[%s],\"training\":[%s],"
+                 "\"static_dir\":\"%s\",\"stimuli_dir\":\"static\",\"stimuli\":[%s],\"training\":[%s],"
                  "\"protocol\":{\"delay_ms\":%d,\"training_trials\":10,\"training_max_errors\":10,"
+                 "\"image_variants\":0,"
                  "\"test_trials\":100,\"validation_trials\":10,\"validation_min_consistency\":0,"
                  "\"assignment_timeout_s\":3600},"
                  "\"sampling\":{\"selector\":\"random\",\"batch_size\":400,"
                  "\"responses_per_triplet\":5,\"max_iterations\":100000,\"seed\":7}}",
-                 stim, train, sc->delay_ms) < 0)
+                 page, stim, train, sc->delay_ms) < 0)
         exit(1);
     free(stim);
     free(train);

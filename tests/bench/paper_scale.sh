@@ -27,7 +27,7 @@ while [ $i -lt 39 ]; do
 done
 cat > "$DIR/config.json" <<JSON
 {"name":"paper-scale","listen":{"address":"127.0.0.1","port":0},"database":"exp.db",
- "admin_token_env":"TRIAD_BENCH_TOKEN","static_dir":"static","stimuli":[$stim],"training":[$train],
+ "admin_token_env":"TRIAD_BENCH_TOKEN","static_dir":"$ROOT/static","stimuli_dir":"static","stimuli":[$stim],"training":[$train],
  "protocol":{"delay_ms":1,"training_trials":10,"training_max_errors":2,"test_trials":100,"image_variants":0,
              "validation_trials":10,"validation_min_consistency":0.8},
  "sampling":{"selector":"$SELECTOR","batch_size":400,"responses_per_triplet":5,"max_iterations":15,

@@ -592,6 +592,39 @@ oom:
     return NULL;
 }
 
+/* One call of a matching session: the store's lock, one transaction, and the
+ * session of token with its trials (*x, *t, *n, always set: empty on failure).
+ * Returns ERR_NONE, ERR_UNKNOWN_SESSION or ERR_INTERNAL; either way the lock is
+ * held until call_close. */
+static ErrCode call_open(MatchStore *m, const char *token, MSession *x, MTrial **t, int *n,
+                         char **errmsg)
+{
+    memset(x, 0, sizeof *x);
+    *t = NULL;
+    *n = 0;
+    pthread_mutex_lock(&m->s->mu);
+    if (tx_begin(m->s, errmsg) < 0)
+        return ERR_INTERNAL;
+    int found = load(m, token, x, t, n, errmsg);
+    return found == 0 ? ERR_NONE : found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
+}
+
+/* Ends a call_open: on an error rolls back (if the transaction is still open)
+ * and drops *reply; then unlocks and frees the session and trials. Returns code. */
+static ErrCode call_close(MatchStore *m, MSession *x, MTrial *t, int n, ErrCode code,
+                          json_t **reply)
+{
+    if (code != ERR_NONE) {
+        tx_rollback(m->s);
+        json_decref(*reply);
+        *reply = NULL;
+    }
+    pthread_mutex_unlock(&m->s->mu);
+    msession_clear(x);
+    mtrials_free(t, n);
+    return code;
+}
+
 static ErrCode with_session(MatchStore *m, const char *token, int64_t now, int intro,
                             json_t **reply, char **errmsg)
 {
@@ -601,16 +634,9 @@ static ErrCode with_session(MatchStore *m, const char *token, int64_t now, int i
     int n = 0;
     ErrCode code = ERR_INTERNAL;
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0) {
-        pthread_mutex_unlock(&s->mu);
-        return ERR_INTERNAL;
-    }
-    int found = load(m, token, &x, &t, &n, errmsg);
-    if (found != 0) {
-        code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
+    if ((code = call_open(m, token, &x, &t, &n, errmsg)) != ERR_NONE)
         goto cleanup;
-    }
+    code = ERR_INTERNAL;
     if (intro) {
         if (!strcmp(x.state, "done")) {
             code = ERR_SESSION_DONE;
@@ -638,15 +664,7 @@ static ErrCode with_session(MatchStore *m, const char *token, int64_t now, int i
         goto cleanup;
     code = ERR_NONE;
 cleanup:
-    if (code != ERR_NONE) {
-        tx_rollback(s);
-        json_decref(*reply);
-        *reply = NULL;
-    }
-    pthread_mutex_unlock(&s->mu);
-    msession_clear(&x);
-    mtrials_free(t, n);
-    return code;
+    return call_close(m, &x, t, n, code, reply);
 }
 
 ErrCode match_session_state(MatchStore *m, const char *token, int64_t now, json_t **reply,
@@ -718,16 +736,9 @@ ErrCode match_session_ops(MatchStore *m, const char *token, const char *trial_id
     int n = 0;
     ErrCode code = ERR_INTERNAL;
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0) {
-        pthread_mutex_unlock(&s->mu);
-        return ERR_INTERNAL;
-    }
-    int found = load(m, token, &x, &t, &n, errmsg);
-    if (found != 0) {
-        code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
+    if ((code = call_open(m, token, &x, &t, &n, errmsg)) != ERR_NONE)
         goto cleanup;
-    }
+    code = ERR_INTERNAL;
     int i = find_trial(t, n, trial_id);
     if (i < 0) {
         code = ERR_UNKNOWN_TRIAL;
@@ -811,12 +822,7 @@ ErrCode match_session_ops(MatchStore *m, const char *token, const char *trial_id
     *reply = json_pack("{s:s, s:i}", "trial_id", trial_id, "next_seq", next);
     code = *reply ? ERR_NONE : ERR_INTERNAL;
 cleanup:
-    if (code != ERR_NONE)
-        tx_rollback(s);
-    pthread_mutex_unlock(&s->mu);
-    msession_clear(&x);
-    mtrials_free(t, n);
-    return code;
+    return call_close(m, &x, t, n, code, reply);
 }
 
 /* ---- finishing a trial, rating ---- */
@@ -862,16 +868,9 @@ ErrCode match_session_finish(MatchStore *m, const char *token, const char *trial
     ErrCode code = ERR_INTERNAL;
     char *final = NULL;
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0) {
-        pthread_mutex_unlock(&s->mu);
-        return ERR_INTERNAL;
-    }
-    int found = load(m, token, &x, &t, &n, errmsg);
-    if (found != 0) {
-        code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
+    if ((code = call_open(m, token, &x, &t, &n, errmsg)) != ERR_NONE)
         goto cleanup;
-    }
+    code = ERR_INTERNAL;
     int i = find_trial(t, n, trial_id);
     if (i < 0) {
         code = ERR_UNKNOWN_TRIAL;
@@ -930,16 +929,8 @@ ErrCode match_session_finish(MatchStore *m, const char *token, const char *trial
         goto cleanup;
     code = ERR_NONE;
 cleanup:
-    if (code != ERR_NONE) {
-        tx_rollback(s);
-        json_decref(*reply);
-        *reply = NULL;
-    }
-    pthread_mutex_unlock(&s->mu);
     free(final);
-    msession_clear(&x);
-    mtrials_free(t, n);
-    return code;
+    return call_close(m, &x, t, n, code, reply);
 }
 
 ErrCode match_session_rate(MatchStore *m, const char *token, const char *trial_id, int rating,
@@ -951,16 +942,9 @@ ErrCode match_session_rate(MatchStore *m, const char *token, const char *trial_i
     int n = 0;
     ErrCode code = ERR_INTERNAL;
     *reply = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0) {
-        pthread_mutex_unlock(&s->mu);
-        return ERR_INTERNAL;
-    }
-    int found = load(m, token, &x, &t, &n, errmsg);
-    if (found != 0) {
-        code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
+    if ((code = call_open(m, token, &x, &t, &n, errmsg)) != ERR_NONE)
         goto cleanup;
-    }
+    code = ERR_INTERNAL;
     int i = find_trial(t, n, trial_id);
     if (i < 0 || strcmp(t[i].kind, "task")) {
         code = ERR_UNKNOWN_TRIAL;
@@ -1004,15 +988,7 @@ ErrCode match_session_rate(MatchStore *m, const char *token, const char *trial_i
         goto cleanup;
     code = ERR_NONE;
 cleanup:
-    if (code != ERR_NONE) {
-        tx_rollback(s);
-        json_decref(*reply);
-        *reply = NULL;
-    }
-    pthread_mutex_unlock(&s->mu);
-    msession_clear(&x);
-    mtrials_free(t, n);
-    return code;
+    return call_close(m, &x, t, n, code, reply);
 }
 
 /* ---- dump ---- */

@@ -47,6 +47,7 @@
 #include "batch_select.h"
 #include "infogain.h"
 #include "xrng.h"
+#include "bench_clock.h"
 
 #define D_TRUE 4
 #define BATCH 400
@@ -126,22 +127,6 @@ static double held_error(const World *w, const double *X, int d)
 static json_t *jnum(double v)
 {
     return isfinite(v) ? json_real(v) : json_null();
-}
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-/* CPU time of this thread: the step's own work on a shared machine (the
- * solver runs single-threaded, as in the server). */
-static double cpu_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
 typedef struct {
@@ -331,13 +316,13 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         if (it == 0)
             memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
         AdaptiveResult res;
-        double t0 = now_s(), c0 = cpu_s();
+        double t0 = now_s(), c0 = thread_cpu_s();
         if (adaptive_step(w->n, resp, nr, asked, na, BATCH, K, &st, (uint64_t)it + 1 + w->seed * 100,
                           &res, &err) < 0)
             goto done;
         Point *pt = &arm->pt[it];
         pt->step_s = now_s() - t0;
-        pt->step_cpu_s = cpu_s() - c0;
+        pt->step_cpu_s = thread_cpu_s() - c0;
         pt->responses = (int)nr;
         pt->sessions = arm->sessions;
         pt->err = held_error(w, res.X, res.d);

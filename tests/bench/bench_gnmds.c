@@ -25,29 +25,7 @@
 #include "responses_io.h"
 #include "sdpa.h"
 #include "../synth.h"
-
-static double now_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-/* CPU seconds of the whole process (all threads): wall time on this shared
- * machine depends on what else runs, CPU time much less. */
-static double cpu_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static long peak_rss_mb(void)
-{
-    struct rusage ru;
-    getrusage(RUSAGE_SELF, &ru);
-    return ru.ru_maxrss / 1024;
-}
+#include "bench_clock.h"
 
 static void solve_once(const char *name, int n, const Triplet *t, size_t m, double lambda,
                        GnmdsInfo *info)

@@ -33,6 +33,7 @@
 #include "batch_select.h"
 #include "infogain.h"
 #include "xrng.h"
+#include "bench_clock.h"
 
 #define D_TRUE 4
 #define MAX_SEEDS 16
@@ -40,20 +41,6 @@
 
 static const int topk[] = {5, 50, 400};
 #define NTOP 3
-
-static double cpu_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
-static double thread_cpu_s(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
 
 static double edist(const double *X, int a, int b)
 {

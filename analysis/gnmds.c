@@ -1075,8 +1075,8 @@ static double rho_for(const GnmdsSolver *s, double lambda)
     return r < 0.02 ? 0.02 : (r > 1 ? 1 : r);
 }
 
-int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *info,
-                char **errmsg)
+static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *info,
+                      char **errmsg)
 {
     int n = s->n, rc = -1;
     size_t nn = (size_t)n * n, nr = s->nrow, nrb = nr ? nr : 1;
@@ -1282,6 +1282,28 @@ cleanup:
     if (info)
         *info = out;
     return rc;
+}
+
+int gnmds_solve(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *info,
+                char **errmsg)
+{
+    int warm = warm_K != NULL || s->have_solution;
+    char *err = NULL;
+    if (solve_from(s, warm_K, K_out, info, &err) == 0)
+        return 0;
+    if (warm) {
+        /* A start carried over (a λ path's extrapolation, a refit's previous K)
+         * can fail numerically on a small instance where a start from zero
+         * does not: one cold start before giving up. */
+        free(err);
+        gnmds_reset(s);
+        return solve_from(s, NULL, K_out, info, errmsg);
+    }
+    if (errmsg)
+        *errmsg = err; /* put_err's convention: the caller's to free */
+    else
+        free(err);
+    return -1;
 }
 
 double gnmds_objective(int n, const Triplet *t, size_t count, double lambda, const double *K)

@@ -200,7 +200,10 @@ test('an adaptive run to converged: IG, errors, scatter with thumbnails, lambda 
     }
     // Converged means the final fit is stored: its λ curve must be there.
     const conv = await (await admin(asrv.base, 'convergence')).json();
-    assert.ok(conv.lambda_cv, 'the final fit stored no λ cross-validation curve');
+    if (!conv.lambda_cv) {
+      const st = await (await admin(asrv.base, 'status')).json();
+      assert.fail('the final fit stored no λ cross-validation curve; server log: ' + JSON.stringify(st.server_log));
+    }
     const errors = [];
     page.on('pageerror', (e) => errors.push(e.message));
     await signIn(page, TOKEN, asrv.base);

@@ -72,7 +72,7 @@ CREATE INDEX sessions_worker ON sessions(worker_id);
 -- serves: the abandoned-session sweep (state <> 'done' AND last_active_at < ?)
 CREATE INDEX sessions_activity ON sessions(state, last_active_at);
 
--- Every trial of every session, planned at session start, filled in when served and answered.
+-- Every trial of every session, created when it is first served, filled in when answered.
 CREATE TABLE trials (
     id            INTEGER PRIMARY KEY,
     session       INTEGER NOT NULL REFERENCES sessions(id),

@@ -49,8 +49,16 @@ function rawSend(bytes, { waitMs = 3000, end = false } = {}) {
 
 const req = (head, body = '') => Buffer.concat([Buffer.from(head.replace(/\n/g, '\r\n') + '\r\n\r\n', 'latin1'), Buffer.isBuffer(body) ? body : Buffer.from(body, 'latin1')]);
 
+// An answer is idempotent (a duplicate gets the first reply), so, like the
+// page, the test retries one whose pooled keep-alive connection the server
+// closed at its 2 s idle timeout just as it was reused (a busy machine).
 async function answer(session, trial, pair, rt = DELAY + 5) {
-  return api(base, 'POST', `/api/v1/sessions/${session}/answer`, { trial_id: trial.id, pair, rt_ms: rt });
+  const post = () => api(base, 'POST', `/api/v1/sessions/${session}/answer`, { trial_id: trial.id, pair, rt_ms: rt });
+  try {
+    return await post();
+  } catch {
+    return post();
+  }
 }
 
 async function currentTrial(session) {

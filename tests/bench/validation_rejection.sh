@@ -31,7 +31,7 @@ cat > "$DIR/config.json" <<JSON
 {"name":"validation-rejection","listen":{"address":"127.0.0.1","port":0},"database":"exp.db",
  "admin_token_env":"TRIAD_BENCH_TOKEN","static_dir":"$ROOT/static","stimuli_dir":"static","stimuli":[$stim],"training":[$train],
  "protocol":{"delay_ms":1,"training_trials":10,"training_max_errors":2,"test_trials":100,
-             "validation_trials":10,"validation_min_consistency":0.8},
+             "validation_trials":10,"validation_min_consistency":0.8,"image_variants":0},
  "sampling":{"selector":"$SELECTOR","batch_size":400,"responses_per_triplet":5,"max_iterations":$BATCHES,
              "min_mean_info_gain":0,"lambda":26,"seed":2021}}
 JSON
@@ -44,7 +44,7 @@ for _ in $(seq 1 40); do
   sleep 0.25
 done
 echo "server $URL, selector $SELECTOR, $BATCHES batches, noise $NOISE, seed $SEED (load: $(cut -d' ' -f1-3 /proc/loadavg))"
-"$BIN" simulate "$URL" --workers 5000 --concurrency 8 --noise "$NOISE" --seed "$SEED" --quiet \
+"$BIN" simulate "$URL" --admin-token-env TRIAD_BENCH_TOKEN --workers 5000 --concurrency 8 --noise "$NOISE" --seed "$SEED" --quiet \
   --prefix W --type diligent:0.9,random:0.05,inconsistent:0.05 > "$DIR/sim.json" || true
 node -e '
 const fs = require("fs");

@@ -62,22 +62,20 @@ static const struct {
      " (bt.shuffle_key | ?3) - (bt.shuffle_key & ?3) LIMIT -1) c"
      " WHERE NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?2 AND t.ta = c.a"
      " AND t.tb = c.b AND t.tc = c.c) LIMIT 1"},
-    /* Validation anchors (issue 8): an unseen triplet of a random batch, for
-     * a test trial that a validation trial may repeat; uniform (a per-session
-     * permutation), not least-answered: the anchors that honest workers
-     * answer inconsistently get released with the rejected session, and
-     * least-answered would serve exactly those again. */
-    {ST_PICK_ANCHOR,
-     "SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt JOIN batches b ON b.idx = bt.batch"
-     " WHERE b.selector = 'random' AND NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?1"
-     " AND t.ta = bt.a AND t.tb = bt.b AND t.tc = bt.c)"
-     " ORDER BY (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
     /* Validation trials of the session, and its test trials from random batches so far. */
     {ST_ANCHOR_NEED,
      "SELECT (SELECT count(*) FROM trials WHERE session = ?1 AND kind = 'validation'),"
      " (SELECT count(*) FROM trials t JOIN batch_triplets bt ON bt.id = t.triplet"
      " JOIN batches b ON b.idx = bt.batch WHERE t.session = ?1 AND t.kind = 'test'"
      " AND b.selector = 'random')"},
+    /* The anchor pool's key (store_anchor.c): the newest fit, as fit_latest_locked picks it. */
+    {ST_FIT_LATEST_ID,
+     "SELECT id FROM embeddings WHERE n = ?1 ORDER BY batch DESC, kind = 'final' DESC LIMIT 1"},
+    {ST_RANDOM_TRIPLETS,
+     "SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt JOIN batches b ON b.idx = bt.batch"
+     " WHERE b.selector = 'random' ORDER BY bt.id"},
+    /* Whether the session has seen a triplet (index trials_seen). */
+    {ST_SEEN, "SELECT 1 FROM trials WHERE session = ?1 AND ta = ?2 AND tb = ?3 AND tc = ?4"},
     /* When the current batch has nothing this session has not seen: the
      * least-answered unseen triplet of any batch (issue 8; a full scan, rare). */
     {ST_PICK_TRIPLET_ANY,
@@ -333,6 +331,7 @@ void store_close(Store *s)
         return;
     for (int i = 0; i < ST_COUNT_; i++)
         sqlite3_finalize(s->st[i]);
+    anchor_pool_free(s);
     sqlite3_close(s->db);
     pthread_mutex_destroy(&s->mu);
     free(s);

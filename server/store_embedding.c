@@ -95,14 +95,13 @@ cleanup:
     return rc;
 }
 
-int store_embedding_latest_K(Store *s, int n, double **K, char **errmsg)
+int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg)
 {
     int rc = -1;
     sqlite3_stmt *q = NULL;
-    *K = NULL;
-    pthread_mutex_lock(&s->mu);
-    if (prep(s, "SELECT K FROM embeddings WHERE n = ?1 ORDER BY batch DESC, kind = 'final' DESC LIMIT 1",
-             &q, errmsg) < 0)
+    memset(f, 0, sizeof *f);
+    if (prep(s, "SELECT id, K, noise_model, noise FROM embeddings WHERE n = ?1"
+             " ORDER BY batch DESC, kind = 'final' DESC LIMIT 1", &q, errmsg) < 0)
         goto cleanup;
     sqlite3_bind_int(q, 1, n);
     int st = sqlite3_step(q);
@@ -114,9 +113,10 @@ int store_embedding_latest_K(Store *s, int n, double **K, char **errmsg)
         set_err(errmsg, "embeddings: %s", sqlite3_errmsg(s->db));
         goto cleanup;
     }
-    json_t *m = json_loads(col_text(q, 0), 0, NULL);
+    json_t *m = json_loads(col_text(q, 1), 0, NULL);
     double *k = malloc((size_t)n * n * sizeof *k);
-    int ok = m && k && json_array_size(m) == (size_t)n;
+    int ok = m && k && json_array_size(m) == (size_t)n &&
+             resp_model_parse(col_text(q, 2), &f->model.kind) == 0;
     for (int i = 0; ok && i < n; i++) {
         json_t *row = json_array_get(m, (size_t)i);
         ok = json_array_size(row) == (size_t)n;
@@ -124,16 +124,27 @@ int store_embedding_latest_K(Store *s, int n, double **K, char **errmsg)
             k[(size_t)j * n + i] = json_number_value(json_array_get(row, (size_t)j));
     }
     json_decref(m);
-    if (!ok) {
+    f->model.theta = sqlite3_column_double(q, 3);
+    if (!ok || !(f->model.theta > 0)) {
         free(k);
-        rc = 0; /* unreadable: start cold rather than fail */
+        rc = 0; /* unreadable: as if there were none */
         goto cleanup;
     }
-    *K = k;
+    f->id = sqlite3_column_int64(q, 0);
+    f->K = k;
     rc = 1;
 cleanup:
     sqlite3_finalize(q);
+    return rc;
+}
+
+int store_embedding_latest_K(Store *s, int n, double **K, char **errmsg)
+{
+    LatestFit f;
+    pthread_mutex_lock(&s->mu);
+    int rc = fit_latest_locked(s, n, &f, errmsg);
     pthread_mutex_unlock(&s->mu);
+    *K = f.K;
     return rc;
 }
 

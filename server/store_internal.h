@@ -6,6 +6,7 @@
 #include <pthread.h>
 #include <sqlite3.h>
 
+#include "response_model.h"
 #include "store.h"
 #include "util.h"
 
@@ -28,8 +29,10 @@ typedef enum {
     ST_TRIAL_SHOWN,
     ST_WIRE_TRIAL, /* store_wire.c (issue 11) */
     ST_PICK_TRIPLET,
-    ST_PICK_ANCHOR,
     ST_ANCHOR_NEED,
+    ST_FIT_LATEST_ID, /* store_anchor.c */
+    ST_RANDOM_TRIPLETS,
+    ST_SEEN,
     ST_PICK_TRIPLET_ANY,
     ST_TRIAL_SERVE_TEST,
     ST_PENDING_INC,
@@ -71,6 +74,11 @@ struct Store {
     const Config *cfg;   /* borrowed, set by store_bind_config */
     Xrng rng;             /* trial orders, ids, tie-break salts; under mu */
     int short_batch_warned; /* last batch whose running short was logged (store_session.c) */
+    /* Validation anchors (store_anchor.c): candidate triplets of random
+     * batches, built for anchor_batch from the fit anchor_fit (0: none). */
+    struct Anchor *anchors;
+    int n_anchors, anchor_batch;
+    int64_t anchor_fit;
 };
 
 /* The statement, reset and with its bindings cleared. */
@@ -104,6 +112,26 @@ ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **repl
 ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
                           int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
                           char **errmsg);
+
+/* The newest stored fit for n stimuli (store_embedding.c), for a caller
+ * that holds mu.  On 1, *f has its row id, its K (n*n column-major, the
+ * caller frees) and its response model; 0 if there is none or it cannot be
+ * read (f->K NULL); -1 + *errmsg on a database error. */
+typedef struct {
+    int64_t id;
+    double *K;
+    RespModel model;
+} LatestFit;
+int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg);
+
+/* A validation anchor for session (store_anchor.c): a triplet of a random
+ * batch, that the session has not seen, drawn uniformly from those the
+ * newest fit predicts most consistently answered (every random-batch
+ * triplet if there is no fit); batch is the current batch.  1 with *bt and
+ * tri[3] (canonical order), 0 if there is none, -1 + *errmsg. */
+int anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg);
+/* Frees the anchor pool (store_close). */
+void anchor_pool_free(Store *s);
 
 /* Abandons stale sessions inside the caller's transaction. */
 int sweep_locked(Store *s, int64_t now, int *released, char **errmsg);

@@ -326,9 +326,10 @@ cleanup:
 /* Whether this test trial should be a validation anchor (issue 8): while
  * the current batch is not random and the session has served fewer test
  * trials from random batches than it has validation trials.  Validation
- * repeats are drawn from those anchors, so an honest worker is judged on
- * triplets as clear as a random batch's, not on the ambiguous ones that
- * adaptive selection seeks.  1 yes, 0 no, -1 error. */
+ * repeats are drawn from those anchors (store_anchor.c), so an honest
+ * worker is judged on triplets the model expects to be answered
+ * consistently, not on the ambiguous ones that adaptive selection seeks.
+ * 1 yes, 0 no, -1 error. */
 static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_selector,
                         char **errmsg)
 {
@@ -352,37 +353,16 @@ static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_sele
     return need > 0;
 }
 
-static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+/* The current batch's least-answered triplet that the session has not seen,
+ * or if it has none, any batch's.  0 with *bt and tri[3], or -1 + *errmsg. */
+static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt, int tri[3],
+                        char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, ST_BATCH_CURRENT);
-    if (sqlite3_step(q) != SQLITE_ROW) {
-        sqlite3_reset(q);
-        set_err(errmsg, "no batch to serve from");
-        return -1;
-    }
-    int batch = sqlite3_column_int(q, 0);
-    char *selector = xstrdup(col_text(q, 1));
-    sqlite3_reset(q);
-    int anchor = wants_anchor(s, sess, selector, errmsg);
-    free(selector);
-    if (anchor < 0)
-        return -1;
-    int rc = SQLITE_DONE;
-    if (anchor) {
-        q = stmt(s, ST_PICK_ANCHOR);
-        sqlite3_bind_int64(q, 1, sess->id);
-        sqlite3_bind_int64(q, 2, sess->salt);
-        rc = sqlite3_step(q);
-        if (rc != SQLITE_ROW)
-            sqlite3_reset(q); /* none left: the current batch's */
-    }
-    if (rc != SQLITE_ROW) {
-        q = stmt(s, ST_PICK_TRIPLET);
-        sqlite3_bind_int(q, 1, batch);
-        sqlite3_bind_int64(q, 2, sess->id);
-        sqlite3_bind_int64(q, 3, sess->salt);
-        rc = sqlite3_step(q);
-    }
+    sqlite3_stmt *q = stmt(s, ST_PICK_TRIPLET);
+    sqlite3_bind_int(q, 1, batch);
+    sqlite3_bind_int64(q, 2, sess->id);
+    sqlite3_bind_int64(q, 3, sess->salt);
+    int rc = sqlite3_step(q);
     if (rc == SQLITE_DONE) {
         /* The batch ran short (fewer triplets than test_trials): never a 500,
          * the least-answered unseen triplet of any batch instead (issue 8). */
@@ -406,9 +386,32 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
         sqlite3_reset(q);
         return -1;
     }
-    int64_t bt = sqlite3_column_int64(q, 0);
-    int tri[3] = {sqlite3_column_int(q, 1), sqlite3_column_int(q, 2), sqlite3_column_int(q, 3)};
+    *bt = sqlite3_column_int64(q, 0);
+    for (int k = 0; k < 3; k++)
+        tri[k] = sqlite3_column_int(q, 1 + k);
     sqlite3_reset(q);
+    return 0;
+}
+
+static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+{
+    sqlite3_stmt *q = stmt(s, ST_BATCH_CURRENT);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        set_err(errmsg, "no batch to serve from");
+        return -1;
+    }
+    int batch = sqlite3_column_int(q, 0);
+    char *selector = xstrdup(col_text(q, 1));
+    sqlite3_reset(q);
+    int anchor = wants_anchor(s, sess, selector, errmsg);
+    free(selector);
+    int64_t bt;
+    int tri[3];
+    if (anchor > 0) /* 0: none left, the current batch's */
+        anchor = anchor_pick(s, sess->id, batch, &bt, tri, errmsg);
+    if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, &bt, tri, errmsg) < 0))
+        return -1;
     int perm[3];
     protocol_random_order(&s->rng, perm); /* image positions are random and stored */
     for (int k = 0; k < 3; k++)

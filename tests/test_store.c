@@ -18,7 +18,9 @@
 #include "config.h"
 #include "scheduler.h"
 #include "migrations.h"
+#include "response_model.h"
 #include "store.h"
+#include "store_embedding.h"
 #include "store_wire.h"
 
 #define T0 1800000000000LL /* a fixed "now" (2027) */
@@ -455,8 +457,9 @@ static void a_short_batch_is_served_from_earlier_batches(void **state)
 
 /* Issue 8 §2: while the current batch is adaptive, a session's first test
  * trials come from a random batch (one per validation trial), and every
- * validation trial repeats one of those, so an honest worker is judged on
- * triplets as clear as a random batch's. */
+ * validation trial repeats one of those, so an honest worker is not judged
+ * on the ambiguous triplets adaptive selection seeks.  No fit is stored
+ * here: every random-batch triplet may be an anchor. */
 static void validation_repeats_triplets_of_a_random_batch(void **state)
 {
     Fx *fx = *state;
@@ -490,6 +493,106 @@ static void validation_repeats_triplets_of_a_random_batch(void **state)
                                  " ON bt.id = o.triplet WHERE s.worker_id LIKE 'V%' AND bt.batch = 1"), 2);
     assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials v JOIN sessions s ON s.id = v.session"
                                  " WHERE s.worker_id LIKE 'V%' AND v.kind = 'validation'"), 2);
+}
+
+/* Issue 8 §2: with a stored fit, the anchors are the random-batch triplets
+ * that the fit predicts most consistently answered (the better half, at
+ * least validation_trials of them), drawn uniformly; never the others.  A
+ * 1-D fit whose four batch-1 triplets have distinct predicted consistency:
+ * eight sessions draw one anchor each, and all of them are among the best
+ * two (with anchors uniform over all four, 1 chance in 256). */
+static void anchors_are_triplets_the_fit_predicts_consistent(void **state)
+{
+    Fx *fx = *state;
+    int64_t now = T0;
+    char *err = NULL;
+    int completed = 0;
+    char *o = play(fx, "P1", 1, &now, &completed);
+    free(o);
+    o = play(fx, "P2", 1, &now, &completed);
+    free(o);
+    assert_true(completed);
+    /* The fit: points on a line, softmax with τ = 1 (squared distances). */
+    enum { N = 6 };
+    double x[N] = {0, 0.4, 1.3, 1.5, 2.9, 3.8}, K[N * N], ev[N] = {1, 0, 0, 0, 0, 0};
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < N; j++)
+            K[j * N + i] = x[i] * x[j];
+    AdaptiveResult r = {.n = N, .d = 1, .K = K, .X = x, .evals = ev, .lambda = 1};
+    r.noise.theta = 1;
+    assert_int_equal(store_embedding_put(fx->store, "batch", 2, 4, &r, "softmax", NULL, now, &err), 0);
+    /* Batch 1's triplets, by predicted consistency Σ p_k². */
+    sqlite3 *db;
+    assert_int_equal(sqlite3_open_v2(fx->cfg->database, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+    sqlite3_stmt *q;
+    assert_int_equal(sqlite3_prepare_v2(db, "SELECT id, a, b, c FROM batch_triplets WHERE batch = 1",
+                                        -1, &q, NULL), SQLITE_OK);
+    int64_t id[4];
+    double cons[4];
+    int nb = 0;
+    RespModel m = {RESP_SOFTMAX, 1};
+    while (sqlite3_step(q) == SQLITE_ROW && nb < 4) {
+        int t[3];
+        for (int k = 0; k < 3; k++)
+            t[k] = sqlite3_column_int(q, 1 + k);
+        double d[3] = {(x[t[0]] - x[t[1]]) * (x[t[0]] - x[t[1]]), (x[t[0]] - x[t[2]]) * (x[t[0]] - x[t[2]]),
+                       (x[t[1]] - x[t[2]]) * (x[t[1]] - x[t[2]])}, p[3];
+        resp_probs3(&m, d[0], d[1], d[2], p);
+        id[nb] = sqlite3_column_int64(q, 0);
+        cons[nb++] = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+    }
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    assert_int_equal(nb, 4);
+    /* The two best: cons above the median, which the fixture keeps distinct. */
+    double sorted[4];
+    memcpy(sorted, cons, sizeof cons);
+    for (int i = 0; i < 4; i++)
+        for (int j = i + 1; j < 4; j++)
+            if (sorted[j] > sorted[i]) {
+                double t = sorted[i];
+                sorted[i] = sorted[j];
+                sorted[j] = t;
+            }
+    assert_true(sorted[1] - sorted[2] > 1e-3);
+    /* Batch 2 (adaptive): the 16 triplets batch 1 does not have. */
+    int tri[16][3], nt = 0;
+    for (int a = 0; a < N; a++)
+        for (int b = a + 1; b < N; b++)
+            for (int c = b + 1; c < N; c++) {
+                char sql[160];
+                snprintf(sql, sizeof sql, "SELECT count(*) FROM batch_triplets WHERE batch = 1 AND a = %d"
+                         " AND b = %d AND c = %d", a, b, c);
+                if (sql_int(fx, sql) == 0) {
+                    tri[nt][0] = a, tri[nt][1] = b, tri[nt][2] = c;
+                    nt++;
+                }
+            }
+    assert_int_equal(nt, 16);
+    assert_int_equal(store_batch_commit(fx->store, 2, "adaptive", (const int(*)[3])tri, NULL, 16,
+                                        NULL, NULL, now, &err), 0);
+    for (int w = 0; w < 8; w++) {
+        char name[8];
+        snprintf(name, sizeof name, "V%d", w);
+        o = play(fx, name, 1, &now, NULL);
+        assert_string_equal(o, "accepted");
+        free(o);
+    }
+    char sql[512];
+    int used = 0;
+    for (int i = 0; i < 4; i++) {
+        snprintf(sql, sizeof sql, "SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+                 " WHERE s.worker_id LIKE 'V%%' AND t.kind = 'test' AND t.triplet = %lld", (long long)id[i]);
+        long long n = sql_int(fx, sql);
+        if (cons[i] < sorted[1])
+            assert_int_equal(n, 0);
+        used += (int)n;
+    }
+    assert_int_equal(used, 8);
+    /* Every validation trial repeats one of them. */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials v JOIN sessions s ON s.id = v.session"
+                                 " JOIN trials o ON o.id = v.repeat_of JOIN batch_triplets bt"
+                                 " ON bt.id = o.triplet WHERE s.worker_id LIKE 'V%' AND bt.batch = 1"), 8);
 }
 
 static void batches_complete_and_advance_exactly_once(void **state)
@@ -621,6 +724,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(batches_complete_and_advance_exactly_once, setup, teardown),
         cmocka_unit_test_setup_teardown(a_short_batch_is_served_from_earlier_batches, setup, teardown),
         cmocka_unit_test_setup_teardown(validation_repeats_triplets_of_a_random_batch, setup, teardown),
+        cmocka_unit_test_setup_teardown(anchors_are_triplets_the_fit_predicts_consistent, setup, teardown),
         cmocka_unit_test_setup_teardown(status_participants_and_reopen, setup, teardown),
     };
     return cmocka_run_group_tests_name("store", tests, NULL, NULL);

@@ -44,11 +44,12 @@ JSON
 export TRIAD_BENCH_TOKEN=validation-bench-token-0123456789
 "$BIN" serve "$DIR/config.json" > "$DIR/serve.out" 2> "$DIR/serve.err" &
 PID=$!
-for _ in $(seq 1 40); do
+for _ in $(seq 1 120); do
   URL=$(sed -n 's/.*listening on \(http:[^ ]*\).*/\1/p' "$DIR/serve.out")
   [ -n "$URL" ] && break
   sleep 0.25
 done
+[ -n "$URL" ] || { echo "validation_rejection.sh: the server did not start:" >&2; cat "$DIR/serve.err" >&2; exit 1; }
 echo "server $URL, selector $SELECTOR, $BATCHES batches, noise $NOISE, seed $SEED, $TRAINING training trials (load: $(cut -d' ' -f1-3 /proc/loadavg))"
 "$BIN" simulate "$URL" --admin-token-env TRIAD_BENCH_TOKEN --workers 5000 --concurrency 8 --noise "$NOISE" --seed "$SEED" --quiet \
   --prefix W --type "$TYPES" > "$DIR/sim.json" || true

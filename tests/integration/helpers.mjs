@@ -1,7 +1,7 @@
 // helpers.mjs: shared by the HTTP integration tests: a temporary experiment
 // (tiny PNG stimuli, config, database), starting and stopping `triad serve`
 // on a free port, and small API clients that play sessions.
-import { spawn } from 'node:child_process';
+import { spawn, execFile } from 'node:child_process';
 import { mkdtempSync, mkdirSync, writeFileSync, rmSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
@@ -185,4 +185,15 @@ export function parseCsv(text) {
   const lines = text.trim().split('\n');
   const header = lines[0].split(',');
   return lines.slice(1).filter(Boolean).map((l) => Object.fromEntries(l.split(',').map((v, i) => [header[i], v])));
+}
+
+// Runs `triad simulate url ...args` with the admin token; resolves {code, out
+// (its JSON report), stderr}.  Exit code 1 (some worker failed) still reports.
+export function simulate(url, args, { timeoutMs = 120000 } = {}) {
+  return new Promise((resolve, reject) => {
+    execFile(BIN, ['simulate', url, ...args], { timeout: timeoutMs, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => {
+      if (err && err.code !== 1) return reject(new Error(`simulate: ${err.message} ${stderr}`));
+      try { resolve({ code: err ? err.code : 0, out: JSON.parse(stdout), stderr }); } catch { reject(new Error(`simulate output: ${stdout} ${stderr}`)); }
+    });
+  });
 }

@@ -1,0 +1,57 @@
+// validation.test.mjs: validation that measures the worker, not the triplet
+// (issue 8 §2), end to end: an adaptive study through the real server, played
+// by `triad simulate` with honest (diligent) workers and three kinds of
+// script, no training trials so that validation alone must tell them apart.
+// Honest workers are kept, every validation trial repeats a triplet of a
+// random batch (an anchor, never one adaptive selection chose for being
+// ambiguous), and the scripts are rejected.
+import { test } from 'node:test';
+import assert from 'node:assert/strict';
+import { makeExperiment, startServer, admin, parseCsv, simulate } from './helpers.mjs';
+
+test('adaptive study: honest workers kept, repeats are random-batch anchors, scripts rejected', async () => {
+  const exp = makeExperiment({
+    n: 15,
+    protocol: { delay_ms: 5, training_trials: 0, test_trials: 30, validation_trials: 10, validation_min_consistency: 0.8 },
+    sampling: { selector: 'adaptive', batch_size: 60, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, seed: 8 },
+  });
+  const srv = await startServer(exp.config);
+  try {
+    const sim = await simulate(srv.url, ['--workers', '400', '--type', 'diligent:0.55,random:0.15,biased:0.15,inconsistent:0.15',
+      '--noise', '0.1', '--concurrency', '4', '--seed', '3', '--quiet']);
+    assert.equal(sim.out.errors, 0, sim.stderr);
+    const t = sim.out.types;
+    const msg = JSON.stringify(sim.out);
+    // The study ran its adaptive batches.
+    const batches = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
+    assert.ok(batches.length >= 3 && batches.slice(1).some((b) => b.selector === 'adaptive'), JSON.stringify(batches.map((b) => b.selector)));
+    // Honest workers: at most two of about 30 rejected.  In 3 runs 1 of 93
+    // honest sessions failed (anchors from the better half of a 60-triplet
+    // random batch, ranked by a fit on 120 answers), so three or more fail
+    // about once in 250 runs; with anchors drawn from the whole random batch
+    // it was 3 of 96, and with repeats of the adaptive batches' own
+    // triplets (before the anchors) about a third of them.
+    assert.ok(t.diligent.sessions >= 12, msg);
+    assert.ok(t.diligent.sessions - t.diligent.accepted <= 2, msg);
+    // Scripts: random clickers pass 8 of 10 repeats with probability 0.0034
+    // each, so at most one of them; the others never.
+    assert.ok(t.random.sessions >= 3 && t.random.accepted <= 1, msg);
+    assert.ok(t.biased.sessions >= 2 && t.biased.accepted === 0, msg);
+    assert.ok(t.inconsistent.sessions >= 3 && t.inconsistent.accepted === 0, msg);
+    // Every validation trial repeats a test trial of the same session whose
+    // triplet is from a random batch.
+    const random = new Set(batches.filter((b) => b.selector === 'random').map((b) => b.index));
+    const rows = parseCsv((await admin(srv.url, '/api/v1/admin/export/responses.csv')).text);
+    const byTrial = new Map(rows.map((r) => [`${r.session} ${r.trial_index}`, r]));
+    const vals = rows.filter((r) => r.kind === 'validation');
+    assert.ok(vals.length >= 10 * t.diligent.accepted, `${vals.length} validation rows`);
+    for (const v of vals) {
+      const o = byTrial.get(`${v.session} ${v.repeat_of}`);
+      assert.ok(o && o.kind === 'test', JSON.stringify(v));
+      assert.ok(random.has(Number(o.batch)), `validation of session ${v.session} repeats a triplet of batch ${o.batch}`);
+    }
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});

@@ -14,7 +14,11 @@
  *                 answers like a diligent worker;
  *   inconsistent  diligent the first time it sees a set of stimuli, but when
  *                 the same set comes back in the session (the validation
- *                 repeats) it picks a different pair than before.
+ *                 repeats) it picks a different pair than before;
+ *   memoriser     a script that picks one of the three pairs uniformly the
+ *                 first time it sees a set of stimuli and the same pair
+ *                 whenever the set comes back: always consistent, so only
+ *                 training can catch it.
  * A mix is written type:weight,... (e.g. diligent:0.8,random:0.2); each
  * worker draws its type from it with the seed.
  *
@@ -41,8 +45,9 @@
 #include "http_client.h"
 #include "xrng.h"
 
-enum { W_DILIGENT, W_RANDOM, W_BIASED, W_INCONSISTENT, W_TYPES };
-static const char *const type_names[W_TYPES] = {"diligent", "random", "biased", "inconsistent"};
+enum { W_DILIGENT, W_RANDOM, W_BIASED, W_INCONSISTENT, W_MEMORISER, W_TYPES };
+static const char *const type_names[W_TYPES] = {"diligent", "random", "biased", "inconsistent",
+                                                "memoriser"};
 
 #define MAX_DIM 32
 #define TRUTH_DIM_DEFAULT 4
@@ -284,20 +289,24 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
         *pb = 1;
         return 0;
     }
-    const double *x[3];
-    for (int i = 0; i < 3; i++)
-        if (!(x[i] = point_of(sim, ids[i])))
-            return -1;
     int best = 0;
-    double bd = INFINITY;
-    for (int k = 0; k < 3; k++) {
-        double d = dist(x[pairs[k][0]], x[pairs[k][1]], sim->dim) + sim->noise * xrng_normal(r);
-        if (d < bd) {
-            bd = d;
-            best = k;
+    if (type == W_MEMORISER) {
+        best = (int)xrng_below(r, 3);
+    } else {
+        const double *x[3];
+        for (int i = 0; i < 3; i++)
+            if (!(x[i] = point_of(sim, ids[i])))
+                return -1;
+        double bd = INFINITY;
+        for (int k = 0; k < 3; k++) {
+            double d = dist(x[pairs[k][0]], x[pairs[k][1]], sim->dim) + sim->noise * xrng_normal(r);
+            if (d < bd) {
+                bd = d;
+                best = k;
+            }
         }
     }
-    if (type == W_INCONSISTENT) {
+    if (type == W_INCONSISTENT || type == W_MEMORISER) {
         /* Key: the multiset of ids, independent of the display order. */
         const char *s[3] = {ids[0], ids[1], ids[2]}, *t;
         if (strcmp(s[0], s[1]) > 0) { t = s[0]; s[0] = s[1]; s[1] = t; }
@@ -307,7 +316,7 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
         for (int m = 0; m < *nmem; m++) {
             if (mem[m].key != key)
                 continue;
-            /* Seen before: pick a pair other than the remembered one. */
+            /* Seen before: the remembered pair (memoriser) or another one. */
             int prev = -1;
             for (int k = 0; k < 3; k++) {
                 const char *u = ids[pairs[k][0]], *v = ids[pairs[k][1]];
@@ -316,7 +325,8 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
                     prev = k;
             }
             int k = (int)xrng_below(r, 2);
-            best = prev < 0 ? best : (k >= prev ? k + 1 : k);
+            if (prev >= 0)
+                best = type == W_MEMORISER ? prev : (k >= prev ? k + 1 : k);
             goto chosen;
         }
         if (*nmem < memcap) {
@@ -555,7 +565,7 @@ static int parse_mix(const char *s, double mix[W_TYPES])
 static int usage(void)
 {
     fprintf(stderr,
-            "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|T:w,...]\n"
+            "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|memoriser|T:w,...]\n"
             "                      [--truth embedding.csv] [--noise s] [--concurrency k] [--seed s]\n"
             "                      [--prefix worker_id_prefix] [--admin-token-env NAME] [--quiet]\n"
             "  Non-random workers read what each trial shows from the admin API, with the\n"

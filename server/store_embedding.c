@@ -55,7 +55,7 @@ int store_embedding_put(Store *s, const char *kind, int batch, int responses,
     int rc = -1;
     sqlite3_stmt *q = NULL;
     json_t *K = matrix_json(r->K, r->n, r->n), *X = matrix_json(r->X, r->n, r->d),
-           *ev = vector_json(r->evals, r->n);
+           *ev = vector_json(r->evals, r->n), *none = metrics ? NULL : json_object();
     pthread_mutex_lock(&s->mu);
     if (prep(s,
              "INSERT OR REPLACE INTO embeddings (kind, batch, created_at, responses, n, dims, lambda,"
@@ -76,7 +76,7 @@ int store_embedding_put(Store *s, const char *kind, int batch, int responses,
     if (r->count > 0)
         sqlite3_bind_double(q, 11, r->mean_ig);
     if (bind_json(q, 12, K) < 0 || bind_json(q, 13, X) < 0 || bind_json(q, 14, ev) < 0 ||
-        bind_json(q, 15, metrics ? metrics : json_object()) < 0) {
+        bind_json(q, 15, metrics ? metrics : none) < 0) {
         set_err(errmsg, "embeddings: out of memory");
         goto cleanup;
     }
@@ -92,6 +92,7 @@ cleanup:
     json_decref(K);
     json_decref(X);
     json_decref(ev);
+    json_decref(none);
     return rc;
 }
 

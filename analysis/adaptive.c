@@ -9,6 +9,7 @@
 #include <time.h>
 
 #include "embedding.h"
+#include "xrng.h"
 #include "xstr.h"
 
 static double now_s(void)
@@ -26,6 +27,8 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->ig_variance_target = 1.0;
     s->model = RESP_SOFTMAX;
     s->rescore_asked = 0;
+    s->random_share = 0;
+    s->sample_power = 0;
     s->exclude = NULL;
     s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
@@ -105,8 +108,8 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     IgPosterior *post = NULL;
     Triplet *rec = NULL;
     int *cand = NULL, *skip_buf = NULL;
-    double *cig = NULL, *Xig = NULL;
-    size_t *chosen = NULL;
+    double *cig = NULL, *Xig = NULL, *skey = NULL;
+    size_t *chosen = NULL, *left = NULL;
     double t0 = now_s(), t;
     memset(out, 0, sizeof *out);
     if (s)
@@ -237,8 +240,48 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         set_err(errmsg, "adaptive step: out of memory");
         goto cleanup;
     }
-    if (select_batch(n, cand, cig, nc, batch_size, &st.select, chosen, &k, errmsg) < 0)
+    /* A share of the batch at random among the candidates the IG rule left. */
+    size_t nrand = st.random_share > 0 ? (size_t)llround(fmin(st.random_share, 1.0) * batch_size) : 0;
+    const double *key = cig;
+    if (st.sample_power > 0) {
+        /* Efraimidis-Spirakis: the top of w / E is a weighted draw without replacement. */
+        skey = malloc((nc ? nc : 1) * sizeof *skey);
+        if (!skey) {
+            set_err(errmsg, "adaptive step: out of memory");
+            goto cleanup;
+        }
+        Xrng r;
+        xrng_seed(&r, seed * 0x9e3779b97f4a7c15ULL + 29);
+        for (size_t q = 0; q < nc; q++)
+            skey[q] = pow(fmax(cig[q], 0), st.sample_power) / -log1p(-xrng_uniform(&r));
+        key = skey;
+    }
+    if (select_batch(n, cand, key, nc, batch_size - (int)nrand, &st.select, chosen, &k, errmsg) < 0)
         goto cleanup;
+    if (nrand > 0 && k < nc) {
+        left = malloc(nc * sizeof *left);
+        if (!left) {
+            set_err(errmsg, "adaptive step: out of memory");
+            goto cleanup;
+        }
+        for (size_t q = 0; q < nc; q++)
+            left[q] = q;
+        for (size_t q = 0; q < k; q++)
+            left[chosen[q]] = SIZE_MAX;
+        size_t m = 0;
+        for (size_t q = 0; q < nc; q++)
+            if (left[q] != SIZE_MAX)
+                left[m++] = q;
+        Xrng r;
+        xrng_seed(&r, seed * 0x9e3779b97f4a7c15ULL + 17);
+        for (size_t q = 0; q < nrand && q < m; q++) {
+            size_t j = q + (size_t)xrng_below(&r, (uint64_t)(m - q));
+            size_t x = left[q];
+            left[q] = left[j];
+            left[j] = x;
+            chosen[k++] = left[q];
+        }
+    }
     out->abc = malloc((k ? k : 1) * 3 * sizeof *out->abc);
     out->ig = malloc((k ? k : 1) * sizeof *out->ig);
     if (!out->abc || !out->ig) {
@@ -271,5 +314,7 @@ cleanup:
     free(cig);
     free(Xig);
     free(chosen);
+    free(left);
+    free(skey);
     return rc;
 }

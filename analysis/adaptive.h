@@ -37,6 +37,11 @@ typedef struct {
     int rescore_asked;       /* 1: already-asked triplets stay candidates, scored by the
                                 information of one more response; 0 (default): only unasked
                                 ones (measured better: tests/README.md, bench_adaptive) */
+    double sample_power;     /* > 0: the IG rule ranks candidates by IG^p / E, E ~ Exp(1)
+                                (sampling in proportion to IG^p without replacement) instead
+                                of by IG; 0 (default): by IG */
+    double random_share;     /* fraction of the batch drawn uniformly from the candidates
+                                the IG rule left, as a guard against model error (default 0) */
     const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
                                 benchmark's held-out triplets; NULL (default) for none */
     size_t nexclude;

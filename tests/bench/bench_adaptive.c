@@ -130,7 +130,7 @@ static json_t *jnum(double v)
 }
 
 typedef struct {
-    int responses, sessions;
+    int responses, sessions, d;
     double err, step_s, step_cpu_s, mean_ig;
 } Point;
 
@@ -326,6 +326,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         pt->responses = (int)nr;
         pt->sessions = arm->sessions;
         pt->err = held_error(w, res.X, res.d);
+        pt->d = res.d;
         pt->mean_ig = res.mean_ig;
         free(K);
         K = res.K;
@@ -525,15 +526,31 @@ int main(void)
         st.gnmds.tol = atof(getenv("BENCH_TOL"));
     if (getenv("BENCH_MAXSEC"))
         st.gnmds.max_seconds = atof(getenv("BENCH_MAXSEC"));
+    if (getenv("BENCH_IGVAR"))
+        st.ig_variance_target = atof(getenv("BENCH_IGVAR"));
+    if (getenv("BENCH_MINSHARE"))
+        st.select.min_share = atof(getenv("BENCH_MINSHARE"));
+    if (getenv("BENCH_MAXSHARE"))
+        st.select.max_share = atof(getenv("BENCH_MAXSHARE"));
+    if (getenv("BENCH_RANDOM"))
+        st.random_share = atof(getenv("BENCH_RANDOM"));
+    if (getenv("BENCH_POWER"))
+        st.sample_power = atof(getenv("BENCH_POWER"));
+    if (getenv("BENCH_MODEL") && resp_model_parse(getenv("BENCH_MODEL"), &st.model) < 0) {
+        fprintf(stderr, "bench: BENCH_MODEL is softmax or crowd_kernel\n");
+        return 2;
+    }
+    if (getenv("BENCH_PRIOR"))
+        st.ig.prior_scale = atof(getenv("BENCH_PRIOR"));
     if (use_rescore >= 0)
         st.rescore_asked = use_rescore;
     use_rescore = st.rescore_asked;
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g, gnmds tol %g max %g s, rescore_asked %d, anchors %d\n",
+           "lambda %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d\n",
            D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda,
-           st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors);
+           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);
@@ -601,6 +618,9 @@ int main(void)
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)
                     printf(" %.3f/%.3f", ad.pt[i].err, ra.pt[i].err);
+                printf("\n   per batch dimension (adaptive/random):");
+                for (int i = 0; i < batches; i++)
+                    printf(" %d/%d", ad.pt[i].d, ra.pt[i].d);
                 printf("\n");
                 fflush(stdout);
                 world_free(&w);

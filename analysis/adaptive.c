@@ -22,6 +22,7 @@ static double now_s(void)
 void adaptive_default_settings(AdaptiveSettings *s)
 {
     s->lambda = 26;
+    s->lambda_responses = 0;
     s->dimensions = 0;
     s->variance_target = 0.99;
     s->ig_variance_target = 1.0;
@@ -132,6 +133,13 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     }
     out->n = n;
     out->n_records = nrec;
+    if (st.lambda_responses > 0) {
+        double w = 0;
+        for (size_t q = 0; q < nrec; q++)
+            w += rec[q].w;
+        if (w < st.lambda_responses)
+            st.lambda *= w / st.lambda_responses;
+    }
     out->lambda = st.lambda;
 
     /* 1. GNMDS refit, warm start. */
@@ -147,6 +155,15 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     }
     if (gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
         goto cleanup;
+    if (out->fit.status == GNMDS_TIME_LIMIT && !(out->fit.trace > 0)) {
+        /* A cold start on a loaded machine can hit the time limit before
+         * leaving K = 0; that K chooses nothing, so this one fit goes on
+         * without the limit. */
+        st.gnmds.max_seconds = 0;
+        if (gnmds_update_settings(solver, &st.gnmds, errmsg) < 0 ||
+            gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
+            goto cleanup;
+    }
     out->t_fit = now_s() - t;
 
     /* 2. Embedding (Eq. 9), analysis/embedding.h. */

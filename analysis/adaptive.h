@@ -29,6 +29,9 @@
 
 typedef struct {
     double lambda;           /* GNMDS trace weight (default 26, the paper's CV value) */
+    double lambda_responses; /* > 0: the refit's λ is lambda · min(1, W / lambda_responses),
+                                W the responses so far (their total weight): λ per response
+                                is held at that of the planned total; 0 (default): λ */
     int dimensions;          /* embedding dimension; 0 = smallest with >= 99% variance */
     double variance_target;  /* that fraction (default 0.99) */
     double ig_variance_target; /* the info-gain model uses the leading components holding
@@ -60,7 +63,7 @@ typedef struct {
     double *evals;      /* n eigenvalues of K, decreasing, negatives clipped to 0 (owned) */
     double *variance;   /* n: fraction of Σ eigenvalues per component (owned) */
     GnmdsInfo fit;      /* solver figures (objective, gap, status, ...) */
-    double lambda;
+    double lambda;      /* the refit's λ */
     RespFitInfo noise;  /* θ and the log-likelihood */
     IgPosteriorInfo posterior;
     size_t n_records;   /* distinct (triplet, answer) records fitted */

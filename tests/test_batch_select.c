@@ -1,5 +1,6 @@
 /* test_batch_select.c: candidate enumeration, the selection rule's floor and
- * cap, and random batches. */
+ * cap, random batches, and the adaptive step's batch options (random share,
+ * draws in proportion to IG, λ per response). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -9,7 +10,9 @@
 #include <string.h>
 #include <cmocka.h>
 
+#include "adaptive.h"
 #include "batch_select.h"
+#include "xrng.h"
 
 static void ranks_are_a_bijection(void **state)
 {
@@ -149,6 +152,92 @@ static void random_batches(void **state)
     free(a);
 }
 
+/* One adaptive step on a planted 2-D truth for n = 12 (220 triplets), the
+ * first 40 asked with 3 noise-free answers each. */
+static void step(const AdaptiveSettings *st, AdaptiveResult *r, int *asked, size_t *na)
+{
+    enum { N = 12 };
+    double X[N * 2];
+    Xrng g;
+    xrng_seed(&g, 3);
+    for (int q = 0; q < N * 2; q++)
+        X[q] = xrng_normal(&g);
+    Triplet t[120];
+    size_t nt = 0;
+    int *abc = NULL;
+    size_t nb = 0;
+    assert_int_equal(select_random(N, NULL, 0, 40, 5, &abc, &nb, NULL), 0);
+    for (size_t q = 0; q < nb; q++) {
+        int a = abc[3 * q], b = abc[3 * q + 1], c = abc[3 * q + 2];
+        double d[3] = {hypot(X[2 * a] - X[2 * b], X[2 * a + 1] - X[2 * b + 1]),
+                       hypot(X[2 * a] - X[2 * c], X[2 * a + 1] - X[2 * c + 1]),
+                       hypot(X[2 * b] - X[2 * c], X[2 * b + 1] - X[2 * c + 1])};
+        Triplet x = d[0] < d[1] && d[0] < d[2] ? (Triplet){a, b, c, TRIPLET_ODD, 3}
+                    : d[1] < d[2]              ? (Triplet){a, c, b, TRIPLET_ODD, 3}
+                                               : (Triplet){b, c, a, TRIPLET_ODD, 3};
+        t[nt++] = x;
+    }
+    memcpy(asked, abc, nb * 3 * sizeof *asked);
+    *na = nb;
+    free(abc);
+    char *err = NULL;
+    int rc = adaptive_step(N, t, nt, asked, nb, 30, NULL, st, 7, r, &err);
+    if (rc < 0)
+        fail_msg("adaptive step: %s", err);
+}
+
+static void adaptive_batch_options(void **state)
+{
+    (void)state;
+    int asked[120];
+    size_t na = 0;
+    AdaptiveSettings st;
+    adaptive_default_settings(&st);
+    st.lambda = 1; /* 120 answers: λ = 26 would fit K = 0 */
+    st.gnmds.max_seconds = 0;
+    AdaptiveResult top, mix, pw;
+    step(&st, &top, asked, &na);
+    assert_int_equal(top.count, 30);
+    assert_true(top.lambda == st.lambda);
+    /* A share at random: the IG part is the top rule's 20 best, the rest
+     * are other unasked triplets; the batch is full and has no repeat. */
+    st.random_share = 1.0 / 3;
+    step(&st, &mix, asked, &na);
+    assert_int_equal(mix.count, 30);
+    unsigned char seen[220] = {0};
+    for (size_t q = 0; q < 30; q++) {
+        uint64_t r = select_rank(mix.abc[3 * q], mix.abc[3 * q + 1], mix.abc[3 * q + 2]);
+        assert_int_equal(seen[r], 0);
+        seen[r] = 1;
+    }
+    for (size_t q = 0; q < na; q++)
+        assert_int_equal(seen[select_rank(asked[3 * q], asked[3 * q + 1], asked[3 * q + 2])], 0);
+    int in_top = 0;
+    for (size_t q = 0; q < 30; q++)
+        for (size_t u = 0; u < 30; u++)
+            in_top += memcmp(mix.abc + 3 * q, top.abc + 3 * u, 3 * sizeof(int)) == 0;
+    assert_true(in_top >= 20 && in_top < 30);
+    /* Draws in proportion to IG: a full batch of distinct triplets, not the top one. */
+    st.random_share = 0;
+    st.sample_power = 1;
+    step(&st, &pw, asked, &na);
+    assert_int_equal(pw.count, 30);
+    int same = 0;
+    for (size_t q = 0; q < 30; q++)
+        for (size_t u = 0; u < 30; u++)
+            same += memcmp(pw.abc + 3 * q, top.abc + 3 * u, 3 * sizeof(int)) == 0;
+    assert_true(same < 30);
+    adaptive_result_clear(&pw);
+    /* λ per response: 120 responses of a planned 480 fit at a quarter of λ. */
+    st.sample_power = 0;
+    st.lambda_responses = 480;
+    step(&st, &pw, asked, &na);
+    assert_true(fabs(pw.lambda - st.lambda / 4) < 1e-12);
+    adaptive_result_clear(&pw);
+    adaptive_result_clear(&top);
+    adaptive_result_clear(&mix);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -156,6 +245,7 @@ int main(void)
         cmocka_unit_test(candidates_skip_asked),
         cmocka_unit_test(floor_and_cap_keep_stimuli_represented),
         cmocka_unit_test(random_batches),
+        cmocka_unit_test(adaptive_batch_options),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -520,6 +520,8 @@ int main(void)
     adaptive_default_settings(&st);
     if (getenv("BENCH_LAMBDA"))
         st.lambda = atof(getenv("BENCH_LAMBDA"));
+    if (getenv("BENCH_LAMRESP"))
+        st.lambda_responses = atof(getenv("BENCH_LAMRESP")) * batches * BATCH * REPS;
     if (getenv("BENCH_DIMS"))
         st.dimensions = atoi(getenv("BENCH_DIMS"));
     if (getenv("BENCH_TOL"))
@@ -540,6 +542,8 @@ int main(void)
         fprintf(stderr, "bench: BENCH_MODEL is softmax or crowd_kernel\n");
         return 2;
     }
+    if (getenv("BENCH_IGS"))
+        st.ig.samples = atoi(getenv("BENCH_IGS"));
     if (getenv("BENCH_PRIOR"))
         st.ig.prior_scale = atof(getenv("BENCH_PRIOR"));
     if (use_rescore >= 0)
@@ -548,8 +552,8 @@ int main(void)
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d\n",
-           D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda,
+           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d\n",
+           D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses,
            st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));

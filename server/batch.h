@@ -32,6 +32,10 @@ typedef struct {
     int n_asked;
     uint64_t seed;            /* for the selector's own randomness; differs per batch */
     struct Store *store;      /* borrowed: for selectors that keep their own rows (issue 4) */
+    int early;                /* nonzero: the previous batch is not complete yet (the scheduler
+                                 prepares this one ahead, scheduler.h); a selector that would
+                                 report convergence then only says so (out->converged) and
+                                 stores nothing final: the scheduler asks again at completion */
 } SelectorInput;
 
 /* What a selector returns; every pointer is malloc'ed and becomes the caller's. */

@@ -71,6 +71,7 @@ static const Field fields[] = {
     {"sampling", "max_iterations", T_INT, 1, 100000, NULL, 15, OFF(sampling.max_iterations), 0, NULL},
     {"sampling", "min_mean_info_gain", T_NUM, 0, 1e9, NULL, 1e-6, OFF(sampling.min_mean_info_gain), 0, NULL},
     {"sampling", "min_prediction_change", T_NUM, 0, 1, NULL, 0, OFF(sampling.min_prediction_change), 0, NULL},
+    {"sampling", "early_start", T_NUM, 0, 1, NULL, 0.8, OFF(sampling.early_start), 0, NULL},
     {"sampling", "selector", T_STR, 0, 0, "adaptive", 0, OFF(sampling.selector), 0, "adaptive|random"},
     {"sampling", "lambda", T_NUM, 0, 1e9, NULL, 26, OFF(sampling.lambda), 0, NULL},
     {"sampling", "response_model", T_STR, 0, 0, "softmax", 0, OFF(sampling.response_model), 0, "softmax|crowd_kernel"},

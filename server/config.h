@@ -93,6 +93,8 @@ typedef struct {
     double min_mean_info_gain;
     double min_prediction_change; /* adaptive: converged when fewer than this fraction of probe
                                      triplets change answer between refits (0 = off; issue 8) */
+    double early_start;   /* start choosing the next batch once this fraction of the current
+                             batch's accepted responses is in (0 = only once it completes) */
     char *selector; /* "adaptive" or "random" */
     double lambda;
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */

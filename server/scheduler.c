@@ -2,22 +2,14 @@
 #include "scheduler.h"
 
 #include <pthread.h>
+#include <jansson.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #include "log.h"
 #include "util.h"
 
-struct Scheduler {
-    Store *store;
-    const Config *cfg;
-    Selector *sel;
-    pthread_t thread;
-    pthread_mutex_t mu;
-    pthread_cond_t cond; /* on CLOCK_MONOTONIC */
-    int work;            /* a notify arrived */
-    int stop;
-};
 
 static uint64_t batch_seed(uint64_t seed, int index)
 {
@@ -47,51 +39,215 @@ int batch_ensure_first(Store *store, const Config *cfg, char **errmsg)
     return rc < 0 ? -1 : 0;
 }
 
-int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
+/* The next batch, chosen ahead while the current one was still collecting
+ * (sampling.early_start), kept in memory until the current one completes. */
+typedef struct {
+    int index;         /* the batch it is for; 0 = nothing tried yet */
+    int ready;         /* out holds a batch to commit (else the early try gave none) */
+    SelectorOutput out;
+    double share;      /* the previous batch's share of responses in when it started */
+    int64_t ready_ms;  /* when it was ready */
+} Prepared;
+
+static void prepared_clear(Prepared *p)
 {
-    BatchState st;
+    selector_output_clear(&p->out);
+    memset(p, 0, sizeof *p);
+}
+
+static double thread_cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Adds the scheduler's record to out->metrics_json (a JSON object, or none):
+ * "schedule": {early, batch_share, step_wall_ms, step_cpu_ms}; the commit
+ * adds ready_before_complete_ms.  Leaves it unchanged if out of memory. */
+static void note_schedule(SelectorOutput *out, int early, double share, double wall_s,
+                          double cpu_s)
+{
+    json_t *m = out->metrics_json ? json_loads(out->metrics_json, 0, NULL) : json_object();
+    if (!json_is_object(m)) {
+        json_decref(m);
+        return;
+    }
+    json_object_set_new(m, "schedule",
+                        json_pack("{s:b, s:f, s:f, s:f}", "early", early, "batch_share", share,
+                                  "step_wall_ms", wall_s * 1e3, "step_cpu_ms", cpu_s * 1e3));
+    char *js = json_dumps(m, JSON_COMPACT);
+    json_decref(m);
+    if (js) {
+        free(out->metrics_json);
+        out->metrics_json = js;
+    }
+}
+
+/* Sets schedule.ready_before_complete_ms (negative: ready after the previous
+ * batch completed, i.e. the turnaround) in out->metrics_json. */
+static void note_lead(SelectorOutput *out, int64_t lead_ms)
+{
+    json_t *m = out->metrics_json ? json_loads(out->metrics_json, 0, NULL) : NULL;
+    json_t *sc = json_object_get(m, "schedule");
+    if (json_is_object(sc)) {
+        json_object_set_new(sc, "ready_before_complete_ms", json_integer(lead_ms));
+        char *js = json_dumps(m, JSON_COMPACT);
+        if (js) {
+            free(out->metrics_json);
+            out->metrics_json = js;
+        }
+    }
+    json_decref(m);
+}
+
+struct Scheduler {
+    Store *store;
+    const Config *cfg;
+    Selector *sel;
+    pthread_t thread;
+    pthread_mutex_t mu;
+    pthread_cond_t cond; /* on CLOCK_MONOTONIC */
+    int work;            /* a notify arrived */
+    int stop;
+    Prepared prep;       /* the early start's next batch (scheduler thread only) */
+};
+
+/* Calls the selector for batch st->last_index + 1 on a fresh snapshot of the
+ * responses, timed, and records the schedule in out's metrics. */
+static int choose(Store *store, const Config *cfg, Selector *sel, const BatchState *st, int early,
+                  double share, SelectorOutput *out, int *n_resp, char **errmsg)
+{
     Triplet *resp = NULL;
     int(*asked)[3] = NULL;
-    int n_resp = 0, n_asked = 0, rc = -1;
+    int n_asked = 0;
+    if (store_selector_input(store, &resp, n_resp, &asked, &n_asked, errmsg) < 0)
+        return -1;
+    SelectorInput in = {
+        .cfg = cfg,
+        .n_stimuli = cfg->n_stimuli,
+        .batch_index = st->last_index + 1,
+        .batch_size = cfg->sampling.batch_size,
+        .responses = resp,
+        .n_responses = *n_resp,
+        .asked = (const int(*)[3])asked,
+        .n_asked = n_asked,
+        .seed = batch_seed(st->seed, st->last_index + 1),
+        .store = store,
+        .early = early,
+    };
+    double w0 = (double)now_ms() / 1e3, c0 = thread_cpu_s();
+    int rc = sel->next_batch(sel->ctx, &in, out, errmsg);
+    if (rc == 0 && !out->converged)
+        note_schedule(out, early, share, (double)now_ms() / 1e3 - w0, thread_cpu_s() - c0);
+    free(resp);
+    free(asked);
+    return rc;
+}
+
+/* The early start: once the active batch has sampling.early_start of its
+ * responses, choose the next one now, once per batch.  A try that fails,
+ * falls back or would converge is dropped: the batch is then chosen at
+ * completion on every response, as without early start. */
+static int prepare(Store *store, const Config *cfg, Selector *sel, const BatchState *st,
+                   Prepared *p, char **errmsg)
+{
+    double share;
+    int64_t completed_at;
+    if (!p || !(cfg->sampling.early_start > 0) || p->index == st->last_index + 1 ||
+        st->n_complete + 1 >= cfg->sampling.max_iterations) /* the next step is the end */
+        return 0;
+    if (store_batch_progress(store, st->last_index, &share, &completed_at, errmsg) < 0)
+        return -1;
+    if (share < cfg->sampling.early_start)
+        return 0;
+    prepared_clear(p);
+    p->index = st->last_index + 1;
+    p->share = share;
+    int n_resp = 0;
+    char *err = NULL;
+    int64_t t0 = now_ms();
+    if (choose(store, cfg, sel, st, 1, share, &p->out, &n_resp, &err) < 0 || p->out.converged ||
+        p->out.fallback) {
+        LOG(LOG_INFO, "batch %d: not prepared early (%s); it is chosen when batch %d completes",
+            p->index, err ? err : p->out.converged ? "the selector would converge" : p->out.fallback,
+            st->last_index);
+        free(err);
+        selector_output_clear(&p->out);
+        return 1;
+    }
+    p->ready = 1;
+    p->ready_ms = now_ms();
+    LOG(LOG_INFO, "batch %d prepared early in %lld ms from %d accepted responses (%.0f%% of batch %d's)",
+        p->index, (long long)(p->ready_ms - t0), n_resp, 100 * share, st->last_index);
+    return 1;
+}
+
+/* batch_advance with an optional early start (p NULL: none). */
+static int advance(Store *store, const Config *cfg, Selector *sel, Prepared *p, char **errmsg)
+{
+    BatchState st;
     SelectorOutput out = {0};
+    int n_resp = 0, rc = -1;
     if (store_batch_state(store, &st, errmsg) < 0)
         return -1;
-    if (st.converged || st.n_batches == 0 || !st.last_complete)
+    if (st.converged || st.n_batches == 0)
         return 0;
+    if (!st.last_complete)
+        return prepare(store, cfg, sel, &st, p, errmsg);
     int finished = st.n_complete >= cfg->sampling.max_iterations;
     if (finished && !sel->finish) {
         LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
             st.n_complete);
         return store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
     }
-    if (store_selector_input(store, &resp, &n_resp, &asked, &n_asked, errmsg) < 0)
-        return -1;
-    SelectorInput in = {
-        .cfg = cfg,
-        .n_stimuli = cfg->n_stimuli,
-        .batch_index = st.last_index + 1,
-        .batch_size = cfg->sampling.batch_size,
-        .responses = resp,
-        .n_responses = n_resp,
-        .asked = (const int(*)[3])asked,
-        .n_asked = n_asked,
-        .seed = batch_seed(st.seed, st.last_index + 1),
-        .store = store,
-    };
     int64_t t0 = now_ms();
     if (finished) {
         /* The selector's final step (e.g. the final embedding), then the end. */
+        Triplet *resp = NULL;
+        int(*asked)[3] = NULL;
+        int n_asked = 0;
+        if (store_selector_input(store, &resp, &n_resp, &asked, &n_asked, errmsg) < 0)
+            return -1;
+        SelectorInput in = {
+            .cfg = cfg,
+            .n_stimuli = cfg->n_stimuli,
+            .batch_index = st.last_index + 1,
+            .batch_size = cfg->sampling.batch_size,
+            .responses = resp,
+            .n_responses = n_resp,
+            .asked = (const int(*)[3])asked,
+            .n_asked = n_asked,
+            .seed = batch_seed(st.seed, st.last_index + 1),
+            .store = store,
+        };
         char *ferr = NULL;
         if (sel->finish(sel->ctx, &in, &ferr) < 0)
             LOG(LOG_ERROR, "selector %s: final step: %s", sel->name, ferr ? ferr : "error");
         free(ferr);
+        free(resp);
+        free(asked);
         LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
             st.n_complete);
-        rc = store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
+        return store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
+    }
+    int early = p && p->ready && p->index == st.last_index + 1;
+    if (early) {
+        out = p->out; /* taken */
+        memset(&p->out, 0, sizeof p->out);
+        double share;
+        int64_t completed_at = 0;
+        char *err = NULL;
+        if (store_batch_progress(store, st.last_index, &share, &completed_at, &err) < 0) {
+            free(err); /* only the record's lead time is missing */
+        } else {
+            note_lead(&out, completed_at - p->ready_ms);
+        }
+    } else if (choose(store, cfg, sel, &st, 0, 1.0, &out, &n_resp, errmsg) < 0) {
         goto cleanup;
     }
-    if (sel->next_batch(sel->ctx, &in, &out, errmsg) < 0)
-        goto cleanup;
+    if (p)
+        prepared_clear(p);
     if (out.converged) {
         LOG(LOG_INFO, "selector %s reports convergence after batch %d", sel->name, st.last_index);
         rc = store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
@@ -107,15 +263,21 @@ int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
                                out.fallback, now_ms(), errmsg);
     if (c < 0)
         goto cleanup;
-    if (c == 0)
+    if (c == 0 && early)
+        LOG(LOG_INFO, "batch %d (prepared early) committed %lld ms after batch %d completed",
+            st.last_index + 1, (long long)(now_ms() - t0), st.last_index);
+    else if (c == 0)
         LOG(LOG_INFO, "batch %d prepared in %lld ms from %d accepted responses", st.last_index + 1,
             (long long)(now_ms() - t0), n_resp);
     rc = c == 0 ? 1 : 0;
 cleanup:
     selector_output_clear(&out);
-    free(resp);
-    free(asked);
     return rc;
+}
+
+int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
+{
+    return advance(store, cfg, sel, NULL, errmsg);
 }
 
 static void deadline_after(struct timespec *ts, long ms)
@@ -129,6 +291,10 @@ static void deadline_after(struct timespec *ts, long ms)
     }
 }
 
+/* While early start is on, the thread also looks at the active batch's
+ * progress this often (answers do not notify it until a batch completes). */
+#define EARLY_POLL_MS 100
+
 static void *run(void *arg)
 {
     Scheduler *sch = arg;
@@ -138,27 +304,33 @@ static void *run(void *arg)
         period = 30000;
     if (period < 100)
         period = 100;
+    long wait = sch->cfg->sampling.early_start > 0 && period > EARLY_POLL_MS ? EARLY_POLL_MS
+                                                                             : period;
+    int64_t next_sweep = 0;
     pthread_mutex_lock(&sch->mu);
     while (!sch->stop) {
         sch->work = 0;
         pthread_mutex_unlock(&sch->mu);
         char *err = NULL;
         int r;
-        while ((r = batch_advance(sch->store, sch->cfg, sch->sel, &err)) > 0)
-            ; /* e.g. converge right after committing */
+        while ((r = advance(sch->store, sch->cfg, sch->sel, &sch->prep, &err)) > 0)
+            ; /* e.g. converge right after committing, or commit what was prepared */
         if (r < 0) {
             LOG(LOG_ERROR, "scheduler: %s (retrying in %ld ms)", err ? err : "error", period);
             free(err);
             err = NULL;
         }
-        int released = 0;
-        if (store_sweep(sch->store, now_ms(), &released, &err) < 0) {
-            LOG(LOG_ERROR, "scheduler: sweep: %s", err ? err : "error");
-            free(err);
+        if (now_ms() >= next_sweep) {
+            int released = 0;
+            if (store_sweep(sch->store, now_ms(), &released, &err) < 0) {
+                LOG(LOG_ERROR, "scheduler: sweep: %s", err ? err : "error");
+                free(err);
+            }
+            next_sweep = now_ms() + period;
         }
         pthread_mutex_lock(&sch->mu);
         struct timespec ts;
-        deadline_after(&ts, period);
+        deadline_after(&ts, r < 0 ? period : wait);
         while (!sch->stop && !sch->work)
             if (pthread_cond_timedwait(&sch->cond, &sch->mu, &ts) != 0)
                 break; /* timed out: periodic check */
@@ -212,6 +384,7 @@ void scheduler_stop(Scheduler *sch)
     pthread_cond_signal(&sch->cond);
     pthread_mutex_unlock(&sch->mu);
     pthread_join(sch->thread, NULL);
+    prepared_clear(&sch->prep);
     pthread_cond_destroy(&sch->cond);
     pthread_mutex_destroy(&sch->mu);
     free(sch);

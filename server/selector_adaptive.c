@@ -47,36 +47,40 @@ static int closest_pair(const double *X, int d, int a, int b, int c)
 }
 
 /* The fraction of PROBE_TRIPLETS fixed random triplets whose predicted
- * closest pair differs between the last refit and X (n x d): how much the
- * embedding still moves (issue 8: converged = settled, not "the untried
- * triplets ran out").  -1 when there is no previous refit.  Keeps X. */
-static double prediction_change(Adaptive *a, const double *X, int d)
+ * closest pair differs between the last kept refit and X (n x d): how much
+ * the embedding still moves (issue 8: converged = settled, not "the untried
+ * triplets ran out").  -1 when there is no previous refit. */
+static double prediction_change(const Adaptive *a, const double *X, int d)
 {
-    double change = -1;
-    if (a->X_prev) {
-        Xrng r;
-        xrng_seed(&r, 0x5eed1e55ULL);
-        int changed = 0;
-        for (int q = 0; q < PROBE_TRIPLETS; q++) {
-            int x = (int)xrng_below(&r, (uint64_t)a->n), y, z;
-            do
-                y = (int)xrng_below(&r, (uint64_t)a->n);
-            while (y == x);
-            do
-                z = (int)xrng_below(&r, (uint64_t)a->n);
-            while (z == x || z == y);
-            changed += closest_pair(a->X_prev, a->d_prev, x, y, z) != closest_pair(X, d, x, y, z);
-        }
-        change = (double)changed / PROBE_TRIPLETS;
+    if (!a->X_prev)
+        return -1;
+    Xrng r;
+    xrng_seed(&r, 0x5eed1e55ULL);
+    int changed = 0;
+    for (int q = 0; q < PROBE_TRIPLETS; q++) {
+        int x = (int)xrng_below(&r, (uint64_t)a->n), y, z;
+        do
+            y = (int)xrng_below(&r, (uint64_t)a->n);
+        while (y == x);
+        do
+            z = (int)xrng_below(&r, (uint64_t)a->n);
+        while (z == x || z == y);
+        changed += closest_pair(a->X_prev, a->d_prev, x, y, z) != closest_pair(X, d, x, y, z);
     }
+    return (double)changed / PROBE_TRIPLETS;
+}
+
+/* Keeps a copy of X (n x d) as the refit the next prediction_change compares
+ * with (unchanged if out of memory). */
+static void keep_X(Adaptive *a, const double *X, int d)
+{
     double *copy = malloc((size_t)a->n * (size_t)d * sizeof *copy);
-    if (copy) {
-        memcpy(copy, X, (size_t)a->n * (size_t)d * sizeof *copy);
-        free(a->X_prev);
-        a->X_prev = copy;
-        a->d_prev = d;
-    }
-    return change;
+    if (!copy)
+        return;
+    memcpy(copy, X, (size_t)a->n * (size_t)d * sizeof *copy);
+    free(a->X_prev);
+    a->X_prev = copy;
+    a->d_prev = d;
 }
 
 static void destroy(void *ctx)
@@ -232,6 +236,18 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
     json_object_set_new(m, "prediction_change", change >= 0 ? json_real(change) : json_null());
     int settled = change >= 0 && change < a->cfg->sampling.min_prediction_change;
     int converged = (r.count > 0 && r.mean_ig < a->cfg->sampling.min_mean_info_gain) || settled;
+    if (converged && in->early) {
+        /* Prepared ahead of the previous batch's completion: say so and
+         * store nothing; the scheduler asks again with every response, and
+         * that step compares with the last kept refit, not with this one. */
+        LOG(LOG_INFO, "adaptive: batch %d prepared early would converge; deciding at completion",
+            in->batch_index);
+        out->converged = 1;
+        keep_K(a, &r);
+        rc = 0;
+        goto cleanup;
+    }
+    keep_X(a, r.X, r.d);
     if (settled)
         LOG(LOG_INFO, "adaptive: %.2f%% of probe triplets changed answer since the last refit "
             "(< min_prediction_change %.2f%%): the embedding has settled", 100 * change,

@@ -126,6 +126,11 @@ static const struct {
     {ST_BATCH_CURRENT, "SELECT idx, selector FROM batches ORDER BY idx DESC LIMIT 1"},
     {ST_BATCH_COUNTS, "SELECT count(*), coalesce(sum(state = 'complete'), 0) FROM batches"},
     {ST_BATCH_UNMET, "SELECT count(*) FROM batch_triplets WHERE batch = ?1 AND n_accepted < ?2"},
+    /* serves the scheduler's early start (scheduler.h): a batch's share of responses in */
+    {ST_BATCH_PROGRESS,
+     "SELECT count(bt.id), coalesce(sum(min(bt.n_accepted, ?2)), 0), b.completed_at"
+     " FROM batches b LEFT JOIN batch_triplets bt ON bt.batch = b.idx WHERE b.idx = ?1"
+     " GROUP BY b.idx"},
     {ST_BATCH_COMPLETE,
      "UPDATE batches SET state = 'complete', completed_at = ?1 WHERE idx = ?2 AND state = 'active'"},
     {ST_BATCH_INSERT,

@@ -98,6 +98,11 @@ typedef struct {
 
 int store_batch_state(Store *s, BatchState *out, char **errmsg);
 
+/* Batch idx's progress: *share, the fraction of its needed accepted responses
+ * in (each triplet counts at most responses_per_triplet), and *completed_at
+ * (ms since the epoch, 0 while active). 0, or -1 + *errmsg (no such batch). */
+int store_batch_progress(Store *s, int idx, double *share, int64_t *completed_at, char **errmsg);
+
 /* Snapshot for a selector: every accepted test response as TRIPLET_ODD records
  * (*responses, *n_responses) and every triplet already in a batch (*asked,
  * sorted, *n_asked). Both arrays are malloc'ed, the caller's. 0 or -1. */

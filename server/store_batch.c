@@ -74,6 +74,31 @@ int store_batch_state(Store *s, BatchState *out, char **errmsg)
     return rc;
 }
 
+int store_batch_progress(Store *s, int idx, double *share, int64_t *completed_at, char **errmsg)
+{
+    int rpt = s->cfg->sampling.responses_per_triplet, rc = 0;
+    *share = 0;
+    *completed_at = 0;
+    pthread_mutex_lock(&s->mu);
+    sqlite3_stmt *q = stmt(s, ST_BATCH_PROGRESS);
+    sqlite3_bind_int(q, 1, idx);
+    sqlite3_bind_int(q, 2, rpt);
+    int r = sqlite3_step(q);
+    if (r == SQLITE_ROW) {
+        int64_t n = sqlite3_column_int64(q, 0), in = sqlite3_column_int64(q, 1);
+        *share = n > 0 ? (double)in / ((double)n * rpt) : 1;
+        *completed_at = sqlite3_column_int64(q, 2); /* NULL reads as 0 */
+    } else if (r == SQLITE_DONE) {
+        set_err(errmsg, "no batch %d", idx);
+        rc = -1;
+    } else {
+        rc = db_err(s, "batch progress", errmsg);
+    }
+    sqlite3_reset(q);
+    pthread_mutex_unlock(&s->mu);
+    return rc;
+}
+
 int store_selector_input(Store *s, Triplet **responses, int *n_responses, int (**asked)[3],
                          int *n_asked, char **errmsg)
 {

@@ -32,7 +32,10 @@
  * (comma lists), BENCH_SEEDS (3), BENCH_BATCHES (15), BENCH_LAMBDA,
  * BENCH_DIMS, BENCH_TOL and BENCH_MAXSEC (the refits' GNMDS tolerance and
  * time limit; default the adaptive step's), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
- * BENCH_ANCHORS (1; 0 = repeats of any test trial, the old protocol).
+ * BENCH_ANCHORS (1; 0 = repeats of any test trial, the old protocol),
+ * BENCH_EARLY (1; below 1, the step that chooses the next batch sees only
+ * this share of the last batch's responses, as the server's
+ * sampling.early_start; the errors are then of a fit on every response).
  * Writes build/bench_adaptive.json.  Not a timed test: it prints figures.
  */
 #include <math.h>
@@ -75,6 +78,7 @@ typedef struct {
 } World;
 
 static int batches = 15, use_rescore = -1, use_anchors = 1;
+static double early = 1; /* BENCH_EARLY: the share of a batch's responses the adaptive step sees */
 
 static double edist(const double *X, int d, int a, int b)
 {
@@ -312,12 +316,16 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         for (int q = 0; q < cur.n; q++)
             memcpy(asked + 3 * na++, cur.abc + 3 * q, 3 * sizeof(int));
         /* Batch 1 is the anchors' own batch; random arms need no anchors. */
+        size_t nr0 = nr;
         collect(w, &cur, &b1, use_anchors && adaptive && it > 0, &types, &r, resp, &nr, arm);
         if (it == 0)
             memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
+        /* The server's early start (sampling.early_start): the step that
+         * chooses the next batch sees the batch's first responses only. */
+        size_t nsel = adaptive && early < 1 ? nr0 + (size_t)(early * (double)(nr - nr0)) : nr;
         AdaptiveResult res;
         double t0 = now_s(), c0 = thread_cpu_s();
-        if (adaptive_step(w->n, resp, nr, asked, na, BATCH, K, &st, (uint64_t)it + 1 + w->seed * 100,
+        if (adaptive_step(w->n, resp, nsel, asked, na, BATCH, K, &st, (uint64_t)it + 1 + w->seed * 100,
                           &res, &err) < 0)
             goto done;
         Point *pt = &arm->pt[it];
@@ -326,6 +334,16 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         pt->responses = (int)nr;
         pt->sessions = arm->sessions;
         pt->err = held_error(w, res.X, res.d);
+        if (nsel < nr) { /* the error is the embedding of every response so far */
+            AdaptiveResult full;
+            if (adaptive_step(w->n, resp, nr, asked, na, BATCH, res.K, &st,
+                              (uint64_t)it + 1 + w->seed * 100, &full, &err) < 0) {
+                adaptive_result_clear(&res);
+                goto done;
+            }
+            pt->err = held_error(w, full.X, full.d);
+            adaptive_result_clear(&full);
+        }
         pt->mean_ig = res.mean_ig;
         free(K);
         K = res.K;
@@ -525,15 +543,19 @@ int main(void)
         st.gnmds.tol = atof(getenv("BENCH_TOL"));
     if (getenv("BENCH_MAXSEC"))
         st.gnmds.max_seconds = atof(getenv("BENCH_MAXSEC"));
+    if (getenv("BENCH_EARLY"))
+        early = atof(getenv("BENCH_EARLY"));
+    if (!(early > 0 && early <= 1))
+        early = 1;
     if (use_rescore >= 0)
         st.rescore_asked = use_rescore;
     use_rescore = st.rescore_asked;
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g, gnmds tol %g max %g s, rescore_asked %d, anchors %d\n",
+           "lambda %g, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g\n",
            D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda,
-           st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors);
+           st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);

@@ -41,18 +41,31 @@ int batch_ensure_first(Store *store, const Config *cfg, char **errmsg)
 
 /* The next batch, chosen ahead while the current one was still collecting
  * (sampling.early_start), kept in memory until the current one completes. */
-typedef struct {
+struct BatchAhead {
     int index;         /* the batch it is for; 0 = nothing tried yet */
     int ready;         /* out holds a batch to commit (else the early try gave none) */
     SelectorOutput out;
     double share;      /* the previous batch's share of responses in when it started */
     int64_t ready_ms;  /* when it was ready */
-} Prepared;
+};
 
-static void prepared_clear(Prepared *p)
+static void prepared_clear(BatchAhead *p)
 {
     selector_output_clear(&p->out);
     memset(p, 0, sizeof *p);
+}
+
+BatchAhead *batch_ahead_new(void)
+{
+    return calloc(1, sizeof(BatchAhead));
+}
+
+void batch_ahead_free(BatchAhead *p)
+{
+    if (!p)
+        return;
+    prepared_clear(p);
+    free(p);
 }
 
 static double thread_cpu_s(void)
@@ -110,7 +123,7 @@ struct Scheduler {
     pthread_cond_t cond; /* on CLOCK_MONOTONIC */
     int work;            /* a notify arrived */
     int stop;
-    Prepared prep;       /* the early start's next batch (scheduler thread only) */
+    BatchAhead *ahead;   /* the early start's next batch (scheduler thread only) */
 };
 
 /* Calls the selector for batch st->last_index + 1 on a fresh snapshot of the
@@ -150,7 +163,7 @@ static int choose(Store *store, const Config *cfg, Selector *sel, const BatchSta
  * falls back or would converge is dropped: the batch is then chosen at
  * completion on every response, as without early start. */
 static int prepare(Store *store, const Config *cfg, Selector *sel, const BatchState *st,
-                   Prepared *p, char **errmsg)
+                   BatchAhead *p, char **errmsg)
 {
     double share;
     int64_t completed_at;
@@ -183,8 +196,7 @@ static int prepare(Store *store, const Config *cfg, Selector *sel, const BatchSt
     return 1;
 }
 
-/* batch_advance with an optional early start (p NULL: none). */
-static int advance(Store *store, const Config *cfg, Selector *sel, Prepared *p, char **errmsg)
+int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhead *p, char **errmsg)
 {
     BatchState st;
     SelectorOutput out = {0};
@@ -277,7 +289,7 @@ cleanup:
 
 int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
 {
-    return advance(store, cfg, sel, NULL, errmsg);
+    return batch_advance_ahead(store, cfg, sel, NULL, errmsg);
 }
 
 static void deadline_after(struct timespec *ts, long ms)
@@ -313,7 +325,7 @@ static void *run(void *arg)
         pthread_mutex_unlock(&sch->mu);
         char *err = NULL;
         int r;
-        while ((r = advance(sch->store, sch->cfg, sch->sel, &sch->prep, &err)) > 0)
+        while ((r = batch_advance_ahead(sch->store, sch->cfg, sch->sel, sch->ahead, &err)) > 0)
             ; /* e.g. converge right after committing, or commit what was prepared */
         if (r < 0) {
             LOG(LOG_ERROR, "scheduler: %s (retrying in %ld ms)", err ? err : "error", period);
@@ -349,6 +361,12 @@ Scheduler *scheduler_start(Store *store, const Config *cfg, Selector *sel, char 
     sch->store = store;
     sch->cfg = cfg;
     sch->sel = sel;
+    sch->ahead = batch_ahead_new();
+    if (!sch->ahead) {
+        set_err(errmsg, "out of memory");
+        free(sch);
+        return NULL;
+    }
     pthread_condattr_t ca;
     pthread_condattr_init(&ca);
     pthread_condattr_setclock(&ca, CLOCK_MONOTONIC);
@@ -357,6 +375,7 @@ Scheduler *scheduler_start(Store *store, const Config *cfg, Selector *sel, char 
     pthread_mutex_init(&sch->mu, NULL);
     if (pthread_create(&sch->thread, NULL, run, sch) != 0) {
         set_err(errmsg, "cannot start the scheduler thread");
+        batch_ahead_free(sch->ahead);
         pthread_cond_destroy(&sch->cond);
         pthread_mutex_destroy(&sch->mu);
         free(sch);
@@ -384,7 +403,7 @@ void scheduler_stop(Scheduler *sch)
     pthread_cond_signal(&sch->cond);
     pthread_mutex_unlock(&sch->mu);
     pthread_join(sch->thread, NULL);
-    prepared_clear(&sch->prep);
+    batch_ahead_free(sch->ahead);
     pthread_cond_destroy(&sch->cond);
     pthread_mutex_destroy(&sch->mu);
     free(sch);

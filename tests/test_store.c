@@ -2,6 +2,7 @@
  * life cycle, the delay rule, idempotent and out-of-turn answers, assignment
  * (fewest responses first, never twice), the abandoned-session sweep, batch
  * completion and the exactly-once next batch, and persistence across reopen. */
+#include <math.h>
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -12,6 +13,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 #include <cmocka.h>
+#include <jansson.h>
 #include <sqlite3.h>
 
 #include "batch.h"
@@ -492,6 +494,115 @@ static void validation_repeats_triplets_of_a_random_batch(void **state)
                                  " WHERE s.worker_id LIKE 'V%' AND v.kind = 'validation'"), 2);
 }
 
+/* A selector around the random one that records what the scheduler asked,
+ * and (converge_early) would converge when asked ahead. */
+typedef struct {
+    Selector inner;
+    int calls, early_calls, last_responses, converge_early;
+} Spy;
+
+static int spy_next(void *ctx, const SelectorInput *in, SelectorOutput *out, char **errmsg)
+{
+    Spy *spy = ctx;
+    spy->calls++;
+    spy->early_calls += in->early != 0;
+    spy->last_responses = in->n_responses;
+    if (in->early && spy->converge_early) {
+        memset(out, 0, sizeof *out);
+        out->converged = 1;
+        return 0;
+    }
+    return spy->inner.next_batch(spy->inner.ctx, in, out, errmsg);
+}
+
+static json_t *batch_metrics(Fx *fx, int index)
+{
+    sqlite3 *db;
+    assert_int_equal(sqlite3_open_v2(fx->cfg->database, &db, SQLITE_OPEN_READONLY, NULL), SQLITE_OK);
+    sqlite3_stmt *q;
+    assert_int_equal(sqlite3_prepare_v2(db, "SELECT metrics FROM batches WHERE idx = ?1", -1, &q, NULL),
+                     SQLITE_OK);
+    sqlite3_bind_int(q, 1, index);
+    assert_int_equal(sqlite3_step(q), SQLITE_ROW);
+    json_t *m = json_loads((const char *)sqlite3_column_text(q, 0), 0, NULL);
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    assert_non_null(m);
+    return m;
+}
+
+/* Issue 8 §5, early start: with 3 of batch 1's 4 responses in (75% >= 0.5)
+ * the next batch is chosen ahead, from those responses, and committed when
+ * batch 1 completes without asking the selector again; its metrics say so.
+ * A batch that would converge ahead is chosen again at completion. */
+static void early_start_chooses_ahead_and_commits_at_completion(void **state)
+{
+    Fx *fx = *state;
+    fx->cfg->sampling.early_start = 0.5;
+    fx->cfg->sampling.max_iterations = 3;
+    int64_t now = T0;
+    char *err = NULL;
+    Spy spy = {0};
+    assert_int_equal(selector_create("random", fx->cfg, &spy.inner, &err), 0);
+    Selector sel = {.name = "spy", .ctx = &spy, .next_batch = spy_next};
+    BatchAhead *ahead = batch_ahead_new();
+    assert_non_null(ahead);
+    /* Nothing in yet: nothing to prepare. */
+    assert_int_equal(batch_advance_ahead(fx->store, fx->cfg, &sel, ahead, &err), 0);
+    assert_int_equal(spy.calls, 0);
+    char *o = play(fx, "P1", 1, &now, NULL);
+    free(o);
+    assert_int_equal(batch_advance_ahead(fx->store, fx->cfg, &sel, ahead, &err), 1); /* prepared */
+    assert_int_equal(spy.early_calls, 1);
+    assert_int_equal(spy.last_responses, 3);
+    assert_int_equal(batch_advance_ahead(fx->store, fx->cfg, &sel, ahead, &err), 0); /* once */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batches"), 1); /* not served before */
+    int completed = 0;
+    o = play(fx, "P2", 1, &now, &completed);
+    free(o);
+    assert_true(completed);
+    assert_int_equal(batch_advance_ahead(fx->store, fx->cfg, &sel, ahead, &err), 1);
+    assert_int_equal(spy.calls, 1); /* the prepared one, not a new step */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batch_triplets WHERE batch = 2"), 4);
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM batch_triplets x JOIN batch_triplets y"
+                                 " ON x.a = y.a AND x.b = y.b AND x.c = y.c AND x.batch = 1 AND y.batch = 2"), 0);
+    json_t *m = batch_metrics(fx, 2), *sc = json_object_get(m, "schedule");
+    assert_true(json_is_true(json_object_get(sc, "early")));
+    assert_true(fabs(json_real_value(json_object_get(sc, "batch_share")) - 0.75) < 1e-12);
+    assert_true(json_integer_value(json_object_get(sc, "ready_before_complete_ms")) >= 0);
+    assert_non_null(json_object_get(sc, "step_cpu_ms"));
+    json_decref(m);
+    /* Batch 2: the selector would converge ahead; at completion it is asked
+     * again (not ahead) and batch 3 is its ordinary choice. */
+    spy.converge_early = 1;
+    o = play(fx, "Q1", 1, &now, NULL);
+    free(o);
+    assert_int_equal(batch_advance_ahead(fx->store, fx->cfg, &sel, ahead, &err), 1); /* tried */
+    assert_int_equal(spy.early_calls, 2);
+    BatchState st;
+    assert_int_equal(store_batch_state(fx->store, &st, &err), 0);
+    assert_false(st.converged);
+    o = play(fx, "Q2", 1, &now, &completed);
+    free(o);
+    assert_int_equal(batch_advance_ahead(fx->store, fx->cfg, &sel, ahead, &err), 1);
+    assert_int_equal(spy.calls, 3);
+    assert_int_equal(spy.early_calls, 2);
+    assert_int_equal(spy.last_responses, 12);
+    m = batch_metrics(fx, 3);
+    sc = json_object_get(m, "schedule");
+    assert_true(json_is_false(json_object_get(sc, "early")));
+    assert_true(fabs(json_real_value(json_object_get(sc, "batch_share")) - 1) < 1e-12);
+    assert_null(json_object_get(sc, "ready_before_complete_ms"));
+    json_decref(m);
+    /* Batch 3 is the last (max_iterations): after it comes the end, never prepared. */
+    o = play(fx, "R1", 1, &now, NULL);
+    free(o);
+    assert_int_equal(batch_advance_ahead(fx->store, fx->cfg, &sel, ahead, &err), 0);
+    assert_int_equal(spy.calls, 3);
+    batch_ahead_free(ahead);
+    selector_destroy(&spy.inner);
+}
+
 static void batches_complete_and_advance_exactly_once(void **state)
 {
     Fx *fx = *state;
@@ -619,6 +730,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(training_failure_blocks_the_experiment, setup, teardown),
         cmocka_unit_test_setup_teardown(assignment_is_fewest_first_and_never_twice, setup, teardown),
         cmocka_unit_test_setup_teardown(batches_complete_and_advance_exactly_once, setup, teardown),
+        cmocka_unit_test_setup_teardown(early_start_chooses_ahead_and_commits_at_completion, setup, teardown),
         cmocka_unit_test_setup_teardown(a_short_batch_is_served_from_earlier_batches, setup, teardown),
         cmocka_unit_test_setup_teardown(validation_repeats_triplets_of_a_random_batch, setup, teardown),
         cmocka_unit_test_setup_teardown(status_participants_and_reopen, setup, teardown),

@@ -95,6 +95,8 @@ typedef struct {
                                      triplets change answer between refits (0 = off; issue 8) */
     double early_start;   /* start choosing the next batch once this fraction of the current
                              batch's accepted responses is in (0 = only once it completes) */
+    double early_margin;  /* ... and it is expected to complete within this many times the last
+                             steps' wall time (0 = as soon as early_start is in) */
     char *selector; /* "adaptive" or "random" */
     double lambda;
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */

@@ -47,12 +47,29 @@ struct BatchAhead {
     SelectorOutput out;
     double share;      /* the previous batch's share of responses in when it started */
     int64_t ready_ms;  /* when it was ready */
+    /* Kept across batches, for the just-in-time start: */
+    int seen_index;    /* the active batch when first seen, then at seen_ms with seen_share in */
+    int64_t seen_ms;
+    double seen_share;
+    double step_s[2];  /* wall seconds of the last two selector steps (0: none yet) */
 };
 
+/* Forgets the prepared batch (keeps what the timing rule learnt). */
 static void prepared_clear(BatchAhead *p)
 {
     selector_output_clear(&p->out);
-    memset(p, 0, sizeof *p);
+    p->index = p->ready = 0;
+    p->share = 0;
+    p->ready_ms = 0;
+}
+
+/* A step took wall_s: remember it for the next start time. */
+static void note_step(BatchAhead *p, double wall_s)
+{
+    if (!p)
+        return;
+    p->step_s[1] = p->step_s[0];
+    p->step_s[0] = wall_s;
 }
 
 BatchAhead *batch_ahead_new(void)
@@ -129,7 +146,7 @@ struct Scheduler {
 /* Calls the selector for batch st->last_index + 1 on a fresh snapshot of the
  * responses, timed, and records the schedule in out's metrics. */
 static int choose(Store *store, const Config *cfg, Selector *sel, const BatchState *st, int early,
-                  double share, SelectorOutput *out, int *n_resp, char **errmsg)
+                  double share, SelectorOutput *out, int *n_resp, BatchAhead *p, char **errmsg)
 {
     Triplet *resp = NULL;
     int(*asked)[3] = NULL;
@@ -151,36 +168,53 @@ static int choose(Store *store, const Config *cfg, Selector *sel, const BatchSta
     };
     double w0 = (double)now_ms() / 1e3, c0 = thread_cpu_s();
     int rc = sel->next_batch(sel->ctx, &in, out, errmsg);
+    double wall = (double)now_ms() / 1e3 - w0;
+    note_step(p, wall);
     if (rc == 0 && !out->converged)
-        note_schedule(out, early, share, (double)now_ms() / 1e3 - w0, thread_cpu_s() - c0);
+        note_schedule(out, early, share, wall, thread_cpu_s() - c0);
     free(resp);
     free(asked);
     return rc;
 }
 
 /* The early start: once the active batch has sampling.early_start of its
- * responses, choose the next one now, once per batch.  A try that fails,
- * falls back or would converge is dropped: the batch is then chosen at
- * completion on every response, as without early start. */
+ * responses and is expected to complete within sampling.early_margin times
+ * the longer of the last two steps (at the rate its share has grown since the
+ * scheduler first saw it), choose the next one now, once per batch.  So a
+ * slow crowd's fit misses only the responses of the step's own duration.
+ * A try that fails, falls back or would converge is dropped: the batch is
+ * then chosen at completion on every response, as without early start. */
 static int prepare(Store *store, const Config *cfg, Selector *sel, const BatchState *st,
                    BatchAhead *p, char **errmsg)
 {
     double share;
-    int64_t completed_at;
+    int64_t completed_at, now;
     if (!p || !(cfg->sampling.early_start > 0) || p->index == st->last_index + 1 ||
         st->n_complete + 1 >= cfg->sampling.max_iterations) /* the next step is the end */
         return 0;
     if (store_batch_progress(store, st->last_index, &share, &completed_at, errmsg) < 0)
         return -1;
+    now = now_ms();
+    if (p->seen_index != st->last_index) {
+        p->seen_index = st->last_index;
+        p->seen_ms = now;
+        p->seen_share = share;
+    }
     if (share < cfg->sampling.early_start)
         return 0;
+    double step = p->step_s[0] > p->step_s[1] ? p->step_s[0] : p->step_s[1];
+    if (cfg->sampling.early_margin > 0 && step > 0 && share < 1) {
+        double rate = (share - p->seen_share) / (double)(now - p->seen_ms + 1); /* per ms */
+        if (!(rate > 0) || (1 - share) / rate > cfg->sampling.early_margin * step * 1e3)
+            return 0; /* not expected to complete soon: more responses for the fit */
+    }
     prepared_clear(p);
     p->index = st->last_index + 1;
     p->share = share;
     int n_resp = 0;
     char *err = NULL;
     int64_t t0 = now_ms();
-    if (choose(store, cfg, sel, st, 1, share, &p->out, &n_resp, &err) < 0 || p->out.converged ||
+    if (choose(store, cfg, sel, st, 1, share, &p->out, &n_resp, p, &err) < 0 || p->out.converged ||
         p->out.fallback) {
         LOG(LOG_INFO, "batch %d: not prepared early (%s); it is chosen when batch %d completes",
             p->index, err ? err : p->out.converged ? "the selector would converge" : p->out.fallback,
@@ -255,7 +289,7 @@ int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhe
         } else {
             note_lead(&out, completed_at - p->ready_ms);
         }
-    } else if (choose(store, cfg, sel, &st, 0, 1.0, &out, &n_resp, errmsg) < 0) {
+    } else if (choose(store, cfg, sel, &st, 0, 1.0, &out, &n_resp, p, errmsg) < 0) {
         goto cleanup;
     }
     if (p)

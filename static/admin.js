@@ -118,6 +118,7 @@
         state: pick(b, ['state', 'status']) || '',
         selector: pick(b, ['selector']) || '',
         fallback: pick(b, ['fallback']) || null,
+        schedule: pick(b, ['metrics.schedule']) || null, // how the scheduler chose it (early start)
         triplets: pick(b, ['n_triplets', 'triplet_count', 'triplets']),
         // responses_counted: accepted responses that count toward completion
         // (at most responses_per_triplet per triplet).
@@ -658,6 +659,14 @@
       td.appendChild(document.createTextNode(' '));
       td.appendChild(el('span', { 'class': 'pill fallback', title: b.fallback }, 'fallback'));
       td.appendChild(el('div', { 'class': 'small muted' }, b.fallback));
+    }
+    // Chosen ahead, from part of the previous batch's responses (early start).
+    var sc = b.schedule;
+    if (sc && sc.early) {
+      var why = 'chosen before batch ' + (b.index - 1) + ' completed, from ' +
+        Math.round(100 * sc.batch_share) + '% of its responses';
+      td.appendChild(document.createTextNode(' '));
+      td.appendChild(el('span', { 'class': 'pill', title: why }, 'early'));
     }
     return td;
   }

@@ -539,6 +539,7 @@ static void early_start_chooses_ahead_and_commits_at_completion(void **state)
 {
     Fx *fx = *state;
     fx->cfg->sampling.early_start = 0.5;
+    fx->cfg->sampling.early_margin = 0; /* at the share, whatever the clock says */
     fx->cfg->sampling.max_iterations = 3;
     int64_t now = T0;
     char *err = NULL;

@@ -11,7 +11,8 @@
 # Needs node (for the JSON), sqlite3 (for the trials) and build/triad.
 # Environment: PAPER_N stimuli (39), PAPER_BATCHES max_iterations (15),
 # PAPER_SEED the simulator's and the experiment's seed (7), PAPER_EARLY
-# sampling.early_start (unset: the server's default), PAPER_CONCURRENCY (8).
+# sampling.early_start and PAPER_MARGIN sampling.early_margin (unset: the
+# server's defaults), PAPER_CONCURRENCY (8).
 set -eu
 SELECTOR=${1:-adaptive}
 WORKERS=${2:-360}
@@ -22,6 +23,7 @@ SEED=${PAPER_SEED:-7}
 CONC=${PAPER_CONCURRENCY:-8}
 EARLY=""
 [ -n "${PAPER_EARLY:-}" ] && EARLY="\"early_start\":$PAPER_EARLY,"
+[ -n "${PAPER_MARGIN:-}" ] && EARLY="$EARLY\"early_margin\":$PAPER_MARGIN,"
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 BIN=${TRIAD_BIN:-$ROOT/build/triad}
 DIR=$(mktemp -d /tmp/triad-paper-XXXXXX)
@@ -53,7 +55,7 @@ for _ in 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20; do
   [ -n "$URL" ] && break
   sleep 0.25
 done
-echo "server $URL, N $N, selector $SELECTOR, $WORKERS workers, seed $SEED, early_start ${PAPER_EARLY:-default} (load: $(cut -d' ' -f1-3 /proc/loadavg))"
+echo "server $URL, N $N, selector $SELECTOR, $WORKERS workers, seed $SEED, early_start ${PAPER_EARLY:-default} margin ${PAPER_MARGIN:-default} (load: $(cut -d' ' -f1-3 /proc/loadavg))"
 T0=$(date +%s.%N)
 "$BIN" simulate "$URL" --workers "$WORKERS" --concurrency "$CONC" --noise "$NOISE" --seed "$SEED" --quiet \
   --admin-token-env TRIAD_BENCH_TOKEN \

@@ -62,19 +62,14 @@ test('kill -9 loses no acknowledged answer', async () => {
   }
 });
 
-// 20 kill -9s while 24 participants answer flat out: every acknowledged
-// answer is in the database afterwards, and the batch counters agree with
-// the trials (n_pending = served test trials of unfinished sessions,
-// n_accepted = test trials of accepted sessions).
-test('20 kill -9s under load lose no acknowledged answer and keep batch counters consistent', { timeout: 180000 }, async () => {
-  const exp = makeExperiment({
-    n: 10,
-    protocol: { delay_ms: 5, test_trials: 6, validation_trials: 1, validation_min_consistency: 0 },
-    sampling: { batch_size: 40, responses_per_triplet: 3, max_iterations: 1000 },
-  });
+// Participants answer flat out while the server is killed with -9 `kills`
+// times; returns the acknowledged answers (`${session}/${trial_id}`), the
+// refused requests and the last server, still running.  With until, the
+// participants go on after the kills until until(url) is true (at most 60 s).
+async function answerUnderKills(exp, kills, until = null) {
   let srv = await startServer(exp.config);
   let up = Promise.resolve(srv);
-  const acked = []; // `${session}/${trial_id}`
+  const acked = [];
   let stop = false, errors = 0;
   // One request, retried across kills until the server (whichever) answers.
   async function call(method, path, body) {
@@ -93,6 +88,7 @@ test('20 kill -9s under load lose no acknowledged answer and keep batch counters
     while (!stop) {
       const worker = `K${k}G${gen++}`;
       const st = await call('POST', '/api/v1/sessions', { worker_id: worker, assignment_id: `A${worker}` });
+      if (st.status === 410) return; // the experiment is finished
       if (st.status !== 201 && st.status !== 200) { errors++; return; }
       const session = st.json.session;
       for (let step = 0; step < 100 && !stop; step++) {
@@ -111,7 +107,7 @@ test('20 kill -9s under load lose no acknowledged answer and keep batch counters
   const players = Array.from({ length: 24 }, (_, k) => participant(k));
   const keepAlive = setInterval(() => {}, 1000); // the test waits on sockets only at times
   try {
-    for (let kill = 0; kill < 20; kill++) {
+    for (let kill = 0; kill < kills; kill++) {
       // Kill while answers are flowing: after a few new acknowledgements
       // (bounded in time, so a slow machine only makes the test slower).
       const before = acked.length;
@@ -129,27 +125,84 @@ test('20 kill -9s under load lose no acknowledged answer and keep batch counters
       release(srv);
     }
     await sleep(200);
+    for (let i = 0; until && i < 600 && !(await until(srv.url)); i++) await sleep(100);
   } finally {
     stop = true;
     await Promise.all(players);
     clearInterval(keepAlive);
   }
+  return { srv, acked, errors };
+}
+
+// Every acknowledged answer is in the database, and the batch counters agree
+// with the trials (n_pending = served test trials of unfinished sessions,
+// n_accepted = test trials of accepted sessions).  sql runs on the database.
+function assertNothingLost(sql, acked) {
+  const stored = new Set(sql("SELECT s.token || '/' || t.public_id FROM trials t JOIN sessions s"
+    + ' ON s.id = t.session WHERE t.answered_at IS NOT NULL').split('\n'));
+  const lost = acked.filter((a) => !stored.has(a));
+  assert.deepEqual(lost, [], `${lost.length} of ${acked.length} acknowledged answers lost`);
+  const bad = sql('SELECT count(*) FROM batch_triplets bt WHERE'
+    + " bt.n_pending <> (SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+    + "  WHERE t.triplet = bt.id AND t.kind = 'test' AND s.state <> 'done')"
+    + " OR bt.n_accepted <> (SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
+    + "  WHERE t.triplet = bt.id AND t.kind = 'test' AND s.outcome = 'accepted')");
+  assert.equal(bad, '0', 'batch counters agree with the trials');
+  assert.ok(Number(sql("SELECT count(*) FROM sessions WHERE outcome = 'accepted'")) > 0);
+}
+
+// 20 kill -9s while 24 participants answer flat out.
+test('20 kill -9s under load lose no acknowledged answer and keep batch counters consistent', { timeout: 180000 }, async () => {
+  const exp = makeExperiment({
+    n: 10,
+    protocol: { delay_ms: 5, test_trials: 6, validation_trials: 1, validation_min_consistency: 0 },
+    sampling: { batch_size: 40, responses_per_triplet: 3, max_iterations: 1000 },
+  });
+  const { srv, acked, errors } = await answerUnderKills(exp, 20);
   try {
     assert.equal(errors, 0, 'no request was refused');
     assert.ok(acked.length >= 100, `load: ${acked.length} acknowledged answers`);
     await srv.stop('SIGKILL');
+    assertNothingLost((q) => execFileSync('sqlite3', [exp.db, q], { encoding: 'utf8' }).trim(), acked);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});
+
+// The adaptive selector with early start (issue 8 §5): kill -9s land while
+// the next batch is being chosen ahead or just after; nothing is lost, every
+// batch index exists once and in order, each adaptive batch has exactly one
+// fit row, and each says how it was chosen.
+test('kill -9s during early-start refits lose nothing and keep every batch record honest', { timeout: 180000 }, async () => {
+  const exp = makeExperiment({
+    n: 12,
+    protocol: { delay_ms: 5, test_trials: 6, validation_trials: 1, validation_min_consistency: 0 },
+    sampling: { selector: 'adaptive', batch_size: 12, responses_per_triplet: 2, max_iterations: 1000,
+                min_mean_info_gain: 0, early_start: 0.3, early_margin: 0 },
+  });
+  const batches = async (url) => (await admin(url, '/api/v1/admin/status')).json.batches.length;
+  const { srv, acked, errors } = await answerUnderKills(exp, 12, async (url) => (await batches(url)) >= 6);
+  try {
+    assert.equal(errors, 0, 'no request was refused');
+    await srv.stop('SIGKILL');
     const sql = (q) => execFileSync('sqlite3', [exp.db, q], { encoding: 'utf8' }).trim();
-    const stored = new Set(sql("SELECT s.token || '/' || t.public_id FROM trials t JOIN sessions s"
-      + ' ON s.id = t.session WHERE t.answered_at IS NOT NULL').split('\n'));
-    const lost = acked.filter((a) => !stored.has(a));
-    assert.deepEqual(lost, [], `${lost.length} of ${acked.length} acknowledged answers lost`);
-    const bad = sql('SELECT count(*) FROM batch_triplets bt WHERE'
-      + " bt.n_pending <> (SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
-      + "  WHERE t.triplet = bt.id AND t.kind = 'test' AND s.state <> 'done')"
-      + " OR bt.n_accepted <> (SELECT count(*) FROM trials t JOIN sessions s ON s.id = t.session"
-      + "  WHERE t.triplet = bt.id AND t.kind = 'test' AND s.outcome = 'accepted')");
-    assert.equal(bad, '0', 'batch counters agree with the trials');
-    assert.ok(Number(sql("SELECT count(*) FROM sessions WHERE outcome = 'accepted'")) > 0);
+    assertNothingLost(sql, acked);
+    const n = Number(sql('SELECT count(*) FROM batches'));
+    assert.ok(n >= 6, `${n} batches`);
+    assert.equal(sql('SELECT max(idx) FROM batches'), String(n), 'batch indexes 1..n, once each');
+    assert.equal(sql("SELECT count(*) FROM batches WHERE idx < (SELECT max(idx) FROM batches) AND state <> 'complete'"), '0');
+    // One fit row per adaptive batch (a redo replaced, never duplicated).
+    assert.equal(sql("SELECT count(*) FROM batches b WHERE b.selector = 'adaptive' AND"
+      + " (SELECT count(*) FROM embeddings e WHERE e.kind = 'batch' AND e.batch = b.idx) <> 1"), '0');
+    // Every batch after the first records its schedule; some were chosen ahead.
+    const sched = sql("SELECT json_extract(metrics, '$.schedule.early'), json_extract(metrics, '$.schedule.batch_share')"
+      + ' FROM batches WHERE idx > 1').split('\n').map((l) => l.split('|').map(Number));
+    for (const [early, share] of sched) {
+      assert.ok(early === 0 || early === 1, 'schedule.early recorded');
+      assert.ok(early ? share >= 0.3 && share < 1 : share === 1, `share ${share} fits early ${early}`);
+    }
+    assert.ok(sched.some(([early]) => early === 1), 'some batch was chosen ahead');
   } finally {
     await srv.stop();
     exp.cleanup();

@@ -199,7 +199,15 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
     int rc = -1;
     memset(out, 0, sizeof *out);
     const char *model = resp_model_name(a->st.model);
-    if (step(a, in, &r, &err) < 0) {
+    int failed = step(a, in, &r, &err) < 0;
+    if (failed && in->early) {
+        /* Ahead of time: no fallback (and no warning); the scheduler asks
+         * again at completion, with every response. */
+        set_err(errmsg, "adaptive: %s", err ? err : "error");
+        free(err);
+        return -1;
+    }
+    if (failed) {
         /* Keep the experiment going: a random batch, recorded as a fallback
          * with its reason (the batch's selector is then "random"). */
         LOG(LOG_WARN, "adaptive: batch %d: %s; drawing it at random", in->batch_index,

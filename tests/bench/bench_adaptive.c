@@ -325,8 +325,16 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         size_t nsel = adaptive && early < 1 ? nr0 + (size_t)(early * (double)(nr - nr0)) : nr;
         AdaptiveResult res;
         double t0 = now_s(), c0 = thread_cpu_s();
-        if (adaptive_step(w->n, resp, nsel, asked, na, BATCH, K, &st, (uint64_t)it + 1 + w->seed * 100,
-                          &res, &err) < 0)
+        int sr = adaptive_step(w->n, resp, nsel, asked, na, BATCH, K, &st,
+                               (uint64_t)it + 1 + w->seed * 100, &res, &err);
+        if (sr < 0 && nsel < nr) { /* as the server: a failed early try is redone at completion */
+            free(err);
+            err = NULL;
+            nsel = nr;
+            sr = adaptive_step(w->n, resp, nr, asked, na, BATCH, K, &st,
+                               (uint64_t)it + 1 + w->seed * 100, &res, &err);
+        }
+        if (sr < 0)
             goto done;
         Point *pt = &arm->pt[it];
         pt->step_s = now_s() - t0;

@@ -7,7 +7,9 @@
  *     is redone after reopening the store: no duplicate, no lost batch;
  *   - max_iterations ends the experiment with a final embedding stored, at
  *     the cross-validated λ with sampling.final_cv;
- *   - the admin JSON views show the batches and embeddings. */
+ *   - the admin JSON views show the batches and embeddings;
+ *   - a step asked ahead of completion stores nothing final and never
+ *     falls back. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -297,11 +299,74 @@ static void lifecycle(void **state)
     assert_int_equal(system(cmd), 0);
 }
 
+/* Issue 8 §5, a step asked ahead (SelectorInput.early, the scheduler's
+ * early start): one that would converge only says so and stores nothing
+ * final; one that fails returns the error instead of a random fallback. */
+static void asked_ahead(void **state)
+{
+    (void)state;
+    char *err = NULL;
+    Config *cfg = make_config();
+    cfg->sampling.final_cv = 0;
+    Store *s = open_store(cfg);
+    assert_int_equal(batch_ensure_first(s, cfg, &err), 0);
+    int worker = 0;
+    complete_batch(s, &worker);
+    Triplet *resp = NULL;
+    int(*asked)[3] = NULL;
+    int nr = 0, na = 0;
+    assert_int_equal(store_selector_input(s, &resp, &nr, &asked, &na, &err), 0);
+    SelectorInput in = {.cfg = cfg, .n_stimuli = NSTIM, .batch_index = 2, .batch_size = 12,
+                        .responses = resp, .n_responses = nr, .asked = (const int(*)[3])asked,
+                        .n_asked = na, .seed = 77, .store = s, .early = 1};
+    Selector sel;
+    SelectorOutput out = {0};
+    /* A λ so large that K = 0 (no fit stored yet to start from): ahead, an
+     * error; at completion, a random fallback. */
+    cfg->sampling.lambda = 1e9;
+    assert_int_equal(selector_create("adaptive", cfg, &sel, &err), 0);
+    assert_int_equal(sel.next_batch(sel.ctx, &in, &out, &err), -1);
+    assert_non_null(strstr(err, "K is zero"));
+    free(err);
+    err = NULL;
+    assert_null(out.fallback);
+    in.early = 0;
+    assert_int_equal(sel.next_batch(sel.ctx, &in, &out, &err), 0);
+    assert_non_null(out.fallback);
+    assert_string_equal(out.selector, "random");
+    selector_output_clear(&out);
+    selector_destroy(&sel);
+    /* Every step would converge: ahead it only says so, at completion it
+     * stores the final fit. */
+    cfg->sampling.lambda = 2;
+    cfg->sampling.min_mean_info_gain = 1e9;
+    assert_int_equal(selector_create("adaptive", cfg, &sel, &err), 0);
+    in.early = 1;
+    assert_int_equal(sel.next_batch(sel.ctx, &in, &out, &err), 0);
+    assert_true(out.converged);
+    selector_output_clear(&out);
+    assert_int_equal(count("SELECT count(*) FROM embeddings"), 0);
+    in.early = 0;
+    assert_int_equal(sel.next_batch(sel.ctx, &in, &out, &err), 0);
+    assert_true(out.converged);
+    selector_output_clear(&out);
+    assert_int_equal(count("SELECT count(*) FROM embeddings WHERE kind = 'final' AND batch = 1"), 1);
+    selector_destroy(&sel);
+    free(resp);
+    free(asked);
+    store_close(s);
+    config_free(cfg);
+    char cmd[400];
+    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+    assert_int_equal(system(cmd), 0);
+}
+
 int main(void)
 {
     log_level = LOG_WARN;
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(lifecycle),
+        cmocka_unit_test(asked_ahead),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

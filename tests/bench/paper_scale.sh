@@ -6,8 +6,8 @@
 # the wall time, and per batch the turnaround (next batch created - this one
 # completed), whether it was prepared early, and the adaptive step's own
 # durations; then the turnaround's median and max, the share of test trials
-# served from a batch that was already complete (work done late), the answer
-# rate and the load.  A benchmark: it prints figures, nothing is pass/fail.
+# served from a batch that was already complete before the next one existed
+# (work done late), the answer rate and the load.  A benchmark: it prints figures, nothing is pass/fail.
 # Needs node (for the JSON), sqlite3 (for the trials) and build/triad.
 # Environment: PAPER_N stimuli (39), PAPER_BATCHES max_iterations (15),
 # PAPER_SEED the simulator's and the experiment's seed (7), PAPER_EARLY
@@ -67,10 +67,15 @@ for _ in $(seq 1 120); do
   sleep 0.5
 done
 curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$URL/api/v1/admin/batches" > "$DIR/batches.json"
-# Test trials served from a batch already complete when they were served
-# (the last batch excluded: after it only the final step follows).
-LATE=$(sqlite3 "$DIR/exp.db" "SELECT count(*), coalesce(sum(t.served_at > b.completed_at), 0)
+# Test trials served late: from a batch that had completed, before the next
+# one existed (the last batch excluded: after it only the final step
+# follows).  Anchors (validation's random-batch trials, served from an
+# earlier batch on purpose) are not late; counted apart.
+LATE=$(sqlite3 "$DIR/exp.db" "SELECT count(*),
+  coalesce(sum(t.served_at > b.completed_at AND (n.created_at IS NULL OR t.served_at < n.created_at)), 0),
+  coalesce(sum(n.created_at IS NOT NULL AND t.served_at >= n.created_at), 0)
   FROM trials t JOIN batch_triplets bt ON bt.id = t.triplet JOIN batches b ON b.idx = bt.batch
+  LEFT JOIN batches n ON n.idx = b.idx + 1
   WHERE t.kind = 'test' AND t.served_at IS NOT NULL AND b.idx < (SELECT max(idx) FROM batches)")
 ANSWERS=$(sqlite3 "$DIR/exp.db" "SELECT count(*) FROM trials WHERE answered_at IS NOT NULL")
 node -e '
@@ -93,7 +98,8 @@ const med = (v) => { const s = [...v].sort((x, y) => x - y); return s.length ? (
 const mx = (v) => v.length ? Math.max(...v) : NaN;
 console.log(`turnaround median ${med(turn).toFixed(0)} ms, max ${mx(turn).toFixed(0)} ms over ${turn.length} batches; ` +
   `step wall median ${med(wall).toFixed(0)} / max ${mx(wall).toFixed(0)} ms, CPU ${med(cpu).toFixed(0)} / ${mx(cpu).toFixed(0)} ms`);
-console.log(`test trials served from an already complete batch: ${late[1]} of ${late[0]} (${(100 * late[1] / late[0]).toFixed(1)}%)`);
+console.log(`test trials served late (from a complete batch before the next existed): ${late[1]} of ${late[0]} (${(100 * late[1] / late[0]).toFixed(1)}%); ` +
+  `from an earlier batch on purpose (anchors): ${late[2]} (${(100 * late[2] / late[0]).toFixed(1)}%)`);
 ' "$DIR/batches.json" "$T0" "$T1" "$LATE" "$ANSWERS"
 grep -E "final embedding|converged|finished" "$DIR/serve.err" | tail -3
 echo "load at the end: $(cut -d' ' -f1-3 /proc/loadavg)"

@@ -177,6 +177,9 @@ static int choose(Store *store, const Config *cfg, Selector *sel, const BatchSta
     return rc;
 }
 
+/* What the early start assumes a step takes before it has timed one. */
+#define EARLY_FIRST_STEP_S 1.0
+
 /* The early start: once the active batch has sampling.early_start of its
  * responses and is expected to complete within sampling.early_margin times
  * the longer of the last two steps (at the rate its share has grown since the
@@ -203,7 +206,9 @@ static int prepare(Store *store, const Config *cfg, Selector *sel, const BatchSt
     if (share < cfg->sampling.early_start)
         return 0;
     double step = p->step_s[0] > p->step_s[1] ? p->step_s[0] : p->step_s[1];
-    if (cfg->sampling.early_margin > 0 && step > 0 && share < 1) {
+    if (!(step > 0))
+        step = EARLY_FIRST_STEP_S; /* no step timed yet (the first, or after a restart) */
+    if (cfg->sampling.early_margin > 0 && share < 1) {
         double rate = (share - p->seen_share) / (double)(now - p->seen_ms + 1); /* per ms */
         if (!(rate > 0) || (1 - share) / rate > cfg->sampling.early_margin * step * 1e3)
             return 0; /* not expected to complete soon: more responses for the fit */

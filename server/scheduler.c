@@ -10,7 +10,6 @@
 #include "log.h"
 #include "util.h"
 
-
 static uint64_t batch_seed(uint64_t seed, int index)
 {
     return seed ^ ((uint64_t)index * 0xd1b54a32d192ed03ULL);
@@ -143,37 +142,60 @@ struct Scheduler {
     BatchAhead *ahead;   /* the early start's next batch (scheduler thread only) */
 };
 
-/* Calls the selector for batch st->last_index + 1 on a fresh snapshot of the
- * responses, timed, and records the schedule in out's metrics. */
-static int choose(Store *store, const Config *cfg, Selector *sel, const BatchState *st, int early,
-                  double share, SelectorOutput *out, int *n_resp, BatchAhead *p, char **errmsg)
+/* What a selector sees for batch st->last_index + 1: a fresh snapshot of the
+ * responses and asked triplets (owned here; snapshot_free releases them). */
+typedef struct {
+    Triplet *resp;
+    int (*asked)[3];
+    SelectorInput in;
+} Snapshot;
+
+static int snapshot(Store *store, const Config *cfg, const BatchState *st, int early, Snapshot *sn,
+                    char **errmsg)
 {
-    Triplet *resp = NULL;
-    int(*asked)[3] = NULL;
-    int n_asked = 0;
-    if (store_selector_input(store, &resp, n_resp, &asked, &n_asked, errmsg) < 0)
+    int n_resp = 0, n_asked = 0;
+    memset(sn, 0, sizeof *sn);
+    if (store_selector_input(store, &sn->resp, &n_resp, &sn->asked, &n_asked, errmsg) < 0)
         return -1;
-    SelectorInput in = {
+    sn->in = (SelectorInput){
         .cfg = cfg,
         .n_stimuli = cfg->n_stimuli,
         .batch_index = st->last_index + 1,
         .batch_size = cfg->sampling.batch_size,
-        .responses = resp,
-        .n_responses = *n_resp,
-        .asked = (const int(*)[3])asked,
+        .responses = sn->resp,
+        .n_responses = n_resp,
+        .asked = (const int(*)[3])sn->asked,
         .n_asked = n_asked,
         .seed = batch_seed(st->seed, st->last_index + 1),
         .store = store,
         .early = early,
     };
+    return 0;
+}
+
+static void snapshot_free(Snapshot *sn)
+{
+    free(sn->resp);
+    free(sn->asked);
+    memset(sn, 0, sizeof *sn);
+}
+
+/* Calls the selector for batch st->last_index + 1 on a fresh snapshot, timed
+ * (into p, if any), and records the schedule in out's metrics. */
+static int choose(Store *store, const Config *cfg, Selector *sel, const BatchState *st, int early,
+                  double share, SelectorOutput *out, int *n_resp, BatchAhead *p, char **errmsg)
+{
+    Snapshot sn;
+    if (snapshot(store, cfg, st, early, &sn, errmsg) < 0)
+        return -1;
+    *n_resp = sn.in.n_responses;
     double w0 = (double)now_ms() / 1e3, c0 = thread_cpu_s();
-    int rc = sel->next_batch(sel->ctx, &in, out, errmsg);
+    int rc = sel->next_batch(sel->ctx, &sn.in, out, errmsg);
     double wall = (double)now_ms() / 1e3 - w0;
     note_step(p, wall);
     if (rc == 0 && !out->converged)
         note_schedule(out, early, share, wall, thread_cpu_s() - c0);
-    free(resp);
-    free(asked);
+    snapshot_free(&sn);
     return rc;
 }
 
@@ -255,29 +277,14 @@ int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhe
     int64_t t0 = now_ms();
     if (finished) {
         /* The selector's final step (e.g. the final embedding), then the end. */
-        Triplet *resp = NULL;
-        int(*asked)[3] = NULL;
-        int n_asked = 0;
-        if (store_selector_input(store, &resp, &n_resp, &asked, &n_asked, errmsg) < 0)
+        Snapshot sn;
+        if (snapshot(store, cfg, &st, 0, &sn, errmsg) < 0)
             return -1;
-        SelectorInput in = {
-            .cfg = cfg,
-            .n_stimuli = cfg->n_stimuli,
-            .batch_index = st.last_index + 1,
-            .batch_size = cfg->sampling.batch_size,
-            .responses = resp,
-            .n_responses = n_resp,
-            .asked = (const int(*)[3])asked,
-            .n_asked = n_asked,
-            .seed = batch_seed(st.seed, st.last_index + 1),
-            .store = store,
-        };
         char *ferr = NULL;
-        if (sel->finish(sel->ctx, &in, &ferr) < 0)
+        if (sel->finish(sel->ctx, &sn.in, &ferr) < 0)
             LOG(LOG_ERROR, "selector %s: final step: %s", sel->name, ferr ? ferr : "error");
         free(ferr);
-        free(resp);
-        free(asked);
+        snapshot_free(&sn);
         LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
             st.n_complete);
         return store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;

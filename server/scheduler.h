@@ -6,6 +6,19 @@
  * next batch and commits it atomically. HTTP threads never wait for it: they
  * keep serving the completed batch's least-answered triplets meanwhile. The
  * same thread sweeps abandoned sessions periodically.
+ *
+ * Early start (sampling.early_start, early_margin; server/README.md): while
+ * a batch collects, the thread checks its progress every 100 ms; once the
+ * share early_start of its needed accepted responses is in and it is
+ * expected to complete within early_margin times the last steps' wall time,
+ * it asks the selector for the next batch (SelectorInput.early set) on the
+ * responses so far and keeps the result in memory, committing it the moment
+ * the batch completes.  One try per batch; a try that fails, falls back or
+ * would converge is dropped and the batch chosen at completion.  Each
+ * committed batch's metrics carry "schedule" {early, batch_share,
+ * step_wall_ms, step_cpu_ms, ready_before_complete_ms}.  Nothing of a
+ * prepared batch but its fit row is on disk before the commit, so a crash
+ * loses nothing: the step is redone.
  */
 #ifndef TRIAD_SCHEDULER_H
 #define TRIAD_SCHEDULER_H
@@ -24,6 +37,21 @@ int batch_ensure_first(Store *store, const Config *cfg, char **errmsg);
  * converge or commit the next one from sel. Returns 1 if it changed something,
  * 0 if there was nothing to do, -1 with *errmsg on error. */
 int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg);
+
+/* The early start's state between calls (opaque). */
+typedef struct BatchAhead BatchAhead;
+
+/* A new empty one, or NULL (no memory); batch_ahead_free accepts NULL. */
+BatchAhead *batch_ahead_new(void);
+void batch_ahead_free(BatchAhead *p);
+
+/* batch_advance with the early start above: while the last batch is active,
+ * prepares the next one into *ahead (the caller's, may be NULL: no early
+ * start) once the share is reached; at completion, commits what *ahead holds
+ * for it, or chooses as batch_advance does.  Returns like batch_advance (1
+ * also when it prepared). */
+int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhead *ahead,
+                        char **errmsg);
 
 /* Starts the thread. store, cfg and sel are borrowed and must outlive
  * scheduler_stop. Returns NULL with *errmsg on failure. */

@@ -595,6 +595,8 @@ static void anchors_are_triplets_the_fit_predicts_consistent(void **state)
     assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials v JOIN sessions s ON s.id = v.session"
                                  " JOIN trials o ON o.id = v.repeat_of JOIN batch_triplets bt"
                                  " ON bt.id = o.triplet WHERE s.worker_id LIKE 'V%' AND bt.batch = 1"), 8);
+}
+
 /* A selector around the random one that records what the scheduler asked,
  * and (converge_early) would converge when asked ahead. */
 typedef struct {

@@ -29,9 +29,14 @@
  * (μ(α′)/λ ≈ 1.2): K's margins are not yet accurate enough to fix them.
  * Extrapolation over relative λ steps above 15% (λ ≤ 5 on the unit grid)
  * tripled the iterations there, so it is skipped for those.
- * One ADMM step makes a single pass over the records (A x, prox, box, and
- * the pair weights of the next A*(y - u)), and CG carries (A*A + βI)x along
- * so its warm start needs no product.
+ * One ADMM step makes a single pass over the records (A x, prox, box, the
+ * primal residual, and the pair weights of the next A*(y - u)) over compact
+ * per-record weights, and CG carries (A*A + βI)x along so its warm start
+ * needs no product; BᵀB is stored as its integer strict lower half.
+ * Measured at N = 100 with 1M responses (tests/bench/bench_scale.c), same
+ * 1,888 iterations: the symmetric BᵀB and the compact, branch-free record
+ * pass took the CPU time from 37.3 to 30.4 s, the sparser certificates
+ * (solve_from) to 20.9 s.
  *
  * Tried and dropped (measured on the synthetic instance and its λ path):
  * Anderson acceleration of F (type II, memory 8, safeguarded): 10-15% fewer
@@ -58,6 +63,9 @@
  * λ path: 1 round saves 14% of the iterations, 3 rounds 25%, 8 rounds 29%,
  * but each round costs an eigendecomposition). */
 #define REP_ROUNDS 3
+
+/* At most this many checks between two certificates (solve_from). */
+#define SCORE_SPREAD 4
 
 typedef struct {
     int far, near; /* pair indices (see pair_index): ⟨A_r, K⟩ = D_far - D_near */
@@ -90,8 +98,8 @@ struct GnmdsSolver {
     int npair;         /* n(n-1)/2 */
     /* G = BᵀB in CSR over pairs, B the rows x pairs incidence (+1 far, -1 near):
      * A*A = D* G D with D the pair-distance map, so CG never touches the rows */
-    int *g_ptr, *g_col;
-    double *g_val;
+    int *g_ptr, *g_col, *g_val; /* strict lower part */
+    double *g_diag;
     double *pv, *pw;   /* pair-space scratch */
     double wsum;
     GnmdsSettings set;
@@ -119,6 +127,9 @@ struct GnmdsSolver {
     double *pq_w, *pq_f;
     /* dual repair for the certificate: a copy of α, per-row curvatures */
     double *rep_al, *rep_c;
+    /* per record, in record order, for the record pass: weight, rows */
+    double *rec_w;
+    unsigned char *rec_nr;
     /* active-set polish of α (polish_dual): candidate, free-row list, pair
      * endpoints, stimulus coordinates in K's range, and the reduced system */
     double *pol_al, *pol_W, *pol_ua, *pol_M, *pol_G, *pol_z, *pol_dl;
@@ -271,68 +282,82 @@ static void apply_At(const GnmdsSolver *s, const double *al, double *L)
     pair_laplacian(s, s->pw, L);
 }
 
+/* w = G v: the diagonal, then each stored entry of the strict lower part
+ * twice (G is symmetric; half the entries are half the memory traffic, and
+ * the product is memory-bound). */
+static void gram_apply(const GnmdsSolver *s, const double *v, double *w)
+{
+    for (int p = 0; p < s->npair; p++)
+        w[p] = s->g_diag[p] * v[p];
+    for (int p = 0; p < s->npair; p++) {
+        double acc = 0, vp = v[p];
+        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++) {
+            int c = s->g_col[q];
+            double g = (double)s->g_val[q];
+            acc += g * v[c];
+            w[c] += g * vp;
+        }
+        w[p] += acc;
+    }
+}
+
 /* Y = A*A X = D*(G D X). */
 static void apply_AtA(const GnmdsSolver *s, const double *X, double *Y)
 {
     pair_dist(s, X, s->pv);
-    for (int p = 0; p < s->npair; p++) {
-        double acc = 0;
-        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++)
-            acc += s->g_val[q] * s->pv[s->g_col[q]];
-        s->pw[p] = acc;
-    }
+    gram_apply(s, s->pv, s->pw);
     pair_laplacian(s, s->pw, Y);
 }
 
 typedef struct {
     int r, c;
-    double v;
-} Trip3;
+} PairPair;
 
-static int trip3_cmp(const void *pa, const void *pb)
+static int pairpair_cmp(const void *pa, const void *pb)
 {
-    const Trip3 *a = pa, *b = pb;
+    const PairPair *a = pa, *b = pb;
     if (a->r != b->r) return a->r < b->r ? -1 : 1;
     if (a->c != b->c) return a->c < b->c ? -1 : 1;
     return 0;
 }
 
-/* Builds G = BᵀB in CSR. Returns 0 or -1 (no memory). */
+/* Builds G = BᵀB: B has one row e_far - e_near per constraint row, so
+ * G_pp counts the rows that touch pair p and G_pq (p ≠ q) is minus the rows
+ * joining p and q: integers, kept exactly as int.  The strict lower part is
+ * in CSR (row p, columns q < p).  Returns 0 or -1 (no memory). */
 static int build_gram(GnmdsSolver *s)
 {
-    size_t m = 4 * s->nrow;
-    Trip3 *t = malloc((m ? m : 1) * sizeof(Trip3));
+    size_t m = s->nrow;
+    PairPair *t = malloc((m ? m : 1) * sizeof(PairPair));
     s->g_ptr = calloc((size_t)s->npair + 1, sizeof(int));
-    if (!t || !s->g_ptr) {
+    s->g_diag = calloc((size_t)s->npair, sizeof(double));
+    if (!t || !s->g_ptr || !s->g_diag) {
         free(t);
         return -1;
     }
-    size_t k = 0;
-    for (size_t r = 0; r < s->nrow; r++) {
+    for (size_t r = 0; r < m; r++) {
         int f = s->row[r].far, e = s->row[r].near;
-        t[k++] = (Trip3){f, f, 1};
-        t[k++] = (Trip3){e, e, 1};
-        t[k++] = (Trip3){f, e, -1};
-        t[k++] = (Trip3){e, f, -1};
+        s->g_diag[f] += 1;
+        s->g_diag[e] += 1;
+        t[r] = f > e ? (PairPair){f, e} : (PairPair){e, f};
     }
-    qsort(t, k, sizeof(Trip3), trip3_cmp);
+    qsort(t, m, sizeof(PairPair), pairpair_cmp);
     size_t u = 0;
-    for (size_t q = 0; q < k; q++) {
-        if (u > 0 && t[u - 1].r == t[q].r && t[u - 1].c == t[q].c)
-            t[u - 1].v += t[q].v;
-        else
-            t[u++] = t[q];
-    }
-    s->g_col = malloc((u ? u : 1) * sizeof(int));
-    s->g_val = malloc((u ? u : 1) * sizeof(double));
+    s->g_col = malloc((m ? m : 1) * sizeof(int));
+    s->g_val = malloc((m ? m : 1) * sizeof(int));
     if (!s->g_col || !s->g_val) {
         free(t);
         return -1;
     }
-    for (size_t q = 0; q < u; q++) {
-        s->g_col[q] = t[q].c;
-        s->g_val[q] = t[q].v;
+    for (size_t q = 0; q < m; q++) {
+        if (u > 0 && t[q].r == t[q - 1].r && t[q].c == t[q - 1].c) {
+            s->g_val[u - 1]--;
+            continue;
+        }
+        s->g_col[u] = t[q].c;
+        s->g_val[u] = -1;
         s->g_ptr[t[q].r + 1]++;
+        u++;
     }
     for (int p = 0; p < s->npair; p++)
         s->g_ptr[p + 1] += s->g_ptr[p];
@@ -392,7 +417,11 @@ static double hinge(const GnmdsSolver *s, const double *marg)
     return h;
 }
 
-/* Projection of one record's α onto {α ≥ 0, Σ α ≤ w}. */
+/* Projection of one record's α onto {α ≥ 0, Σ α ≤ w}; without branches on
+ * the data (the record pass runs it on every record of every step, and which
+ * face is active is unpredictable).  For two rows outside the simplex the
+ * projection is onto the edge Σ α = w: α₁ = (a₁ - a₂ + w)/2 clipped to
+ * [0, w], α₂ = w - α₁. */
 static inline void box_rec(double *a, int nrows, double w)
 {
     if (nrows == 1) {
@@ -766,6 +795,9 @@ void gnmds_finish(GnmdsSolver *s)
     free(s->g_ptr);
     free(s->g_col);
     free(s->g_val);
+    free(s->g_diag);
+    free(s->rec_w);
+    free(s->rec_nr);
     free(s->pol_idx);
     free(s->pair_a);
     free(s->pair_b);
@@ -857,6 +889,14 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
         }
     }
     s->nrow = nr;
+    s->rec_w = malloc((s->nrec ? s->nrec : 1) * sizeof(double));
+    s->rec_nr = malloc(s->nrec ? s->nrec : 1);
+    if (!s->rec_w || !s->rec_nr)
+        goto nomem;
+    for (size_t q = 0; q < s->nrec; q++) {
+        s->rec_w[q] = s->rec[q].w;
+        s->rec_nr[q] = (unsigned char)s->rec[q].nrows;
+    }
     size_t nn = (size_t)n * n, rr = nr ? nr : 1;
     s->eig = eig_work_new(n);
     double **nbufs[] = {&s->x, &s->Kbest, &s->L, &s->rhs, &s->tmp, &s->evecs, &s->cg_r,
@@ -908,6 +948,7 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     s->beta = fmax(1e-3, s->opnorm * s->opnorm / 100);
     s->rho = 1.0;
     s->last_lambda = set.lambda;
+
     return s;
 nomem:
     gnmds_finish(s);
@@ -950,6 +991,21 @@ static double training_error(const GnmdsSolver *s, const double *K)
     return bad / s->wsum;
 }
 
+/* X <- (X + Xᵀ)/2.  A*A reads one triangle of its argument (pair_dist) and
+ * writes both (pair_laplacian), so on a non-symmetric vector it is not a
+ * symmetric operator, and CG fed with the rounding-level asymmetry of Z - U
+ * (dsyevr's reconstruction) could diverge: seen on a 6-stimulus instance
+ * after a change of rounding elsewhere.  With b and the start symmetric,
+ * every CG vector stays exactly symmetric. */
+static void symmetrise(double *X, int n)
+{
+    for (int j = 1; j < n; j++)
+        for (int i = 0; i < j; i++) {
+            double v = 0.5 * (X[(size_t)j * n + i] + X[(size_t)i * n + j]);
+            X[(size_t)j * n + i] = X[(size_t)i * n + j] = v;
+        }
+}
+
 /* CG on (A*A + βI) x = b, warm-started from x; stops at ‖r‖ ≤ tol or maxit.
  * Returns the iterations used. */
 static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int maxit)
@@ -960,6 +1016,7 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
     double *r = s->cg_r, *p = s->cg_p, *Ap = s->cg_Ap;
     double *hx = s->cg_hx;
     if (!s->cg_hx_ok) {
+        symmetrise(x, n);
         apply_AtA(s, x, hx);
         cblas_daxpy(nn, beta, x, 1, hx, 1);
         s->cg_hx_ok = 1;
@@ -989,10 +1046,13 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
 }
 
 /* One over-relaxed ADMM step F: reads the state w = (y, u, Z, U), writes
- * F(w) to f, the CG solution to s->x and the hinge dual α (in the box) to
- * s->al.  dy2 and dZ2 get ‖Δy‖² and ‖ΔZ‖².  Returns CG steps, or -1 on an
+ * F(w) to f, the CG solution to s->x and, when want_al (a certificate check
+ * follows), the hinge dual α (in the box) to s->al.  dy2 and dZ2 get ‖Δy‖²
+ * and ‖ΔZ‖², ry2 the primal residual ‖A x - y‖² of F(w) (for the CG
+ * accuracy, so a check needs no pass of its own).  Returns CG steps, or -1 on an
  * eigensolver failure. */
-static int admm_step(GnmdsSolver *s, double lam, double cg_tol, double *dy2, double *dZ2)
+static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, double *dy2,
+                     double *dZ2, double *ry2)
 {
     int n = s->n;
     size_t nn = (size_t)n * n, nr = s->nrow, rr = nr ? nr : 1;
@@ -1004,6 +1064,7 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, double *dy2, dou
         s->rhs[q] += beta * (s->Z[q] - s->U[q]) + lam / rho / n;
     for (int i = 0; i < n; i++)
         s->rhs[(size_t)i * n + i] -= lam / rho;
+    symmetrise(s->rhs, n);
     int cg = cg_solve(s, s->rhs, s->x, cg_tol, 100);
     /* y-step, one pass over the records: A x, the prox of the hinge (Eq. 7's
      * slack) at the relaxed point with its dual α = Π_box(ρ(1 - a)), and the
@@ -1011,33 +1072,40 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, double *dy2, dou
     pair_dist(s, s->x, s->pv);
     double *pq = s->pq_f;
     memset(pq, 0, (size_t)s->npair * sizeof(double));
-    const double *pv = s->pv;
-    double d2 = 0;
+    const double *pv = s->pv, *y = s->y, *u = s->u, *wt = s->rec_w;
+    const unsigned char *nrs = s->rec_nr;
+    const Row *row = s->row;
+    double *al = want_al ? s->al : NULL;
+    const double irho = 1 / rho;
+    double d2 = 0, p2 = 0;
+    size_t r = 0;
     for (size_t t = 0; t < s->nrec; t++) {
-        const Rec *rc = &s->rec[t];
-        int r0 = rc->row, nrw = rc->nrows;
-        double a[2], pt[2];
+        int nrw = nrs[t];
+        double a[2], pt[2], ax[2];
         for (int c = 0; c < nrw; c++) {
-            const Row *rw = &s->row[r0 + c];
-            double axr = relax * (pv[rw->far] - pv[rw->near]) + (1 - relax) * s->y[r0 + c];
-            pt[c] = axr + s->u[r0 + c]; /* a */
+            Row rw = row[r + c];
+            ax[c] = pv[rw.far] - pv[rw.near];
+            double axr = relax * ax[c] + (1 - relax) * y[r + c];
+            pt[c] = axr + u[r + c]; /* a */
             a[c] = rho * (1 - pt[c]);
         }
-        box_rec(a, nrw, rc->w);
-        for (int c = 0; c < nrw; c++) {
-            size_t r = (size_t)r0 + c;
-            const Row *rw = &s->row[r];
-            double ynew = pt[c] + a[c] / rho;
-            d2 += (ynew - s->y[r]) * (ynew - s->y[r]);
-            s->al[r] = a[c];
+        box_rec(a, nrw, wt[t]);
+        for (int c = 0; c < nrw; c++, r++) {
+            Row rw = row[r];
+            double ai = a[c] * irho, ynew = pt[c] + ai, dy = ynew - y[r];
+            d2 += dy * dy;
+            p2 += (ax[c] - ynew) * (ax[c] - ynew);
             fy[r] = ynew;
-            fu[r] = -a[c] / rho;
-            double v = ynew + a[c] / rho; /* y - u of F(w) */
-            pq[rw->far] += v;
-            pq[rw->near] -= v;
+            fu[r] = -ai;
+            if (al)
+                al[r] = a[c];
+            double v = ynew + ai; /* y - u of F(w) */
+            pq[rw.far] += v;
+            pq[rw.near] -= v;
         }
     }
     *dy2 = d2;
+    *ry2 = p2;
     /* Z-step: exact projection onto {K ⪰ 0, K·1 = 0} */
     for (size_t q = 0; q < nn; q++) {
         double xr = relax * s->x[q] + (1 - relax) * s->Z[q];
@@ -1179,18 +1247,30 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
      * optimum): when the gap stops falling, tighten it. */
     double cg_fac = 1.0, g_prev = INFINITY;
     int stalled = 0;
+    /* The certificate (score) is the costly part of a check: at N = 100 with
+     * 1M responses one costs about four ADMM steps.  While the gap falls and
+     * is far from tol, it is taken less often: the next one at half the
+     * iterations its log-linear trend needs to reach tol, between 1 and
+     * SCORE_SPREAD checks ahead; a gap that does not fall is scored at every
+     * check.  The other checks still set the CG accuracy from the residuals.
+     * The stall test below compares scores, so a slow but steady fall no
+     * longer counts as a stall: on that instance the CG tightening it caused
+     * had doubled the CG steps (19,800 -> 10,380) for the same 1,888
+     * iterations. */
+    int next_score = s->set.check_every, it_last = 0;
+    double g_last = NAN;
     while (it < s->set.max_iterations) {
-        double dy2, dZ2;
-        int cg = admm_step(s, lam, cg_tol, &dy2, &dZ2);
+        double dy2, dZ2, ry2;
+        it++;
+        int check = it % s->set.check_every == 0 || it >= s->set.max_iterations;
+        int scored = check && (it >= next_score || it >= s->set.max_iterations);
+        int cg = admm_step(s, lam, cg_tol, scored, &dy2, &dZ2, &ry2);
         if (cg < 0)
             goto numerr;
         cg_total += cg;
-        it++;
-        int check = it % s->set.check_every == 0 || it >= s->set.max_iterations;
-        if (check) {
-            s->cg_hx_ok = 0; /* bound the drift of the updated (A*A + βI) x */
+        const double *fZ = s->f + 2 * (nr ? nr : 1);
+        if (scored) {
             /* Certificate at (F's Z, α): Z is an exact projection, α is in the box. */
-            const double *fZ = s->f + 2 * (nr ? nr : 1);
             if (score(s, fZ, s->al, pbest, &p, &d) != 0)
                 goto numerr;
             if (!isfinite(p) || !isfinite(d))
@@ -1222,20 +1302,28 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
                 swap_state(s);
                 break;
             }
+            int ahead = 1;
+            if (isfinite(g_last) && g > 0 && g < g_last) {
+                double need = log(s->set.tol / g) / (log(g / g_last) / (it - it_last));
+                double h = 0.5 * need / s->set.check_every;
+                ahead = h >= SCORE_SPREAD ? SCORE_SPREAD : (h >= 1 ? (int)h : 1);
+            }
+            next_score = it + ahead * s->set.check_every;
+            g_last = g;
+            it_last = it;
+        }
+        if (check) {
+            s->cg_hx_ok = 0; /* bound the drift of the updated (A*A + βI) x */
             if (s->set.max_seconds > 0 && now_seconds() - t0 > s->set.max_seconds) {
                 status = GNMDS_TIME_LIMIT;
                 swap_state(s);
                 break;
             }
             /* Residuals of the last step (Boyd et al. §3.3) set the CG accuracy. */
-            const double *fy = s->f;
-            apply_A(s, s->x, s->marg);
-            double rp = 0, xz = 0;
-            for (size_t r = 0; r < nr; r++)
-                rp += (s->marg[r] - fy[r]) * (s->marg[r] - fy[r]);
+            double xz = 0;
             for (size_t q = 0; q < nn; q++)
                 xz += (s->x[q] - fZ[q]) * (s->x[q] - fZ[q]);
-            double rp2 = sqrt(rp + s->beta * xz);
+            double rp2 = sqrt(ry2 + s->beta * xz);
             double rd = s->rho * (s->opnorm * sqrt(dy2) + s->beta * sqrt(dZ2));
             cg_tol = fmax(1e-10, cg_fac * fmin(rp2, rd / s->rho));
         }

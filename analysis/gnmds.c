@@ -44,6 +44,15 @@
  * dsyevr with RANGE = 'V' for the positive part only: slower (bisection and
  * inverse iteration replace MRRR); a Cholesky-factored x-step in place of
  * CG at n = 39: exact but slower, the 780 x 780 factor being memory-bound.
+ * The x-step solved in pair space, (G + βM⁻¹) s = M⁻¹ D b with s = D x,
+ * M = D D* = 2I + PPᵀ applied by Woodbury and x = (b - D* G s)/β, with and
+ * without a Jacobi preconditioner (G_pp + β(M⁻¹)_pp): exact, and cheaper
+ * per step, but per decade of the n x n residual it took as many CG steps
+ * as CG on A*A + βI, and its residual is not the n x n one the CG accuracy
+ * is set in: 25,130 steps instead of 19,800 at N = 100, 1M responses, for
+ * the same CPU time.  Starting CG at x + θ(x - x_prev) with the energy-optimal θ
+ * (two dot products, H(x - x_prev) carried): 1,252 -> 1,034 CG steps at
+ * 10k responses, not measured at scale, so not kept.
  */
 #include "gnmds.h"
 

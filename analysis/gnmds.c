@@ -36,7 +36,7 @@
  * Measured at N = 100 with 1M responses (tests/bench/bench_scale.c), same
  * 1,888 iterations: the symmetric BᵀB and the compact, branch-free record
  * pass took the CPU time from 37.3 to 30.4 s, the sparser certificates
- * (solve_from) to 20.9 s.
+ * (solve_from) to 20.2-20.9 s (all under load 14-22).
  *
  * Tried and dropped (measured on the synthetic instance and its λ path):
  * Anderson acceleration of F (type II, memory 8, safeguarded): 10-15% fewer

@@ -51,6 +51,7 @@
 
 #include <lapacke.h>
 
+#include "eig_partial.h"
 #include "lapack.h"
 #include "xstr.h"
 
@@ -97,6 +98,10 @@ struct GnmdsSolver {
     GnmdsSettings set;
     double opnorm; /* ‖A‖ on centred symmetric matrices (power iteration) */
     EigWork *eig;
+    /* Lanczos + Cholesky for the certificate's eigenpairs (eig_partial.h),
+     * NULL when dsyevr does them (small n, see eigp_use) */
+    EigPartial *eigp;
+    int proj_rank; /* positive eigenvalues at the last projection (with eigp) */
     int have_solution;
     double beta;   /* weight of the x = Z block in the ADMM split */
     double rho;    /* ADMM penalty, set per λ by rho_for */
@@ -150,7 +155,14 @@ GnmdsSettings gnmds_default_settings(void)
     s.verbose = 0;
     s.threads = 1;
     s.dual_repair = 1;
+    s.eig_partial = 0;
     return s;
+}
+
+/* Whether the certificate's eigenpairs come from Lanczos (eig_partial.h). */
+static int eigp_use(const GnmdsSettings *set, int n)
+{
+    return set->eig_partial > 0 || (set->eig_partial == 0 && n >= GNMDS_PARTIAL_N);
 }
 
 const char *gnmds_status_name(GnmdsStatus status)
@@ -173,6 +185,10 @@ static int check_settings(const GnmdsSettings *s, char **errmsg)
     }
     if (!(s->tol > 0) || s->tol >= 1) {
         put_err(errmsg, "gnmds: tol must be in (0, 1) (got %g)", s->tol);
+        return -1;
+    }
+    if (s->eig_partial < -1 || s->eig_partial > 1) {
+        put_err(errmsg, "gnmds: eig_partial must be -1, 0 or 1 (got %d)", s->eig_partial);
         return -1;
     }
     if (s->max_iterations < 1 || s->check_every < 1 || s->max_seconds < 0 || s->threads < 0) {
@@ -362,10 +378,13 @@ static void centre(double *X, int n, double *means)
             X[(size_t)j * n + i] += tot - means[i] - means[j];
 }
 
-/* Π_C: centre, then clip the negative eigenvalues. */
+/* Π_C: centre, then clip the negative eigenvalues (with s->eigp only the
+ * top eigenpairs, as many as the last projection kept and a margin). */
 static int project_C(GnmdsSolver *s, double *X)
 {
     centre(X, s->n, s->means);
+    if (s->eigp)
+        return eigp_psd_project(s->eigp, X, &s->proj_rank);
     return psd_project(s->eig, X);
 }
 
@@ -426,22 +445,58 @@ static void project_box(const GnmdsSolver *s, double *al)
 }
 
 /* Eigenpairs of s->L with eigenvalue > vl, ascending, as the first *m
- * entries of s->evals and columns of s->evecs.  (dsyevr with RANGE = 'V'
- * was measured slower here: LAPACK then bisects and inverse-iterates.) */
-static int eig_top(GnmdsSolver *s, double vl, int *m)
+ * entries of s->evals and columns of s->evecs, and in *mu (may be NULL) a
+ * proven upper bound on λ_max(s->L), equal to vl when λ_max ≤ vl is proven.
+ * With dsyevr these are all of them and μ is the top eigenvalue.  (dsyevr
+ * with RANGE = 'V' was measured slower here: LAPACK then bisects and
+ * inverse-iterates.)  With s->eigp, the PART_K largest by Lanczos and μ by
+ * a Cholesky proof (eigp_max_bound); dsyevr when that proof fails. */
+#define PART_K 16
+static int eig_top(GnmdsSolver *s, double vl, int *m, double *mu)
 {
-    int n = s->n;
-    if (eig_sym(s->eig, s->L, s->evals, s->evecs) != 0)
-        return -1;
-    int first = n;
+    int n = s->n, cnt = n;
+    if (s->eigp) {
+        double res[PART_K];
+        cnt = eigp_top(s->eigp, s->L, PART_K, 1, 1e-8, s->evals, s->evecs, res);
+        if (cnt < 0)
+            return -1;
+        int pr = 0;
+        if (mu) {
+            double est = cnt > 0 ? s->evals[cnt - 1] : vl;
+            pr = eigp_max_bound(s->eigp, s->L, est, cnt > 0 ? res[cnt - 1] : 0, vl, mu);
+            if (pr < 0)
+                return -1;
+        }
+        if (pr == 1)
+            cnt = n; /* the proof failed: the full decomposition below */
+    }
+    if (cnt == n) {
+        if (eig_sym(s->eig, s->L, s->evals, s->evecs) != 0)
+            return -1;
+    }
+    int first = cnt;
     while (first > 0 && s->evals[first - 1] > vl)
         first--;
-    *m = n - first;
+    *m = cnt - first;
     if (first > 0 && *m > 0) {
         memmove(s->evals, s->evals + first, (size_t)*m * sizeof(double));
         memmove(s->evecs, s->evecs + (size_t)first * n, (size_t)*m * n * sizeof(double));
     }
+    if (mu && cnt == n)
+        *mu = *m > 0 ? s->evals[*m - 1] : vl;
     return 0;
+}
+
+/* The *cnt largest eigenpairs of the centred symmetric K, ascending, in
+ * s->evals / s->evecs: all n with dsyevr, at most kmax with s->eigp. */
+static int eig_top_of(GnmdsSolver *s, const double *K, int kmax, int *cnt)
+{
+    if (s->eigp) {
+        *cnt = eigp_top(s->eigp, K, kmax, 1, 1e-6, s->evals, s->evecs, NULL);
+        return *cnt < 0 ? -1 : 0;
+    }
+    *cnt = s->n;
+    return eig_sym(s->eig, K, s->evals, s->evecs);
 }
 
 static double rel_gap(double p, double d)
@@ -583,14 +638,15 @@ static int polish_dual(GnmdsSolver *s, const double *K, const double *al, double
     int n = s->n;
     size_t nr = s->nrow;
     const double eps = s->pol_eps, tau = s->pol_tau;
-    if (eig_sym(s->eig, K, s->evals, s->evecs) != 0)
+    int cnt;
+    if (eig_top_of(s, K, POL_DMAX, &cnt) != 0)
         return -1;
-    double top = s->evals[n - 1];
+    double top = cnt > 0 ? s->evals[cnt - 1] : 0;
     if (!(top > 0))
         return 1;
     int d = 0;
-    while (d < POL_DMAX && d < n && s->evals[n - 1 - d] > tau * top) {
-        memcpy(s->pol_W + (size_t)d * n, s->evecs + (size_t)(n - 1 - d) * n,
+    while (d < POL_DMAX && d < cnt && s->evals[cnt - 1 - d] > tau * top) {
+        memcpy(s->pol_W + (size_t)d * n, s->evecs + (size_t)(cnt - 1 - d) * n,
                (size_t)n * sizeof(double));
         d++;
     }
@@ -621,7 +677,7 @@ static int polish_dual(GnmdsSolver *s, const double *K, const double *al, double
         /* extend W by the directions where L(α′) still exceeds λ */
         int na;
         apply_At(s, s->pol_al, s->L);
-        if (eig_top(s, lam, &na) != 0)
+        if (eig_top(s, lam, &na, NULL) != 0)
             return -1;
         for (int q = na - 1; q >= 0 && d < POL_DMAX; q--) {
             double *v = s->pol_W + (size_t)d * n;
@@ -658,10 +714,10 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double pref,
     /* only the eigenpairs above λ matter: μ, and the directions to repair */
     double lam = s->set.lambda;
     int na;
+    double mu;
     apply_At(s, al, s->L);
-    if (eig_top(s, lam, &na) != 0)
+    if (eig_top(s, lam, &na, &mu) != 0)
         return -1;
-    double mu = na > 0 ? s->evals[na - 1] : lam;
     if (lam > 0)
         *d = mu <= lam ? sa : sa * lam / mu;
     else
@@ -677,10 +733,10 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double pref,
             for (size_t r = 0; r < s->nrow; r++)
                 sp += s->pol_al[r];
             int np;
+            double mp;
             apply_At(s, s->pol_al, s->L);
-            if (eig_top(s, lam, &np) != 0)
+            if (eig_top(s, lam, &np, &mp) != 0)
                 return -1;
-            double mp = np > 0 ? s->evals[np - 1] : lam;
             double dp = mp <= lam ? sp : sp * lam / mp;
             /* the repair continues from α′ even when its own bound is lower:
              * α′ sits much closer to μ = λ, so repair closes more of the gap */
@@ -707,9 +763,8 @@ static int score(GnmdsSolver *s, const double *K, const double *al, double pref,
             for (size_t r = 0; r < s->nrow; r++)
                 sr += s->rep_al[r];
             apply_At(s, s->rep_al, s->L);
-            if (eig_top(s, lam, &na) != 0)
+            if (eig_top(s, lam, &na, &mu) != 0)
                 return -1;
-            mu = na > 0 ? s->evals[na - 1] : lam;
             ssrc = sr;
             double dr = mu <= lam ? sr : sr * lam / mu;
             if (dr > *d)
@@ -770,6 +825,7 @@ void gnmds_finish(GnmdsSolver *s)
     free(s->pair_a);
     free(s->pair_b);
     eig_work_free(s->eig);
+    eigp_free(s->eigp);
     free(s);
 }
 
@@ -859,6 +915,8 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     s->nrow = nr;
     size_t nn = (size_t)n * n, rr = nr ? nr : 1;
     s->eig = eig_work_new(n);
+    if (eigp_use(&set, n) && !(s->eigp = eigp_new(n, 4 * PART_K + 64)))
+        goto nomem;
     double **nbufs[] = {&s->x, &s->Kbest, &s->L, &s->rhs, &s->tmp, &s->evecs, &s->cg_r,
                         &s->cg_p, &s->cg_Ap, &s->cg_hx};
     double **rbufs[] = {&s->ax, &s->al, &s->marg};
@@ -919,6 +977,15 @@ int gnmds_update_settings(GnmdsSolver *s, const GnmdsSettings *settings, char **
 {
     if (check_settings(settings, errmsg) != 0)
         return -1;
+    int use = eigp_use(settings, s->n);
+    if (use && !s->eigp && !(s->eigp = eigp_new(s->n, 4 * PART_K + 64))) {
+        put_err(errmsg, "gnmds: out of memory (Lanczos workspace, n = %d)", s->n);
+        return -1;
+    }
+    if (!use) {
+        eigp_free(s->eigp);
+        s->eigp = NULL;
+    }
     s->set = *settings;
     return 0;
 }

@@ -60,7 +60,13 @@ typedef struct {
     int verbose;         /* 0 silent, 1 one line per solve, 2 progress (stderr) */
     int threads;         /* OpenBLAS threads to use; 0 = leave unchanged (default 1) */
     int dual_repair;     /* 1 = also bound with a repaired α (default), 0 = not */
+    int eig_partial;     /* the certificate's eigenpairs: 0 = automatic (default: Lanczos
+                            and a Cholesky proof of μ from GNMDS_PARTIAL_N stimuli on,
+                            dsyevr below), 1 = always Lanczos, -1 = always dsyevr */
 } GnmdsSettings;
+
+/* From this many stimuli on, eig_partial = 0 means Lanczos (see gnmds.c). */
+#define GNMDS_PARTIAL_N 300
 
 typedef struct {
     GnmdsStatus status;

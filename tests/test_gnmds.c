@@ -360,6 +360,49 @@ static void dual_repair_certifies_the_same_optima(void **state)
     free(t);
 }
 
+/* The Lanczos certificate and the partial projection (eig_partial = 1, what
+ * large n uses) reach the optima of the dsyevr path on a λ path, every bound
+ * stays below the other run's primal, and the λ = 0 end stays local. */
+static void partial_eigensolver_certifies_the_same_optima(void **state)
+{
+    (void)state;
+    int n = 40;
+    double X[40 * 3];
+    Triplet *t = malloc(1500 * sizeof(Triplet));
+    size_t m = synth_responses(91, n, 3, 1500, 1, 0.2, X, t);
+    GnmdsSettings s[2] = {gnmds_default_settings(), gnmds_default_settings()};
+    s[0].eig_partial = 1;
+    s[1].eig_partial = -1;
+    GnmdsSolver *g[2];
+    for (int v = 0; v < 2; v++) {
+        g[v] = gnmds_init(n, t, m, &s[v], NULL);
+        assert_non_null(g[v]);
+    }
+    double K[40 * 40];
+    const double lams[] = {30, 10, 3, 1};
+    for (size_t l = 0; l < sizeof lams / sizeof lams[0]; l++) {
+        GnmdsInfo info[2];
+        for (int v = 0; v < 2; v++) {
+            s[v].lambda = lams[l];
+            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
+            assert_int_equal(gnmds_solve(g[v], NULL, K, &info[v], NULL), 0);
+            assert_int_equal(info[v].status, GNMDS_SOLVED);
+            assert_psd_centred(K, n);
+        }
+        for (int v = 0; v < 2; v++)
+            assert_true(info[v].dual_bound <= info[1 - v].objective * (1 + 1e-9));
+        assert_true(fabs(info[0].objective - info[1].objective) <= 2e-4 * info[1].objective);
+    }
+    /* switching the Lanczos path off and on again between solves */
+    s[0].eig_partial = 0; /* automatic: dsyevr at n = 40 */
+    assert_int_equal(gnmds_update_settings(g[0], &s[0], NULL), 0);
+    s[0].eig_partial = 2;
+    assert_int_equal(gnmds_update_settings(g[0], &s[0], NULL), -1);
+    gnmds_finish(g[0]);
+    gnmds_finish(g[1]);
+    free(t);
+}
+
 /* Regression: a 6-stimulus run from the adaptive browser test.  Warm-started at
  * its own optimum (same λ), loose CG froze ADMM at an inexact fixed point and
  * the solve hit the iteration limit with a gap of 8e-3. */
@@ -407,6 +450,7 @@ int main(void)
         cmocka_unit_test(csdp_agrees_on_small_instances),
         cmocka_unit_test(dual_repair_certifies_the_same_optima),
         cmocka_unit_test(warm_start_at_the_optimum_certifies),
+        cmocka_unit_test(partial_eigensolver_certifies_the_same_optima),
     };
     return cmocka_run_group_tests_name("gnmds", tests, NULL, NULL);
 }

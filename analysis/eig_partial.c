@@ -301,7 +301,7 @@ int eigp_psd_project(EigPartial *w, double *a, int *rank)
     int n = w->n;
     size_t nn = (size_t)n * n;
     int r0 = *rank > 0 ? *rank : n / 4;
-    int k = r0 + (r0 / 4 > 16 ? r0 / 4 : 16);
+    int k = r0 + 8 + r0 / 16;
     for (;;) {
         if (k > n)
             k = n;

@@ -55,8 +55,8 @@ int eigp_max_bound(EigPartial *w, const double *a, double est, double slack0, do
 /* Projects the symmetric a (n x n, in place) onto the PSD cone, a <- U
  * max(Λ, 0) Uᵀ as psd_project of lapack.h, computing only the largest
  * eigenpairs (dsyevr with RANGE = 'I'): as many as *rank (the previous
- * call's count of positive eigenvalues, ≤ 0 for none known) plus a quarter
- * and at least 16, doubled until the smallest computed eigenvalue is ≤ 0, so
+ * call's count of positive eigenvalues, ≤ 0 for none known: n/4) plus
+ * 8 + *rank/16, doubled until the smallest computed eigenvalue is ≤ 0, so
  * the projection is exact.  Writes the number of positive eigenvalues to
  * *rank.  Returns 0, or -1 on an eigensolver failure. */
 int eigp_psd_project(EigPartial *w, double *a, int *rank);

@@ -144,6 +144,13 @@ static double now_seconds(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+static double thread_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 GnmdsSettings gnmds_default_settings(void)
 {
     GnmdsSettings s;
@@ -1258,8 +1265,10 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
             s->cg_hx_ok = 0; /* bound the drift of the updated (A*A + βI) x */
             /* Certificate at (F's Z, α): Z is an exact projection, α is in the box. */
             const double *fZ = s->f + 2 * (nr ? nr : 1);
+            double c0 = thread_seconds();
             if (score(s, fZ, s->al, pbest, &p, &d) != 0)
                 goto numerr;
+            out.check_seconds += thread_seconds() - c0;
             if (!isfinite(p) || !isfinite(d))
                 goto numerr;
             if (p < pbest) {
@@ -1336,8 +1345,9 @@ done:
     out.seconds = now_seconds() - t0;
     if (s->set.verbose >= 1)
         fprintf(stderr, "gnmds: lambda %g  %s  P %.6e  gap %.2e  rank %d  train err %.4f  "
-                "%d it  %d cg  %.3f s\n", lam, gnmds_status_name(status), out.objective,
-                out.gap, out.rank, out.training_error, it, cg_total, out.seconds);
+                "%d it  %d cg  %.3f s (checks %.3f s CPU)\n", lam, gnmds_status_name(status),
+                out.objective, out.gap, out.rank, out.training_error, it, cg_total, out.seconds,
+                out.check_seconds);
     rc = 0;
     goto cleanup;
 numerr:

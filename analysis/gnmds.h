@@ -82,6 +82,7 @@ typedef struct {
     int iterations;        /* ADMM iterations */
     int cg_iterations;     /* conjugate-gradient steps, all iterations together */
     double seconds;        /* wall-clock time of the solve */
+    double check_seconds;  /* CPU time (the solving thread's) of the certificate checks */
 } GnmdsInfo;
 
 typedef struct GnmdsSolver GnmdsSolver;

@@ -104,6 +104,12 @@ static void run(int n, size_t m, double lambda)
     if (getenv("TRIAD_BENCH_SCALE_MAXSEC"))
         s.max_seconds = atof(getenv("TRIAD_BENCH_SCALE_MAXSEC"));
     s.verbose = getenv("TRIAD_BENCH_SCALE_VERBOSE") ? 2 : 0;
+    if (getenv("TRIAD_BENCH_SCALE_MAXIT"))
+        s.max_iterations = atoi(getenv("TRIAD_BENCH_SCALE_MAXIT"));
+    if (getenv("TRIAD_BENCH_SCALE_EIG")) /* -1 dsyevr, 0 automatic, 1 Lanczos */
+        s.eig_partial = atoi(getenv("TRIAD_BENCH_SCALE_EIG"));
+    if (getenv("TRIAD_BENCH_SCALE_THREADS")) /* OpenBLAS threads */
+        s.threads = atoi(getenv("TRIAD_BENCH_SCALE_THREADS"));
     char *err = NULL;
     double c0 = cpu_s(), w0 = now_s();
     GnmdsSolver *g = gnmds_init(n, t, m, &s, &err);
@@ -117,9 +123,10 @@ static void run(int n, size_t m, double lambda)
         return;
     }
     printf("N = %5d  M = %8zu  records %8zu  lambda %g: %s, gap %.2e, %d iterations, %d CG, "
-           "%.2f s CPU (setup %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
+           "%.2f s CPU (setup %.2f, checks %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
            n, m, gnmds_records(g), lambda, gnmds_status_name(info.status), info.gap,
-           info.iterations, info.cg_iterations, cpu_s() - c0, csetup, now_s() - w0,
+           info.iterations, info.cg_iterations, cpu_s() - c0, csetup, info.check_seconds,
+           now_s() - w0,
            info.training_error, peak_rss_mb());
     gnmds_finish(g);
     free(t);

@@ -33,6 +33,14 @@
  * the pair weights of the next A*(y - u)), and CG carries (A*A + βI)x along
  * so its warm start needs no product.
  *
+ * Large n (eig_partial.h, from GNMDS_PARTIAL_N): μ(α) by Lanczos and a
+ * Cholesky proof, repair and polish on the top eigenpairs, the projection from
+ * the top eigenpairs only (eig_top, eig_top_of, project_C).  Measured at
+ * N = 400, 100k responses: 832 iterations instead of 688 and no cheaper checks
+ * (dsyevr is 0.02 s there), hence the threshold; at N = 1,000, 1M responses
+ * the first 48 iterations' checks took 3.5 s CPU instead of 29 s (dual repair
+ * walked every row for each of the hundreds of eigenvectors above λ).
+ *
  * Tried and dropped (measured on the synthetic instance and its λ path):
  * Anderson acceleration of F (type II, memory 8, safeguarded): 10-15% fewer
  * iterations but more CPU, the history vectors being 2 nrow + 2 n² long;
@@ -456,17 +464,25 @@ static void project_box(const GnmdsSolver *s, double *al)
  * proven upper bound on λ_max(s->L), equal to vl when λ_max ≤ vl is proven.
  * With dsyevr these are all of them and μ is the top eigenvalue.  (dsyevr
  * with RANGE = 'V' was measured slower here: LAPACK then bisects and
- * inverse-iterates.)  With s->eigp, the PART_K largest by Lanczos and μ by
+ * inverse-iterates.)  With s->eigp, the largest by Lanczos (up to PART_KMAX)
+ * and μ by
  * a Cholesky proof (eigp_max_bound); dsyevr when that proof fails. */
 #define PART_K 16
+#define PART_KMAX 64
 static int eig_top(GnmdsSolver *s, double vl, int *m, double *mu)
 {
     int n = s->n, cnt = n;
     if (s->eigp) {
-        double res[PART_K];
-        cnt = eigp_top(s->eigp, s->L, PART_K, 1, 1e-8, s->evals, s->evecs, res);
-        if (cnt < 0)
-            return -1;
+        /* PART_K pairs, doubled while all are above vl (up to PART_KMAX): the
+         * repair wants every direction above λ, as with dsyevr */
+        double res[PART_KMAX];
+        for (int k = PART_K;; k *= 2) {
+            cnt = eigp_top(s->eigp, s->L, k, 1, 1e-8, s->evals, s->evecs, res);
+            if (cnt < 0)
+                return -1;
+            if (cnt < k || s->evals[0] <= vl || 2 * k > PART_KMAX)
+                break;
+        }
         int pr = 0;
         if (mu) {
             double est = cnt > 0 ? s->evals[cnt - 1] : vl;
@@ -922,7 +938,7 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     s->nrow = nr;
     size_t nn = (size_t)n * n, rr = nr ? nr : 1;
     s->eig = eig_work_new(n);
-    if (eigp_use(&set, n) && !(s->eigp = eigp_new(n, 4 * PART_K + 64)))
+    if (eigp_use(&set, n) && !(s->eigp = eigp_new(n, 2 * PART_KMAX + 40)))
         goto nomem;
     double **nbufs[] = {&s->x, &s->Kbest, &s->L, &s->rhs, &s->tmp, &s->evecs, &s->cg_r,
                         &s->cg_p, &s->cg_Ap, &s->cg_hx};
@@ -985,7 +1001,7 @@ int gnmds_update_settings(GnmdsSolver *s, const GnmdsSettings *settings, char **
     if (check_settings(settings, errmsg) != 0)
         return -1;
     int use = eigp_use(settings, s->n);
-    if (use && !s->eigp && !(s->eigp = eigp_new(s->n, 4 * PART_K + 64))) {
+    if (use && !s->eigp && !(s->eigp = eigp_new(s->n, 2 * PART_KMAX + 40))) {
         put_err(errmsg, "gnmds: out of memory (Lanczos workspace, n = %d)", s->n);
         return -1;
     }

@@ -30,7 +30,11 @@
  * y = A(K), Z = K: a conjugate-gradient solve with A*A + βI, the closed-form
  * prox of each response's hinge, and the exact projection onto
  * {K ⪰ 0, K·1 = 0} with LAPACK's dsyevr (analysis/lapack.h); the penalty ρ is
- * balanced on the fly and, with the whole iterate, kept between solves.
+ * balanced on the fly and, with the whole iterate, kept between solves.  From
+ * GNMDS_PARTIAL_N stimuli on (settings.eig_partial), the projection computes
+ * only the top eigenpairs and the certificate's μ is a Lanczos estimate
+ * proven an upper bound by a Cholesky factorisation (analysis/eig_partial.h),
+ * so "solved" keeps its meaning.
  *
  * Threading: a GnmdsSolver is not shared between threads; distinct solvers
  * may run concurrently (settings.threads sets OpenBLAS's process-wide count).
@@ -66,7 +70,7 @@ typedef struct {
 } GnmdsSettings;
 
 /* From this many stimuli on, eig_partial = 0 means Lanczos (see gnmds.c). */
-#define GNMDS_PARTIAL_N 300
+#define GNMDS_PARTIAL_N 800
 
 typedef struct {
     GnmdsStatus status;

@@ -13,12 +13,15 @@
  *   TRIAD_BENCH_SCALE="N:M:LAMBDA,..."   other instances, e.g. 1000:1000000:26
  * CPU time is the process's (all threads), RSS the peak so far.
  */
+#include <cblas.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
 #include <time.h>
 
+#include "eig_partial.h"
 #include "gnmds.h"
 #include "lapack.h"
 #include "../synth.h"
@@ -72,19 +75,42 @@ static void kernels(int n)
     double *a = malloc((size_t)n * n * sizeof(double)), *ev = malloc((size_t)n * sizeof(double));
     double *vec = malloc((size_t)n * n * sizeof(double));
     EigWork *w = eig_work_new(n);
+    EigPartial *p = NULL;
+    double *b = NULL;
     if (!a || !ev || !vec || !w)
         goto done;
     SynthRng r = {7};
     for (int j = 0; j < n; j++)
         for (int i = 0; i <= j; i++)
             a[(size_t)j * n + i] = a[(size_t)i * n + j] = synth_normal(&r) + (i == j ? 2.0 * n : 0);
+    p = eigp_new(n, 2 * 64 + 40);
+    b = malloc((size_t)n * n * sizeof(double));
+    if (!p || !b)
+        goto done;
+    memcpy(b, a, (size_t)n * n * sizeof(double));
     double c0 = cpu_s();
     eig_sym(w, a, ev, vec);
     double c1 = cpu_s();
-    chol_factor(n, a);
+    double th, res[16];
+    int got = eigp_top(p, a, 16, 0, 1e-8, ev, vec, res);
     double c2 = cpu_s();
-    printf("N = %5d: dsyevr %.3f s CPU, Cholesky %.3f s CPU\n", n, c1 - c0, c2 - c1);
+    eigp_max_bound(p, a, got > 0 ? ev[got - 1] : 0, got > 0 ? res[got - 1] : 0, -INFINITY, &th);
+    double c3 = cpu_s();
+    /* the projection from the top eigenpairs, a third of them positive */
+    for (int i = 0; i < n; i++)
+        b[(size_t)i * n + i] += i % 3 == 0 ? 2.0 * n : -4.0 * n;
+    int rk = n / 3;
+    double c4 = cpu_s();
+    eigp_psd_project(p, b, &rk);
+    double c5 = cpu_s();
+    chol_factor(n, a);
+    double c6 = cpu_s();
+    printf("N = %5d: dsyevr %.3f s CPU, Cholesky %.3f s, Lanczos top 16 %.3f s and its proof "
+           "%.3f s, projection from the top %d pairs %.3f s\n", n, c1 - c0, c6 - c5, c2 - c1,
+           c3 - c2, rk, c5 - c4);
 done:
+    eigp_free(p);
+    free(b);
     eig_work_free(w);
     free(a);
     free(ev);
@@ -135,6 +161,13 @@ static void run(int n, size_t m, double lambda)
 int main(void)
 {
     setvbuf(stdout, NULL, _IOLBF, 0);
+    if (getenv("TRIAD_BENCH_SCALE_KERNELS")) { /* only the kernel lines, one thread as a solve */
+        openblas_set_num_threads(1);
+        kernels(100);
+        kernels(400);
+        kernels(1000);
+        return 0;
+    }
     const char *spec = getenv("TRIAD_BENCH_SCALE");
     if (spec) {
         char *dup = strdup(spec), *save = NULL;

@@ -19,13 +19,7 @@ struct EigPartial {
     double *d, *e;  /* copies dstev destroys */
     double *S;      /* eigenvectors of T, mmax x mmax */
     double *h;      /* reorthogonalisation coefficients (mmax + 1) */
-    double *chol;   /* n x n, the matrix factorised by eigp_max_bound, and the copy
-                       dsyevr destroys in eigp_psd_project */
-    double *vecs;   /* n x n, eigenvectors for eigp_psd_project */
-    double *vals;   /* n */
-    double *dwork;  /* dsyevr workspace */
-    lapack_int *iwork, *isuppz;
-    lapack_int lwork, liwork;
+    double *chol;   /* n x n, the matrix factorised by eigp_max_bound */
 };
 
 EigPartial *eigp_new(int n, int mmax)
@@ -48,28 +42,11 @@ EigPartial *eigp_new(int n, int mmax)
     w->S = malloc(m * m * sizeof(double));
     w->h = malloc((m + 1) * sizeof(double));
     w->chol = malloc((size_t)n * n * sizeof(double));
-    w->vecs = malloc((size_t)n * n * sizeof(double));
-    w->vals = malloc((size_t)n * sizeof(double));
-    w->isuppz = malloc(2 * (size_t)n * sizeof(lapack_int));
-    if (!w->Q || !w->alpha || !w->beta || !w->d || !w->e || !w->S || !w->h || !w->chol ||
-        !w->vecs || !w->vals || !w->isuppz)
-        goto fail;
-    /* dsyevr's workspace for RANGE = 'I' (the query does not depend on IL, IU) */
-    double wq;
-    lapack_int iwq, mq;
-    if (LAPACKE_dsyevr_work(LAPACK_COL_MAJOR, 'V', 'I', 'L', n, w->chol, n, 0, 0, 1, n, 0, &mq,
-                            w->vals, w->vecs, n, w->isuppz, &wq, -1, &iwq, -1) != 0)
-        goto fail;
-    w->lwork = (lapack_int)wq;
-    w->liwork = iwq;
-    w->dwork = malloc((size_t)w->lwork * sizeof(double));
-    w->iwork = malloc((size_t)w->liwork * sizeof(lapack_int));
-    if (!w->dwork || !w->iwork)
-        goto fail;
+    if (!w->Q || !w->alpha || !w->beta || !w->d || !w->e || !w->S || !w->h || !w->chol) {
+        eigp_free(w);
+        return NULL;
+    }
     return w;
-fail:
-    eigp_free(w);
-    return NULL;
 }
 
 void eigp_free(EigPartial *w)
@@ -84,11 +61,6 @@ void eigp_free(EigPartial *w)
     free(w->S);
     free(w->h);
     free(w->chol);
-    free(w->vecs);
-    free(w->vals);
-    free(w->dwork);
-    free(w->iwork);
-    free(w->isuppz);
     free(w);
 }
 
@@ -294,46 +266,4 @@ int eigp_max_bound(EigPartial *w, const double *a, double est, double slack0, do
         }
     }
     return 1;
-}
-
-int eigp_psd_project(EigPartial *w, double *a, int *rank)
-{
-    int n = w->n;
-    size_t nn = (size_t)n * n;
-    int r0 = *rank > 0 ? *rank : n / 4;
-    int k = r0 + 8 + r0 / 16;
-    for (;;) {
-        if (k > n)
-            k = n;
-        memcpy(w->chol, a, nn * sizeof(double));
-        lapack_int m;
-        lapack_int info = LAPACKE_dsyevr_work(LAPACK_COL_MAJOR, 'V', 'I', 'L', n, w->chol, n, 0,
-                                              0, n - k + 1, n, 0, &m, w->vals, w->vecs, n,
-                                              w->isuppz, w->dwork, w->lwork, w->iwork,
-                                              w->liwork);
-        if (info != 0 || m != k)
-            return -1;
-        /* all positive eigenvalues found when the smallest computed is ≤ 0 */
-        if (k == n || w->vals[0] <= 0)
-            break;
-        k *= 2;
-    }
-    int first = 0;
-    while (first < k && w->vals[first] <= 0)
-        first++;
-    int r = k - first;
-    *rank = r;
-    if (r == 0) {
-        memset(a, 0, nn * sizeof(double));
-        return 0;
-    }
-    /* a = S Sᵀ, S = U₊ Λ₊^½ (in place of the eigenvectors) */
-    for (int c = first; c < k; c++)
-        cblas_dscal(n, sqrt(w->vals[c]), w->vecs + (size_t)c * n, 1);
-    cblas_dsyrk(CblasColMajor, CblasLower, CblasNoTrans, n, r, 1.0, w->vecs + (size_t)first * n,
-                n, 0.0, a, n);
-    for (int j = 0; j < n; j++)
-        for (int i = 0; i < j; i++)
-            a[(size_t)j * n + i] = a[(size_t)i * n + j];
-    return 0;
 }

@@ -2,8 +2,8 @@
  * Lanczos, and a Cholesky proof that its largest eigenvalue is at most θ.
  *
  * For large n the GNMDS solver (gnmds.c) needs from an n x n matrix only its
- * top eigenpairs (the directions a dual repair or polish acts on, the range
- * of a low-rank iterate) and a certified upper bound on the largest
+ * top eigenpairs (the directions a dual repair or polish acts on) and a
+ * certified upper bound on the largest
  * eigenvalue (the dual bound of gnmds.h).  A full dsyevr costs O(n³) with a
  * large constant (0.30 s at n = 1,000); Lanczos costs O(n²) per step, and a
  * successful Cholesky factorisation of θI - A (n³/3 flops, 17x cheaper than
@@ -51,14 +51,5 @@ int eigp_top(EigPartial *w, const double *a, int k, int centred, double tol, dou
  * -1 on a non-finite matrix.  a is not modified. */
 int eigp_max_bound(EigPartial *w, const double *a, double est, double slack0, double floor,
                    double *theta);
-
-/* Projects the symmetric a (n x n, in place) onto the PSD cone, a <- U
- * max(Λ, 0) Uᵀ as psd_project of lapack.h, computing only the largest
- * eigenpairs (dsyevr with RANGE = 'I'): as many as *rank (the previous
- * call's count of positive eigenvalues, ≤ 0 for none known: n/4) plus
- * 8 + *rank/16, doubled until the smallest computed eigenvalue is ≤ 0, so
- * the projection is exact.  Writes the number of positive eigenvalues to
- * *rank.  Returns 0, or -1 on an eigensolver failure. */
-int eigp_psd_project(EigPartial *w, double *a, int *rank);
 
 #endif

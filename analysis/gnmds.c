@@ -34,8 +34,12 @@
  * so its warm start needs no product.
  *
  * Large n (eig_partial.h, from GNMDS_PARTIAL_N): μ(α) by Lanczos and a
- * Cholesky proof, repair and polish on the top eigenpairs, the projection from
- * the top eigenpairs only (eig_top, eig_top_of, project_C).  Measured at
+ * Cholesky proof, repair and polish on the top eigenpairs (eig_top,
+ * eig_top_of).  The Z-step from the top eigenpairs only (dsyevr RANGE = 'I'
+ * on the previous positive count plus a margin, exact) was measured slower at
+ * N = 1,000 (0.64 s CPU per iteration instead of 0.58: the iterate keeps
+ * ~280 positive eigenvalues and MRRR's cost per pair is what dominates), so
+ * the projection stays a full dsyevr.  Measured at
  * N = 400, 100k responses: 832 iterations instead of 688 and no cheaper checks
  * (dsyevr is 0.02 s there), hence the threshold; at N = 1,000, 1M responses
  * the first 48 iterations' checks took 3.5 s CPU instead of 29 s (dual repair
@@ -109,7 +113,6 @@ struct GnmdsSolver {
     /* Lanczos + Cholesky for the certificate's eigenpairs (eig_partial.h),
      * NULL when dsyevr does them (small n, see eigp_use) */
     EigPartial *eigp;
-    int proj_rank; /* positive eigenvalues at the last projection (with eigp) */
     int have_solution;
     double beta;   /* weight of the x = Z block in the ADMM split */
     double rho;    /* ADMM penalty, set per λ by rho_for */
@@ -393,13 +396,10 @@ static void centre(double *X, int n, double *means)
             X[(size_t)j * n + i] += tot - means[i] - means[j];
 }
 
-/* Π_C: centre, then clip the negative eigenvalues (with s->eigp only the
- * top eigenpairs, as many as the last projection kept and a margin). */
+/* Π_C: centre, then clip the negative eigenvalues. */
 static int project_C(GnmdsSolver *s, double *X)
 {
     centre(X, s->n, s->means);
-    if (s->eigp)
-        return eigp_psd_project(s->eigp, X, &s->proj_rank);
     return psd_project(s->eig, X);
 }
 

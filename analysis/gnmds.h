@@ -31,10 +31,9 @@
  * prox of each response's hinge, and the exact projection onto
  * {K ⪰ 0, K·1 = 0} with LAPACK's dsyevr (analysis/lapack.h); the penalty ρ is
  * balanced on the fly and, with the whole iterate, kept between solves.  From
- * GNMDS_PARTIAL_N stimuli on (settings.eig_partial), the projection computes
- * only the top eigenpairs and the certificate's μ is a Lanczos estimate
- * proven an upper bound by a Cholesky factorisation (analysis/eig_partial.h),
- * so "solved" keeps its meaning.
+ * GNMDS_PARTIAL_N stimuli on (settings.eig_partial), the certificate's μ is a
+ * Lanczos estimate proven an upper bound by a Cholesky factorisation
+ * (analysis/eig_partial.h), so "solved" keeps its meaning.
  *
  * Threading: a GnmdsSolver is not shared between threads; distinct solvers
  * may run concurrently (settings.threads sets OpenBLAS's process-wide count).

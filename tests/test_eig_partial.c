@@ -215,47 +215,6 @@ static void matches_dsyevr(void **state)
     free(a);
 }
 
-/* The partial projection equals psd_project whatever the rank hint. */
-static void projection_matches_full(void **state)
-{
-    (void)state;
-    int n = 90;
-    double *ev = malloc((size_t)n * sizeof(double));
-    for (int i = 0; i < n; i++)
-        ev[i] = i % 3 == 0 ? 1.0 + i : -0.5 * i; /* 30 positive */
-    double *a = known_matrix(n, ev, 0, 21), *b = malloc((size_t)n * n * sizeof(double));
-    double *c = malloc((size_t)n * n * sizeof(double));
-    memcpy(b, a, (size_t)n * n * sizeof(double));
-    EigWork *ew = eig_work_new(n);
-    assert_int_equal(psd_project(ew, b), 0);
-    EigPartial *w = eigp_new(n, 20);
-    const int hints[] = {0, 1, 29, 30, 60, n};
-    for (size_t h = 0; h < sizeof hints / sizeof hints[0]; h++) {
-        int r = hints[h];
-        memcpy(c, a, (size_t)n * n * sizeof(double));
-        assert_int_equal(eigp_psd_project(w, c, &r), 0);
-        assert_int_equal(r, 30);
-        for (size_t q = 0; q < (size_t)n * n; q++)
-            assert_true(fabs(c[q] - b[q]) < 1e-9 * n);
-    }
-    /* negative definite: zero, rank 0 */
-    for (int i = 0; i < n; i++)
-        ev[i] = -1.0 - i;
-    free(a);
-    a = known_matrix(n, ev, 0, 22);
-    int r = 5;
-    assert_int_equal(eigp_psd_project(w, a, &r), 0);
-    assert_int_equal(r, 0);
-    for (size_t q = 0; q < (size_t)n * n; q++)
-        assert_true(a[q] == 0);
-    eigp_free(w);
-    eig_work_free(ew);
-    free(a);
-    free(b);
-    free(c);
-    free(ev);
-}
-
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -263,7 +222,6 @@ int main(void)
         cmocka_unit_test(centred_skips_ones),
         cmocka_unit_test(bound_is_proven_and_tight),
         cmocka_unit_test(matches_dsyevr),
-        cmocka_unit_test(projection_matches_full),
     };
     return cmocka_run_group_tests_name("eig_partial", tests, NULL, NULL);
 }

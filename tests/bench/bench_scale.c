@@ -76,7 +76,6 @@ static void kernels(int n)
     double *vec = malloc((size_t)n * n * sizeof(double));
     EigWork *w = eig_work_new(n);
     EigPartial *p = NULL;
-    double *b = NULL;
     if (!a || !ev || !vec || !w)
         goto done;
     SynthRng r = {7};
@@ -84,10 +83,8 @@ static void kernels(int n)
         for (int i = 0; i <= j; i++)
             a[(size_t)j * n + i] = a[(size_t)i * n + j] = synth_normal(&r) + (i == j ? 2.0 * n : 0);
     p = eigp_new(n, 2 * 64 + 40);
-    b = malloc((size_t)n * n * sizeof(double));
-    if (!p || !b)
+    if (!p)
         goto done;
-    memcpy(b, a, (size_t)n * n * sizeof(double));
     double c0 = cpu_s();
     eig_sym(w, a, ev, vec);
     double c1 = cpu_s();
@@ -96,21 +93,12 @@ static void kernels(int n)
     double c2 = cpu_s();
     eigp_max_bound(p, a, got > 0 ? ev[got - 1] : 0, got > 0 ? res[got - 1] : 0, -INFINITY, &th);
     double c3 = cpu_s();
-    /* the projection from the top eigenpairs, a third of them positive */
-    for (int i = 0; i < n; i++)
-        b[(size_t)i * n + i] += i % 3 == 0 ? 2.0 * n : -4.0 * n;
-    int rk = n / 3;
-    double c4 = cpu_s();
-    eigp_psd_project(p, b, &rk);
-    double c5 = cpu_s();
     chol_factor(n, a);
-    double c6 = cpu_s();
+    double c4 = cpu_s();
     printf("N = %5d: dsyevr %.3f s CPU, Cholesky %.3f s, Lanczos top 16 %.3f s and its proof "
-           "%.3f s, projection from the top %d pairs %.3f s\n", n, c1 - c0, c6 - c5, c2 - c1,
-           c3 - c2, rk, c5 - c4);
+           "%.3f s\n", n, c1 - c0, c4 - c3, c2 - c1, c3 - c2);
 done:
     eigp_free(p);
-    free(b);
     eig_work_free(w);
     free(a);
     free(ev);

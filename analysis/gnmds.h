@@ -30,7 +30,10 @@
  * y = A(K), Z = K: a conjugate-gradient solve with A*A + βI, the closed-form
  * prox of each response's hinge, and the exact projection onto
  * {K ⪰ 0, K·1 = 0} with LAPACK's dsyevr (analysis/lapack.h); the penalty ρ is
- * balanced on the fly and, with the whole iterate, kept between solves.
+ * balanced on the fly and, with the whole iterate, kept between solves.  From
+ * GNMDS_PARTIAL_N stimuli on (settings.eig_partial), the certificate's μ is a
+ * Lanczos estimate proven an upper bound by a Cholesky factorisation
+ * (analysis/eig_partial.h), so "solved" keeps its meaning.
  *
  * Threading: a GnmdsSolver is not shared between threads; distinct solvers
  * may run concurrently (settings.threads sets OpenBLAS's process-wide count).
@@ -60,7 +63,13 @@ typedef struct {
     int verbose;         /* 0 silent, 1 one line per solve, 2 progress (stderr) */
     int threads;         /* OpenBLAS threads to use; 0 = leave unchanged (default 1) */
     int dual_repair;     /* 1 = also bound with a repaired α (default), 0 = not */
+    int eig_partial;     /* the certificate's eigenpairs: 0 = automatic (default: Lanczos
+                            and a Cholesky proof of μ from GNMDS_PARTIAL_N stimuli on,
+                            dsyevr below), 1 = always Lanczos, -1 = always dsyevr */
 } GnmdsSettings;
+
+/* From this many stimuli on, eig_partial = 0 means Lanczos (see gnmds.c). */
+#define GNMDS_PARTIAL_N 800
 
 typedef struct {
     GnmdsStatus status;
@@ -76,6 +85,7 @@ typedef struct {
     int iterations;        /* ADMM iterations */
     int cg_iterations;     /* conjugate-gradient steps, all iterations together */
     double seconds;        /* wall-clock time of the solve */
+    double check_seconds;  /* CPU time (the solving thread's) of the certificate checks */
 } GnmdsInfo;
 
 typedef struct GnmdsSolver GnmdsSolver;

@@ -13,12 +13,15 @@
  *   TRIAD_BENCH_SCALE="N:M:LAMBDA,..."   other instances, e.g. 1000:1000000:26
  * CPU time is the process's (all threads), RSS the peak so far.
  */
+#include <cblas.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/resource.h>
 #include <time.h>
 
+#include "eig_partial.h"
 #include "gnmds.h"
 #include "lapack.h"
 #include "../synth.h"
@@ -72,19 +75,30 @@ static void kernels(int n)
     double *a = malloc((size_t)n * n * sizeof(double)), *ev = malloc((size_t)n * sizeof(double));
     double *vec = malloc((size_t)n * n * sizeof(double));
     EigWork *w = eig_work_new(n);
+    EigPartial *p = NULL;
     if (!a || !ev || !vec || !w)
         goto done;
     SynthRng r = {7};
     for (int j = 0; j < n; j++)
         for (int i = 0; i <= j; i++)
             a[(size_t)j * n + i] = a[(size_t)i * n + j] = synth_normal(&r) + (i == j ? 2.0 * n : 0);
+    p = eigp_new(n, 2 * 64 + 40);
+    if (!p)
+        goto done;
     double c0 = cpu_s();
     eig_sym(w, a, ev, vec);
     double c1 = cpu_s();
-    chol_factor(n, a);
+    double th, res[16];
+    int got = eigp_top(p, a, 16, 0, 1e-8, ev, vec, res);
     double c2 = cpu_s();
-    printf("N = %5d: dsyevr %.3f s CPU, Cholesky %.3f s CPU\n", n, c1 - c0, c2 - c1);
+    eigp_max_bound(p, a, got > 0 ? ev[got - 1] : 0, got > 0 ? res[got - 1] : 0, -INFINITY, &th);
+    double c3 = cpu_s();
+    chol_factor(n, a);
+    double c4 = cpu_s();
+    printf("N = %5d: dsyevr %.3f s CPU, Cholesky %.3f s, Lanczos top 16 %.3f s and its proof "
+           "%.3f s\n", n, c1 - c0, c4 - c3, c2 - c1, c3 - c2);
 done:
+    eigp_free(p);
     eig_work_free(w);
     free(a);
     free(ev);
@@ -104,6 +118,12 @@ static void run(int n, size_t m, double lambda)
     if (getenv("TRIAD_BENCH_SCALE_MAXSEC"))
         s.max_seconds = atof(getenv("TRIAD_BENCH_SCALE_MAXSEC"));
     s.verbose = getenv("TRIAD_BENCH_SCALE_VERBOSE") ? 2 : 0;
+    if (getenv("TRIAD_BENCH_SCALE_MAXIT"))
+        s.max_iterations = atoi(getenv("TRIAD_BENCH_SCALE_MAXIT"));
+    if (getenv("TRIAD_BENCH_SCALE_EIG")) /* -1 dsyevr, 0 automatic, 1 Lanczos */
+        s.eig_partial = atoi(getenv("TRIAD_BENCH_SCALE_EIG"));
+    if (getenv("TRIAD_BENCH_SCALE_THREADS")) /* OpenBLAS threads */
+        s.threads = atoi(getenv("TRIAD_BENCH_SCALE_THREADS"));
     char *err = NULL;
     double c0 = cpu_s(), w0 = now_s();
     GnmdsSolver *g = gnmds_init(n, t, m, &s, &err);
@@ -117,9 +137,10 @@ static void run(int n, size_t m, double lambda)
         return;
     }
     printf("N = %5d  M = %8zu  records %8zu  lambda %g: %s, gap %.2e, %d iterations, %d CG, "
-           "%.2f s CPU (setup %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
+           "%.2f s CPU (setup %.2f, checks %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
            n, m, gnmds_records(g), lambda, gnmds_status_name(info.status), info.gap,
-           info.iterations, info.cg_iterations, cpu_s() - c0, csetup, now_s() - w0,
+           info.iterations, info.cg_iterations, cpu_s() - c0, csetup, info.check_seconds,
+           now_s() - w0,
            info.training_error, peak_rss_mb());
     gnmds_finish(g);
     free(t);
@@ -128,6 +149,13 @@ static void run(int n, size_t m, double lambda)
 int main(void)
 {
     setvbuf(stdout, NULL, _IOLBF, 0);
+    if (getenv("TRIAD_BENCH_SCALE_KERNELS")) { /* only the kernel lines, one thread as a solve */
+        openblas_set_num_threads(1);
+        kernels(100);
+        kernels(400);
+        kernels(1000);
+        return 0;
+    }
     const char *spec = getenv("TRIAD_BENCH_SCALE");
     if (spec) {
         char *dup = strdup(spec), *save = NULL;

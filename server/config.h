@@ -70,8 +70,6 @@ typedef struct {
     int test_trials;
     int validation_trials;
     double validation_min_consistency;
-    char *validation_repeats; /* adaptive batches: "anchors" (random-batch triplets) or
-                                 "confident_own" (the session's own clearest; issue 8) */
     int assignment_timeout_s;
     int allow_repeat_workers; /* bool */
     char *completion_code;    /* "" = a random code per session */

@@ -39,8 +39,6 @@ void anchor_pool_free(Store *s)
     s->n_anchors = 0;
     s->anchor_batch = 0;
     s->anchor_fit = 0;
-    free(s->own_fit.K);
-    memset(&s->own_fit, 0, sizeof s->own_fit);
 }
 
 static int by_consistency(const void *x, const void *y)
@@ -134,45 +132,15 @@ static int seen(Store *s, int64_t session, const int t[3], char **errmsg)
     return st == SQLITE_ROW;
 }
 
-/* The newest fit's id into *fit (0: none). 0 or -1 + *errmsg. */
-static int newest_fit_id(Store *s, int64_t *fit, char **errmsg)
+int anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg)
 {
     sqlite3_stmt *q = stmt(s, ST_FIT_LATEST_ID);
     sqlite3_bind_int(q, 1, s->cfg->n_stimuli);
     int st = sqlite3_step(q);
-    *fit = st == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
+    int64_t fit = st == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
     sqlite3_reset(q);
     if (st != SQLITE_ROW && st != SQLITE_DONE)
         return db_err(s, "newest fit", errmsg);
-    return 0;
-}
-
-int anchor_consistency(Store *s, int n, const int (*tri)[3], double *cons, char **errmsg)
-{
-    int64_t fit;
-    if (newest_fit_id(s, &fit, errmsg) < 0)
-        return -1;
-    if (fit != s->own_fit.id || !s->own_fit.K) { /* an unreadable fit is retried */
-        free(s->own_fit.K);
-        if (fit_latest_locked(s, s->cfg->n_stimuli, &s->own_fit, errmsg) < 0)
-            return -1;
-    }
-    if (!s->own_fit.K)
-        return 0;
-    for (int i = 0; i < n; i++) {
-        int ok = 1;
-        for (int k = 0; k < 3; k++)
-            ok = ok && tri[i][k] >= 0 && tri[i][k] < s->cfg->n_stimuli;
-        cons[i] = ok ? predicted_consistency(&s->own_fit, s->cfg->n_stimuli, tri[i]) : 0;
-    }
-    return 1;
-}
-
-int anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg)
-{
-    int64_t fit;
-    if (newest_fit_id(s, &fit, errmsg) < 0)
-        return -1;
     /* A fit that cannot be read leaves anchor_fit 0, so it is retried with
      * each pick until it can (or a batch without a fit is current). */
     if ((!s->anchors || s->anchor_batch != batch || s->anchor_fit != fit) &&

@@ -67,13 +67,6 @@ typedef enum {
     ST_COUNT_
 } StmtId;
 
-/* A stored fit as fit_latest_locked reads it (below). */
-typedef struct {
-    int64_t id;
-    double *K;
-    RespModel model;
-} LatestFit;
-
 struct Store {
     sqlite3 *db;
     sqlite3_stmt *st[ST_COUNT_];
@@ -86,8 +79,6 @@ struct Store {
     struct Anchor *anchors;
     int n_anchors, anchor_batch;
     int64_t anchor_fit;
-    /* validation_repeats "confident_own": the newest fit, cached by id. */
-    LatestFit own_fit;
 };
 
 /* The statement, reset and with its bindings cleared. */
@@ -126,6 +117,11 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
  * that holds mu.  On 1, *f has its row id, its K (n*n column-major, the
  * caller frees) and its response model; 0 if there is none or it cannot be
  * read (f->K NULL); -1 + *errmsg on a database error. */
+typedef struct {
+    int64_t id;
+    double *K;
+    RespModel model;
+} LatestFit;
 int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg);
 
 /* A validation anchor for session (store_anchor.c): a triplet of a random
@@ -134,10 +130,6 @@ int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg);
  * triplet if there is no fit); batch is the current batch.  1 with *bt and
  * tri[3] (canonical order), 0 if there is none, -1 + *errmsg. */
 int anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg);
-/* Predicted repeat consistency Σ_k p_k² under the newest fit of the n
- * triplets tri (store_anchor.c, validation_repeats "confident_own").
- * 1 with cons[n], 0 if there is no fit, -1 + *errmsg. */
-int anchor_consistency(Store *s, int n, const int (*tri)[3], double *cons, char **errmsg);
 /* Frees the anchor pool (store_close). */
 void anchor_pool_free(Store *s);
 

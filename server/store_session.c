@@ -335,8 +335,6 @@ static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_sele
 {
     if (!batch_selector || !strcmp(batch_selector, "random"))
         return 0; /* every trial of a random batch is one */
-    if (!strcmp(s->cfg->protocol.validation_repeats, "confident_own"))
-        return 0; /* the session's own trials are repeated (serve_validation) */
     sqlite3_stmt *q = stmt(s, ST_ANCHOR_NEED);
     sqlite3_bind_int64(q, 1, sess->id);
     if (sqlite3_step(q) != SQLITE_ROW) {
@@ -441,56 +439,7 @@ typedef struct {
     int64_t id, triplet;
     int idx, t[3], s[3];
     int anchor; /* its triplet is from a random batch */
-    double cons; /* predicted repeat consistency (keep_confident) */
 } Candidate;
-
-static int by_cons_desc(const void *x, const void *y)
-{
-    const Candidate *a = x, *b = y;
-    if (a->cons != b->cons)
-        return a->cons > b->cons ? -1 : 1;
-    return a->idx - b->idx;
-}
-
-static int by_idx(const void *x, const void *y)
-{
-    return ((const Candidate *)x)->idx - ((const Candidate *)y)->idx;
-}
-
-/* validation_repeats "confident_own": keeps in c[0..*n), in trial order,
- * the more consistent half (rounded up) by the newest fit's Σ_k p_k², while
- * any candidate is from an adaptive batch; all of them when every one is
- * from a random batch (as in a random-selector study) or there is no fit.
- * 0 or -1 + *errmsg. */
-static int keep_confident(Store *s, Candidate *c, int *n, char **errmsg)
-{
-    int own = 0;
-    for (int i = 0; i < *n; i++)
-        own = own || !c[i].anchor;
-    if (!own || *n < 2)
-        return 0;
-    int(*tri)[3] = malloc((size_t)*n * sizeof *tri);
-    double *cons = malloc((size_t)*n * sizeof *cons);
-    int r = -1;
-    if (!tri || !cons) {
-        set_err(errmsg, "out of memory");
-        goto done;
-    }
-    for (int i = 0; i < *n; i++)
-        memcpy(tri[i], c[i].t, sizeof c[i].t);
-    r = anchor_consistency(s, *n, (const int(*)[3])tri, cons, errmsg);
-    if (r > 0) {
-        for (int i = 0; i < *n; i++)
-            c[i].cons = cons[i];
-        qsort(c, (size_t)*n, sizeof *c, by_cons_desc);
-        *n = getenv("TRIAD_OWN_TOP") ? 1 : (*n + 1) / 2; /* TEMP measurement */
-        qsort(c, (size_t)*n, sizeof *c, by_idx);
-    }
-done:
-    free(tri);
-    free(cons);
-    return r < 0 ? -1 : 0;
-}
 
 static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64_t now,
                             char **errmsg)
@@ -530,21 +479,14 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
         set_err(errmsg, "no earlier test trial to repeat at trial %d", t->idx);
         goto cleanup;
     }
-    /* A repeat measures the worker, not how ambiguous the model's choice
-     * was: only anchors (trials from random batches) when there are any, or
-     * with validation_repeats "confident_own" the better half of the
-     * session's own trials by the newest fit's predicted consistency. */
-    if (!strcmp(s->cfg->protocol.validation_repeats, "confident_own")) {
-        if (keep_confident(s, c, &n, errmsg) < 0)
-            goto cleanup;
-    } else {
-        int na = 0;
-        for (int i = 0; i < n; i++)
-            if (c[i].anchor)
-                c[na++] = c[i];
-        if (na > 0)
-            n = na;
-    }
+    /* Only anchors (trials from random batches) when there are any: a repeat
+     * measures the worker, not how ambiguous the model's choice was. */
+    int na = 0;
+    for (int i = 0; i < n; i++)
+        if (c[i].anchor)
+            c[na++] = c[i];
+    if (na > 0)
+        n = na;
     /* Uniform among the earlier, not yet repeated test trials; not the one just
      * before, if there is another, so the repeat is not obvious. */
     int m = n;

@@ -11,8 +11,7 @@
 # Env knobs: TYPES, the simulated mix (default above; the simulator also has
 # `biased`, image positions (0,1) 80% of the time); TRAINING, the training
 # trials (default 10; 0 leaves validation alone to reject scripts, which
-# training otherwise catches first); REPEATS, protocol.validation_repeats
-# (default the server's); TRIAD_BIN; KEEP=1 keeps the folder.
+# training otherwise catches first); TRIAD_BIN; KEEP=1 keeps the folder.
 set -eu
 SELECTOR=${1:-adaptive}
 BATCHES=${2:-8}
@@ -20,8 +19,6 @@ NOISE=${3:-0.1}
 SEED=${4:-7}
 TYPES=${TYPES:-diligent:0.9,random:0.05,inconsistent:0.05}
 TRAINING=${TRAINING:-10}
-REPEATS=${REPEATS:-}
-REPEATS_JSON=${REPEATS:+\"validation_repeats\":\"$REPEATS\",}
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 BIN=${TRIAD_BIN:-$ROOT/build/triad}
 DIR=$(mktemp -d /tmp/triad-valrej-XXXXXX)
@@ -40,7 +37,7 @@ cat > "$DIR/config.json" <<JSON
 {"name":"validation-rejection","listen":{"address":"127.0.0.1","port":0},"database":"exp.db",
  "admin_token_env":"TRIAD_BENCH_TOKEN","static_dir":"$ROOT/static","stimuli_dir":"static","stimuli":[$stim],"training":[$train],
  "protocol":{"delay_ms":1,"training_trials":$TRAINING,"training_max_errors":2,"test_trials":100,
-             $REPEATS_JSON"validation_trials":10,"validation_min_consistency":0.8,"image_variants":0},
+             "validation_trials":10,"validation_min_consistency":0.8,"image_variants":0},
  "sampling":{"selector":"$SELECTOR","batch_size":400,"responses_per_triplet":5,"max_iterations":$BATCHES,
              "min_mean_info_gain":0,"lambda":26,"seed":2021}}
 JSON
@@ -53,7 +50,7 @@ for _ in $(seq 1 120); do
   sleep 0.25
 done
 [ -n "$URL" ] || { echo "validation_rejection.sh: the server did not start:" >&2; cat "$DIR/serve.err" >&2; exit 1; }
-echo "server $URL, selector $SELECTOR, $BATCHES batches, noise $NOISE, seed $SEED, $TRAINING training trials${REPEATS:+, $REPEATS} (load: $(cut -d' ' -f1-3 /proc/loadavg))"
+echo "server $URL, selector $SELECTOR, $BATCHES batches, noise $NOISE, seed $SEED, $TRAINING training trials (load: $(cut -d' ' -f1-3 /proc/loadavg))"
 "$BIN" simulate "$URL" --admin-token-env TRIAD_BENCH_TOKEN --workers 5000 --concurrency 8 --noise "$NOISE" --seed "$SEED" --quiet \
   --prefix W --type "$TYPES" > "$DIR/sim.json" || true
 node -e '

@@ -66,7 +66,9 @@ test('kill -9 loses no acknowledged answer', async () => {
 // times; returns the acknowledged answers (`${session}/${trial_id}`), the
 // refused requests and the last server, still running.  With until, the
 // participants go on after the kills until until(url) is true (at most 60 s).
-async function answerUnderKills(exp, kills, until = null) {
+// pace: ms a participant waits before answering (the early-start test slows
+// its crowd so that the scheduler's 100 ms check sees a batch part done).
+async function answerUnderKills(exp, kills, until = null, pace = 8) {
   let srv = await startServer(exp.config);
   let up = Promise.resolve(srv);
   const acked = [];
@@ -96,7 +98,7 @@ async function answerUnderKills(exp, kills, until = null) {
         if (t.status !== 200) { errors++; return; }
         if (t.json.state === 'done') break;
         const trial = t.json.trial;
-        await sleep(8);
+        await sleep(pace);
         const pair = trial.phase === 'training' ? trainingPair(trial) : consistentPair(trial);
         const a = await call('POST', `/api/v1/sessions/${session}/answer`, { trial_id: trial.id, pair, rt_ms: 8 });
         if (a.status !== 200) { errors++; return; }
@@ -178,11 +180,14 @@ test('kill -9s during early-start refits lose nothing and keep every batch recor
   const exp = makeExperiment({
     n: 12,
     protocol: { delay_ms: 5, test_trials: 6, validation_trials: 1, validation_min_consistency: 0 },
-    sampling: { selector: 'adaptive', batch_size: 12, responses_per_triplet: 2, max_iterations: 1000,
+    sampling: { selector: 'adaptive', batch_size: 12, responses_per_triplet: 4, max_iterations: 1000,
                 min_mean_info_gain: 0, early_start: 0.3, early_margin: 0 },
   });
+  // 24 participants answering every ~200 ms: a batch's 48 answers take about
+  // half a second, so the scheduler's 100 ms check sees it between 30% and
+  // done (at full speed on a quiet machine a batch completed between checks).
   const batches = async (url) => (await admin(url, '/api/v1/admin/status')).json.batches.length;
-  const { srv, acked, errors } = await answerUnderKills(exp, 12, async (url) => (await batches(url)) >= 6);
+  const { srv, acked, errors } = await answerUnderKills(exp, 12, async (url) => (await batches(url)) >= 6, 200);
   try {
     assert.equal(errors, 0, 'no request was refused');
     await srv.stop('SIGKILL');

@@ -22,6 +22,20 @@ static enum MHD_Result not_matching(Request *r)
     return http_reply_error(r, ERR_NOT_FOUND, "this server does not run a matching study");
 }
 
+/* The study behind a participant's request, or NULL after replying (no
+ * matching study here, or a session token that cannot be one). */
+static MatchApp *session_app(Request *r, enum MHD_Result *ret)
+{
+    MatchApp *m = app_of(r);
+    if (!m)
+        *ret = not_matching(r);
+    else if (!plausible_token(r->param))
+        *ret = http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
+    else
+        return m;
+    return NULL;
+}
+
 static enum MHD_Result reply(Request *r, ErrCode code, json_t *j, char *err, unsigned ok_status)
 {
     enum MHD_Result ret = code == ERR_NONE ? http_reply_json(r, ok_status, j)
@@ -58,11 +72,10 @@ enum MHD_Result handle_match_start(Request *r)
 
 enum MHD_Result handle_match_state(Request *r)
 {
-    MatchApp *m = app_of(r);
+    enum MHD_Result ret;
+    MatchApp *m = session_app(r, &ret);
     if (!m)
-        return not_matching(r);
-    if (!plausible_token(r->param))
-        return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
+        return ret;
     json_t *out = NULL;
     char *err = NULL;
     ErrCode code = match_session_state(m->store, r->param, now_ms(), &out, &err);
@@ -71,11 +84,10 @@ enum MHD_Result handle_match_state(Request *r)
 
 enum MHD_Result handle_match_intro(Request *r)
 {
-    MatchApp *m = app_of(r);
+    enum MHD_Result ret;
+    MatchApp *m = session_app(r, &ret);
     if (!m)
-        return not_matching(r);
-    if (!plausible_token(r->param))
-        return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
+        return ret;
     json_t *out = NULL;
     char *err = NULL;
     ErrCode code = match_session_intro(m->store, r->param, now_ms(), &out, &err);
@@ -120,12 +132,10 @@ static int opt_int(json_t *o, const char *key, int lo, int hi)
 
 enum MHD_Result handle_match_ops(Request *r)
 {
-    MatchApp *m = app_of(r);
-    if (!m)
-        return not_matching(r);
-    if (!plausible_token(r->param))
-        return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
     enum MHD_Result ret;
+    MatchApp *m = session_app(r, &ret);
+    if (!m)
+        return ret;
     json_t *body = http_json_body(r, &ret), *out = NULL;
     if (!body)
         return ret;
@@ -207,12 +217,10 @@ cleanup:
 
 enum MHD_Result handle_match_finish(Request *r)
 {
-    MatchApp *m = app_of(r);
-    if (!m)
-        return not_matching(r);
-    if (!plausible_token(r->param))
-        return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
     enum MHD_Result ret;
+    MatchApp *m = session_app(r, &ret);
+    if (!m)
+        return ret;
     json_t *body = http_json_body(r, &ret), *out = NULL;
     if (!body)
         return ret;
@@ -241,12 +249,10 @@ enum MHD_Result handle_match_finish(Request *r)
 
 enum MHD_Result handle_match_rating(Request *r)
 {
-    MatchApp *m = app_of(r);
-    if (!m)
-        return not_matching(r);
-    if (!plausible_token(r->param))
-        return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
     enum MHD_Result ret;
+    MatchApp *m = session_app(r, &ret);
+    if (!m)
+        return ret;
     json_t *body = http_json_body(r, &ret), *out = NULL;
     if (!body)
         return ret;

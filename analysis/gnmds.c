@@ -79,6 +79,7 @@
 
 #include "eig_partial.h"
 #include "lapack.h"
+#include "worker.h"
 #include "xstr.h"
 
 /* Rounds of dual repair per certificate check (measured on the synthetic
@@ -166,6 +167,18 @@ struct GnmdsSolver {
     double prev_lambda;
     double pol_eps, pol_tau;
     int pol_passes;
+    /* wall seconds of the step's phases in this solve (GnmdsInfo) */
+    double tm_cg, tm_rec, tm_proj;
+    /* Two threads (settings.threads ≥ 2, see "Two threads" below): the
+     * worker, made at the first such solve, and BᵀB's strict lower part also by
+     * columns (for each pair q, the pairs p > q it couples to, ascending, with
+     * their values), so that each half of G v is a gather */
+    Worker *wk;
+    int par;           /* this solve runs on two threads */
+    int *gt_ptr, *gt_row, *gt_val;
+    int split_g;       /* G v: pairs [0, split_g) on the caller, the rest on the worker */
+    int split_c;       /* column-wise passes whose cost grows with the column: [0, split_c) */
+    size_t split_v;    /* n² vectors: [0, split_v) on the caller (a multiple of 64) */
 };
 
 static double now_seconds(void)
@@ -350,6 +363,185 @@ static void apply_AtA(const GnmdsSolver *s, const double *X, double *Y)
     pair_dist(s, X, s->pv);
     gram_apply(s, s->pv, s->pw);
     pair_laplacian(s, s->pw, Y);
+}
+
+/* Two threads.  A two-thread solve splits the x-step's products and vector
+ * updates in halves, one on the caller and one on the worker, and runs the
+ * Z-step (projection) on the worker while the caller makes the record pass
+ * (both read only x and their own part of the state).  Every half computes
+ * its outputs with the same operations in the same order as the serial code,
+ * so the iterates, and hence iterations and gaps, are bit-identical to a
+ * one-thread solve: G v is a gather per output (the serial scatter adds, to
+ * each w_c, first its own row's sum, then the entries of the rows p > c in
+ * ascending p, which is the column order kept in gt_*); the Laplacian's
+ * diagonal is summed in the serial order too; vector updates go through the
+ * same BLAS kernel on halves split at a multiple of 64 elements (so each
+ * element sees the same code path); the dot products stay whole on the caller. */
+typedef void (*HalfFn)(GnmdsSolver *s, int half, void *ctx);
+
+typedef struct {
+    GnmdsSolver *s;
+    HalfFn fn;
+    void *ctx;
+} HalfJob;
+
+static void half_job(void *p)
+{
+    HalfJob *h = p;
+    h->fn(h->s, 1, h->ctx);
+}
+
+/* fn(s, 0, ctx) on the caller and fn(s, 1, ctx) on the worker, at once. */
+static void both_halves(GnmdsSolver *s, HalfFn fn, void *ctx)
+{
+    HalfJob h = {s, fn, ctx};
+    worker_start(s->wk, half_job, &h);
+    fn(s, 0, ctx);
+    worker_wait(s->wk);
+}
+
+/* The range [*lo, *hi) of a half: [a, m) or [m, b). */
+static void half_range(int half, size_t a, size_t m, size_t b, size_t *lo, size_t *hi)
+{
+    *lo = half ? m : a;
+    *hi = half ? b : m;
+}
+
+typedef struct {
+    const double *in;
+    double *out;
+    double a;
+} VecArgs;
+
+/* pair_dist over columns b of a half */
+static void h_dist(GnmdsSolver *s, int half, void *ctx)
+{
+    const VecArgs *v = ctx;
+    int n = s->n;
+    size_t b0, b1;
+    half_range(half, 1, (size_t)s->split_c, (size_t)n, &b0, &b1);
+    for (size_t b = b0; b < b1; b++) {
+        const double *col = v->in + b * n;
+        double kbb = col[b];
+        double *db = v->out + b * (b - 1) / 2;
+        for (size_t a = 0; a < b; a++)
+            db[a] = v->in[a * n + a] + kbb - 2 * col[a];
+    }
+}
+
+/* gram_apply's outputs of a half, each as a gather in the serial order */
+static void h_gram(GnmdsSolver *s, int half, void *ctx)
+{
+    const VecArgs *va = ctx;
+    const double *v = va->in;
+    double *w = va->out;
+    size_t p0, p1;
+    half_range(half, 0, (size_t)s->split_g, (size_t)s->npair, &p0, &p1);
+    for (size_t p = p0; p < p1; p++) {
+        double acc = 0;
+        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++)
+            acc += (double)s->g_val[q] * v[s->g_col[q]];
+        double t = s->g_diag[p] * v[p];
+        t += acc;
+        for (int q = s->gt_ptr[p]; q < s->gt_ptr[p + 1]; q++)
+            t += (double)s->gt_val[q] * v[s->gt_row[q]];
+        w[p] = t;
+    }
+}
+
+/* pair_laplacian: the off-diagonal entries of the columns b of a half, and the
+ * diagonal entries k of a half (summed as the serial code does: the pairs
+ * (a, k), a < k, then (k, b), b > k) */
+static void h_lap(GnmdsSolver *s, int half, void *ctx)
+{
+    const VecArgs *va = ctx;
+    const double *v = va->in;
+    double *L = va->out;
+    int n = s->n;
+    size_t b0, b1, k0, k1;
+    half_range(half, 1, (size_t)s->split_c, (size_t)n, &b0, &b1);
+    for (size_t b = b0; b < b1; b++) {
+        const double *vb = v + b * (b - 1) / 2;
+        double *col = L + b * n;
+        for (size_t a = 0; a < b; a++) {
+            col[a] = -vb[a];
+            L[a * n + b] = -vb[a];
+        }
+    }
+    half_range(half, 0, (size_t)n / 2, (size_t)n, &k0, &k1);
+    for (size_t k = k0; k < k1; k++) {
+        const double *vk = v + k * (k - 1) / 2;
+        double d = 0;
+        for (size_t a = 0; a < k; a++)
+            d += vk[a];
+        for (size_t b = k + 1; b < (size_t)n; b++)
+            d += v[b * (b - 1) / 2 + k];
+        L[k * n + k] = d;
+    }
+}
+
+/* out += a·in on a half of an n² vector */
+static void h_axpy(GnmdsSolver *s, int half, void *ctx)
+{
+    const VecArgs *v = ctx;
+    size_t lo, hi;
+    half_range(half, 0, s->split_v, (size_t)s->n * s->n, &lo, &hi);
+    if (hi > lo)
+        cblas_daxpy((int)(hi - lo), v->a, v->in + lo, 1, v->out + lo, 1);
+}
+
+/* Y = A*A X on two threads (apply_AtA's result, bit for bit). */
+static void apply_AtA_par(GnmdsSolver *s, const double *X, double *Y)
+{
+    VecArgs d = {X, s->pv, 0}, g = {s->pv, s->pw, 0}, l = {s->pw, Y, 0};
+    both_halves(s, h_dist, &d);
+    both_halves(s, h_gram, &g);
+    both_halves(s, h_lap, &l);
+}
+
+/* Makes what a two-thread solve needs: the worker, BᵀB by columns, the
+ * split points.  Returns 0 or -1 (no memory or no thread). */
+static int par_setup(GnmdsSolver *s)
+{
+    if (s->wk)
+        return 0;
+    int np = s->npair, nnz = s->g_ptr[np];
+    s->gt_ptr = calloc((size_t)np + 1, sizeof(int));
+    s->gt_row = malloc((nnz ? (size_t)nnz : 1) * sizeof(int));
+    s->gt_val = malloc((nnz ? (size_t)nnz : 1) * sizeof(int));
+    if (!s->gt_ptr || !s->gt_row || !s->gt_val)
+        return -1;
+    for (int q = 0; q < nnz; q++)
+        s->gt_ptr[s->g_col[q] + 1]++;
+    for (int p = 0; p < np; p++)
+        s->gt_ptr[p + 1] += s->gt_ptr[p];
+    int *fill = malloc(((size_t)np + 1) * sizeof(int));
+    if (!fill)
+        return -1;
+    memcpy(fill, s->gt_ptr, ((size_t)np + 1) * sizeof(int));
+    for (int p = 0; p < np; p++) /* rows ascending: each column's list is sorted */
+        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++) {
+            int at = fill[s->g_col[q]]++;
+            s->gt_row[at] = p;
+            s->gt_val[at] = s->g_val[q];
+        }
+    free(fill);
+    /* G v: halves of equal work (entries read, plus one per pair) */
+    double tot = (double)np + 2.0 * nnz, acc = 0;
+    s->split_g = np;
+    for (int p = 0; p < np; p++) {
+        acc += 1.0 + (s->g_ptr[p + 1] - s->g_ptr[p]) + (s->gt_ptr[p + 1] - s->gt_ptr[p]);
+        if (acc >= 0.5 * tot) {
+            s->split_g = p + 1;
+            break;
+        }
+    }
+    s->split_c = (int)lround(s->n / sqrt(2.0));
+    if (s->split_c < 1)
+        s->split_c = 1;
+    s->split_v = ((size_t)s->n * s->n / 2) & ~(size_t)63;
+    s->wk = worker_new();
+    return s->wk ? 0 : -1;
 }
 
 typedef struct {
@@ -886,6 +1078,10 @@ void gnmds_finish(GnmdsSolver *s)
     free(s->rec_w);
     free(s->rec_nr);
     free(s->pol_idx);
+    worker_free(s->wk);
+    free(s->gt_ptr);
+    free(s->gt_row);
+    free(s->gt_val);
     free(s->pair_a);
     free(s->pair_b);
     eig_work_free(s->eig);
@@ -1105,6 +1301,47 @@ static void symmetrise(double *X, int n)
         }
 }
 
+typedef struct {
+    double *x, *hx, *r, *p;
+    const double *Ap;
+    double a, bt;
+} CgStep;
+
+/* The range of a CG vector update: a half, or all of it (half = -1). */
+static void cg_range(const GnmdsSolver *s, int half, size_t *lo, size_t *hi)
+{
+    if (half < 0) {
+        *lo = 0;
+        *hi = (size_t)s->n * s->n;
+    } else {
+        half_range(half, 0, s->split_v, (size_t)s->n * s->n, lo, hi);
+    }
+}
+
+/* x += a p, (A*A + βI) x += a Ap, r -= a Ap */
+static void h_cg_update(GnmdsSolver *s, int half, void *ctx)
+{
+    CgStep *c = ctx;
+    size_t lo, hi;
+    cg_range(s, half, &lo, &hi);
+    int m = (int)(hi - lo);
+    if (m <= 0)
+        return;
+    cblas_daxpy(m, c->a, c->p + lo, 1, c->x + lo, 1);
+    cblas_daxpy(m, c->a, c->Ap + lo, 1, c->hx + lo, 1);
+    cblas_daxpy(m, -c->a, c->Ap + lo, 1, c->r + lo, 1);
+}
+
+/* p = r + bt p */
+static void h_cg_direction(GnmdsSolver *s, int half, void *ctx)
+{
+    CgStep *c = ctx;
+    size_t lo, hi;
+    cg_range(s, half, &lo, &hi);
+    for (size_t q = lo; q < hi; q++)
+        c->p[q] = c->r[q] + c->bt * c->p[q];
+}
+
 /* CG on (A*A + βI) x = b, warm-started from x; stops at ‖r‖ ≤ tol or maxit.
  * Returns the iterations used. */
 static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int maxit)
@@ -1116,8 +1353,14 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
     double *hx = s->cg_hx;
     if (!s->cg_hx_ok) {
         symmetrise(x, n);
-        apply_AtA(s, x, hx);
-        cblas_daxpy(nn, beta, x, 1, hx, 1);
+        if (s->par) {
+            VecArgs bx = {x, hx, beta};
+            apply_AtA_par(s, x, hx);
+            both_halves(s, h_axpy, &bx);
+        } else {
+            apply_AtA(s, x, hx);
+            cblas_daxpy(nn, beta, x, 1, hx, 1);
+        }
         s->cg_hx_ok = 1;
     }
     for (int q = 0; q < nn; q++)
@@ -1126,22 +1369,69 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
     double rr = cblas_ddot(nn, r, 1, r, 1);
     int k = 0;
     for (; k < maxit && sqrt(rr) > tol; k++) {
-        apply_AtA(s, p, Ap);
-        cblas_daxpy(nn, beta, p, 1, Ap, 1);
+        if (s->par) {
+            VecArgs bp = {p, Ap, beta};
+            apply_AtA_par(s, p, Ap);
+            both_halves(s, h_axpy, &bp);
+        } else {
+            apply_AtA(s, p, Ap);
+            cblas_daxpy(nn, beta, p, 1, Ap, 1);
+        }
         double pAp = cblas_ddot(nn, p, 1, Ap, 1);
         if (!(pAp > 0))
             break;
         double a = rr / pAp;
-        cblas_daxpy(nn, a, p, 1, x, 1);
-        cblas_daxpy(nn, a, Ap, 1, hx, 1);
-        cblas_daxpy(nn, -a, Ap, 1, r, 1);
+        CgStep st = {x, hx, r, p, Ap, a, 0};
+        if (s->par)
+            both_halves(s, h_cg_update, &st);
+        else
+            h_cg_update(s, -1, &st);
         double rn = cblas_ddot(nn, r, 1, r, 1);
-        double bt = rn / rr;
+        st.bt = rn / rr;
         rr = rn;
-        for (int q = 0; q < nn; q++)
-            p[q] = r[q] + bt * p[q];
+        if (s->par)
+            both_halves(s, h_cg_direction, &st);
+        else
+            h_cg_direction(s, -1, &st);
     }
     return k;
+}
+
+typedef struct {
+    GnmdsSolver *s;
+    double relax;
+    int rc;         /* 0, or -1 on an eigensolver failure */
+    double dZ2;     /* ‖ΔZ‖² */
+    double seconds; /* wall time */
+} ZStep;
+
+/* Z-step of admm_step: F's Z = Π_C(x̂ + U) with x̂ = relax·x + (1 - relax)·Z,
+ * and F's U = U + x̂ - F's Z (a WorkerFn). */
+static void z_step(void *arg)
+{
+    ZStep *z = arg;
+    GnmdsSolver *s = z->s;
+    double t0 = now_seconds();
+    size_t nn = (size_t)s->n * s->n, rr = s->nrow ? s->nrow : 1;
+    double *fZ = s->f + 2 * rr, *fU = s->f + 2 * rr + nn;
+    const double relax = z->relax;
+    for (size_t q = 0; q < nn; q++) {
+        double xr = relax * s->x[q] + (1 - relax) * s->Z[q];
+        s->tmp[q] = xr;
+        fZ[q] = xr + s->U[q];
+    }
+    if (project_C(s, fZ) != 0) {
+        z->rc = -1;
+        z->seconds = now_seconds() - t0;
+        return;
+    }
+    double d2 = 0;
+    for (size_t q = 0; q < nn; q++) {
+        fU[q] = s->U[q] + s->tmp[q] - fZ[q];
+        d2 += (fZ[q] - s->Z[q]) * (fZ[q] - s->Z[q]);
+    }
+    z->dZ2 = d2;
+    z->seconds = now_seconds() - t0;
 }
 
 /* One over-relaxed ADMM step F: reads the state w = (y, u, Z, U), writes
@@ -1156,7 +1446,8 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
     int n = s->n;
     size_t nn = (size_t)n * n, nr = s->nrow, rr = nr ? nr : 1;
     const double relax = 1.6, rho = s->rho, beta = s->beta;
-    double *fy = s->f, *fu = s->f + rr, *fZ = s->f + 2 * rr, *fU = s->f + 2 * rr + nn;
+    double *fy = s->f, *fu = s->f + rr;
+    double t0 = now_seconds();
     /* x-step: (A*A + βI) x = A*(y - u) + β(Z - U) - (λ/ρ) J */
     pair_laplacian(s, s->pq_w, s->rhs);
     for (size_t q = 0; q < nn; q++)
@@ -1165,6 +1456,13 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
         s->rhs[(size_t)i * n + i] -= lam / rho;
     symmetrise(s->rhs, n);
     int cg = cg_solve(s, s->rhs, s->x, cg_tol, 100);
+    double t1 = now_seconds();
+    s->tm_cg += t1 - t0;
+    /* The Z-step needs only x: with two threads it runs on the worker during
+     * the record pass below (which reads x and writes only y, u, α, pq_f). */
+    ZStep zs = {s, relax, 0, 0, 0};
+    if (s->par)
+        worker_start(s->wk, z_step, &zs);
     /* y-step, one pass over the records: A x, the prox of the hinge (Eq. 7's
      * slack) at the relaxed point with its dual α = Π_box(ρ(1 - a)), and the
      * pair weights of the next x-step's A*(y - u) */
@@ -1205,20 +1503,15 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
     }
     *dy2 = d2;
     *ry2 = p2;
-    /* Z-step: exact projection onto {K ⪰ 0, K·1 = 0} */
-    for (size_t q = 0; q < nn; q++) {
-        double xr = relax * s->x[q] + (1 - relax) * s->Z[q];
-        s->tmp[q] = xr;
-        fZ[q] = xr + s->U[q];
-    }
-    if (project_C(s, fZ) != 0)
+    s->tm_rec += now_seconds() - t1;
+    if (s->par)
+        worker_wait(s->wk);
+    else
+        z_step(&zs);
+    if (zs.rc != 0)
         return -1;
-    d2 = 0;
-    for (size_t q = 0; q < nn; q++) {
-        fU[q] = s->U[q] + s->tmp[q] - fZ[q];
-        d2 += (fZ[q] - s->Z[q]) * (fZ[q] - s->Z[q]);
-    }
-    *dZ2 = d2;
+    *dZ2 = zs.dZ2;
+    s->tm_proj += zs.seconds;
     return cg;
 }
 
@@ -1251,8 +1544,16 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
     double lam = s->set.lambda;
     GnmdsInfo out;
     memset(&out, 0, sizeof out);
+    /* OpenBLAS single-threaded in a solve: its kernels here are too small to
+     * gain from more, and a two-thread solve runs its own halves */
     if (s->set.threads > 0)
-        openblas_set_num_threads(s->set.threads);
+        openblas_set_num_threads(1);
+    s->par = s->set.threads >= 2 && s->nrow > 0;
+    if (s->par && par_setup(s) != 0) {
+        put_err(errmsg, "gnmds: out of memory or no thread for a two-thread solve");
+        return -1;
+    }
+    s->tm_cg = s->tm_rec = s->tm_proj = 0;
 
     /* Starting point: x = Z = K0, y = A(K0); duals from the previous solve. */
     if (warm_K) {
@@ -1445,6 +1746,9 @@ done:
     out.training_error = training_error(s, s->Kbest);
     out.iterations = it;
     out.cg_iterations = cg_total;
+    out.cg_seconds = s->tm_cg;
+    out.records_seconds = s->tm_rec;
+    out.project_seconds = s->tm_proj;
     if (eig_sym(s->eig, s->Kbest, s->evals, s->evecs) != 0)
         goto numerr;
     {

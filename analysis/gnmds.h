@@ -86,6 +86,9 @@ typedef struct {
     int cg_iterations;     /* conjugate-gradient steps, all iterations together */
     double seconds;        /* wall-clock time of the solve */
     double check_seconds;  /* CPU time (the solving thread's) of the certificate checks */
+    /* wall seconds of the ADMM steps' phases: x-step (right-hand side and CG), y-step
+     * (the record pass), Z-step (the projection); with two threads the last two overlap */
+    double cg_seconds, records_seconds, project_seconds;
 } GnmdsInfo;
 
 typedef struct GnmdsSolver GnmdsSolver;

@@ -137,10 +137,11 @@ static void run(int n, size_t m, double lambda)
         return;
     }
     printf("N = %5d  M = %8zu  records %8zu  lambda %g: %s, gap %.2e, %d iterations, %d CG, "
-           "%.2f s CPU (setup %.2f, checks %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
+           "%.2f s CPU (setup %.2f, checks %.2f), %.2f s wall (CG %.2f, records %.2f, "
+           "projection %.2f), train err %.4f, peak RSS %ld MB\n",
            n, m, gnmds_records(g), lambda, gnmds_status_name(info.status), info.gap,
            info.iterations, info.cg_iterations, cpu_s() - c0, csetup, info.check_seconds,
-           now_s() - w0,
+           now_s() - w0, info.cg_seconds, info.records_seconds, info.project_seconds,
            info.training_error, peak_rss_mb());
     gnmds_finish(g);
     free(t);

@@ -1397,41 +1397,98 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
     return k;
 }
 
+/* From this many stimuli on, the Z-step's projection is staged
+ * (lapack.h's psd_reduce / psd_part / psd_assemble: only the positive
+ * eigenpairs, by MRRR, in two parts that two threads run at once); below,
+ * one dsyevr (psd_project), so that small solves are unchanged.  At
+ * n = 1,000 (the iterate of iteration 200 of bench_scale's 1M instance, 283
+ * positive eigenvalues, one thread) dsyevr took 0.196 s CPU, dsyevd 0.154,
+ * dsyevr RANGE = 'V' on the positive side 0.189; the stages: dsytrd 0.052,
+ * dstemr on the positive side 0.067 (or two halves of 0.033 and 0.032), dormtr
+ * on those 283 columns 0.020, the dsyrk 0.007. */
+#define PROJ_STAGED_N 800
+
 typedef struct {
     GnmdsSolver *s;
     double relax;
     int rc;         /* 0, or -1 on an eigensolver failure */
+    int part_rc[PSD_PARTS];
     double dZ2;     /* ‖ΔZ‖² */
     double seconds; /* wall time */
 } ZStep;
 
-/* Z-step of admm_step: F's Z = Π_C(x̂ + U) with x̂ = relax·x + (1 - relax)·Z,
- * and F's U = U + x̂ - F's Z (a WorkerFn). */
-static void z_step(void *arg)
+/* F's U = U + x̂ - F's Z, and ‖ΔZ‖². */
+static void z_finish(ZStep *z)
 {
-    ZStep *z = arg;
     GnmdsSolver *s = z->s;
-    double t0 = now_seconds();
     size_t nn = (size_t)s->n * s->n, rr = s->nrow ? s->nrow : 1;
     double *fZ = s->f + 2 * rr, *fU = s->f + 2 * rr + nn;
-    const double relax = z->relax;
-    for (size_t q = 0; q < nn; q++) {
-        double xr = relax * s->x[q] + (1 - relax) * s->Z[q];
-        s->tmp[q] = xr;
-        fZ[q] = xr + s->U[q];
-    }
-    if (project_C(s, fZ) != 0) {
-        z->rc = -1;
-        z->seconds = now_seconds() - t0;
-        return;
-    }
     double d2 = 0;
     for (size_t q = 0; q < nn; q++) {
         fU[q] = s->U[q] + s->tmp[q] - fZ[q];
         d2 += (fZ[q] - s->Z[q]) * (fZ[q] - s->Z[q]);
     }
     z->dZ2 = d2;
+}
+
+/* Z-step of admm_step, first part (a WorkerFn): F's Z = Π_C(x̂ + U) with
+ * x̂ = relax·x + (1 - relax)·Z, and F's U = U + x̂ - F's Z; for a staged
+ * projection only up to the reduction (z_end does the rest). */
+static void z_begin(void *arg)
+{
+    ZStep *z = arg;
+    GnmdsSolver *s = z->s;
+    double t0 = now_seconds();
+    size_t nn = (size_t)s->n * s->n, rr = s->nrow ? s->nrow : 1;
+    double *fZ = s->f + 2 * rr;
+    const double relax = z->relax;
+    for (size_t q = 0; q < nn; q++) {
+        double xr = relax * s->x[q] + (1 - relax) * s->Z[q];
+        s->tmp[q] = xr;
+        fZ[q] = xr + s->U[q];
+    }
+    if (s->n >= PROJ_STAGED_N) {
+        centre(fZ, s->n, s->means);
+        z->rc = psd_reduce(s->eig, fZ) < 0 ? -1 : 0;
+    } else if (project_C(s, fZ) != 0) {
+        z->rc = -1;
+    } else {
+        z_finish(z);
+    }
     z->seconds = now_seconds() - t0;
+}
+
+/* one part of the staged projection's eigenpairs */
+static void h_psd_part(GnmdsSolver *s, int half, void *ctx)
+{
+    ZStep *z = ctx;
+    size_t rr = s->nrow ? s->nrow : 1;
+    z->part_rc[half] = psd_part(s->eig, s->f + 2 * rr, half, PSD_PARTS);
+}
+
+/* Z-step, second part: a staged projection's eigenpairs (both threads when
+ * there are two), the assembly and z_finish. */
+static void z_end(ZStep *z)
+{
+    GnmdsSolver *s = z->s;
+    if (z->rc != 0 || s->n < PROJ_STAGED_N)
+        return;
+    double t0 = now_seconds();
+    size_t rr = s->nrow ? s->nrow : 1;
+    if (s->par) {
+        both_halves(s, h_psd_part, z);
+    } else {
+        for (int p = 0; p < PSD_PARTS; p++)
+            h_psd_part(s, p, z);
+    }
+    for (int p = 0; p < PSD_PARTS; p++)
+        if (z->part_rc[p] != 0)
+            z->rc = -1;
+    if (z->rc == 0) {
+        psd_assemble(s->eig, s->f + 2 * rr);
+        z_finish(z);
+    }
+    z->seconds += now_seconds() - t0;
 }
 
 /* One over-relaxed ADMM step F: reads the state w = (y, u, Z, U), writes
@@ -1460,9 +1517,9 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
     s->tm_cg += t1 - t0;
     /* The Z-step needs only x: with two threads it runs on the worker during
      * the record pass below (which reads x and writes only y, u, α, pq_f). */
-    ZStep zs = {s, relax, 0, 0, 0};
+    ZStep zs = {s, relax, 0, {0}, 0, 0};
     if (s->par)
-        worker_start(s->wk, z_step, &zs);
+        worker_start(s->wk, z_begin, &zs);
     /* y-step, one pass over the records: A x, the prox of the hinge (Eq. 7's
      * slack) at the relaxed point with its dual α = Π_box(ρ(1 - a)), and the
      * pair weights of the next x-step's A*(y - u) */
@@ -1507,7 +1564,8 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
     if (s->par)
         worker_wait(s->wk);
     else
-        z_step(&zs);
+        z_begin(&zs);
+    z_end(&zs);
     if (zs.rc != 0)
         return -1;
     *dZ2 = zs.dZ2;

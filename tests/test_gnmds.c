@@ -403,6 +403,67 @@ static void partial_eigensolver_certifies_the_same_optima(void **state)
     free(t);
 }
 
+/* A two-thread solve (settings.threads = 2) gives the one-thread solve's
+ * iterates bit for bit: the same iterations, CG steps, bounds and K, on a λ
+ * path; and at n = 800, where the projection is staged, for a few iterations. */
+static void two_threads_give_the_same_bits(void **state)
+{
+    (void)state;
+    int n = 40;
+    double X[40 * 3];
+    Triplet *t = malloc(4000 * sizeof(Triplet));
+    size_t m = synth_responses(93, n, 3, 1500, 1, 0.2, X, t);
+    double *K[2] = {malloc(800 * 800 * sizeof(double)), malloc(800 * 800 * sizeof(double))};
+    GnmdsSettings s[2] = {gnmds_default_settings(), gnmds_default_settings()};
+    s[1].threads = 2;
+    GnmdsSolver *g[2];
+    for (int v = 0; v < 2; v++)
+        assert_non_null(g[v] = gnmds_init(n, t, m, &s[v], NULL));
+    const double lams[] = {30, 3};
+    for (size_t l = 0; l < sizeof lams / sizeof lams[0]; l++) {
+        GnmdsInfo info[2];
+        for (int v = 0; v < 2; v++) {
+            s[v].lambda = lams[l];
+            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
+            assert_int_equal(gnmds_solve(g[v], NULL, K[v], &info[v], NULL), 0);
+            assert_int_equal(info[v].status, GNMDS_SOLVED);
+        }
+        assert_int_equal(info[0].iterations, info[1].iterations);
+        assert_int_equal(info[0].cg_iterations, info[1].cg_iterations);
+        assert_true(info[0].objective == info[1].objective);
+        assert_true(info[0].dual_bound == info[1].dual_bound);
+        assert_memory_equal(K[0], K[1], (size_t)n * n * sizeof(double));
+    }
+    for (int v = 0; v < 2; v++)
+        gnmds_finish(g[v]);
+    n = 800; /* random answers to random triplets */
+    SynthRng r = {94};
+    m = 4000;
+    for (size_t q = 0; q < m; q++) {
+        int a, b, c;
+        do {
+            a = (int)(synth_next(&r) % n);
+            b = (int)(synth_next(&r) % n);
+            c = (int)(synth_next(&r) % n);
+        } while (a == b || a == c || b == c);
+        t[q] = (Triplet){a, b, c, TRIPLET_ODD, 1.0};
+    }
+    GnmdsInfo info[2];
+    for (int v = 0; v < 2; v++) {
+        s[v].lambda = 1;
+        s[v].max_iterations = 3;
+        assert_non_null(g[v] = gnmds_init(n, t, m, &s[v], NULL));
+        assert_int_equal(gnmds_solve(g[v], NULL, K[v], &info[v], NULL), 0);
+        gnmds_finish(g[v]);
+    }
+    assert_int_equal(info[0].cg_iterations, info[1].cg_iterations);
+    assert_true(info[0].objective == info[1].objective);
+    assert_memory_equal(K[0], K[1], (size_t)n * n * sizeof(double));
+    free(K[0]);
+    free(K[1]);
+    free(t);
+}
+
 /* Regression: a 6-stimulus run from the adaptive browser test.  Warm-started at
  * its own optimum (same λ), loose CG froze ADMM at an inexact fixed point and
  * the solve hit the iteration limit with a gap of 8e-3. */
@@ -451,6 +512,7 @@ int main(void)
         cmocka_unit_test(dual_repair_certifies_the_same_optima),
         cmocka_unit_test(warm_start_at_the_optimum_certifies),
         cmocka_unit_test(partial_eigensolver_certifies_the_same_optima),
+        cmocka_unit_test(two_threads_give_the_same_bits),
     };
     return cmocka_run_group_tests_name("gnmds", tests, NULL, NULL);
 }

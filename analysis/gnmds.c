@@ -169,16 +169,16 @@ struct GnmdsSolver {
     int pol_passes;
     /* wall seconds of the step's phases in this solve (GnmdsInfo) */
     double tm_cg, tm_rec, tm_proj;
-    /* Two threads (settings.threads ≥ 2, see "Two threads" below): the
-     * worker, made at the first such solve, and BᵀB's strict lower part also by
-     * columns (for each pair q, the pairs p > q it couples to, ascending, with
-     * their values), so that each half of G v is a gather */
+    /* Large n and two threads (see LARGE_N): the worker, made at the first
+     * two-thread solve; the halves' extents (the first half is [0, split)); a
+     * second pair-space buffer and the two halves of the Laplacian's diagonal */
     Worker *wk;
     int par;           /* this solve runs on two threads */
-    int *gt_ptr, *gt_row, *gt_val;
-    int split_g;       /* G v: pairs [0, split_g) on the caller, the rest on the worker */
-    int split_c;       /* column-wise passes whose cost grows with the column: [0, split_c) */
-    size_t split_v;    /* n² vectors: [0, split_v) on the caller (a multiple of 64) */
+    int large;         /* n ≥ LARGE_N */
+    int split_g;       /* G v: rows of BᵀB */
+    int split_c;       /* column-wise passes, whose cost grows with the column */
+    size_t split_v;    /* n² vectors (a multiple of 64) */
+    double *pw2, *dg;
 };
 
 static double now_seconds(void)
@@ -365,18 +365,24 @@ static void apply_AtA(const GnmdsSolver *s, const double *X, double *Y)
     pair_laplacian(s, s->pw, Y);
 }
 
-/* Two threads.  A two-thread solve splits the x-step's products and vector
- * updates in halves, one on the caller and one on the worker, and runs the
- * Z-step (projection) on the worker while the caller makes the record pass
- * (both read only x and their own part of the state).  Every half computes
- * its outputs with the same operations in the same order as the serial code,
- * so the iterates, and hence iterations and gaps, are bit-identical to a
- * one-thread solve: G v is a gather per output (the serial scatter adds, to
- * each w_c, first its own row's sum, then the entries of the rows p > c in
- * ascending p, which is the column order kept in gt_*); the Laplacian's
- * diagonal is summed in the serial order too; vector updates go through the
- * same BLAS kernel on halves split at a multiple of 64 elements (so each
- * element sees the same code path); the dot products stay whole on the caller. */
+/* Large n and two threads.  From LARGE_N stimuli on, the step's dense and
+ * pair-space work is done in two halves of fixed extent: G v as two
+ * scatters over the row ranges [0, split_g) and [split_g, npair) into two
+ * buffers that are then added, the Laplacian's diagonal as two partial sums
+ * likewise, and the projection in stages (z_begin, z_end).  A two-thread
+ * solve runs the halves at once, one on the caller and one on the worker,
+ * and a one-thread solve one after the other: the same operations in the
+ * same order, so iterates, iterations and gaps are bit-identical whatever
+ * the thread count.  Element-wise work (pair distances, vector updates; the
+ * latter through the same BLAS kernel on halves split at a multiple of 64
+ * elements, so that each element sees the same code path) is split only
+ * when two threads run it; dot products stay whole, on the caller.  Below
+ * LARGE_N a two-thread solve only runs the Z-step on the worker during the
+ * record pass, and is bit-identical to the serial solver.  (G v as a gather
+ * per output in the serial order, which needs BᵀB also by columns, was
+ * twice the work of the scatter at N = 1,000, 1M responses.) */
+#define LARGE_N 800
+
 typedef void (*HalfFn)(GnmdsSolver *s, int half, void *ctx);
 
 typedef struct {
@@ -391,9 +397,15 @@ static void half_job(void *p)
     h->fn(h->s, 1, h->ctx);
 }
 
-/* fn(s, 0, ctx) on the caller and fn(s, 1, ctx) on the worker, at once. */
-static void both_halves(GnmdsSolver *s, HalfFn fn, void *ctx)
+/* fn(s, 0, ctx) and fn(s, 1, ctx): at once on the caller and the worker in a
+ * two-thread solve, else one after the other. */
+static void halves(GnmdsSolver *s, HalfFn fn, void *ctx)
 {
+    if (!s->par) {
+        fn(s, 0, ctx);
+        fn(s, 1, ctx);
+        return;
+    }
     HalfJob h = {s, fn, ctx};
     worker_start(s->wk, half_job, &h);
     fn(s, 0, ctx);
@@ -413,7 +425,7 @@ typedef struct {
     double a;
 } VecArgs;
 
-/* pair_dist over columns b of a half */
+/* pair_dist over the columns b of a half (the same values as pair_dist) */
 static void h_dist(GnmdsSolver *s, int half, void *ctx)
 {
     const VecArgs *v = ctx;
@@ -429,55 +441,87 @@ static void h_dist(GnmdsSolver *s, int half, void *ctx)
     }
 }
 
-/* gram_apply's outputs of a half, each as a gather in the serial order */
+/* G v, one half of the rows: half 0 writes its rows' sums to pw2[0, split_g)
+ * (its entries reach no further), half 1 to out (zero below split_g) */
 static void h_gram(GnmdsSolver *s, int half, void *ctx)
 {
     const VecArgs *va = ctx;
     const double *v = va->in;
-    double *w = va->out;
     size_t p0, p1;
     half_range(half, 0, (size_t)s->split_g, (size_t)s->npair, &p0, &p1);
+    double *w = half ? va->out : s->pw2;
+    if (half)
+        memset(w, 0, p0 * sizeof(double));
+    for (size_t p = p0; p < p1; p++)
+        w[p] = s->g_diag[p] * v[p];
     for (size_t p = p0; p < p1; p++) {
-        double acc = 0;
-        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++)
-            acc += (double)s->g_val[q] * v[s->g_col[q]];
-        double t = s->g_diag[p] * v[p];
-        t += acc;
-        for (int q = s->gt_ptr[p]; q < s->gt_ptr[p + 1]; q++)
-            t += (double)s->gt_val[q] * v[s->gt_row[q]];
-        w[p] = t;
+        double acc = 0, vp = v[p];
+        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++) {
+            int c = s->g_col[q];
+            double g = (double)s->g_val[q];
+            acc += g * v[c];
+            w[c] += g * vp;
+        }
+        w[p] += acc;
     }
 }
 
-/* pair_laplacian: the off-diagonal entries of the columns b of a half, and the
- * diagonal entries k of a half (summed as the serial code does: the pairs
- * (a, k), a < k, then (k, b), b > k) */
+/* G v's sum of the two halves below split_g */
+static void h_gram_add(GnmdsSolver *s, int half, void *ctx)
+{
+    const VecArgs *va = ctx;
+    size_t lo, hi;
+    half_range(half, 0, (size_t)s->split_g / 2, (size_t)s->split_g, &lo, &hi);
+    for (size_t p = lo; p < hi; p++)
+        va->out[p] = s->pw2[p] + va->out[p];
+}
+
+/* pair_laplacian, the columns b of a half: their off-diagonal entries, and
+ * their contributions to the diagonal summed into s->dg[half] */
 static void h_lap(GnmdsSolver *s, int half, void *ctx)
 {
     const VecArgs *va = ctx;
     const double *v = va->in;
-    double *L = va->out;
+    double *L = va->out, *dg = s->dg + (size_t)half * s->n;
     int n = s->n;
-    size_t b0, b1, k0, k1;
+    size_t b0, b1;
     half_range(half, 1, (size_t)s->split_c, (size_t)n, &b0, &b1);
+    memset(dg, 0, (size_t)n * sizeof(double));
     for (size_t b = b0; b < b1; b++) {
         const double *vb = v + b * (b - 1) / 2;
         double *col = L + b * n;
+        double db = 0;
         for (size_t a = 0; a < b; a++) {
             col[a] = -vb[a];
             L[a * n + b] = -vb[a];
+            dg[a] += vb[a];
+            db += vb[a];
         }
+        dg[b] += db;
     }
-    half_range(half, 0, (size_t)n / 2, (size_t)n, &k0, &k1);
-    for (size_t k = k0; k < k1; k++) {
-        const double *vk = v + k * (k - 1) / 2;
-        double d = 0;
-        for (size_t a = 0; a < k; a++)
-            d += vk[a];
-        for (size_t b = k + 1; b < (size_t)n; b++)
-            d += v[b * (b - 1) / 2 + k];
-        L[k * n + k] = d;
-    }
+}
+
+/* L = pair_laplacian(v) at large n: the halves, then the diagonal */
+static void laplacian_large(GnmdsSolver *s, const double *v, double *L)
+{
+    VecArgs l = {v, L, 0};
+    halves(s, h_lap, &l);
+    int n = s->n;
+    for (int k = 0; k < n; k++)
+        L[(size_t)k * n + k] = s->dg[k] + s->dg[n + k];
+}
+
+/* Y = A*A X at large n (same values with one thread or two). */
+static void apply_AtA_large(GnmdsSolver *s, const double *X, double *Y)
+{
+    VecArgs d = {X, s->pv, 0}, g = {s->pv, s->pw, 0};
+    if (s->par)
+        halves(s, h_dist, &d);
+    else
+        pair_dist(s, X, s->pv);
+    halves(s, h_gram, &g);
+    halves(s, h_gram_add, &g);
+    laplacian_large(s, s->pw, Y);
 }
 
 /* out += a·in on a half of an n² vector */
@@ -490,58 +534,43 @@ static void h_axpy(GnmdsSolver *s, int half, void *ctx)
         cblas_daxpy((int)(hi - lo), v->a, v->in + lo, 1, v->out + lo, 1);
 }
 
-/* Y = A*A X on two threads (apply_AtA's result, bit for bit). */
-static void apply_AtA_par(GnmdsSolver *s, const double *X, double *Y)
+/* Y = (A*A + βI) X, as the serial code computes it below LARGE_N */
+static void apply_H(GnmdsSolver *s, const double *X, double *Y)
 {
-    VecArgs d = {X, s->pv, 0}, g = {s->pv, s->pw, 0}, l = {s->pw, Y, 0};
-    both_halves(s, h_dist, &d);
-    both_halves(s, h_gram, &g);
-    both_halves(s, h_lap, &l);
+    if (s->large) {
+        VecArgs bx = {X, Y, s->beta};
+        apply_AtA_large(s, X, Y);
+        if (s->par)
+            halves(s, h_axpy, &bx);
+        else
+            cblas_daxpy(s->n * s->n, s->beta, X, 1, Y, 1);
+    } else {
+        apply_AtA(s, X, Y);
+        cblas_daxpy(s->n * s->n, s->beta, X, 1, Y, 1);
+    }
 }
 
-/* Makes what a two-thread solve needs: the worker, BᵀB by columns, the
- * split points.  Returns 0 or -1 (no memory or no thread). */
-static int par_setup(GnmdsSolver *s)
+/* The split points of the halves, and the buffers of the large-n path.
+ * Returns 0 or -1 (no memory). */
+static int large_setup(GnmdsSolver *s)
 {
-    if (s->wk)
-        return 0;
-    int np = s->npair, nnz = s->g_ptr[np];
-    s->gt_ptr = calloc((size_t)np + 1, sizeof(int));
-    s->gt_row = malloc((nnz ? (size_t)nnz : 1) * sizeof(int));
-    s->gt_val = malloc((nnz ? (size_t)nnz : 1) * sizeof(int));
-    if (!s->gt_ptr || !s->gt_row || !s->gt_val)
-        return -1;
-    for (int q = 0; q < nnz; q++)
-        s->gt_ptr[s->g_col[q] + 1]++;
-    for (int p = 0; p < np; p++)
-        s->gt_ptr[p + 1] += s->gt_ptr[p];
-    int *fill = malloc(((size_t)np + 1) * sizeof(int));
-    if (!fill)
-        return -1;
-    memcpy(fill, s->gt_ptr, ((size_t)np + 1) * sizeof(int));
-    for (int p = 0; p < np; p++) /* rows ascending: each column's list is sorted */
-        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++) {
-            int at = fill[s->g_col[q]]++;
-            s->gt_row[at] = p;
-            s->gt_val[at] = s->g_val[q];
-        }
-    free(fill);
-    /* G v: halves of equal work (entries read, plus one per pair) */
-    double tot = (double)np + 2.0 * nnz, acc = 0;
+    int np = s->npair;
+    long nnz = s->g_ptr[np], acc = 0;
     s->split_g = np;
     for (int p = 0; p < np; p++) {
-        acc += 1.0 + (s->g_ptr[p + 1] - s->g_ptr[p]) + (s->gt_ptr[p + 1] - s->gt_ptr[p]);
-        if (acc >= 0.5 * tot) {
+        acc += 1 + s->g_ptr[p + 1] - s->g_ptr[p];
+        if (2 * acc >= nnz + np) {
             s->split_g = p + 1;
             break;
         }
     }
-    s->split_c = (int)lround(s->n / sqrt(2.0));
+    s->split_c = (int)lround(s->n / sqrt(2.0)); /* a column's work grows with it */
     if (s->split_c < 1)
         s->split_c = 1;
     s->split_v = ((size_t)s->n * s->n / 2) & ~(size_t)63;
-    s->wk = worker_new();
-    return s->wk ? 0 : -1;
+    s->pw2 = calloc((size_t)np, sizeof(double));
+    s->dg = calloc(2 * (size_t)s->n, sizeof(double));
+    return s->pw2 && s->dg ? 0 : -1;
 }
 
 typedef struct {
@@ -1079,9 +1108,8 @@ void gnmds_finish(GnmdsSolver *s)
     free(s->rec_nr);
     free(s->pol_idx);
     worker_free(s->wk);
-    free(s->gt_ptr);
-    free(s->gt_row);
-    free(s->gt_val);
+    free(s->pw2);
+    free(s->dg);
     free(s->pair_a);
     free(s->pair_b);
     eig_work_free(s->eig);
@@ -1219,6 +1247,9 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     ok &= (s->pair_b = calloc((size_t)s->npair + 1, sizeof(int))) != NULL;
     if (!ok || build_gram(s) != 0)
         goto nomem;
+    s->large = n >= LARGE_N;
+    if (s->large && large_setup(s) != 0)
+        goto nomem;
     for (int b = 1; b < n; b++)
         for (int a = 0; a < b; a++) {
             s->pair_a[pair_index(a, b)] = a;
@@ -1348,19 +1379,11 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
 {
     int n = s->n;
     int nn = n * n;
-    double beta = s->beta;
     double *r = s->cg_r, *p = s->cg_p, *Ap = s->cg_Ap;
     double *hx = s->cg_hx;
     if (!s->cg_hx_ok) {
         symmetrise(x, n);
-        if (s->par) {
-            VecArgs bx = {x, hx, beta};
-            apply_AtA_par(s, x, hx);
-            both_halves(s, h_axpy, &bx);
-        } else {
-            apply_AtA(s, x, hx);
-            cblas_daxpy(nn, beta, x, 1, hx, 1);
-        }
+        apply_H(s, x, hx);
         s->cg_hx_ok = 1;
     }
     for (int q = 0; q < nn; q++)
@@ -1369,44 +1392,36 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
     double rr = cblas_ddot(nn, r, 1, r, 1);
     int k = 0;
     for (; k < maxit && sqrt(rr) > tol; k++) {
-        if (s->par) {
-            VecArgs bp = {p, Ap, beta};
-            apply_AtA_par(s, p, Ap);
-            both_halves(s, h_axpy, &bp);
-        } else {
-            apply_AtA(s, p, Ap);
-            cblas_daxpy(nn, beta, p, 1, Ap, 1);
-        }
+        apply_H(s, p, Ap);
         double pAp = cblas_ddot(nn, p, 1, Ap, 1);
         if (!(pAp > 0))
             break;
         double a = rr / pAp;
         CgStep st = {x, hx, r, p, Ap, a, 0};
-        if (s->par)
-            both_halves(s, h_cg_update, &st);
+        if (s->par && s->large)
+            halves(s, h_cg_update, &st);
         else
             h_cg_update(s, -1, &st);
         double rn = cblas_ddot(nn, r, 1, r, 1);
         st.bt = rn / rr;
         rr = rn;
-        if (s->par)
-            both_halves(s, h_cg_direction, &st);
+        if (s->par && s->large)
+            halves(s, h_cg_direction, &st);
         else
             h_cg_direction(s, -1, &st);
     }
     return k;
 }
 
-/* From this many stimuli on, the Z-step's projection is staged
- * (lapack.h's psd_reduce / psd_part / psd_assemble: only the positive
- * eigenpairs, by MRRR, in two parts that two threads run at once); below,
- * one dsyevr (psd_project), so that small solves are unchanged.  At
+/* From LARGE_N stimuli on, the Z-step's projection is staged (lapack.h's
+ * psd_reduce / psd_part / psd_assemble: only the positive eigenpairs, by
+ * MRRR, in two parts that two threads run at once); below, one dsyevr
+ * (psd_project), so that small solves are unchanged.  At
  * n = 1,000 (the iterate of iteration 200 of bench_scale's 1M instance, 283
  * positive eigenvalues, one thread) dsyevr took 0.196 s CPU, dsyevd 0.154,
  * dsyevr RANGE = 'V' on the positive side 0.189; the stages: dsytrd 0.052,
  * dstemr on the positive side 0.067 (or two halves of 0.033 and 0.032), dormtr
  * on those 283 columns 0.020, the dsyrk 0.007. */
-#define PROJ_STAGED_N 800
 
 typedef struct {
     GnmdsSolver *s;
@@ -1447,7 +1462,7 @@ static void z_begin(void *arg)
         s->tmp[q] = xr;
         fZ[q] = xr + s->U[q];
     }
-    if (s->n >= PROJ_STAGED_N) {
+    if (s->large) {
         centre(fZ, s->n, s->means);
         z->rc = psd_reduce(s->eig, fZ) < 0 ? -1 : 0;
     } else if (project_C(s, fZ) != 0) {
@@ -1471,16 +1486,11 @@ static void h_psd_part(GnmdsSolver *s, int half, void *ctx)
 static void z_end(ZStep *z)
 {
     GnmdsSolver *s = z->s;
-    if (z->rc != 0 || s->n < PROJ_STAGED_N)
+    if (z->rc != 0 || !s->large)
         return;
     double t0 = now_seconds();
     size_t rr = s->nrow ? s->nrow : 1;
-    if (s->par) {
-        both_halves(s, h_psd_part, z);
-    } else {
-        for (int p = 0; p < PSD_PARTS; p++)
-            h_psd_part(s, p, z);
-    }
+    halves(s, h_psd_part, z);
     for (int p = 0; p < PSD_PARTS; p++)
         if (z->part_rc[p] != 0)
             z->rc = -1;
@@ -1607,7 +1617,7 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
     if (s->set.threads > 0)
         openblas_set_num_threads(1);
     s->par = s->set.threads >= 2 && s->nrow > 0;
-    if (s->par && par_setup(s) != 0) {
+    if (s->par && !s->wk && !(s->wk = worker_new())) {
         put_err(errmsg, "gnmds: out of memory or no thread for a two-thread solve");
         return -1;
     }

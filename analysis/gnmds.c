@@ -534,6 +534,53 @@ static void h_axpy(GnmdsSolver *s, int half, void *ctx)
         cblas_daxpy((int)(hi - lo), v->a, v->in + lo, 1, v->out + lo, 1);
 }
 
+typedef struct {
+    const double *a, *b;
+    double part[2];
+} DotArgs;
+
+static void h_dot(GnmdsSolver *s, int half, void *ctx)
+{
+    DotArgs *d = ctx;
+    size_t lo, hi;
+    half_range(half, 0, s->split_v, (size_t)s->n * s->n, &lo, &hi);
+    d->part[half] = hi > lo ? cblas_ddot((int)(hi - lo), d->a + lo, 1, d->b + lo, 1) : 0;
+}
+
+/* ⟨a, b⟩ over n² entries; at large n the sum of the two halves' */
+static double dot_nn(GnmdsSolver *s, const double *a, const double *b)
+{
+    if (!s->large)
+        return cblas_ddot(s->n * s->n, a, 1, b, 1);
+    DotArgs d = {a, b, {0, 0}};
+    halves(s, h_dot, &d);
+    return d.part[0] + d.part[1];
+}
+
+/* X <- (X + Xᵀ)/2 over the columns of a half (as symmetrise) */
+static void h_symmetrise(GnmdsSolver *s, int half, void *ctx)
+{
+    double *X = ctx;
+    size_t n = (size_t)s->n, j0, j1;
+    half_range(half, 1, (size_t)s->split_c, n, &j0, &j1);
+    for (size_t j = j0; j < j1; j++)
+        for (size_t i = 0; i < j; i++) {
+            double v = 0.5 * (X[j * n + i] + X[i * n + j]);
+            X[j * n + i] = X[i * n + j] = v;
+        }
+}
+
+/* the strict upper triangle of X from its lower one, over the columns of a half */
+static void h_mirror(GnmdsSolver *s, int half, void *ctx)
+{
+    double *X = ctx;
+    size_t n = (size_t)s->n, j0, j1;
+    half_range(half, 1, (size_t)s->split_c, n, &j0, &j1);
+    for (size_t j = j0; j < j1; j++)
+        for (size_t i = 0; i < j; i++)
+            X[j * n + i] = X[i * n + j];
+}
+
 /* Y = (A*A + βI) X, as the serial code computes it below LARGE_N */
 static void apply_H(GnmdsSolver *s, const double *X, double *Y)
 {
@@ -1389,11 +1436,11 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
     for (int q = 0; q < nn; q++)
         r[q] = b[q] - hx[q];
     memcpy(p, r, (size_t)nn * sizeof(double));
-    double rr = cblas_ddot(nn, r, 1, r, 1);
+    double rr = dot_nn(s, r, r);
     int k = 0;
     for (; k < maxit && sqrt(rr) > tol; k++) {
         apply_H(s, p, Ap);
-        double pAp = cblas_ddot(nn, p, 1, Ap, 1);
+        double pAp = dot_nn(s, p, Ap);
         if (!(pAp > 0))
             break;
         double a = rr / pAp;
@@ -1402,7 +1449,7 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
             halves(s, h_cg_update, &st);
         else
             h_cg_update(s, -1, &st);
-        double rn = cblas_ddot(nn, r, 1, r, 1);
+        double rn = dot_nn(s, r, r);
         st.bt = rn / rr;
         rr = rn;
         if (s->par && s->large)
@@ -1428,22 +1475,36 @@ typedef struct {
     double relax;
     int rc;         /* 0, or -1 on an eigensolver failure */
     int part_rc[PSD_PARTS];
+    double part_d2[2];
     double dZ2;     /* ‖ΔZ‖² */
     double seconds; /* wall time */
 } ZStep;
 
-/* F's U = U + x̂ - F's Z, and ‖ΔZ‖². */
-static void z_finish(ZStep *z)
+/* F's U = U + x̂ - F's Z and its ‖ΔZ‖², on the entries [lo, hi). */
+static double z_finish_range(GnmdsSolver *s, size_t lo, size_t hi)
 {
-    GnmdsSolver *s = z->s;
     size_t nn = (size_t)s->n * s->n, rr = s->nrow ? s->nrow : 1;
     double *fZ = s->f + 2 * rr, *fU = s->f + 2 * rr + nn;
     double d2 = 0;
-    for (size_t q = 0; q < nn; q++) {
+    for (size_t q = lo; q < hi; q++) {
         fU[q] = s->U[q] + s->tmp[q] - fZ[q];
         d2 += (fZ[q] - s->Z[q]) * (fZ[q] - s->Z[q]);
     }
-    z->dZ2 = d2;
+    return d2;
+}
+
+static void z_finish(ZStep *z)
+{
+    z->dZ2 = z_finish_range(z->s, 0, (size_t)z->s->n * z->s->n);
+}
+
+/* at large n: the two halves, ‖ΔZ‖² summed per half */
+static void h_z_finish(GnmdsSolver *s, int half, void *ctx)
+{
+    ZStep *z = ctx;
+    size_t lo, hi;
+    half_range(half, 0, s->split_v, (size_t)s->n * s->n, &lo, &hi);
+    z->part_d2[half] = z_finish_range(s, lo, hi);
 }
 
 /* Z-step of admm_step, first part (a WorkerFn): F's Z = Π_C(x̂ + U) with
@@ -1495,10 +1556,27 @@ static void z_end(ZStep *z)
         if (z->part_rc[p] != 0)
             z->rc = -1;
     if (z->rc == 0) {
-        psd_assemble(s->eig, s->f + 2 * rr);
-        z_finish(z);
+        double *fZ = s->f + 2 * rr;
+        psd_assemble(s->eig, fZ);
+        halves(s, h_mirror, fZ);
+        halves(s, h_z_finish, z);
+        z->dZ2 = z->part_d2[0] + z->part_d2[1];
     }
     z->seconds += now_seconds() - t0;
+}
+
+typedef struct {
+    double beta, shift;
+} RhsArgs;
+
+/* rhs += β(Z - U) + shift on a half of the n² entries, or all (half = -1) */
+static void h_rhs(GnmdsSolver *s, int half, void *ctx)
+{
+    const RhsArgs *a = ctx;
+    size_t lo, hi;
+    cg_range(s, half, &lo, &hi);
+    for (size_t q = lo; q < hi; q++)
+        s->rhs[q] += a->beta * (s->Z[q] - s->U[q]) + a->shift;
 }
 
 /* One over-relaxed ADMM step F: reads the state w = (y, u, Z, U), writes
@@ -1511,23 +1589,34 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
                      double *dZ2, double *ry2)
 {
     int n = s->n;
-    size_t nn = (size_t)n * n, nr = s->nrow, rr = nr ? nr : 1;
+    size_t nr = s->nrow, rr = nr ? nr : 1;
     const double relax = 1.6, rho = s->rho, beta = s->beta;
     double *fy = s->f, *fu = s->f + rr;
     double t0 = now_seconds();
     /* x-step: (A*A + βI) x = A*(y - u) + β(Z - U) - (λ/ρ) J */
-    pair_laplacian(s, s->pq_w, s->rhs);
-    for (size_t q = 0; q < nn; q++)
-        s->rhs[q] += beta * (s->Z[q] - s->U[q]) + lam / rho / n;
+    RhsArgs ra = {beta, lam / rho / n};
+    if (s->large) {
+        laplacian_large(s, s->pq_w, s->rhs);
+        if (s->par)
+            halves(s, h_rhs, &ra);
+        else
+            h_rhs(s, -1, &ra);
+    } else {
+        pair_laplacian(s, s->pq_w, s->rhs);
+        h_rhs(s, -1, &ra);
+    }
     for (int i = 0; i < n; i++)
         s->rhs[(size_t)i * n + i] -= lam / rho;
-    symmetrise(s->rhs, n);
+    if (s->large && s->par)
+        halves(s, h_symmetrise, s->rhs);
+    else
+        symmetrise(s->rhs, n);
     int cg = cg_solve(s, s->rhs, s->x, cg_tol, 100);
     double t1 = now_seconds();
     s->tm_cg += t1 - t0;
     /* The Z-step needs only x: with two threads it runs on the worker during
      * the record pass below (which reads x and writes only y, u, α, pq_f). */
-    ZStep zs = {s, relax, 0, {0}, 0, 0};
+    ZStep zs = {s, relax, 0, {0}, {0, 0}, 0, 0};
     if (s->par)
         worker_start(s->wk, z_begin, &zs);
     /* y-step, one pass over the records: A x, the prox of the hinge (Eq. 7's

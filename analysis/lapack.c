@@ -239,13 +239,11 @@ void psd_assemble(EigWork *w, double *a)
 {
     int n = w->n, r = w->npos;
     if (r == 0) {
-        memset(a, 0, (size_t)n * (size_t)n * sizeof(double));
+        for (int j = 0; j < n; j++)
+            memset(a + (size_t)j * n + j, 0, (size_t)(n - j) * sizeof(double));
         return;
     }
     cblas_dsyrk(CblasColMajor, CblasLower, CblasNoTrans, n, r, 1.0, w->scaled, n, 0.0, a, n);
-    for (int j = 0; j < n; j++)
-        for (int i = 0; i < j; i++)
-            a[(size_t)j * n + i] = a[(size_t)i * n + j];
 }
 
 int chol_factor(int n, double *a)

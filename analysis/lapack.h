@@ -40,7 +40,8 @@ int psd_project(EigWork *w, double *a);
  *                                 with a's reflectors (dormtr) and scaled by
  *                                 √max(λ, 0);
  *   psd_assemble(w, a)            a <- Σ λ⁺ u uᵀ over those pairs (dsyrk),
- *                                 both triangles.
+ *                                 the lower triangle only (the caller mirrors
+ *                                 it, in parts if it likes).
  * Only the m positive eigenpairs are computed, with MRRR (dsyevr switches to
  * bisection and inverse iteration for a subset).  nparts ≤ PSD_PARTS.
  * psd_reduce returns m ≥ 0 or -1, psd_part 0 or -1 (LAPACK failure). */

@@ -40,6 +40,14 @@ static void projection_clips_negative_part(void **state)
 
 /* The staged projection (psd_reduce, psd_part, psd_assemble) equals the
  * dsyevr one, and its parts give the same bits in either order. */
+static void assemble_full(EigWork *w, double *a, int n)
+{
+    psd_assemble(w, a);
+    for (int j = 0; j < n; j++)
+        for (int i = 0; i < j; i++)
+            a[j * n + i] = a[i * n + j];
+}
+
 static void staged_projection_equals_dsyevr(void **state)
 {
     (void)state;
@@ -60,7 +68,7 @@ static void staged_projection_equals_dsyevr(void **state)
     assert_true(m > 0 && m < N);
     for (int p = 0; p < PSD_PARTS; p++)
         assert_int_equal(psd_part(w, b, p, PSD_PARTS), 0);
-    psd_assemble(w, b);
+    assemble_full(w, b, N);
     double err = 0, top = 0;
     for (int q = 0; q < N * N; q++) {
         err = fmax(err, fabs(a[q] - b[q]));
@@ -70,7 +78,7 @@ static void staged_projection_equals_dsyevr(void **state)
     assert_int_equal(psd_reduce(w, c), m);
     for (int p = PSD_PARTS - 1; p >= 0; p--)
         assert_int_equal(psd_part(w, c, p, PSD_PARTS), 0);
-    psd_assemble(w, c);
+    assemble_full(w, c, N);
     assert_memory_equal(b, c, sizeof b);
     /* negative definite: nothing positive, zero */
     for (int j = 0; j < N; j++)
@@ -78,7 +86,7 @@ static void staged_projection_equals_dsyevr(void **state)
             c[j * N + i] = i == j ? -1.0 - i : 0;
     assert_int_equal(psd_reduce(w, c), 0);
     assert_int_equal(psd_part(w, c, 0, 1), 0);
-    psd_assemble(w, c);
+    assemble_full(w, c, N);
     for (int q = 0; q < N * N; q++)
         assert_true(c[q] == 0);
     eig_work_free(w);

@@ -40,11 +40,12 @@
  *
  * Large n (eig_partial.h, from GNMDS_PARTIAL_N): μ(α) by Lanczos and a
  * Cholesky proof, repair and polish on the top eigenpairs (eig_top,
- * eig_top_of).  The Z-step from the top eigenpairs only (dsyevr RANGE = 'I'
- * on the previous positive count plus a margin, exact) was measured slower at
- * N = 1,000 (0.64 s CPU per iteration instead of 0.58: the iterate keeps
- * ~280 positive eigenvalues and MRRR's cost per pair is what dominates), so
- * the projection stays a full dsyevr.  Measured at
+ * eig_top_of).  The Z-step from the top eigenpairs by dsyevr RANGE = 'I' was
+ * measured slower at N = 1,000 (0.64 s CPU per iteration instead of 0.58:
+ * for a subset dsyevr leaves MRRR for bisection and inverse iteration); the
+ * staged projection (z_begin / z_end, lapack.h) keeps MRRR on the positive
+ * part and is faster (see z_begin).  The steps at large n and with two
+ * threads: see LARGE_N.  Measured at
  * N = 400, 100k responses: 832 iterations instead of 688 and no cheaper checks
  * (dsyevr is 0.02 s there), hence the threshold; at N = 1,000, 1M responses
  * the first 48 iterations' checks took 3.5 s CPU instead of 29 s (dual repair
@@ -381,7 +382,7 @@ static void apply_AtA(const GnmdsSolver *s, const double *X, double *Y)
  * record pass, and is bit-identical to the serial solver.  (G v as a gather
  * per output in the serial order, which needs BᵀB also by columns, was
  * twice the work of the scatter at N = 1,000, 1M responses.) */
-#define LARGE_N 800
+#define LARGE_N GNMDS_PARTIAL_N
 
 typedef void (*HalfFn)(GnmdsSolver *s, int half, void *ctx);
 

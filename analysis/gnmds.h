@@ -35,8 +35,17 @@
  * Lanczos estimate proven an upper bound by a Cholesky factorisation
  * (analysis/eig_partial.h), so "solved" keeps its meaning.
  *
+ * From GNMDS_PARTIAL_N stimuli on, the Z-step's projection computes only the
+ * positive eigenpairs (dsytrd, MRRR in two parts, dormtr; lapack.h's staged
+ * projection) and the step's products run in two fixed halves.
+ *
  * Threading: a GnmdsSolver is not shared between threads; distinct solvers
- * may run concurrently (settings.threads sets OpenBLAS's process-wide count).
+ * may run concurrently.  settings.threads = 2 makes one solve use two: a
+ * persistent worker thread of the solver runs the Z-step beside the record
+ * pass and, from GNMDS_PARTIAL_N stimuli on, one half of every product,
+ * vector update and projection part.  The iterates are bit-identical to the
+ * one-thread solve's (same iterations, gaps and K).  A solve sets OpenBLAS's
+ * process-wide thread count to 1 (threads ≥ 1; 0 leaves it as it is).
  */
 #ifndef TRIAD_GNMDS_H
 #define TRIAD_GNMDS_H
@@ -61,7 +70,9 @@ typedef struct {
     double max_seconds;  /* wall-clock limit per solve, 0 = none (default 0) */
     int check_every;     /* iterations between certificate checks (default 16) */
     int verbose;         /* 0 silent, 1 one line per solve, 2 progress (stderr) */
-    int threads;         /* OpenBLAS threads to use; 0 = leave unchanged (default 1) */
+    int threads;         /* 1 = one thread (default), ≥ 2 = two (see Threading); OpenBLAS
+                            is set to 1 thread, except with 0 = one thread and OpenBLAS
+                            left unchanged */
     int dual_repair;     /* 1 = also bound with a repaired α (default), 0 = not */
     int eig_partial;     /* the certificate's eigenpairs: 0 = automatic (default: Lanczos
                             and a Cholesky proof of μ from GNMDS_PARTIAL_N stimuli on,

@@ -73,7 +73,9 @@ static void usage(const char *cmd, FILE *f)
             "  --max-iter N      solver iteration limit (default 20000)\n"
             "  --out PREFIX      output prefix (default: embedding, cv)\n"
             "  cv:   --lambdas A:B:S or a,b,c (default 0:100:1)  --repeats R (10)\n"
-            "        --holdout F (0.2)  --seed S (1)  --threads T (1)\n"
+            "        --holdout F (0.2)  --seed S (1)  --threads T (1): splits at once\n"
+            "  --threads T       fit, eval: 2 = a two-thread solve (default 1; pays from\n"
+            "                    about 800 stimuli on a machine with a free core)\n"
             "        --rule one_se | min: the largest lambda within one standard error of\n"
             "        the lowest validation error (default), or the lowest itself\n"
             "  eval: --embedding FILE (embedding.csv: id,index,dim_1..; or the JSON of triad fit)\n"
@@ -255,6 +257,7 @@ static GnmdsSettings solver_settings(const Opts *o, double lambda)
     s.tol = o->tol;
     s.max_iterations = o->max_iter;
     s.verbose = o->verbose ? 2 : 0;
+    s.threads = o->threads; /* fit and eval: the solve's threads (cv resets it below) */
     return s;
 }
 
@@ -487,6 +490,7 @@ int cmd_cv(int argc, char **argv)
     cs.rule = o.rule;
     cs.min_variance = o.min_variance;
     cs.solver = solver_settings(&o, 0);
+    cs.solver.threads = 1; /* cv's --threads are concurrent splits, each solve on one */
     cs.solver.verbose = 0;
     Progress pr = {now_s(), -1};
     cs.progress = cv_progress;

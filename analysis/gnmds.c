@@ -290,16 +290,22 @@ static inline double dist(const double *K, int n, int a, int b)
 }
 
 /* d[p] = D_ab(K) for every pair (Eq. 2). */
+static void pair_dist_cols(const GnmdsSolver *s, const double *K, double *d, size_t b0,
+                           size_t b1)
+{
+    size_t n = (size_t)s->n;
+    for (size_t b = b0; b < b1; b++) {
+        const double *col = K + b * n;
+        double kbb = col[b];
+        double *db = d + b * (b - 1) / 2;
+        for (size_t a = 0; a < b; a++)
+            db[a] = K[a * n + a] + kbb - 2 * col[a];
+    }
+}
+
 static void pair_dist(const GnmdsSolver *s, const double *K, double *d)
 {
-    int n = s->n;
-    for (int b = 1; b < n; b++) {
-        const double *col = K + (size_t)b * n;
-        double kbb = col[b];
-        double *db = d + (size_t)b * (b - 1) / 2;
-        for (int a = 0; a < b; a++)
-            db[a] = K[(size_t)a * n + a] + kbb - 2 * col[a];
-    }
+    pair_dist_cols(s, K, d, 1, (size_t)s->n);
 }
 
 /* L = Σ_p v_p (e_a - e_b)(e_a - e_b)ᵀ: the Laplacian of the pair weights v. */
@@ -342,11 +348,11 @@ static void apply_At(const GnmdsSolver *s, const double *al, double *L)
 /* w = G v: the diagonal, then each stored entry of the strict lower part
  * twice (G is symmetric; half the entries are half the memory traffic, and
  * the product is memory-bound). */
-static void gram_apply(const GnmdsSolver *s, const double *v, double *w)
+static void gram_rows(const GnmdsSolver *s, const double *v, double *w, size_t p0, size_t p1)
 {
-    for (int p = 0; p < s->npair; p++)
+    for (size_t p = p0; p < p1; p++)
         w[p] = s->g_diag[p] * v[p];
-    for (int p = 0; p < s->npair; p++) {
+    for (size_t p = p0; p < p1; p++) {
         double acc = 0, vp = v[p];
         for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++) {
             int c = s->g_col[q];
@@ -356,6 +362,12 @@ static void gram_apply(const GnmdsSolver *s, const double *v, double *w)
         }
         w[p] += acc;
     }
+}
+
+/* (gram_rows over the rows [p0, p1) adds their entries to w below p0 too) */
+static void gram_apply(const GnmdsSolver *s, const double *v, double *w)
+{
+    gram_rows(s, v, w, 0, (size_t)s->npair);
 }
 
 /* Y = A*A X = D*(G D X). */
@@ -430,16 +442,9 @@ typedef struct {
 static void h_dist(GnmdsSolver *s, int half, void *ctx)
 {
     const VecArgs *v = ctx;
-    int n = s->n;
     size_t b0, b1;
-    half_range(half, 1, (size_t)s->split_c, (size_t)n, &b0, &b1);
-    for (size_t b = b0; b < b1; b++) {
-        const double *col = v->in + b * n;
-        double kbb = col[b];
-        double *db = v->out + b * (b - 1) / 2;
-        for (size_t a = 0; a < b; a++)
-            db[a] = v->in[a * n + a] + kbb - 2 * col[a];
-    }
+    half_range(half, 1, (size_t)s->split_c, (size_t)s->n, &b0, &b1);
+    pair_dist_cols(s, v->in, v->out, b0, b1);
 }
 
 /* G v, one half of the rows: half 0 writes its rows' sums to pw2[0, split_g)
@@ -453,18 +458,7 @@ static void h_gram(GnmdsSolver *s, int half, void *ctx)
     double *w = half ? va->out : s->pw2;
     if (half)
         memset(w, 0, p0 * sizeof(double));
-    for (size_t p = p0; p < p1; p++)
-        w[p] = s->g_diag[p] * v[p];
-    for (size_t p = p0; p < p1; p++) {
-        double acc = 0, vp = v[p];
-        for (int q = s->g_ptr[p]; q < s->g_ptr[p + 1]; q++) {
-            int c = s->g_col[q];
-            double g = (double)s->g_val[q];
-            acc += g * v[c];
-            w[c] += g * vp;
-        }
-        w[p] += acc;
-    }
+    gram_rows(s, v, w, p0, p1);
 }
 
 /* G v's sum of the two halves below split_g */

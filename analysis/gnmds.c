@@ -1542,20 +1542,30 @@ static void h_psd_part(GnmdsSolver *s, int half, void *ctx)
 static void z_end(ZStep *z)
 {
     GnmdsSolver *s = z->s;
-    if (z->rc != 0 || !s->large)
+    if (!s->large)
         return;
     double t0 = now_seconds();
-    size_t rr = s->nrow ? s->nrow : 1;
-    halves(s, h_psd_part, z);
-    for (int p = 0; p < PSD_PARTS; p++)
-        if (z->part_rc[p] != 0)
-            z->rc = -1;
+    size_t nn = (size_t)s->n * s->n, rr = s->nrow ? s->nrow : 1;
+    double *fZ = s->f + 2 * rr;
     if (z->rc == 0) {
-        double *fZ = s->f + 2 * rr;
+        halves(s, h_psd_part, z);
+        for (int p = 0; p < PSD_PARTS; p++)
+            if (z->part_rc[p] != 0)
+                z->rc = -1;
+    }
+    if (z->rc == 0) {
         psd_assemble(s->eig, fZ);
         halves(s, h_mirror, fZ);
         halves(s, h_z_finish, z);
         z->dZ2 = z->part_d2[0] + z->part_d2[1];
+    } else {
+        /* a stage failed (MRRR can, rarely): the whole dsyevr projection of
+         * x̂ + U, rebuilt from x̂ (kept in tmp) */
+        for (size_t q = 0; q < nn; q++)
+            fZ[q] = s->tmp[q] + s->U[q];
+        z->rc = project_C(s, fZ);
+        if (z->rc == 0)
+            z_finish(z);
     }
     z->seconds += now_seconds() - t0;
 }

@@ -95,8 +95,24 @@ static void kernels(int n)
     double c3 = cpu_s();
     chol_factor(n, a);
     double c4 = cpu_s();
+    /* the Z-step's projection, dsyevr and staged, on a matrix with about a
+     * quarter of its eigenvalues positive (as the 1M iterate at N = 1,000) */
+    for (int j = 0; j < n; j++)
+        for (int i = 0; i <= j; i++)
+            a[(size_t)j * n + i] = a[(size_t)i * n + j] =
+                synth_normal(&r) - (i == j ? 0.85 * sqrt((double)n) : 0.0);
+    memcpy(vec, a, (size_t)n * n * sizeof(double));
+    double c5 = cpu_s();
+    psd_project(w, vec);
+    double c6 = cpu_s();
+    int pos = psd_reduce(w, a);
+    for (int q = 0; q < PSD_PARTS; q++)
+        psd_part(w, a, q, PSD_PARTS);
+    psd_assemble(w, a);
+    double c7 = cpu_s();
     printf("N = %5d: dsyevr %.3f s CPU, Cholesky %.3f s, Lanczos top 16 %.3f s and its proof "
-           "%.3f s\n", n, c1 - c0, c4 - c3, c2 - c1, c3 - c2);
+           "%.3f s; projection with %d of %d eigenvalues positive: dsyevr %.3f s, staged "
+           "%.3f s\n", n, c1 - c0, c4 - c3, c2 - c1, c3 - c2, pos, n, c6 - c5, c7 - c6);
 done:
     eigp_free(p);
     eig_work_free(w);

@@ -11,6 +11,7 @@
  *            and over N at 100k responses (N = 100, 200, 400), then the CPU
  *            time of the dense kernels (dsyevr, Cholesky) at N = 100, 400, 1000
  *   TRIAD_BENCH_SCALE="N:M:LAMBDA,..."   other instances, e.g. 1000:1000000:26
+ *   TRIAD_BENCH_SCALE_PRESOLVE="F:TOL"    start each solve from a subsample's solution (presolve)
  * CPU time is the process's (all threads), RSS the peak so far.
  */
 #include <cblas.h>
@@ -105,6 +106,51 @@ done:
     free(vec);
 }
 
+/* TRIAD_BENCH_SCALE_PRESOLVE="F:TOL": a start for the full solve from the first
+ * F·m responses (a uniform subsample: the responses are in random order) at
+ * weight 1/F, solved to the gap TOL with the same settings; its K is the full
+ * solve's warm_K (the public API's start: primal only).  Prints the presolve's
+ * figures; returns the n x n start (the caller frees it) or NULL. */
+static double *presolve(int n, const Triplet *t, size_t m, const GnmdsSettings *set)
+{
+    const char *spec = getenv("TRIAD_BENCH_SCALE_PRESOLVE");
+    double f, tol;
+    if (!spec || sscanf(spec, "%lf:%lf", &f, &tol) != 2 || !(f > 0 && f < 1) || !(tol > 0 && tol < 1))
+        return NULL;
+    size_t ms = (size_t)(f * (double)m);
+    Triplet *ts = malloc((ms ? ms : 1) * sizeof(Triplet));
+    double *K = malloc((size_t)n * n * sizeof(double));
+    GnmdsSettings ss = *set;
+    ss.tol = tol;
+    char *err = NULL;
+    GnmdsSolver *g = NULL;
+    GnmdsInfo info;
+    double c0 = cpu_s();
+    if (!ts || !K)
+        goto fail;
+    for (size_t q = 0; q < ms; q++) {
+        ts[q] = t[q];
+        ts[q].w = 1 / f;
+    }
+    g = gnmds_init(n, ts, ms, &ss, &err);
+    if (!g || gnmds_solve(g, NULL, K, &info, &err) != 0)
+        goto fail;
+    printf("  presolve on %zu responses (%zu records, weight %g): %s, gap %.2e, %d iterations, "
+           "%d CG, %.2f s CPU, P %.6e\n", ms, gnmds_records(g), 1 / f,
+           gnmds_status_name(info.status), info.gap, info.iterations, info.cg_iterations,
+           cpu_s() - c0, info.objective);
+    gnmds_finish(g);
+    free(ts);
+    return K;
+fail:
+    printf("  presolve failed: %s\n", err ? err : "out of memory");
+    free(err);
+    gnmds_finish(g);
+    free(ts);
+    free(K);
+    return NULL;
+}
+
 static void run(int n, size_t m, double lambda)
 {
     Triplet *t = make_instance(2021 + (uint64_t)n, n, m);
@@ -117,7 +163,9 @@ static void run(int n, size_t m, double lambda)
     s.max_iterations = 100000;
     if (getenv("TRIAD_BENCH_SCALE_MAXSEC"))
         s.max_seconds = atof(getenv("TRIAD_BENCH_SCALE_MAXSEC"));
-    s.verbose = getenv("TRIAD_BENCH_SCALE_VERBOSE") ? 2 : 0;
+    /* 1 (or any value below 3): the gap every 256 iterations; 3: at every certificate */
+    if (getenv("TRIAD_BENCH_SCALE_VERBOSE"))
+        s.verbose = atoi(getenv("TRIAD_BENCH_SCALE_VERBOSE")) >= 3 ? 3 : 2;
     if (getenv("TRIAD_BENCH_SCALE_MAXIT"))
         s.max_iterations = atoi(getenv("TRIAD_BENCH_SCALE_MAXIT"));
     if (getenv("TRIAD_BENCH_SCALE_EIG")) /* -1 dsyevr, 0 automatic, 1 Lanczos */
@@ -126,10 +174,13 @@ static void run(int n, size_t m, double lambda)
         s.threads = atoi(getenv("TRIAD_BENCH_SCALE_THREADS"));
     char *err = NULL;
     double c0 = cpu_s(), w0 = now_s();
+    double *warm = presolve(n, t, m, &s);
     GnmdsSolver *g = gnmds_init(n, t, m, &s, &err);
     double csetup = cpu_s() - c0;
     GnmdsInfo info;
-    if (!g || gnmds_solve(g, NULL, NULL, &info, &err) != 0) {
+    int rc = g ? gnmds_solve(g, warm, NULL, &info, &err) : -1;
+    free(warm);
+    if (rc != 0) {
         printf("N = %d, M = %zu: solver error: %s\n", n, m, err ? err : "?");
         free(err);
         gnmds_finish(g);

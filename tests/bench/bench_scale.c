@@ -12,6 +12,7 @@
  *            time of the dense kernels (dsyevr, Cholesky) at N = 100, 400, 1000
  *   TRIAD_BENCH_SCALE="N:M:LAMBDA,..."   other instances, e.g. 1000:1000000:26
  *   TRIAD_BENCH_SCALE_PRESOLVE="F:TOL"    start each solve from a subsample's solution (presolve)
+ *   TRIAD_BENCH_SCALE_REPEAT=R            R solves in a row from the kept iterate (checkpoints)
  * CPU time is the process's (all threads), RSS the peak so far.
  */
 #include <cblas.h>
@@ -178,15 +179,27 @@ static void run(int n, size_t m, double lambda)
     GnmdsSolver *g = gnmds_init(n, t, m, &s, &err);
     double csetup = cpu_s() - c0;
     GnmdsInfo info;
-    int rc = g ? gnmds_solve(g, warm, NULL, &info, &err) : -1;
-    free(warm);
-    if (rc != 0) {
-        printf("N = %d, M = %zu: solver error: %s\n", n, m, err ? err : "?");
-        free(err);
-        gnmds_finish(g);
-        free(t);
-        return;
+    /* TRIAD_BENCH_SCALE_REPEAT=R: R solves in a row, each continuing from the kept
+     * iterate (with MAXIT, checkpoints of P and D every MAXIT iterations) */
+    int repeat = getenv("TRIAD_BENCH_SCALE_REPEAT") ? atoi(getenv("TRIAD_BENCH_SCALE_REPEAT")) : 1;
+    for (int rep = 0, total = 0; rep < (repeat > 1 ? repeat : 1); rep++) {
+        int rc = g ? gnmds_solve(g, rep == 0 ? warm : NULL, NULL, &info, &err) : -1;
+        if (rc != 0) {
+            printf("N = %d, M = %zu: solver error: %s\n", n, m, err ? err : "?");
+            free(err);
+            free(warm);
+            gnmds_finish(g);
+            free(t);
+            return;
+        }
+        total += info.iterations;
+        if (repeat > 1)
+            printf("  after %d iterations: P %.6e  D %.6e  gap %.3e  (%s)\n", total,
+                   info.objective, info.dual_bound, info.gap, gnmds_status_name(info.status));
+        if (info.status == GNMDS_SOLVED)
+            break;
     }
+    free(warm);
     printf("N = %5d  M = %8zu  records %8zu  lambda %g: %s, gap %.2e, %d iterations, %d CG, "
            "%.2f s CPU (setup %.2f, checks %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
            n, m, gnmds_records(g), lambda, gnmds_status_name(info.status), info.gap,

@@ -182,7 +182,9 @@ static void run(int n, size_t m, double lambda)
     /* TRIAD_BENCH_SCALE_REPEAT=R: R solves in a row, each continuing from the kept
      * iterate (with MAXIT, checkpoints of P and D every MAXIT iterations) */
     int repeat = getenv("TRIAD_BENCH_SCALE_REPEAT") ? atoi(getenv("TRIAD_BENCH_SCALE_REPEAT")) : 1;
-    for (int rep = 0, total = 0; rep < (repeat > 1 ? repeat : 1); rep++) {
+    int total = 0, cg_total = 0;
+    double checks = 0;
+    for (int rep = 0; rep < (repeat > 1 ? repeat : 1); rep++) {
         int rc = g ? gnmds_solve(g, rep == 0 ? warm : NULL, NULL, &info, &err) : -1;
         if (rc != 0) {
             printf("N = %d, M = %zu: solver error: %s\n", n, m, err ? err : "?");
@@ -193,6 +195,8 @@ static void run(int n, size_t m, double lambda)
             return;
         }
         total += info.iterations;
+        cg_total += info.cg_iterations;
+        checks += info.check_seconds;
         if (repeat > 1)
             printf("  after %d iterations: P %.6e  D %.6e  gap %.3e  (%s)\n", total,
                    info.objective, info.dual_bound, info.gap, gnmds_status_name(info.status));
@@ -200,6 +204,9 @@ static void run(int n, size_t m, double lambda)
             break;
     }
     free(warm);
+    info.iterations = total; /* the result line counts all the solves */
+    info.cg_iterations = cg_total;
+    info.check_seconds = checks;
     printf("N = %5d  M = %8zu  records %8zu  lambda %g: %s, gap %.2e, %d iterations, %d CG, "
            "%.2f s CPU (setup %.2f, checks %.2f), %.2f s wall, train err %.4f, peak RSS %ld MB\n",
            n, m, gnmds_records(g), lambda, gnmds_status_name(info.status), info.gap,

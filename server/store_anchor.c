@@ -6,9 +6,8 @@
  * wrong.  Adaptive selection seeks ambiguous triplets, so the repeats are
  * not drawn from its batches but from the random batches, and among those
  * from the share that the newest fit predicts an honest worker answers the
- * same way twice: the predicted repeat consistency Σ_k p_k² of the fit's
- * response model (response_model.h, p_k the probability of answer k from
- * the fit's squared distances, Eq. 8).  A random batch is a uniform sample of
+ * same way twice (the ranking and its share: analysis/anchor_rank.h, which
+ * bench_adaptive shares).  A random batch is a uniform sample of
  * all triplets, so without this ranking the anchors are exactly as clear as
  * that one sample happens to be.  The pool is a cache in the Store, rebuilt
  * when the current batch or the newest fit changes; every call runs under
@@ -16,20 +15,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "anchor_rank.h"
 #include "store_internal.h"
 
-/* Share of the random-batch triplets kept as anchors, the most consistent
- * first.  The half is a rank rule, not a probability threshold, because the
- * fitted noise (τ or δ) of an early fit is not calibrated: on the benchmark
- * of tests/README.md the fit that chose batch 2 predicted a mean repeat
- * consistency of 0.87 where the simulated workers' was 0.92, yet its more
- * consistent half was 0.98 consistent. */
-#define ANCHOR_SHARE 0.5
-
 struct Anchor {
-    int64_t bt;  /* batch_triplets.id */
-    int t[3];    /* canonical triplet */
-    double cons; /* predicted repeat consistency, 0 without a fit */
+    int64_t bt; /* batch_triplets.id */
+    int t[3];   /* canonical triplet */
 };
 
 void anchor_pool_free(Store *s)
@@ -41,24 +32,38 @@ void anchor_pool_free(Store *s)
     s->anchor_fit = 0;
 }
 
-static int by_consistency(const void *x, const void *y)
+/* Keeps the pool's anchors by the fit's ranking (analysis/anchor_rank.h):
+ * its more consistent share, the most consistent first. 0 or -1 + *errmsg. */
+static int pool_rank(Store *s, const LatestFit *f, char **errmsg)
 {
-    const struct Anchor *a = x, *b = y;
-    if (a->cons != b->cons)
-        return a->cons > b->cons ? -1 : 1;
-    return a->bt < b->bt ? -1 : a->bt > b->bt; /* deterministic ties */
-}
-
-/* Σ_k p_k² of triplet t under the fit: the probability that two answers of
- * one observer to t agree, if the model were the observer. */
-static double predicted_consistency(const LatestFit *f, int n, const int t[3])
-{
-    const double *K = f->K;
-#define D(i, j) (K[(size_t)(i) * n + (i)] + K[(size_t)(j) * n + (j)] - 2 * K[(size_t)(i) * n + (j)])
-    double p[3];
-    resp_probs3(&f->model, D(t[0], t[1]), D(t[0], t[2]), D(t[1], t[2]), p);
-#undef D
-    return p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
+    int n = s->cfg->n_stimuli, rc = -1;
+    size_t m = (size_t)s->n_anchors;
+    int *abc = malloc((m ? m : 1) * 3 * sizeof *abc);
+    size_t *order = malloc((m ? m : 1) * sizeof *order);
+    struct Anchor *kept = malloc((m ? m : 1) * sizeof *kept);
+    if (!abc || !order || !kept) {
+        set_err(errmsg, "out of memory");
+        goto cleanup;
+    }
+    for (size_t q = 0; q < m; q++)
+        memcpy(abc + 3 * q, s->anchors[q].t, sizeof s->anchors[q].t);
+    /* Rows come in batch_triplets.id order, so ties go to the older. */
+    long keep = anchor_rank(&f->model, f->K, n, abc, m, s->cfg->protocol.validation_trials,
+                            order, errmsg);
+    if (keep < 0)
+        goto cleanup;
+    for (long q = 0; q < keep; q++)
+        kept[q] = s->anchors[order[q]];
+    free(s->anchors);
+    s->anchors = kept;
+    s->n_anchors = (int)keep;
+    kept = NULL;
+    rc = 0;
+cleanup:
+    free(abc);
+    free(order);
+    free(kept);
+    return rc;
 }
 
 /* Rebuilds the pool for batch from the newest fit. 0 or -1 + *errmsg. */
@@ -90,23 +95,14 @@ static int pool_build(Store *s, int batch, char **errmsg)
         }
         if (!ok) /* a stimulus the config no longer has: not an anchor */
             continue;
-        a->cons = f.K ? predicted_consistency(&f, n, a->t) : 0;
         s->n_anchors++;
     }
     if (step != SQLITE_DONE) {
         db_err(s, "anchor pool", errmsg);
         goto cleanup;
     }
-    if (f.K && s->n_anchors > 0) {
-        qsort(s->anchors, (size_t)s->n_anchors, sizeof *s->anchors, by_consistency);
-        /* The most consistent share, but never fewer than one session's
-         * validation trials (a small study's random batch). */
-        int keep = (int)(ANCHOR_SHARE * s->n_anchors + 0.5);
-        if (keep < s->cfg->protocol.validation_trials)
-            keep = s->cfg->protocol.validation_trials;
-        if (keep < s->n_anchors)
-            s->n_anchors = keep;
-    }
+    if (f.K && s->n_anchors > 0 && pool_rank(s, &f, errmsg) < 0)
+        goto cleanup;
     s->anchor_batch = batch;
     s->anchor_fit = f.K ? f.id : 0;
     rc = 0;

@@ -12,8 +12,10 @@
  * and VAL validation repeats (accepted if at least MIN_CONS of them agree with
  * the original).  Test trials go to the current batch's least-answered
  * triplets (ties at random); under adaptive batches the first VAL test trials
- * are anchors, uniform from batch 1 (random), and validation repeats only
- * those, as the server does.  The crowd: 90% diligent (a Thurstonian observer: each of
+ * are anchors, drawn uniformly from the better half of batch 1 (random) as
+ * the newest fit ranks it by predicted repeat consistency (the server's rule,
+ * analysis/anchor_rank.h), and validation repeats only those, as the server
+ * does.  Anchors are test trials: their answers are fitted, as the server's.  The crowd: 90% diligent (a Thurstonian observer: each of
  * the three distances of the truth plus N(0, noise²), the closest pair wins),
  * 5% random clickers, 5% inconsistent workers (diligent, but a repeat never
  * matches).  Every session started is paid; only accepted sessions' test
@@ -32,7 +34,12 @@
  * (comma lists), BENCH_SEEDS (3), BENCH_BATCHES (15), BENCH_LAMBDA,
  * BENCH_DIMS, BENCH_TOL and BENCH_MAXSEC (the refits' GNMDS tolerance and
  * time limit; default the adaptive step's), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
- * BENCH_ANCHORS (1; 0 = repeats of any test trial, the old protocol),
+ * BENCH_ANCHORS (1 = ranked, the server's; 0 = repeats of any test trial, the
+ * protocol before anchors; 2 = anchors uniform over batch 1, unranked),
+ * BENCH_BATCH (400: triplets per adaptive batch after the first, a divisor
+ * of 400; the adaptive arm then plays 1 + 14 x 400 / BENCH_BATCH batches,
+ * the same total), BENCH_FITVAL (0; 1: both arms also fit the validation
+ * repeats' answers of accepted sessions),
  * BENCH_EARLY (1; below 1, the step that chooses the next batch sees only
  * this share of the last batch's responses, as the server's
  * sampling.early_start; the errors are then of a fit on every response).
@@ -47,6 +54,7 @@
 #include <jansson.h>
 
 #include "adaptive.h"
+#include "anchor_rank.h"
 #include "batch_select.h"
 #include "infogain.h"
 #include "xrng.h"
@@ -55,7 +63,7 @@
 #define D_TRUE 4
 #define BATCH 400
 #define REPS 5
-#define MAX_BATCHES 40
+#define MAX_BATCHES 128
 #define HELD 1000
 #define TRAIN 10
 #define TRAIN_MAX_ERR 2
@@ -77,7 +85,12 @@ typedef struct {
     unsigned short *kcount; /* answers so far per triplet rank (the crowd's k) */
 } World;
 
-static int batches = 15, use_rescore = -1, use_anchors = 1;
+/* BENCH_ANCHORS: the validation repeats under adaptive batches. */
+enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM };
+
+static int batches = 15, use_rescore = -1, use_anchors = ANCHORS_RANKED;
+static int abatch = BATCH; /* BENCH_BATCH: triplets per adaptive batch after the first */
+static int fit_val;        /* BENCH_FITVAL: validation repeats' answers are fitted too */
 static double early = 1; /* BENCH_EARLY: the share of a batch's responses the adaptive step sees */
 
 static double edist(const double *X, int d, int a, int b)
@@ -140,8 +153,10 @@ typedef struct {
 
 typedef struct {
     Point pt[MAX_BATCHES];
+    int nb; /* batches played */
     int honest_sessions, honest_rejected;
     int sessions, rejected_training, rejected_validation;
+    double step_cpu_total_s; /* every step's CPU time, the first (cold) one included */
 } Arm;
 
 /* A batch under collection: triplets and accepted answers per triplet. */
@@ -195,11 +210,13 @@ static int pool_done(const Pool *p)
 }
 
 /* Plays sessions until the current batch cur is complete; appends accepted
- * test answers to resp.  b1 is batch 1 (anchors), anchors whether to use them. */
-static void collect(World *w, Pool *cur, Pool *b1, int anchors, Xrng *types, Xrng *r, Triplet *resp,
-                    size_t *nr, Arm *arm)
+ * test answers to resp (and with fit_val the validation repeats' answers).
+ * b1 is batch 1; the anchors are drawn uniformly from its entries
+ * apool[napool] (napool 0: no anchors). */
+static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napool, Xrng *types,
+                    Xrng *r, Triplet *resp, size_t *nr, Arm *arm)
 {
-    int ti[TEST], ai[VAL], ans[TEST], nt;
+    int ti[TEST], ai[VAL], ans[TEST], nt, rep_ans[VAL], rep_of[VAL];
     uint64_t taken[TEST];
     while (!pool_done(cur)) {
         double u = xrng_uniform(types);
@@ -216,11 +233,11 @@ static void collect(World *w, Pool *cur, Pool *b1, int anchors, Xrng *types, Xrn
                 continue;
             }
         }
-        /* Anchors uniformly from batch 1 (as the server: least-answered would
+        /* Anchors uniformly from the pool (as the server: least-answered would
          * re-serve the ones that got honest workers rejected). */
         int na = 0;
-        while (anchors && na < VAL && na < b1->n) {
-            int x = (int)xrng_below(r, (uint64_t)b1->n), dup = 0;
+        while (na < VAL && na < napool) {
+            int x = (int)apool[xrng_below(r, (uint64_t)napool)], dup = 0;
             for (int q = 0; q < na && !dup; q++)
                 dup = ai[q] == x;
             if (!dup)
@@ -258,6 +275,8 @@ static void collect(World *w, Pool *cur, Pool *b1, int anchors, Xrng *types, Xrn
             else
                 rep = next_answer(w, tri[o]);
             ok += rep == ans[o];
+            rep_ans[q] = rep;
+            rep_of[q] = o;
         }
         if (nval > 0 && (double)ok / nval < MIN_CONS - 1e-12) {
             arm->rejected_validation++;
@@ -267,6 +286,8 @@ static void collect(World *w, Pool *cur, Pool *b1, int anchors, Xrng *types, Xrn
         }
         for (int q = 0; q < ntest; q++)
             resp[(*nr)++] = as_triplet(tri[q], ans[q]);
+        for (int q = 0; fit_val && q < nval; q++)
+            resp[(*nr)++] = as_triplet(tri[rep_of[q]], rep_ans[q]);
         for (int q = 0; q < na; q++)
             b1->acc[ai[q]]++;
         for (int q = 0; q < nt; q++)
@@ -284,6 +305,31 @@ static int pool_set(Pool *p, int *abc, int n)
     return p->acc ? 0 : -1;
 }
 
+/* The batches an arm plays: random ones are BATCH triplets; adaptive ones
+ * after the first are abatch, as many as give the same total. */
+static int arm_batches(int adaptive)
+{
+    return adaptive ? 1 + (batches - 1) * (BATCH / abatch) : batches;
+}
+
+/* The anchor pool for the next adaptive batch: batch 1's entries, all
+ * (uniform) or the better share by the newest fit (K, theta), as the
+ * server's (server/store_anchor.c, analysis/anchor_rank.h).  Returns the
+ * pool's size, 0 for no anchors, -1 + *err. */
+static long anchor_pool(const World *w, const Pool *b1, const double *K, const AdaptiveSettings *st,
+                        double theta, size_t *pool, char **err)
+{
+    if (use_anchors == ANCHORS_NONE)
+        return 0;
+    if (use_anchors == ANCHORS_UNIFORM || !K) {
+        for (int q = 0; q < b1->n; q++)
+            pool[q] = (size_t)q;
+        return b1->n;
+    }
+    RespModel m = {st->model, theta};
+    return anchor_rank(&m, K, w->n, b1->abc, (size_t)b1->n, VAL, pool, err);
+}
+
 /* One arm of one cell. */
 static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm)
 {
@@ -292,9 +338,15 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
     AdaptiveSettings st = *st0;
     st.exclude = w->held;
     st.nexclude = HELD;
-    size_t cap = (size_t)batches * BATCH * REPS * 3 + 100000;
+    int nb_arm = arm_batches(adaptive), bsize = adaptive ? abatch : BATCH;
+    /* Room for every answer: REPS per triplet, the validation repeats, and a
+     * batch's last session overshooting by a whole session. */
+    size_t cap = (size_t)batches * BATCH * REPS * 3 + (size_t)nb_arm * (TEST + VAL) + 100000;
     Triplet *resp = malloc(cap * sizeof *resp);
-    int *asked = malloc(((size_t)batches * BATCH + HELD) * 3 * sizeof *asked);
+    int *asked = malloc(((size_t)BATCH + (size_t)nb_arm * bsize + HELD) * 3 * sizeof *asked);
+    size_t *apool = malloc(BATCH * sizeof *apool);
+    long napool = 0;
+    double theta = 0;
     size_t nr = 0, na = HELD;
     memcpy(asked, w->held, sizeof w->held);
     Xrng types, r;
@@ -312,12 +364,14 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
     memcpy(abc1, abc, nb * 3 * sizeof *abc1);
     pool_set(&b1, abc1, (int)nb);
     pool_set(&cur, abc, (int)nb);
-    for (int it = 0; it < batches; it++) {
+    for (int it = 0; it < nb_arm; it++) {
         for (int q = 0; q < cur.n; q++)
             memcpy(asked + 3 * na++, cur.abc + 3 * q, 3 * sizeof(int));
         /* Batch 1 is the anchors' own batch; random arms need no anchors. */
         size_t nr0 = nr;
-        collect(w, &cur, &b1, use_anchors && adaptive && it > 0, &types, &r, resp, &nr, arm);
+        if (adaptive && it > 0 && (napool = anchor_pool(w, &b1, K, &st, theta, apool, &err)) < 0)
+            goto done;
+        collect(w, &cur, &b1, apool, adaptive && it > 0 ? (int)napool : 0, &types, &r, resp, &nr, arm);
         if (it == 0)
             memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
         /* The server's early start (sampling.early_start): the step that
@@ -325,13 +379,13 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         size_t nsel = adaptive && early < 1 ? nr0 + (size_t)(early * (double)(nr - nr0)) : nr;
         AdaptiveResult res;
         double t0 = now_s(), c0 = thread_cpu_s();
-        int sr = adaptive_step(w->n, resp, nsel, asked, na, BATCH, K, &st,
+        int sr = adaptive_step(w->n, resp, nsel, asked, na, bsize, K, &st,
                                (uint64_t)it + 1 + w->seed * 100, &res, &err);
         if (sr < 0 && nsel < nr) { /* as the server: a failed early try is redone at completion */
             free(err);
             err = NULL;
             nsel = nr;
-            sr = adaptive_step(w->n, resp, nr, asked, na, BATCH, K, &st,
+            sr = adaptive_step(w->n, resp, nr, asked, na, bsize, K, &st,
                                (uint64_t)it + 1 + w->seed * 100, &res, &err);
         }
         if (sr < 0)
@@ -339,13 +393,14 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         Point *pt = &arm->pt[it];
         pt->step_s = now_s() - t0;
         pt->step_cpu_s = thread_cpu_s() - c0;
+        arm->step_cpu_total_s += pt->step_cpu_s;
         pt->responses = (int)nr;
         pt->sessions = arm->sessions;
         pt->err = held_error(w, res.X, res.d);
         pt->d = res.d;
         if (nsel < nr) { /* the error is the embedding of every response so far */
             AdaptiveResult full;
-            if (adaptive_step(w->n, resp, nr, asked, na, BATCH, res.K, &st,
+            if (adaptive_step(w->n, resp, nr, asked, na, bsize, res.K, &st,
                               (uint64_t)it + 1 + w->seed * 100, &full, &err) < 0) {
                 adaptive_result_clear(&res);
                 goto done;
@@ -354,6 +409,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
             adaptive_result_clear(&full);
         }
         pt->mean_ig = res.mean_ig;
+        theta = res.noise.theta; /* the newest fit, which ranks the next batch's anchors */
         free(K);
         K = res.K;
         res.K = NULL;
@@ -371,6 +427,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         adaptive_result_clear(&res);
         pool_set(&cur, next, (int)nn);
     }
+    arm->nb = nb_arm;
     rc = 0;
 done:
     if (err) {
@@ -384,13 +441,14 @@ done:
     free(K);
     free(resp);
     free(asked);
+    free(apool);
     return rc;
 }
 
 /* Responses (or sessions) the arm needs to reach err; -1 if never. */
 static double to_reach(const Arm *a, double err, int sessions)
 {
-    for (int i = 0; i < batches; i++) {
+    for (int i = 0; i < a->nb; i++) {
         double x1 = sessions ? a->pt[i].sessions : a->pt[i].responses;
         if (a->pt[i].err <= err) {
             if (i == 0)
@@ -542,6 +600,19 @@ int main(void)
         use_rescore = atoi(getenv("BENCH_RESCORE"));
     if (getenv("BENCH_ANCHORS"))
         use_anchors = atoi(getenv("BENCH_ANCHORS"));
+    if (use_anchors < ANCHORS_NONE || use_anchors > ANCHORS_UNIFORM) {
+        fprintf(stderr, "bench: BENCH_ANCHORS is 0 (none), 1 (ranked, the server's) or 2 (uniform)\n");
+        return 2;
+    }
+    if (getenv("BENCH_BATCH"))
+        abatch = atoi(getenv("BENCH_BATCH"));
+    if (abatch < 1 || BATCH % abatch || arm_batches(1) > MAX_BATCHES) {
+        fprintf(stderr, "bench: BENCH_BATCH divides %d, and at most %d adaptive batches\n", BATCH,
+                MAX_BATCHES);
+        return 2;
+    }
+    if (getenv("BENCH_FITVAL"))
+        fit_val = atoi(getenv("BENCH_FITVAL"));
     AdaptiveSettings st;
     adaptive_default_settings(&st);
     if (getenv("BENCH_LAMBDA"))
@@ -582,9 +653,9 @@ int main(void)
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g\n",
+           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d (%d batches), validation repeats fitted %d\n",
            D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses,
-           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early);
+           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early, abatch, arm_batches(1), fit_val);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);
@@ -593,13 +664,14 @@ int main(void)
     int tl = snprintf(table, sizeof table,
                       "\n|   N | noise | random final err | adaptive final err | responses ratio | "
                       "paid-session ratio | honest rejected adaptive / random | worst batch excess "
-                      "(mean, sd) | adaptive step s, wall (CPU), median / max |\n|---|---|---|---|---|---|---|---|---|\n");
+                      "(mean, sd) | adaptive step s, wall (CPU), median / max; all steps' CPU |\n|---|---|---|---|---|---|---|---|---|\n");
     for (int a = 0; a < nn; a++)
         for (int b = 0; b < nz; b++) {
             int n = (int)ns[a];
             double noise = noises[b];
             double fin_r[MAX_SEEDS], fin_a[MAX_SEEDS], rr[MAX_SEEDS], sr[MAX_SEEDS], hra[MAX_SEEDS],
-                hrr[MAX_SEEDS], steps[MAX_SEEDS * MAX_BATCHES], cpus[MAX_SEEDS * MAX_BATCHES];
+                hrr[MAX_SEEDS], steps[MAX_SEEDS * MAX_BATCHES], cpus[MAX_SEEDS * MAX_BATCHES],
+                tot[MAX_SEEDS];
             double diff[MAX_BATCHES][MAX_SEEDS];
             int nsteps = 0;
             json_t *cj = json_array();
@@ -609,33 +681,37 @@ int main(void)
                 static Arm ad, ra;
                 if (run_arm(&w, 1, &st, &ad) < 0 || run_arm(&w, 0, &st, &ra) < 0)
                     return 1;
-                double fr = ra.pt[batches - 1].err;
+                const Point *lr = &ra.pt[ra.nb - 1], *la = &ad.pt[ad.nb - 1];
+                int every = BATCH / abatch; /* adaptive batches per random one */
+                double fr = lr->err;
                 double need_r = to_reach(&ad, fr, 0), need_s = to_reach(&ad, fr, 1);
                 fin_r[s] = fr;
-                fin_a[s] = ad.pt[batches - 1].err;
-                rr[s] = need_r < 0 ? NAN : need_r / ra.pt[batches - 1].responses;
-                sr[s] = need_s < 0 ? NAN : need_s / ra.pt[batches - 1].sessions;
+                fin_a[s] = la->err;
+                tot[s] = ad.step_cpu_total_s;
+                rr[s] = need_r < 0 ? NAN : need_r / lr->responses;
+                sr[s] = need_s < 0 ? NAN : need_s / lr->sessions;
                 hra[s] = ad.honest_sessions ? (double)ad.honest_rejected / ad.honest_sessions : 0;
                 hrr[s] = ra.honest_sessions ? (double)ra.honest_rejected / ra.honest_sessions : 0;
                 json_t *ba = json_array(), *br = json_array();
-                for (int i = 0; i < batches; i++) {
-                    diff[i][s] = ad.pt[i].err - ra.pt[i].err;
-                    if (i > 0) {
-                        cpus[nsteps] = ad.pt[i].step_cpu_s;
-                        steps[nsteps++] = ad.pt[i].step_s;
-                    }
+                for (int i = 0; i < batches; i++) /* at the same planned triplets */
+                    diff[i][s] = ad.pt[i * every].err - ra.pt[i].err;
+                for (int i = 1; i < ad.nb; i++) {
+                    cpus[nsteps] = ad.pt[i].step_cpu_s;
+                    steps[nsteps++] = ad.pt[i].step_s;
+                }
+                for (int i = 0; i < ad.nb; i++)
                     json_array_append_new(ba, json_pack("{s:i,s:i,s:f,s:f,s:f,s:f}", "responses",
                                                         ad.pt[i].responses, "sessions", ad.pt[i].sessions,
                                                         "error", ad.pt[i].err, "step_s", ad.pt[i].step_s,
                                                         "step_cpu_s", ad.pt[i].step_cpu_s,
                                                         "mean_ig_next", ad.pt[i].mean_ig));
+                for (int i = 0; i < ra.nb; i++)
                     json_array_append_new(br, json_pack("{s:i,s:i,s:f}", "responses", ra.pt[i].responses,
                                                         "sessions", ra.pt[i].sessions, "error",
                                                         ra.pt[i].err));
-                }
                 json_array_append_new(
-                    cj, json_pack("{s:i,s:o,s:o,s:o,s:o,s:f,s:f,s:{s:i,s:i,s:i,s:i},s:{s:i,s:i,s:i,s:i}}",
-                                  "seed", s + 1, "adaptive", ba, "random", br, "ratio_responses",
+                    cj, json_pack("{s:i,s:o,s:o,s:o,s:o,s:f,s:f,s:f,s:{s:i,s:i,s:i,s:i},s:{s:i,s:i,s:i,s:i}}",
+                                  "seed", s + 1, "adaptive_step_cpu_total_s", tot[s], "adaptive", ba, "random", br, "ratio_responses",
                                   jnum(rr[s]), "ratio_sessions", jnum(sr[s]), "honest_rejected_adaptive", hra[s],
                                   "honest_rejected_random", hrr[s], "adaptive_counts", "sessions",
                                   ad.sessions, "honest", ad.honest_sessions, "rejected_training",
@@ -645,22 +721,21 @@ int main(void)
                                   ra.rejected_validation));
                 printf("N %3d noise %.2f seed %d: random final %.4f (%d resp, %d sessions); adaptive final "
                        "%.4f (%d resp, %d sessions); to reach random's: responses x%.2f, sessions x%.2f; "
-                       "honest rejected %.1f%% / %.1f%%\n",
-                       n, noise, s + 1, fr, ra.pt[batches - 1].responses, ra.pt[batches - 1].sessions,
-                       fin_a[s], ad.pt[batches - 1].responses, ad.pt[batches - 1].sessions, rr[s], sr[s],
-                       100 * hra[s], 100 * hrr[s]);
+                       "honest rejected %.1f%% / %.1f%%; %d adaptive steps, %.1f s CPU\n",
+                       n, noise, s + 1, fr, lr->responses, lr->sessions, fin_a[s], la->responses,
+                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.nb, tot[s]);
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)
-                    printf(" %.3f/%.3f", ad.pt[i].err, ra.pt[i].err);
+                    printf(" %.3f/%.3f", ad.pt[i * every].err, ra.pt[i].err);
                 printf("\n   per batch dimension (adaptive/random):");
                 for (int i = 0; i < batches; i++)
-                    printf(" %d/%d", ad.pt[i].d, ra.pt[i].d);
+                    printf(" %d/%d", ad.pt[i * every].d, ra.pt[i].d);
                 printf("\n");
                 fflush(stdout);
                 world_free(&w);
             }
             double m, sd, lo, hi, m2, sd2, lo2, hi2;
-            char c1[64], c2[64], c3[64], c4[64], c5[64], c6[64], c7[64];
+            char c1[64], c2[64], c3[64], c4[64], c5[64], c6[64], c7[96];
             mean_sd(fin_r, seeds, &m, &sd, &lo, &hi);
             snprintf(c1, sizeof c1, "%.2f%% ± %.2f", 100 * m, 100 * sd);
             mean_sd(fin_a, seeds, &m, &sd, &lo, &hi);
@@ -691,9 +766,10 @@ int main(void)
                     cpus[j] = cpus[j - 1];
                     cpus[j - 1] = x;
                 }
-            snprintf(c7, sizeof c7, "%.2f / %.2f (CPU %.2f / %.2f)", nsteps ? steps[nsteps / 2] : NAN,
-                     nsteps ? steps[nsteps - 1] : NAN, nsteps ? cpus[nsteps / 2] : NAN,
-                     nsteps ? cpus[nsteps - 1] : NAN);
+            mean_sd(tot, seeds, &m, &sd, &lo, &hi);
+            snprintf(c7, sizeof c7, "%.2f / %.2f (CPU %.2f / %.2f); CPU %.0f s per seed",
+                     nsteps ? steps[nsteps / 2] : NAN, nsteps ? steps[nsteps - 1] : NAN,
+                     nsteps ? cpus[nsteps / 2] : NAN, nsteps ? cpus[nsteps - 1] : NAN, m);
             tl += snprintf(table + tl, sizeof table - (size_t)tl, "| %3d | %.1f | %s | %s | %s | %s | %s | %s | %s |\n",
                            n, noise, c1, c2, c3, c4, c5, c6, c7);
             json_array_append_new(cells, json_pack("{s:i,s:f,s:o}", "n", n, "noise", noise, "seeds", cj));
@@ -703,7 +779,8 @@ int main(void)
            "used, mean (min–max) over seeds; worst batch excess: the largest mean over seeds of "
            "adaptive's minus random's error at the same batch, with its sd)\n");
     const char *jpath = getenv("BENCH_JSON") ? getenv("BENCH_JSON") : "build/bench_adaptive.json";
-    json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:f,s:i,s:i,s:o}", "batches", batches, "batch_size", BATCH,
+    json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:i,s:i,s:f,s:i,s:i,s:o}", "batches", batches, "batch_size",
+                            BATCH, "adaptive_batch_size", abatch, "fit_validation", fit_val,
                             "responses_per_triplet", REPS, "seeds", seeds, "lambda", st.lambda,
                             "rescore_asked", use_rescore, "anchors", use_anchors, "cells", cells);
     if (json_dump_file(out, jpath, JSON_INDENT(1)) == 0)

@@ -710,7 +710,7 @@ int main(void)
                                                         "sessions", ra.pt[i].sessions, "error",
                                                         ra.pt[i].err));
                 json_array_append_new(
-                    cj, json_pack("{s:i,s:o,s:o,s:o,s:o,s:f,s:f,s:f,s:{s:i,s:i,s:i,s:i},s:{s:i,s:i,s:i,s:i}}",
+                    cj, json_pack("{s:i,s:f,s:o,s:o,s:o,s:o,s:f,s:f,s:{s:i,s:i,s:i,s:i},s:{s:i,s:i,s:i,s:i}}",
                                   "seed", s + 1, "adaptive_step_cpu_total_s", tot[s], "adaptive", ba, "random", br, "ratio_responses",
                                   jnum(rr[s]), "ratio_sessions", jnum(sr[s]), "honest_rejected_adaptive", hra[s],
                                   "honest_rejected_random", hrr[s], "adaptive_counts", "sessions",
@@ -767,7 +767,7 @@ int main(void)
                     cpus[j - 1] = x;
                 }
             mean_sd(tot, seeds, &m, &sd, &lo, &hi);
-            snprintf(c7, sizeof c7, "%.2f / %.2f (CPU %.2f / %.2f); CPU %.0f s per seed",
+            snprintf(c7, sizeof c7, "%.2f / %.2f (CPU %.2f / %.2f); CPU %.1f s per seed",
                      nsteps ? steps[nsteps / 2] : NAN, nsteps ? steps[nsteps - 1] : NAN,
                      nsteps ? cpus[nsteps / 2] : NAN, nsteps ? cpus[nsteps - 1] : NAN, m);
             tl += snprintf(table + tl, sizeof table - (size_t)tl, "| %3d | %.1f | %s | %s | %s | %s | %s | %s | %s |\n",

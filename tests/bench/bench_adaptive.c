@@ -38,7 +38,8 @@
  * protocol before anchors; 2 = anchors uniform over batch 1, unranked),
  * BENCH_BATCH (400: triplets per adaptive batch after the first, a divisor
  * of 400; the adaptive arm then plays 1 + 14 x 400 / BENCH_BATCH batches,
- * the same total), BENCH_FITVAL (0; 1: both arms also fit the validation
+ * the same total), BENCH_REPS (5: accepted responses per triplet, in both
+ * arms; a batch is then 2,000 / BENCH_REPS triplets), BENCH_FITVAL (0; 1: both arms also fit the validation
  * repeats' answers of accepted sessions),
  * BENCH_EARLY (1; below 1, the step that chooses the next batch sees only
  * this share of the last batch's responses, as the server's
@@ -61,8 +62,7 @@
 #include "bench_clock.h"
 
 #define D_TRUE 4
-#define BATCH 400
-#define REPS 5
+#define BATCH_RESPONSES 2000 /* accepted responses per batch (the paper: 400 x 5) */
 #define MAX_BATCHES 128
 #define HELD 1000
 #define TRAIN 10
@@ -89,7 +89,9 @@ typedef struct {
 enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM };
 
 static int batches = 15, use_rescore = -1, use_anchors = ANCHORS_RANKED;
-static int abatch = BATCH; /* BENCH_BATCH: triplets per adaptive batch after the first */
+static int reps = 5;        /* BENCH_REPS: accepted responses per triplet */
+static int rbatch = 400;    /* triplets per random batch (and the first): BATCH_RESPONSES / reps */
+static int abatch;          /* BENCH_BATCH: triplets per adaptive batch after the first (rbatch) */
 static int fit_val;        /* BENCH_FITVAL: validation repeats' answers are fitted too */
 static double early = 1; /* BENCH_EARLY: the share of a batch's responses the adaptive step sees */
 
@@ -204,7 +206,7 @@ static int least_answered(const Pool *p, int k, Xrng *r, const uint64_t *taken, 
 static int pool_done(const Pool *p)
 {
     for (int i = 0; i < p->n; i++)
-        if (p->acc[i] < REPS)
+        if (p->acc[i] < reps)
             return 0;
     return 1;
 }
@@ -305,11 +307,11 @@ static int pool_set(Pool *p, int *abc, int n)
     return p->acc ? 0 : -1;
 }
 
-/* The batches an arm plays: random ones are BATCH triplets; adaptive ones
+/* The batches an arm plays: random ones are rbatch triplets; adaptive ones
  * after the first are abatch, as many as give the same total. */
 static int arm_batches(int adaptive)
 {
-    return adaptive ? 1 + (batches - 1) * (BATCH / abatch) : batches;
+    return adaptive ? 1 + (batches - 1) * (rbatch / abatch) : batches;
 }
 
 /* The anchor pool for the next adaptive batch: batch 1's entries, all
@@ -338,13 +340,13 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
     AdaptiveSettings st = *st0;
     st.exclude = w->held;
     st.nexclude = HELD;
-    int nb_arm = arm_batches(adaptive), bsize = adaptive ? abatch : BATCH;
-    /* Room for every answer: REPS per triplet, the validation repeats, and a
+    int nb_arm = arm_batches(adaptive), bsize = adaptive ? abatch : rbatch;
+    /* Room for every answer: reps per triplet, the validation repeats, and a
      * batch's last session overshooting by a whole session. */
-    size_t cap = (size_t)batches * BATCH * REPS * 3 + (size_t)nb_arm * (TEST + VAL) + 100000;
+    size_t cap = (size_t)batches * rbatch * reps * 3 + (size_t)nb_arm * (TEST + VAL) + 100000;
     Triplet *resp = malloc(cap * sizeof *resp);
-    int *asked = malloc(((size_t)BATCH + (size_t)nb_arm * bsize + HELD) * 3 * sizeof *asked);
-    size_t *apool = malloc(BATCH * sizeof *apool);
+    int *asked = malloc(((size_t)rbatch + (size_t)nb_arm * bsize + HELD) * 3 * sizeof *asked);
+    size_t *apool = malloc(rbatch * sizeof *apool);
     long napool = 0;
     double theta = 0;
     size_t nr = 0, na = HELD;
@@ -358,7 +360,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
     double *K = NULL;
     char *err = NULL;
     int rc = -1;
-    if (select_random(w->n, asked, na, BATCH, w->seed + 2021, &abc, &nb, &err) < 0)
+    if (select_random(w->n, asked, na, rbatch, w->seed + 2021, &abc, &nb, &err) < 0)
         goto done;
     int *abc1 = malloc(nb * 3 * sizeof *abc1);
     memcpy(abc1, abc, nb * 3 * sizeof *abc1);
@@ -419,12 +421,18 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
             next = res.abc;
             nn = res.count;
             res.abc = NULL;
-        } else if (select_random(w->n, asked, na, BATCH, w->seed + 2021 + (uint64_t)it + 1, &next, &nn,
+        } else if (select_random(w->n, asked, na, rbatch, w->seed + 2021 + (uint64_t)it + 1, &next, &nn,
                                  &err) < 0) {
             adaptive_result_clear(&res);
             goto done;
         }
         adaptive_result_clear(&res);
+        if (nn < (size_t)bsize && it + 1 < nb_arm) {
+            fprintf(stderr, "bench: batch %d has %zu triplets, not %d: C(%d,3) is too few for %d batches of "
+                    "%d responses per triplet\n", it + 2, nn, bsize, w->n, nb_arm, reps);
+            free(next);
+            goto done;
+        }
         pool_set(&cur, next, (int)nn);
     }
     arm->nb = nb_arm;
@@ -604,10 +612,17 @@ int main(void)
         fprintf(stderr, "bench: BENCH_ANCHORS is 0 (none), 1 (ranked, the server's) or 2 (uniform)\n");
         return 2;
     }
+    if (getenv("BENCH_REPS"))
+        reps = atoi(getenv("BENCH_REPS"));
+    if (reps < 1 || BATCH_RESPONSES % reps) {
+        fprintf(stderr, "bench: BENCH_REPS divides %d\n", BATCH_RESPONSES);
+        return 2;
+    }
+    rbatch = abatch = BATCH_RESPONSES / reps;
     if (getenv("BENCH_BATCH"))
         abatch = atoi(getenv("BENCH_BATCH"));
-    if (abatch < 1 || BATCH % abatch || arm_batches(1) > MAX_BATCHES) {
-        fprintf(stderr, "bench: BENCH_BATCH divides %d, and at most %d adaptive batches\n", BATCH,
+    if (abatch < 1 || rbatch % abatch || arm_batches(1) > MAX_BATCHES) {
+        fprintf(stderr, "bench: BENCH_BATCH divides %d, and at most %d adaptive batches\n", rbatch,
                 MAX_BATCHES);
         return 2;
     }
@@ -618,7 +633,7 @@ int main(void)
     if (getenv("BENCH_LAMBDA"))
         st.lambda = atof(getenv("BENCH_LAMBDA"));
     if (getenv("BENCH_LAMRESP"))
-        st.lambda_responses = atof(getenv("BENCH_LAMRESP")) * batches * BATCH * REPS;
+        st.lambda_responses = atof(getenv("BENCH_LAMRESP")) * batches * rbatch * reps;
     if (getenv("BENCH_DIMS"))
         st.dimensions = atoi(getenv("BENCH_DIMS"));
     if (getenv("BENCH_TOL"))
@@ -654,7 +669,7 @@ int main(void)
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
            "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d (%d batches), validation repeats fitted %d\n",
-           D_TRUE, batches, BATCH, REPS, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses,
+           D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses,
            st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early, abatch, arm_batches(1), fit_val);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
@@ -682,7 +697,7 @@ int main(void)
                 if (run_arm(&w, 1, &st, &ad) < 0 || run_arm(&w, 0, &st, &ra) < 0)
                     return 1;
                 const Point *lr = &ra.pt[ra.nb - 1], *la = &ad.pt[ad.nb - 1];
-                int every = BATCH / abatch; /* adaptive batches per random one */
+                int every = rbatch / abatch; /* adaptive batches per random one */
                 double fr = lr->err;
                 double need_r = to_reach(&ad, fr, 0), need_s = to_reach(&ad, fr, 1);
                 fin_r[s] = fr;
@@ -780,8 +795,8 @@ int main(void)
            "adaptive's minus random's error at the same batch, with its sd)\n");
     const char *jpath = getenv("BENCH_JSON") ? getenv("BENCH_JSON") : "build/bench_adaptive.json";
     json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:i,s:i,s:f,s:i,s:i,s:o}", "batches", batches, "batch_size",
-                            BATCH, "adaptive_batch_size", abatch, "fit_validation", fit_val,
-                            "responses_per_triplet", REPS, "seeds", seeds, "lambda", st.lambda,
+                            rbatch, "adaptive_batch_size", abatch, "fit_validation", fit_val,
+                            "responses_per_triplet", reps, "seeds", seeds, "lambda", st.lambda,
                             "rescore_asked", use_rescore, "anchors", use_anchors, "cells", cells);
     if (json_dump_file(out, jpath, JSON_INDENT(1)) == 0)
         printf("wrote %s\n", jpath);

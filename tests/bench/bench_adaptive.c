@@ -39,7 +39,10 @@
  * BENCH_BATCH (400: triplets per adaptive batch after the first, a divisor
  * of 400; the adaptive arm then plays 1 + 14 x 400 / BENCH_BATCH batches,
  * the same total), BENCH_REPS (5: accepted responses per triplet, in both
- * arms; a batch is then 2,000 / BENCH_REPS triplets), BENCH_FITVAL (0; 1: both arms also fit the validation
+ * arms; a batch is then 2,000 / BENCH_REPS triplets), BENCH_RANKRAND (0; 1:
+ * the random arm's validation repeats come from the test trials whose
+ * triplet is in the better half of its batch by the newest fit, the
+ * anchors' rule applied to a random-selector study), BENCH_FITVAL (0; 1: both arms also fit the validation
  * repeats' answers of accepted sessions),
  * BENCH_EARLY (1; below 1, the step that chooses the next batch sees only
  * this share of the last batch's responses, as the server's
@@ -93,6 +96,8 @@ static int reps = 5;        /* BENCH_REPS: accepted responses per triplet */
 static int rbatch = 400;    /* triplets per random batch (and the first): BATCH_RESPONSES / reps */
 static int abatch;          /* BENCH_BATCH: triplets per adaptive batch after the first (rbatch) */
 static int fit_val;        /* BENCH_FITVAL: validation repeats' answers are fitted too */
+static int rank_random;    /* BENCH_RANKRAND: the random arm's repeats from the better half of
+                              its batch by the newest fit (anchor_rank.h), not from any trial */
 static double early = 1; /* BENCH_EARLY: the share of a batch's responses the adaptive step sees */
 
 static double edist(const double *X, int d, int a, int b)
@@ -166,6 +171,7 @@ typedef struct {
     int n;
     int *abc;
     int *acc;
+    unsigned char *clear; /* BENCH_RANKRAND: 1 for the entries validation may repeat, or NULL */
 } Pool;
 
 /* The k least-answered entries of p (ties at random), avoiding ranks in
@@ -259,10 +265,22 @@ static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napo
         int ntest = na + nt;
         for (int q = 0; q < ntest; q++)
             ans[q] = type == W_RANDOM ? (int)xrng_below(r, 3) : next_answer(w, tri[q]);
-        /* Validation: VAL distinct repeats of anchors, or of any test trial. */
+        /* Validation: VAL distinct repeats of anchors, or of any test trial
+         * (with cur->clear, of those the fit ranks clear if there are VAL). */
         int elig = na > 0 ? na : ntest, order[TEST];
         for (int q = 0; q < elig; q++)
             order[q] = q;
+        if (na == 0 && cur->clear) {
+            int m = 0;
+            for (int q = 0; q < nt; q++)
+                if (cur->clear[ti[q]])
+                    order[m++] = q;
+            if (m >= VAL)
+                elig = m;
+            else
+                for (int q = 0; q < elig; q++)
+                    order[q] = q;
+        }
         int nval = VAL < elig ? VAL : elig, ok = 0;
         for (int q = 0; q < nval; q++) {
             int j = q + (int)xrng_below(r, (uint64_t)(elig - q));
@@ -301,6 +319,8 @@ static int pool_set(Pool *p, int *abc, int n)
 {
     free(p->abc);
     free(p->acc);
+    free(p->clear);
+    p->clear = NULL;
     p->abc = abc;
     p->n = n;
     p->acc = calloc((size_t)n + 1, sizeof *p->acc);
@@ -373,6 +393,16 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         size_t nr0 = nr;
         if (adaptive && it > 0 && (napool = anchor_pool(w, &b1, K, &st, theta, apool, &err)) < 0)
             goto done;
+        if (!adaptive && rank_random && K && (cur.clear = calloc((size_t)cur.n + 1, 1))) {
+            RespModel m = {st.model, theta};
+            size_t *ord = malloc(((size_t)cur.n + 1) * sizeof *ord);
+            long keep = ord ? anchor_rank(&m, K, w->n, cur.abc, (size_t)cur.n, VAL, ord, &err) : -1;
+            for (long q = 0; q < keep; q++)
+                cur.clear[ord[q]] = 1;
+            free(ord);
+            if (keep < 0)
+                goto done;
+        }
         collect(w, &cur, &b1, apool, adaptive && it > 0 ? (int)napool : 0, &types, &r, resp, &nr, arm);
         if (it == 0)
             memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
@@ -444,8 +474,10 @@ done:
     }
     free(cur.abc);
     free(cur.acc);
+    free(cur.clear);
     free(b1.abc);
     free(b1.acc);
+    free(b1.clear);
     free(K);
     free(resp);
     free(asked);
@@ -628,6 +660,8 @@ int main(void)
     }
     if (getenv("BENCH_FITVAL"))
         fit_val = atoi(getenv("BENCH_FITVAL"));
+    if (getenv("BENCH_RANKRAND"))
+        rank_random = atoi(getenv("BENCH_RANKRAND"));
     AdaptiveSettings st;
     adaptive_default_settings(&st);
     if (getenv("BENCH_LAMBDA"))
@@ -668,9 +702,9 @@ int main(void)
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d (%d batches), validation repeats fitted %d\n",
+           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
            D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses,
-           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early, abatch, arm_batches(1), fit_val);
+           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early, abatch, arm_batches(1), fit_val, rank_random);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);

@@ -38,7 +38,9 @@
  * protocol before anchors; 2 = anchors uniform over batch 1, unranked),
  * BENCH_BATCH (400: triplets per adaptive batch after the first, a divisor
  * of 400; the adaptive arm then plays 1 + 14 x 400 / BENCH_BATCH batches,
- * the same total), BENCH_REPS (5: accepted responses per triplet, in both
+ * the same total), BENCH_FIRST (400: triplets of the adaptive arm's first
+ * batch, a prefix of the random arm's; BENCH_FIRST=BENCH_BATCH is what
+ * sampling.batch_size does in the server, which sizes every batch), BENCH_REPS (5: accepted responses per triplet, in both
  * arms; a batch is then 2,000 / BENCH_REPS triplets), BENCH_RANKRAND (0; 1:
  * the random arm's validation repeats come from the test trials whose
  * triplet is in the better half of its batch by the newest fit, the
@@ -95,6 +97,8 @@ static int batches = 15, use_rescore = -1, use_anchors = ANCHORS_RANKED;
 static int reps = 5;        /* BENCH_REPS: accepted responses per triplet */
 static int rbatch = 400;    /* triplets per random batch (and the first): BATCH_RESPONSES / reps */
 static int abatch;          /* BENCH_BATCH: triplets per adaptive batch after the first (rbatch) */
+static int afirst;          /* BENCH_FIRST: triplets of the adaptive arm's first batch (rbatch), the
+                               first of the random arm's (the server's batch_size sizes every batch) */
 static int fit_val;        /* BENCH_FITVAL: validation repeats' answers are fitted too */
 static int rank_random;    /* BENCH_RANKRAND: the random arm's repeats from the better half of
                               its batch by the newest fit (anchor_rank.h), not from any trial */
@@ -331,7 +335,14 @@ static int pool_set(Pool *p, int *abc, int n)
  * after the first are abatch, as many as give the same total. */
 static int arm_batches(int adaptive)
 {
-    return adaptive ? 1 + (batches - 1) * (rbatch / abatch) : batches;
+    return adaptive ? 1 + (batches * rbatch - afirst) / abatch : batches;
+}
+
+/* The adaptive batch that ends where random batch i (0-based) ends, at the
+ * same number of planned triplets. */
+static int aligned(int i)
+{
+    return (rbatch * (i + 1) - afirst) / abatch;
 }
 
 /* The anchor pool for the next adaptive batch: batch 1's entries, all
@@ -365,7 +376,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
      * batch's last session overshooting by a whole session. */
     size_t cap = (size_t)batches * rbatch * reps * 3 + (size_t)nb_arm * (TEST + VAL) + 100000;
     Triplet *resp = malloc(cap * sizeof *resp);
-    int *asked = malloc(((size_t)rbatch + (size_t)nb_arm * bsize + HELD) * 3 * sizeof *asked);
+    int *asked = malloc(((size_t)rbatch + (size_t)nb_arm * (size_t)bsize + HELD) * 3 * sizeof *asked);
     size_t *apool = malloc(rbatch * sizeof *apool);
     long napool = 0;
     double theta = 0;
@@ -380,7 +391,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
     double *K = NULL;
     char *err = NULL;
     int rc = -1;
-    if (select_random(w->n, asked, na, rbatch, w->seed + 2021, &abc, &nb, &err) < 0)
+    if (select_random(w->n, asked, na, adaptive ? afirst : rbatch, w->seed + 2021, &abc, &nb, &err) < 0)
         goto done;
     int *abc1 = malloc(nb * 3 * sizeof *abc1);
     memcpy(abc1, abc, nb * 3 * sizeof *abc1);
@@ -653,9 +664,12 @@ int main(void)
     rbatch = abatch = BATCH_RESPONSES / reps;
     if (getenv("BENCH_BATCH"))
         abatch = atoi(getenv("BENCH_BATCH"));
-    if (abatch < 1 || rbatch % abatch || arm_batches(1) > MAX_BATCHES) {
-        fprintf(stderr, "bench: BENCH_BATCH divides %d, and at most %d adaptive batches\n", rbatch,
-                MAX_BATCHES);
+    afirst = rbatch;
+    if (getenv("BENCH_FIRST"))
+        afirst = atoi(getenv("BENCH_FIRST"));
+    if (abatch < 1 || afirst < 1 || rbatch % afirst || afirst % abatch || arm_batches(1) > MAX_BATCHES) {
+        fprintf(stderr, "bench: BENCH_BATCH divides BENCH_FIRST, which divides %d; at most %d adaptive batches\n",
+                rbatch, MAX_BATCHES);
         return 2;
     }
     if (getenv("BENCH_FITVAL"))
@@ -702,9 +716,9 @@ int main(void)
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
+           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
            D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses,
-           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early, abatch, arm_batches(1), fit_val, rank_random);
+           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);
@@ -731,7 +745,6 @@ int main(void)
                 if (run_arm(&w, 1, &st, &ad) < 0 || run_arm(&w, 0, &st, &ra) < 0)
                     return 1;
                 const Point *lr = &ra.pt[ra.nb - 1], *la = &ad.pt[ad.nb - 1];
-                int every = rbatch / abatch; /* adaptive batches per random one */
                 double fr = lr->err;
                 double need_r = to_reach(&ad, fr, 0), need_s = to_reach(&ad, fr, 1);
                 fin_r[s] = fr;
@@ -743,7 +756,7 @@ int main(void)
                 hrr[s] = ra.honest_sessions ? (double)ra.honest_rejected / ra.honest_sessions : 0;
                 json_t *ba = json_array(), *br = json_array();
                 for (int i = 0; i < batches; i++) /* at the same planned triplets */
-                    diff[i][s] = ad.pt[i * every].err - ra.pt[i].err;
+                    diff[i][s] = ad.pt[aligned(i)].err - ra.pt[i].err;
                 for (int i = 1; i < ad.nb; i++) {
                     cpus[nsteps] = ad.pt[i].step_cpu_s;
                     steps[nsteps++] = ad.pt[i].step_s;
@@ -775,10 +788,10 @@ int main(void)
                        la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.nb, tot[s]);
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)
-                    printf(" %.3f/%.3f", ad.pt[i * every].err, ra.pt[i].err);
+                    printf(" %.3f/%.3f", ad.pt[aligned(i)].err, ra.pt[i].err);
                 printf("\n   per batch dimension (adaptive/random):");
                 for (int i = 0; i < batches; i++)
-                    printf(" %d/%d", ad.pt[i * every].d, ra.pt[i].d);
+                    printf(" %d/%d", ad.pt[aligned(i)].d, ra.pt[i].d);
                 printf("\n");
                 fflush(stdout);
                 world_free(&w);
@@ -828,8 +841,8 @@ int main(void)
            "used, mean (min–max) over seeds; worst batch excess: the largest mean over seeds of "
            "adaptive's minus random's error at the same batch, with its sd)\n");
     const char *jpath = getenv("BENCH_JSON") ? getenv("BENCH_JSON") : "build/bench_adaptive.json";
-    json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:i,s:i,s:f,s:i,s:i,s:o}", "batches", batches, "batch_size",
-                            rbatch, "adaptive_batch_size", abatch, "fit_validation", fit_val,
+    json_t *out = json_pack("{s:i,s:i,s:i,s:i,s:i,s:i,s:i,s:f,s:i,s:i,s:o}", "batches", batches, "batch_size",
+                            rbatch, "adaptive_batch_size", abatch, "adaptive_first_batch", afirst, "fit_validation", fit_val,
                             "responses_per_triplet", reps, "seeds", seeds, "lambda", st.lambda,
                             "rescore_asked", use_rescore, "anchors", use_anchors, "cells", cells);
     if (json_dump_file(out, jpath, JSON_INDENT(1)) == 0)

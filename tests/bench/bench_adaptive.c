@@ -168,6 +168,7 @@ typedef struct {
     int honest_sessions, honest_rejected;
     int sessions, rejected_training, rejected_validation;
     double step_cpu_total_s; /* every step's CPU time, the first (cold) one included */
+    int fallbacks;           /* adaptive steps that failed, so that the batch was random */
 } Arm;
 
 /* A batch under collection: triplets and accepted answers per triplet. */
@@ -390,7 +391,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
     size_t nb = 0;
     double *K = NULL;
     char *err = NULL;
-    int rc = -1;
+    int rc = -1, fallback = 0; /* the current batch is the server's random fallback */
     if (select_random(w->n, asked, na, adaptive ? afirst : rbatch, w->seed + 2021, &abc, &nb, &err) < 0)
         goto done;
     int *abc1 = malloc(nb * 3 * sizeof *abc1);
@@ -414,7 +415,8 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
             if (keep < 0)
                 goto done;
         }
-        collect(w, &cur, &b1, apool, adaptive && it > 0 ? (int)napool : 0, &types, &r, resp, &nr, arm);
+        collect(w, &cur, &b1, apool, adaptive && it > 0 && !fallback ? (int)napool : 0, &types, &r, resp,
+                &nr, arm);
         if (it == 0)
             memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
         /* The server's early start (sampling.early_start): the step that
@@ -431,8 +433,35 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
             sr = adaptive_step(w->n, resp, nr, asked, na, bsize, K, &st,
                                (uint64_t)it + 1 + w->seed * 100, &res, &err);
         }
+        if (sr < 0 && adaptive) {
+            /* As the server: the batch is drawn at random instead (a random
+             * batch, so no anchors while it is current), and there is no fit:
+             * the held-out error is that of no embedding. */
+            fprintf(stderr, "bench: N %d seed %d batch %d: %s; a random batch instead\n", w->n,
+                    (int)w->seed, it + 2, err ? err : "error");
+            free(err);
+            err = NULL;
+            Point *pt = &arm->pt[it];
+            pt->step_s = now_s() - t0;
+            pt->step_cpu_s = thread_cpu_s() - c0;
+            arm->step_cpu_total_s += pt->step_cpu_s;
+            pt->responses = (int)nr;
+            pt->sessions = arm->sessions;
+            double *none = calloc((size_t)w->n, sizeof *none);
+            pt->err = none ? held_error(w, none, 1) : 1;
+            free(none);
+            arm->fallbacks++;
+            int *next = NULL;
+            size_t nn = 0;
+            if (select_random(w->n, asked, na, bsize, w->seed + 4242 + (uint64_t)it, &next, &nn, &err) < 0)
+                goto done;
+            pool_set(&cur, next, (int)nn);
+            fallback = 1;
+            continue;
+        }
         if (sr < 0)
             goto done;
+        fallback = 0;
         Point *pt = &arm->pt[it];
         pt->step_s = now_s() - t0;
         pt->step_cpu_s = thread_cpu_s() - c0;
@@ -783,9 +812,9 @@ int main(void)
                                   ra.rejected_validation));
                 printf("N %3d noise %.2f seed %d: random final %.4f (%d resp, %d sessions); adaptive final "
                        "%.4f (%d resp, %d sessions); to reach random's: responses x%.2f, sessions x%.2f; "
-                       "honest rejected %.1f%% / %.1f%%; %d adaptive steps, %.1f s CPU\n",
+                       "honest rejected %.1f%% / %.1f%%; %d adaptive steps (%d failed: random batches), %.1f s CPU\n",
                        n, noise, s + 1, fr, lr->responses, lr->sessions, fin_a[s], la->responses,
-                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.nb, tot[s]);
+                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.nb, ad.fallbacks, tot[s]);
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)
                     printf(" %.3f/%.3f", ad.pt[aligned(i)].err, ra.pt[i].err);

@@ -132,7 +132,8 @@ struct GnmdsSolver {
     EigPartial *eigp;
     int have_solution;
     double beta;   /* weight of the x = Z block in the ADMM split */
-    double rho;    /* ADMM penalty, set per λ by rho_for */
+    double rho;    /* ADMM penalty: rho_for(λ) · rho_gain, or settings.rho */
+    double rho_gain; /* the balancing's factor on rho_for, kept between solves (1 at start) */
     double last_lambda; /* λ of the iterate kept in x, Z, U, y, u */
     /* ADMM iterates (n*n: x, Z, U; nrow: y, u) and scratch */
     double *x, *Kbest, *L, *rhs, *tmp, *evals, *evecs, *means;
@@ -194,6 +195,7 @@ GnmdsSettings gnmds_default_settings(void)
     s.threads = 1;
     s.dual_repair = 1;
     s.eig_partial = 0;
+    s.rho = 0;
     return s;
 }
 
@@ -223,6 +225,10 @@ static int check_settings(const GnmdsSettings *s, char **errmsg)
     }
     if (!(s->tol > 0) || s->tol >= 1) {
         put_err(errmsg, "gnmds: tol must be in (0, 1) (got %g)", s->tol);
+        return -1;
+    }
+    if (!(s->rho >= 0) || !isfinite(s->rho)) {
+        put_err(errmsg, "gnmds: rho must be finite and >= 0 (got %g)", s->rho);
         return -1;
     }
     if (s->eig_partial < -1 || s->eig_partial > 1) {
@@ -1037,6 +1043,7 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
     /* β balances the two blocks of the split; ‖A‖²/100 keeps CG well conditioned */
     s->beta = fmax(1e-3, s->opnorm * s->opnorm / 100);
     s->rho = 1.0;
+    s->rho_gain = 1.0;
     s->last_lambda = set.lambda;
 
     return s;
@@ -1066,6 +1073,7 @@ int gnmds_update_settings(GnmdsSolver *s, const GnmdsSettings *settings, char **
 void gnmds_reset(GnmdsSolver *s)
 {
     s->have_solution = 0;
+    s->rho_gain = 1.0;
     s->prev_lambda = NAN;
 }
 
@@ -1242,6 +1250,53 @@ static double rho_for(const GnmdsSolver *s, double lambda)
     return r < 0.02 ? 0.02 : (r > 1 ? 1 : r);
 }
 
+/* Penalty balancing.  rho_for was fitted at N ≤ 100; at N = 400-1,000 its ρ
+ * was 3-6x the best fixed one (e.g. N = 500, 250k responses: ρ = 0.71 left a
+ * gap of 1.6e-2 after 512 iterations, ρ = 0.1-0.2 certified in 400).  What
+ * the best fixed ρ tracked on every instance measured is the ratio of the
+ * dual to the primal iterate on the hinge block, ‖α‖/‖A K‖ (= ρ‖u‖/‖y‖ in
+ * scaled form; the usual ρ ≈ ‖dual‖/‖primal‖ scaling), which settles within
+ * a few dozen iterations and does not depend on ρ (N = 500: 0.13 at
+ * ρ = 0.05, 0.15 and 0.71).  So at each check ρ moves to that ratio when it
+ * is more than RHO_BAND times away; inside the band ρ is left alone, which
+ * keeps the instances rho_for was tuned on (ratio within 1.1-2.3 of it)
+ * exactly as they were.  After a change the next RHO_WAIT checks keep ρ. */
+#define RHO_BAND 3.0
+#define RHO_WAIT 3
+
+/* The balanced penalty ‖α‖/‖y‖ at the state f (α = -ρu), or 0 when either is zero. */
+static double rho_balanced(const GnmdsSolver *s)
+{
+    size_t rr = s->nrow ? s->nrow : 1;
+    const double *fy = s->f, *fu = s->f + rr;
+    double y2 = 0, u2 = 0;
+    for (size_t r = 0; r < s->nrow; r++) {
+        y2 += fy[r] * fy[r];
+        u2 += fu[r] * fu[r];
+    }
+    return y2 > 0 && u2 > 0 ? s->rho * sqrt(u2 / y2) : 0;
+}
+
+/* s->pq_w = the pair weights of A*(y - u) at the state w (the x-step's right-hand side). */
+static void pair_weights_yu(GnmdsSolver *s)
+{
+    memset(s->pq_w, 0, (size_t)s->npair * sizeof(double));
+    for (size_t r = 0; r < s->nrow; r++) {
+        double v = s->y[r] - s->u[r];
+        s->pq_w[s->row[r].far] += v;
+        s->pq_w[s->row[r].near] -= v;
+    }
+}
+
+/* ρ <- rho_new with the unscaled duals α = -ρu and S = -ρβU kept. */
+static void set_rho(GnmdsSolver *s, double rho_new)
+{
+    size_t nn = (size_t)s->n * s->n;
+    cblas_dscal((int)s->nrow, s->rho / rho_new, s->u, 1);
+    cblas_dscal((int)nn, s->rho / rho_new, s->U, 1);
+    s->rho = rho_new;
+}
+
 static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, GnmdsInfo *info,
                       char **errmsg)
 {
@@ -1300,13 +1355,10 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
         memcpy(s->prev_w, c, s->dim * sizeof(double));
         s->prev_lambda = l1;
     }
-    double rho_new = rho_for(s, lam);
-    if (rho_new != s->rho) {
-        /* keep the unscaled duals α = -ρu and S = -ρβU when ρ changes */
-        cblas_dscal((int)nr, s->rho / rho_new, s->u, 1);
-        cblas_dscal((int)nn, s->rho / rho_new, s->U, 1);
-        s->rho = rho_new;
-    }
+    int balance = s->set.rho == 0;
+    double rho_new = balance ? rho_for(s, lam) * s->rho_gain : s->set.rho;
+    if (rho_new != s->rho)
+        set_rho(s, rho_new);
     if (s->have_solution && lam != s->last_lambda && !extrap) {
         /* At a fixed point λJ - L(α) + ρβU = 0, so a new λ moves U by -(Δλ/ρβ)J:
          * without this shift a λ path gains little from warm starts. */
@@ -1320,12 +1372,7 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
     double pbest, dbest, p, d;
     s->cg_hx_ok = 0;
     /* pair weights of A*(y - u) for the first x-step (then kept by the steps) */
-    memset(s->pq_w, 0, (size_t)s->npair * sizeof(double));
-    for (size_t r = 0; r < nr; r++) {
-        double v = s->y[r] - s->u[r];
-        s->pq_w[s->row[r].far] += v;
-        s->pq_w[s->row[r].near] -= v;
-    }
+    pair_weights_yu(s);
     for (size_t r = 0; r < nr; r++)
         s->al[r] = -s->rho * s->u[r];
     project_box(s, s->al);
@@ -1357,6 +1404,8 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
      * had doubled the CG steps (19,800 -> 10,380) for the same 1,888
      * iterations. */
     int next_score = s->set.check_every, it_last = 0;
+    int rho_wait = 0; /* checks until ρ may change again */
+    double rho_next = 0;
     double g_last = NAN;
     while (it < s->set.max_iterations) {
         double dy2, dZ2, ry2;
@@ -1427,8 +1476,21 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
             double rp2 = sqrt(ry2 + s->beta * xz);
             double rd = s->rho * (s->opnorm * sqrt(dy2) + s->beta * sqrt(dZ2));
             cg_tol = fmax(1e-10, cg_fac * fmin(rp2, rd / s->rho));
+            if (balance && rho_wait-- <= 0) {
+                double rb = rho_balanced(s);
+                if (rb > RHO_BAND * s->rho || rb * RHO_BAND < s->rho) {
+                    rho_next = rb;
+                    rho_wait = RHO_WAIT;
+                }
+            }
         }
         swap_state(s);
+        if (rho_next > 0) {
+            set_rho(s, rho_next);
+            s->rho_gain = rho_next / rho_for(s, lam);
+            pair_weights_yu(s); /* u changed */
+            rho_next = 0;
+        }
     }
 
 done:

@@ -30,7 +30,8 @@
  * y = A(K), Z = K: a conjugate-gradient solve with A*A + βI, the closed-form
  * prox of each response's hinge, and the exact projection onto
  * {K ⪰ 0, K·1 = 0} with LAPACK's dsyevr (analysis/lapack.h); the penalty ρ is
- * balanced on the fly and, with the whole iterate, kept between solves.  From
+ * set from λ and the response weight, balanced at the checks towards ‖α‖/‖A(K)‖
+ * and, with the whole iterate, kept between solves.  From
  * GNMDS_PARTIAL_N stimuli on (settings.eig_partial), the certificate's μ is a
  * Lanczos estimate proven an upper bound by a Cholesky factorisation
  * (analysis/eig_partial.h), so "solved" keeps its meaning.
@@ -66,6 +67,8 @@ typedef struct {
     int eig_partial;     /* the certificate's eigenpairs: 0 = automatic (default: Lanczos
                             and a Cholesky proof of μ from GNMDS_PARTIAL_N stimuli on,
                             dsyevr below), 1 = always Lanczos, -1 = always dsyevr */
+    double rho;          /* ADMM penalty: 0 = automatic (default: the rule of λ and the
+                            response weight, balanced at the checks), > 0 = fixed */
 } GnmdsSettings;
 
 /* From this many stimuli on, eig_partial = 0 means Lanczos (see gnmds.c). */

@@ -117,11 +117,14 @@ static void run(int n, size_t m, double lambda)
     s.max_iterations = 100000;
     if (getenv("TRIAD_BENCH_SCALE_MAXSEC"))
         s.max_seconds = atof(getenv("TRIAD_BENCH_SCALE_MAXSEC"));
-    s.verbose = getenv("TRIAD_BENCH_SCALE_VERBOSE") ? 2 : 0;
+    if (getenv("TRIAD_BENCH_SCALE_VERBOSE")) /* 1 or 2: the gap every 256 iterations, 3: every check */
+        s.verbose = atoi(getenv("TRIAD_BENCH_SCALE_VERBOSE")) >= 3 ? 3 : 2;
     if (getenv("TRIAD_BENCH_SCALE_MAXIT"))
         s.max_iterations = atoi(getenv("TRIAD_BENCH_SCALE_MAXIT"));
     if (getenv("TRIAD_BENCH_SCALE_EIG")) /* -1 dsyevr, 0 automatic, 1 Lanczos */
         s.eig_partial = atoi(getenv("TRIAD_BENCH_SCALE_EIG"));
+    if (getenv("TRIAD_BENCH_SCALE_RHO")) /* a fixed ADMM penalty (0: automatic) */
+        s.rho = atof(getenv("TRIAD_BENCH_SCALE_RHO"));
     if (getenv("TRIAD_BENCH_SCALE_THREADS")) /* OpenBLAS threads */
         s.threads = atoi(getenv("TRIAD_BENCH_SCALE_THREADS"));
     char *err = NULL;

@@ -360,6 +360,51 @@ static void dual_repair_certifies_the_same_optima(void **state)
     free(t);
 }
 
+/* The penalty balancing (settings.rho = 0) against rho_for's ρ held fixed:
+ * one response per record, where the balancing moves ρ well below it, on a λ path.
+ * Both certify, each bound stays below the other run's primal, and the
+ * balanced path takes fewer iterations; a negative ρ is refused. */
+static void balanced_penalty_certifies_the_same_optima(void **state)
+{
+    (void)state;
+    int n = 60;
+    double X[60 * 4];
+    Triplet *t = malloc(20000 * sizeof(Triplet));
+    size_t m = synth_responses(5, n, 4, 20000, 1, 0.1, X, t);
+    GnmdsSettings s[2] = {gnmds_default_settings(), gnmds_default_settings()};
+    s[1].rho = 1;
+    GnmdsSolver *g[2];
+    long iters[2] = {0, 0};
+    for (int v = 0; v < 2; v++) {
+        g[v] = gnmds_init(n, t, m, &s[v], NULL);
+        assert_non_null(g[v]);
+    }
+    for (int l = 26; l >= 10; l -= 8) {
+        GnmdsInfo info[2];
+        for (int v = 0; v < 2; v++) {
+            s[v].lambda = l;
+            if (v == 1)
+                s[v].rho = 0.1 * pow(l, 0.7); /* rho_for's rule below 100,000 responses */
+            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
+            assert_int_equal(gnmds_solve(g[v], NULL, NULL, &info[v], NULL), 0);
+            assert_int_equal(info[v].status, GNMDS_SOLVED);
+            iters[v] += info[v].iterations;
+        }
+        for (int v = 0; v < 2; v++)
+            assert_true(info[v].dual_bound <= info[1 - v].objective * (1 + 1e-9));
+        assert_true(fabs(info[0].objective - info[1].objective) <= 2e-4 * info[1].objective);
+    }
+    assert_true(iters[0] < iters[1]);
+    char *err = NULL;
+    s[1].rho = -1;
+    assert_int_equal(gnmds_update_settings(g[1], &s[1], &err), -1);
+    assert_non_null(strstr(err, "rho"));
+    free(err);
+    gnmds_finish(g[0]);
+    gnmds_finish(g[1]);
+    free(t);
+}
+
 /* The Lanczos certificate and the partial projection (eig_partial = 1, what
  * large n uses) reach the optima of the dsyevr path on a λ path, every bound
  * stays below the other run's primal, and the λ = 0 end stays local. */
@@ -451,6 +496,7 @@ int main(void)
         cmocka_unit_test(dual_repair_certifies_the_same_optima),
         cmocka_unit_test(warm_start_at_the_optimum_certifies),
         cmocka_unit_test(partial_eigensolver_certifies_the_same_optima),
+        cmocka_unit_test(balanced_penalty_certifies_the_same_optima),
     };
     return cmocka_run_group_tests_name("gnmds", tests, NULL, NULL);
 }

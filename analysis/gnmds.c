@@ -1241,7 +1241,8 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
  * and 0.1 3,184.  Below W_ref the best ρ is not a function of W alone (MERL,
  * 93k votes on 34k records, wants ρ ≈ 1; a synthetic 100k on 77k records wants
  * 0.1-0.3), so ρ stays as it was there: every earlier benchmark and CSDP check
- * runs unchanged. */
+ * runs unchanged.  This is only the start: solve_from balances ρ where the
+ * rule is far off (RHO_BAND below). */
 static double rho_for(const GnmdsSolver *s, double lambda)
 {
     const double w_ref = 1e5;
@@ -1260,8 +1261,12 @@ static double rho_for(const GnmdsSolver *s, double lambda)
  * ρ = 0.05, 0.15 and 0.71).  So at each check ρ moves to that ratio when it
  * is more than RHO_BAND times away; inside the band ρ is left alone, which
  * keeps the instances rho_for was tuned on (ratio within 1.1-2.3 of it)
- * exactly as they were.  After a change the next RHO_WAIT checks keep ρ. */
+ * exactly as they were.  Once ρ has left the rule it follows the ratio more
+ * closely (RHO_TRACK): at N = 1,000 the first move lands at 0.135, taken while
+ * the ratio still falls, and the ratio settles at 0.093 (fixed ρ = 0.1
+ * certified in 720 iterations).  After a change the next RHO_WAIT checks keep ρ. */
 #define RHO_BAND 3.0
+#define RHO_TRACK 1.25
 #define RHO_WAIT 3
 
 /* The balanced penalty ‖α‖/‖y‖ at the state f (α = -ρu), or 0 when either is zero. */
@@ -1478,7 +1483,8 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
             cg_tol = fmax(1e-10, cg_fac * fmin(rp2, rd / s->rho));
             if (balance && rho_wait-- <= 0) {
                 double rb = rho_balanced(s);
-                if (rb > RHO_BAND * s->rho || rb * RHO_BAND < s->rho) {
+                double band = s->rho_gain != 1.0 ? RHO_TRACK : RHO_BAND;
+                if (rb > band * s->rho || rb * band < s->rho) {
                     rho_next = rb;
                     rho_wait = RHO_WAIT;
                 }

@@ -144,7 +144,7 @@ struct GnmdsSolver {
      * start costs no product; cg_hx_ok = 0 forces an exact recomputation */
     double *cg_hx;
     int cg_hx_ok;
-    double *ax, *al, *marg;
+    double *al, *marg;
     /* ADMM state w = (y, u, Z, U) in one block (dim = 2 nrow + 2 n²), and its
      * image f = F(w) under one ADMM step; y, u, Z, U point into w */
     size_t dim;
@@ -1137,7 +1137,7 @@ void gnmds_finish(GnmdsSolver *s)
     if (!s)
         return;
     double *bufs[] = {s->x, s->Kbest, s->L, s->rhs, s->tmp, s->evals, s->evecs, s->means,
-                      s->cg_r, s->cg_p, s->cg_Ap, s->cg_hx, s->ax, s->al, s->marg, s->w, s->f,
+                      s->cg_r, s->cg_p, s->cg_Ap, s->cg_hx, s->al, s->marg, s->w, s->f,
                       s->rep_al, s->rep_c, s->prev_w, s->pol_al, s->pol_W, s->pol_ua, s->pol_M, s->pol_G,
                       s->pol_z, s->pol_dl};
     for (size_t q = 0; q < sizeof bufs / sizeof bufs[0]; q++)
@@ -1263,7 +1263,7 @@ GnmdsSolver *gnmds_init(int n, const Triplet *t, size_t count, const GnmdsSettin
         goto nomem;
     double **nbufs[] = {&s->x, &s->Kbest, &s->L, &s->rhs, &s->tmp, &s->evecs, &s->cg_r,
                         &s->cg_p, &s->cg_Ap, &s->cg_hx};
-    double **rbufs[] = {&s->ax, &s->al, &s->marg};
+    double **rbufs[] = {&s->al, &s->marg};
     int ok = s->eig != NULL;
     for (size_t q = 0; q < sizeof nbufs / sizeof nbufs[0]; q++)
         ok &= (*nbufs[q] = calloc(nn, sizeof(double))) != NULL;

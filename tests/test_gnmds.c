@@ -323,6 +323,28 @@ static void csdp_agrees_on_small_instances(void **state)
     }
 }
 
+/* One λ of a path in two solvers that must agree: both certify (K[v] gets
+ * each solution when K is not NULL). */
+static void solve_both(GnmdsSolver *g[2], GnmdsSettings s[2], double lam, double *K[2],
+                       GnmdsInfo info[2])
+{
+    for (int v = 0; v < 2; v++) {
+        s[v].lambda = lam;
+        assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
+        assert_int_equal(gnmds_solve(g[v], NULL, K ? K[v] : NULL, &info[v], NULL), 0);
+        assert_int_equal(info[v].status, GNMDS_SOLVED);
+    }
+}
+
+/* Two certified solves of one program: each bound stays below the other's
+ * primal and the objectives agree to the gap. */
+static void assert_same_optimum(const GnmdsInfo info[2])
+{
+    for (int v = 0; v < 2; v++)
+        assert_true(info[v].dual_bound <= info[1 - v].objective * (1 + 1e-9));
+    assert_true(fabs(info[0].objective - info[1].objective) <= 2e-4 * info[1].objective);
+}
+
 /* The repaired dual (gnmds.h) is a certificate like the plain one: a λ path
  * solved with and without it reaches the same optima, every bound stays below
  * the other run's primal, and the repair does not cost iterations. */
@@ -343,16 +365,10 @@ static void dual_repair_certifies_the_same_optima(void **state)
     }
     for (int l = 20; l >= 1; l -= 3) {
         GnmdsInfo info[2];
-        for (int v = 0; v < 2; v++) {
-            s[v].lambda = l;
-            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
-            assert_int_equal(gnmds_solve(g[v], NULL, NULL, &info[v], NULL), 0);
-            assert_int_equal(info[v].status, GNMDS_SOLVED);
-            iters[v] += info[v].iterations;
-        }
-        for (int v = 0; v < 2; v++)
-            assert_true(info[v].dual_bound <= info[1 - v].objective * (1 + 1e-9));
-        assert_true(fabs(info[0].objective - info[1].objective) <= 2e-4 * info[1].objective);
+        solve_both(g, s, l, NULL, info);
+        iters[0] += info[0].iterations;
+        iters[1] += info[1].iterations;
+        assert_same_optimum(info);
     }
     assert_true(iters[0] <= iters[1]);
     gnmds_finish(g[0]);
@@ -381,18 +397,11 @@ static void balanced_penalty_certifies_the_same_optima(void **state)
     }
     for (int l = 26; l >= 10; l -= 8) {
         GnmdsInfo info[2];
-        for (int v = 0; v < 2; v++) {
-            s[v].lambda = l;
-            if (v == 1)
-                s[v].rho = 0.1 * pow(l, 0.7); /* rho_for's rule below 100,000 responses */
-            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
-            assert_int_equal(gnmds_solve(g[v], NULL, NULL, &info[v], NULL), 0);
-            assert_int_equal(info[v].status, GNMDS_SOLVED);
-            iters[v] += info[v].iterations;
-        }
-        for (int v = 0; v < 2; v++)
-            assert_true(info[v].dual_bound <= info[1 - v].objective * (1 + 1e-9));
-        assert_true(fabs(info[0].objective - info[1].objective) <= 2e-4 * info[1].objective);
+        s[1].rho = 0.1 * pow(l, 0.7); /* rho_for's rule below 100,000 responses */
+        solve_both(g, s, l, NULL, info);
+        iters[0] += info[0].iterations;
+        iters[1] += info[1].iterations;
+        assert_same_optimum(info);
     }
     assert_true(iters[0] < iters[1]);
     char *err = NULL;
@@ -405,9 +414,9 @@ static void balanced_penalty_certifies_the_same_optima(void **state)
     free(t);
 }
 
-/* The Lanczos certificate and the partial projection (eig_partial = 1, what
- * large n uses) reach the optima of the dsyevr path on a λ path, every bound
- * stays below the other run's primal, and the λ = 0 end stays local. */
+/* The Lanczos certificate (eig_partial = 1, what large n uses) reaches the
+ * optima of the dsyevr path on a λ path, every bound stays below the other
+ * run's primal, and the λ = 0 end stays local. */
 static void partial_eigensolver_certifies_the_same_optima(void **state)
 {
     (void)state;
@@ -423,20 +432,14 @@ static void partial_eigensolver_certifies_the_same_optima(void **state)
         g[v] = gnmds_init(n, t, m, &s[v], NULL);
         assert_non_null(g[v]);
     }
-    double K[40 * 40];
+    double K0[40 * 40], K1[40 * 40], *K[2] = {K0, K1};
     const double lams[] = {30, 10, 3, 1};
     for (size_t l = 0; l < sizeof lams / sizeof lams[0]; l++) {
         GnmdsInfo info[2];
-        for (int v = 0; v < 2; v++) {
-            s[v].lambda = lams[l];
-            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
-            assert_int_equal(gnmds_solve(g[v], NULL, K, &info[v], NULL), 0);
-            assert_int_equal(info[v].status, GNMDS_SOLVED);
-            assert_psd_centred(K, n);
-        }
-        for (int v = 0; v < 2; v++)
-            assert_true(info[v].dual_bound <= info[1 - v].objective * (1 + 1e-9));
-        assert_true(fabs(info[0].objective - info[1].objective) <= 2e-4 * info[1].objective);
+        solve_both(g, s, lams[l], K, info);
+        assert_psd_centred(K0, n);
+        assert_psd_centred(K1, n);
+        assert_same_optimum(info);
     }
     /* switching the Lanczos path off and on again between solves */
     s[0].eig_partial = 0; /* automatic: dsyevr at n = 40 */
@@ -467,12 +470,7 @@ static void two_threads_give_the_same_bits(void **state)
     const double lams[] = {30, 3};
     for (size_t l = 0; l < sizeof lams / sizeof lams[0]; l++) {
         GnmdsInfo info[2];
-        for (int v = 0; v < 2; v++) {
-            s[v].lambda = lams[l];
-            assert_int_equal(gnmds_update_settings(g[v], &s[v], NULL), 0);
-            assert_int_equal(gnmds_solve(g[v], NULL, K[v], &info[v], NULL), 0);
-            assert_int_equal(info[v].status, GNMDS_SOLVED);
-        }
+        solve_both(g, s, lams[l], K, info);
         assert_int_equal(info[0].iterations, info[1].iterations);
         assert_int_equal(info[0].cg_iterations, info[1].cg_iterations);
         assert_true(info[0].objective == info[1].objective);

@@ -438,6 +438,29 @@ static void half_range(int half, size_t a, size_t m, size_t b, size_t *lo, size_
     *hi = half ? b : m;
 }
 
+/* The range of an element-wise pass over an n² vector: a half (split at
+ * split_v), or all of it (half = -1). */
+static void vec_range(const GnmdsSolver *s, int half, size_t *lo, size_t *hi)
+{
+    if (half < 0) {
+        *lo = 0;
+        *hi = (size_t)s->n * s->n;
+    } else {
+        half_range(half, 0, s->split_v, (size_t)s->n * s->n, lo, hi);
+    }
+}
+
+/* An element-wise pass fn over an n² vector: as two halves at once in a
+ * two-thread solve at large n, else whole (half = -1) on the caller; the
+ * halves split at a multiple of 64 entries, so each entry sees the same code. */
+static void elementwise(GnmdsSolver *s, HalfFn fn, void *ctx)
+{
+    if (s->par && s->large)
+        halves(s, fn, ctx);
+    else
+        fn(s, -1, ctx);
+}
+
 typedef struct {
     const double *in;
     double *out;
@@ -525,12 +548,12 @@ static void apply_AtA_large(GnmdsSolver *s, const double *X, double *Y)
     laplacian_large(s, s->pw, Y);
 }
 
-/* out += a·in on a half of an n² vector */
+/* out += a·in over an n² vector (elementwise) */
 static void h_axpy(GnmdsSolver *s, int half, void *ctx)
 {
     const VecArgs *v = ctx;
     size_t lo, hi;
-    half_range(half, 0, s->split_v, (size_t)s->n * s->n, &lo, &hi);
+    vec_range(s, half, &lo, &hi);
     if (hi > lo)
         cblas_daxpy((int)(hi - lo), v->a, v->in + lo, 1, v->out + lo, 1);
 }
@@ -585,17 +608,12 @@ static void h_mirror(GnmdsSolver *s, int half, void *ctx)
 /* Y = (A*A + βI) X, as the serial code computes it below LARGE_N */
 static void apply_H(GnmdsSolver *s, const double *X, double *Y)
 {
-    if (s->large) {
-        VecArgs bx = {X, Y, s->beta};
+    VecArgs bx = {X, Y, s->beta};
+    if (s->large)
         apply_AtA_large(s, X, Y);
-        if (s->par)
-            halves(s, h_axpy, &bx);
-        else
-            cblas_daxpy(s->n * s->n, s->beta, X, 1, Y, 1);
-    } else {
+    else
         apply_AtA(s, X, Y);
-        cblas_daxpy(s->n * s->n, s->beta, X, 1, Y, 1);
-    }
+    elementwise(s, h_axpy, &bx);
 }
 
 /* The split points of the halves, and the buffers of the large-n path.
@@ -1388,23 +1406,12 @@ typedef struct {
     double a, bt;
 } CgStep;
 
-/* The range of a CG vector update: a half, or all of it (half = -1). */
-static void cg_range(const GnmdsSolver *s, int half, size_t *lo, size_t *hi)
-{
-    if (half < 0) {
-        *lo = 0;
-        *hi = (size_t)s->n * s->n;
-    } else {
-        half_range(half, 0, s->split_v, (size_t)s->n * s->n, lo, hi);
-    }
-}
-
 /* x += a p, (A*A + βI) x += a Ap, r -= a Ap */
 static void h_cg_update(GnmdsSolver *s, int half, void *ctx)
 {
     CgStep *c = ctx;
     size_t lo, hi;
-    cg_range(s, half, &lo, &hi);
+    vec_range(s, half, &lo, &hi);
     int m = (int)(hi - lo);
     if (m <= 0)
         return;
@@ -1418,7 +1425,7 @@ static void h_cg_direction(GnmdsSolver *s, int half, void *ctx)
 {
     CgStep *c = ctx;
     size_t lo, hi;
-    cg_range(s, half, &lo, &hi);
+    vec_range(s, half, &lo, &hi);
     for (size_t q = lo; q < hi; q++)
         c->p[q] = c->r[q] + c->bt * c->p[q];
 }
@@ -1448,17 +1455,11 @@ static int cg_solve(GnmdsSolver *s, const double *b, double *x, double tol, int 
             break;
         double a = rr / pAp;
         CgStep st = {x, hx, r, p, Ap, a, 0};
-        if (s->par && s->large)
-            halves(s, h_cg_update, &st);
-        else
-            h_cg_update(s, -1, &st);
+        elementwise(s, h_cg_update, &st);
         double rn = dot_nn(s, r, r);
         st.bt = rn / rr;
         rr = rn;
-        if (s->par && s->large)
-            halves(s, h_cg_direction, &st);
-        else
-            h_cg_direction(s, -1, &st);
+        elementwise(s, h_cg_direction, &st);
     }
     return k;
 }
@@ -1587,7 +1588,7 @@ static void h_rhs(GnmdsSolver *s, int half, void *ctx)
 {
     const RhsArgs *a = ctx;
     size_t lo, hi;
-    cg_range(s, half, &lo, &hi);
+    vec_range(s, half, &lo, &hi);
     for (size_t q = lo; q < hi; q++)
         s->rhs[q] += a->beta * (s->Z[q] - s->U[q]) + a->shift;
 }
@@ -1608,16 +1609,11 @@ static int admm_step(GnmdsSolver *s, double lam, double cg_tol, int want_al, dou
     double t0 = now_seconds();
     /* x-step: (A*A + βI) x = A*(y - u) + β(Z - U) - (λ/ρ) J */
     RhsArgs ra = {beta, lam / rho / n};
-    if (s->large) {
+    if (s->large)
         laplacian_large(s, s->pq_w, s->rhs);
-        if (s->par)
-            halves(s, h_rhs, &ra);
-        else
-            h_rhs(s, -1, &ra);
-    } else {
+    else
         pair_laplacian(s, s->pq_w, s->rhs);
-        h_rhs(s, -1, &ra);
-    }
+    elementwise(s, h_rhs, &ra);
     for (int i = 0; i < n; i++)
         s->rhs[(size_t)i * n + i] -= lam / rho;
     if (s->large && s->par)

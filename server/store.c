@@ -68,7 +68,7 @@ static const struct {
      " (SELECT count(*) FROM trials t JOIN batch_triplets bt ON bt.id = t.triplet"
      " JOIN batches b ON b.idx = bt.batch WHERE t.session = ?1 AND t.kind = 'test'"
      " AND b.selector = 'random')"},
-    /* The anchor pool's key (store_anchor.c): the newest fit, as fit_latest_locked picks it. */
+    /* The newest fit for n stimuli (fit_latest_id_locked, store_embedding.c). */
     {ST_FIT_LATEST_ID,
      "SELECT id FROM embeddings WHERE n = ?1 ORDER BY batch DESC, kind = 'final' DESC LIMIT 1"},
     {ST_RANDOM_TRIPLETS,

@@ -130,13 +130,9 @@ static int seen(Store *s, int64_t session, const int t[3], char **errmsg)
 
 int anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, ST_FIT_LATEST_ID);
-    sqlite3_bind_int(q, 1, s->cfg->n_stimuli);
-    int st = sqlite3_step(q);
-    int64_t fit = st == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
-    sqlite3_reset(q);
-    if (st != SQLITE_ROW && st != SQLITE_DONE)
-        return db_err(s, "newest fit", errmsg);
+    int64_t fit;
+    if (fit_latest_id_locked(s, s->cfg->n_stimuli, &fit, errmsg) < 0)
+        return -1;
     /* A fit that cannot be read leaves anchor_fit 0, so it is retried with
      * each pick until it can (or a batch without a fit is current). */
     if ((!s->anchors || s->anchor_batch != batch || s->anchor_fit != fit) &&

@@ -96,15 +96,30 @@ cleanup:
     return rc;
 }
 
+int fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg)
+{
+    sqlite3_stmt *q = stmt(s, ST_FIT_LATEST_ID);
+    sqlite3_bind_int(q, 1, n);
+    int st = sqlite3_step(q);
+    *id = st == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
+    sqlite3_reset(q);
+    if (st != SQLITE_ROW && st != SQLITE_DONE)
+        return db_err(s, "newest fit", errmsg);
+    return st == SQLITE_ROW;
+}
+
 int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg)
 {
     int rc = -1;
     sqlite3_stmt *q = NULL;
+    int64_t id;
     memset(f, 0, sizeof *f);
-    if (prep(s, "SELECT id, K, noise_model, noise FROM embeddings WHERE n = ?1"
-             " ORDER BY batch DESC, kind = 'final' DESC LIMIT 1", &q, errmsg) < 0)
+    int have = fit_latest_id_locked(s, n, &id, errmsg);
+    if (have <= 0)
+        return have;
+    if (prep(s, "SELECT K, noise_model, noise FROM embeddings WHERE id = ?1", &q, errmsg) < 0)
         goto cleanup;
-    sqlite3_bind_int(q, 1, n);
+    sqlite3_bind_int64(q, 1, id);
     int st = sqlite3_step(q);
     if (st == SQLITE_DONE) {
         rc = 0;
@@ -114,10 +129,10 @@ int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg)
         set_err(errmsg, "embeddings: %s", sqlite3_errmsg(s->db));
         goto cleanup;
     }
-    json_t *m = json_loads(col_text(q, 1), 0, NULL);
+    json_t *m = json_loads(col_text(q, 0), 0, NULL);
     double *k = malloc((size_t)n * n * sizeof *k);
     int ok = m && k && json_array_size(m) == (size_t)n &&
-             resp_model_parse(col_text(q, 2), &f->model.kind) == 0;
+             resp_model_parse(col_text(q, 1), &f->model.kind) == 0;
     for (int i = 0; ok && i < n; i++) {
         json_t *row = json_array_get(m, (size_t)i);
         ok = json_array_size(row) == (size_t)n;
@@ -125,13 +140,13 @@ int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg)
             k[(size_t)j * n + i] = json_number_value(json_array_get(row, (size_t)j));
     }
     json_decref(m);
-    f->model.theta = sqlite3_column_double(q, 3);
+    f->model.theta = sqlite3_column_double(q, 2);
     if (!ok || !(f->model.theta > 0)) {
         free(k);
         rc = 0; /* unreadable: as if there were none */
         goto cleanup;
     }
-    f->id = sqlite3_column_int64(q, 0);
+    f->id = id;
     f->K = k;
     rc = 1;
 cleanup:

@@ -30,7 +30,7 @@ typedef enum {
     ST_WIRE_TRIAL, /* store_wire.c (issue 11) */
     ST_PICK_TRIPLET,
     ST_ANCHOR_NEED,
-    ST_FIT_LATEST_ID, /* store_anchor.c */
+    ST_FIT_LATEST_ID, /* store_embedding.c */
     ST_RANDOM_TRIPLETS,
     ST_SEEN,
     ST_PICK_TRIPLET_ANY,
@@ -124,6 +124,8 @@ typedef struct {
     RespModel model;
 } LatestFit;
 int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg);
+/* Only its row id (0 if none): 1, 0 or -1 + *errmsg; the anchor pool's key. */
+int fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg);
 
 /* A validation anchor for session (store_anchor.c): a triplet of a random
  * batch, that the session has not seen, drawn uniformly from those the

@@ -207,6 +207,15 @@ static char *play(Fx *fx, const char *worker, int consistent, int64_t *now, int 
     return outcome;
 }
 
+/* Two consistent sessions, P1 and P2, which complete batch 1. */
+static void complete_batch1(Fx *fx, int64_t *now)
+{
+    int completed = 0;
+    free(play(fx, "P1", 1, now, &completed));
+    free(play(fx, "P2", 1, now, &completed));
+    assert_true(completed);
+}
+
 static void migrations_and_schema(void **state)
 {
     Fx *fx = *state;
@@ -428,12 +437,8 @@ static void a_short_batch_is_served_from_earlier_batches(void **state)
     Fx *fx = *state;
     int64_t now = T0;
     char *err = NULL;
-    int completed = 0;
-    char *o = play(fx, "P1", 1, &now, &completed);
-    free(o);
-    o = play(fx, "P2", 1, &now, &completed);
-    free(o);
-    assert_true(completed);
+    complete_batch1(fx, &now);
+    char *o;
     int tri[1][3] = {{0, 1, 2}};
     assert_int_equal(store_batch_commit(fx->store, 2, "random", (const int(*)[3])tri, NULL, 1, NULL,
                                         "adaptive step failed: test", now, &err), 0);
@@ -467,12 +472,8 @@ static void validation_repeats_triplets_of_a_random_batch(void **state)
     Fx *fx = *state;
     int64_t now = T0;
     char *err = NULL;
-    int completed = 0;
-    char *o = play(fx, "P1", 1, &now, &completed);
-    free(o);
-    o = play(fx, "P2", 1, &now, &completed);
-    free(o);
-    assert_true(completed);
+    complete_batch1(fx, &now);
+    char *o;
     int tri[4][3] = {{0, 1, 5}, {1, 2, 5}, {2, 3, 5}, {3, 4, 5}};
     assert_int_equal(store_batch_commit(fx->store, 2, "adaptive", (const int(*)[3])tri, NULL, 4,
                                         NULL, NULL, now, &err), 0);
@@ -508,12 +509,8 @@ static void anchors_are_triplets_the_fit_predicts_consistent(void **state)
     Fx *fx = *state;
     int64_t now = T0;
     char *err = NULL;
-    int completed = 0;
-    char *o = play(fx, "P1", 1, &now, &completed);
-    free(o);
-    o = play(fx, "P2", 1, &now, &completed);
-    free(o);
-    assert_true(completed);
+    complete_batch1(fx, &now);
+    char *o;
     /* The fit: points on a line, softmax with τ = 1 (squared distances). */
     enum { N = 6 };
     double x[N] = {0, 0.4, 1.3, 1.5, 2.9, 3.8}, K[N * N], ev[N] = {1, 0, 0, 0, 0, 0};

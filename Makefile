@@ -10,7 +10,10 @@ DEBS    := build-essential pkg-config libmicrohttpd-dev libjansson-dev libsqlite
 BUILD   := build
 WARN    := -std=c11 -Wall -Wextra -Wstrict-prototypes -Wwrite-strings -pedantic -Werror
 OPT     ?= -O2 -g
-CFLAGS  += $(OPT) $(WARN) -D_POSIX_C_SOURCE=200809L -MMD -MP -Ianalysis -Iserver
+# server/'s subsystem folders, bottom to top (server/README.md, Layout): each uses
+# only those before it. One -I per folder, so includes stay bare.
+SERVER_DIRS := core study store batch space match http api cli
+CFLAGS  += $(OPT) $(WARN) -D_POSIX_C_SOURCE=200809L -MMD -MP -Ianalysis $(patsubst %,-Iserver/%,$(SERVER_DIRS))
 ifdef SANITIZE
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
 LDFLAGS += -fsanitize=$(SANITIZE)
@@ -19,7 +22,7 @@ PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lpthread -lm
 
 ANALYSIS_SRC := $(wildcard analysis/*.c)
-SERVER_SRC   := $(filter-out server/main.c,$(wildcard server/*.c))
+SERVER_SRC   := $(filter-out server/cli/main.c,$(wildcard $(patsubst %,server/%/*.c,$(SERVER_DIRS))))
 LIB_OBJ      := $(patsubst %.c,$(BUILD)/obj/%.o,$(ANALYSIS_SRC) $(SERVER_SRC))
 # The SQL migrations are compiled into the binary (sql/embed.sh).
 SQL_SRC      := $(sort $(wildcard sql/*.sql))
@@ -73,7 +76,7 @@ $(BUILD)/libtriad.a: $(LIB_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
-$(BUILD)/triad: $(BUILD)/obj/server/main.o $(BUILD)/libtriad.a
+$(BUILD)/triad: $(BUILD)/obj/server/cli/main.o $(BUILD)/libtriad.a
 	$(CC) $(LDFLAGS) -o $@ $^ $(PKG_LIBS)
 
 $(BUILD)/test_%: tests/test_%.c $(BUILD)/libtriad.a

@@ -34,10 +34,10 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
     /* A refit between batches only has to be good enough to choose the next
-     * batch, and it holds up the next batch (issue 8 §5): a looser gap and a
+     * batch, and it holds up the next batch: a looser gap and a
      * time limit (the solver then returns its best iterate, warm-started
      * from the last fit).  The final embedding is fitted at the solver's
-     * defaults (server/selector_adaptive.c). */
+     * defaults (server/batch/selector_adaptive.c). */
     s->gnmds.tol = ADAPTIVE_STEP_TOL;
     s->gnmds.max_seconds = ADAPTIVE_STEP_MAX_SECONDS;
     ig_default_settings(&s->ig);

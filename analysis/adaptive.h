@@ -7,7 +7,7 @@
  *   4. build the sampled posterior and score every candidate triplet's
  *      information gain (infogain.h);
  *   5. pick the batch by the rule of batch_select.h.
- * The scheduler calls this between batches (server/selector_adaptive.c);
+ * The scheduler calls this between batches (server/batch/selector_adaptive.c);
  * the benchmark calls it directly.
  */
 #ifndef TRIAD_ADAPTIVE_H

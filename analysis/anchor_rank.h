@@ -1,6 +1,6 @@
 /* anchor_rank.h: which random-batch triplets serve as validation anchors
- * (issue 8 §2), ranked by the newest fit.  No SQL: the server's anchor pool
- * (server/store_anchor.c) and the benchmark (tests/bench/bench_adaptive.c)
+ *, ranked by the newest fit.  No SQL: the server's anchor pool
+ * (server/store/store_anchor.c) and the benchmark (tests/bench/bench_adaptive.c)
  * both call this.
  *
  * A validation repeat should measure the worker, not the triplet.  The

@@ -1,5 +1,5 @@
 /* batch_select.h: candidate triplets for the next batch and the choice of a
- * batch from their information gain (issue 4 "Selection").
+ * batch from their information gain ("Selection").
  *
  * Triplets are unordered: abc[3q..3q+2] with a < b < c, stimuli in [0, n).
  *

@@ -1,4 +1,4 @@
-/* figures.h: triad's figures (issue 13) from its own JSON, drawn with
+/* figures.h: triad's figures from its own JSON, drawn with
  * analysis/plot.h; one code path for `triad plot` and the dashboard's
  * downloads (GET /api/v1/admin/figures/...).
  *

@@ -1,8 +1,8 @@
-/* match_stats.h: the analysis of an appearance-matching study (issue 10,
- * paper §7.3, Figs. 9-13, Table 1): matching errors, per-trial summaries,
+/* match_stats.h: the analysis of an appearance-matching study
+ * (paper §7.3, Figs. 9-13, Table 1): matching errors, per-trial summaries,
  * error-over-time curves, and paired tests between interface conditions.
  *
- * Pure C: no HTTP, no SQL. The caller (server/match_export.c) loads the trials
+ * Pure C: no HTTP, no SQL. The caller (server/match/match_export.c) loads the trials
  * and their operation logs and supplies the perceptual space through
  * MatchMetricSpace: its box, and optionally a renderer of interpolated images
  * for the image metrics. Every pointer passed in is borrowed; every array

@@ -1,8 +1,8 @@
-/* plot.h: figures for papers, drawn with cairo (issue 13): line plots with
+/* plot.h: figures for papers, drawn with cairo: line plots with
  * ±sd bands (one or more stacked panels) and scatter plots with labels or
  * image thumbnails, as PNG at print resolution, SVG or PDF, text in a real
  * font (DejaVu Sans through fontconfig; SVG and PDF embed the glyphs).
- * Generic: nothing here knows about triplets; server/figures.c builds
+ * Generic: nothing here knows about triplets; analysis/figures.c builds
  * triad's figures (embedding, λ cross-validation, convergence) from JSON.
  */
 #ifndef TRIAD_PLOT_H

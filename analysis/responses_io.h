@@ -1,4 +1,4 @@
-/* responses_io.h: reading response files into Triplet arrays (issues 3, 13).
+/* responses_io.h: reading response files into Triplet arrays.
  *
  * The format is decided by evidence, never guessed (analysis/README.md):
  *   JSON          MERL {"answers": [[ref, a, b], ...], "agreement": [[va, vb], ...]}

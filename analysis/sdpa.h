@@ -1,5 +1,5 @@
 /* sdpa.h: the GNMDS program (Eq. 7-8) as an SDPA sparse file for CSDP, the
- * independent interior-point reference (issue 3, "Verification").
+ * independent interior-point reference ("Verification").
  *
  * CSDP solves  max tr(C X)  s.t.  tr(A_i X) = a_i,  X ⪰ 0.  We write
  * X = diag(K, L) with K the n x n Gram block and L a diagonal block holding

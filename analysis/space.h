@@ -24,7 +24,7 @@
  * A built Space and SpaceImages are read-only, so any number of threads may
  * use them at once.
  *
- * HTTP (server/handlers_space.c, server/README.md), no authentication:
+ * HTTP (server/api/handlers_space.c, server/README.md), no authentication:
  *   GET /api/v1/space
  *       200 {"dimensions": d, "n": N, "mu": 1e-4, "length_scale": l,
  *            "variance_kept": fraction of Σ eigenvalues in the d axes (null if

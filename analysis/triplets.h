@@ -1,6 +1,6 @@
 /* triplets.h: the response records every analysis module works on.
  *
- * Two kinds of comparison reach the solver (issue 3):
+ * Two kinds of comparison reach the solver:
  *   TRIPLET_ODD      the paper's modified 2AFC (§4): of {i, j, k} the pair
  *                    (i, j) was chosen as most alike, k is the odd one out.
  *                    Eq. 8: D_jk - D_ij >= 1 - xi and D_ik - D_ij >= 1 - xi.

@@ -1,6 +1,6 @@
 #!/bin/sh
 # embed.sh OUT.c FILE...: compiles the numbered migrations sql/NNN_name.sql into
-# the C table of server/migrations.h, so the triad binary carries its own schema.
+# the C table of server/store/migrations.h, so the triad binary carries its own schema.
 # The version of each migration is its number; numbers must increase (a gap is
 # allowed: each engineer's branch owns its assigned number, e.g. 008 before 004).
 # Each file becomes an array of line strings (ISO C caps one literal at 4095 bytes).

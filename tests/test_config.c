@@ -227,7 +227,7 @@ static void http_limits(void **state)
     expect_error("{" BASE ", \"listen\": {\"request_timeout_s\": 0}}", "listen.request_timeout_s", NULL);
 }
 
-/* Issue 11: trusted proxies, the access section and image variants: defaults
+/* trusted proxies, the access section and image variants: defaults
  * and errors naming the key. */
 static void field_keys(void **state)
 {
@@ -304,7 +304,7 @@ static void bad_stimuli(void **state)
 #undef TRY
 }
 
-/* Sizes that load but cannot work well are warned about (issue 8 §4). */
+/* Sizes that load but cannot work well are warned about. */
 static int count_warnings(const char *text, const char *words)
 {
     write_file(path, text);
@@ -378,7 +378,7 @@ static void bad_training_and_cross_checks(void **state)
 #undef TRY
 }
 
-/* issue 12: the study section, its lists, stimuli_dir and the duration estimate. */
+/* the study section, its lists, stimuli_dir and the duration estimate. */
 static void study_section(void **state)
 {
     (void)state;

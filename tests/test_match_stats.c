@@ -2,7 +2,7 @@
  * against reference values (scipy's exact Wilcoxon p for Darwin's data,
  * brute-force enumeration with ties, numerically integrated Student t), the
  * error metrics, curves and summaries, and the balanced Latin square
- * (server/match_protocol.c). */
+ * (server/study/match_protocol.c). */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>

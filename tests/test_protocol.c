@@ -9,6 +9,9 @@
 #include <cmocka.h>
 
 #include "batch.h"
+#include "selector_random.h"
+#include "selector_table.h"
+#include "triplet_draw.h"
 #include "protocol.h"
 
 static ProtocolConfig paper(void)
@@ -232,7 +235,7 @@ static void selector_table_and_random_selector(void **state)
     assert_false(out.converged);
     selector_output_clear(&out);
     selector_destroy(&sel);
-    /* "adaptive" falls back to random until issue 4 adds it; others fail. */
+    /* "adaptive" is in the table; an unknown name fails and is named. */
     assert_int_equal(selector_create("adaptive", &cfg, &sel, &err), 0);
     assert_non_null(sel.next_batch);
     selector_destroy(&sel);

@@ -25,6 +25,9 @@
 #include <cmocka.h>
 
 #include "batch.h"
+#include "selector_random.h"
+#include "selector_table.h"
+#include "triplet_draw.h"
 #include "config.h"
 #include "log.h"
 #include "png_io.h"
@@ -299,7 +302,7 @@ static void lifecycle(void **state)
     assert_int_equal(system(cmd), 0);
 }
 
-/* Issue 8 §5, a step asked ahead (SelectorInput.early, the scheduler's
+/* a step asked ahead (SelectorInput.early, the scheduler's
  * early start): one that would converge only says so and stores nothing
  * final; one that fails returns the error instead of a random fallback. */
 static void asked_ahead(void **state)

@@ -1,4 +1,4 @@
-/* test_space.c: the perceptual space (analysis/space*.c, server/space_source.c):
+/* test_space.c: the perceptual space (analysis/space*.c, server/store/space_source.c):
  * Eq. 10-11 against a direct solve, reproduction of the stimuli's images at
  * their own coordinates (within 2/255), linearity of the weights in the data,
  * MERL .binary round trips and streamed interpolation on synthetic files (no

@@ -331,7 +331,7 @@ static void command_refuses_bad_input(void **state)
     free(dst);
 }
 
-/* issue 12: --color keeps RGB; fitting averages areas and keeps the aspect;
+/* --color keeps RGB; fitting averages areas and keeps the aspect;
  * the 2x copy exists only when the source is large enough. */
 static void prepare_colour_fit_and_2x(void **state)
 {

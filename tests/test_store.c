@@ -17,6 +17,9 @@
 #include <sqlite3.h>
 
 #include "batch.h"
+#include "selector_random.h"
+#include "selector_table.h"
+#include "triplet_draw.h"
 #include "config.h"
 #include "scheduler.h"
 #include "migrations.h"
@@ -135,7 +138,7 @@ static const char *get_trial(Fx *fx, const char *token, int64_t now, char id[32]
     if (t) {
         snprintf(id, 32, "%s", json_string_value(json_object_get(t, "id")));
         snprintf(phase, 16, "%s", json_string_value(json_object_get(t, "phase")));
-        /* The image URLs are opaque (issue 11): what is shown comes from the
+        /* The image URLs are opaque: what is shown comes from the
          * admin-side lookup, and the URLs name the trial, not a stimulus. */
         WireTrial wt;
         char *werr = NULL;
@@ -429,7 +432,7 @@ static void assignment_is_fewest_first_and_never_twice(void **state)
     free(b);
 }
 
-/* Issue 8: a batch with fewer triplets than test_trials never gives a 500;
+/* a batch with fewer triplets than test_trials never gives a 500;
  * the session is served the least-answered unseen triplets of other batches,
  * and the batch records a fallback reason. */
 static void a_short_batch_is_served_from_earlier_batches(void **state)
@@ -462,7 +465,7 @@ static void a_short_batch_is_served_from_earlier_batches(void **state)
     json_decref(st);
 }
 
-/* Issue 8 §2: while the current batch is adaptive, a session's first test
+/* while the current batch is adaptive, a session's first test
  * trials come from a random batch (one per validation trial), and every
  * validation trial repeats one of those, so an honest worker is not judged
  * on the ambiguous triplets adaptive selection seeks.  No fit is stored
@@ -498,7 +501,7 @@ static void validation_repeats_triplets_of_a_random_batch(void **state)
                                  " WHERE s.worker_id LIKE 'V%' AND v.kind = 'validation'"), 2);
 }
 
-/* Issue 8 §2: with a stored fit, the anchors are the random-batch triplets
+/* with a stored fit, the anchors are the random-batch triplets
  * that the fit predicts most consistently answered (the better half, at
  * least validation_trials of them), drawn uniformly; never the others.  A
  * 1-D fit whose four batch-1 triplets have distinct predicted consistency:
@@ -631,7 +634,7 @@ static json_t *batch_metrics(Fx *fx, int index)
     return m;
 }
 
-/* Issue 8 §5, early start: with 3 of batch 1's 4 responses in (75% >= 0.5)
+/* early start: with 3 of batch 1's 4 responses in (75% >= 0.5)
  * the next batch is chosen ahead, from those responses, and committed when
  * batch 1 completes without asking the selector again; its metrics say so.
  * A batch that would converge ahead is chosen again at completion. */

@@ -2,7 +2,7 @@
  * pin every stream: the server's trial orders, ids and batches (next,
  * below_exact, shuffle_int) and the analysis code's draws (below, uniform,
  * normal), so a change to any of them shows here first.  The server's
- * former Rng (server/util.c) gave exactly these values. */
+ * former Rng (server/core/util.c) gave exactly these values. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>

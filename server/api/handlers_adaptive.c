@@ -1,4 +1,4 @@
-/* handlers_adaptive.c: the admin endpoints of the adaptive scheme (issue 4;
+/* handlers_adaptive.c: the admin endpoints of the adaptive scheme (§5.2;
  * Bearer token checked by the router):
  *   GET /api/v1/admin/batches[?K=1]  one entry per batch: metrics, triplets
  *                                    with their information gain, the
@@ -7,7 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "http.h"
+#include "handlers.h"
 #include "store_embedding.h"
 
 enum MHD_Result handle_admin_batches(Request *r)
@@ -17,9 +17,7 @@ enum MHD_Result handle_admin_batches(Request *r)
     json_t *out = NULL;
     char *err = NULL;
     if (store_batches_json(r->app->store, with_K, &out, &err) < 0) {
-        enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
-        free(err);
-        return ret;
+        return http_reply_internal(r, err);
     }
     return http_reply_json(r, MHD_HTTP_OK, out);
 }
@@ -29,9 +27,7 @@ enum MHD_Result handle_admin_embedding(Request *r)
     json_t *out = NULL;
     char *err = NULL;
     if (store_embedding_json(r->app->store, &out, &err) < 0) {
-        enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
-        free(err);
-        return ret;
+        return http_reply_internal(r, err);
     }
     return http_reply_json(r, MHD_HTTP_OK, out);
 }

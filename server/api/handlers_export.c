@@ -11,17 +11,10 @@
 
 #include "backup.h"
 #include "exports.h"
-#include "http.h"
+#include "handlers.h"
 #include "log.h"
 #include "store_embedding.h"
 #include "util.h"
-
-static enum MHD_Result internal(Request *r, char *err)
-{
-    enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
-    free(err);
-    return ret;
-}
 
 static const char *arg(Request *r, const char *name)
 {
@@ -29,7 +22,7 @@ static const char *arg(Request *r, const char *name)
 }
 
 /* ?cleaned=1|0 (default 0 = raw, like responses.csv); -1 if malformed.
- * ?confirmed=1 (issue 11): cleaned, of reconciled-confirmed sessions only: 2. */
+ * ?confirmed=1: cleaned, of reconciled-confirmed sessions only: 2. */
 static int cleaned_arg(Request *r)
 {
     const char *k = arg(r, "confirmed");
@@ -79,7 +72,7 @@ enum MHD_Result handle_admin_export_responses(Request *r)
     char *body = NULL, *err = NULL;
     size_t len = 0;
     if (store_export_csv(r->app->store, cleaned, &body, &len, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return reply_body(r, "text/csv; charset=utf-8", body, len,
                       cleaned == 2 ? "responses-confirmed.csv"
                       : cleaned    ? "responses-cleaned.csv" : "responses-raw.csv");
@@ -93,7 +86,7 @@ enum MHD_Result handle_export_responses_json(Request *r)
     char *body = NULL, *err = NULL;
     size_t len = 0;
     if (exports_responses_json(r->app->store, cleaned, &body, &len, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return reply_body(r, "application/json", body, len,
                       cleaned ? "responses-cleaned.json" : "responses-raw.json");
 }
@@ -103,7 +96,7 @@ enum MHD_Result handle_export_participants(Request *r)
     char *body = NULL, *err = NULL;
     size_t len = 0;
     if (exports_participants_csv(r->app->store, now_ms(), &body, &len, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return reply_body(r, "text/csv; charset=utf-8", body, len, "participants.csv");
 }
 
@@ -117,7 +110,7 @@ enum MHD_Result handle_export_assignments(Request *r)
     char *body = NULL, *err = NULL;
     size_t len = 0;
     if (exports_assignments_csv(r->app->store, now_ms(), mask, &body, &len, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return reply_body(r, "text/csv; charset=utf-8", body, len, "assignments.csv");
 }
 
@@ -135,7 +128,7 @@ enum MHD_Result handle_export_embedding(Request *r)
     char *body = NULL, *err = NULL;
     size_t len = 0;
     if (store_embedding_json(r->app->store, &all, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     json_t *e = json_object_get(all, which);
     if (!json_is_object(e)) {
         json_decref(all);
@@ -157,7 +150,7 @@ enum MHD_Result handle_export_embedding(Request *r)
     free(ids);
     json_decref(all);
     if (rc < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return reply_body(r, "text/csv; charset=utf-8", body, len,
                       !strcmp(which, "final") ? "embedding-final.csv" : "embedding-current.csv");
 }
@@ -167,7 +160,7 @@ enum MHD_Result handle_export_imported(Request *r)
     char *body = NULL, *err = NULL;
     size_t len = 0;
     if (exports_imported_csv(r->app->store, &body, &len, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return reply_body(r, "text/csv; charset=utf-8", body, len, "imported.csv");
 }
 
@@ -204,13 +197,13 @@ enum MHD_Result handle_export_backup(Request *r)
     if (fd < 0) {
         err = xasprintf("backup: cannot create a temporary file in %s", path);
         free(path);
-        return internal(r, err);
+        return http_reply_internal(r, err);
     }
     close(fd);
     if (backup_to_file(r->app->cfg->database, path, &err) < 0) {
         unlink(path);
         free(path);
-        return internal(r, err);
+        return http_reply_internal(r, err);
     }
     /* Open, then unlink: the snapshot lives until MHD closes the descriptor. */
     fd = open(path, O_RDONLY);

@@ -1,5 +1,5 @@
 /* handlers_figures.c: GET /api/v1/admin/figures/{embedding,cv,convergence}.{png,svg,pdf}
- * (issue 13): the dashboard's figure downloads, drawn by server/figures.c from
+ *: the dashboard's figure downloads, drawn by analysis/figures.c from
  * the same JSON as GET /api/v1/admin/embedding and /convergence, so they match
  * `triad plot` exactly.  Query: ?which=final|current, ?dims=A,B, ?labels=1
  * (embedding); ?width=PT&height=PT&dpi=D (page). */
@@ -9,7 +9,7 @@
 #include <string.h>
 
 #include "figures.h"
-#include "http.h"
+#include "handlers.h"
 #include "monitor.h"
 #include "store_embedding.h"
 #include "xstr.h"
@@ -65,9 +65,7 @@ enum MHD_Result handle_admin_figure(Request *r)
     int n = cfg->n_stimuli, rc;
     if ((is_emb ? store_embedding_json(r->app->store, &j, &err)
                 : monitor_convergence_json(r->app->store, &j, &err)) < 0) {
-        enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
-        free(err);
-        return ret;
+        return http_reply_internal(r, err);
     }
     if (is_emb) {
         ids = calloc((size_t)(n ? n : 1), sizeof *ids);

@@ -1,4 +1,4 @@
-/* handlers_match.c: the matching study's endpoints (issue 10, paper §7.2):
+/* handlers_match.c: the matching study's endpoints (paper §7.2):
  * participant sessions under /api/v1/match/sessions, and the admin analysis
  * and exports. Input is checked here; the protocol is in match_store.c. The
  * protocol and the shapes are in server/README.md ("Matching study"). */
@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "access.h"
-#include "http.h"
+#include "handlers.h"
 #include "log.h"
 #include "match_app.h"
 #include "match_export.h"
@@ -60,7 +60,7 @@ enum MHD_Result handle_match_start(Request *r)
         ErrCode code = match_session_start(m->store, &in, now_ms(), &out, &err);
         int resumed = code == ERR_NONE && json_is_true(json_object_get(out, "resumed"));
         if (code != ERR_NONE || resumed)
-            access_session_release(r, buf.addr_key); /* only new sessions count */
+            access_session_release(r->app->access, buf.addr_key); /* only new sessions count */
         if (code == ERR_NONE)
             LOG(LOG_INFO, "matching session %s for worker %s", resumed ? "resumed" : "started",
                 in.worker_id);
@@ -289,8 +289,7 @@ static int load(Request *r, json_t **dump, json_t **analysis, int curves, enum M
         *analysis = NULL;
     if (match_store_dump(m->store, dump, &err) < 0 ||
         (analysis && match_analysis_json(&m->metric, *dump, curves, analysis, &err) < 0)) {
-        *ret = http_reply_error(r, ERR_INTERNAL, err);
-        free(err);
+        *ret = http_reply_internal(r, err);
         json_decref(*dump);
         *dump = NULL;
         return -1;
@@ -343,9 +342,7 @@ static enum MHD_Result csv_reply(Request *r, int ops)
     json_decref(dump);
     json_decref(an);
     if (rc < 0) {
-        ret = http_reply_error(r, ERR_INTERNAL, err);
-        free(err);
-        return ret;
+        return http_reply_internal(r, err);
     }
     ret = http_reply_bytes(r, MHD_HTTP_OK, "text/csv; charset=utf-8", csv, len,
                            ops ? "match_ops.csv" : "match_trials.csv");

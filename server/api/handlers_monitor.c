@@ -3,16 +3,9 @@
  * with reasons. Shapes: README "## Monitoring and exports". */
 #include <stdlib.h>
 
-#include "http.h"
+#include "handlers.h"
 #include "monitor.h"
 #include "util.h"
-
-static enum MHD_Result internal(Request *r, char *err)
-{
-    enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
-    free(err);
-    return ret;
-}
 
 enum MHD_Result handle_monitor_status(Request *r)
 {
@@ -20,7 +13,7 @@ enum MHD_Result handle_monitor_status(Request *r)
     char *err = NULL;
     int64_t now = now_ms();
     if (monitor_status_json(r->app->store, now, &out, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     char started[32], at[32];
     format_iso_ms(r->app->started_at, started);
     format_iso_ms(now, at);
@@ -35,7 +28,7 @@ enum MHD_Result handle_monitor_convergence(Request *r)
     json_t *out = NULL;
     char *err = NULL;
     if (monitor_convergence_json(r->app->store, &out, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return http_reply_json(r, MHD_HTTP_OK, out);
 }
 
@@ -44,6 +37,6 @@ enum MHD_Result handle_monitor_participants(Request *r)
     json_t *out = NULL;
     char *err = NULL;
     if (monitor_participants_json(r->app->store, now_ms(), &out, &err) < 0)
-        return internal(r, err);
+        return http_reply_internal(r, err);
     return http_reply_json(r, MHD_HTTP_OK, out);
 }

@@ -1,4 +1,4 @@
-/* handlers_session.c: the participant endpoints (issue 2 §5):
+/* handlers_session.c: the participant endpoints:
  * POST /api/v1/sessions, GET /api/v1/sessions/{s}/trial,
  * POST /api/v1/sessions/{s}/answer, and the public GET /api/v1/health.
  * Input is checked here; the protocol decisions are in store_session.c. */
@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "access.h"
-#include "http.h"
+#include "handlers.h"
 #include "log.h"
 #include "protocol.h"
 #include "util.h"
@@ -85,7 +85,7 @@ static enum MHD_Result finish_start(Request *r, WriterOp *op)
 {
     int resumed = op->code == ERR_NONE && json_is_true(json_object_get(op->reply, "resumed"));
     if (op->code != ERR_NONE || resumed) /* only new sessions count (access.h) */
-        access_session_release(r, ((Call *)op)->buf.addr_key);
+        access_session_release(r->app->access, ((Call *)op)->buf.addr_key);
     if (op->code != ERR_NONE)
         return http_reply_error(r, op->code, op->err);
     LOG(LOG_INFO, "session %s for worker %s", resumed ? "resumed" : "started", op->start.worker_id);
@@ -110,6 +110,36 @@ static enum MHD_Result finish_answer(Request *r, WriterOp *op)
     return finish_trial(r, op);
 }
 
+
+/* The entry key and one start of the client's address (access.h); the
+ * reservation's key goes to addr_key[64]. 0, or -1 after queueing the error
+ * reply (*ret). */
+static int session_gate(Request *r, json_t *body, char addr_key[64], enum MHD_Result *ret)
+{
+    Access *a = r->app->access;
+    addr_key[0] = '\0';
+    if (!a)
+        return 0;
+    json_t *k = json_object_get(body, "entry_key");
+    const char *given = json_is_string(k) ? json_string_value(k) : "";
+    if (!access_entry_key_ok(a, given)) {
+        *ret = http_reply_error(r, ERR_ENTRY_KEY, given[0] ? "the entry key is wrong" : NULL);
+        return -1;
+    }
+    char addr[64];
+    http_client_addr(r, addr);
+    access_addr_key(addr, addr_key);
+    int retry = 0;
+    if (access_session_reserve(a, addr_key, &retry) < 0) {
+        char msg[160];
+        snprintf(msg, sizeof msg, "too many sessions started from this address; try again in %d s",
+                 retry);
+        *ret = http_reply_rate_limited(r, retry, msg);
+        addr_key[0] = '\0';
+        return -1;
+    }
+    return 0;
+}
 int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,
                         enum MHD_Result *ret)
 {
@@ -163,15 +193,14 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
         buf->ua[k] = '\0';
     }
     *in = (SessionStart){worker, assignment, hit, submit, h ? buf->ua : NULL, platform};
-    /* issue 11: the entry key and the starts per address, once the body is valid;
-     * the caller gives the reservation back unless a new session was created */
-    buf->addr_key[0] = '\0';
-    return access_session_gate(r, body, buf->addr_key, ret);
+    /* The entry key and the starts per address, once the body is valid; the
+     * caller gives the reservation back unless a new session was created. */
+    return session_gate(r, body, buf->addr_key, ret);
 }
 
 enum MHD_Result handle_session_start(Request *r)
 {
-    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+    if (r->app->match) /* a matching server has its own session endpoints */
         return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     enum MHD_Result ret;
     json_t *body = http_json_body(r, &ret);
@@ -203,7 +232,7 @@ int plausible_token(const char *t)
 
 enum MHD_Result handle_session_trial(Request *r)
 {
-    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+    if (r->app->match) /* a matching server has its own session endpoints */
         return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
@@ -217,7 +246,7 @@ enum MHD_Result handle_session_trial(Request *r)
 
 enum MHD_Result handle_session_answer(Request *r)
 {
-    if (r->app->match) /* issue 10: a matching server has its own session endpoints */
+    if (r->app->match) /* a matching server has its own session endpoints */
         return http_reply_error(r, ERR_NOT_FOUND, "this server runs a matching study: see /api/v1/match/sessions");
     if (!plausible_token(r->param))
         return http_reply_error(r, ERR_UNKNOWN_SESSION, NULL);
@@ -240,7 +269,7 @@ enum MHD_Result handle_session_answer(Request *r)
         goto cleanup;
     }
     double rt_ms = json_is_number(rt) ? json_number_value(rt) : -1;
-    if (!(rt_ms >= 1 && rt_ms <= 86400000.0)) { /* 0 is no human's time (issue 11) */
+    if (!(rt_ms >= 1 && rt_ms <= 86400000.0)) { /* 0 is no human's time */
         ret = http_reply_error(r, ERR_BAD_REQUEST,
                                "rt_ms must be the response time in milliseconds (1 to 86400000)");
         goto cleanup;

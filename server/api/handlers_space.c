@@ -1,5 +1,5 @@
 /* handlers_space.c: GET /api/v1/space, /api/v1/space/image and
- * /api/v1/space/brdf, the perceptual space of issue 9 (paper §6-7).  The
+ * /api/v1/space/brdf, the perceptual space (paper §6-7).  The
  * shapes are documented in analysis/space.h and server/README.md.  No
  * authentication: the editor runs in participants' browsers. */
 #define _XOPEN_SOURCE 700 /* mkstemp, fdopen */
@@ -10,7 +10,7 @@
 #include <string.h>
 #include <unistd.h>
 
-#include "http.h"
+#include "handlers.h"
 #include "log.h"
 #include "space_live.h"
 #include "util.h"

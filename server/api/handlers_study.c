@@ -1,4 +1,4 @@
-/* handlers_study.c: a researcher's own study (issue 12):
+/* handlers_study.c: a researcher's own study:
  *   GET  /api/v1/study                   public study info for the page, and
  *        ?worker_id=&assignment_id=      whether this participant may start
  *   POST /api/v1/sessions/{s}/questions  the end-of-study questions step
@@ -7,7 +7,7 @@
 #include <string.h>
 
 #include "exports.h"
-#include "http.h"
+#include "handlers.h"
 #include "store_study.h"
 #include "util.h"
 
@@ -69,9 +69,7 @@ enum MHD_Result handle_study_info(Request *r)
     int accepting = 0, taken = 0;
     char *err = NULL;
     if (store_study_status(r->app->store, worker, assignment, &accepting, &taken, &err) < 0) {
-        enum MHD_Result ret = http_reply_error(r, ERR_INTERNAL, err);
-        free(err);
-        return ret;
+        return http_reply_internal(r, err);
     }
     json_t *o = json_pack(
         "{s:s, s:s, s:o, s:o, s:s, s:s, s:i, s:{s:i, s:i}, s:i, s:i, s:b, s:s, s:s, s:b,"

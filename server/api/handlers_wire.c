@@ -1,6 +1,6 @@
 /* handlers_wire.c: the opaque stimulus images of a trial,
  * GET /api/v1/sessions/{s}/trials/{t}/images/{p}, and the admin-side truth of
- * a trial, GET /api/v1/admin/sessions/{s}/trials/{t} (issue 11).
+ * a trial, GET /api/v1/admin/sessions/{s}/trials/{t}.
  *
  * The image URL names the session, the trial (its random public id) and the
  * position, never the stimulus, so a URL shows neither what is shown nor
@@ -10,7 +10,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "http.h"
+#include "handlers.h"
 #include "store_wire.h"
 #include "wire_images.h"
 
@@ -38,7 +38,7 @@ static ErrCode lookup(Request *r, WireTrial *wt, char **err)
 enum MHD_Result handle_trial_image(Request *r)
 {
     const char *pos = r->params[1];
-    int hi = pos[0] && !strcmp(pos + 1, "@2x"); /* the double-resolution image (srcset, issue 12) */
+    int hi = pos[0] && !strcmp(pos + 1, "@2x"); /* the double-resolution image (srcset) */
     if (!(pos[0] >= '0' && pos[0] <= '2' && (pos[1] == '\0' || hi)))
         return http_reply_error(r, ERR_NOT_FOUND, "image positions are 0, 1 and 2 (or 0@2x, 1@2x, 2@2x)");
     WireTrial wt;

@@ -1,227 +1,328 @@
-/* batch.c: the selector table, the random selector and triplet sampling. */
+/* batch.c: the batch lifecycle (see batch.h). */
 #include "batch.h"
 
+#include <jansson.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "log.h"
-#include "selector_adaptive.h"
+#include "triplet_draw.h"
 #include "util.h"
 
-typedef struct {
-    const char *name;
-    SelectorFactory create;
-} SelectorRow;
+static uint64_t batch_seed(uint64_t seed, int index)
+{
+    return seed ^ ((uint64_t)index * 0xd1b54a32d192ed03ULL);
+}
 
-/* One row per selector. */
-static const SelectorRow selector_table[] = {
-    {"random", selector_random_create},
-    {"adaptive", selector_adaptive_create},
+int batch_ensure_first(Store *store, const Config *cfg, char **errmsg)
+{
+    BatchState st;
+    if (store_batch_state(store, &st, errmsg) < 0)
+        return -1;
+    if (st.n_batches > 0)
+        return 0;
+    int(*tri)[3] = malloc(((size_t)cfg->sampling.batch_size + 1) * sizeof *tri);
+    if (!tri) {
+        set_err(errmsg, "out of memory");
+        return -1;
+    }
+    int n = triplets_draw(batch_seed(st.seed, 1), cfg->n_stimuli, cfg->sampling.batch_size, NULL,
+                          0, tri);
+    int rc = n > 0 ? store_batch_commit(store, 1, "random", (const int(*)[3])tri, NULL, n, NULL,
+                                        NULL, now_ms(), errmsg)
+                   : -1;
+    if (n <= 0)
+        set_err(errmsg, "cannot draw batch 1");
+    free(tri);
+    return rc < 0 ? -1 : 0;
+}
+
+/* The next batch, chosen ahead while the current one was still collecting
+ * (sampling.early_start), kept in memory until the current one completes. */
+struct BatchAhead {
+    int index;         /* the batch it is for; 0 = nothing tried yet */
+    int ready;         /* out holds a batch to commit (else the early try gave none) */
+    SelectorOutput out;
+    double share;      /* the previous batch's share of responses in when it started */
+    int64_t ready_ms;  /* when it was ready */
+    /* Kept across batches, for the just-in-time start: */
+    int seen_index;    /* the active batch when first seen, then at seen_ms with seen_share in */
+    int64_t seen_ms;
+    double seen_share;
+    double step_s[2];  /* wall seconds of the last two selector steps (0: none yet) */
 };
 
-int selector_create(const char *name, const Config *cfg, Selector *sel, char **errmsg)
+/* Forgets the prepared batch (keeps what the timing rule learnt). */
+static void prepared_clear(BatchAhead *p)
 {
-    memset(sel, 0, sizeof *sel);
-    for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++)
-        if (!strcmp(selector_table[i].name, name))
-            return selector_table[i].create(cfg, sel, errmsg);
-    if (!strcmp(name, "adaptive")) {
-        /* Issue 2 §6: until the adaptive selector exists, later batches are
-         * random draws of unseen triplets; each batch records "random". */
-        LOG(LOG_WARN, "sampling.selector 'adaptive' is not in this build: using 'random'");
-        return selector_random_create(cfg, sel, errmsg);
+    selector_output_clear(&p->out);
+    p->index = p->ready = 0;
+    p->share = 0;
+    p->ready_ms = 0;
+}
+
+/* A step took wall_s: remember it for the next start time. */
+static void note_step(BatchAhead *p, double wall_s)
+{
+    if (!p)
+        return;
+    p->step_s[1] = p->step_s[0];
+    p->step_s[0] = wall_s;
+}
+
+BatchAhead *batch_ahead_new(void)
+{
+    return calloc(1, sizeof(BatchAhead));
+}
+
+void batch_ahead_free(BatchAhead *p)
+{
+    if (!p)
+        return;
+    prepared_clear(p);
+    free(p);
+}
+
+static double thread_cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Adds the scheduler's record to out->metrics_json (a JSON object, or none):
+ * "schedule": {early, batch_share, step_wall_ms, step_cpu_ms}; the commit
+ * adds ready_before_complete_ms.  Leaves it unchanged if out of memory. */
+static void note_schedule(SelectorOutput *out, int early, double share, double wall_s,
+                          double cpu_s)
+{
+    json_t *m = out->metrics_json ? json_loads(out->metrics_json, 0, NULL) : json_object();
+    if (!json_is_object(m)) {
+        json_decref(m);
+        return;
     }
-    char list[256] = "";
-    for (size_t i = 0; i < sizeof selector_table / sizeof selector_table[0]; i++) {
-        if (i)
-            strncat(list, ", ", sizeof list - strlen(list) - 1);
-        strncat(list, selector_table[i].name, sizeof list - strlen(list) - 1);
+    json_object_set_new(m, "schedule",
+                        json_pack("{s:b, s:f, s:f, s:f}", "early", early, "batch_share", share,
+                                  "step_wall_ms", wall_s * 1e3, "step_cpu_ms", cpu_s * 1e3));
+    char *js = json_dumps(m, JSON_COMPACT);
+    json_decref(m);
+    if (js) {
+        free(out->metrics_json);
+        out->metrics_json = js;
     }
-    set_err(errmsg, "sampling.selector: '%s' is not available in this build (available: %s)", name,
-            list);
-    return -1;
 }
 
-void selector_destroy(Selector *sel)
+/* Sets schedule.ready_before_complete_ms (negative: ready after the previous
+ * batch completed, i.e. the turnaround) in out->metrics_json. */
+static void note_lead(SelectorOutput *out, int64_t lead_ms)
 {
-    if (sel && sel->destroy)
-        sel->destroy(sel->ctx);
-    if (sel)
-        memset(sel, 0, sizeof *sel);
+    json_t *m = out->metrics_json ? json_loads(out->metrics_json, 0, NULL) : NULL;
+    json_t *sc = json_object_get(m, "schedule");
+    if (json_is_object(sc)) {
+        json_object_set_new(sc, "ready_before_complete_ms", json_integer(lead_ms));
+        char *js = json_dumps(m, JSON_COMPACT);
+        if (js) {
+            free(out->metrics_json);
+            out->metrics_json = js;
+        }
+    }
+    json_decref(m);
 }
 
-void selector_output_clear(SelectorOutput *out)
+/* What a selector sees for batch st->last_index + 1: a fresh snapshot of the
+ * responses and asked triplets (owned here; snapshot_free releases them). */
+typedef struct {
+    Triplet *resp;
+    int (*asked)[3];
+    SelectorInput in;
+} Snapshot;
+
+static int snapshot(Store *store, const Config *cfg, const BatchState *st, int early, Snapshot *sn,
+                    char **errmsg)
 {
-    free(out->triplets);
-    free(out->score);
-    free(out->metrics_json);
-    free(out->fallback);
-    memset(out, 0, sizeof *out);
+    int n_resp = 0, n_asked = 0;
+    memset(sn, 0, sizeof *sn);
+    if (store_selector_input(store, &sn->resp, &n_resp, &sn->asked, &n_asked, errmsg) < 0)
+        return -1;
+    sn->in = (SelectorInput){
+        .cfg = cfg,
+        .n_stimuli = cfg->n_stimuli,
+        .batch_index = st->last_index + 1,
+        .batch_size = cfg->sampling.batch_size,
+        .responses = sn->resp,
+        .n_responses = n_resp,
+        .asked = (const int(*)[3])sn->asked,
+        .n_asked = n_asked,
+        .seed = batch_seed(st->seed, st->last_index + 1),
+        .store = store,
+        .early = early,
+    };
+    return 0;
 }
 
-static int64_t choose(int64_t n, int k)
+static void snapshot_free(Snapshot *sn)
 {
-    if (n < k)
+    free(sn->resp);
+    free(sn->asked);
+    memset(sn, 0, sizeof *sn);
+}
+
+/* Calls the selector for batch st->last_index + 1 on a fresh snapshot, timed
+ * (into p, if any), and records the schedule in out's metrics. */
+static int choose(Store *store, const Config *cfg, Selector *sel, const BatchState *st, int early,
+                  double share, SelectorOutput *out, int *n_resp, BatchAhead *p, char **errmsg)
+{
+    Snapshot sn;
+    if (snapshot(store, cfg, st, early, &sn, errmsg) < 0)
+        return -1;
+    *n_resp = sn.in.n_responses;
+    double w0 = (double)now_ms() / 1e3, c0 = thread_cpu_s();
+    int rc = sel->next_batch(sel->ctx, &sn.in, out, errmsg);
+    double wall = (double)now_ms() / 1e3 - w0;
+    note_step(p, wall);
+    if (rc == 0 && !out->converged)
+        note_schedule(out, early, share, wall, thread_cpu_s() - c0);
+    snapshot_free(&sn);
+    return rc;
+}
+
+/* What the early start assumes a step takes before it has timed one. */
+#define EARLY_FIRST_STEP_S 1.0
+
+/* The early start: once the active batch has sampling.early_start of its
+ * responses and is expected to complete within sampling.early_margin times
+ * the longer of the last two steps (at the rate its share has grown since the
+ * scheduler first saw it), choose the next one now, once per batch.  So a
+ * slow crowd's fit misses only the responses of the step's own duration.
+ * A try that fails, falls back or would converge is dropped: the batch is
+ * then chosen at completion on every response, as without early start. */
+static int prepare(Store *store, const Config *cfg, Selector *sel, const BatchState *st,
+                   BatchAhead *p, char **errmsg)
+{
+    double share;
+    int64_t completed_at, now;
+    if (!p || !(cfg->sampling.early_start > 0) || p->index == st->last_index + 1 ||
+        st->n_complete + 1 >= cfg->sampling.max_iterations) /* the next step is the end */
         return 0;
-    if (k == 1)
-        return n;
-    if (k == 2)
-        return n * (n - 1) / 2;
-    return n * (n - 1) * (n - 2) / 6;
-}
-
-int64_t triplet_rank(int N, int a, int b, int c)
-{
-    /* Lexicographic rank: triplets with a smaller first element, then with
-     * first a and a smaller second element, then with first a, second b. */
-    return (choose(N, 3) - choose(N - a, 3)) + (choose(N - a - 1, 2) - choose(N - b, 2)) +
-           (c - b - 1);
-}
-
-void triplet_unrank(int N, int64_t r, int *a, int *b, int *c)
-{
-    int x = 0;
-    while (r >= choose(N - x - 1, 2)) {
-        r -= choose(N - x - 1, 2);
-        x++;
+    if (store_batch_progress(store, st->last_index, &share, &completed_at, errmsg) < 0)
+        return -1;
+    now = now_ms();
+    if (p->seen_index != st->last_index) {
+        p->seen_index = st->last_index;
+        p->seen_ms = now;
+        p->seen_share = share;
     }
-    int y = x + 1;
-    while (r >= N - y - 1) {
-        r -= N - y - 1;
-        y++;
+    if (share < cfg->sampling.early_start)
+        return 0;
+    double step = p->step_s[0] > p->step_s[1] ? p->step_s[0] : p->step_s[1];
+    if (!(step > 0))
+        step = EARLY_FIRST_STEP_S; /* no step timed yet (the first, or after a restart) */
+    if (cfg->sampling.early_margin > 0 && share < 1) {
+        double rate = (share - p->seen_share) / (double)(now - p->seen_ms + 1); /* per ms */
+        if (!(rate > 0) || (1 - share) / rate > cfg->sampling.early_margin * step * 1e3)
+            return 0; /* not expected to complete soon: more responses for the fit */
     }
-    *a = x;
-    *b = y;
-    *c = y + 1 + (int)r;
-}
-
-static int cmp_i64(const void *p, const void *q)
-{
-    int64_t a = *(const int64_t *)p, b = *(const int64_t *)q;
-    return (a > b) - (a < b);
-}
-
-static int in_sorted(const int64_t *v, size_t n, int64_t x)
-{
-    return bsearch(&x, v, n, sizeof *v, cmp_i64) != NULL;
-}
-
-/* Uniform sample of k of the n values v[] (partial Fisher-Yates, in place):
- * the sample ends up in v[0..k-1]. */
-static void partial_shuffle(Xrng *rng, int64_t *v, int64_t n, int64_t k)
-{
-    for (int64_t i = 0; i < k; i++) {
-        int64_t j = i + (int64_t)xrng_below_exact(rng, (uint64_t)(n - i));
-        int64_t t = v[i];
-        v[i] = v[j];
-        v[j] = t;
+    prepared_clear(p);
+    p->index = st->last_index + 1;
+    p->share = share;
+    int n_resp = 0;
+    char *err = NULL;
+    int64_t t0 = now_ms();
+    if (choose(store, cfg, sel, st, 1, share, &p->out, &n_resp, p, &err) < 0 || p->out.converged ||
+        p->out.fallback) {
+        LOG(LOG_INFO, "batch %d: not prepared early (%s); it is chosen when batch %d completes",
+            p->index, err ? err : p->out.converged ? "the selector would converge" : p->out.fallback,
+            st->last_index);
+        free(err);
+        selector_output_clear(&p->out);
+        return 1;
     }
+    p->ready = 1;
+    p->ready_ms = now_ms();
+    LOG(LOG_INFO, "batch %d prepared early in %lld ms from %d accepted responses (%.0f%% of batch %d's)",
+        p->index, (long long)(p->ready_ms - t0), n_resp, 100 * share, st->last_index);
+    return 1;
 }
 
-int triplets_draw(uint64_t seed, int N, int n, const int (*asked)[3], int n_asked, int (*out)[3])
+int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhead *p, char **errmsg)
 {
-    Xrng rng;
-    xrng_seed(&rng, seed);
-    int64_t total = choose(N, 3);
-    if (n > total)
-        n = (int)total;
-    int64_t *seen = malloc(((size_t)n_asked + 1) * sizeof *seen);
-    int64_t *pick = NULL, *pool = NULL;
-    int result = -1;
-    if (!seen)
+    BatchState st;
+    SelectorOutput out = {0};
+    int n_resp = 0, rc = -1;
+    if (store_batch_state(store, &st, errmsg) < 0)
+        return -1;
+    if (st.converged || st.n_batches == 0)
+        return 0;
+    if (!st.last_complete)
+        return prepare(store, cfg, sel, &st, p, errmsg);
+    int finished = st.n_complete >= cfg->sampling.max_iterations;
+    if (finished && !sel->finish) {
+        LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
+            st.n_complete);
+        return store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
+    }
+    int64_t t0 = now_ms();
+    if (finished) {
+        /* The selector's final step (e.g. the final embedding), then the end. */
+        Snapshot sn;
+        if (snapshot(store, cfg, &st, 0, &sn, errmsg) < 0)
+            return -1;
+        char *ferr = NULL;
+        if (sel->finish(sel->ctx, &sn.in, &ferr) < 0)
+            LOG(LOG_ERROR, "selector %s: final step: %s", sel->name, ferr ? ferr : "error");
+        free(ferr);
+        snapshot_free(&sn);
+        LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
+            st.n_complete);
+        return store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
+    }
+    int early = p && p->ready && p->index == st.last_index + 1;
+    if (early) {
+        out = p->out; /* taken */
+        memset(&p->out, 0, sizeof p->out);
+        double share;
+        int64_t completed_at = 0;
+        char *err = NULL;
+        if (store_batch_progress(store, st.last_index, &share, &completed_at, &err) < 0) {
+            free(err); /* only the record's lead time is missing */
+        } else {
+            note_lead(&out, completed_at - p->ready_ms);
+        }
+    } else if (choose(store, cfg, sel, &st, 0, 1.0, &out, &n_resp, p, errmsg) < 0) {
         goto cleanup;
-    size_t n_seen = 0;
-    for (int i = 0; i < n_asked; i++)
-        seen[n_seen++] = triplet_rank(N, asked[i][0], asked[i][1], asked[i][2]);
-    qsort(seen, n_seen, sizeof *seen, cmp_i64);
-    size_t u = 0; /* deduplicate */
-    for (size_t i = 0; i < n_seen; i++)
-        if (!u || seen[u - 1] != seen[i])
-            seen[u++] = seen[i];
-    n_seen = u;
-    int64_t unseen = total - (int64_t)n_seen;
-    pick = malloc(((size_t)n + 1) * sizeof *pick);
-    if (!pick)
-        goto cleanup;
-    int64_t got = 0;
-    if (unseen >= 4 * (int64_t)n && total > 4000000) {
-        /* Huge space, plenty unseen: rejection sampling (expected < 4/3 draws
-         * each); duplicates among the draws are removed by sorting, then redrawn. */
-        while (got < n) {
-            while (got < n) {
-                int64_t r = (int64_t)xrng_below_exact(&rng, (uint64_t)total);
-                if (!in_sorted(seen, n_seen, r))
-                    pick[got++] = r;
-            }
-            qsort(pick, (size_t)got, sizeof *pick, cmp_i64);
-            int64_t w = 0;
-            for (int64_t i = 0; i < got; i++)
-                if (!w || pick[w - 1] != pick[i])
-                    pick[w++] = pick[i];
-            got = w;
-        }
-    } else {
-        /* Enumerate the unseen ranks, then sample; top up from the seen ones. */
-        pool = malloc(((size_t)(unseen > (int64_t)n_seen ? unseen : (int64_t)n_seen) + 1) * sizeof *pool);
-        if (!pool)
-            goto cleanup;
-        int64_t m = 0;
-        size_t s = 0;
-        for (int64_t r = 0; r < total; r++) {
-            while (s < n_seen && seen[s] < r)
-                s++;
-            if (!(s < n_seen && seen[s] == r))
-                pool[m++] = r;
-        }
-        int64_t k = m < n ? m : n;
-        partial_shuffle(&rng, pool, m, k);
-        for (int64_t i = 0; i < k; i++)
-            pick[got++] = pool[i];
-        if (got < n) {
-            memcpy(pool, seen, n_seen * sizeof *seen);
-            partial_shuffle(&rng, pool, (int64_t)n_seen, n - got);
-            for (int64_t i = 0; got < n; i++)
-                pick[got++] = pool[i];
-        }
     }
-    qsort(pick, (size_t)got, sizeof *pick, cmp_i64);
-    for (int64_t i = 0; i < got; i++)
-        triplet_unrank(N, pick[i], &out[i][0], &out[i][1], &out[i][2]);
-    result = (int)got;
+    if (p)
+        prepared_clear(p);
+    if (out.converged) {
+        LOG(LOG_INFO, "selector %s reports convergence after batch %d", sel->name, st.last_index);
+        rc = store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
+        goto cleanup;
+    }
+    if (out.n < 1 || out.n > cfg->sampling.batch_size) {
+        set_err(errmsg, "selector %s returned %d triplets (want 1..%d)", sel->name, out.n,
+                cfg->sampling.batch_size);
+        goto cleanup;
+    }
+    int c = store_batch_commit(store, st.last_index + 1, out.selector ? out.selector : sel->name,
+                               (const int(*)[3])out.triplets, out.score, out.n, out.metrics_json,
+                               out.fallback, now_ms(), errmsg);
+    if (c < 0)
+        goto cleanup;
+    if (c == 0 && early)
+        LOG(LOG_INFO, "batch %d (prepared early) committed %lld ms after batch %d completed",
+            st.last_index + 1, (long long)(now_ms() - t0), st.last_index);
+    else if (c == 0)
+        LOG(LOG_INFO, "batch %d prepared in %lld ms from %d accepted responses", st.last_index + 1,
+            (long long)(now_ms() - t0), n_resp);
+    rc = c == 0 ? 1 : 0;
 cleanup:
-    free(seen);
-    free(pick);
-    free(pool);
-    return result;
+    selector_output_clear(&out);
+    return rc;
 }
 
-static int random_next(void *ctx, const SelectorInput *in, SelectorOutput *out, char **errmsg)
+int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg)
 {
-    (void)ctx;
-    memset(out, 0, sizeof *out);
-    out->triplets = malloc(((size_t)in->batch_size + 1) * sizeof *out->triplets);
-    if (!out->triplets) {
-        set_err(errmsg, "random selector: out of memory");
-        return -1;
-    }
-    int n = triplets_draw(in->seed, in->n_stimuli, in->batch_size, in->asked, in->n_asked,
-                          out->triplets);
-    if (n <= 0) {
-        selector_output_clear(out);
-        set_err(errmsg, "random selector: cannot draw triplets");
-        return -1;
-    }
-    out->n = n;
-    return 0;
+    return batch_advance_ahead(store, cfg, sel, NULL, errmsg);
 }
 
-int selector_random_create(const Config *cfg, Selector *sel, char **errmsg)
-{
-    (void)cfg;
-    (void)errmsg;
-    sel->name = "random";
-    sel->ctx = NULL;
-    sel->next_batch = random_next;
-    sel->destroy = NULL;
-    return 0;
-}

@@ -24,34 +24,8 @@
 #define TRIAD_SCHEDULER_H
 
 #include "batch.h"
-#include "config.h"
-#include "store.h"
 
 typedef struct Scheduler Scheduler;
-
-/* Creates batch 1 (random, as the issue asks) if the store has no batch yet.
- * Returns 0 or -1 with *errmsg set (the caller frees). */
-int batch_ensure_first(Store *store, const Config *cfg, char **errmsg);
-
-/* One step of the lifecycle, synchronously: if the last batch is complete,
- * converge or commit the next one from sel. Returns 1 if it changed something,
- * 0 if there was nothing to do, -1 with *errmsg on error. */
-int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg);
-
-/* The early start's state between calls (opaque). */
-typedef struct BatchAhead BatchAhead;
-
-/* A new empty one, or NULL (no memory); batch_ahead_free accepts NULL. */
-BatchAhead *batch_ahead_new(void);
-void batch_ahead_free(BatchAhead *p);
-
-/* batch_advance with the early start above: while the last batch is active,
- * prepares the next one into *ahead (the caller's, may be NULL: no early
- * start) once the share is reached; at completion, commits what *ahead holds
- * for it, or chooses as batch_advance does.  Returns like batch_advance (1
- * also when it prepared). */
-int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhead *ahead,
-                        char **errmsg);
 
 /* Starts the thread. store, cfg and sel are borrowed and must outlive
  * scheduler_stop. Returns NULL with *errmsg on failure. */

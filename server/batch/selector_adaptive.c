@@ -12,6 +12,7 @@
 #include "log.h"
 #include "store.h"
 #include "store_embedding.h"
+#include "triplet_draw.h"
 #include "util.h"
 
 static int tri_cmp(const void *pa, const void *pb)
@@ -48,7 +49,7 @@ static int closest_pair(const double *X, int d, int a, int b, int c)
 
 /* The fraction of PROBE_TRIPLETS fixed random triplets whose predicted
  * closest pair differs between the last kept refit and X (n x d): how much
- * the embedding still moves (issue 8: converged = settled, not "the untried
+ * the embedding still moves (converged = settled, not "the untried
  * triplets ran out").  -1 when there is no previous refit. */
 static double prediction_change(const Adaptive *a, const double *X, int d)
 {
@@ -283,7 +284,7 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
                 a->cfg->sampling.min_mean_info_gain);
         out->converged = 1;
     } else {
-        /* Every batch is batch_size triplets (issue 8): when the scored
+        /* Every batch is batch_size triplets: when the scored
          * candidates run short, random ones fill it, stored without a score. */
         size_t cap = (size_t)in->batch_size > r.count ? (size_t)in->batch_size : r.count;
         out->n = (int)r.count;

@@ -1,4 +1,4 @@
-/* selector_adaptive.h: the "adaptive" next-batch selector (issue 4) behind
+/* selector_adaptive.h: the "adaptive" next-batch selector behind
  * the Selector seam of batch.h.
  *
  * For batch b >= 2 it runs one adaptive step (analysis/adaptive.h) on every
@@ -25,7 +25,7 @@
 #ifndef TRIAD_SELECTOR_ADAPTIVE_H
 #define TRIAD_SELECTOR_ADAPTIVE_H
 
-#include "batch.h"
+#include "selector.h"
 
 /* Fills *sel for cfg (borrowed; it must outlive the selector). 0 or -1 + *errmsg. */
 int selector_adaptive_create(const Config *cfg, Selector *sel, char **errmsg);

@@ -1,4 +1,4 @@
-/* cmd_fit.c: `triad fit`, `triad cv` and `triad eval` (issue 3, CLI).
+/* cmd_fit.c: `triad fit`, `triad cv` and `triad eval` (CLI).
  *
  *   triad fit  [options] RESPONSES            embedding at one λ -> PREFIX.csv, PREFIX.json
  *   triad cv   [options] RESPONSES            λ cross-validation -> PREFIX.json, PREFIX.png,
@@ -16,7 +16,6 @@
 #include <string.h>
 #include <time.h>
 
-#include <sqlite3.h>
 
 #include "commands.h"
 #include "config.h"
@@ -24,6 +23,7 @@
 #include "embedding.h"
 #include "gnmds.h"
 #include "responses_io.h"
+#include "store_embedding.h"
 
 typedef struct {
     ResponseFormat format;
@@ -130,18 +130,9 @@ static void study_lambda(Opts *o)
         config_free(cfg);
         return;
     }
-    sqlite3 *db = NULL;
-    sqlite3_stmt *q = NULL;
-    if (sqlite3_open_v2(cfg->database, &db, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK &&
-        sqlite3_prepare_v2(db, "SELECT lambda, batch FROM embeddings WHERE kind = 'final' "
-                           "ORDER BY batch DESC LIMIT 1", -1, &q, NULL) == SQLITE_OK &&
-        sqlite3_step(q) == SQLITE_ROW) {
-        o->lambda = sqlite3_column_double(q, 0);
+    if (store_final_lambda_at(cfg->database, &o->lambda) == 1)
         fprintf(stderr, "triad: lambda %g from the study's final fit (%s)\n", o->lambda,
                 cfg->database);
-    }
-    sqlite3_finalize(q);
-    sqlite3_close(db);
     config_free(cfg);
 }
 
@@ -273,7 +264,7 @@ static int write_embedding(const char *prefix, const ResponseSet *rs, const Embe
         fprintf(stderr, "triad: %s: %s\n", csv, strerror(errno));
         goto cleanup;
     }
-    /* the server's embedding.csv layout (server/exports.c): id,index,dim_1..dim_d */
+    /* the server's embedding.csv layout (server/store/exports.c): id,index,dim_1..dim_d */
     fprintf(f, "id,index");
     for (int c = 0; c < e->d; c++)
         fprintf(f, ",dim_%d", c + 1);

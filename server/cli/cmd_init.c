@@ -1,5 +1,5 @@
 /* cmd_init.c: `triad init DIR --stimuli IMAGE...`, a researcher's own study
- * folder (issue 12).
+ * folder.
  *
  *   triad init DIR [--color] [--size PX] [--title TEXT] [--static PAGE_DIR] --stimuli A.png B.png ...
  *

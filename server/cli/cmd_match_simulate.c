@@ -1,5 +1,5 @@
 /* cmd_match_simulate.c: `triad match-simulate`, simulated participants of a
- * matching study (issue 10) that drive a running triad server over HTTP as a
+ * matching study that drive a running triad server over HTTP as a
  * browser does: start a session, wait out the introduction, play the
  * training trial, every task trial (one POST per operation, as the editor
  * sends them), and rate each result in the review.

@@ -1,4 +1,4 @@
-/* cmd_plot.c: `triad plot` (issue 13): figures for papers, PNG / SVG / PDF.
+/* cmd_plot.c: `triad plot`: figures for papers, PNG / SVG / PDF.
  *
  *   triad plot embedding EMB.json|EMB.csv  [--dims 1,2] [--labels] [--images DIR]
  *   triad plot cv CV.json

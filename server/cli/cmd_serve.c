@@ -15,14 +15,15 @@
 
 #include "access.h"
 #include "auth.h"
-#include "batch.h"
 #include "commands.h"
 #include "config.h"
 #include "config_warn.h"
+#include "handlers.h"
 #include "http.h"
 #include "log.h"
 #include "match_app.h"
 #include "scheduler.h"
+#include "selector_table.h"
 #include "space_live.h"
 #include "store.h"
 #include "store_writer.h"
@@ -51,7 +52,7 @@ static int lock_database(const char *database, char **err)
     return fd;
 }
 
-/* The start-up check of what the participant page needs (issue 12): the
+/* The start-up check of what the participant page needs: the
  * installed page (static_dir/index.html) and every local file it links
  * (src="..." and href="..." without a scheme), and that the database does
  * not lie in a served folder. The stimuli, consent and instructions files
@@ -148,7 +149,7 @@ int cmd_serve(int argc, char **argv)
     cfg = config_load(argv[1], &err);
     if (!cfg)
         goto cleanup;
-    char **warn = NULL; /* sizes that cannot work well (issue 8): logged, not fatal */
+    char **warn = NULL; /* sizes that cannot work well: logged, not fatal */
     int n_warn = config_warnings(cfg, &warn);
     for (int i = 0; i < n_warn; i++) {
         LOG(LOG_WARN, "%s: %s", cfg->path, warn[i]);
@@ -171,14 +172,14 @@ int cmd_serve(int argc, char **argv)
     }
     if (check_served_files(cfg, static_root, cfg->stimuli_dir[0] ? study_root : NULL, &err) < 0)
         goto cleanup;
-    int matching = cfg->matching != NULL; /* issue 10: no triplets, no batches, no scheduler */
+    int matching = cfg->matching != NULL; /* no triplets, no batches, no scheduler */
     if (!matching && selector_create(cfg->sampling.selector, cfg, &sel, &err) < 0) {
         char *e = xasprintf("%s: %s", cfg->path, err);
         free(err);
         err = e;
         goto cleanup;
     }
-    /* the stimuli as served (issue 11); a matching study shows no triplet trials */
+    /* the stimuli as served; a matching study shows no triplet trials */
     if (!matching) {
         wire = wire_images_load(cfg, &err);
         if (!wire) {
@@ -212,7 +213,7 @@ int cmd_serve(int argc, char **argv)
     deadlines = deadlines_start(cfg->listen_request_timeout_s, &err);
     if (!deadlines)
         goto cleanup;
-    char sp_emb[PATH_MAX], sp_img[PATH_MAX], sp_brdf[PATH_MAX]; /* the perceptual space (issue 9) */
+    char sp_emb[PATH_MAX], sp_img[PATH_MAX], sp_brdf[PATH_MAX]; /* the perceptual space */
     SpaceLiveOptions spo = space_live_options(cfg, store, sp_emb, sp_img, sp_brdf);
     space = space_live_new(&spo, &err);
     if (!space)
@@ -232,9 +233,6 @@ int cmd_serve(int argc, char **argv)
         .cfg = cfg,
         .store = store,
         .scheduler = sch,
-        .writer = writer,
-        .deadlines = deadlines,
-        .admin_token = token,
         .static_root = static_root,
         .study_root = cfg->stimuli_dir[0] ? study_root : NULL,
         .started_at = now_ms(),
@@ -243,7 +241,17 @@ int cmd_serve(int argc, char **argv)
         .space = space,
         .match = match,
     };
-    d = http_start(&app, &port, &err);
+    HttpSettings hs = {
+        .cfg = cfg,
+        .routes = api_routes,
+        .app = &app,
+        .store = store,
+        .writer = writer,
+        .deadlines = deadlines,
+        .access = access,
+        .admin_token = token,
+    };
+    d = http_start(&hs, &port, &err);
     if (!d)
         goto cleanup;
 

@@ -1,5 +1,5 @@
 /* cmd_simulate.c: `triad simulate`, a simulated crowd that plays complete
- * HITs against a running triad server over its HTTP API (issue 2 §5):
+ * HITs against a running triad server over its HTTP API:
  * POST /api/v1/sessions, then GET .../trial and POST .../answer until the
  * session is done, waiting enable_after_ms before each answer as a real
  * participant must (the server refuses earlier answers).
@@ -22,7 +22,7 @@
  * A mix is written type:weight,... (e.g. diligent:0.8,random:0.2); each
  * worker draws its type from it with the seed.
  *
- * Stimulus ids: image URLs are opaque (issue 11), so what a trial shows comes
+ * Stimulus ids: image URLs are opaque, so what a trial shows comes
  * from the experimenter's side, GET /api/v1/admin/sessions/{s}/trials/{t},
  * with the admin token from $TRIAD_ADMIN_TOKEN (--admin-token-env NAME);
  * never from the participant API. Only random workers need no token.  Ground truth is a

@@ -1,4 +1,4 @@
-/* cmd_space.c: `triad space`, the perceptual space offline (issue 9).
+/* cmd_space.c: `triad space`, the perceptual space offline.
  *
  *   triad space strips [SOURCE] -o strips.png [--steps 5] [--size S] [--gap G]
  *   triad space image  [SOURCE] --at x1,x2,... -o out.png [--size S]
@@ -20,6 +20,7 @@
 
 #include "commands.h"
 #include "config.h"
+#include "handlers.h"
 #include "http.h"
 #include "space_live.h"
 #include "util.h"
@@ -158,9 +159,10 @@ static int serve(const Opts *o, SpaceLive *sl, const Config *cfg)
     lc.listen_max_connections_per_ip = 0;
     lc.listen_threads = 2;
     App app = {.cfg = &lc, .static_root = root, .started_at = now_ms(), .space = sl};
+    HttpSettings hs = {.cfg = &lc, .routes = api_routes, .app = &app}; /* no store: offline routes */
     char *err = NULL;
     int bound = 0;
-    struct MHD_Daemon *d = http_start(&app, &bound, &err);
+    struct MHD_Daemon *d = http_start(&hs, &bound, &err);
     if (!d) {
         fprintf(stderr, "triad space: %s\n", err);
         free(err);

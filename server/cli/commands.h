@@ -10,11 +10,11 @@ int cmd_serve(int argc, char **argv);
 /* triad simulate URL --workers N ...: a simulated crowd (cmd_simulate.c). */
 int cmd_simulate(int argc, char **argv);
 
-/* cmd_fit.c (issue 3): embedding, λ cross-validation, held-out agreement */
+/* cmd_fit.c: embedding, λ cross-validation, held-out agreement */
 int cmd_fit(int argc, char **argv);
 int cmd_cv(int argc, char **argv);
 int cmd_eval(int argc, char **argv);
-int cmd_plot(int argc, char **argv); /* cmd_plot.c (issue 13): figures */
+int cmd_plot(int argc, char **argv); /* cmd_plot.c: figures */
 
 /* triad stimuli SRC_DIR DST_DIR ...: achromatic stimulus PNGs (cmd_stimuli.c). */
 int cmd_stimuli(int argc, char **argv);
@@ -22,7 +22,7 @@ int cmd_stimuli(int argc, char **argv);
 int cmd_mturk(int argc, char **argv);   /* cmd_mturk.c: triad mturk question */
 int cmd_restore(int argc, char **argv); /* cmd_restore.c: triad restore BACKUP DB */
 int cmd_import(int argc, char **argv);  /* cmd_import.c: triad import CONFIG FILE */
-int cmd_match_simulate(int argc, char **argv); /* cmd_match_simulate.c (issue 10) */
+int cmd_match_simulate(int argc, char **argv); /* cmd_match_simulate.c */
 int cmd_init(int argc, char **argv);    /* cmd_init.c: triad init DIR --stimuli IMAGE... */
 int cmd_reconcile(int argc, char **argv); /* cmd_reconcile.c: triad reconcile CONFIG FILE */
 

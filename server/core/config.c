@@ -80,7 +80,7 @@ static const Field fields[] = {
     {"sampling", "rescore_asked", T_BOOL, 0, 1, NULL, 0, OFF(sampling.rescore_asked), 0, NULL},
     {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
     {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
-    /* The participant page's text and options (issue 12). */
+    /* The participant page's text and options. */
     {"study", "title", T_STR, 0, 0, "Which two look most alike?", 0, OFF(study.title), F_NONEMPTY, NULL},
     {"study", "contact", T_STR, 0, 0, "", 0, OFF(study.contact), 0, NULL},
     {"study", "consent_file", T_STR, 0, 0, "", 0, OFF(study.consent_file), F_PATH, NULL},
@@ -95,7 +95,7 @@ static const Field fields[] = {
     {"prolific", "completed_code", T_STR, 0, 0, "", 0, OFF(prolific.completed_code), 0, NULL},
     {"prolific", "screened_out_code", T_STR, 0, 0, "", 0, OFF(prolific.screened_out_code), 0, NULL},
     {"prolific", "failure_code", T_STR, 0, 0, "", 0, OFF(prolific.failure_code), 0, NULL},
-    /* the perceptual space (issue 9, server/space_live.c) */
+    /* the perceptual space (server/space/space_live.c) */
     {"space", "dimensions", T_INT, 1, 1000, NULL, 4, OFF(space.dimensions), 0, NULL},
     {"space", "length_scale", T_NUM, 0, 1e12, NULL, 0, OFF(space.length_scale), 0, NULL},
     {"space", "embedding", T_STR, 0, 0, "", 0, OFF(space.embedding), 0, NULL},
@@ -480,7 +480,7 @@ static int cross_checks(Loader *L)
     ProtocolConfig *p = &cfg->protocol;
     SamplingConfig *s = &cfg->sampling;
     char buf[256];
-    if (!strcmp(cfg->kind, "matching")) /* issue 10: no triplets, protocol/sampling unused */
+    if (!strcmp(cfg->kind, "matching")) /* no triplets, protocol/sampling unused */
         return 0;
     if (p->training_trials > cfg->n_training) {
         snprintf(buf, sizeof buf, "is %d but training lists only %d triplets", p->training_trials,
@@ -690,7 +690,7 @@ Config *config_load(const char *path, char **errmsg)
         fail(&L, "", "static_dir", buf);
         goto fail;
     }
-    json_t *m = json_object_get(root, "matching"); /* issue 10: match_config.c */
+    json_t *m = json_object_get(root, "matching"); /* match_config.c */
     if (!strcmp(cfg->kind, "matching") != !!m) {
         fail(&L, "", m ? "matching" : "kind",
              m ? "only with \"kind\": \"matching\"" : "\"matching\" needs a matching section");

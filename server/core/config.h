@@ -31,7 +31,7 @@ typedef struct {
     int required;   /* bool */
 } ConfigQuestion;
 
-/* What the participant page shows (issue 12): the study's own text and wording. */
+/* What the participant page shows: the study's own text and wording. */
 typedef struct {
     char *title;
     char *contact;           /* who to write to; shown on consent and error screens */
@@ -51,7 +51,7 @@ typedef struct {
     int n_questions;
 } StudyConfig;
 
-/* Prolific's fixed completion codes, per outcome (issue 12); "" = the session's own code. */
+/* Prolific's fixed completion codes, per outcome; "" = the session's own code. */
 typedef struct {
     char *completed_code;    /* accepted and rejected_validation: they did the work */
     char *screened_out_code; /* rejected_training */
@@ -73,11 +73,11 @@ typedef struct {
     int assignment_timeout_s;
     int allow_repeat_workers; /* bool */
     char *completion_code;    /* "" = a random code per session */
-    int image_variants;       /* K pixel variants per stimulus on the wire; 0 = the files (issue 11) */
-    int image_padding;        /* bool: pad every variant to one length (issue 11) */
+    int image_variants;       /* K pixel variants per stimulus on the wire; 0 = the files */
+    int image_padding;        /* bool: pad every variant to one length */
 } ProtocolConfig;
 
-/* Who may take part (issue 11): the study's entry key and the rate limits. */
+/* Who may take part: the study's entry key and the rate limits. */
 typedef struct {
     char *entry_key;             /* "" = none; else the participant link must carry key=... */
     int session_starts_per_ip;   /* new sessions per client address per window; 0 = no limit */
@@ -92,22 +92,22 @@ typedef struct {
     int max_iterations;
     double min_mean_info_gain;
     double min_prediction_change; /* adaptive: converged when fewer than this fraction of probe
-                                     triplets change answer between refits (0 = off; issue 8) */
+                                     triplets change answer between refits (0 = off) */
     double early_start;   /* start choosing the next batch once this fraction of the current
                              batch's accepted responses is in (0 = only once it completes) */
     double early_margin;  /* ... and it is expected to complete within this many times the last
                              steps' wall time (0 = as soon as early_start is in) */
     char *selector; /* "adaptive" or "random" */
     double lambda;
-    char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector, issue 4) */
-    int final_cv;         /* bool: λ cross-validation on the final data (issue 4) */
-    int rescore_asked;    /* bool: asked triplets stay adaptive candidates (issue 8; default 0) */
+    char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector) */
+    int final_cv;         /* bool: λ cross-validation on the final data */
+    int rescore_asked;    /* bool: asked triplets stay adaptive candidates (default 0) */
     int dimensions;
     int64_t seed;   /* 0 = from the clock/OS */
 } SamplingConfig;
 
-/* The perceptual space (issue 9): paths are as written in the file ("" =
- * unset); server/space_live.c resolves them against Config.dir. */
+/* The perceptual space: paths are as written in the file ("" =
+ * unset); server/space/space_live.c resolves them against Config.dir. */
 typedef struct {
     int dimensions;      /* axes of the space, capped by the embedding's (default 4) */
     double length_scale; /* l of Eq. 11; 0 = from the data */
@@ -141,7 +141,7 @@ typedef struct {
     int n_training;
     ProtocolConfig protocol;
     SamplingConfig sampling;
-    char *kind;            /* "triplet" (default) or "matching" (issue 10) */
+    char *kind;            /* "triplet" (default) or "matching" */
     struct MatchConfig *matching; /* kind "matching": the matching section (match_config.h), else NULL */
     StudyConfig study;
     ProlificConfig prolific;

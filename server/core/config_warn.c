@@ -38,7 +38,7 @@ int config_warnings(const Config *cfg, char ***out)
     const SamplingConfig *s = &cfg->sampling;
     List l = {0};
     *out = NULL;
-    if (cfg->matching) /* issue 10: a matching study samples no triplets */
+    if (cfg->matching) /* a matching study samples no triplets */
         return 0;
     int64_t n = cfg->n_stimuli, all = n * (n - 1) * (n - 2) / 6;
     int adaptive = s->selector && !strcmp(s->selector, "adaptive");

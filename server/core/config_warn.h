@@ -1,5 +1,5 @@
 /* config_warn.h: sizes in a loaded config that are legal but will not work
- * as the researcher probably expects (issue 8 §4): a study that repeats every
+ * as the researcher probably expects: a study that repeats every
  * triplet, one slip that rejects an honest worker, a stop rule that fires at
  * once.  `triad serve` logs each at start-up, so they also reach the
  * dashboard's panel of recent warnings. */

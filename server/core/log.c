@@ -1,5 +1,5 @@
 /* log.c: timestamped, thread-safe log lines on stderr, and a ring of the most
- * recent warnings and errors for the dashboard (issue 8 §4). */
+ * recent warnings and errors for the dashboard. */
 #include "log.h"
 
 #include <pthread.h>

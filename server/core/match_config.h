@@ -1,5 +1,5 @@
-/* match_config.h: the `matching` section of an experiment config (issue 10,
- * paper §7.2): the interface conditions, the training trial and the tasks of
+/* match_config.h: the `matching` section of an experiment config (paper
+ * §7.2): the interface conditions, the training trial and the tasks of
  * an appearance-matching study. config.c calls match_config_parse when the
  * config has kind "matching"; the keys are described in config/README.md.
  *

@@ -50,10 +50,9 @@ void access_free(Access *a)
     free(a);
 }
 
-/* The counting key of r's client: its address, IPv6 cut to its /64. */
-static void addr_key_of(Request *r, char out[64])
+void access_addr_key(const char *addr, char out[64])
 {
-    http_client_addr(r, out);
+    snprintf(out, 64, "%s", addr);
     struct in6_addr a6;
     if (!strchr(out, ':') || inet_pton(AF_INET6, out, &a6) != 1)
         return;
@@ -72,73 +71,33 @@ static int same_secret(const char *given, const char *want)
     return diff == 0;
 }
 
-enum MHD_Result access_reply_rate_limited(Request *r, int retry_s, const char *message)
+int access_entry_key_ok(const Access *a, const char *given)
 {
-    json_t *body = json_pack("{s:{s:s, s:s}}", "error", "code", err_name(ERR_RATE_LIMITED),
-                             "message", message ? message : err_message(ERR_RATE_LIMITED));
-    char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
-    json_decref(body);
-    struct MHD_Response *resp =
-        text ? MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE) : NULL;
-    if (!resp) {
-        free(text);
-        return MHD_NO;
-    }
-    char retry[24];
-    snprintf(retry, sizeof retry, "%d", retry_s);
-    MHD_add_response_header(resp, "Content-Type", "application/json");
-    MHD_add_response_header(resp, "Retry-After", retry);
-    MHD_add_response_header(resp, "Cache-Control", "no-store");
-    MHD_add_response_header(resp, "X-Content-Type-Options", "nosniff");
-    enum MHD_Result ret = MHD_queue_response(r->conn, (unsigned)err_status(ERR_RATE_LIMITED), resp);
-    MHD_destroy_response(resp);
-    return ret;
+    return !a || !a->cfg->entry_key[0] || same_secret(given ? given : "", a->cfg->entry_key);
 }
 
-int access_session_gate(Request *r, json_t *body, char addr_key[64], enum MHD_Result *ret)
+int access_session_reserve(Access *a, const char *addr_key, int *retry_s)
 {
-    Access *a = r->app->access;
-    addr_key[0] = '\0';
+    *retry_s = 0;
     if (!a)
         return 0;
-    if (a->cfg->entry_key[0]) {
-        json_t *k = json_object_get(body, "entry_key");
-        const char *given = json_is_string(k) ? json_string_value(k) : "";
-        if (!same_secret(given, a->cfg->entry_key)) {
-            *ret = http_reply_error(r, ERR_ENTRY_KEY, given[0] ? "the entry key is wrong" : NULL);
-            return -1;
-        }
-    }
-    addr_key_of(r, addr_key);
-    int retry = 0;
-    if (!ratelimit_hit(a->starts, addr_key, now_ms(), &retry, NULL)) {
-        char msg[160];
-        snprintf(msg, sizeof msg, "too many sessions started from this address; try again in %d s", retry);
-        *ret = access_reply_rate_limited(r, retry, msg);
-        addr_key[0] = '\0';
-        return -1;
-    }
-    return 0;
+    return ratelimit_hit(a->starts, addr_key, now_ms(), retry_s, NULL) ? 0 : -1;
 }
 
-void access_session_release(Request *r, const char *addr_key)
+void access_session_release(Access *a, const char *addr_key)
 {
-    if (r->app->access && addr_key && addr_key[0])
-        ratelimit_refund(r->app->access->starts, addr_key);
+    if (a && addr_key && addr_key[0])
+        ratelimit_refund(a->starts, addr_key);
 }
 
-int access_admin_gate(Request *r, enum MHD_Result *ret)
+int access_admin_locked(Access *a, const char *addr, int *retry_s)
 {
-    Access *a = r->app->access;
+    *retry_s = 0;
     if (!a)
         return 0;
     char key[64];
-    addr_key_of(r, key);
-    int retry = 0;
-    if (!ratelimit_blocked(a->admin_fail, key, now_ms(), &retry))
-        return 0;
-    *ret = access_reply_rate_limited(r, retry, "too many failed admin logins from this address");
-    return -1;
+    access_addr_key(addr, key);
+    return ratelimit_blocked(a->admin_fail, key, now_ms(), retry_s);
 }
 
 /* Whether one more line may be logged this minute; *suppressed gets (and
@@ -163,16 +122,15 @@ static int may_log(Access *a, long *suppressed)
     return ok;
 }
 
-void access_admin_failed(Request *r, const char *why)
+void access_admin_failed(Access *a, const char *addr, const char *method, const char *url,
+                         const char *why)
 {
-    Access *a = r->app->access;
-    char key[64], addr[64];
-    http_client_addr(r, addr);
+    char key[64];
     if (!a) {
-        LOG(LOG_WARN, "admin auth failed: %s %s from %s (%s)", r->method, r->url, addr, why);
+        LOG(LOG_WARN, "admin auth failed: %s %s from %s (%s)", method, url, addr, why);
         return;
     }
-    addr_key_of(r, key);
+    access_addr_key(addr, key);
     int count = 0;
     ratelimit_hit(a->admin_fail, key, now_ms(), NULL, &count);
     int limit = a->cfg->admin_failures_per_ip;
@@ -186,7 +144,7 @@ void access_admin_failed(Request *r, const char *why)
         snprintf(more, sizeof more, " (%ld similar lines suppressed)", suppressed);
     if (count == 1)
         LOG(LOG_WARN, "admin auth failed: %s %s from %s (%s); further failures from it in the next"
-            " %d s are counted, not logged%s", r->method, r->url, addr, why,
+            " %d s are counted, not logged%s", method, url, addr, why,
             a->cfg->admin_failure_window_s, more);
     else
         LOG(LOG_WARN, "admin auth: %s locked out after %d failures in %d s%s", addr, count,

@@ -1,10 +1,10 @@
-/* access.h: who may take part and who may try the admin API (issue 11).
+/* access.h: who may take part and who may try the admin API.
  *
  *   - entry key: with access.entry_key set, POST /api/v1/sessions needs
  *     {"entry_key": KEY} (the page sends the link's key=... parameter);
  *     a missing or wrong key is 403 entry_key, compared in constant time;
  *   - session starts per address: at most access.session_starts_per_ip new
- *     sessions per client address (http_client_addr: the peer, or the client
+ *     sessions per client address (the TCP peer, or the client
  *     named by a trusted proxy) per access.session_start_window_s; more is
  *     429 rate_limited with Retry-After. A resumed session or a refused start
  *     does not count. IPv6 clients count per /64 (one subscriber's prefix);
@@ -18,10 +18,7 @@
 #ifndef TRIAD_ACCESS_H
 #define TRIAD_ACCESS_H
 
-#include <jansson.h>
-
 #include "config.h"
-#include "http.h"
 
 typedef struct Access Access;
 
@@ -31,22 +28,29 @@ Access *access_new(const AccessConfig *cfg);
 /* Frees a; NULL is fine. */
 void access_free(Access *a);
 
-/* Checks a session start's entry key (body borrowed) and reserves one start
- * for the client's address, whose key goes to addr_key[64]. Returns 0 to go
- * on, or -1 when an error reply was queued (*ret is its result). */
-int access_session_gate(Request *r, json_t *body, char addr_key[64], enum MHD_Result *ret);
+/* The counting key of a client address (http_client_addr's text) into
+ * out[64]: the address, an IPv6 one cut to its /64. */
+void access_addr_key(const char *addr, char out[64]);
 
-/* Gives back the reservation of a start that created no session. */
-void access_session_release(Request *r, const char *addr_key);
+/* Whether given (NULL = none) is the entry key, compared in constant time;
+ * 1 when no entry key is set or a is NULL. */
+int access_entry_key_ok(const Access *a, const char *given);
 
-/* Before an admin token is checked: returns 0 to go on, or -1 when the
- * address is locked out and a 429 was queued (*ret is its result). */
-int access_admin_gate(Request *r, enum MHD_Result *ret);
+/* Reserves one session start for addr_key (access_addr_key's): 0, or -1 when
+ * the address has used its starts (*retry_s: when to try again). */
+int access_session_reserve(Access *a, const char *addr_key, int *retry_s);
 
-/* Counts a failed admin authentication (why: for the log) from r's client. */
-void access_admin_failed(Request *r, const char *why);
+/* Gives back the reservation of a start that created no session; a NULL a
+ * or an empty key is fine. */
+void access_session_release(Access *a, const char *addr_key);
 
-/* Queues a 429 rate_limited error with Retry-After: retry_s. */
-enum MHD_Result access_reply_rate_limited(Request *r, int retry_s, const char *message);
+/* Whether the client at addr is locked out of the admin API (*retry_s: for
+ * how long); 0 if a is NULL. */
+int access_admin_locked(Access *a, const char *addr, int *retry_s);
+
+/* Counts a failed admin authentication (why, method and url: for the log)
+ * from addr; with a NULL a it only logs. */
+void access_admin_failed(Access *a, const char *addr, const char *method, const char *url,
+                         const char *why);
 
 #endif

@@ -10,67 +10,10 @@
 #include <sys/resource.h>
 #include <sys/socket.h>
 
-#include "access.h"
 #include "auth.h"
 #include "client_addr.h"
 #include "log.h"
 #include "util.h"
-
-/* ROUTE_OFFLINE: served without a store too (`triad space serve`). */
-enum { ROUTE_ADMIN = 1, ROUTE_PREFIX = 2, ROUTE_OFFLINE = 4, ROUTE_NO_HEAD = 8 };
-
-typedef struct {
-    const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD, unless ROUTE_NO_HEAD */
-    const char *pattern; /* '*' matches one non-empty path segment */
-    Handler handler;
-    int flags;
-} Route;
-
-/* The one routing table. The static row matches every path not under /api/;
- * the final row (NULL handler) is the 404. */
-static const Route routes[] = {
-    {"POST", "/api/v1/sessions", handle_session_start, 0},
-    /* GET serves the trial (assigns a triplet, starts the delay clock): a
-     * HEAD must not, so it gets 405. */
-    {"GET", "/api/v1/sessions/*/trial", handle_session_trial, ROUTE_NO_HEAD},
-    {"POST", "/api/v1/sessions/*/answer", handle_session_answer, 0},
-    {"GET", "/api/v1/sessions/*/trials/*/images/*", handle_trial_image, 0},
-    {"GET", "/api/v1/health", handle_health, 0},
-    {"GET", "/api/v1/study", handle_study_info, 0},
-    {"POST", "/api/v1/sessions/*/questions", handle_session_questions, 0},
-    {"GET", "/api/v1/admin/status", handle_monitor_status, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/participants", handle_monitor_participants, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/convergence", handle_monitor_convergence, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/responses.csv", handle_admin_export_responses, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/responses.json", handle_export_responses_json, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/participants.csv", handle_export_participants, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/assignments.csv", handle_export_assignments, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/embedding.csv", handle_export_embedding, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/backup.db", handle_export_backup, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/imported.csv", handle_export_imported, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/questions.csv", handle_export_questions, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/prolific.csv", handle_export_prolific, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/batches", handle_admin_batches, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/embedding", handle_admin_embedding, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/sessions/*/trials/*", handle_admin_trial, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/figures/*", handle_admin_figure, ROUTE_ADMIN},
-    {"GET", "/api/v1/space", handle_space, ROUTE_OFFLINE},
-    {"GET", "/api/v1/space/image", handle_space_image, ROUTE_OFFLINE},
-    {"GET", "/api/v1/space/brdf", handle_space_brdf, ROUTE_OFFLINE},
-    /* The matching study (issue 10): handlers_match.c. */
-    {"POST", "/api/v1/match/sessions", handle_match_start, 0},
-    {"GET", "/api/v1/match/sessions/*", handle_match_state, 0},
-    {"POST", "/api/v1/match/sessions/*/intro", handle_match_intro, 0},
-    {"POST", "/api/v1/match/sessions/*/ops", handle_match_ops, 0},
-    {"POST", "/api/v1/match/sessions/*/finish", handle_match_finish, 0},
-    {"POST", "/api/v1/match/sessions/*/rating", handle_match_rating, 0},
-    {"GET", "/api/v1/admin/match/analysis", handle_match_analysis, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/match.json", handle_match_export_json, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/match_trials.csv", handle_match_export_trials, ROUTE_ADMIN},
-    {"GET", "/api/v1/admin/export/match_ops.csv", handle_match_export_ops, ROUTE_ADMIN},
-    {"GET", "/", handle_static, ROUTE_PREFIX | ROUTE_OFFLINE},
-    {NULL, NULL, NULL, 0},
-};
 
 typedef struct {
     char *body;
@@ -97,10 +40,10 @@ static enum MHD_Result count_content_length(void *cls, enum MHD_ValueKind kind, 
 
 /* Whether path matches pattern; the first '*' segment goes to param, the
  * next ones to more[0], more[1]. */
-static int match(const Route *rt, const char *path, char *param, size_t param_size,
+static int match(const HttpRoute *rt, const char *path, char *param, size_t param_size,
                  char more[2][64])
 {
-    if (rt->flags & ROUTE_PREFIX)
+    if (rt->flags & HTTP_ROUTE_PREFIX)
         return strncmp(path, "/api/", 5) != 0 && strcmp(path, "/api") != 0;
     const char *p = rt->pattern, *u = path;
     int star = 0;
@@ -141,11 +84,11 @@ static enum MHD_Result queue(Request *r, unsigned status, struct MHD_Response *r
     if (!resp)
         return MHD_NO;
     common_headers(resp);
-    if (r->app->deadlines) {
+    if (r->srv->deadlines) {
         /* An idle keep-alive connection ends at the request deadline (or the
          * idle timeout); say so, so that clients close it first instead of
          * racing the close. */
-        const Config *cfg = r->app->cfg;
+        const Config *cfg = r->srv->cfg;
         int idle = cfg->listen_request_timeout_s < cfg->listen_timeout_s ? cfg->listen_request_timeout_s
                                                                           : cfg->listen_timeout_s;
         char ka[32];
@@ -180,31 +123,58 @@ enum MHD_Result http_reply_json(Request *r, unsigned status, json_t *body)
     return queue(r, status, resp);
 }
 
-enum MHD_Result http_reply_error(Request *r, ErrCode code, const char *message)
+/* The one error body, {"error": {"code", "message"}}, as a response whose
+ * headers the caller may add to; NULL without memory. */
+static struct MHD_Response *error_response(ErrCode code, const char *message)
+{
+    json_t *body = json_pack("{s:{s:s, s:s}}", "error", "code", err_name(code), "message",
+                             message ? message : err_message(code));
+    char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
+    json_decref(body);
+    struct MHD_Response *resp =
+        text ? MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE) : NULL;
+    if (!resp) {
+        free(text);
+        return NULL;
+    }
+    MHD_add_response_header(resp, "Content-Type", "application/json");
+    MHD_add_response_header(resp, "Cache-Control", "no-store");
+    return resp;
+}
+
+/* Queues code's error with one extra header (name NULL: none). */
+static enum MHD_Result reply_error_with(Request *r, ErrCode code, const char *message,
+                                        const char *name, const char *value)
 {
     if (code == ERR_INTERNAL) {
         LOG(LOG_ERROR, "%s %s: %s", r->method, r->url, message ? message : "internal error");
         message = NULL; /* details stay in the log */
     }
-    json_t *body = json_pack("{s:{s:s, s:s}}", "error", "code", err_name(code), "message",
-                             message ? message : err_message(code));
-    unsigned status = (unsigned)err_status(code);
-    if (code == ERR_UNAUTHORIZED) {
-        char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
-        json_decref(body);
-        if (!text)
-            return MHD_NO;
-        struct MHD_Response *resp =
-            MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE);
-        if (!resp) {
-            free(text);
-            return MHD_NO;
-        }
-        MHD_add_response_header(resp, "Content-Type", "application/json");
-        MHD_add_response_header(resp, "WWW-Authenticate", "Bearer");
-        return queue(r, status, resp);
-    }
-    return http_reply_json(r, status, body);
+    struct MHD_Response *resp = error_response(code, message);
+    if (resp && name)
+        MHD_add_response_header(resp, name, value);
+    return queue(r, (unsigned)err_status(code), resp);
+}
+
+enum MHD_Result http_reply_error(Request *r, ErrCode code, const char *message)
+{
+    if (code == ERR_UNAUTHORIZED)
+        return reply_error_with(r, code, message, "WWW-Authenticate", "Bearer");
+    return reply_error_with(r, code, message, NULL, NULL);
+}
+
+enum MHD_Result http_reply_internal(Request *r, char *err)
+{
+    enum MHD_Result ret = reply_error_with(r, ERR_INTERNAL, err, NULL, NULL);
+    free(err);
+    return ret;
+}
+
+enum MHD_Result http_reply_rate_limited(Request *r, int retry_s, const char *message)
+{
+    char retry[24];
+    snprintf(retry, sizeof retry, "%d", retry_s);
+    return reply_error_with(r, ERR_RATE_LIMITED, message, "Retry-After", retry);
 }
 
 enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *content_type,
@@ -267,20 +237,20 @@ void http_client_addr(Request *r, char out[64])
     const union MHD_ConnectionInfo *ci =
         MHD_get_connection_info(r->conn, MHD_CONNECTION_INFO_CLIENT_ADDRESS);
     const char *xff = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "X-Forwarded-For");
-    client_addr_resolve(r->app->cfg->trusted_proxies, ci ? ci->client_addr : NULL, xff, out, 64);
+    client_addr_resolve(r->srv->cfg->trusted_proxies, ci ? ci->client_addr : NULL, xff, out, 64);
 }
 
 static enum MHD_Result dispatch(Request *r)
 {
     char allow[64] = "";
     int path_known = 0;
-    for (const Route *rt = routes; rt->handler; rt++) {
+    for (const HttpRoute *rt = r->srv->routes; rt->handler; rt++) {
         char param[sizeof r->param], more[2][64] = {"", ""};
         if (!match(rt, r->url, param, sizeof param, more))
             continue;
         path_known = 1;
         int head_ok = !strcmp(rt->method, "GET") && !strcmp(r->method, "HEAD") &&
-                      !(rt->flags & ROUTE_NO_HEAD); /* MHD drops the body */
+                      !(rt->flags & HTTP_ROUTE_NO_HEAD); /* MHD drops the body */
         if (strcmp(rt->method, r->method) && !head_ok) {
             if (!strstr(allow, rt->method)) {
                 if (allow[0])
@@ -291,35 +261,25 @@ static enum MHD_Result dispatch(Request *r)
         }
         memcpy(r->param, param, sizeof param);
         memcpy(r->params, more, sizeof more);
-        if (!r->app->store && !(rt->flags & ROUTE_OFFLINE))
+        if (!r->srv->store && !(rt->flags & HTTP_ROUTE_OFFLINE))
             return http_reply_error(r, ERR_UNAVAILABLE, "this server only serves the perceptual space");
-        if (rt->flags & ROUTE_ADMIN) {
-            enum MHD_Result locked;
-            if (access_admin_gate(r, &locked) < 0) /* too many failures from here */
-                return locked;
+        if (rt->flags & HTTP_ROUTE_ADMIN) {
+            char addr[64];
+            int retry = 0;
+            http_client_addr(r, addr);
+            if (access_admin_locked(r->srv->access, addr, &retry)) /* too many failures from here */
+                return http_reply_rate_limited(r, retry, "too many failed admin logins from this address");
             const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Authorization");
-            if (!auth_bearer_ok(h, r->app->admin_token)) {
-                access_admin_failed(r, h ? "wrong token" : "no Authorization header");
+            if (!auth_bearer_ok(h, r->srv->admin_token)) {
+                access_admin_failed(r->srv->access, addr, r->method, r->url,
+                                    h ? "wrong token" : "no Authorization header");
                 return http_reply_error(r, ERR_UNAUTHORIZED, NULL);
             }
         }
         return rt->handler(r);
     }
-    if (path_known) {
-        json_t *body = json_pack("{s:{s:s, s:s}}", "error", "code", err_name(ERR_METHOD),
-                                 "message", err_message(ERR_METHOD));
-        char *text = body ? json_dumps(body, JSON_COMPACT) : NULL;
-        json_decref(body);
-        struct MHD_Response *resp =
-            text ? MHD_create_response_from_buffer(strlen(text), text, MHD_RESPMEM_MUST_FREE) : NULL;
-        if (!resp) {
-            free(text);
-            return MHD_NO;
-        }
-        MHD_add_response_header(resp, "Content-Type", "application/json");
-        MHD_add_response_header(resp, "Allow", allow);
-        return queue(r, (unsigned)err_status(ERR_METHOD), resp);
-    }
+    if (path_known)
+        return reply_error_with(r, ERR_METHOD, NULL, "Allow", allow);
     return http_reply_error(r, ERR_NOT_FOUND, NULL);
 }
 
@@ -338,20 +298,8 @@ enum MHD_Result http_defer(Request *r, WriterOp *op, HttpFinish finish,
     st->op = op;
     st->finish = finish;
     st->release = release;
-    if (!r->app->writer) { /* no writer: one call, one transaction */
-        char *err = NULL;
-        op->reply = NULL;
-        op->batch_completed = 0;
-        int64_t now = now_ms();
-        Store *s = r->app->store;
-        if (op->kind == WOP_SESSION_START)
-            op->code = store_session_start(s, &op->start, now, &op->reply, &err);
-        else if (op->kind == WOP_TRIAL)
-            op->code = store_session_trial(s, op->token, now, &op->reply, &err);
-        else
-            op->code = store_session_answer(s, op->token, op->trial_id, op->pa, op->pb, op->rt_ms,
-                                            now, &op->reply, &op->batch_completed, &err);
-        op->err = err;
+    if (!r->srv->writer) { /* no writer: one call, one transaction */
+        store_writer_run_alone(r->srv->store, op);
         atomic_store(&st->op_done, 1);
         st->finished = 1;
         return finish(r, op);
@@ -359,7 +307,7 @@ enum MHD_Result http_defer(Request *r, WriterOp *op, HttpFinish finish,
     op->done = op_done;
     op->done_cls = st;
     MHD_suspend_connection(r->conn); /* before submitting: done may come at once */
-    store_writer_submit(r->app->writer, op);
+    store_writer_submit(r->srv->writer, op);
     return MHD_YES;
 }
 
@@ -409,9 +357,9 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
                                  const char *method, const char *version, const char *upload,
                                  size_t *upload_size, void **req_cls)
 {
-    App *app = cls;
+    const HttpSettings *hs = cls;
     ReqState *st = *req_cls;
-    Request r = {.conn = conn, .app = app, .method = method, .url = url, .state = st};
+    Request r = {.conn = conn, .app = hs->app, .srv = hs, .method = method, .url = url, .state = st};
     if (!st) { /* first call: headers only */
         st = calloc(1, sizeof *st);
         if (!st)
@@ -488,9 +436,9 @@ static enum MHD_Result access_cb(void *cls, struct MHD_Connection *conn, const c
 static void completed_cb(void *cls, struct MHD_Connection *conn, void **req_cls,
                          enum MHD_RequestTerminationCode toe)
 {
-    App *app = cls;
+    const HttpSettings *hs = cls;
     (void)toe;
-    if (app->deadlines)
+    if (hs->deadlines)
         deadlines_request_end(conn); /* the next request's clock starts now */
     ReqState *st = *req_cls;
     if (st) {
@@ -546,9 +494,9 @@ static void mhd_log(void *cls, const char *fmt, va_list ap)
     LOG(LOG_WARN, "microhttpd: %s", line);
 }
 
-struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
+struct MHD_Daemon *http_start(const HttpSettings *hs, int *port, char **errmsg)
 {
-    const Config *cfg = app->cfg;
+    const Config *cfg = hs->cfg;
     struct sockaddr_storage ss;
     memset(&ss, 0, sizeof ss);
     unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG | MHD_ALLOW_SUSPEND_RESUME;
@@ -585,11 +533,11 @@ struct MHD_Daemon *http_start(App *app, int *port, char **errmsg)
             max_conn = (unsigned)cap;
     }
     struct MHD_Daemon *d = MHD_start_daemon(
-        flags, 0, NULL, NULL, access_cb, app, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
+        flags, 0, NULL, NULL, access_cb, (void *)hs, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
         MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&ss,
         MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->listen_threads,
-        MHD_OPTION_NOTIFY_COMPLETED, completed_cb, app,
-        MHD_OPTION_NOTIFY_CONNECTION, app->deadlines ? deadlines_notify : NULL, app->deadlines,
+        MHD_OPTION_NOTIFY_COMPLETED, completed_cb, (void *)hs,
+        MHD_OPTION_NOTIFY_CONNECTION, hs->deadlines ? deadlines_notify : NULL, hs->deadlines,
         /* An idle (or slowloris) connection is closed after timeout_s. */
         MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)cfg->listen_timeout_s,
         MHD_OPTION_CONNECTION_LIMIT, max_conn,

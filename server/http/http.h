@@ -15,36 +15,23 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "access.h"
 #include "config.h"
 #include "errors.h"
-#include "scheduler.h"
+#include "http_deadline.h"
 #include "store.h"
 #include "store_writer.h"
-#include "http_deadline.h"
 
 /* Bodies above this are refused with 413 (API bodies are a few hundred bytes). */
 #define HTTP_MAX_BODY 16384
 
-/* What handlers share; all borrowed from cmd_serve. */
-typedef struct {
-    const Config *cfg;
-    Store *store;
-    Scheduler *scheduler;
-    StoreWriter *writer;     /* group commit of participant calls; NULL = call the store directly */
-    Deadlines *deadlines;    /* per-request deadlines; NULL = only MHD's idle timeout */
-    const char *admin_token; /* from the environment */
-    const char *static_root; /* realpath of cfg->static_dir */
-    const char *study_root;  /* realpath of cfg->stimuli_dir, served at /study/; NULL if none */
-    int64_t started_at;
-    struct MatchApp *match;  /* kind "matching" (issue 10, match_app.h), else NULL */
-    const struct WireImages *wire; /* the stimuli as served (wire_images.h) */
-    struct Access *access;         /* entry key and rate limits (access.h); NULL = none */
-    struct SpaceLive *space; /* the perceptual space (server/space_live.h); may be NULL */
-} App;
+struct App; /* what the handlers share (api/app.h); opaque here */
+typedef struct HttpSettings HttpSettings;
 
 typedef struct {
     struct MHD_Connection *conn;
-    App *app;
+    struct App *app;          /* the handlers' (HttpSettings.app) */
+    const HttpSettings *srv;  /* the server's settings */
     const char *method;
     const char *url;
     const char *body; /* NUL-terminated; body_len bytes */
@@ -55,6 +42,29 @@ typedef struct {
 } Request;
 
 typedef enum MHD_Result (*Handler)(Request *r);
+
+/* Route flags. HTTP_ROUTE_OFFLINE: served without a store too (`triad space
+ * serve`); HTTP_ROUTE_NO_HEAD: a GET that a HEAD must not run. */
+enum { HTTP_ROUTE_ADMIN = 1, HTTP_ROUTE_PREFIX = 2, HTTP_ROUTE_OFFLINE = 4, HTTP_ROUTE_NO_HEAD = 8 };
+
+typedef struct {
+    const char *method;  /* "GET", "POST"; "GET" rows also answer HEAD, unless HTTP_ROUTE_NO_HEAD */
+    const char *pattern; /* '*' matches one non-empty path segment */
+    Handler handler;
+    int flags;
+} HttpRoute;
+
+/* What the daemon needs; borrowed, and must outlive http_stop. */
+struct HttpSettings {
+    const Config *cfg;        /* listen.*, trusted proxies */
+    const HttpRoute *routes;  /* the routing table, ending in a NULL-handler row (the 404) */
+    struct App *app;          /* handed to every handler as r->app */
+    Store *store;             /* NULL: only HTTP_ROUTE_OFFLINE routes are served */
+    StoreWriter *writer;      /* group commit for http_defer; NULL = call the store directly */
+    Deadlines *deadlines;     /* per-request deadlines; NULL = only MHD's idle timeout */
+    Access *access;           /* admin lock-out (access.h); NULL = none */
+    const char *admin_token;  /* HTTP_ROUTE_ADMIN routes need it as a Bearer token */
+};
 
 /* Queues the reply of a deferred operation, once it is done (see http_defer). */
 typedef enum MHD_Result (*HttpFinish)(Request *r, WriterOp *op);
@@ -75,6 +85,13 @@ enum MHD_Result http_reply_json(Request *r, unsigned status, json_t *body);
  * the table's default. ERR_INTERNAL logs message and sends the generic text. */
 enum MHD_Result http_reply_error(Request *r, ErrCode code, const char *message);
 
+/* http_reply_error(r, ERR_INTERNAL, err), then frees err (the caller's
+ * errmsg from a failed call; NULL is fine). */
+enum MHD_Result http_reply_internal(Request *r, char *err);
+
+/* A 429 rate_limited error with Retry-After: retry_s. */
+enum MHD_Result http_reply_rate_limited(Request *r, int retry_s, const char *message);
+
 /* Queues len bytes of data (copied) with a content type and optional
  * Content-Disposition filename. */
 enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *content_type,
@@ -92,77 +109,11 @@ json_t *http_json_body(Request *r, enum MHD_Result *result);
  * forwards for when the peer is in listen.trusted_proxies (client_addr.h). */
 void http_client_addr(Request *r, char out[64]);
 
-/* Starts the daemon on cfg's address and port with app (borrowed). Writes the
- * bound port to *port. Returns the daemon, or NULL with *errmsg set. */
-struct MHD_Daemon *http_start(App *app, int *port, char **errmsg);
+/* Starts the daemon on settings->cfg's address and port (settings borrowed).
+ * Writes the bound port to *port. Returns the daemon, or NULL with *errmsg set. */
+struct MHD_Daemon *http_start(const HttpSettings *settings, int *port, char **errmsg);
 
 /* Stops it; NULL is fine. */
 void http_stop(struct MHD_Daemon *d);
-
-/* Platform fields of a session start (handlers_session.c), shared by the
- * triplet and the matching study (issue 10): worker_id (required),
- * assignment_id, hit_id, turk_submit_to, checked as for triplet studies; the
- * MTurk preview is refused; then the entry key and the per-address limit
- * (access.h), whose reservation the caller gives back with
- * access_session_release(r, buf->addr_key) unless a new session was created.
- * *in points into body and *buf. Returns 0, or -1 after queueing the error
- * reply (*ret). */
-typedef struct {
-    char submit[520];
-    char ua[256];
-    char addr_key[64]; /* the start's reservation in the per-address limit (access.h) */
-} SessionStartBuf;
-int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,
-                        enum MHD_Result *ret);
-/* Whether t can be a session token (48 lowercase hex digits). */
-int plausible_token(const char *t);
-
-/* Handlers (handlers_session.c, handlers_admin.c, static_files.c). */
-enum MHD_Result handle_session_start(Request *r);
-enum MHD_Result handle_session_trial(Request *r);
-enum MHD_Result handle_session_answer(Request *r);
-enum MHD_Result handle_health(Request *r);
-enum MHD_Result handle_admin_status(Request *r);
-enum MHD_Result handle_admin_participants(Request *r);
-enum MHD_Result handle_admin_export_responses(Request *r);
-enum MHD_Result handle_admin_batches(Request *r);   /* handlers_adaptive.c */
-enum MHD_Result handle_admin_embedding(Request *r); /* handlers_adaptive.c */
-enum MHD_Result handle_static(Request *r);
-/* Opaque stimulus images and the admin-side trial truth (issue 11): handlers_wire.c. */
-enum MHD_Result handle_trial_image(Request *r);
-enum MHD_Result handle_admin_trial(Request *r);
-/* Monitoring and exports (issue 5): handlers_monitor.c, handlers_export.c.
- * status and participants extend handle_admin_status/_participants. */
-enum MHD_Result handle_monitor_status(Request *r);
-enum MHD_Result handle_monitor_participants(Request *r);
-enum MHD_Result handle_monitor_convergence(Request *r);
-enum MHD_Result handle_export_responses_json(Request *r);
-enum MHD_Result handle_export_participants(Request *r);
-enum MHD_Result handle_export_assignments(Request *r);
-enum MHD_Result handle_export_embedding(Request *r);
-enum MHD_Result handle_export_backup(Request *r);
-enum MHD_Result handle_export_imported(Request *r);
-/* The matching study (issue 10): handlers_match.c. */
-enum MHD_Result handle_match_start(Request *r);
-enum MHD_Result handle_match_state(Request *r);
-enum MHD_Result handle_match_intro(Request *r);
-enum MHD_Result handle_match_ops(Request *r);
-enum MHD_Result handle_match_finish(Request *r);
-enum MHD_Result handle_match_rating(Request *r);
-enum MHD_Result handle_match_analysis(Request *r);
-enum MHD_Result handle_match_export_json(Request *r);
-enum MHD_Result handle_match_export_trials(Request *r);
-enum MHD_Result handle_match_export_ops(Request *r);
-/* A researcher's own study (issue 12): handlers_study.c. */
-enum MHD_Result handle_study_info(Request *r);
-enum MHD_Result handle_session_questions(Request *r);
-enum MHD_Result handle_export_questions(Request *r);
-enum MHD_Result handle_export_prolific(Request *r);
-/* handlers_figures.c (issue 13): GET /api/v1/admin/figures/KIND.FMT */
-enum MHD_Result handle_admin_figure(Request *r);
-/* The perceptual space (issue 9): handlers_space.c. */
-enum MHD_Result handle_space(Request *r);
-enum MHD_Result handle_space_image(Request *r);
-enum MHD_Result handle_space_brdf(Request *r);
 
 #endif

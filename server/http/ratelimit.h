@@ -1,4 +1,4 @@
-/* ratelimit.h: bounded per-key event counters over fixed windows (issue 11):
+/* ratelimit.h: bounded per-key event counters over fixed windows:
  * session starts per client address, failed admin logins per address.
  *
  * Each key gets a window that opens at its first event and lasts window_ms;

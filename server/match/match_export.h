@@ -1,5 +1,5 @@
 /* match_export.h: the matching study's analysis as JSON and its CSV exports
- * (issue 10): turns the store's dump (match_store_dump) into the records of
+ *: turns the store's dump (match_store_dump) into the records of
  * analysis/match_stats.h, runs the statistics, and formats the results.
  * No SQL and no HTTP, so the tests call it directly. */
 #ifndef TRIAD_MATCH_EXPORT_H

@@ -1,5 +1,5 @@
 /* match_space.c: the matching study in the server's perceptual space
- * (analysis/space.h, issue 9): resolves the configured points, and renders
+ * (analysis/space.h): resolves the configured points, and renders
  * the interpolated images the analysis compares (image MSE, the cube-root
  * metric). The image set is loaded here from the same files as the space's
  * own (space.images/ID.png, else the stimuli's images), at the study's

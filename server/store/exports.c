@@ -348,14 +348,14 @@ int exports_imported_csv(Store *s, char **body, size_t *len, char **errmsg)
                 csv_field(&b, idx >= 0 && idx < cfg->n_stimuli ? cfg->stimuli[idx].id : NULL,
                           k == 0);
             }
-            csv_field(&b, col_text(q, 3), 0);
-            csv_field(&b, col_text(q, 4), 0);
+            csv_field(&b, store_col_text(q, 3), 0);
+            csv_field(&b, store_col_text(q, 4), 0);
             csv_int(&b, sqlite3_column_int64(q, 5), 0);
             csv_end(&b);
         }
     }
     if (step != SQLITE_DONE)
-        db_err(s, "imported export", errmsg);
+        store_db_err(s, "imported export", errmsg);
     sqlite3_finalize(q);
     pthread_mutex_unlock(&s->mu);
     if (step != SQLITE_DONE) {

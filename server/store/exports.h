@@ -28,7 +28,7 @@ int exports_assignments_csv(Store *s, int64_t now, int reject_mask, char **body,
 /* Parses "validation,training" / "none" into a reject mask; -1 if unknown. */
 int exports_reject_mask(const char *spec);
 
-/* Prolific's review file (issue 12): one row per finished Prolific session,
+/* Prolific's review file: one row per finished Prolific session,
  * participant_id,submission_id,study_id,outcome,completion_code,action,reason
  * with action APPROVE, REJECT (reject_mask as for MTurk) or SCREENED_OUT.
  * *body is the caller's to free. Returns 0 or -1 + *errmsg. */

@@ -275,16 +275,16 @@ static int insert_trial(MatchStore *m, int64_t session, int idx, int task_idx, i
     sqlite3_stmt *q = mst(m, M_TRIAL_INSERT);
     sqlite3_bind_int64(q, 1, session);
     sqlite3_bind_int(q, 2, idx);
-    bind_text(q, 3, pub);
-    bind_text(q, 4, task_idx < 0 ? "training" : "task");
-    bind_text(q, 5, t->id);
+    store_bind_text(q, 3, pub);
+    store_bind_text(q, 4, task_idx < 0 ? "training" : "task");
+    store_bind_text(q, 5, t->id);
     sqlite3_bind_int(q, 6, task_idx);
     sqlite3_bind_int(q, 7, condition);
-    bind_text(q, 8, sp);
-    bind_text(q, 9, tp);
+    store_bind_text(q, 8, sp);
+    store_bind_text(q, 9, tp);
     if (t->target.stimulus >= 0)
         sqlite3_bind_int(q, 10, t->target.stimulus);
-    int rc = step_done(m->s, q, errmsg);
+    int rc = store_step_done(m->s, q, errmsg);
     free(sp);
     free(tp);
     return rc;
@@ -298,25 +298,25 @@ ErrCode match_session_start(MatchStore *m, const SessionStart *in, int64_t now, 
     ErrCode code = ERR_INTERNAL;
     *reply = NULL;
     pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
+    if (store_tx_begin(s, errmsg) < 0)
         goto cleanup;
     sqlite3_stmt *q;
     if (in->assignment_id && in->assignment_id[0]) {
         q = mst(m, M_SESSION_OF_ASSIGNMENT);
-        bind_text(q, 1, in->worker_id);
-        bind_text(q, 2, in->assignment_id);
+        store_bind_text(q, 1, in->worker_id);
+        store_bind_text(q, 2, in->assignment_id);
         if (sqlite3_step(q) == SQLITE_ROW)
-            *reply = json_pack("{s:s, s:s, s:b}", "session", col_text(q, 0), "phase",
-                               col_text(q, 1), "resumed", 1);
+            *reply = json_pack("{s:s, s:s, s:b}", "session", store_col_text(q, 0), "phase",
+                               store_col_text(q, 1), "resumed", 1);
         sqlite3_reset(q);
         if (*reply) {
-            code = tx_commit(s, errmsg) < 0 ? ERR_INTERNAL : ERR_NONE;
+            code = store_tx_commit(s, errmsg) < 0 ? ERR_INTERNAL : ERR_NONE;
             goto cleanup;
         }
     }
     if (!m->cfg->protocol.allow_repeat_workers) {
         q = mst(m, M_WORKER_EXISTS);
-        bind_text(q, 1, in->worker_id);
+        store_bind_text(q, 1, in->worker_id);
         int seen = sqlite3_step(q) == SQLITE_ROW;
         sqlite3_reset(q);
         if (seen) {
@@ -345,24 +345,24 @@ ErrCode match_session_start(MatchStore *m, const SessionStart *in, int64_t now, 
     int participant = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int(q, 0) : 0;
     sqlite3_reset(q);
     q = mst(m, M_SESSION_INSERT);
-    bind_text(q, 1, token);
-    bind_text(q, 2, in->worker_id);
-    bind_text(q, 3, in->assignment_id);
-    bind_text(q, 4, in->hit_id);
-    bind_text(q, 5, in->turk_submit_to);
-    bind_text(q, 6, in->user_agent);
+    store_bind_text(q, 1, token);
+    store_bind_text(q, 2, in->worker_id);
+    store_bind_text(q, 3, in->assignment_id);
+    store_bind_text(q, 4, in->hit_id);
+    store_bind_text(q, 5, in->turk_submit_to);
+    store_bind_text(q, 6, in->user_agent);
     sqlite3_bind_int(q, 7, cells + 1);
-    bind_text(q, 8, ccode);
+    store_bind_text(q, 8, ccode);
     sqlite3_bind_int64(q, 9, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
     sqlite3_bind_int64(q, 10, now);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     int64_t session = sqlite3_last_insert_rowid(s->db);
     q = mst(m, M_MSESSION_INSERT);
     sqlite3_bind_int64(q, 1, session);
     sqlite3_bind_int(q, 2, participant);
     sqlite3_bind_int(q, 3, m->plan->dims);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     /* The training trial uses the full interface: the participant learns both tools. */
     if (insert_trial(m, session, 0, -1, MATCH_GRID_SLIDERS, errmsg) < 0)
@@ -374,7 +374,7 @@ ErrCode match_session_start(MatchStore *m, const SessionStart *in, int64_t now, 
         if (insert_trial(m, session, i + 1, task, (int)mc->conditions[cond], errmsg) < 0)
             goto cleanup;
     }
-    if (tx_commit(s, errmsg) < 0)
+    if (store_tx_commit(s, errmsg) < 0)
         goto cleanup;
     *reply = json_pack("{s:s, s:s}", "session", token, "phase", "intro");
     code = *reply ? ERR_NONE : ERR_INTERNAL;
@@ -382,7 +382,7 @@ ErrCode match_session_start(MatchStore *m, const SessionStart *in, int64_t now, 
         set_err(errmsg, "out of memory");
 cleanup:
     if (code != ERR_NONE)
-        tx_rollback(s);
+        store_tx_rollback(s);
     pthread_mutex_unlock(&s->mu);
     return code;
 }
@@ -438,22 +438,22 @@ static int load(MatchStore *m, const char *token, MSession *x, MTrial **trials, 
     *trials = NULL;
     *n = 0;
     sqlite3_stmt *q = mst(m, M_LOAD);
-    bind_text(q, 1, token);
+    store_bind_text(q, 1, token);
     int rc = sqlite3_step(q);
     if (rc != SQLITE_ROW) {
         sqlite3_reset(q);
         if (rc == SQLITE_DONE)
             return 1;
-        return db_err(m->s, "loading a matching session", errmsg);
+        return store_db_err(m->s, "loading a matching session", errmsg);
     }
     x->id = sqlite3_column_int64(q, 0);
-    x->state = xstrdup(col_text(q, 1));
-    x->outcome = xstrdup(col_text(q, 2));
-    x->ccode = xstrdup(col_text(q, 3));
-    x->assignment = xstrdup(col_text(q, 4));
-    x->submit = xstrdup(col_text(q, 5));
+    x->state = xstrdup(store_col_text(q, 1));
+    x->outcome = xstrdup(store_col_text(q, 2));
+    x->ccode = xstrdup(store_col_text(q, 3));
+    x->assignment = xstrdup(store_col_text(q, 4));
+    x->submit = xstrdup(store_col_text(q, 5));
     x->created_at = sqlite3_column_int64(q, 6);
-    int ph = match_phase_from_name(col_text(q, 7));
+    int ph = match_phase_from_name(store_col_text(q, 7));
     x->phase = ph < 0 ? MPHASE_DONE : (MatchPhase)ph;
     x->participant = sqlite3_column_int(q, 8);
     x->dims = sqlite3_column_int(q, 9);
@@ -472,23 +472,23 @@ static int load(MatchStore *m, const char *token, MSession *x, MTrial **trials, 
         MTrial *r = &t[k++];
         r->id = sqlite3_column_int64(q, 0);
         r->idx = sqlite3_column_int(q, 1);
-        snprintf(r->public_id, sizeof r->public_id, "%s", col_text(q, 2));
-        snprintf(r->kind, sizeof r->kind, "%s", col_text(q, 3));
-        snprintf(r->task, sizeof r->task, "%s", col_text(q, 4));
+        snprintf(r->public_id, sizeof r->public_id, "%s", store_col_text(q, 2));
+        snprintf(r->kind, sizeof r->kind, "%s", store_col_text(q, 3));
+        snprintf(r->task, sizeof r->task, "%s", store_col_text(q, 4));
         r->task_idx = sqlite3_column_int(q, 5);
         r->condition = sqlite3_column_int(q, 6);
-        r->start = xstrdup(col_text(q, 7));
-        r->target = xstrdup(col_text(q, 8));
+        r->start = xstrdup(store_col_text(q, 7));
+        r->target = xstrdup(store_col_text(q, 8));
         r->started_at = col_i64_or(q, 9, -1);
         r->finished_at = col_i64_or(q, 10, -1);
-        r->final = xstrdup(col_text(q, 11));
+        r->final = xstrdup(store_col_text(q, 11));
         r->n_ops = sqlite3_column_int(q, 12);
         r->rating = (int)col_i64_or(q, 13, 0);
     }
     sqlite3_reset(q);
     if (rc != SQLITE_DONE && rc != SQLITE_ROW) {
         mtrials_free(t, k);
-        return db_err(m->s, "loading matching trials", errmsg);
+        return store_db_err(m->s, "loading matching trials", errmsg);
     }
     *trials = t;
     *n = k;
@@ -532,7 +532,7 @@ static json_t *state_json(MatchStore *m, MSession *x, MTrial *t, int n, int64_t 
             sqlite3_stmt *q = mst(m, M_TRIAL_START);
             sqlite3_bind_int64(q, 1, r->id);
             sqlite3_bind_int64(q, 2, now);
-            if (step_done(m->s, q, errmsg) < 0) {
+            if (store_step_done(m->s, q, errmsg) < 0) {
                 json_decref(j);
                 return NULL;
             }
@@ -544,7 +544,7 @@ static json_t *state_json(MatchStore *m, MSession *x, MTrial *t, int n, int64_t 
             sqlite3_stmt *q = mst(m, M_LAST_OP);
             sqlite3_bind_int64(q, 1, r->id);
             if (sqlite3_step(q) == SQLITE_ROW)
-                cur = xstrdup(col_text(q, 0));
+                cur = xstrdup(store_col_text(q, 0));
             sqlite3_reset(q);
         }
         json_t *tr = json_pack(
@@ -603,7 +603,7 @@ static ErrCode call_open(MatchStore *m, const char *token, MSession *x, MTrial *
     *t = NULL;
     *n = 0;
     pthread_mutex_lock(&m->s->mu);
-    if (tx_begin(m->s, errmsg) < 0)
+    if (store_tx_begin(m->s, errmsg) < 0)
         return ERR_INTERNAL;
     int found = load(m, token, x, t, n, errmsg);
     return found == 0 ? ERR_NONE : found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
@@ -615,7 +615,7 @@ static ErrCode call_close(MatchStore *m, MSession *x, MTrial *t, int n, ErrCode 
                           json_t **reply)
 {
     if (code != ERR_NONE) {
-        tx_rollback(m->s);
+        store_tx_rollback(m->s);
         json_decref(*reply);
         *reply = NULL;
     }
@@ -652,15 +652,15 @@ static ErrCode with_session(MatchStore *m, const char *token, int64_t now, int i
             }
             sqlite3_stmt *q = mst(m, M_PHASE);
             sqlite3_bind_int64(q, 1, x.id);
-            bind_text(q, 2, "training");
+            store_bind_text(q, 2, "training");
             sqlite3_bind_int64(q, 3, now);
-            if (step_done(s, q, errmsg) < 0)
+            if (store_step_done(s, q, errmsg) < 0)
                 goto cleanup;
             x.phase = MPHASE_TRAINING;
         }
     }
     *reply = state_json(m, &x, t, n, now, errmsg);
-    if (!*reply || tx_commit(s, errmsg) < 0)
+    if (!*reply || store_tx_commit(s, errmsg) < 0)
         goto cleanup;
     code = ERR_NONE;
 cleanup:
@@ -712,11 +712,11 @@ static int stored_op_same(MatchStore *m, int64_t trial, const MatchOpIn *o, int 
     sqlite3_bind_int(q, 2, o->seq);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
-        return db_err(m->s, "reading an operation", errmsg);
+        return store_db_err(m->s, "reading an operation", errmsg);
     }
     double x[MATCH_MAX_DIMS];
-    int same = match_op_from_name(col_text(q, 0)) == o->type &&
-               point_parse(col_text(q, 1), x, dims) == 0 && o->n_point == dims &&
+    int same = match_op_from_name(store_col_text(q, 0)) == o->type &&
+               point_parse(store_col_text(q, 1), x, dims) == 0 && o->n_point == dims &&
                same_point(x, o->point, dims) &&
                (int)col_i64_or(q, 2, -1) == o->axis && (int)col_i64_or(q, 3, -1) == o->col &&
                same_num(sqlite3_column_type(q, 4) == SQLITE_NULL ? NAN : sqlite3_column_double(q, 4),
@@ -789,8 +789,8 @@ ErrCode match_session_ops(MatchStore *m, const char *token, const char *trial_id
         sqlite3_stmt *q = mst(m, M_OP_INSERT);
         sqlite3_bind_int64(q, 1, r->id);
         sqlite3_bind_int(q, 2, o->seq);
-        bind_text(q, 3, match_op_name((MatchOpType)o->type));
-        bind_text(q, 4, pt);
+        store_bind_text(q, 3, match_op_name((MatchOpType)o->type));
+        store_bind_text(q, 4, pt);
         if (o->axis >= 0)
             sqlite3_bind_int(q, 5, o->axis);
         if (o->col >= 0)
@@ -799,7 +799,7 @@ ErrCode match_session_ops(MatchStore *m, const char *token, const char *trial_id
             sqlite3_bind_double(q, 7, o->step);
         sqlite3_bind_double(q, 8, o->client_ms);
         sqlite3_bind_int64(q, 9, now);
-        int rc = step_done(s, q, errmsg);
+        int rc = store_step_done(s, q, errmsg);
         free(pt);
         if (rc < 0)
             goto cleanup;
@@ -809,15 +809,15 @@ ErrCode match_session_ops(MatchStore *m, const char *token, const char *trial_id
         sqlite3_stmt *q = mst(m, M_TRIAL_NOPS);
         sqlite3_bind_int64(q, 1, r->id);
         sqlite3_bind_int(q, 2, next);
-        if (step_done(s, q, errmsg) < 0)
+        if (store_step_done(s, q, errmsg) < 0)
             goto cleanup;
         q = mst(m, M_TOUCH);
         sqlite3_bind_int64(q, 1, x.id);
         sqlite3_bind_int64(q, 2, now);
-        if (step_done(s, q, errmsg) < 0)
+        if (store_step_done(s, q, errmsg) < 0)
             goto cleanup;
     }
-    if (tx_commit(s, errmsg) < 0)
+    if (store_tx_commit(s, errmsg) < 0)
         goto cleanup;
     *reply = json_pack("{s:s, s:i}", "trial_id", trial_id, "next_seq", next);
     code = *reply ? ERR_NONE : ERR_INTERNAL;
@@ -832,20 +832,20 @@ static int set_session(MatchStore *m, MSession *x, MatchPhase phase, int current
 {
     sqlite3_stmt *q = mst(m, M_PHASE);
     sqlite3_bind_int64(q, 1, x->id);
-    bind_text(q, 2, match_phase_name(phase));
+    store_bind_text(q, 2, match_phase_name(phase));
     sqlite3_bind_int64(q, 3, now);
-    if (step_done(m->s, q, errmsg) < 0)
+    if (store_step_done(m->s, q, errmsg) < 0)
         return -1;
     q = mst(m, M_SESSION_STATE);
     sqlite3_bind_int64(q, 1, x->id);
-    bind_text(q, 2, phase == MPHASE_DONE ? "done" : phase >= MPHASE_TASKS ? "experiment" : "training");
+    store_bind_text(q, 2, phase == MPHASE_DONE ? "done" : phase >= MPHASE_TASKS ? "experiment" : "training");
     if (phase == MPHASE_DONE)
-        bind_text(q, 3, "accepted");
+        store_bind_text(q, 3, "accepted");
     sqlite3_bind_int(q, 4, current_idx);
     sqlite3_bind_int64(q, 5, now);
     if (phase == MPHASE_DONE)
         sqlite3_bind_int64(q, 6, now);
-    if (step_done(m->s, q, errmsg) < 0)
+    if (store_step_done(m->s, q, errmsg) < 0)
         return -1;
     x->phase = phase;
     if (phase == MPHASE_DONE) {
@@ -891,7 +891,7 @@ ErrCode match_session_finish(MatchStore *m, const char *token, const char *trial
             sqlite3_stmt *q = mst(m, M_LAST_OP);
             sqlite3_bind_int64(q, 1, r->id);
             if (sqlite3_step(q) == SQLITE_ROW)
-                final = xstrdup(col_text(q, 0));
+                final = xstrdup(store_col_text(q, 0));
             sqlite3_reset(q);
         } else {
             final = xstrdup(r->start);
@@ -910,10 +910,10 @@ ErrCode match_session_finish(MatchStore *m, const char *token, const char *trial
         sqlite3_stmt *q = mst(m, M_TRIAL_FINISH);
         sqlite3_bind_int64(q, 1, r->id);
         sqlite3_bind_int64(q, 2, now);
-        bind_text(q, 3, final);
+        store_bind_text(q, 3, final);
         if (isfinite(client_ms))
             sqlite3_bind_double(q, 4, client_ms);
-        if (step_done(s, q, errmsg) < 0)
+        if (store_step_done(s, q, errmsg) < 0)
             goto cleanup;
         r->finished_at = now;
         free(r->final);
@@ -925,7 +925,7 @@ ErrCode match_session_finish(MatchStore *m, const char *token, const char *trial
             goto cleanup;
     }
     *reply = state_json(m, &x, t, n, now, errmsg);
-    if (!*reply || tx_commit(s, errmsg) < 0)
+    if (!*reply || store_tx_commit(s, errmsg) < 0)
         goto cleanup;
     code = ERR_NONE;
 cleanup:
@@ -973,7 +973,7 @@ ErrCode match_session_rate(MatchStore *m, const char *token, const char *trial_i
         sqlite3_bind_int64(q, 1, t[i].id);
         sqlite3_bind_int(q, 2, rating);
         sqlite3_bind_int64(q, 3, now);
-        if (step_done(s, q, errmsg) < 0)
+        if (store_step_done(s, q, errmsg) < 0)
             goto cleanup;
         t[i].rating = rating;
         int all = 1;
@@ -984,7 +984,7 @@ ErrCode match_session_rate(MatchStore *m, const char *token, const char *trial_i
             goto cleanup;
     }
     *reply = state_json(m, &x, t, n, now, errmsg);
-    if (!*reply || tx_commit(s, errmsg) < 0)
+    if (!*reply || store_tx_commit(s, errmsg) < 0)
         goto cleanup;
     code = ERR_NONE;
 cleanup:
@@ -1029,7 +1029,7 @@ int match_store_dump(MatchStore *m, json_t **out, char **errmsg)
     pthread_mutex_lock(&s->mu);
     /* One read transaction: trials and their operations from one snapshot. */
     if (sqlite3_exec(s->db, "BEGIN", NULL, NULL, NULL) != SQLITE_OK) {
-        db_err(s, "begin", errmsg);
+        store_db_err(s, "begin", errmsg);
         goto cleanup;
     }
     sqlite3_stmt *q = mst(m, M_DUMP_TRIALS);
@@ -1039,12 +1039,12 @@ int match_store_dump(MatchStore *m, json_t **out, char **errmsg)
         json_t *tr = json_pack(
             "{s:I, s:s, s:i, s:s, s:i, s:s, s:s, s:s, s:i, s:i, s:o, s:o, s:o, s:o, s:o, s:o, s:o,"
             " s:o, s:i, s:o}",
-            "session", (json_int_t)sqlite3_column_int64(q, 1), "worker_id", col_text(q, 2),
-            "participant", sqlite3_column_int(q, 3), "outcome", col_text(q, 4), "idx",
-            sqlite3_column_int(q, 5), "id", col_text(q, 6), "kind", col_text(q, 7), "task",
-            col_text(q, 8), "task_idx", sqlite3_column_int(q, 9), "condition",
-            sqlite3_column_int(q, 10), "start", point_json(col_text(q, 11)), "target",
-            point_json(col_text(q, 12)), "final", point_json(col_text(q, 13)), "started_at",
+            "session", (json_int_t)sqlite3_column_int64(q, 1), "worker_id", store_col_text(q, 2),
+            "participant", sqlite3_column_int(q, 3), "outcome", store_col_text(q, 4), "idx",
+            sqlite3_column_int(q, 5), "id", store_col_text(q, 6), "kind", store_col_text(q, 7), "task",
+            store_col_text(q, 8), "task_idx", sqlite3_column_int(q, 9), "condition",
+            sqlite3_column_int(q, 10), "start", point_json(store_col_text(q, 11)), "target",
+            point_json(store_col_text(q, 12)), "final", point_json(store_col_text(q, 13)), "started_at",
             opt_int(q, 14), "finished_at", opt_int(q, 15), "time_ms",
             started >= 0 && finished >= 0 ? json_integer(finished - started) : json_null(),
             "client_ms", opt_real(q, 16), "rating", opt_int(q, 17), "n_ops",
@@ -1059,7 +1059,7 @@ int match_store_dump(MatchStore *m, json_t **out, char **errmsg)
     }
     sqlite3_reset(q);
     if (step != SQLITE_DONE) {
-        db_err(s, "dumping matching trials", errmsg);
+        store_db_err(s, "dumping matching trials", errmsg);
         goto cleanup;
     }
     size_t ti;
@@ -1071,8 +1071,8 @@ int match_store_dump(MatchStore *m, json_t **out, char **errmsg)
         sqlite3_bind_int64(q, 1, json_integer_value(json_object_get(tr, "_rowid")));
         while ((step = sqlite3_step(q)) == SQLITE_ROW) {
             json_t *op = json_pack("{s:i, s:s, s:o, s:o, s:o, s:o, s:f, s:I}", "seq",
-                                   sqlite3_column_int(q, 0), "type", col_text(q, 1), "point",
-                                   point_json(col_text(q, 2)), "axis", opt_int(q, 3), "col",
+                                   sqlite3_column_int(q, 0), "type", store_col_text(q, 1), "point",
+                                   point_json(store_col_text(q, 2)), "axis", opt_int(q, 3), "col",
                                    opt_int(q, 4), "step", opt_real(q, 5), "client_ms",
                                    sqlite3_column_double(q, 6), "server_ms",
                                    (json_int_t)sqlite3_column_int64(q, 7));
@@ -1085,7 +1085,7 @@ int match_store_dump(MatchStore *m, json_t **out, char **errmsg)
         }
         sqlite3_reset(q);
         if (step != SQLITE_DONE) {
-            db_err(s, "dumping matching operations", errmsg);
+            store_db_err(s, "dumping matching operations", errmsg);
             goto cleanup;
         }
         json_object_del(tr, "_rowid");

@@ -1,4 +1,4 @@
-/* match_store.h: the matching study's persistent side (issue 10): sessions,
+/* match_store.h: the matching study's persistent side: sessions,
  * trials and every editing operation, in the tables of sql/008_matching.sql.
  *
  * A matching participant is also a row of `sessions` (001), so platforms,

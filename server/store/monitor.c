@@ -72,12 +72,12 @@ static int recent_accepted(Store *s, int64_t since, int64_t *n, int64_t *importe
                            " AND s.finished_at >= ?1), (SELECT count(*) FROM imported_triplets),"
                            " (SELECT min(created_at) FROM sessions)",
                            -1, &q, NULL) != SQLITE_OK) {
-        db_err(s, "status rate", errmsg);
+        store_db_err(s, "status rate", errmsg);
         goto cleanup;
     }
     sqlite3_bind_int64(q, 1, since);
     if (sqlite3_step(q) != SQLITE_ROW) {
-        db_err(s, "status rate", errmsg);
+        store_db_err(s, "status rate", errmsg);
         goto cleanup;
     }
     *n = sqlite3_column_int64(q, 0);
@@ -260,7 +260,7 @@ static int accepted_timeline(Store *s, json_t **out, char **errmsg)
                                     " WHERE s.outcome = 'accepted' GROUP BY s.id"
                                     " ORDER BY s.finished_at, s.id",
                                     -1, &q, NULL) != SQLITE_OK) {
-        db_err(s, "timeline", errmsg);
+        store_db_err(s, "timeline", errmsg);
         goto cleanup;
     }
     while ((step = sqlite3_step(q)) == SQLITE_ROW) {
@@ -268,7 +268,7 @@ static int accepted_timeline(Store *s, json_t **out, char **errmsg)
         json_array_append_new(list, json_pack("[f, I]", sqlite3_column_int64(q, 0) / 1000.0, cum));
     }
     if (step != SQLITE_DONE) {
-        db_err(s, "timeline", errmsg);
+        store_db_err(s, "timeline", errmsg);
         goto cleanup;
     }
     *out = list;

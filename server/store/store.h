@@ -41,7 +41,7 @@ int store_schema_version(Store *s);
  * store's PRNG from sampling.seed (0: from the OS). Returns 0 or -1 + *errmsg. */
 int store_bind_config(Store *s, const Config *cfg, char **errmsg);
 
-/* ---- participants (issue 2 §4) ---- */
+/* ---- participants ---- */
 
 typedef struct {
     const char *worker_id;      /* required */
@@ -49,7 +49,7 @@ typedef struct {
     const char *hit_id;
     const char *turk_submit_to;
     const char *user_agent;
-    const char *platform;       /* "mturk", "prolific", "kiosk", "none" or NULL (issue 12) */
+    const char *platform;       /* "mturk", "prolific", "kiosk", "none" or NULL */
 } SessionStart;
 
 /* Starts a session: plans its training and experiment trials.
@@ -85,7 +85,7 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
  * the number of sessions ended. Returns 0 or -1 + *errmsg. */
 int store_sweep(Store *s, int64_t now, int *released, char **errmsg);
 
-/* ---- batches (issue 2 §6) ---- */
+/* ---- batches ---- */
 
 typedef struct {
     int converged;      /* experiment state is 'converged' */
@@ -122,7 +122,7 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
 /* Marks the experiment converged (idempotent). 0 or -1. */
 int store_set_converged(Store *s, int64_t now, char **errmsg);
 
-/* ---- admin (issue 2 §5) ---- */
+/* ---- admin ---- */
 
 /* {experiment, batch, responses, participants, batches: [...]}. 0 or -1. */
 int store_status_json(Store *s, int64_t now, json_t **out, char **errmsg);
@@ -132,7 +132,7 @@ int store_participants_json(Store *s, json_t **out, char **errmsg);
 
 /* The responses CSV of the shared contract; cleaned = test trials of accepted
  * sessions only, else every answered trial; cleaned = 2: of accepted sessions
- * that `triad reconcile` confirmed (issue 11). The last column, server_rt_ms,
+ * that `triad reconcile` confirmed. The last column, server_rt_ms,
  * is the server's served-to-answered time beside the client's rt_ms. *csv (malloc'ed, *len bytes) is
  * the caller's. 0 or -1. */
 int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errmsg);

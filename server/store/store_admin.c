@@ -20,7 +20,7 @@ static json_t *iso_or_null(sqlite3_stmt *q, int i)
 
 static json_t *text_or_null(sqlite3_stmt *q, int i)
 {
-    const char *t = col_text(q, i);
+    const char *t = store_col_text(q, i);
     return t ? json_string(t) : json_null();
 }
 
@@ -41,18 +41,18 @@ int store_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
         goto cleanup;
     }
     if (sqlite3_exec(s->db, "BEGIN", NULL, NULL, NULL) != SQLITE_OK) {
-        db_err(s, "status", errmsg);
+        store_db_err(s, "status", errmsg);
         goto cleanup;
     }
-    sqlite3_stmt *q = stmt(s, ST_EXP_GET);
+    sqlite3_stmt *q = store_stmt(s, ST_EXP_GET);
     char state[16] = "running";
     if (sqlite3_step(q) == SQLITE_ROW)
-        snprintf(state, sizeof state, "%s", col_text(q, 0));
+        snprintf(state, sizeof state, "%s", store_col_text(q, 0));
     sqlite3_reset(q);
-    q = stmt(s, ST_SESSION_COUNTS);
+    q = store_stmt(s, ST_SESSION_COUNTS);
     int started = 0;
     while (sqlite3_step(q) == SQLITE_ROW) {
-        const char *st = col_text(q, 0), *oc = col_text(q, 1);
+        const char *st = store_col_text(q, 0), *oc = store_col_text(q, 1);
         int n = sqlite3_column_int(q, 2);
         const char *key = oc ? oc : st;
         json_object_set_new(people, key, json_integer(json_integer_value(json_object_get(people, key)) + n));
@@ -60,26 +60,26 @@ int store_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     }
     sqlite3_reset(q);
     json_object_set_new(people, "started", json_integer(started));
-    q = stmt(s, ST_BATCH_LIST);
+    q = store_stmt(s, ST_BATCH_LIST);
     sqlite3_bind_int(q, 1, R);
     int64_t accepted_total = 0;
     while (sqlite3_step(q) == SQLITE_ROW) {
         int n = sqlite3_column_int(q, 6);
         json_t *b = json_pack("{s:i, s:s, s:s, s:o, s:o, s:i, s:I, s:I, s:I, s:I}", "index",
-                              sqlite3_column_int(q, 0), "state", col_text(q, 1), "selector",
-                              col_text(q, 2), "created_at", iso_or_null(q, 3), "completed_at",
+                              sqlite3_column_int(q, 0), "state", store_col_text(q, 1), "selector",
+                              store_col_text(q, 2), "created_at", iso_or_null(q, 3), "completed_at",
                               iso_or_null(q, 4), "triplets", n, "responses_counted",
                               (json_int_t)sqlite3_column_int64(q, 7), "responses_needed",
                               (json_int_t)n * R, "responses_accepted",
                               (json_int_t)sqlite3_column_int64(q, 9), "responses_pending",
                               (json_int_t)sqlite3_column_int64(q, 8));
         accepted_total += sqlite3_column_int64(q, 9);
-        if (b) /* why the batch is a fallback (issue 8), or null */
+        if (b) /* why the batch is a fallback, or null */
             json_object_set_new(b, "fallback", sqlite3_column_type(q, 10) == SQLITE_NULL
                                                    ? json_null()
-                                                   : json_string(col_text(q, 10)));
+                                                   : json_string(store_col_text(q, 10)));
         if (b && sqlite3_column_type(q, 5) != SQLITE_NULL) {
-            json_t *m = json_loads(col_text(q, 5), 0, NULL);
+            json_t *m = json_loads(store_col_text(q, 5), 0, NULL);
             json_object_set_new(b, "metrics", m ? m : json_null());
         }
         if (b) {
@@ -128,7 +128,7 @@ int store_participants_json(Store *s, json_t **out, char **errmsg)
         return -1;
     }
     pthread_mutex_lock(&s->mu);
-    sqlite3_stmt *q = stmt(s, ST_PARTICIPANTS);
+    sqlite3_stmt *q = store_stmt(s, ST_PARTICIPANTS);
     int step;
     while ((step = sqlite3_step(q)) == SQLITE_ROW) {
         int cur = sqlite3_column_int(q, 8), n = sqlite3_column_int(q, 9),
@@ -137,7 +137,7 @@ int store_participants_json(Store *s, json_t **out, char **errmsg)
             "{s:I, s:o, s:o, s:o, s:s, s:o, s:i, s:o, s:i, s:i, s:i, s:o, s:o, s:o, s:o}",
             "session", (json_int_t)sqlite3_column_int64(q, 0), "worker_id", text_or_null(q, 1),
             "assignment_id", text_or_null(q, 2), "hit_id", text_or_null(q, 3), "state",
-            col_text(q, 4), "outcome", text_or_null(q, 5), "training_errors",
+            store_col_text(q, 4), "outcome", text_or_null(q, 5), "training_errors",
             sqlite3_column_int(q, 6), "validation_consistency",
             sqlite3_column_type(q, 7) == SQLITE_NULL ? json_null()
                                                      : json_real(sqlite3_column_double(q, 7)),
@@ -153,7 +153,7 @@ int store_participants_json(Store *s, json_t **out, char **errmsg)
     pthread_mutex_unlock(&s->mu);
     if (step != SQLITE_DONE) {
         json_decref(list);
-        return db_err(s, "participants", errmsg);
+        return store_db_err(s, "participants", errmsg);
     }
     *out = json_pack("{s:o}", "participants", list);
     return *out ? 0 : -1;
@@ -189,9 +189,9 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
                          "server_rt_ms\n";
     buf_puts(&b, header);
     pthread_mutex_lock(&s->mu);
-    sqlite3_stmt *q = stmt(s, ST_EXPORT);
+    sqlite3_stmt *q = store_stmt(s, ST_EXPORT);
     sqlite3_bind_int(q, 1, cleaned ? 1 : 0);
-    sqlite3_bind_int(q, 2, cleaned == 2); /* confirmed sessions only (issue 11) */
+    sqlite3_bind_int(q, 2, cleaned == 2); /* confirmed sessions only */
     int step;
     while ((step = sqlite3_step(q)) == SQLITE_ROW) {
         int sh[3];
@@ -205,12 +205,12 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
             csv_field(&b, NULL, 1);
         else
             csv_int(&b, sqlite3_column_int64(q, 0), 1);
-        csv_field(&b, col_text(q, 1), 0);
-        csv_field(&b, col_text(q, 2), 0);
-        csv_field(&b, col_text(q, 3), 0);
+        csv_field(&b, store_col_text(q, 1), 0);
+        csv_field(&b, store_col_text(q, 2), 0);
+        csv_field(&b, store_col_text(q, 3), 0);
         col_int(&b, q, 4);
         col_int(&b, q, 5);
-        csv_field(&b, col_text(q, 6), 0);
+        csv_field(&b, store_col_text(q, 6), 0);
         for (int k = 0; k < 3; k++)
             csv_field(&b, cfg->stimuli[sh[k]].id, 0);
         csv_field(&b, cfg->stimuli[sh[pa]].id, 0);
@@ -219,9 +219,9 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
         col_int(&b, q, 12);
         col_time(&b, q, 13);
         col_time(&b, q, 14);
-        csv_field(&b, col_text(q, 16) ? col_text(q, 16) : col_text(q, 15), 0);
+        csv_field(&b, store_col_text(q, 16) ? store_col_text(q, 16) : store_col_text(q, 15), 0);
         col_int(&b, q, 17);
-        csv_field(&b, col_text(q, 18), 0);
+        csv_field(&b, store_col_text(q, 18), 0);
         col_int(&b, q, 19);
         col_int(&b, q, 20);
         col_int(&b, q, 21); /* server_rt_ms */
@@ -231,7 +231,7 @@ int store_export_csv(Store *s, int cleaned, char **csv, size_t *len, char **errm
     pthread_mutex_unlock(&s->mu);
     if (step != SQLITE_DONE) {
         buf_free(&b);
-        return db_err(s, "export", errmsg);
+        return store_db_err(s, "export", errmsg);
     }
     *csv = buf_take(&b, len);
     if (!*csv) {

@@ -1,4 +1,4 @@
-/* store_anchor.c: validation anchors (issue 8 §2), the triplets that a
+/* store_anchor.c: validation anchors, the triplets that a
  * session's validation trials repeat while the current batch is adaptive.
  *
  * A repeat should measure the worker, not the triplet: an honest worker who
@@ -23,7 +23,7 @@ struct Anchor {
     int t[3];   /* canonical triplet */
 };
 
-void anchor_pool_free(Store *s)
+void store_anchor_pool_free(Store *s)
 {
     free(s->anchors);
     s->anchors = NULL;
@@ -71,11 +71,11 @@ static int pool_build(Store *s, int batch, char **errmsg)
 {
     int n = s->cfg->n_stimuli;
     LatestFit f;
-    if (fit_latest_locked(s, n, &f, errmsg) < 0)
+    if (store_fit_latest_locked(s, n, &f, errmsg) < 0)
         return -1;
-    anchor_pool_free(s);
+    store_anchor_pool_free(s);
     int cap = 0, rc = -1, step;
-    sqlite3_stmt *q = stmt(s, ST_RANDOM_TRIPLETS);
+    sqlite3_stmt *q = store_stmt(s, ST_RANDOM_TRIPLETS);
     while ((step = sqlite3_step(q)) == SQLITE_ROW) {
         if (s->n_anchors == cap) {
             cap = cap ? 2 * cap : 512;
@@ -98,7 +98,7 @@ static int pool_build(Store *s, int batch, char **errmsg)
         s->n_anchors++;
     }
     if (step != SQLITE_DONE) {
-        db_err(s, "anchor pool", errmsg);
+        store_db_err(s, "anchor pool", errmsg);
         goto cleanup;
     }
     if (f.K && s->n_anchors > 0 && pool_rank(s, &f, errmsg) < 0)
@@ -110,28 +110,28 @@ cleanup:
     sqlite3_reset(q);
     free(f.K);
     if (rc < 0)
-        anchor_pool_free(s);
+        store_anchor_pool_free(s);
     return rc;
 }
 
 /* 1 if the session has seen triplet t, 0 if not, -1 + *errmsg. */
 static int seen(Store *s, int64_t session, const int t[3], char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, ST_SEEN);
+    sqlite3_stmt *q = store_stmt(s, ST_SEEN);
     sqlite3_bind_int64(q, 1, session);
     for (int k = 0; k < 3; k++)
         sqlite3_bind_int(q, 2 + k, t[k]);
     int st = sqlite3_step(q);
     sqlite3_reset(q);
     if (st != SQLITE_ROW && st != SQLITE_DONE)
-        return db_err(s, "anchor seen", errmsg);
+        return store_db_err(s, "anchor seen", errmsg);
     return st == SQLITE_ROW;
 }
 
-int anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg)
+int store_anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg)
 {
     int64_t fit;
-    if (fit_latest_id_locked(s, s->cfg->n_stimuli, &fit, errmsg) < 0)
+    if (store_fit_latest_id_locked(s, s->cfg->n_stimuli, &fit, errmsg) < 0)
         return -1;
     /* A fit that cannot be read leaves anchor_fit 0, so it is retried with
      * each pick until it can (or a batch without a fit is current). */

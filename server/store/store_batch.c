@@ -1,5 +1,5 @@
 /* store_batch.c: batch rows: state, completion, the selector's snapshot, and
- * the atomic commit of the next batch (issue 2 §6). */
+ * the atomic commit of the next batch. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -7,32 +7,32 @@
 #include "log.h"
 #include "store_internal.h"
 
-int check_batch_complete(Store *s, int64_t now, int *completed, char **errmsg)
+int store_batch_check_complete(Store *s, int64_t now, int *completed, char **errmsg)
 {
     *completed = 0;
-    sqlite3_stmt *q = stmt(s, ST_BATCH_LAST);
+    sqlite3_stmt *q = store_stmt(s, ST_BATCH_LAST);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
         return 0;
     }
     int idx = sqlite3_column_int(q, 0);
-    int active = !strcmp(col_text(q, 1), "active");
+    int active = !strcmp(store_col_text(q, 1), "active");
     sqlite3_reset(q);
     if (!active)
         return 0;
-    q = stmt(s, ST_BATCH_UNMET);
+    q = store_stmt(s, ST_BATCH_UNMET);
     sqlite3_bind_int(q, 1, idx);
     sqlite3_bind_int(q, 2, s->cfg->sampling.responses_per_triplet);
     int unmet = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int(q, 0) : -1;
     sqlite3_reset(q);
     if (unmet < 0)
-        return db_err(s, "counting batch responses", errmsg);
+        return store_db_err(s, "counting batch responses", errmsg);
     if (unmet > 0)
         return 0;
-    q = stmt(s, ST_BATCH_COMPLETE);
+    q = store_stmt(s, ST_BATCH_COMPLETE);
     sqlite3_bind_int64(q, 1, now);
     sqlite3_bind_int(q, 2, idx);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         return -1;
     *completed = 1;
     LOG(LOG_INFO, "batch %d complete", idx);
@@ -42,25 +42,25 @@ int check_batch_complete(Store *s, int64_t now, int *completed, char **errmsg)
 static int batch_state_locked(Store *s, BatchState *out, char **errmsg)
 {
     memset(out, 0, sizeof *out);
-    sqlite3_stmt *q = stmt(s, ST_EXP_GET);
+    sqlite3_stmt *q = store_stmt(s, ST_EXP_GET);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
         set_err(errmsg, "the database has no experiment (store_bind_config first)");
         return -1;
     }
-    out->converged = !strcmp(col_text(q, 0), "converged");
+    out->converged = !strcmp(store_col_text(q, 0), "converged");
     out->seed = (uint64_t)sqlite3_column_int64(q, 1);
     sqlite3_reset(q);
-    q = stmt(s, ST_BATCH_COUNTS);
+    q = store_stmt(s, ST_BATCH_COUNTS);
     if (sqlite3_step(q) == SQLITE_ROW) {
         out->n_batches = sqlite3_column_int(q, 0);
         out->n_complete = sqlite3_column_int(q, 1);
     }
     sqlite3_reset(q);
-    q = stmt(s, ST_BATCH_LAST);
+    q = store_stmt(s, ST_BATCH_LAST);
     if (sqlite3_step(q) == SQLITE_ROW) {
         out->last_index = sqlite3_column_int(q, 0);
-        out->last_complete = !strcmp(col_text(q, 1), "complete");
+        out->last_complete = !strcmp(store_col_text(q, 1), "complete");
     }
     sqlite3_reset(q);
     return 0;
@@ -80,7 +80,7 @@ int store_batch_progress(Store *s, int idx, double *share, int64_t *completed_at
     *share = 0;
     *completed_at = 0;
     pthread_mutex_lock(&s->mu);
-    sqlite3_stmt *q = stmt(s, ST_BATCH_PROGRESS);
+    sqlite3_stmt *q = store_stmt(s, ST_BATCH_PROGRESS);
     sqlite3_bind_int(q, 1, idx);
     sqlite3_bind_int(q, 2, rpt);
     int r = sqlite3_step(q);
@@ -92,7 +92,7 @@ int store_batch_progress(Store *s, int idx, double *share, int64_t *completed_at
         set_err(errmsg, "no batch %d", idx);
         rc = -1;
     } else {
-        rc = db_err(s, "batch progress", errmsg);
+        rc = store_db_err(s, "batch progress", errmsg);
     }
     sqlite3_reset(q);
     pthread_mutex_unlock(&s->mu);
@@ -111,10 +111,10 @@ int store_selector_input(Store *s, Triplet **responses, int *n_responses, int (*
     pthread_mutex_lock(&s->mu);
     /* One read transaction, so both lists are from the same snapshot. */
     if (sqlite3_exec(s->db, "BEGIN", NULL, NULL, NULL) != SQLITE_OK) {
-        db_err(s, "snapshot", errmsg);
+        store_db_err(s, "snapshot", errmsg);
         goto cleanup;
     }
-    sqlite3_stmt *q = stmt(s, ST_ACCEPTED_RESPONSES);
+    sqlite3_stmt *q = store_stmt(s, ST_ACCEPTED_RESPONSES);
     while (sqlite3_step(q) == SQLITE_ROW) {
         if (n == cap) {
             cap = cap ? 2 * cap : 1024;
@@ -138,7 +138,7 @@ int store_selector_input(Store *s, Triplet **responses, int *n_responses, int (*
     sqlite3_reset(q);
     *n_responses = n;
     n = cap = 0;
-    q = stmt(s, ST_ASKED);
+    q = store_stmt(s, ST_ASKED);
     while (sqlite3_step(q) == SQLITE_ROW) {
         if (n == cap) {
             cap = cap ? 2 * cap : 1024;
@@ -178,7 +178,7 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
     int rc = -1;
     BatchState st;
     pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0 || batch_state_locked(s, &st, errmsg) < 0)
+    if (store_tx_begin(s, errmsg) < 0 || batch_state_locked(s, &st, errmsg) < 0)
         goto cleanup;
     /* Exactly one batch per index, whoever calls and however often. */
     int ok = !st.converged && st.last_index == index - 1 && (index == 1 || st.last_complete);
@@ -186,13 +186,13 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
         rc = 1;
         goto cleanup;
     }
-    sqlite3_stmt *q = stmt(s, ST_BATCH_INSERT);
+    sqlite3_stmt *q = store_stmt(s, ST_BATCH_INSERT);
     sqlite3_bind_int(q, 1, index);
-    bind_text(q, 2, selector);
+    store_bind_text(q, 2, selector);
     sqlite3_bind_int64(q, 3, now);
-    bind_text(q, 4, metrics_json);
-    bind_text(q, 5, fallback);
-    if (step_done(s, q, errmsg) < 0)
+    store_bind_text(q, 4, metrics_json);
+    store_bind_text(q, 5, fallback);
+    if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     for (int i = 0; i < n; i++) {
         const int *t = triplets[i];
@@ -201,17 +201,17 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
                     t[0], t[1], t[2]);
             goto cleanup;
         }
-        q = stmt(s, ST_BT_INSERT);
+        q = store_stmt(s, ST_BT_INSERT);
         sqlite3_bind_int(q, 1, index);
         for (int k = 0; k < 3; k++)
             sqlite3_bind_int(q, 2 + k, t[k]);
         if (score && isfinite(score[i])) /* NAN: no score (e.g. a top-up) */
             sqlite3_bind_double(q, 5, score[i]);
         sqlite3_bind_int64(q, 6, (sqlite3_int64)(xrng_next(&s->rng) >> 2));
-        if (step_done(s, q, errmsg) < 0)
+        if (store_step_done(s, q, errmsg) < 0)
             goto cleanup;
     }
-    if (tx_commit(s, errmsg) < 0)
+    if (store_tx_commit(s, errmsg) < 0)
         goto cleanup;
     if (fallback)
         LOG(LOG_WARN, "batch %d committed: %d triplets from the %s selector, a fallback (%s)",
@@ -221,7 +221,7 @@ int store_batch_commit(Store *s, int index, const char *selector, const int (*tr
     rc = 0;
 cleanup:
     if (rc != 0)
-        tx_rollback(s);
+        store_tx_rollback(s);
     pthread_mutex_unlock(&s->mu);
     return rc;
 }
@@ -229,9 +229,9 @@ cleanup:
 int store_set_converged(Store *s, int64_t now, char **errmsg)
 {
     pthread_mutex_lock(&s->mu);
-    sqlite3_stmt *q = stmt(s, ST_EXP_CONVERGE);
+    sqlite3_stmt *q = store_stmt(s, ST_EXP_CONVERGE);
     sqlite3_bind_int64(q, 1, now);
-    int rc = step_done(s, q, errmsg);
+    int rc = store_step_done(s, q, errmsg);
     pthread_mutex_unlock(&s->mu);
     if (rc == 0)
         LOG(LOG_INFO, "experiment converged");

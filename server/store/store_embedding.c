@@ -96,25 +96,25 @@ cleanup:
     return rc;
 }
 
-int fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg)
+int store_fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, ST_FIT_LATEST_ID);
+    sqlite3_stmt *q = store_stmt(s, ST_FIT_LATEST_ID);
     sqlite3_bind_int(q, 1, n);
     int st = sqlite3_step(q);
     *id = st == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
     sqlite3_reset(q);
     if (st != SQLITE_ROW && st != SQLITE_DONE)
-        return db_err(s, "newest fit", errmsg);
+        return store_db_err(s, "newest fit", errmsg);
     return st == SQLITE_ROW;
 }
 
-int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg)
+int store_fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg)
 {
     int rc = -1;
     sqlite3_stmt *q = NULL;
     int64_t id;
     memset(f, 0, sizeof *f);
-    int have = fit_latest_id_locked(s, n, &id, errmsg);
+    int have = store_fit_latest_id_locked(s, n, &id, errmsg);
     if (have <= 0)
         return have;
     if (prep(s, "SELECT K, noise_model, noise FROM embeddings WHERE id = ?1", &q, errmsg) < 0)
@@ -129,10 +129,10 @@ int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg)
         set_err(errmsg, "embeddings: %s", sqlite3_errmsg(s->db));
         goto cleanup;
     }
-    json_t *m = json_loads(col_text(q, 0), 0, NULL);
+    json_t *m = json_loads(store_col_text(q, 0), 0, NULL);
     double *k = malloc((size_t)n * n * sizeof *k);
     int ok = m && k && json_array_size(m) == (size_t)n &&
-             resp_model_parse(col_text(q, 1), &f->model.kind) == 0;
+             resp_model_parse(store_col_text(q, 1), &f->model.kind) == 0;
     for (int i = 0; ok && i < n; i++) {
         json_t *row = json_array_get(m, (size_t)i);
         ok = json_array_size(row) == (size_t)n;
@@ -158,7 +158,7 @@ int store_embedding_latest_K(Store *s, int n, double **K, char **errmsg)
 {
     LatestFit f;
     pthread_mutex_lock(&s->mu);
-    int rc = fit_latest_locked(s, n, &f, errmsg);
+    int rc = store_fit_latest_locked(s, n, &f, errmsg);
     pthread_mutex_unlock(&s->mu);
     *K = f.K;
     return rc;
@@ -175,7 +175,7 @@ static json_t *iso_col(sqlite3_stmt *q, int i)
 
 static json_t *text_json(sqlite3_stmt *q, int i)
 {
-    const char *t = col_text(q, i);
+    const char *t = store_col_text(q, i);
     json_t *j = t ? json_loads(t, 0, NULL) : NULL;
     return j ? j : json_null();
 }
@@ -186,11 +186,11 @@ static json_t *text_json(sqlite3_stmt *q, int i)
                  " mean_ig, X, eigenvalues, metrics, K"
 static json_t *embedding_row(sqlite3_stmt *q, const Config *cfg, int with_K)
 {
-    json_t *e = json_pack("{s:s, s:i, s:o, s:i, s:i, s:f, s:f, s:s, s:f}", "kind", col_text(q, 0),
+    json_t *e = json_pack("{s:s, s:i, s:o, s:i, s:i, s:f, s:f, s:s, s:f}", "kind", store_col_text(q, 0),
                           "batch", sqlite3_column_int(q, 1), "created_at", iso_col(q, 2),
                           "responses", sqlite3_column_int(q, 3), "dims", sqlite3_column_int(q, 5),
                           "lambda", sqlite3_column_double(q, 6), "objective",
-                          sqlite3_column_double(q, 7), "noise_model", col_text(q, 8), "noise",
+                          sqlite3_column_double(q, 7), "noise_model", store_col_text(q, 8), "noise",
                           sqlite3_column_double(q, 9));
     if (!e)
         return NULL;
@@ -239,14 +239,14 @@ int store_batches_json(Store *s, int with_K, json_t **out, char **errmsg)
     while (sqlite3_step(qb) == SQLITE_ROW) {
         int idx = sqlite3_column_int(qb, 0);
         json_t *b = json_pack("{s:i, s:s, s:s, s:o, s:o, s:o}", "index", idx, "state",
-                              col_text(qb, 1), "selector", col_text(qb, 2), "created_at",
+                              store_col_text(qb, 1), "selector", store_col_text(qb, 2), "created_at",
                               iso_col(qb, 3), "completed_at", iso_col(qb, 4), "metrics",
                               text_json(qb, 5));
         if (!b)
             goto oom;
         json_object_set_new(b, "fallback", sqlite3_column_type(qb, 6) == SQLITE_NULL
                                                ? json_null()
-                                               : json_string(col_text(qb, 6)));
+                                               : json_string(store_col_text(qb, 6)));
         json_t *tri = json_array();
         double sum = 0;
         int cnt = 0, nscored = 0;
@@ -311,7 +311,7 @@ int store_embedding_json(Store *s, json_t **out, char **errmsg)
         goto cleanup;
     json_t *cur = sqlite3_step(qc) == SQLITE_ROW ? embedding_row(qc, cfg, 0) : json_null();
     json_t *fin = sqlite3_step(qf) == SQLITE_ROW ? embedding_row(qf, cfg, 0) : json_null();
-    const char *state = sqlite3_step(qx) == SQLITE_ROW ? col_text(qx, 0) : NULL;
+    const char *state = sqlite3_step(qx) == SQLITE_ROW ? store_col_text(qx, 0) : NULL;
     *out = json_pack("{s:s?, s:o, s:o}", "experiment_state", state, "current", cur ? cur : json_null(),
                      "final", fin ? fin : json_null());
     if (!*out) {
@@ -342,7 +342,7 @@ int store_fits_json(Store *s, json_t **out, char **errmsg)
                       &q, errmsg) < 0)
         goto cleanup;
     while ((st = sqlite3_step(q)) == SQLITE_ROW) {
-        json_t *f = json_pack("{s:s, s:i, s:i, s:i, s:f, s:f, s:f, s:o}", "kind", col_text(q, 0),
+        json_t *f = json_pack("{s:s, s:i, s:i, s:i, s:f, s:f, s:f, s:o}", "kind", store_col_text(q, 0),
                               "batch", sqlite3_column_int(q, 1), "responses",
                               sqlite3_column_int(q, 2), "dims", sqlite3_column_int(q, 3),
                               "lambda", sqlite3_column_double(q, 4), "objective",
@@ -369,4 +369,21 @@ cleanup:
     pthread_mutex_unlock(&s->mu);
     json_decref(list);
     return rc;
+}
+
+int store_final_lambda_at(const char *path, double *lambda)
+{
+    sqlite3 *db = NULL;
+    sqlite3_stmt *q = NULL;
+    int found = 0;
+    if (sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK &&
+        sqlite3_prepare_v2(db, "SELECT lambda, batch FROM embeddings WHERE kind = 'final' "
+                           "ORDER BY batch DESC LIMIT 1", -1, &q, NULL) == SQLITE_OK &&
+        sqlite3_step(q) == SQLITE_ROW) {
+        *lambda = sqlite3_column_double(q, 0);
+        found = 1;
+    }
+    sqlite3_finalize(q);
+    sqlite3_close(db);
+    return found;
 }

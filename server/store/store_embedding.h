@@ -1,6 +1,6 @@
 /* store_embedding.h: the adaptive selector's rows in the store (table
  * `embeddings`, sql/002_adaptive.sql) and the admin views built on them:
- * GET /api/v1/admin/batches and GET /api/v1/admin/embedding (issue 4).
+ * GET /api/v1/admin/batches and GET /api/v1/admin/embedding.
  *
  * Same locking as the rest of the Store: every call takes the store mutex,
  * writes run in one transaction. The selector calls these from the scheduler
@@ -44,5 +44,11 @@ int store_embedding_json(Store *s, json_t **out, char **errmsg);
  * batch b-1 completed (it chose batch b); the 'final' fit with batch b when
  * batch b, the last, completed.  *out is the caller's.  0 or -1 + *errmsg. */
 int store_fits_json(Store *s, json_t **out, char **errmsg);
+
+/* The λ of the newest final fit in the database at path, read through a
+ * read-only connection of its own (no store open, no migration; for
+ * `triad fit --config` while the server may run). 1 with *lambda, 0 if the
+ * file or a final fit is missing. */
+int store_final_lambda_at(const char *path, double *lambda);
 
 #endif

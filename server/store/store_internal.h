@@ -27,7 +27,7 @@ typedef enum {
     ST_TRIAL_AT,
     ST_TRIAL_BY_PUBLIC,
     ST_TRIAL_SHOWN,
-    ST_WIRE_TRIAL, /* store_wire.c (issue 11) */
+    ST_WIRE_TRIAL, /* store_wire.c */
     ST_PICK_TRIPLET,
     ST_ANCHOR_NEED,
     ST_FIT_LATEST_ID, /* store_embedding.c */
@@ -63,7 +63,7 @@ typedef enum {
     ST_PARTICIPANTS,
     ST_EXPORT,
     ST_TRIAL_COUNT,
-    ST_QUESTIONS_SAVE, /* store_study.c (issue 12) */
+    ST_QUESTIONS_SAVE, /* store_study.c */
     ST_QUESTIONS_LIST,
     ST_COUNT_
 } StmtId;
@@ -82,35 +82,41 @@ struct Store {
     int64_t anchor_fit;
 };
 
+/* Prepares every statement of the table (store_stmt.c): 0, or -1 + *errmsg
+ * naming path. */
+int store_stmt_prepare_all(Store *s, const char *path, char **errmsg);
+/* Finalizes them; unprepared ones are NULL, which is fine. */
+void store_stmt_finalize_all(Store *s);
+
 /* The statement, reset and with its bindings cleared. */
-sqlite3_stmt *stmt(Store *s, StmtId id);
+sqlite3_stmt *store_stmt(Store *s, StmtId id);
 
 /* Runs a statement that returns no rows to completion. 0, or -1 + *errmsg. */
-int step_done(Store *s, sqlite3_stmt *q, char **errmsg);
+int store_step_done(Store *s, sqlite3_stmt *q, char **errmsg);
 
 /* Binds a string or NULL. */
-void bind_text(sqlite3_stmt *q, int i, const char *v);
+void store_bind_text(sqlite3_stmt *q, int i, const char *v);
 
 /* Text column or NULL. */
-const char *col_text(sqlite3_stmt *q, int i);
+const char *store_col_text(sqlite3_stmt *q, int i);
 
 /* BEGIN IMMEDIATE / COMMIT / ROLLBACK. */
-int tx_begin(Store *s, char **errmsg);
-int tx_commit(Store *s, char **errmsg);
-void tx_rollback(Store *s);
+int store_tx_begin(Store *s, char **errmsg);
+int store_tx_commit(Store *s, char **errmsg);
+void store_tx_rollback(Store *s);
 
 /* Sets *errmsg from the connection's last error, prefixed with what. Returns -1. */
-int db_err(Store *s, const char *what, char **errmsg);
+int store_db_err(Store *s, const char *what, char **errmsg);
 
 /* store_session_start / _trial / _answer inside the caller's transaction
  * (the caller holds mu, began it, and commits or rolls back; on an error
  * return these may have written part of their work, so the caller rolls back
  * to a savepoint). store_writer.c runs many of them in one transaction. */
-ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+ErrCode store_session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
                          char **errmsg);
-ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
+ErrCode store_session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
                          char **errmsg);
-ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
+ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
                           int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
                           char **errmsg);
 
@@ -123,24 +129,24 @@ typedef struct {
     double *K;
     RespModel model;
 } LatestFit;
-int fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg);
+int store_fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg);
 /* Only its row id (0 if none): 1, 0 or -1 + *errmsg; the anchor pool's key. */
-int fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg);
+int store_fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg);
 
 /* A validation anchor for session (store_anchor.c): a triplet of a random
  * batch, that the session has not seen, drawn uniformly from those the
  * newest fit predicts most consistently answered (every random-batch
  * triplet if there is no fit); batch is the current batch.  1 with *bt and
  * tri[3] (canonical order), 0 if there is none, -1 + *errmsg. */
-int anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg);
+int store_anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg);
 /* Frees the anchor pool (store_close). */
-void anchor_pool_free(Store *s);
+void store_anchor_pool_free(Store *s);
 
 /* Abandons stale sessions inside the caller's transaction. */
-int sweep_locked(Store *s, int64_t now, int *released, char **errmsg);
+int store_sweep_locked(Store *s, int64_t now, int *released, char **errmsg);
 
 /* Marks the last batch complete if all its triplets have enough accepted
  * responses; inside the caller's transaction. *completed = 1 if it did. */
-int check_batch_complete(Store *s, int64_t now, int *completed, char **errmsg);
+int store_batch_check_complete(Store *s, int64_t now, int *completed, char **errmsg);
 
 #endif

@@ -17,7 +17,7 @@ static int prep(Store *s, const char *sql, sqlite3_stmt **q, char **errmsg)
 {
     *q = NULL;
     if (sqlite3_prepare_v2(s->db, sql, -1, q, NULL) != SQLITE_OK)
-        return db_err(s, "reconcile", errmsg);
+        return store_db_err(s, "reconcile", errmsg);
     return 0;
 }
 
@@ -29,9 +29,9 @@ static int find_record(Store *s, sqlite3_stmt *by_asg, sqlite3_stmt *by_worker, 
     sqlite3_stmt *q = assignment && assignment[0] ? by_asg : by_worker;
     sqlite3_reset(q);
     sqlite3_clear_bindings(q);
-    bind_text(q, 1, worker);
+    store_bind_text(q, 1, worker);
     if (q == by_asg)
-        bind_text(q, 2, assignment);
+        store_bind_text(q, 2, assignment);
     int found = 0, rc;
     *ambiguous = 0;
     while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
@@ -40,13 +40,13 @@ static int find_record(Store *s, sqlite3_stmt *by_asg, sqlite3_stmt *by_worker, 
             break;
         }
         m->id = sqlite3_column_int64(q, 0);
-        snprintf(m->platform, sizeof m->platform, "%s", col_text(q, 1) ? col_text(q, 1) : "");
-        snprintf(m->status, sizeof m->status, "%s", col_text(q, 2) ? col_text(q, 2) : "");
-        m->has_code = col_text(q, 3) != NULL;
-        snprintf(m->code, sizeof m->code, "%s", m->has_code ? col_text(q, 3) : "");
+        snprintf(m->platform, sizeof m->platform, "%s", store_col_text(q, 1) ? store_col_text(q, 1) : "");
+        snprintf(m->status, sizeof m->status, "%s", store_col_text(q, 2) ? store_col_text(q, 2) : "");
+        m->has_code = store_col_text(q, 3) != NULL;
+        snprintf(m->code, sizeof m->code, "%s", m->has_code ? store_col_text(q, 3) : "");
     }
     if (rc != SQLITE_ROW && rc != SQLITE_DONE)
-        return db_err(s, "reconcile: finding a record", errmsg);
+        return store_db_err(s, "reconcile: finding a record", errmsg);
     sqlite3_reset(q);
     if (*ambiguous)
         return 0;
@@ -68,7 +68,7 @@ int store_reconcile(Store *s, Platform platform, const char *source, const Platf
     json_t *reasons = json_object(), *examples = json_array();
     *summary = NULL;
     pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0)
+    if (store_tx_begin(s, errmsg) < 0)
         goto cleanup;
     if (prep(s, "INSERT INTO platform_records (platform, source, line, worker_id, assignment_id,"
                 " status, completion_code, imported_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"
@@ -92,21 +92,21 @@ int store_reconcile(Store *s, Platform platform, const char *source, const Platf
     for (int i = 0; i < n; i++) {
         sqlite3_reset(up);
         sqlite3_clear_bindings(up);
-        bind_text(up, 1, platform_name(platform));
-        bind_text(up, 2, source);
+        store_bind_text(up, 1, platform_name(platform));
+        store_bind_text(up, 2, source);
         sqlite3_bind_int(up, 3, recs[i].line);
-        bind_text(up, 4, recs[i].worker_id);
-        bind_text(up, 5, recs[i].assignment_id);
-        bind_text(up, 6, recs[i].status);
-        bind_text(up, 7, recs[i].completion_code);
+        store_bind_text(up, 4, recs[i].worker_id);
+        store_bind_text(up, 5, recs[i].assignment_id);
+        store_bind_text(up, 6, recs[i].status);
+        store_bind_text(up, 7, recs[i].completion_code);
         sqlite3_bind_int64(up, 8, now);
-        if (step_done(s, up, errmsg) < 0)
+        if (store_step_done(s, up, errmsg) < 0)
             goto cleanup;
     }
     int step;
     while ((step = sqlite3_step(sess)) == SQLITE_ROW) {
         int64_t id = sqlite3_column_int64(sess, 0);
-        const char *worker = col_text(sess, 1), *asg = col_text(sess, 2), *code = col_text(sess, 3);
+        const char *worker = store_col_text(sess, 1), *asg = store_col_text(sess, 2), *code = store_col_text(sess, 3);
         Match m = {0};
         int ambiguous = 0;
         int f = find_record(s, by_asg, by_worker, worker, asg, &m, &ambiguous, errmsg);
@@ -129,29 +129,29 @@ int store_reconcile(Store *s, Platform platform, const char *source, const Platf
         sqlite3_reset(mark);
         sqlite3_clear_bindings(mark);
         sqlite3_bind_int64(mark, 1, id);
-        bind_text(mark, 2, ok ? "confirmed" : "unmatched");
+        store_bind_text(mark, 2, ok ? "confirmed" : "unmatched");
         if (ok)
             sqlite3_bind_int64(mark, 3, m.id);
-        bind_text(mark, 4, why);
+        store_bind_text(mark, 4, why);
         sqlite3_bind_int64(mark, 5, now);
-        if (step_done(s, mark, errmsg) < 0)
+        if (store_step_done(s, mark, errmsg) < 0)
             goto cleanup;
         ok ? confirmed++ : unmatched++;
         count_reason(reasons, why);
     }
     if (step != SQLITE_DONE) {
-        db_err(s, "reconcile: sessions", errmsg);
+        store_db_err(s, "reconcile: sessions", errmsg);
         goto cleanup;
     }
     while ((step = sqlite3_step(orph)) == SQLITE_ROW) {
         if (orphans++ < 20)
-            json_array_append_new(examples, json_string(col_text(orph, 0)));
+            json_array_append_new(examples, json_string(store_col_text(orph, 0)));
     }
     if (step != SQLITE_DONE) {
-        db_err(s, "reconcile: records", errmsg);
+        store_db_err(s, "reconcile: records", errmsg);
         goto cleanup;
     }
-    if (tx_commit(s, errmsg) < 0)
+    if (store_tx_commit(s, errmsg) < 0)
         goto cleanup;
     *summary = json_pack("{s:s, s:s, s:i, s:i, s:i, s:O, s:i, s:O}", "platform",
                          platform_name(platform), "source", source, "records", n, "confirmed",
@@ -162,7 +162,7 @@ int store_reconcile(Store *s, Platform platform, const char *source, const Platf
         set_err(errmsg, "out of memory");
 cleanup:
     if (rc < 0)
-        tx_rollback(s);
+        store_tx_rollback(s);
     sqlite3_finalize(up);
     sqlite3_finalize(sess);
     sqlite3_finalize(by_asg);

@@ -1,5 +1,5 @@
 /* store_reconcile.h: platform records into the database and the sessions'
- * reconciliation against them (issue 11; tables of sql/005_field.sql). */
+ * reconciliation against them (tables of sql/005_field.sql). */
 #ifndef TRIAD_STORE_RECONCILE_H
 #define TRIAD_STORE_RECONCILE_H
 

@@ -56,34 +56,34 @@ static int64_t col_i64_or(sqlite3_stmt *q, int i, int64_t dflt)
 static int load_session(Store *s, const char *token, SessionRow *r, char **errmsg)
 {
     memset(r, 0, sizeof *r);
-    sqlite3_stmt *q = stmt(s, ST_SESSION_GET);
-    bind_text(q, 1, token);
+    sqlite3_stmt *q = store_stmt(s, ST_SESSION_GET);
+    store_bind_text(q, 1, token);
     int rc = sqlite3_step(q);
     if (rc == SQLITE_DONE) {
         sqlite3_reset(q);
         return 1;
     }
     if (rc != SQLITE_ROW) {
-        db_err(s, "loading session", errmsg);
+        store_db_err(s, "loading session", errmsg);
         sqlite3_reset(q);
         return -1;
     }
     r->id = sqlite3_column_int64(q, 0);
-    int ph = phase_from_name(col_text(q, 1));
-    int oc = outcome_from_name(col_text(q, 2));
+    int ph = phase_from_name(store_col_text(q, 1));
+    int oc = outcome_from_name(store_col_text(q, 2));
     r->phase = ph < 0 ? PHASE_DONE : (Phase)ph;
     r->outcome = oc < 0 ? OUTCOME_NONE : (Outcome)oc;
     r->current_idx = sqlite3_column_int(q, 3);
     r->n_trials = sqlite3_column_int(q, 4);
     r->n_training = sqlite3_column_int(q, 5);
     r->training_errors = sqlite3_column_int(q, 6);
-    r->completion_code = xstrdup(col_text(q, 7));
-    r->assignment_id = xstrdup(col_text(q, 8));
-    r->turk_submit_to = xstrdup(col_text(q, 9));
+    r->completion_code = xstrdup(store_col_text(q, 7));
+    r->assignment_id = xstrdup(store_col_text(q, 8));
+    r->turk_submit_to = xstrdup(store_col_text(q, 9));
     r->salt = sqlite3_column_int64(q, 10);
-    r->hit_id = xstrdup(col_text(q, 12));
-    r->worker_id = xstrdup(col_text(q, 13));
-    r->platform = xstrdup(col_text(q, 14));
+    r->hit_id = xstrdup(store_col_text(q, 12));
+    r->worker_id = xstrdup(store_col_text(q, 13));
+    r->platform = xstrdup(store_col_text(q, 14));
     sqlite3_reset(q);
     return 0;
 }
@@ -93,8 +93,8 @@ static void read_trial(sqlite3_stmt *q, TrialRow *t)
     memset(t, 0, sizeof *t);
     t->id = sqlite3_column_int64(q, 0);
     t->idx = sqlite3_column_int(q, 1);
-    snprintf(t->public_id, sizeof t->public_id, "%s", col_text(q, 2) ? col_text(q, 2) : "");
-    int k = slot_from_name(col_text(q, 3));
+    snprintf(t->public_id, sizeof t->public_id, "%s", store_col_text(q, 2) ? store_col_text(q, 2) : "");
+    int k = slot_from_name(store_col_text(q, 3));
     t->kind = k < 0 ? SLOT_TEST : (SlotKind)k;
     t->training_item = (int)col_i64_or(q, 4, -1);
     t->triplet = col_i64_or(q, 5, 0);
@@ -106,7 +106,7 @@ static void read_trial(sqlite3_stmt *q, TrialRow *t)
     t->answered_at = col_i64_or(q, 12, -1);
     t->pos[0] = (int)col_i64_or(q, 13, -1);
     t->pos[1] = (int)col_i64_or(q, 14, -1);
-    t->reply = xstrdup(col_text(q, 15));
+    t->reply = xstrdup(store_col_text(q, 15));
     t->repeat_of = col_i64_or(q, 16, 0);
 }
 
@@ -114,17 +114,17 @@ static void read_trial(sqlite3_stmt *q, TrialRow *t)
 static int load_trial(Store *s, int64_t session, int idx, const char *public_id, TrialRow *t,
                       char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, public_id ? ST_TRIAL_BY_PUBLIC : ST_TRIAL_AT);
+    sqlite3_stmt *q = store_stmt(s, public_id ? ST_TRIAL_BY_PUBLIC : ST_TRIAL_AT);
     sqlite3_bind_int64(q, 1, session);
     if (public_id)
-        bind_text(q, 2, public_id);
+        store_bind_text(q, 2, public_id);
     else
         sqlite3_bind_int(q, 2, idx);
     int rc = sqlite3_step(q);
     if (rc == SQLITE_ROW)
         read_trial(q, t);
     else if (rc != SQLITE_DONE)
-        db_err(s, "loading trial", errmsg);
+        store_db_err(s, "loading trial", errmsg);
     sqlite3_reset(q);
     return rc == SQLITE_ROW ? 0 : rc == SQLITE_DONE ? 1 : -1;
 }
@@ -136,11 +136,11 @@ static int insert_trial(Store *s, int64_t session, int idx, SlotKind kind, int i
 {
     char pub[24];
     snprintf(pub, sizeof pub, "%016llx", (unsigned long long)xrng_next(&s->rng));
-    sqlite3_stmt *q = stmt(s, ST_TRIAL_INSERT);
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_INSERT);
     sqlite3_bind_int64(q, 1, session);
     sqlite3_bind_int(q, 2, idx);
-    bind_text(q, 3, pub);
-    bind_text(q, 4, slot_name(kind));
+    store_bind_text(q, 3, pub);
+    store_bind_text(q, 4, slot_name(kind));
     if (kind == SLOT_TRAINING) {
         sqlite3_bind_int(q, 5, item);
         for (int i = 0; i < 3; i++)
@@ -148,7 +148,7 @@ static int insert_trial(Store *s, int64_t session, int idx, SlotKind kind, int i
         sqlite3_bind_int(q, 9, correct[0]);
         sqlite3_bind_int(q, 10, correct[1]);
     }
-    return step_done(s, q, errmsg);
+    return store_step_done(s, q, errmsg);
 }
 
 /* Which experiment trials of a session are test and which validation: the
@@ -183,7 +183,7 @@ static int materialize(Store *s, const SessionRow *sess, int idx, char **errmsg)
     return rc;
 }
 
-ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
+ErrCode store_session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
                          char **errmsg)
 {
     const Config *cfg = s->cfg;
@@ -196,32 +196,32 @@ ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t *
      * gets their session back instead of a repeat_worker refusal. */
     sqlite3_stmt *q;
     if (in->assignment_id && in->assignment_id[0]) {
-        q = stmt(s, ST_SESSION_OF_ASSIGNMENT);
-        bind_text(q, 1, in->worker_id);
-        bind_text(q, 2, in->assignment_id);
+        q = store_stmt(s, ST_SESSION_OF_ASSIGNMENT);
+        store_bind_text(q, 1, in->worker_id);
+        store_bind_text(q, 2, in->assignment_id);
         if (sqlite3_step(q) == SQLITE_ROW)
-            *reply = json_pack("{s:s, s:s, s:b}", "session", col_text(q, 0), "state",
-                               col_text(q, 1), "resumed", 1);
+            *reply = json_pack("{s:s, s:s, s:b}", "session", store_col_text(q, 0), "state",
+                               store_col_text(q, 1), "resumed", 1);
         sqlite3_reset(q);
         if (*reply) {
             code = ERR_NONE;
             goto cleanup;
         }
     }
-    q = stmt(s, ST_EXP_GET);
-    int converged = sqlite3_step(q) == SQLITE_ROW && !strcmp(col_text(q, 0), "converged");
+    q = store_stmt(s, ST_EXP_GET);
+    int converged = sqlite3_step(q) == SQLITE_ROW && !strcmp(store_col_text(q, 0), "converged");
     sqlite3_reset(q);
     if (converged) {
         code = ERR_FINISHED;
         goto cleanup;
     }
-    q = stmt(s, ST_BATCH_LAST);
+    q = store_stmt(s, ST_BATCH_LAST);
     int have_batch = sqlite3_step(q) == SQLITE_ROW;
     /* The last of max_iterations batches is complete: data collection is
      * over even while the final fit (maybe a λ cross-validation of minutes)
      * still runs, so nobody starts work that no fit would use. */
     int collected = have_batch && sqlite3_column_int(q, 0) >= cfg->sampling.max_iterations &&
-                    !strcmp(col_text(q, 1), "complete");
+                    !strcmp(store_col_text(q, 1), "complete");
     sqlite3_reset(q);
     if (!have_batch) {
         code = ERR_UNAVAILABLE;
@@ -232,8 +232,8 @@ ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t *
         goto cleanup;
     }
     if (!p->allow_repeat_workers) {
-        q = stmt(s, ST_WORKER_EXISTS);
-        bind_text(q, 1, in->worker_id);
+        q = store_stmt(s, ST_WORKER_EXISTS);
+        store_bind_text(q, 1, in->worker_id);
         int seen = sqlite3_step(q) == SQLITE_ROW;
         sqlite3_reset(q);
         if (seen) {
@@ -261,22 +261,22 @@ ErrCode session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t *
     int n_exp = p->test_trials + p->validation_trials;
     int n_total = n_training + n_exp;
     Phase start = n_training > 0 ? PHASE_TRAINING : PHASE_EXPERIMENT;
-    q = stmt(s, ST_SESSION_INSERT);
-    bind_text(q, 1, token);
-    bind_text(q, 2, in->worker_id);
-    bind_text(q, 3, in->assignment_id);
-    bind_text(q, 4, in->hit_id);
-    bind_text(q, 5, in->turk_submit_to);
-    bind_text(q, 6, in->user_agent);
-    bind_text(q, 7, phase_name(start));
+    q = store_stmt(s, ST_SESSION_INSERT);
+    store_bind_text(q, 1, token);
+    store_bind_text(q, 2, in->worker_id);
+    store_bind_text(q, 3, in->assignment_id);
+    store_bind_text(q, 4, in->hit_id);
+    store_bind_text(q, 5, in->turk_submit_to);
+    store_bind_text(q, 6, in->user_agent);
+    store_bind_text(q, 7, phase_name(start));
     sqlite3_bind_int(q, 8, n_total);
     sqlite3_bind_int(q, 9, n_training);
-    bind_text(q, 10, ccode);
+    store_bind_text(q, 10, ccode);
     int64_t salt = (int64_t)(xrng_next(&s->rng) >> 2);
     sqlite3_bind_int64(q, 11, salt);
     sqlite3_bind_int64(q, 12, now);
-    bind_text(q, 13, in->platform);
-    if (step_done(s, q, errmsg) < 0)
+    store_bind_text(q, 13, in->platform);
+    if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     int64_t session = sqlite3_last_insert_rowid(s->db);
 
@@ -323,7 +323,7 @@ cleanup:
 
 /* ---- serving a trial ---- */
 
-/* Whether this test trial should be a validation anchor (issue 8): while
+/* Whether this test trial should be a validation anchor: while
  * the current batch is not random and the session has served fewer test
  * trials from random batches than it has validation trials.  Validation
  * repeats are drawn from those anchors (store_anchor.c), so an honest
@@ -335,11 +335,11 @@ static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_sele
 {
     if (!batch_selector || !strcmp(batch_selector, "random"))
         return 0; /* every trial of a random batch is one */
-    sqlite3_stmt *q = stmt(s, ST_ANCHOR_NEED);
+    sqlite3_stmt *q = store_stmt(s, ST_ANCHOR_NEED);
     sqlite3_bind_int64(q, 1, sess->id);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
-        return db_err(s, "validation anchors", errmsg);
+        return store_db_err(s, "validation anchors", errmsg);
     }
     /* The session's planned validation trials: their rows exist only once
      * served (materialize), so count the plan, as long as the protocol's
@@ -358,21 +358,21 @@ static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_sele
 static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt, int tri[3],
                         char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, ST_PICK_TRIPLET);
+    sqlite3_stmt *q = store_stmt(s, ST_PICK_TRIPLET);
     sqlite3_bind_int(q, 1, batch);
     sqlite3_bind_int64(q, 2, sess->id);
     sqlite3_bind_int64(q, 3, sess->salt);
     int rc = sqlite3_step(q);
     if (rc == SQLITE_DONE) {
         /* The batch ran short (fewer triplets than test_trials): never a 500,
-         * the least-answered unseen triplet of any batch instead (issue 8). */
+         * the least-answered unseen triplet of any batch instead. */
         sqlite3_reset(q);
         if (s->short_batch_warned != batch) {
             s->short_batch_warned = batch;
             LOG(LOG_WARN, "batch %d has no triplet session %lld has not seen: serving the "
                 "least-answered unseen triplets of earlier batches", batch, (long long)sess->id);
         }
-        q = stmt(s, ST_PICK_TRIPLET_ANY);
+        q = store_stmt(s, ST_PICK_TRIPLET_ANY);
         sqlite3_bind_int64(q, 1, sess->id);
         sqlite3_bind_int64(q, 2, sess->salt);
         rc = sqlite3_step(q);
@@ -382,7 +382,7 @@ static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt
         if (rc == SQLITE_DONE)
             set_err(errmsg, "no batch has a triplet session %lld has not seen", (long long)sess->id);
         else
-            db_err(s, "picking a triplet", errmsg);
+            store_db_err(s, "picking a triplet", errmsg);
         sqlite3_reset(q);
         return -1;
     }
@@ -395,28 +395,28 @@ static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt
 
 static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, ST_BATCH_CURRENT);
+    sqlite3_stmt *q = store_stmt(s, ST_BATCH_CURRENT);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
         set_err(errmsg, "no batch to serve from");
         return -1;
     }
     int batch = sqlite3_column_int(q, 0);
-    char *selector = xstrdup(col_text(q, 1));
+    char *selector = xstrdup(store_col_text(q, 1));
     sqlite3_reset(q);
     int anchor = wants_anchor(s, sess, selector, errmsg);
     free(selector);
     int64_t bt;
     int tri[3];
     if (anchor > 0) /* 0: none left, the current batch's */
-        anchor = anchor_pick(s, sess->id, batch, &bt, tri, errmsg);
+        anchor = store_anchor_pick(s, sess->id, batch, &bt, tri, errmsg);
     if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, &bt, tri, errmsg) < 0))
         return -1;
     int perm[3];
     protocol_random_order(&s->rng, perm); /* image positions are random and stored */
     for (int k = 0; k < 3; k++)
         t->s[k] = tri[perm[k]];
-    q = stmt(s, ST_TRIAL_SERVE_TEST);
+    q = store_stmt(s, ST_TRIAL_SERVE_TEST);
     sqlite3_bind_int64(q, 1, bt);
     for (int k = 0; k < 3; k++) {
         sqlite3_bind_int(q, 2 + k, tri[k]);
@@ -424,11 +424,11 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
     }
     sqlite3_bind_int64(q, 8, now);
     sqlite3_bind_int64(q, 9, t->id);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         return -1;
-    q = stmt(s, ST_PENDING_INC);
+    q = store_stmt(s, ST_PENDING_INC);
     sqlite3_bind_int64(q, 1, bt);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         return -1;
     t->triplet = bt;
     t->served_at = now;
@@ -446,7 +446,7 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
 {
     Candidate *c = NULL;
     int n = 0, cap = 0, rc = -1;
-    sqlite3_stmt *q = stmt(s, ST_VAL_CANDIDATES);
+    sqlite3_stmt *q = store_stmt(s, ST_VAL_CANDIDATES);
     sqlite3_bind_int64(q, 1, sess->id);
     int step;
     while ((step = sqlite3_step(q)) == SQLITE_ROW) {
@@ -472,7 +472,7 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
     }
     sqlite3_reset(q);
     if (step != SQLITE_DONE) {
-        db_err(s, "validation candidates", errmsg);
+        store_db_err(s, "validation candidates", errmsg);
         goto cleanup;
     }
     if (n == 0) { /* the plan guarantees an earlier unrepeated test trial */
@@ -494,7 +494,7 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
         m = n - 1;
     const Candidate *o = &c[xrng_below_exact(&s->rng, (uint64_t)m)];
     protocol_validation_order(&s->rng, o->s, t->s);
-    q = stmt(s, ST_TRIAL_SERVE_VAL);
+    q = store_stmt(s, ST_TRIAL_SERVE_VAL);
     sqlite3_bind_int64(q, 1, o->triplet);
     sqlite3_bind_int64(q, 2, o->id);
     for (int k = 0; k < 3; k++) {
@@ -503,7 +503,7 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
     }
     sqlite3_bind_int64(q, 9, now);
     sqlite3_bind_int64(q, 10, t->id);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     t->triplet = o->triplet;
     t->repeat_of = o->id;
@@ -520,11 +520,11 @@ static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, cha
         return serve_test(s, sess, t, now, errmsg);
     if (t->kind == SLOT_VALIDATION)
         return serve_validation(s, sess, t, now, errmsg);
-    sqlite3_stmt *q = stmt(s, ST_TRIAL_SERVE);
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_SERVE);
     sqlite3_bind_int64(q, 1, now);
     sqlite3_bind_int64(q, 2, t->id);
     t->served_at = now;
-    return step_done(s, q, errmsg);
+    return store_step_done(s, q, errmsg);
 }
 
 /* The code a finished session shows: Prolific's fixed code for the outcome
@@ -570,7 +570,7 @@ static json_t *trial_reply(const Store *s, const char *token, const SessionRow *
     int any_2x = 0;
     for (int k = 0; k < 3; k++)
         any_2x |= s->cfg->stimuli[t->s[k]].image_2x != NULL;
-    if (r && any_2x) { /* srcset (issue 12): 298 CSS px, 596 device px on 2x screens */
+    if (r && any_2x) { /* srcset: 298 CSS px, 596 device px on 2x screens */
         json_t *hi = json_array();
         for (int k = 0; k < 3 && hi; k++)
             json_array_append_new(hi, wire_image_url_2x(token, t->public_id, k)); /* opaque */
@@ -579,7 +579,7 @@ static json_t *trial_reply(const Store *s, const char *token, const SessionRow *
     return r;
 }
 
-ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
+ErrCode store_session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
                          char **errmsg)
 {
     ErrCode code = ERR_INTERNAL;
@@ -612,10 +612,10 @@ ErrCode session_trial_tx(Store *s, const char *token, int64_t now, json_t **repl
     if (t.served_at < 0) {
         if (serve(s, &sess, &t, now, errmsg) < 0)
             goto cleanup;
-        sqlite3_stmt *q = stmt(s, ST_SESSION_TOUCH);
+        sqlite3_stmt *q = store_stmt(s, ST_SESSION_TOUCH);
         sqlite3_bind_int64(q, 1, now);
         sqlite3_bind_int64(q, 2, sess.id);
-        if (step_done(s, q, errmsg) < 0)
+        if (store_step_done(s, q, errmsg) < 0)
             goto cleanup;
     }
     *reply = trial_reply(s, token, &sess, &t);
@@ -634,19 +634,19 @@ cleanup:
  * from pending to accepted; any other end just releases them. */
 static int settle(Store *s, int64_t session, Outcome outcome, char **errmsg)
 {
-    sqlite3_stmt *q = stmt(s, outcome == OUTCOME_ACCEPTED ? ST_ACCEPT_COUNTERS : ST_RELEASE_COUNTERS);
+    sqlite3_stmt *q = store_stmt(s, outcome == OUTCOME_ACCEPTED ? ST_ACCEPT_COUNTERS : ST_RELEASE_COUNTERS);
     sqlite3_bind_int64(q, 1, session);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         return -1;
     if (outcome == OUTCOME_REJECTED_VALIDATION) { /* flagged, never deleted */
-        q = stmt(s, ST_FLAG_REJECTED);
+        q = store_stmt(s, ST_FLAG_REJECTED);
         sqlite3_bind_int64(q, 1, session);
-        return step_done(s, q, errmsg);
+        return store_step_done(s, q, errmsg);
     }
     return 0;
 }
 
-ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
+ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
                           int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
                           char **errmsg)
 {
@@ -698,7 +698,7 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
         code = ERR_TOO_EARLY;
         goto cleanup;
     }
-    if (rt_ms > now - t.served_at + RT_TOLERANCE_MS) { /* issue 11: longer than it has been */
+    if (rt_ms > now - t.served_at + RT_TOLERANCE_MS) { /* longer than it has been */
         set_err(errmsg, "rt_ms %lld is longer than the %lld ms since the trial was served",
                 (long long)rt_ms, (long long)(now - t.served_at));
         code = ERR_BAD_REQUEST;
@@ -708,7 +708,7 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
     if (t.kind == SLOT_TRAINING) {
         correct = protocol_training_correct(pa, pb, t.correct[0], t.correct[1]);
     } else if (t.kind == SLOT_VALIDATION) {
-        sqlite3_stmt *q = stmt(s, ST_TRIAL_SHOWN);
+        sqlite3_stmt *q = store_stmt(s, ST_TRIAL_SHOWN);
         sqlite3_bind_int64(q, 1, t.repeat_of);
         if (sqlite3_step(q) != SQLITE_ROW) {
             sqlite3_reset(q);
@@ -727,7 +727,7 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
     Phase next = protocol_next_phase(p, sess.n_training, sess.n_trials, answered, errors, &outcome);
     double consistency = -1;
     if (next == PHASE_DONE && outcome == OUTCOME_NONE) {
-        sqlite3_stmt *q = stmt(s, ST_VAL_COUNT);
+        sqlite3_stmt *q = store_stmt(s, ST_VAL_COUNT);
         sqlite3_bind_int64(q, 1, sess.id);
         int n_val = 0, n_ok = 0;
         if (sqlite3_step(q) == SQLITE_ROW) {
@@ -740,7 +740,7 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
     if (next == PHASE_DONE) {
         if (settle(s, sess.id, outcome, errmsg) < 0)
             goto cleanup;
-        if (outcome == OUTCOME_ACCEPTED && check_batch_complete(s, now, batch_completed, errmsg) < 0)
+        if (outcome == OUTCOME_ACCEPTED && store_batch_check_complete(s, now, batch_completed, errmsg) < 0)
             goto cleanup;
     }
     sess.phase = next;
@@ -756,20 +756,20 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
     }
     reply_text = json_dumps(r, JSON_COMPACT);
     *reply = r;
-    sqlite3_stmt *q = stmt(s, ST_TRIAL_ANSWER);
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_ANSWER);
     sqlite3_bind_int64(q, 1, now);
     sqlite3_bind_int(q, 2, pa);
     sqlite3_bind_int(q, 3, pb);
     sqlite3_bind_int64(q, 4, rt_ms);
     if (correct >= 0)
         sqlite3_bind_int(q, 5, correct);
-    bind_text(q, 6, reply_text);
+    store_bind_text(q, 6, reply_text);
     sqlite3_bind_int64(q, 7, t.id);
-    if (!reply_text || step_done(s, q, errmsg) < 0)
+    if (!reply_text || store_step_done(s, q, errmsg) < 0)
         goto cleanup;
-    q = stmt(s, ST_SESSION_UPDATE);
-    bind_text(q, 1, phase_name(next));
-    bind_text(q, 2, outcome_name(outcome));
+    q = store_stmt(s, ST_SESSION_UPDATE);
+    store_bind_text(q, 1, phase_name(next));
+    store_bind_text(q, 2, outcome_name(outcome));
     sqlite3_bind_int(q, 3, answered);
     sqlite3_bind_int(q, 4, errors);
     if (consistency >= 0)
@@ -778,7 +778,7 @@ ErrCode session_answer_tx(Store *s, const char *token, const char *trial_id, int
         sqlite3_bind_int64(q, 6, now);
     sqlite3_bind_int64(q, 7, now);
     sqlite3_bind_int64(q, 8, sess.id);
-    if (step_done(s, q, errmsg) < 0)
+    if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     if (next == PHASE_DONE)
         LOG(LOG_INFO, "session %lld (worker %s) done: %s", (long long)sess.id, sess.worker_id,
@@ -804,7 +804,7 @@ cleanup:
 static int call_begin(Store *s, char **errmsg)
 {
     pthread_mutex_lock(&s->mu);
-    if (tx_begin(s, errmsg) < 0) {
+    if (store_tx_begin(s, errmsg) < 0) {
         pthread_mutex_unlock(&s->mu);
         return -1;
     }
@@ -814,13 +814,13 @@ static int call_begin(Store *s, char **errmsg)
 /* Commits on success, else rolls back; a failed commit drops the reply. */
 static ErrCode call_end(Store *s, ErrCode code, json_t **reply, char **errmsg)
 {
-    if (code == ERR_NONE && tx_commit(s, errmsg) < 0) {
+    if (code == ERR_NONE && store_tx_commit(s, errmsg) < 0) {
         code = ERR_INTERNAL;
         json_decref(*reply);
         *reply = NULL;
     }
     if (code != ERR_NONE)
-        tx_rollback(s);
+        store_tx_rollback(s);
     pthread_mutex_unlock(&s->mu);
     return code;
 }
@@ -831,7 +831,7 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
     *reply = NULL;
     if (call_begin(s, errmsg) < 0)
         return ERR_INTERNAL;
-    return call_end(s, session_start_tx(s, in, now, reply, errmsg), reply, errmsg);
+    return call_end(s, store_session_start_tx(s, in, now, reply, errmsg), reply, errmsg);
 }
 
 ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
@@ -840,7 +840,7 @@ ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **r
     *reply = NULL;
     if (call_begin(s, errmsg) < 0)
         return ERR_INTERNAL;
-    return call_end(s, session_trial_tx(s, token, now, reply, errmsg), reply, errmsg);
+    return call_end(s, store_session_trial_tx(s, token, now, reply, errmsg), reply, errmsg);
 }
 
 ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,
@@ -851,7 +851,7 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
     *batch_completed = 0;
     if (call_begin(s, errmsg) < 0)
         return ERR_INTERNAL;
-    ErrCode code = session_answer_tx(s, token, trial_id, pa, pb, rt_ms, now, reply,
+    ErrCode code = store_session_answer_tx(s, token, trial_id, pa, pb, rt_ms, now, reply,
                                      batch_completed, errmsg);
     code = call_end(s, code, reply, errmsg);
     if (code != ERR_NONE)
@@ -861,13 +861,13 @@ ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, 
 
 /* ---- abandoned sessions ---- */
 
-int sweep_locked(Store *s, int64_t now, int *released, char **errmsg)
+int store_sweep_locked(Store *s, int64_t now, int *released, char **errmsg)
 {
     int64_t cutoff = now - (int64_t)s->cfg->protocol.assignment_timeout_s * 1000;
     int64_t ids[256];
     int n = 0, total = 0;
     do { /* in chunks of 256, so the select is finished before the updates */
-        sqlite3_stmt *q = stmt(s, ST_STALE);
+        sqlite3_stmt *q = store_stmt(s, ST_STALE);
         sqlite3_bind_int64(q, 1, cutoff);
         n = 0;
         while (n < 256 && sqlite3_step(q) == SQLITE_ROW)
@@ -876,10 +876,10 @@ int sweep_locked(Store *s, int64_t now, int *released, char **errmsg)
         for (int i = 0; i < n; i++) {
             if (settle(s, ids[i], OUTCOME_ABANDONED, errmsg) < 0)
                 return -1;
-            q = stmt(s, ST_ABANDON);
+            q = store_stmt(s, ST_ABANDON);
             sqlite3_bind_int64(q, 1, now);
             sqlite3_bind_int64(q, 2, ids[i]);
-            if (step_done(s, q, errmsg) < 0)
+            if (store_step_done(s, q, errmsg) < 0)
                 return -1;
             LOG(LOG_INFO, "session %lld abandoned: its triplets are released", (long long)ids[i]);
         }
@@ -893,13 +893,13 @@ int sweep_locked(Store *s, int64_t now, int *released, char **errmsg)
 int store_sweep(Store *s, int64_t now, int *released, char **errmsg)
 {
     pthread_mutex_lock(&s->mu);
-    int rc = tx_begin(s, errmsg);
+    int rc = store_tx_begin(s, errmsg);
     if (rc == 0)
-        rc = sweep_locked(s, now, released, errmsg);
+        rc = store_sweep_locked(s, now, released, errmsg);
     if (rc == 0)
-        rc = tx_commit(s, errmsg);
+        rc = store_tx_commit(s, errmsg);
     if (rc < 0)
-        tx_rollback(s);
+        store_tx_rollback(s);
     pthread_mutex_unlock(&s->mu);
     return rc;
 }

@@ -1,4 +1,4 @@
-/* store_study.h: the store's side of a researcher's own study (issue 12):
+/* store_study.h: the store's side of a researcher's own study:
  * whether the study takes a participant (asked before consent), and the
  * answers of the optional end-of-study questions step. */
 #ifndef TRIAD_STORE_STUDY_H

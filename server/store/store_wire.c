@@ -14,16 +14,16 @@ ErrCode store_wire_trial(Store *s, const char *token, const char *public_id, Wir
     ErrCode code = ERR_INTERNAL;
     sqlite3_stmt *q = NULL;
     pthread_mutex_lock(&s->mu);
-    q = stmt(s, ST_WIRE_TRIAL);
-    bind_text(q, 1, token);
-    bind_text(q, 2, public_id);
+    q = store_stmt(s, ST_WIRE_TRIAL);
+    store_bind_text(q, 1, token);
+    store_bind_text(q, 2, public_id);
     int rc = sqlite3_step(q);
     if (rc == SQLITE_DONE) {
         code = ERR_UNKNOWN_SESSION;
         goto cleanup;
     }
     if (rc != SQLITE_ROW) {
-        db_err(s, "looking up a trial", errmsg);
+        store_db_err(s, "looking up a trial", errmsg);
         goto cleanup;
     }
     if (sqlite3_column_type(q, 1) == SQLITE_NULL || sqlite3_column_type(q, 6) == SQLITE_NULL ||
@@ -33,7 +33,7 @@ ErrCode store_wire_trial(Store *s, const char *token, const char *public_id, Wir
     }
     out->salt = sqlite3_column_int64(q, 0);
     out->trial = sqlite3_column_int64(q, 1);
-    snprintf(out->kind, sizeof out->kind, "%s", col_text(q, 2) ? col_text(q, 2) : "");
+    snprintf(out->kind, sizeof out->kind, "%s", store_col_text(q, 2) ? store_col_text(q, 2) : "");
     for (int k = 0; k < 3; k++)
         out->shown[k] = sqlite3_column_int(q, 3 + k);
     out->served_at = sqlite3_column_int64(q, 6);
@@ -43,7 +43,7 @@ ErrCode store_wire_trial(Store *s, const char *token, const char *public_id, Wir
         for (int k = 0; k < 3; k++)
             out->orig_shown[k] = sqlite3_column_int(q, 9 + k);
         snprintf(out->orig_public, sizeof out->orig_public, "%s",
-                 col_text(q, 12) ? col_text(q, 12) : "");
+                 store_col_text(q, 12) ? store_col_text(q, 12) : "");
     }
     code = ERR_NONE;
 cleanup:

@@ -1,5 +1,5 @@
 /* store_wire.h: the read-only store lookups behind the opaque image URLs and
- * the admin-side trial truth (issue 11). Neither writes to the database. */
+ * the admin-side trial truth. Neither writes to the database. */
 #ifndef TRIAD_STORE_WIRE_H
 #define TRIAD_STORE_WIRE_H
 

@@ -35,6 +35,35 @@ static double clock_ms(clockid_t id)
 
 static double mono_ms(void) { return clock_ms(CLOCK_MONOTONIC); }
 
+/* The one dispatch of an operation: inside the caller's open transaction
+ * (in_tx), or in a transaction of its own. */
+static ErrCode apply(Store *s, WriterOp *op, int64_t now, int in_tx)
+{
+    switch (op->kind) {
+    case WOP_SESSION_START:
+        return in_tx ? store_session_start_tx(s, &op->start, now, &op->reply, &op->err)
+                     : store_session_start(s, &op->start, now, &op->reply, &op->err);
+    case WOP_TRIAL:
+        return in_tx ? store_session_trial_tx(s, op->token, now, &op->reply, &op->err)
+                     : store_session_trial(s, op->token, now, &op->reply, &op->err);
+    case WOP_ANSWER:
+        return in_tx ? store_session_answer_tx(s, op->token, op->trial_id, op->pa, op->pb,
+                                               op->rt_ms, now, &op->reply, &op->batch_completed,
+                                               &op->err)
+                     : store_session_answer(s, op->token, op->trial_id, op->pa, op->pb, op->rt_ms,
+                                            now, &op->reply, &op->batch_completed, &op->err);
+    }
+    return ERR_INTERNAL;
+}
+
+void store_writer_run_alone(Store *s, WriterOp *op)
+{
+    op->reply = NULL;
+    op->err = NULL;
+    op->batch_completed = 0;
+    op->code = apply(s, op, now_ms(), 0);
+}
+
 /* One operation inside the open transaction, in its own savepoint. */
 static void run_op(StoreWriter *w, WriterOp *op)
 {
@@ -43,22 +72,11 @@ static void run_op(StoreWriter *w, WriterOp *op)
     op->reply = NULL;
     op->err = NULL;
     op->batch_completed = 0;
-    if (step_done(s, w->sp_begin, &op->err) < 0)
+    if (store_step_done(s, w->sp_begin, &op->err) < 0)
         return;
     int64_t now = now_ms();
     double t0 = mono_ms(), c0 = clock_ms(CLOCK_THREAD_CPUTIME_ID);
-    switch (op->kind) {
-    case WOP_SESSION_START:
-        op->code = session_start_tx(s, &op->start, now, &op->reply, &op->err);
-        break;
-    case WOP_TRIAL:
-        op->code = session_trial_tx(s, op->token, now, &op->reply, &op->err);
-        break;
-    case WOP_ANSWER:
-        op->code = session_answer_tx(s, op->token, op->trial_id, op->pa, op->pb, op->rt_ms, now,
-                                     &op->reply, &op->batch_completed, &op->err);
-        break;
-    }
+    op->code = apply(s, op, now, 1);
     w->kind_ms[op->kind] += mono_ms() - t0;
     w->kind_cpu_ms[op->kind] += clock_ms(CLOCK_THREAD_CPUTIME_ID) - c0;
     w->kind_n[op->kind]++;
@@ -69,9 +87,9 @@ static void run_op(StoreWriter *w, WriterOp *op)
         op->batch_completed = 0;
         if (sqlite3_get_autocommit(s->db))
             return; /* SQLite rolled the whole transaction back itself */
-        step_done(s, w->sp_rollback, NULL);
+        store_step_done(s, w->sp_rollback, NULL);
     }
-    step_done(s, w->sp_release, NULL);
+    store_step_done(s, w->sp_release, NULL);
 }
 
 static void fail_op(WriterOp *op, const char *why)
@@ -92,7 +110,7 @@ static void run_batch(StoreWriter *w, WriterOp *head, int n)
     char *err = NULL;
     pthread_mutex_lock(&s->mu);
     double t0 = mono_ms();
-    int ok = tx_begin(s, &err) == 0;
+    int ok = store_tx_begin(s, &err) == 0;
     int ran = 0;
     for (WriterOp *op = head; op; op = op->next) {
         if (!ok) {
@@ -109,8 +127,8 @@ static void run_batch(StoreWriter *w, WriterOp *head, int n)
         ran = 1;
     }
     double t1 = mono_ms();
-    if (ok && ran && tx_commit(s, &err) < 0) {
-        tx_rollback(s);
+    if (ok && ran && store_tx_commit(s, &err) < 0) {
+        store_tx_rollback(s);
         for (WriterOp *op = head; op; op = op->next)
             fail_op(op, err ? err : "commit failed");
         ok = 0;

@@ -64,6 +64,11 @@ StoreWriter *store_writer_start(Store *s, int max_batch, char **errmsg);
  * writer's clock (now_ms) when the operation runs. */
 void store_writer_submit(StoreWriter *w, WriterOp *op);
 
+/* Runs op at once on the calling thread, in a transaction of its own (no
+ * writer: one call, one commit); sets code, reply, err, batch_completed.
+ * op->done is not called. */
+void store_writer_run_alone(Store *s, WriterOp *op);
+
 /* Runs what is queued, stops and joins the thread; later submissions run
  * synchronously in store_writer_submit. NULL is fine; idempotent. */
 void store_writer_stop(StoreWriter *w);

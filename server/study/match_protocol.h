@@ -1,5 +1,5 @@
 /* match_protocol.h: the decisions of the matching study's participant
- * protocol that need no database (issue 10, paper §7.2): the phases, and the
+ * protocol that need no database (paper §7.2): the phases, and the
  * counterbalanced order of the tasks × conditions (a balanced Latin square). */
 #ifndef TRIAD_MATCH_PROTOCOL_H
 #define TRIAD_MATCH_PROTOCOL_H

@@ -1,4 +1,4 @@
-/* reconcile.h: the platforms' own records of who submitted (issue 11), parsed
+/* reconcile.h: the platforms' own records of who submitted, parsed
  * for `triad reconcile`.
  *
  *   mturk     the Requester site's batch results CSV ("Download CSV" of a

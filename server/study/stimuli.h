@@ -23,7 +23,7 @@ int stimuli_valid_id(const char *name);
 int stimuli_convert_file(const char *src, const char *dst, int *width, int *height,
                          char **errmsg);
 
-/* Options of stimuli_prepare (issue 12). */
+/* Options of stimuli_prepare. */
 typedef struct {
     int color;  /* bool: keep RGB instead of the achromatic mean */
     int size;   /* fit within size x size pixels (area average, aspect kept;

@@ -203,7 +203,7 @@ static int pad_to_one_size(Blob *blobs, size_t n, char **errmsg)
     for (size_t b = 0; b < n; b++) {
         Blob *bl = &blobs[b];
         if (!bl->data)
-            continue; /* a stimulus without a 2x copy (issue 12) */
+            continue; /* a stimulus without a 2x copy */
         if (bl->len < 12 + 8 || memcmp(bl->data + bl->len - 12, "\0\0\0\0IEND", 8)) {
             set_err(errmsg, "a re-encoded PNG does not end with IEND");
             return -1;
@@ -256,7 +256,7 @@ WireImages *wire_images_load(const Config *cfg, char **errmsg)
         goto fail;
     }
     for (int j = 0; j < 2 * w->n_stimuli; j++) {
-        /* j < n: the images; then the 2x ones (issue 12), where the config has them. The
+        /* j < n: the images; then the 2x ones, where the config has them. The
          * files are the resolved paths (under stimuli_dir or static_dir). */
         int i = j % w->n_stimuli, hi = j >= w->n_stimuli;
         const char *file = hi ? cfg->stimuli[i].file_2x : cfg->stimuli[i].file;
@@ -281,7 +281,7 @@ WireImages *wire_images_load(const Config *cfg, char **errmsg)
             goto fail;
         }
     }
-    /* The 1x and the 2x images (srcset, issue 12) each padded to their own one length. */
+    /* The 1x and the 2x images (srcset) each padded to their own one length. */
     size_t n_blobs = (size_t)w->n_stimuli * (size_t)w->K;
     if (K > 0 && cfg->protocol.image_padding &&
         (pad_to_one_size(w->blobs, n_blobs, errmsg) < 0 || pad_to_one_size(w->blobs2, n_blobs, errmsg) < 0))

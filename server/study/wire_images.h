@@ -1,4 +1,4 @@
-/* wire_images.h: the stimulus images as they go on the wire (issue 11).
+/* wire_images.h: the stimulus images as they go on the wire.
  *
  * Participants never see a stimulus's file name: each trial's images are
  * fetched from opaque per-trial, per-position URLs
@@ -50,8 +50,7 @@ int wire_images_variants(const WireImages *w);
 const unsigned char *wire_images_get(const WireImages *w, int stim, int variant, size_t *len,
                                      const char **content_type);
 
-/* The same for the stimulus's double-resolution image (stimuli[].image_2x,
- * issue 12); the 1x bytes when it has none. */
+/* The same for the stimulus's double-resolution image (stimuli[].image_2x); the 1x bytes when it has none. */
 const unsigned char *wire_images_get_2x(const WireImages *w, int stim, int variant, size_t *len,
                                         const char **content_type);
 
@@ -72,7 +71,7 @@ void wire_trial_variants(int K, int64_t salt, int64_t trial, const int shown[3],
  * A new JSON string, or NULL without memory. */
 json_t *wire_image_url(const char *token, const char *trial_public_id, int pos);
 
-/* The URL of its double-resolution image: the same with "@2x" after pos (issue 12). */
+/* The URL of its double-resolution image: the same with "@2x" after pos. */
 json_t *wire_image_url_2x(const char *token, const char *trial_public_id, int pos);
 
 #endif

@@ -1,13 +1,13 @@
 /* bench_adaptive.c: adaptive (information gain) vs random triplet selection,
  * measured in what a researcher pays for: paid sessions (HITs), counting the
- * ones that training and validation reject (issue 8 §1).
+ * ones that training and validation reject.
  *
  * Grid: N stimuli x crowd noise x seeds.  Each seed plants a 4-D truth
  * (standard normal coordinates), draws a held-out set of HELD triplets that
  * neither arm is ever offered, and plays both arms with batches of BATCH
  * triplets x REPS accepted responses.
  *
- * The protocol model follows the server (server/store_session.c): a session
+ * The protocol model follows the server (server/store/store_session.c): a session
  * is TRAIN training trials (at most TRAIN_MAX_ERR errors), TEST test trials
  * and VAL validation repeats (accepted if at least MIN_CONS of them agree with
  * the original).  Test trials go to the current batch's least-answered
@@ -348,7 +348,7 @@ static int aligned(int i)
 
 /* The anchor pool for the next adaptive batch: batch 1's entries, all
  * (uniform) or the better share by the newest fit (K, theta), as the
- * server's (server/store_anchor.c, analysis/anchor_rank.h).  Returns the
+ * server's (server/store/store_anchor.c, analysis/anchor_rank.h).  Returns the
  * pool's size, 0 for no anchors, -1 + *err. */
 static long anchor_pool(const World *w, const Pool *b1, const double *K, const AdaptiveSettings *st,
                         double theta, size_t *pool, char **err)

@@ -1,4 +1,4 @@
-/* bench_gnmds.c: figures for issue 3's targets (printed, never pass/fail).
+/* bench_gnmds.c: figures for the solver's targets (analysis/README.md) (printed, never pass/fail).
  *
  *   (a) synthetic at paper size: N = 39, 6000 triplets x 5 responses from a
  *       planted 4-D embedding with noise, λ = 26; CSDP on the same program

@@ -1,5 +1,5 @@
 /* bench_infogain.c: how noisy is the information-gain estimate, and how much
- * does a ranking depend on the sampling seed (issue 8 §3)?
+ * does a ranking depend on the sampling seed?
  *
  * Per N: a planted 4-D truth (standard normal coordinates), RESP random
  * triplets answered by a Thurstonian crowd (each distance of the truth plus

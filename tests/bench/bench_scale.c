@@ -1,5 +1,5 @@
 /* bench_scale.c: how the certified solve grows with responses M and stimuli N
- * (issue 13).  Printed figures, never pass/fail.
+ *.  Printed figures, never pass/fail.
  *
  * Instances: a planted 4-D embedding of N points (standard normal), M
  * responses to uniformly random triplets (repeats allowed, so identical

@@ -1,4 +1,4 @@
-/* bench_space.c: what the perceptual space costs (issue 9 targets: <= 5 ms per
+/* bench_space.c: what the perceptual space costs (targets, server/README.md "Perceptual space": <= 5 ms per
  * 256² interpolated image, <= 50 ms for the editor's 20-image grid, a BRDF export
  * bounded by disk speed).  Prints figures; never pass/fail on timing.
  *

@@ -1,4 +1,4 @@
-/* fuzz_config.c: libFuzzer harness for config_load (server/config.c).
+/* fuzz_config.c: libFuzzer harness for config_load (server/core/config.c).
  * The input is written as the config file into a folder that also holds
  * static/ with five images (s0.png .. s4.png), so that valid stimulus lists
  * get past the file checks. Properties: no crash or leak; an error names the

@@ -1,4 +1,4 @@
-/* fuzz_csv.c: libFuzzer harness for the CSV writer and reader (server/csv.c).
+/* fuzz_csv.c: libFuzzer harness for the CSV writer and reader (server/core/csv.c).
  * Byte 0 even: the rest is read as CSV text (no crash, no leak, line numbers
  * never go back). Byte 0 odd: a round trip: the rest is split into records at
  * 0x01 bytes and into fields at 0x02 bytes, written with csv_field/csv_end,

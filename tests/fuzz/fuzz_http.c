@@ -1,4 +1,4 @@
-/* fuzz_http.c: libFuzzer harness for the HTTP layer (server/http.c, the
+/* fuzz_http.c: libFuzzer harness for the HTTP layer (server/http/http.c, the
  * session handlers, static files) on a real in-process daemon with a
  * temporary experiment (delay_ms 0, so answers are accepted at once).
  * Byte 0 picks what the rest of the input is (mod 4):
@@ -23,6 +23,7 @@
 #include <sys/time.h>
 
 #include "config.h"
+#include "handlers.h"
 #include "http.h"
 #include "log.h"
 #include "scheduler.h"
@@ -31,6 +32,7 @@
 
 static Config *cfg;
 static App app;
+static HttpSettings hs;
 static int port;
 static char token[64], trial_id[80];
 static int sessions;
@@ -112,9 +114,10 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
         fprintf(stderr, "fuzz_http: set-up: %s\n", err ? err : "?");
         abort();
     }
-    app = (App){.cfg = cfg, .store = store, .admin_token = "fuzz-admin-token-0123456789",
-                .static_root = root, .started_at = now_ms()};
-    if (!http_start(&app, &port, &err)) {
+    app = (App){.cfg = cfg, .store = store, .static_root = root, .started_at = now_ms()};
+    hs = (HttpSettings){.cfg = cfg, .routes = api_routes, .app = &app, .store = store,
+                        .admin_token = "fuzz-admin-token-0123456789"};
+    if (!http_start(&hs, &port, &err)) {
         fprintf(stderr, "fuzz_http: %s\n", err);
         abort();
     }

@@ -1,5 +1,5 @@
-/* fuzz_import.c: libFuzzer harness for import_parse (server/import.c) and so
- * the CSV reader (server/csv.c) under it. Byte 0 picks the format (bit 0:
+/* fuzz_import.c: libFuzzer harness for import_parse (server/study/import.c) and so
+ * the CSV reader (server/core/csv.c) under it. Byte 0 picks the format (bit 0:
  * classic or salmon); the rest is the file's text, cut at its first NUL as a
  * C string would be. Properties: no crash or leak; on success every row has
  * three distinct indices below n_ids and a positive line number, in order;

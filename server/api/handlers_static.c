@@ -11,7 +11,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
-#include "http.h"
+#include "handlers.h"
 #include "util.h"
 
 static const struct {

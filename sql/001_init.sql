@@ -18,7 +18,8 @@ CREATE TABLE stimuli (
     image TEXT    NOT NULL              -- URL path under static_dir
 );
 
--- Batch lifecycle (issue 2 §6): exactly one row per batch, the last one is current.
+-- Batch lifecycle (paper §4; server/README.md, Batches): exactly one row per
+-- batch, the last one is current.
 CREATE TABLE batches (
     idx          INTEGER PRIMARY KEY CHECK (idx >= 1),
     state        TEXT    NOT NULL CHECK (state IN ('active', 'complete')),

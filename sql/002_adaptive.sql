@@ -1,4 +1,4 @@
--- 002_adaptive.sql: the adaptive selector's fits (issue 4). One row per
+-- 002_adaptive.sql: the adaptive selector's fits (paper §4). One row per
 -- GNMDS refit: kind 'batch' is the fit that chose batch `batch` (its
 -- per-triplet information gain is batch_triplets.score, its light metrics
 -- batches.metrics); kind 'final' is the fit on all accepted responses when

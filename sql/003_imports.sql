@@ -1,4 +1,4 @@
--- 003_imports.sql: triplets imported from other tools by `triad import` (issue 5).
+-- 003_imports.sql: triplets imported from other tools by `triad import`.
 -- They are classic judgements, "head is closer to near than to far", so they
 -- live apart from this server's own odd-one-out trials; GET
 -- /api/v1/admin/export/imported.csv gives them back as head,near,far CSV.

@@ -1,4 +1,4 @@
--- 004_batch_fallback.sql: a batch its selector could not choose (issue 8 §4).
+-- 004_batch_fallback.sql: a batch its selector could not choose (server/README.md, Batches).
 -- When the adaptive step fails the scheduler still commits a batch, drawn at
 -- random; `selector` then says 'random' and `fallback` why ("adaptive: the
 -- fitted K is zero ..."), so the dashboard and the API can show it as such.

@@ -1,4 +1,4 @@
--- 005_field.sql: real participants only (issue 11). The platform's own records
+-- 005_field.sql: real participants only (server/README.md). The platform's own records
 -- of who submitted (an MTurk batch-results CSV, a Prolific submissions export),
 -- imported by `triad reconcile`, and each session's reconciliation against them.
 

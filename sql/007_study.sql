@@ -1,4 +1,4 @@
--- 007_study.sql: a researcher's own study (issue 12).
+-- 007_study.sql: a researcher's own study (config/README.md).
 -- sessions.platform: where the participant came from, as the page saw it
 -- (mturk, prolific, kiosk, none); NULL for sessions started before this
 -- migration. It picks Prolific's fixed per-outcome codes and keeps Prolific

@@ -1,4 +1,4 @@
--- 008_matching.sql: the appearance-matching study (issue 10, paper §7.2).
+-- 008_matching.sql: the appearance-matching study (paper §7.2).
 -- A matching participant is a row of `sessions` (001), so that platforms,
 -- completion codes, the participants and assignments exports and the sweep
 -- work as for triplet studies; these tables hold what is particular to it.

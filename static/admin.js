@@ -50,7 +50,7 @@
   function AuthError(msg) { this.message = msg; }
 
   /* GET an admin endpoint. Resolves to the parsed JSON, or null when the
-   * server has no such endpoint (404: a part another issue has not built). */
+   * server has no such endpoint (404: a server without that part). */
   function api(path) {
     return fetch(API + 'admin/' + path, {
       headers: { 'Authorization': 'Bearer ' + state.token, 'Accept': 'application/json' },
@@ -649,7 +649,7 @@
     });
   }
 
-  /* ---------- server warnings and errors, batch fallbacks (issue 8) ---------- */
+  /* ---------- server warnings and errors, batch fallbacks ---------- */
 
   // The selector cell of a batch: a batch its selector could not choose
   // says so, with the reason on hover and below.

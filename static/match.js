@@ -1,4 +1,4 @@
-// match.js: the participant page of a matching study (match.html, issue 10,
+// match.js: the participant page of a matching study (match.html, paper §7.2,
 // paper §7.2). The server is the authority: GET /api/v1/match/sessions/{s}
 // says which phase and trial come next; this page shows it, mounts the
 // perceptual editor (editor.js) for each trial, and sends every grid click,

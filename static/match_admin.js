@@ -1,4 +1,4 @@
-/* match_admin.js: the dashboard's matching-study panel (issue 10), separate
+/* match_admin.js: the dashboard's matching-study panel (paper §7.2), separate
  * from admin.js. It uses the token admin.js keeps in sessionStorage, reads
  * GET /api/v1/admin/match/analysis and shows, per task and condition, the
  * means of time to completion, the errors, the ratings and the grid share

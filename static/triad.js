@@ -1,9 +1,10 @@
 /* triad.js: the participant page's behaviour (plain JS, no framework).
  *
- * The server is the authority (issue 2 §4): it decides which trial comes next,
- * refuses answers sent before `delay_ms`, and decides the outcome. The page
- * shows what GET /trial says, keeps the choices disabled for enable_after_ms
- * after all three images have loaded, and posts the chosen positions.
+ * The server is the authority (paper §4; server/README.md, Participant
+ * protocol): it decides which trial comes next, refuses answers sent before
+ * `delay_ms`, and decides the outcome. The page shows what GET /trial says,
+ * keeps the choices disabled for enable_after_ms after all three images have
+ * loaded, and posts the chosen positions.
  *
  * Query parameters:
  *   MTurk:    workerId, assignmentId, hitId, turkSubmitTo
@@ -14,7 +15,7 @@
  *   any:      key (the study's entry key, when the config sets access.entry_key)
  * The session id is kept in localStorage, so a reload resumes the same trial.
  *
- * The study (GET api/v1/study, issue 12) gives the title, texts, wording,
+ * The study (GET api/v1/study) gives the title, texts, wording,
  * duration, contact, breaks, questions and fallback codes, and says before
  * consent whether the study still takes participants and whether this one
  * has taken part already.
@@ -585,7 +586,7 @@
   });
 
 
-  /* ---------- the study (issue 12): text, checks before consent, breaks,
+  /* ---------- the study: text, checks before consent, breaks,
    * time left, questions, error extras, srcset, kiosk ---------- */
 
   let STUDY = null; // GET api/v1/study

@@ -1,6 +1,6 @@
 #!/bin/sh
 # validation_rejection.sh [selector] [batches] [noise] [seed]: how often each
-# simulated worker type is rejected, through the real server (issue 8 §2).
+# simulated worker type is rejected, through the real server (paper §4, validation trials).
 # 39 stimuli, batches of 400 triplets x 5 accepted responses, HITs of 10
 # training + 100 test + 10 validation trials (validation_min_consistency
 # 0.8), 1 ms delay; `triad simulate` plays 90% diligent workers (Thurstonian

@@ -1,4 +1,5 @@
-// wire_cost.mjs: what identity-free stimuli cost on the wire (issue 11).
+// wire_cost.mjs: what identity-free stimuli cost on the wire
+// (server/README.md, Identity-free stimuli on the wire).
 // Plays whole HITs (10 training + 100 test + 10 validation trials) on the
 // demo's 27 MERL stimuli (static/stimuli/merl-metals, 298x298 gray PNG) with
 // protocol.image_variants 4 (padded or not) and 0, fetching every image from its per-trial

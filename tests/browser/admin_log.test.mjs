@@ -1,7 +1,7 @@
-// admin_log.test.mjs: the dashboard shows what used to hide (issue 8 §4): a
-// batch the adaptive selector could not choose is marked as a random
-// fallback with its reason, and the panel of recent server warnings and
-// errors lists it, with a header badge, at a glance.
+// admin_log.test.mjs: the dashboard shows the server's fallbacks and warnings:
+// a batch the adaptive selector could not choose is marked as a random fallback
+// with its reason, and the panel of recent server warnings and errors lists it,
+// with a header badge, at a glance.
 import { test, before, after } from 'node:test';
 import { execFile } from 'node:child_process';
 import assert from 'node:assert/strict';

@@ -1,4 +1,4 @@
-// match.test.mjs: a participant's whole matching study (issue 10) in real
+// match.test.mjs: a participant's whole matching study (paper §7.2) in real
 // headless Chromium against the real `triad serve` ($TRIAD_BIN): the
 // introduction's wait, the practice trial, every trial with grid clicks,
 // slider moves, undo and redo through the real editor (static/editor.js), the

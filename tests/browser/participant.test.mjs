@@ -162,7 +162,8 @@ function choose(ids, { wrong = false } = {}) {
 }
 
 /* What a trial shows (stimulus ids by position), from the admin side: the
- * page's image URLs are opaque (issue 11). */
+ * page's image URLs are opaque (server/README.md, Identity-free stimuli on
+ * the wire). */
 async function truthOf(srcs) {
   const m = (srcs[0] || '').match(/api\/v1\/sessions\/([0-9a-f]+)\/trials\/([0-9a-f]+)\/images\/\d$/);
   if (!m) return srcs;

@@ -1,12 +1,11 @@
-// study.test.mjs: a researcher's own study in headless Chromium (issue 12):
-// a folder made by `triad init` from generated colour images; Prolific
-// participants who complete (with a rest break, time left and the questions
-// step) and who are screened out, each with the study's fixed code; the
-// repeat-worker check before consent; the error page's contact and fallback
-// code; the 3:1 selection rings with their word tags; srcset on a 2x screen;
-// the lab kiosk mode.
-// Screenshots of every new screen at laptop and phone width go to
-// build/screenshots/study-*.png.
+// study.test.mjs: a researcher's own study in headless Chromium
+// (config/README.md): a folder made by `triad init` from generated colour
+// images; Prolific participants who complete (with a rest break, time left and
+// the questions step) and who are screened out, each with the study's fixed
+// code; the repeat-worker check before consent; the error page's contact and
+// fallback code; the 3:1 selection rings with their word tags; srcset on a 2x
+// screen; the lab kiosk mode. Screenshots of every new screen at laptop and
+// phone width go to build/screenshots/study-*.png.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn, spawnSync } from 'node:child_process';

@@ -1,7 +1,7 @@
-// adaptive.test.mjs: the adaptive selector end to end (issue 4): `triad
-// simulate` plays whole HITs over HTTP until the experiment converges; the
-// admin endpoints show one entry per batch with its information gain and the
-// embedding used, and the final embedding by stimulus id.
+// adaptive.test.mjs: the adaptive selector end to end (paper §4, adaptive
+// sampling): `triad simulate` plays whole HITs over HTTP until the experiment
+// converges; the admin endpoints show one entry per batch with its information
+// gain and the embedding used, and the final embedding by stimulus id.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';

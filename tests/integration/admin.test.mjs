@@ -54,8 +54,8 @@ test('every admin endpoint gives a 401 JSON error without the right token, and l
   }
   await new Promise((res) => setTimeout(res, 50));
   const logs = srv.logs();
-  // Bounded logging (issue 11): the first failure from an address is logged,
-  // the next ones in access.admin_failure_window_s only counted.
+  // Bounded logging (server/README.md, Failed admin logins): the first failure from an address is
+  // logged, the next ones in access.admin_failure_window_s only counted.
   assert.match(logs, /auth failed: GET \/api\/v1\/admin\/status/);
   assert.equal(logs.split('\n').filter((l) => /auth failed/.test(l)).length, 1);
   assert.ok(!logs.includes(wrong), 'the attempted token is not logged');

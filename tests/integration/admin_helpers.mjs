@@ -152,7 +152,7 @@ export async function playSession(base, workerId, kind = 'good', opts = {}) {
     const t = await call(base, 'GET', '/api/v1/sessions/' + s.session + '/trial');
     if (!t.trial) return { session: s.session, outcome: t.outcome, reply: t };
     if (kind === 'quit' && answers >= (opts.quitAfter || 0)) return { session: s.session, outcome: null };
-    // What the trial shows, from the admin side (the image URLs are opaque, issue 11).
+    // What the trial shows, from the admin side (the image URLs are opaque).
     const truth = await (await admin(base, 'sessions/' + s.session + '/trials/' + t.trial.id)).json();
     const imgs = truth.stimuli;
     await sleep((t.trial.enable_after_ms || 0) + 5);

@@ -1,6 +1,7 @@
-// batches.test.mjs: the batch lifecycle over HTTP (issue 2 §6): a batch
-// completes and the next one starts, the experiment finishes after
-// max_iterations, concurrent sessions, and abandoned assignments released.
+// batches.test.mjs: the batch lifecycle over HTTP (paper §4; server/README.md,
+// Batches): a batch completes and the next one starts, the experiment finishes
+// after max_iterations, concurrent sessions, and abandoned assignments
+// released.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import {

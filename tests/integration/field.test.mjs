@@ -1,8 +1,9 @@
-// field.test.mjs: issue 11 against a real server: opaque per-trial image URLs
-// and their variants; the admin-side trial truth; the entry key; session
-// starts per client address, behind a trusted proxy or not; the admin
-// lock-out and its bounded log; rt_ms checks and server_rt_ms; and `triad
-// reconcile` with MTurk and Prolific files and the confirmed-only export.
+// field.test.mjs: real participants only (server/README.md) against a real
+// server: opaque per-trial image URLs and their variants; the admin-side trial
+// truth; the entry key; session starts per client address, behind a trusted
+// proxy or not; the admin lock-out and its bounded log; rt_ms checks and
+// server_rt_ms; and `triad reconcile` with MTurk and Prolific files and the
+// confirmed-only export.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';

@@ -111,8 +111,9 @@ export async function api(base, method, path, body, headers = {}) {
   const text = await res.text();
   let json = null;
   try { json = JSON.parse(text); } catch { /* not JSON */ }
-  // A served trial's image URLs are opaque (issue 11): the tests learn what it
-  // shows from the admin side, as an experimenter could, never from the page's API.
+  // A served trial's image URLs are opaque (server/README.md, Identity-free stimuli on the wire):
+  // the tests learn what it shows from the admin side, as an experimenter could, never from the
+  // page's API.
   const m = method === 'GET' && res.status === 200 && path.match(/^\/api\/v1\/sessions\/([0-9a-f]{48})\/trial$/);
   if (m && json && json.trial) json.trial.stimuli = await trialTruth(base, m[1], json.trial.id);
   return { status: res.status, json, text, headers: res.headers };

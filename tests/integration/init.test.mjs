@@ -1,7 +1,8 @@
-// init.test.mjs: a researcher's own study from start to finish (issue 12):
-// `triad init` on generated images, `triad serve` on the folder it made (the
-// page from the installed static/, the stimuli from the study), a simulated
-// crowd to `converged`; and the start-up check of every referenced file.
+// init.test.mjs: a researcher's own study from start to finish
+// (config/README.md): `triad init` on generated images, `triad serve` on the
+// folder it made (the page from the installed static/, the stimuli from the
+// study), a simulated crowd to `converged`; and the start-up check of every
+// referenced file.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile, spawnSync } from 'node:child_process';

@@ -1,10 +1,10 @@
-// match.test.mjs: the matching study (issue 10) against the real `triad serve`:
-// the HTTP protocol and its errors, simulated matchers (`triad
-// match-simulate`) whose operation logs must reproduce exactly in the
-// exports, the analysis telling the conditions apart when the matchers
-// differ (and not when they do not), and durability across kill -9.
-// The space is the repository's demo space (config/demo-space.json and the
-// St. Peter's renders in static/space/stpeters), not ../shared.
+// match.test.mjs: the matching study (paper §7.2) against the real `triad
+// serve`: the HTTP protocol and its errors, simulated matchers (`triad
+// match-simulate`) whose operation logs must reproduce exactly in the exports,
+// the analysis telling the conditions apart when the matchers differ (and not
+// when they do not), and durability across kill -9. The space is the
+// repository's demo space (config/demo-space.json and the St. Peter's renders
+// in static/space/stpeters), not ../shared.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';

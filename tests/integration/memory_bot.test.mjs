@@ -1,8 +1,8 @@
-// memory_bot.test.mjs: the scripted worker of issue 11 against a real server.
-// The memory bot answers at random but remembers: a trial whose image URLs, or
-// whose image bytes, it has seen before gets its earlier answer again (the
-// validation repeats), and in training two equal URLs or byte strings are the
-// pair. It uses only the participant API and the image bytes.
+// memory_bot.test.mjs: a scripted worker against a real server
+// (tests/README.md). The memory bot answers at random but remembers: a trial
+// whose image URLs, or whose image bytes, it has seen before gets its earlier
+// answer again (the validation repeats), and in training two equal URLs or byte
+// strings are the pair. It uses only the participant API and the image bytes.
 //
 // Control: with protocol.image_variants 0 (each stimulus always the same
 // bytes) the bot passes training and every validation repeat, so the test can

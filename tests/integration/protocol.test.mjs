@@ -1,6 +1,7 @@
-// protocol.test.mjs: whole participant sessions over HTTP (issue 2 §4):
-// acceptance, training failure, validation failure and the cleaned export,
-// early answers, repeat workers, reloads, duplicated and out-of-turn answers.
+// protocol.test.mjs: whole participant sessions over HTTP (paper §4;
+// server/README.md, Participant protocol): acceptance, training failure,
+// validation failure and the cleaned export, early answers, repeat workers,
+// reloads, duplicated and out-of-turn answers.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import {

@@ -1,6 +1,6 @@
-// restart.test.mjs: state survives restarts (issue 2 §6, §7): a clean
-// SIGTERM restart in the middle of a session and of a batch, and kill -9
-// right after an acknowledged answer.
+// restart.test.mjs: state survives restarts (server/README.md, Storage and
+// durability): a clean SIGTERM restart in the middle of a session and of a
+// batch, and kill -9 right after an acknowledged answer.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFileSync } from 'node:child_process';
@@ -172,10 +172,10 @@ test('20 kill -9s under load lose no acknowledged answer and keep batch counters
   }
 });
 
-// The adaptive selector with early start (issue 8 §5): kill -9s land while
-// the next batch is being chosen ahead or just after; nothing is lost, every
-// batch index exists once and in order, each adaptive batch has exactly one
-// fit row, and each says how it was chosen.
+// The adaptive selector with early start (server/README.md, Batches): kill -9s
+// land while the next batch is being chosen ahead or just after; nothing is
+// lost, every batch index exists once and in order, each adaptive batch has
+// exactly one fit row, and each says how it was chosen.
 test('kill -9s during early-start refits lose nothing and keep every batch record honest', { timeout: 180000 }, async () => {
   const exp = makeExperiment({
     n: 12,

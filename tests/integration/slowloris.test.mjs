@@ -1,9 +1,10 @@
-// slowloris.test.mjs: slow clients cannot lock others out (issue 11 §3).
-// 1,300 connections from 22 loopback addresses (at most 60 each) trickle one
-// header byte every second, which resets MHD's idle timeout forever; the
-// per-request deadline (listen.request_timeout_s) closes each of them, they
-// reconnect, and meanwhile a normal client from 127.0.0.1 plays whole HITs.
-// Everything stays on 127.0.0.0/8; every loop is bounded in count and time.
+// slowloris.test.mjs: slow clients cannot lock others out (server/README.md,
+// Hardening). 1,300 connections from 22 loopback addresses (at most 60 each)
+// trickle one header byte every second, which resets MHD's idle timeout
+// forever; the per-request deadline (listen.request_timeout_s) closes each of
+// them, they reconnect, and meanwhile a normal client from 127.0.0.1 plays
+// whole HITs. Everything stays on 127.0.0.0/8; every loop is bounded in count
+// and time.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawn } from 'node:child_process';

@@ -1,10 +1,10 @@
-// small_study.test.mjs: a small adaptive study does not stall (issue 8 §4).
-// 12 stimuli give C(12,3) = 220 triplets; batches of 100 with 30 test trials
-// used to leave batch 3 with the 20 never-asked triplets and every session
-// with a 500. Now every batch is topped up to batch_size, serving falls back
-// to the least-answered unseen triplets, and the run goes to `converged`.
-// A failing adaptive step (λ so large the fit is zero) gives a random batch
-// recorded as a fallback, with its reason, in the API and the server log.
+// small_study.test.mjs: a small adaptive study does not stall
+// (server/README.md, Batches). 12 stimuli give C(12,3) = 220 triplets; batches
+// of 100 with 30 test trials would leave batch 3 with the 20 never-asked
+// triplets. Every batch is topped up to batch_size, serving falls back to the
+// least-answered unseen triplets, and the run goes to `converged`. A failing
+// adaptive step (λ so large the fit is zero) gives a random batch recorded as a
+// fallback, with its reason, in the API and the server log.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';

@@ -1,8 +1,9 @@
-// space.test.mjs: the perceptual space over HTTP (issue 9): GET /api/v1/space,
-// /api/v1/space/image and /api/v1/space/brdf on a temporary experiment with an
-// embedding file, gray display images and synthetic MERL .binary files (no real
-// MERL files here); bad queries; no space (503); the space following the
-// experiment to its final embedding; and the `triad space` CLI.
+// space.test.mjs: the perceptual space over HTTP (paper §6–7): GET
+// /api/v1/space, /api/v1/space/image and /api/v1/space/brdf on a temporary
+// experiment with an embedding file, gray display images and synthetic MERL
+// .binary files (no real MERL files here); bad queries; no space (503); the
+// space following the experiment to its final embedding; and the `triad space`
+// CLI.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';

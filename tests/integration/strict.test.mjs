@@ -1,7 +1,8 @@
-// strict.test.mjs: the HTTP details of issue 11 §5: HEAD on a trial has no
-// side effect, the media type must be exactly application/json (parameters
-// allowed), HTTP/1.1 needs exactly one Host header, and a NUL byte in a
-// header is refused instead of silently cutting the value.
+// strict.test.mjs: the strict HTTP details (server/README.md, Hardening): HEAD
+// on a trial has no side effect, the media type must be exactly
+// application/json (parameters allowed), HTTP/1.1 needs exactly one Host
+// header, and a NUL byte in a header is refused instead of silently cutting the
+// value.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import net from 'node:net';

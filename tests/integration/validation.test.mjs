@@ -1,10 +1,10 @@
 // validation.test.mjs: validation that measures the worker, not the triplet
-// (issue 8 §2), end to end: an adaptive study through the real server, played
-// by `triad simulate` with honest (diligent) workers and three kinds of
-// script, no training trials so that validation alone must tell them apart.
-// Honest workers are kept, every validation trial repeats a triplet of a
-// random batch (an anchor, never one adaptive selection chose for being
-// ambiguous), and the scripts are rejected.
+// (paper §4, validation trials; server/README.md, Participant protocol), end to
+// end: an adaptive study through the real server, played by `triad simulate`
+// with honest (diligent) workers and three kinds of script, no training trials
+// so that validation alone must tell them apart. Honest workers are kept, every
+// validation trial repeats a triplet of a random batch (an anchor, never one
+// adaptive selection chose for being ambiguous), and the scripts are rejected.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { makeExperiment, startServer, admin, parseCsv, simulate } from './helpers.mjs';

@@ -10,8 +10,8 @@
  * the squared distances of its Gram matrix K (Eq. 8).
  *
  * The share is a rank rule, not a probability threshold, because the fitted
- * noise (τ or δ) of an early fit is not calibrated: on the benchmark of
- * tests/README.md the fit that chose batch 2 predicted a mean repeat
+ * noise (τ or δ) of an early fit is not calibrated: in bench_adaptive (N = 39,
+ * noise 0.2) the fit that chose batch 2 predicted a mean repeat
  * consistency of 0.87 where the simulated workers' was 0.92, yet its more
  * consistent half was 0.98 consistent.
  */

@@ -1,6 +1,6 @@
 /* handlers_monitor.c: the admin monitoring endpoints (Bearer token checked
  * by the router): status with progress and ETA, convergence, participants
- * with reasons. Shapes: README "## Monitoring and exports". */
+ * with reasons. Shapes: server/README.md, "Admin endpoints". */
 #include <stdlib.h>
 
 #include "handlers.h"

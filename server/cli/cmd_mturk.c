@@ -1,6 +1,6 @@
 /* cmd_mturk.c: `triad mturk question`, the ExternalQuestion XML for a HIT.
  * The XML goes into CreateHIT's Question parameter (aws mturk create-hit
- * --question file://question.xml); see README "## MTurk". */
+ * --question file://question.xml); see server/README.md, "Platforms", "MTurk". */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>

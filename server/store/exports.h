@@ -2,7 +2,7 @@
  * participants CSV, the MTurk assignments CSV (batch review upload), and the
  * embedding CSV. Each fills *body (malloc'd, *len bytes, the caller's) and
  * returns 0, or -1 with *errmsg set (caller frees). Columns: README
- * "## Monitoring and exports". The responses CSV itself is store_export_csv. */
+ * "Exports". The responses CSV itself is store_export_csv. */
 #ifndef TRIAD_EXPORTS_H
 #define TRIAD_EXPORTS_H
 

@@ -1,7 +1,7 @@
 /* monitor.h: the admin monitoring views built on the store: status with
  * progress and an ETA, the convergence series, and participants with the
  * reason for their outcome. Replies are new jansson objects, the caller's.
- * Shapes: README "## Monitoring and exports". */
+ * Shapes: server/README.md, "Admin endpoints". */
 #ifndef TRIAD_MONITOR_H
 #define TRIAD_MONITOR_H
 

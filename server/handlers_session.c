@@ -58,7 +58,7 @@ static int opt_string(json_t *body, const char *key, const char **out)
 typedef struct {
     WriterOp op;        /* first member: a WriterOp * is a Call * */
     json_t *body;       /* the request body; op's strings point into it */
-    char token[64];
+    char token[sizeof ((Request *)0)->param]; /* r->param, never truncated */
     SessionStartBuf buf;
 } Call;
 

@@ -207,7 +207,7 @@ static void classic_headers_by_name(void **state)
     (void)state;
     static const char *const files[] = {
         "head,close,far\n12,40,7\n3,40,7\n",
-        "\xEF\xBB\xBF" "Anchor,Positive,Negative\n12,40,7\n3,40,7\n",
+        "\357\273\277Anchor,Positive,Negative\n12,40,7\n3,40,7\n", /* after a UTF-8 BOM */
         "worker_id,far,head,near\nw1,7,12,40\nw2,7,3,40\n",
         "head,near,far\n12,40,7\n3,40,7\n",
     };

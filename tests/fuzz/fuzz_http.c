@@ -42,7 +42,7 @@ static void new_session(void)
 {
     char worker[32];
     snprintf(worker, sizeof worker, "FUZZW%d", sessions++);
-    SessionStart in = {worker, NULL, NULL, NULL, NULL};
+    SessionStart in = {.worker_id = worker};
     json_t *reply = NULL;
     char *err = NULL;
     if (store_session_start(app.store, &in, now_ms(), &reply, &err) != ERR_NONE) {

@@ -15,6 +15,12 @@ ifdef SANITIZE
 CFLAGS  += -fsanitize=$(SANITIZE) -fno-omit-frame-pointer
 LDFLAGS += -fsanitize=$(SANITIZE)
 endif
+# LeakSanitizer skips the leaks that are not triad's (tests/lsan.supp): exported
+# when SANITIZE is set, so the tests and the servers they spawn all read it.
+LSAN_SUPP := suppressions=$(CURDIR)/tests/lsan.supp
+ifdef SANITIZE
+export LSAN_OPTIONS := $(LSAN_SUPP)$(if $(LSAN_OPTIONS),:$(LSAN_OPTIONS))
+endif
 PKG_CFLAGS = $(shell pkg-config --cflags $(PKGS) 2>/dev/null)
 PKG_LIBS   = $(shell pkg-config --libs $(PKGS) 2>/dev/null) -lpthread -lm
 
@@ -31,7 +37,7 @@ BENCH_BIN    := $(patsubst tests/bench/%.c,$(BUILD)/%,$(BENCH_SRC))
 STAMP_DEPS   := $(BUILD)/.deps-installed
 STAMP_NPM    := tests/browser/node_modules/.installed
 
-.PHONY: all deps run test unit integration browser bench clean valgrind fuzz fuzz-build
+.PHONY: all deps run test unit integration browser bench clean valgrind fuzz fuzz-build check-variants
 all: $(BUILD)/triad
 
 # Debian packages: install what is missing as root, otherwise print the command.
@@ -116,16 +122,33 @@ run: $(BUILD)/triad
 FUZZ_SECONDS ?= 30
 FUZZ_TARGETS ?= $(patsubst tests/fuzz/fuzz_%.c,%,$(wildcard tests/fuzz/fuzz_*.c))
 FUZZ_FLAGS   := fuzzer-no-link,address,undefined
-fuzz:
-	$(MAKE) --no-print-directory BUILD=build-fuzz CC=clang SANITIZE=$(FUZZ_FLAGS) \
-	  OPT="-O1 -g -fno-sanitize-recover=all" $(patsubst %,build-fuzz/fuzz_%,$(FUZZ_TARGETS))
+CLANG_DEBS   := clang libclang-rt-dev
+fuzz: fuzz-build
 	@for t in $(FUZZ_TARGETS); do echo "== fuzz_$$t ($(FUZZ_SECONDS) s)"; mkdir -p build-fuzz/corpus/$$t; \
 	  d=tests/fuzz/$$t.dict; if test -f $$d; then d="-dict=$(CURDIR)/$$d"; else d=""; fi; \
-	  (cd build-fuzz && ./fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=20 -rss_limit_mb=3072 \
+	  (cd build-fuzz && LSAN_OPTIONS=$(LSAN_SUPP) ./fuzz_$$t -max_total_time=$(FUZZ_SECONDS) -timeout=20 -rss_limit_mb=3072 \
 	    -print_final_stats=1 $$d corpus/$$t $(CURDIR)/tests/fuzz/corpus/$$t) || exit 1; done
+fuzz-build:
+	$(MAKE) --no-print-directory BUILD=build-fuzz CC=clang SANITIZE=$(FUZZ_FLAGS) DEBS="$(DEBS) $(CLANG_DEBS)" \
+	  OPT="-O1 -g -fno-sanitize-recover=all" $(patsubst %,build-fuzz/fuzz_%,$(FUZZ_TARGETS))
 
 $(BUILD)/fuzz_%: tests/fuzz/fuzz_%.c tests/fuzz/fuzz_util.h $(BUILD)/libtriad.a
 	$(CC) $(CFLAGS) $(PKG_CFLAGS) -fsanitize=fuzzer -o $@ $< $(BUILD)/libtriad.a $(PKG_LIBS)
+
+# The builds `make test` does not make, so that they cannot rot (.ci/run runs this
+# before `make test`): ASan+UBSan with gcc into build-asan/, running CHECK_ASAN_TESTS
+# with any UBSan report fatal; the same with clang into build-asan-clang/, compiled
+# only (server, tests, benchmarks); every fuzz harness built and run CHECK_FUZZ_SECONDS.
+VARIANT_SAN        := address,undefined
+CHECK_ASAN_TESTS   ?= unit integration
+CHECK_FUZZ_SECONDS ?= 5
+check-variants:
+	for t in $(CHECK_ASAN_TESTS); do UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+	  $(MAKE) --no-print-directory CC=gcc BUILD=build-asan SANITIZE=$(VARIANT_SAN) $$t || exit 1; done
+	$(MAKE) --no-print-directory BUILD=build-asan-clang CC=clang SANITIZE=$(VARIANT_SAN) \
+	  DEBS="$(DEBS) $(CLANG_DEBS)" build-asan-clang/triad \
+	  $(patsubst tests/%.c,build-asan-clang/%,$(TEST_SRC)) $(patsubst tests/bench/%.c,build-asan-clang/%,$(BENCH_SRC))
+	$(MAKE) --no-print-directory fuzz FUZZ_SECONDS=$(CHECK_FUZZ_SECONDS)
 
 valgrind: $(TEST_BIN)
 	@command -v valgrind >/dev/null || { echo "make valgrind needs valgrind:  apt-get install -y valgrind"; exit 1; }

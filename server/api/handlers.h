@@ -24,6 +24,7 @@ extern const HttpRoute api_routes[];
 typedef struct {
     char submit[520];
     char ua[256];
+    char ids[3][132]; /* worker, assignment and HIT id in the platform's form */
     char addr_key[64]; /* the start's reservation in the per-address limit (access.h) */
 } SessionStartBuf;
 int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStartBuf *buf,

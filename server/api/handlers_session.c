@@ -5,10 +5,12 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #include "access.h"
 #include "handlers.h"
 #include "log.h"
+#include "platform_id.h"
 #include "protocol.h"
 #include "util.h"
 
@@ -154,7 +156,7 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
             *ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
             return -1;
         }
-    if (assignment && !strcmp(assignment, MTURK_PREVIEW)) {
+    if (assignment && !strcasecmp(assignment, MTURK_PREVIEW)) {
         *ret = http_reply_error(r, ERR_PREVIEW, NULL);
         return -1;
     }
@@ -173,6 +175,9 @@ int session_start_parse(Request *r, json_t *body, SessionStart *in, SessionStart
             *ret = http_reply_error(r, ERR_BAD_REQUEST, msg);
             return -1;
         }
+    for (int i = 0; i < 3; i++) /* one person, one id, however the link spells it */
+        if (*vals[i])
+            *vals[i] = platform_id_normalise(platform, *vals[i], buf->ids[i], sizeof buf->ids[i]);
     if (submit && !valid_submit_url(submit)) {
         *ret = http_reply_error(r, ERR_BAD_REQUEST, "turk_submit_to must be an http(s) URL");
         return -1;

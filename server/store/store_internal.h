@@ -6,6 +6,7 @@
 #include <pthread.h>
 #include <sqlite3.h>
 
+#include "protocol.h"
 #include "response_model.h"
 #include "store.h"
 #include "util.h"
@@ -104,6 +105,12 @@ const char *store_col_text(sqlite3_stmt *q, int i);
 int store_tx_begin(Store *s, char **errmsg);
 int store_tx_commit(Store *s, char **errmsg);
 void store_tx_rollback(Store *s);
+
+/* The completion code a finished session shows (store_session.c): Prolific's
+ * fixed code for the outcome when the study sets one (prolific.*_code), else
+ * the session's own (own, platform: borrowed, may be NULL). */
+const char *store_shown_code(const Config *cfg, const char *platform, Outcome outcome,
+                             const char *own);
 
 /* Sets *errmsg from the connection's last error, prefixed with what. Returns -1. */
 int store_db_err(Store *s, const char *what, char **errmsg);

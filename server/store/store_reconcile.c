@@ -3,6 +3,7 @@
  * prepared per call. */
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 #include "store_internal.h"
 #include "store_reconcile.h"
@@ -74,9 +75,12 @@ int store_reconcile(Store *s, Platform platform, const char *source, const Platf
                 " status, completion_code, imported_at) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"
                 " ON CONFLICT (platform, worker_id, assignment_id) DO UPDATE SET"
                 " source = excluded.source, line = excluded.line, status = excluded.status,"
-                " completion_code = excluded.completion_code, imported_at = excluded.imported_at",
+                /* a file without the code column never erases a code imported before */
+                " completion_code = COALESCE(excluded.completion_code, completion_code),"
+                " imported_at = excluded.imported_at",
              &up, errmsg) < 0 ||
-        prep(s, "SELECT id, worker_id, assignment_id, completion_code FROM sessions ORDER BY id",
+        prep(s, "SELECT id, worker_id, assignment_id, completion_code, outcome, platform"
+                " FROM sessions ORDER BY id",
              &sess, errmsg) < 0 ||
         prep(s, "SELECT id, platform, status, completion_code FROM platform_records"
                 " WHERE worker_id = ?1 AND assignment_id = ?2 ORDER BY id", &by_asg, errmsg) < 0 ||
@@ -106,7 +110,13 @@ int store_reconcile(Store *s, Platform platform, const char *source, const Platf
     int step;
     while ((step = sqlite3_step(sess)) == SQLITE_ROW) {
         int64_t id = sqlite3_column_int64(sess, 0);
-        const char *worker = store_col_text(sess, 1), *asg = store_col_text(sess, 2), *code = store_col_text(sess, 3);
+        const char *worker = store_col_text(sess, 1), *asg = store_col_text(sess, 2);
+        int outcome = outcome_from_name(store_col_text(sess, 4));
+        /* what the participant was shown: nothing before the end */
+        const char *code = outcome > OUTCOME_NONE
+                               ? store_shown_code(s->cfg, store_col_text(sess, 5), (Outcome)outcome,
+                                                  store_col_text(sess, 3))
+                               : "";
         Match m = {0};
         int ambiguous = 0;
         int f = find_record(s, by_asg, by_worker, worker, asg, &m, &ambiguous, errmsg);
@@ -120,7 +130,11 @@ int store_reconcile(Store *s, Platform platform, const char *source, const Platf
         else if (!reconcile_status_submitted(platform_from_name(m.platform), m.status)) {
             snprintf(buf, sizeof buf, "platform status %s", m.status);
             why = buf;
-        } else if (m.has_code && code && code[0] && strcmp(m.code, code))
+        } else if (!code[0])
+            why = outcome > OUTCOME_NONE ? "session showed no completion code" : "session not finished";
+        else if (!m.has_code)
+            why = "platform record shows no completion code";
+        else if (strcasecmp(m.code, code)) /* codes are read aloud and retyped */
             why = "completion code differs";
         else {
             why = "submitted on the platform";

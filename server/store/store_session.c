@@ -527,23 +527,22 @@ static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, cha
     return store_step_done(s, q, errmsg);
 }
 
-/* The code a finished session shows: Prolific's fixed code for the outcome
- * when the study sets one (prolific.*_code), else the session's own. */
-static const char *completion_code_for(const Config *cfg, const SessionRow *sess)
+const char *store_shown_code(const Config *cfg, const char *platform, Outcome outcome,
+                             const char *own)
 {
-    const char *own = sess->completion_code ? sess->completion_code : "";
-    if (!sess->platform || strcmp(sess->platform, "prolific"))
+    own = own ? own : "";
+    if (!platform || strcmp(platform, "prolific"))
         return own;
-    const char *fixed = sess->outcome == OUTCOME_REJECTED_TRAINING ? cfg->prolific.screened_out_code
-                        : sess->outcome == OUTCOME_ABANDONED       ? ""
-                                                                    : cfg->prolific.completed_code;
+    const char *fixed = outcome == OUTCOME_REJECTED_TRAINING ? cfg->prolific.screened_out_code
+                        : outcome == OUTCOME_ABANDONED       ? ""
+                                                              : cfg->prolific.completed_code;
     return fixed[0] ? fixed : own;
 }
 
 static json_t *done_reply(const Config *cfg, const SessionRow *sess)
 {
     json_t *r = json_pack("{s:s, s:s, s:s}", "state", "done", "outcome", outcome_name(sess->outcome),
-                          "completion_code", completion_code_for(cfg, sess));
+                          "completion_code", store_shown_code(cfg, sess->platform, sess->outcome, sess->completion_code));
     if (r && sess->assignment_id)
         json_object_set_new(r, "assignment_id", json_string(sess->assignment_id));
     if (r && sess->turk_submit_to)

@@ -6,6 +6,7 @@
 #include <strings.h>
 
 #include "csv.h"
+#include "platform_id.h"
 #include "util.h"
 
 const char *platform_name(Platform p)
@@ -42,6 +43,17 @@ static char *trimmed(const char *s)
     while (n && (s[n - 1] == ' ' || s[n - 1] == '\t'))
         n--;
     return xasprintf("%.*s", (int)n, s);
+}
+
+/* An id trimmed and in the platform's form, as session start stores it. */
+static char *platform_id(Platform p, const char *s)
+{
+    char *t = trimmed(s), buf[160];
+    if (!t || strlen(t) >= sizeof buf)
+        return t;
+    platform_id_normalise(platform_name(p), t, buf, sizeof buf);
+    free(t);
+    return xstrdup(buf);
 }
 
 int reconcile_status_submitted(Platform p, const char *status)
@@ -129,8 +141,8 @@ int reconcile_parse(const char *text, Platform *platform, PlatformRecord **recs,
         PlatformRecord *r = &out[count++];
         memset(r, 0, sizeof *r);
         r->line = rd.line;
-        r->worker_id = trimmed(v[0]);
-        r->assignment_id = trimmed(v[1] ? v[1] : "");
+        r->worker_id = platform_id(*platform, v[0]);
+        r->assignment_id = platform_id(*platform, v[1] ? v[1] : "");
         r->status = trimmed(v[2]);
         r->completion_code = v[3] && v[3][0] ? trimmed(v[3]) : NULL;
         if (!r->worker_id || !r->assignment_id || !r->status) {

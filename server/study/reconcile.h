@@ -12,10 +12,12 @@
  * Header names are matched without regard to case; other columns are ignored.
  * The platform is recognised from the header when not given.
  *
+ * Worker and assignment ids are read in the platform's form (platform_id.h).
  * A record confirms a session when its worker and assignment are the session's
  * (a session without an assignment id: the worker's only record), its status
  * is a submission (MTurk Submitted or Approved; Prolific APPROVED or AWAITING
- * REVIEW), and its completion code, if both have one, is the session's.
+ * REVIEW), the session has finished, and the record holds the code the session
+ * showed (store_reconcile.c; no code in the record: no confirmation).
  */
 #ifndef TRIAD_RECONCILE_H
 #define TRIAD_RECONCILE_H

@@ -88,7 +88,10 @@ enum MHD_Result handle_match_intro(Request *r)
     MatchApp *m = session_app(r, &ret);
     if (!m)
         return ret;
-    json_t *out = NULL;
+    json_t *body = http_json_body(r, &ret), *out = NULL; /* {}: the rule of every POST */
+    if (!body)
+        return ret;
+    json_decref(body);
     char *err = NULL;
     ErrCode code = match_session_intro(m->store, r->param, now_ms(), &out, &err);
     return reply(r, code, out, err, MHD_HTTP_OK);

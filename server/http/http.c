@@ -209,8 +209,10 @@ static int is_json_type(const char *ctype)
 
 json_t *http_json_body(Request *r, enum MHD_Result *result)
 {
+    /* every body is JSON and says so: a form or a bare text/plain (which a
+     * page on another site can post without asking) is refused, never parsed */
     const char *ctype = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Content-Type");
-    if (ctype && !is_json_type(ctype)) {
+    if (!ctype || !is_json_type(ctype)) {
         *result = http_reply_error(r, ERR_UNSUPPORTED_TYPE, NULL);
         return NULL;
     }

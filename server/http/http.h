@@ -101,8 +101,10 @@ enum MHD_Result http_reply_bytes(Request *r, unsigned status, const char *conten
  * helpers above do not cover (own Cache-Control, a file descriptor). */
 enum MHD_Result http_reply_response(Request *r, unsigned status, struct MHD_Response *resp);
 
-/* The request's body as a JSON object, or NULL after queueing the error reply
- * (*result gets the queueing result). */
+/* The request's body as a JSON object sent as application/json (parameters
+ * allowed; no Content-Type, or another, is 415 unsupported_media_type), or
+ * NULL after queueing the error reply (*result gets the queueing result).
+ * Every POST route reads its body through it, an empty one included. */
 json_t *http_json_body(Request *r, enum MHD_Result *result);
 
 /* The client's address as text, into out[64]: the TCP peer, or the client it

@@ -173,6 +173,33 @@ static void rate_limits_per_key(void **state)
         assert_true(ratelimit_hit(rl, key, 20000, NULL, NULL));
     }
     ratelimit_free(rl);
+}
+
+/* A flood of new keys never lifts a block: 16,500 addresses failing once
+ * each (more than the table's 2^14 slots) leave a locked address locked. */
+static void rate_limit_flood_keeps_locks(void **state)
+{
+    (void)state;
+    RateLimit *rl = ratelimit_new(60, 600000);
+    for (int i = 0; i < 60; i++)
+        assert_true(ratelimit_hit(rl, "203.0.113.7", 1000, NULL, NULL));
+    assert_true(ratelimit_blocked(rl, "203.0.113.7", 1000, NULL));
+    char key[32];
+    for (int i = 0; i < 16500; i++) {
+        snprintf(key, sizeof key, "198.%d.%d.%d", i >> 16, (i >> 8) & 255, i & 255);
+        assert_true(ratelimit_hit(rl, key, 2000 + i / 6, NULL, NULL));
+    }
+    int retry = 0;
+    assert_true(ratelimit_blocked(rl, "203.0.113.7", 5000, &retry));
+    assert_int_equal(retry, 596);
+    /* ... nor does a flood of keys that lock themselves: each stays, none is lost */
+    RateLimit *two = ratelimit_new(1, 600000);
+    for (int i = 0; i < 40000; i++) {
+        snprintf(key, sizeof key, "k%d", i);
+        assert_true(ratelimit_hit(two, key, 1000, NULL, NULL));
+    }
+    assert_true(ratelimit_blocked(two, "k0", 1001, NULL));
+    ratelimit_free(two);
     RateLimit *off = ratelimit_new(0, 1000);
     for (int i = 0; i < 100; i++)
         assert_true(ratelimit_hit(off, "x", 0, NULL, NULL));
@@ -186,6 +213,7 @@ int main(void)
         cmocka_unit_test(variants_follow_the_rules),
         cmocka_unit_test(variants_are_distinct_and_imperceptible),
         cmocka_unit_test(rate_limits_per_key),
+        cmocka_unit_test(rate_limit_flood_keeps_locks),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -9,9 +9,9 @@
  *     429 rate_limited with Retry-After. A resumed session or a refused start
  *     does not count. IPv6 clients count per /64 (one subscriber's prefix);
  *   - failed admin logins: after access.admin_failures_per_ip failures from
- *     an address within access.admin_failure_window_s, every admin request
- *     from it is 429 until the window closes (a correct token too: otherwise
- *     guessing would go on). Logging is bounded: the first failure of an
+ *     an address within access.admin_failure_window_s, every further failure
+ *     from it is 429 until the window closes; the correct token is checked
+ *     first and always passes (http.c's dispatch). Logging is bounded: the first failure of an
  *     address per window and its lock-out are logged, the rest counted, and
  *     at most 10 such lines a minute are written overall.
  */

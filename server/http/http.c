@@ -242,8 +242,31 @@ void http_client_addr(Request *r, char out[64])
     client_addr_resolve(r->srv->cfg->trusted_proxies, ci ? ci->client_addr : NULL, xff, out, 64);
 }
 
+/* X-Forwarded-For from a peer that is not a trusted proxy is ignored
+ * (client_addr.h); when that peer is the researcher's own proxy, every client
+ * then counts as the proxy (session starts, admin lock-out): say so, once. */
+static void warn_untrusted_forward(Request *r)
+{
+    static atomic_int warned;
+    if (atomic_load(&warned) ||
+        !MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "X-Forwarded-For"))
+        return;
+    const union MHD_ConnectionInfo *ci =
+        MHD_get_connection_info(r->conn, MHD_CONNECTION_INFO_CLIENT_ADDRESS);
+    if (!ci || proxy_list_contains(r->srv->cfg->trusted_proxies, ci->client_addr) ||
+        atomic_exchange(&warned, 1))
+        return;
+    char peer[64];
+    client_addr_resolve(NULL, ci->client_addr, NULL, peer, sizeof peer);
+    LOG(LOG_WARN, "requests from %s carry X-Forwarded-For, but %s is not in"
+        " listen.trusted_proxies: the header is ignored and every client behind it counts as %s"
+        " (session starts per address, failed admin logins); if it is your reverse proxy, add it"
+        " to listen.trusted_proxies", peer, peer, peer);
+}
+
 static enum MHD_Result dispatch(Request *r)
 {
+    warn_untrusted_forward(r);
     char allow[64] = "";
     int path_known = 0;
     for (const HttpRoute *rt = r->srv->routes; rt->handler; rt++) {
@@ -266,13 +289,15 @@ static enum MHD_Result dispatch(Request *r)
         if (!r->srv->store && !(rt->flags & HTTP_ROUTE_OFFLINE))
             return http_reply_error(r, ERR_UNAVAILABLE, "this server only serves the perceptual space");
         if (rt->flags & HTTP_ROUTE_ADMIN) {
-            char addr[64];
-            int retry = 0;
-            http_client_addr(r, addr);
-            if (access_admin_locked(r->srv->access, addr, &retry)) /* too many failures from here */
-                return http_reply_rate_limited(r, retry, "too many failed admin logins from this address");
+            /* The right token always passes: the lock-out refuses failures only,
+             * so no one can lock the researcher out of their own dashboard. */
             const char *h = MHD_lookup_connection_value(r->conn, MHD_HEADER_KIND, "Authorization");
             if (!auth_bearer_ok(h, r->srv->admin_token)) {
+                char addr[64];
+                int retry = 0;
+                http_client_addr(r, addr);
+                if (access_admin_locked(r->srv->access, addr, &retry)) /* too many failures from here */
+                    return http_reply_rate_limited(r, retry, "too many failed admin logins from this address");
                 access_admin_failed(r->srv->access, addr, r->method, r->url,
                                     h ? "wrong token" : "no Authorization header");
                 return http_reply_error(r, ERR_UNAUTHORIZED, NULL);

@@ -77,12 +77,16 @@ static Slot *find(RateLimit *rl, const char *key, int64_t now, int create)
         }
         if (!live && !free_slot)
             free_slot = s;
-        if (live && (!oldest || s->opened < oldest->opened))
+        /* a key over its limit is never evicted: a flood of new keys must not
+         * lift a lock-out */
+        if (live && s->count < rl->limit && (!oldest || s->opened < oldest->opened))
             oldest = s;
     }
     if (!create)
         return NULL;
     Slot *s = free_slot ? free_slot : oldest;
+    if (!s)
+        return NULL; /* every slot of the probe holds a key over its limit */
     snprintf(s->key, sizeof s->key, "%s", k);
     s->opened = now;
     s->count = 0;
@@ -105,13 +109,13 @@ int ratelimit_hit(RateLimit *rl, const char *key, int64_t now_ms, int *retry_aft
     }
     pthread_mutex_lock(&rl->mu);
     Slot *s = find(rl, key, now_ms, 1);
-    int ok = s->count < rl->limit;
-    if (ok)
+    int ok = !s || s->count < rl->limit; /* no room: allowed, not counted */
+    if (s && ok)
         s->count++;
-    else if (retry_after_s)
+    else if (s && retry_after_s)
         *retry_after_s = retry_s(rl, s, now_ms);
     if (count)
-        *count = s->count;
+        *count = s ? s->count : 0;
     pthread_mutex_unlock(&rl->mu);
     return ok;
 }

@@ -4,8 +4,10 @@
  * Each key gets a window that opens at its first event and lasts window_ms;
  * within it at most `limit` events are allowed. The table holds at most
  * 2^14 keys: when the probe sequence of a new key is full of live keys, the
- * one whose window opened first is evicted (memory stays bounded whatever
- * the number of addresses). Thread-safe.
+ * one under its limit whose window opened first is evicted (memory stays
+ * bounded whatever the number of addresses). A key over its limit is never
+ * evicted, so no flood of new keys lifts a block; a new key that finds only
+ * such keys is allowed and not counted. Thread-safe.
  */
 #ifndef TRIAD_RATELIMIT_H
 #define TRIAD_RATELIMIT_H

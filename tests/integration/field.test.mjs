@@ -132,18 +132,39 @@ test('behind a trusted proxy each forwarded client has its own budget', async ()
   });
 });
 
-test('failed admin logins lock the address out, a right token too, and are logged boundedly', async () => {
+test('failed admin logins lock the address out, never the right token, and are logged boundedly', async () => {
   await withServer({ extra: { access: { admin_failures_per_ip: 3, admin_failure_window_s: 600 } } }, async (base, srv) => {
     assert.equal((await admin(base, '/api/v1/admin/status')).status, 200);
     for (let i = 0; i < 3; i++) assert.equal((await api(base, 'GET', '/api/v1/admin/status', undefined, { Authorization: 'Bearer wrong' + i })).status, 401);
-    for (let i = 0; i < 20; i++) assert.equal((await api(base, 'GET', '/api/v1/admin/status', undefined, { Authorization: 'Bearer wrong' })).status, 429);
-    const locked = await admin(base, '/api/v1/admin/status');
-    assert.equal(locked.status, 429);
-    assert.equal(locked.json.error.code, 'rate_limited');
-    assert.ok(Number(locked.headers.get('retry-after')) > 0);
+    for (let i = 0; i < 20; i++) {
+      const locked = await api(base, 'GET', '/api/v1/admin/status', undefined, { Authorization: 'Bearer wrong' });
+      assert.equal(locked.status, 429);
+      assert.equal(locked.json.error.code, 'rate_limited');
+      assert.ok(Number(locked.headers.get('retry-after')) > 0);
+    }
+    // The researcher, from the same address (e.g. behind the same proxy), still gets in.
+    assert.equal((await admin(base, '/api/v1/admin/status')).status, 200);
+    assert.equal((await api(base, 'GET', '/api/v1/admin/status')).status, 429); // no token: a failure
     await sleep(100);
     const lines = srv.stderr().split('\n').filter((l) => /admin auth/.test(l));
     assert.equal(lines.length, 2, lines.join('\n')); // the first failure and the lock-out
+  });
+});
+
+test('X-Forwarded-For from a peer that is not a trusted proxy: ignored, and serve says so once', async () => {
+  await withServer({ extra: { access: { session_starts_per_ip: 1 } } }, async (base, srv) => {
+    const start = (w, xff) => api(base, 'POST', '/api/v1/sessions', { worker_id: w }, { 'X-Forwarded-For': xff });
+    assert.equal((await start('XF1', '198.51.100.1')).status, 201);
+    assert.equal((await start('XF2', '198.51.100.2')).status, 429); // both are the peer
+    await sleep(100);
+    const lines = srv.stderr().split('\n').filter((l) => /X-Forwarded-For/.test(l));
+    assert.equal(lines.length, 1, srv.stderr());
+    assert.match(lines[0], /127\.0\.0\.1 is not in listen\.trusted_proxies/);
+  });
+  await withServer({ extra: { listen: { address: '127.0.0.1', port: 0, trusted_proxies: '127.0.0.1' } } }, async (base, srv) => {
+    assert.equal((await api(base, 'POST', '/api/v1/sessions', { worker_id: 'XF3' }, { 'X-Forwarded-For': '198.51.100.3' })).status, 201);
+    await sleep(100);
+    assert.doesNotMatch(srv.stderr(), /X-Forwarded-For/);
   });
 });
 

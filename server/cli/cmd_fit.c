@@ -22,8 +22,10 @@
 #include "cv.h"
 #include "embedding.h"
 #include "gnmds.h"
+#include "paths.h"
 #include "responses_io.h"
 #include "store_embedding.h"
+#include "util.h"
 
 typedef struct {
     ResponseFormat format;
@@ -227,6 +229,28 @@ static int parse_opts(int argc, char **argv, Opts *o)
     return optind;
 }
 
+/* Refuses, before any work, outputs PREFIX + suffixes[] that would overwrite
+ * the responses, the config, its database or the names file. 0 or -1. */
+static int check_outputs(const Opts *o, const char *responses, const char *prefix,
+                         const char *const *suffixes, int n)
+{
+    char *out[4] = {0}, *err = NULL;
+    Config *cfg = o->config ? config_load(o->config, &err) : NULL;
+    free(err);
+    err = NULL;
+    const char *in[] = {responses, o->config, o->names, cfg ? cfg->database : NULL};
+    for (int q = 0; q < n && q < 4; q++)
+        out[q] = xasprintf("%s%s", prefix, suffixes[q]);
+    int rc = paths_check_outputs(in, 4, (const char *const *)out, n, "--out", &err);
+    if (rc)
+        fprintf(stderr, "triad: %s\n", err);
+    free(err);
+    for (int q = 0; q < 4; q++)
+        free(out[q]);
+    config_free(cfg);
+    return rc;
+}
+
 static int read_responses(const Opts *o, const char *path, ResponseSet *rs)
 {
     char *err = NULL;
@@ -374,7 +398,9 @@ int cmd_fit(int argc, char **argv)
     ResponseSet rs;
     Embedding e = {0};
     GnmdsInfo info;
-    if (read_responses(&o, argv[first], &rs) != 0)
+    static const char *const fit_out[] = {".csv", ".json"};
+    if (check_outputs(&o, argv[first], o.out ? o.out : "embedding", fit_out, 2) != 0 ||
+        read_responses(&o, argv[first], &rs) != 0)
         goto done;
     double te = NAN;
     if (fit(&o, &rs, o.lambda, &e, &info, &te) == 0 &&
@@ -472,7 +498,9 @@ int cmd_cv(int argc, char **argv)
         }
         cs.lambdas = grid;
     }
-    if (read_responses(&o, argv[first], &rs) != 0)
+    static const char *const cv_out[] = {".json", ".png", "-embedding.csv", "-embedding.json"};
+    if (check_outputs(&o, argv[first], prefix, cv_out, 4) != 0 ||
+        read_responses(&o, argv[first], &rs) != 0)
         goto done;
     cs.repeats = o.repeats;
     cs.holdout = o.holdout;

@@ -10,6 +10,7 @@
 
 #include "commands.h"
 #include "config.h"
+#include "paths.h"
 #include "import.h"
 #include "store.h"
 #include "store_import.h"
@@ -94,7 +95,10 @@ int cmd_import(int argc, char **argv)
         const char *slash = strrchr(file, '/');
         source = slash ? slash + 1 : file;
     }
-    if (!(cfg = config_load(cfg_path, &err)) || !(text = read_file(file, &err)))
+    const char *db[1];
+    if (!(cfg = config_load(cfg_path, &err)) || !(db[0] = cfg->database) ||
+        /* FILE is read as text; the database it goes into is written */
+        paths_check_outputs((const char *const *)&file, 1, db, 1, "FILE", &err) < 0 || !(text = read_file(file, &err)))
         goto cleanup;
     ids = malloc((size_t)cfg->n_stimuli * sizeof *ids);
     if (!ids) {

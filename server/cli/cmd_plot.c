@@ -17,6 +17,7 @@
 
 #include "commands.h"
 #include "config.h"
+#include "paths.h"
 #include "figures.h"
 #include "monitor.h"
 #include "store.h"
@@ -190,6 +191,10 @@ int cmd_plot(int argc, char **argv)
         fo.image_paths = (const char *const *)paths;
         fo.n_images = npaths;
     }
+    const char *in[] = {file, config, cfg ? cfg->database : NULL};
+    if (paths_check_outputs(in, 3, &outp, 1, "--out", &err) < 0 ||
+        paths_check_outputs((const char *const *)paths, npaths, &outp, 1, "--out", &err) < 0)
+        goto done;
     PlotPage *pp = page_given ? &pg : NULL;
     int r = !strcmp(kind, "embedding") ? figure_embedding(j, &fo, (PlotFormat)fmt, pp, &buf, &len, &note, &err)
             : !strcmp(kind, "cv")      ? figure_cv(j, (PlotFormat)fmt, pp, &buf, &len, &err)

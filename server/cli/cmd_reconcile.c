@@ -11,6 +11,7 @@
 
 #include "commands.h"
 #include "config.h"
+#include "paths.h"
 #include "reconcile.h"
 #include "store_reconcile.h"
 #include "util.h"
@@ -98,7 +99,10 @@ int cmd_reconcile(int argc, char **argv)
     Store *store = NULL;
     PlatformRecord *recs = NULL;
     json_t *summary = NULL;
-    if (!(cfg = config_load(cfg_path, &err)) || !(text = slurp(file, &err)))
+    const char *db[1];
+    if (!(cfg = config_load(cfg_path, &err)) || !(db[0] = cfg->database) ||
+        /* FILE is read as text; the database it goes into is written */
+        paths_check_outputs((const char *const *)&file, 1, db, 1, "FILE", &err) < 0 || !(text = slurp(file, &err)))
         goto cleanup;
     if (reconcile_parse(text, &platform, &recs, &n, &err) < 0) {
         char *where = xasprintf("%s: %s", file, err);

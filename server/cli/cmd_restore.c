@@ -10,6 +10,7 @@
 #include "commands.h"
 
 #include "migrations.h"
+#include "paths.h"
 
 /* The newest schema version this build knows (its last migration): a backup
  * from a newer triad is refused, an older one is migrated by `triad serve`. */
@@ -45,7 +46,8 @@ int cmd_restore(int argc, char **argv)
         fprintf(stderr, "usage: triad restore BACKUP.db DATABASE.db [--force]\n");
         return 2;
     }
-    if (backup_check(paths[0], newest_schema(), &version, &err) < 0 ||
+    if (paths_check_outputs(paths, 1, paths + 1, 1, "DATABASE.db", &err) < 0 ||
+        backup_check(paths[0], newest_schema(), &version, &err) < 0 ||
         backup_restore(paths[0], paths[1], newest_schema(), force, &err) < 0) {
         fprintf(stderr, "triad restore: %s\n", err);
         free(err);

@@ -20,6 +20,7 @@
 
 #include "commands.h"
 #include "config.h"
+#include "paths.h"
 #include "handlers.h"
 #include "http.h"
 #include "space_live.h"
@@ -178,6 +179,30 @@ static int serve(const Opts *o, SpaceLive *sl, const Config *cfg)
     return 0;
 }
 
+/* -o must not name a file the space is made of: the config, its database, the
+ * embedding, a display image or a BRDF file. 0, or -1 with *err. */
+static int out_reads_input(const Opts *o, const SpaceLiveOptions *so, const Config *cfg,
+                           const SpaceView *v, char **err)
+{
+    const Space *sp = space_view_space(v);
+    int n = space_n(sp), rc = 0;
+    const char *in[] = {o->config, so->embedding, cfg ? cfg->database : NULL};
+    const char *const *brdfs = space_view_brdfs(v);
+    if (paths_check_outputs(in, 3, &o->out, 1, "-o", err) < 0 ||
+        (brdfs && paths_check_outputs(brdfs, n, &o->out, 1, "-o", err) < 0))
+        return -1;
+    for (int i = 0; i < n && !rc && (so->images || cfg); i++) {
+        int k = so->images ? -1 : config_stimulus_index(cfg, space_id(sp, i));
+        char *img = so->images ? xasprintf("%s/%s.png", so->images, space_id(sp, i))
+                    : k >= 0   ? xasprintf("%s/%s", cfg->static_dir, cfg->stimuli[k].image)
+                               : NULL;
+        const char *one[] = {img};
+        rc = paths_check_outputs(one, 1, &o->out, 1, "-o", err);
+        free(img);
+    }
+    return rc;
+}
+
 int cmd_space(int argc, char **argv)
 {
     if (argc < 2 || !strcmp(argv[1], "-h") || !strcmp(argv[1], "--help")) {
@@ -262,6 +287,8 @@ int cmd_space(int argc, char **argv)
         rc = serve(&o, sl, cfg);
         goto done;
     }
+    if (out_reads_input(&o, &so, cfg, v, &err) < 0)
+        goto done;
     x = malloc((size_t)d * sizeof(double));
     w = malloc((size_t)n * sizeof(double));
     if (!x || !w)

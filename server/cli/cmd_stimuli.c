@@ -14,6 +14,7 @@
 
 #include "commands.h"
 #include "log.h"
+#include "paths.h"
 #include "stimuli.h"
 
 #define MAX_STIMULI 4096
@@ -157,6 +158,20 @@ int cmd_stimuli(int argc, char **argv)
     if (!names.n) {
         fprintf(stderr, "triad stimuli: %s lists no names\n", list);
         goto cleanup;
+    }
+    /* Nothing is written over a render or the list, e.g. DST_DIR = SRC_DIR:
+     * all names are checked before the first file is written. */
+    for (int i = 0; i < names.n; i++) {
+        char *in = join_path(src, names.names[i]), *out = join_path(dst, names.names[i]), *err = NULL;
+        const char *ins[] = {in, list};
+        int bad = paths_check_outputs(ins, 2, (const char *const *)&out, 1, "DST_DIR", &err);
+        if (bad)
+            fprintf(stderr, "triad stimuli: %s\n", err);
+        free(err);
+        free(in);
+        free(out);
+        if (bad)
+            goto cleanup;
     }
     if (mkdir(dst, 0777) < 0 && errno != EEXIST) {
         fprintf(stderr, "triad stimuli: cannot create %s: %s\n", dst, strerror(errno));

@@ -29,6 +29,12 @@ typedef struct {
     char **iname;
     int iname_n;
     int iname_bad; /* two names for one index: ignore them all */
+    /* NEXT's alg_label: the responses used per label, and the labels to keep
+     * (responses_read_labels' list, NULL = all) */
+    char *label[RESP_MAX_LABELS];
+    double label_w[RESP_MAX_LABELS];
+    int n_label;
+    const char *only;
 } RawList;
 
 int responses_format_parse(const char *name)
@@ -63,7 +69,41 @@ static void raw_free(RawList *l)
     for (int q = 0; q < l->iname_n; q++)
         free(l->iname[q]);
     free(l->iname);
+    for (int q = 0; q < l->n_label; q++)
+        free(l->label[q]);
     memset(l, 0, sizeof *l);
+}
+
+/* Whether label is in the comma-separated list (a leading '!': not in it). */
+static int label_wanted(const char *list, const char *label)
+{
+    int negate = list[0] == '!', in = 0;
+    const char *p = list + negate;
+    size_t n = label ? strlen(label) : 0;
+    while (label && *p && !in) {
+        size_t k = strcspn(p, ",");
+        in = k == n && !strncmp(p, label, n);
+        p += k + (p[k] == ',');
+    }
+    return negate ? !in : in;
+}
+
+/* One more response of label (NULL: none) counted. 0, or -1 out of memory. */
+static int label_count(RawList *l, const char *label)
+{
+    if (!label)
+        return 0;
+    for (int q = 0; q < l->n_label; q++)
+        if (!strcmp(l->label[q], label)) {
+            l->label_w[q] += 1;
+            return 0;
+        }
+    if (l->n_label == RESP_MAX_LABELS)
+        return 0; /* the summary names the first ones */
+    if (!(l->label[l->n_label] = xstrdup(label)))
+        return -1;
+    l->label_w[l->n_label++] = 1;
+    return 0;
 }
 
 static int raw_push(RawList *l, const char *a, const char *b, const char *c, TripletKind kind,
@@ -573,7 +613,16 @@ static int next_query(json_t *q, RawList *l)
     }
     if (!*center || nside != 2)
         return -1;
-    json_t *jw = json_object_get(q, "target_winner");
+    json_t *jl = json_object_get(q, "alg_label");
+    const char *label = json_is_string(jl) ? json_string_value(jl) : NULL;
+    if (l->only && !label_wanted(l->only, label)) {
+        l->skip[RESP_SKIP_LABEL]++;
+        return 1;
+    }
+    /* NEXT's exports name the winner by its index (index_winner) or its id */
+    json_t *jw = json_object_get(q, "index_winner");
+    if (!jw)
+        jw = json_object_get(q, "target_winner");
     if (!jw)
         jw = json_object_get(q, "winner");
     const char *wd;
@@ -590,7 +639,8 @@ static int next_query(json_t *q, RawList *l)
     }
     if (iname_set(l, center, cdesc) != 0 || iname_set(l, side[0], sdesc[0]) != 0 ||
         iname_set(l, side[1], sdesc[1]) != 0 ||
-        raw_push(l, center, side[win], side[1 - win], TRIPLET_CLASSIC, 1) != 0)
+        raw_push(l, center, side[win], side[1 - win], TRIPLET_CLASSIC, 1) != 0 ||
+        label_count(l, label) != 0)
         return -2;
     return 0;
 }
@@ -642,8 +692,8 @@ bad:
         put_err(errmsg, "%s: out of memory", path);
     else
         put_err(errmsg, "%s: query %zu: a NEXT query needs \"target_indices\" with one target "
-                "labelled center and two others (each an id or {\"target_id\": ...}) and "
-                "\"target_winner\"", path, l->rows);
+                "labelled center and two others (each an id or {\"index\": ...}) and "
+                "\"index_winner\" (or \"target_winner\")", path, l->rows);
     return -1;
 }
 
@@ -713,6 +763,9 @@ static int map_names(const char *path, RawList *l, const char *const *ids, int n
 {
     size_t total = 3 * l->len;
     if (ids) {
+        for (int z = 0; z < nids && allow_int; z++)
+            if (is_uint(ids[z]))
+                allow_int = 0; /* whole numbers are names here, never positions */
         out->n = nids;
         out->ids = calloc((size_t)(nids ? nids : 1), sizeof(char *));
         if (!out->ids)
@@ -845,6 +898,44 @@ void responses_aggregate(Triplet *t, size_t *count)
     *count = u;
 }
 
+int responses_drop_unseen(ResponseSet *rs)
+{
+    int *map = calloc((size_t)(rs->n ? rs->n : 1), sizeof *map), n = 0, u = 0;
+    char **ids = calloc((size_t)(rs->n ? rs->n : 1), sizeof *ids),
+         **unseen = calloc((size_t)(rs->n ? rs->n : 1), sizeof *unseen);
+    if (!map || !ids || !unseen) {
+        free(map);
+        free(ids);
+        free(unseen);
+        return -1;
+    }
+    for (size_t q = 0; q < rs->count; q++)
+        map[rs->t[q].i] = map[rs->t[q].j] = map[rs->t[q].k] = 1;
+    for (int z = 0; z < rs->n; z++) {
+        if (map[z]) {
+            map[z] = n;
+            ids[n++] = rs->ids[z];
+        } else {
+            unseen[u++] = rs->ids[z];
+        }
+    }
+    for (size_t q = 0; q < rs->count; q++) {
+        rs->t[q].i = map[rs->t[q].i];
+        rs->t[q].j = map[rs->t[q].j];
+        rs->t[q].k = map[rs->t[q].k];
+    }
+    for (int z = 0; z < rs->n_unseen; z++)
+        free(rs->unseen[z]);
+    free(rs->unseen);
+    free(rs->ids);
+    free(map);
+    rs->ids = ids;
+    rs->n = n;
+    rs->unseen = unseen;
+    rs->n_unseen = u;
+    return 0;
+}
+
 void responses_free(ResponseSet *rs)
 {
     if (!rs)
@@ -852,6 +943,11 @@ void responses_free(ResponseSet *rs)
     for (int q = 0; q < rs->n && rs->ids; q++)
         free(rs->ids[q]);
     free(rs->ids);
+    for (int q = 0; q < rs->n_unseen; q++)
+        free(rs->unseen[q]);
+    free(rs->unseen);
+    for (int q = 0; q < rs->n_labels; q++)
+        free(rs->labels[q]);
     free(rs->t);
     free(rs->evidence);
     memset(rs, 0, sizeof *rs);
@@ -860,8 +956,15 @@ void responses_free(ResponseSet *rs)
 int responses_read(const char *path, ResponseFormat fmt, const char *const *ids, int nids,
                    ResponseSet *out, char **errmsg)
 {
+    return responses_read_labels(path, fmt, ids, nids, NULL, out, errmsg);
+}
+
+int responses_read_labels(const char *path, ResponseFormat fmt, const char *const *ids, int nids,
+                          const char *alg_labels, ResponseSet *out, char **errmsg)
+{
     memset(out, 0, sizeof *out);
     RawList l = {0};
+    l.only = alg_labels && alg_labels[0] ? alg_labels : NULL;
     int *idx = NULL, rc = -1;
     size_t len = 0;
     char *buf = slurp(path, &len, errmsg);
@@ -887,6 +990,11 @@ int responses_read(const char *path, ResponseFormat fmt, const char *const *ids,
     }
     if (r != 0)
         goto cleanup;
+    if (l.only && out->format != RESP_NEXT) {
+        put_err(errmsg, "%s: an alg_label filter is for NEXT's files, this one is %s", path,
+                responses_format_name(out->format));
+        goto cleanup;
+    }
     idx = malloc((3 * l.len + 1) * sizeof(int));
     out->t = malloc((l.len + 1) * sizeof(Triplet));
     if (!idx || !out->t) {
@@ -914,6 +1022,12 @@ int responses_read(const char *path, ResponseFormat fmt, const char *const *ids,
         out->skip[q] = l.skip[q];
         out->skipped += l.skip[q];
     }
+    for (int q = 0; q < l.n_label; q++) {
+        out->labels[q] = l.label[q]; /* moved */
+        out->label_responses[q] = l.label_w[q];
+        l.label[q] = NULL;
+    }
+    out->n_labels = l.n_label;
     responses_aggregate(out->t, &out->count);
     rc = 0;
 cleanup:
@@ -929,17 +1043,33 @@ char *responses_summary(const char *path, const ResponseSet *rs)
 {
     static const char *const why[RESP_SKIP_N] = {"not test trials", "rejected",
                                                  "not accepted", "unanswered",
-                                                 "winner not one of the two choices"};
+                                                 "winner not one of the two choices",
+                                                 "alg_label not chosen"};
     char skip[256] = "";
     size_t p = 0;
     for (int q = 0; q < RESP_SKIP_N; q++)
         if (rs->skip[q])
             p += (size_t)snprintf(skip + p, sizeof skip - p, "%s%zu %s", p ? ", " : "",
                                   rs->skip[q], why[q]);
+    char unseen[400] = "";
+    size_t u = 0;
+    int q = 0;
+    for (; q < rs->n_unseen && u < sizeof unseen - 80; q++)
+        u += (size_t)snprintf(unseen + u, sizeof unseen - u, "%s%s",
+                              q ? ", " : "; unseen, not placed: ", rs->unseen[q]);
+    if (q < rs->n_unseen)
+        snprintf(unseen + u, sizeof unseen - u, ", ... (%d in all)", rs->n_unseen);
+    char labels[400] = "";
+    size_t b = 0;
+    for (int k = 0; k < rs->n_labels && b < sizeof labels - 80; k++)
+        b += (size_t)snprintf(labels + b, sizeof labels - b, "%s%s %.0f",
+                              k ? ", " : "; responses by alg_label: ", rs->labels[k],
+                              rs->label_responses[k]);
     return xasprintf("%s: %s (%s): %zu rows, %.0f responses, %d stimuli, %zu distinct records; "
-                     "%zu rows skipped%s%s%s", path, responses_format_name(rs->format),
+                     "%zu rows skipped%s%s%s%s%s", path, responses_format_name(rs->format),
                      rs->evidence ? rs->evidence : "", rs->rows, rs->responses, rs->n, rs->count,
-                     rs->skipped, rs->skipped ? " (" : "", skip, rs->skipped ? ")" : "");
+                     rs->skipped, rs->skipped ? " (" : "", skip, rs->skipped ? ")" : "", labels,
+                     unseen);
 }
 
 int responses_read_names(const char *path, char ***names, int *n, char **errmsg)

@@ -5,7 +5,10 @@
  *                 (va votes for CLASSIC (ref, a, b), vb for (ref, b, a)), or NEXT's
  *                 participant responses (a list of queries, bare or under
  *                 "participant_responses", each with "target_indices" labelled
- *                 center / left / right and "target_winner").
+ *                 center / left / right, each {"index": i, ...} or an id, and
+ *                 "index_winner" (or "target_winner"); the centre is the head;
+ *                 a query without a winner is unanswered and skipped; each
+ *                 query's "alg_label" is counted and can select queries).
  *   CSV header    the column names decide; other columns are ignored:
  *     chosen_a, chosen_b, odd           the core server's responses.csv (export):
  *                                       rows with kind "test", rejected 0 and outcome
@@ -27,6 +30,8 @@
  * the file's own names where it has them: Salmon's *_filename columns, NEXT's
  * primary_description); otherwise the alphabetical order of the names seen
  * (always so for the export, as its contract says).
+ * A whole number is a position only when no listed name is itself a whole
+ * number (then it is a name, never a position).
  * Identical responses are aggregated into weights (responses_aggregate).
  */
 #ifndef TRIAD_RESPONSES_IO_H
@@ -53,8 +58,11 @@ typedef enum {
     RESP_SKIP_UNACCEPTED,   /* export: outcome other than accepted */
     RESP_SKIP_UNANSWERED,   /* NEXT / Salmon: no winner */
     RESP_SKIP_BAD_WINNER,   /* NEXT / Salmon: the winner is not one of the two choices */
+    RESP_SKIP_LABEL,        /* NEXT: an alg_label not among those asked for */
     RESP_SKIP_N
 } ResponseSkip;
+
+#define RESP_MAX_LABELS 16
 
 typedef struct {
     int n;                    /* number of stimuli */
@@ -67,6 +75,13 @@ typedef struct {
     size_t skip[RESP_SKIP_N]; /* ... by reason */
     ResponseFormat format;    /* the format read (never RESP_AUTO) */
     char *evidence;           /* what decided it, e.g. "header head,close,far"; owned */
+    char **unseen;            /* responses_drop_unseen: the names no record uses; owned */
+    int n_unseen;
+    /* NEXT: responses used per alg_label (RandomSampling, Test, ...), in order
+     * of first appearance; the first RESP_MAX_LABELS labels */
+    char *labels[RESP_MAX_LABELS]; /* owned */
+    double label_responses[RESP_MAX_LABELS];
+    int n_labels;
 } ResponseSet;
 
 /* Parses "auto", "export", "odd", "classic", "merl", "salmon", "next"; -1 if unknown. */
@@ -81,6 +96,14 @@ const char *responses_format_name(ResponseFormat f);
 int responses_read(const char *path, ResponseFormat fmt, const char *const *ids, int nids,
                    ResponseSet *out, char **errmsg);
 
+/* responses_read keeping, of a NEXT file, only the queries whose alg_label is
+ * in alg_labels, a comma-separated list ("RandomSampling,STE"), or with a
+ * leading '!' only those whose label is not ("!Test"); the others are skipped
+ * (RESP_SKIP_LABEL). NULL or "" keeps all; a list for another format is an
+ * error. */
+int responses_read_labels(const char *path, ResponseFormat fmt, const char *const *ids, int nids,
+                          const char *alg_labels, ResponseSet *out, char **errmsg);
+
 /* One line saying what was read from path: format and evidence, rows,
  * responses, stimuli, records, and the rows skipped by reason.  The caller
  * frees it; NULL when out of memory. */
@@ -91,6 +114,14 @@ char *responses_summary(const char *path, const ResponseSet *rs);
  * *names (n of them, the caller frees each and the array).  Duplicate names
  * are an error.  Returns 0 or -1 with *errmsg set. */
 int responses_read_names(const char *path, char ***names, int *n, char **errmsg);
+
+/* Keeps only the stimuli some record names, in their order, renumbering the
+ * records; the others' names move to rs->unseen (an integer-indexed file
+ * holding items {0, 50, 84} has 3 stimuli, not 85; a subset of a study's
+ * responses places no stimulus it never shows). For what is fitted: an
+ * embedding holds no point that no response placed. Returns 0, or -1 when out
+ * of memory (*rs unchanged). */
+int responses_drop_unseen(ResponseSet *rs);
 
 /* Frees what *rs owns and zeroes it; NULL is fine. */
 void responses_free(ResponseSet *rs);

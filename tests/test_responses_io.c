@@ -365,6 +365,44 @@ static void aggregate_merges_and_drops(void **state)
     assert_true(t[0].kind == TRIPLET_ODD && t[0].i == 0 && t[0].j == 1 && t[0].w == 3);
 }
 
+/* Only the stimuli seen are kept; the others are listed, and with an id list
+ * of whole numbers a whole number is a name, never a position. */
+static void unseen_stimuli_are_listed_not_placed(void **state)
+{
+    (void)state;
+    char *p = write_tmp("head,near,far\n0,50,84\n84,0,50\n");
+    ResponseSet rs;
+    char *err = NULL;
+    assert_int_equal(responses_read(p, RESP_AUTO, NULL, 0, &rs, &err), 0);
+    assert_int_equal(rs.n, 85); /* what the file's indices span */
+    assert_int_equal(responses_drop_unseen(&rs), 0);
+    assert_int_equal(rs.n, 3);
+    assert_string_equal(rs.ids[0], "0");
+    assert_string_equal(rs.ids[1], "50");
+    assert_string_equal(rs.ids[2], "84");
+    assert_int_equal(rs.n_unseen, 82);
+    assert_string_equal(rs.unseen[0], "1");
+    assert_string_equal(rs.unseen[81], "83");
+    assert_non_null(find(&rs, 0, 1, 2, TRIPLET_CLASSIC));
+    assert_non_null(find(&rs, 2, 0, 1, TRIPLET_CLASSIC));
+    char *sum = responses_summary(p, &rs);
+    assert_non_null(strstr(sum, "3 stimuli"));
+    assert_non_null(strstr(sum, "unseen, not placed: 1, 2, 3"));
+    assert_non_null(strstr(sum, "(82 in all)"));
+    free(sum);
+    responses_free(&rs);
+    /* the embedding's ids are 0, 50, 84: a held-out "2" is no stimulus of it */
+    const char *ids[] = {"0", "50", "84"};
+    FILE *f = fopen(p, "w");
+    fputs("head,near,far\n0,2,84\n", f);
+    fclose(f);
+    assert_int_equal(responses_read(p, RESP_AUTO, ids, 3, &rs, &err), -1);
+    assert_non_null(strstr(err, "'2' is not in the id list"));
+    free(err);
+    unlink(p);
+    free(p);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -375,6 +413,7 @@ int main(void)
         cmocka_unit_test(classic_headers_by_name),
         cmocka_unit_test(salmon_responses_csv),
         cmocka_unit_test(next_json_queries),
+        cmocka_unit_test(unseen_stimuli_are_listed_not_placed),
         cmocka_unit_test(names_file),
         cmocka_unit_test(aggregate_merges_and_drops),
     };

@@ -34,6 +34,7 @@ typedef struct {
     double min_variance;
     const char *config;
     const char *names; /* --names FILE */
+    const char *alg_labels; /* --alg-label L[,L] or !L[,L]: NEXT queries to keep */
     const char *out;
     const char *embedding;
     const char *lambdas;
@@ -67,6 +68,8 @@ static void usage(const char *cmd, FILE *f)
             "  --config FILE     experiment config: stimulus ids (index = position), and\n"
             "                    sampling.lambda / sampling.dimensions as defaults\n"
             "  --names FILE      stimulus names, one a line (index = position)\n"
+            "  --alg-label L     NEXT files: only queries of these alg_labels (L1,L2), or with\n"
+            "                    a leading ! all but these (!Test); for every file read\n"
             "  --lambda L        trace weight (default: the lambda of the study's final fit\n"
             "                    when --config names a database that has one, else the\n"
             "                    config's sampling.lambda, else 26)\n"
@@ -150,6 +153,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         {"threads", required_argument, 0, 't'},  {"tol", required_argument, 0, 'T'},
         {"max-iter", required_argument, 0, 'm'}, {"help", no_argument, 0, 'h'},
         {"names", required_argument, 0, 'N'},    {"rule", required_argument, 0, 'R'},
+        {"alg-label", required_argument, 0, 'A'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     o->lambda = 26;
@@ -178,6 +182,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         case 'd': o->dims = (int)strtol(optarg, &end, 10); dims_given = 1; break;
         case 'c': o->config = optarg; break;
         case 'N': o->names = optarg; break;
+        case 'A': o->alg_labels = optarg; break;
         case 'R': {
             int r = cv_rule_parse(optarg);
             if (r < 0) {
@@ -254,9 +259,15 @@ static int check_outputs(const Opts *o, const char *responses, const char *prefi
 static int read_responses(const Opts *o, const char *path, ResponseSet *rs)
 {
     char *err = NULL;
-    if (responses_read(path, o->format, (const char *const *)o->ids, o->nids, rs, &err) != 0) {
+    if (responses_read_labels(path, o->format, (const char *const *)o->ids, o->nids,
+                              o->alg_labels, rs, &err) != 0) {
         fprintf(stderr, "triad: %s\n", err ? err : path);
         free(err);
+        return -1;
+    }
+    if (responses_drop_unseen(rs) != 0) { /* an embedding places only what was seen */
+        fprintf(stderr, "triad: out of memory\n");
+        responses_free(rs);
         return -1;
     }
     char *sum = responses_summary(path, rs);
@@ -315,6 +326,10 @@ static int write_embedding(const char *prefix, const ResponseSet *rs, const Embe
         json_array_append_new(ex, json_real(e->explained[i]));
     }
     json_object_set_new(o, "ids", ids);
+    json_t *unseen = json_array(); /* named by the id list or the indices, in no response */
+    for (int i = 0; i < rs->n_unseen; i++)
+        json_array_append_new(unseen, json_string(rs->unseen[i]));
+    json_object_set_new(o, "unseen", unseen);
     json_object_set_new(o, "dimensions", json_integer(e->d));
     json_object_set_new(o, "coordinates", co);
     json_object_set_new(o, "eigenvalues", ev);
@@ -693,7 +708,8 @@ int cmd_eval(int argc, char **argv)
     }
     /* held-out names map through the embedding's ids */
     const char *path = argv[argc - 1];
-    if (responses_read(path, o.format, (const char *const *)ids, n, &te, &err) != 0) {
+    if (responses_read_labels(path, o.format, (const char *const *)ids, n, o.alg_labels, &te,
+                              &err) != 0) {
         fprintf(stderr, "triad: %s\n", err);
         goto done;
     }

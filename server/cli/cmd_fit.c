@@ -22,8 +22,10 @@
 #include "cv.h"
 #include "embedding.h"
 #include "gnmds.h"
+#include "paths.h"
 #include "responses_io.h"
 #include "store_embedding.h"
+#include "util.h"
 
 typedef struct {
     ResponseFormat format;
@@ -32,6 +34,7 @@ typedef struct {
     double min_variance;
     const char *config;
     const char *names; /* --names FILE */
+    const char *alg_labels; /* --alg-label L[,L] or !L[,L]: NEXT queries to keep */
     const char *out;
     const char *embedding;
     const char *lambdas;
@@ -65,6 +68,8 @@ static void usage(const char *cmd, FILE *f)
             "  --config FILE     experiment config: stimulus ids (index = position), and\n"
             "                    sampling.lambda / sampling.dimensions as defaults\n"
             "  --names FILE      stimulus names, one a line (index = position)\n"
+            "  --alg-label L     NEXT files: only queries of these alg_labels (L1,L2), or with\n"
+            "                    a leading ! all but these (!Test); for every file read\n"
             "  --lambda L        trace weight (default: the lambda of the study's final fit\n"
             "                    when --config names a database that has one, else the\n"
             "                    config's sampling.lambda, else 26)\n"
@@ -148,6 +153,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         {"threads", required_argument, 0, 't'},  {"tol", required_argument, 0, 'T'},
         {"max-iter", required_argument, 0, 'm'}, {"help", no_argument, 0, 'h'},
         {"names", required_argument, 0, 'N'},    {"rule", required_argument, 0, 'R'},
+        {"alg-label", required_argument, 0, 'A'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     o->lambda = 26;
@@ -176,6 +182,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         case 'd': o->dims = (int)strtol(optarg, &end, 10); dims_given = 1; break;
         case 'c': o->config = optarg; break;
         case 'N': o->names = optarg; break;
+        case 'A': o->alg_labels = optarg; break;
         case 'R': {
             int r = cv_rule_parse(optarg);
             if (r < 0) {
@@ -227,12 +234,40 @@ static int parse_opts(int argc, char **argv, Opts *o)
     return optind;
 }
 
+/* Refuses, before any work, outputs PREFIX + suffixes[] that would overwrite
+ * the responses, the config, its database or the names file. 0 or -1. */
+static int check_outputs(const Opts *o, const char *responses, const char *prefix,
+                         const char *const *suffixes, int n)
+{
+    char *out[4] = {0}, *err = NULL;
+    Config *cfg = o->config ? config_load(o->config, &err) : NULL;
+    free(err);
+    err = NULL;
+    const char *in[] = {responses, o->config, o->names, cfg ? cfg->database : NULL};
+    for (int q = 0; q < n && q < 4; q++)
+        out[q] = xasprintf("%s%s", prefix, suffixes[q]);
+    int rc = paths_check_outputs(in, 4, (const char *const *)out, n, "--out", &err);
+    if (rc)
+        fprintf(stderr, "triad: %s\n", err);
+    free(err);
+    for (int q = 0; q < 4; q++)
+        free(out[q]);
+    config_free(cfg);
+    return rc;
+}
+
 static int read_responses(const Opts *o, const char *path, ResponseSet *rs)
 {
     char *err = NULL;
-    if (responses_read(path, o->format, (const char *const *)o->ids, o->nids, rs, &err) != 0) {
+    if (responses_read_labels(path, o->format, (const char *const *)o->ids, o->nids,
+                              o->alg_labels, rs, &err) != 0) {
         fprintf(stderr, "triad: %s\n", err ? err : path);
         free(err);
+        return -1;
+    }
+    if (responses_drop_unseen(rs) != 0) { /* an embedding places only what was seen */
+        fprintf(stderr, "triad: out of memory\n");
+        responses_free(rs);
         return -1;
     }
     char *sum = responses_summary(path, rs);
@@ -291,6 +326,10 @@ static int write_embedding(const char *prefix, const ResponseSet *rs, const Embe
         json_array_append_new(ex, json_real(e->explained[i]));
     }
     json_object_set_new(o, "ids", ids);
+    json_t *unseen = json_array(); /* named by the id list or the indices, in no response */
+    for (int i = 0; i < rs->n_unseen; i++)
+        json_array_append_new(unseen, json_string(rs->unseen[i]));
+    json_object_set_new(o, "unseen", unseen);
     json_object_set_new(o, "dimensions", json_integer(e->d));
     json_object_set_new(o, "coordinates", co);
     json_object_set_new(o, "eigenvalues", ev);
@@ -374,7 +413,9 @@ int cmd_fit(int argc, char **argv)
     ResponseSet rs;
     Embedding e = {0};
     GnmdsInfo info;
-    if (read_responses(&o, argv[first], &rs) != 0)
+    static const char *const fit_out[] = {".csv", ".json"};
+    if (check_outputs(&o, argv[first], o.out ? o.out : "embedding", fit_out, 2) != 0 ||
+        read_responses(&o, argv[first], &rs) != 0)
         goto done;
     double te = NAN;
     if (fit(&o, &rs, o.lambda, &e, &info, &te) == 0 &&
@@ -472,7 +513,9 @@ int cmd_cv(int argc, char **argv)
         }
         cs.lambdas = grid;
     }
-    if (read_responses(&o, argv[first], &rs) != 0)
+    static const char *const cv_out[] = {".json", ".png", "-embedding.csv", "-embedding.json"};
+    if (check_outputs(&o, argv[first], prefix, cv_out, 4) != 0 ||
+        read_responses(&o, argv[first], &rs) != 0)
         goto done;
     cs.repeats = o.repeats;
     cs.holdout = o.holdout;
@@ -665,7 +708,8 @@ int cmd_eval(int argc, char **argv)
     }
     /* held-out names map through the embedding's ids */
     const char *path = argv[argc - 1];
-    if (responses_read(path, o.format, (const char *const *)ids, n, &te, &err) != 0) {
+    if (responses_read_labels(path, o.format, (const char *const *)ids, n, o.alg_labels, &te,
+                              &err) != 0) {
         fprintf(stderr, "triad: %s\n", err);
         goto done;
     }

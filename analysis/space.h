@@ -4,18 +4,29 @@
  * images and to MERL tabulated BRDFs.
  *
  * The model.  X is the N x d embedding (the leading d columns of a fit, in
- * decreasing order of variance), Z the N stimuli's data (one row each).  For
- * a point x*,
- *     z*ᵀ = v*ᵀ V⁻¹ Z,   v*_i = c(x_i, x*),   V_ij = c(x_i, x_j)        (Eq. 10)
- *     c(x, x') = μ δ(x, x') + exp(−‖x − x'‖² / 2l²)                   (Eq. 11)
- * with μ = 1e-4 and δ(x, x') = 1 exactly when the coordinates are equal, so
- * that a stimulus's own coordinates reproduce its data.  The length scale l
- * comes from the data: the RMS distance of the N points from their mean in
- * the d kept dimensions (the paper scales the embedding to unit order and
- * sets l = 1; this is the same with the scaling made explicit).  V is
- * factored once (LAPACK dpotrf); the data-space weights w = V⁻¹ v* of a
- * point then cost O(N·d) for v* and two triangular solves, O(N²), with that
- * factor, and z* = Σ_i w_i Z_i (linear in the data).
+ * decreasing order of variance), Z the N stimuli's data (one row each), m
+ * the mean of the rows of Z (the prior mean).  For a point x*,
+ *     z*ᵀ = mᵀ + v*ᵀ V⁻¹ (Z − 1 mᵀ),  v*_i = k(x_i, x*),  V = K + μ I  (Eq. 10)
+ *     k(x, x') = exp(−‖x − x'‖² / 2l²)                                 (Eq. 11)
+ * The nugget μ sits on V's diagonal only, so z* is continuous (smooth) in x;
+ * at a stimulus it is within μ-smoothing of the stimulus's data, and far
+ * from every stimulus it tends to the mean m.  Written as weights on Z,
+ * z* = Σ_i a_i Z_i with a = w + (1 − Σ w)/N, w = V⁻¹ v*, so Σ a_i = 1.
+ * SPACE_BLEND_CONVEX (the default) then sets negative a_i to 0 and rescales
+ * the rest to sum 1: every prediction is a convex blend of the stimuli, so
+ * images stay within 0-255 without clamping and a blend of non-negative
+ * BRDFs is non-negative, with the same weights for both (§6.1: the weights
+ * that render the image interpolate the BRDF).  SPACE_BLEND_AFFINE keeps a.
+ *
+ * l and μ.  space_new builds with l from the settings or, if 0, the RMS
+ * distance of the points from their mean; space_fit_loo then chooses l (on
+ * a log grid, r/8 to 4r) and, if asked, μ (1e-4 to 1, by decades) by the
+ * leave-one-out error over the stimuli, which for a GP has a closed form
+ * (one O(N³) inverse of V per candidate), measured on the data Z through
+ * their Gram matrix, and records it (space_loo).
+ *
+ * Cost: V is factored once (LAPACK dpotrf); the weights of a point cost
+ * O(N·d) for v* and two triangular solves, O(N²), and z* = Σ_i a_i Z_i.
  *
  * Ownership: every pointer argument is borrowed unless said otherwise; what
  * a constructor returns is the caller's, freed with the matching *_free
@@ -33,6 +44,9 @@
  *            "stimuli": [{"id", "x": [...d]}, ...N],
  *            "source": {"kind": "final" | "file", "batch"?, "lambda"?, "path"?,
  *                       "created_at"?},
+ *            "blend": "convex" | "affine",
+ *            "loo": {"rmse", "nearest_rmse", "better_share", "self_rmse", "candidates",
+ *                    "chosen", "data": "images"} or null (no leave-one-out),
  *            "version": "opaque string, changes whenever the space is rebuilt",
  *            "image": {"width", "height", "channels"} or null,
  *            "brdf": true | false}
@@ -60,12 +74,31 @@
 /* The numeric defaults, in one place. */
 #define SPACE_DEFAULT_DIMENSIONS 4
 #define SPACE_DEFAULT_MU 1e-4
+/* Above this many points space_fit_loo keeps l and μ (only measures). */
+#define SPACE_LOO_MAX_N 400
+
+typedef enum { SPACE_BLEND_CONVEX = 0, SPACE_BLEND_AFFINE = 1 } SpaceBlend;
 
 typedef struct {
     int dimensions;      /* axes wanted; capped by the embedding's columns (default 4) */
-    double mu;           /* μ of Eq. 11 (default 1e-4) */
-    double length_scale; /* l of Eq. 11; 0 = from the data (RMS radius, default) */
+    double mu;           /* μ of Eq. 11 (default 1e-4, the paper's, until chosen) */
+    double length_scale; /* l of Eq. 11; 0 = from the data (LOO, else RMS radius; default) */
+    SpaceBlend blend;    /* default SPACE_BLEND_CONVEX */
+    int choose_mu;       /* 1: space_fit_loo chooses μ too, from 1e-4 (default 1) */
 } SpaceSettings;
+
+/* The leave-one-out fit of space_fit_loo, in the data's units (0-255 for
+ * images): RMS over stimuli of each stimulus's RMSE when predicted from the
+ * others, the same for the nearest other stimulus in the embedding, the
+ * share of stimuli whose prediction beats that neighbour, the (l, μ) pairs
+ * tried, and whether l or μ were chosen (0: both were given).  The nugget
+ * smooths: a stimulus's own coordinate gives its image within self_rmse. */
+typedef struct {
+    int done;
+    double rmse, nearest_rmse, better_share;
+    double self_rmse; /* the same for the image at each stimulus's own coordinate */
+    int candidates, chosen;
+} SpaceLoo;
 
 SpaceSettings space_default_settings(void);
 
@@ -97,12 +130,29 @@ const double *space_point(const Space *sp, int i);
  * array d long (the caller's); any may be NULL. */
 void space_bounds(const Space *sp, double *lo, double *hi, double *centre);
 
-/* v*_i = c(x_i, x) (Eq. 10-11) for x (d coordinates): O(N·d).  v is n long. */
+/* v*_i = k(x_i, x) (Eq. 10-11) for x (d coordinates): O(N·d).  v is n long. */
 void space_kernel(const Space *sp, const double *x, double *v);
-/* The data-space weights w = V⁻¹ v* at x, so that z* = Σ_i w_i Z_i for any
+/* The data-space weights a at x (see the model above: Σ a_i = 1, and all
+ * a_i ≥ 0 with SPACE_BLEND_CONVEX), so that z* = Σ_i a_i Z_i for any
  * per-stimulus data Z.  w is n long (the caller's).  Returns 0, or -1 if x
  * holds a non-finite number. */
 int space_weights(const Space *sp, const double *x, double *w);
+SpaceBlend space_blend(const Space *sp);
+
+/* Chooses l (when the settings left it 0) and μ (when choose_mu) by the
+ * leave-one-out error on the data whose Gram matrix is gram (n*n, Z Zᵀ of
+ * rows centred or not), `values` numbers per stimulus (pixels x channels),
+ * refactors V there and records space_loo.  With fewer than 3 points it
+ * does nothing (returns 0).  Call before the space is shared.  0, or -1
+ * with *errmsg. */
+int space_fit_loo(Space *sp, const double *gram, double values, char **errmsg);
+/* The last space_fit_loo (done = 0 if none). */
+const SpaceLoo *space_loo(const Space *sp);
+/* Per stimulus at the current l and μ: the RMSE of its leave-one-out
+ * prediction and of its nearest other stimulus in the embedding (each n
+ * long, either may be NULL).  0, or -1 with *errmsg (fewer than 3 points). */
+int space_loo_errors(const Space *sp, const double *gram, double values, double *loo,
+                     double *nearest, char **errmsg);
 
 /* ---- images ---------------------------------------------------------- */
 
@@ -120,6 +170,12 @@ SpaceImages *space_images_from(const Image *const *imgs, int n, char **errmsg);
 /* A copy resampled so that its longer side is `longest` pixels. */
 SpaceImages *space_images_resized(const SpaceImages *set, int longest, char **errmsg);
 void space_images_free(SpaceImages *set);
+/* The Gram matrix of the images' rows, centred on their mean (n*n, new, the
+ * caller frees), for space_fit_loo; NULL when out of memory.  *values gets
+ * pixels x channels. */
+double *space_images_gram(const SpaceImages *set, double *values);
+/* Share of the image's values at 0 or 255 (clipped or saturated). */
+double space_image_clipped_share(const Image *img);
 int space_images_n(const SpaceImages *set);
 int space_images_width(const SpaceImages *set);
 int space_images_height(const SpaceImages *set);

@@ -398,3 +398,47 @@ cleanup:
     free(ce);
     return img;
 }
+
+double *space_images_gram(const SpaceImages *set, double *values)
+{
+    int n = set->n;
+    size_t P = set->stride, chunk = 4096;
+    double *G = calloc((size_t)n * n, sizeof(double)), *mean = calloc(chunk, sizeof(double));
+    double *D = malloc((size_t)n * chunk * sizeof(double));
+    if (!G || !mean || !D) {
+        free(G);
+        G = NULL;
+        goto cleanup;
+    }
+    /* centred rows, in double, a chunk of values at a time: G += D Dᵀ */
+    for (size_t q0 = 0; q0 < P; q0 += chunk) {
+        size_t m = P - q0 < chunk ? P - q0 : chunk;
+        memset(mean, 0, m * sizeof(double));
+        for (int i = 0; i < n; i++)
+            for (size_t q = 0; q < m; q++)
+                mean[q] += set->Z[(size_t)i * P + q0 + q];
+        for (size_t q = 0; q < m; q++)
+            mean[q] /= n;
+        for (int i = 0; i < n; i++)
+            for (size_t q = 0; q < m; q++)
+                D[(size_t)i * m + q] = set->Z[(size_t)i * P + q0 + q] - mean[q];
+        cblas_dsyrk(CblasRowMajor, CblasUpper, CblasNoTrans, n, (int)m, 1.0, D, (int)m, 1.0, G, n);
+    }
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < i; j++)
+            G[(size_t)i * n + j] = G[(size_t)j * n + i];
+    if (values)
+        *values = (double)P;
+cleanup:
+    free(mean);
+    free(D);
+    return G;
+}
+
+double space_image_clipped_share(const Image *img)
+{
+    size_t count = (size_t)img->width * img->height * img->channels, c = 0;
+    for (size_t q = 0; q < count; q++)
+        c += img->pixels[q] == 0 || img->pixels[q] == 255;
+    return count ? (double)c / count : 0;
+}

@@ -39,13 +39,16 @@ static const char usage_text[] =
     "  --images DIR        display renders DIR/ID.png (default: the config's stimuli)\n"
     "  --brdf-dir DIR      MERL BRDFs DIR/ID.binary\n"
     "  --dims D            axes (default 4, or the config's space.dimensions)\n"
-    "  --length-scale L    l of Eq. 11 (default: from the data)\n"
+    "  --length-scale L    l of Eq. 11 (default: by leave-one-out over the images)\n"
+    "  --mu M              mu of Eq. 11 (default: by leave-one-out, or the config's space.mu)\n"
+    "  --blend B           convex (default: weights >= 0, images and BRDFs stay in range)\n"
+    "                      or affine (the plain GP mean; images clamped to 0-255)\n"
     "  --size S            images' longer side in pixels (default: the image set's)\n";
 
 typedef struct {
     const char *config, *embedding, *images, *brdf, *out, *at, *listen, *static_dir;
-    int dims, steps, gap, size;
-    double length_scale;
+    int dims, steps, gap, size, affine;
+    double length_scale, mu;
 } Opts;
 
 static int parse(int argc, char **argv, Opts *o)
@@ -58,6 +61,7 @@ static int parse(int argc, char **argv, Opts *o)
         {"steps", required_argument, 0, 's'},   {"gap", required_argument, 0, 'g'},
         {"size", required_argument, 0, 'S'},    {"listen", required_argument, 0, 'L'},
         {"static", required_argument, 0, 'T'},  {"help", no_argument, 0, 'h'},
+        {"mu", required_argument, 0, 'M'},     {"blend", required_argument, 0, 'B'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     o->steps = 5;
@@ -81,6 +85,14 @@ static int parse(int argc, char **argv, Opts *o)
         case 'g': o->gap = (int)strtol(optarg, &end, 10); break;
         case 'S': o->size = (int)strtol(optarg, &end, 10); break;
         case 'l': o->length_scale = strtod(optarg, &end); break;
+        case 'M': o->mu = strtod(optarg, &end); break;
+        case 'B':
+            if (strcmp(optarg, "convex") && strcmp(optarg, "affine")) {
+                fprintf(stderr, "triad space: --blend must be convex or affine\n");
+                return -2;
+            }
+            o->affine = !strcmp(optarg, "affine");
+            break;
         case 'h': return -1;
         default: return -2;
         }
@@ -89,8 +101,8 @@ static int parse(int argc, char **argv, Opts *o)
             return -2;
         }
     }
-    if (o->dims < 0 || o->dims > 1000 || o->size < 0 || o->size > 8192) {
-        fprintf(stderr, "triad space: --dims must be 1-1000 and --size 1-8192\n");
+    if (o->dims < 0 || o->dims > 1000 || o->size < 0 || o->size > 8192 || !(o->mu >= 0)) {
+        fprintf(stderr, "triad space: --dims must be 1-1000, --size 1-8192 and --mu > 0\n");
         return -2;
     }
     return optind;
@@ -228,6 +240,11 @@ int cmd_space(int argc, char **argv)
         so.settings.dimensions = o.dims;
     if (o.length_scale >= 0)
         so.settings.length_scale = o.length_scale;
+    if (o.mu > 0) {
+        so.settings.mu = o.mu;
+        so.settings.choose_mu = 0;
+    }
+    so.settings.blend = o.affine ? SPACE_BLEND_AFFINE : SPACE_BLEND_CONVEX;
     if (!so.embedding) {
         err = xstrdup("no embedding: give --embedding FIT.json or a --config with space.embedding");
         goto done;
@@ -247,7 +264,14 @@ int cmd_space(int argc, char **argv)
     fprintf(stderr, "triad space: %d points, %d of %d axes", n, d, space_embedding_dims(sp));
     if (var >= 0)
         fprintf(stderr, " holding %.1f%% of the variance", 100 * var);
-    fprintf(stderr, ", length scale %.4g, mu %g\n", space_length_scale(sp), space_mu(sp));
+    fprintf(stderr, ", length scale %.4g, mu %g, %s blend\n", space_length_scale(sp),
+            space_mu(sp), space_blend(sp) == SPACE_BLEND_CONVEX ? "convex" : "affine");
+    const SpaceLoo *loo = space_loo(sp);
+    if (loo->done)
+        fprintf(stderr, "triad space: leave-one-out RMSE %.2f/255 (nearest stimulus %.2f/255), "
+                        "better than the nearest for %.0f%% of %d stimuli; at the stimuli %.2f/255; %s\n",
+                loo->rmse, loo->nearest_rmse, 100 * loo->better_share, n, loo->self_rmse,
+                loo->chosen ? "l and mu chosen by it" : "l and mu as given");
     if (!strcmp(sub, "info")) {
         json_t *info = space_view_info(v);
         char *txt = json_dumps(info, JSON_INDENT(1) | JSON_REAL_PRECISION(10));

@@ -98,6 +98,7 @@ static const Field fields[] = {
     /* the perceptual space (server/space/space_live.c) */
     {"space", "dimensions", T_INT, 1, 1000, NULL, 4, OFF(space.dimensions), 0, NULL},
     {"space", "length_scale", T_NUM, 0, 1e12, NULL, 0, OFF(space.length_scale), 0, NULL},
+    {"space", "mu", T_NUM, 0, 1e6, NULL, 0, OFF(space.mu), 0, NULL},
     {"space", "embedding", T_STR, 0, 0, "", 0, OFF(space.embedding), 0, NULL},
     {"space", "images", T_STR, 0, 0, "", 0, OFF(space.images), 0, NULL},
     {"space", "brdf_dir", T_STR, 0, 0, "", 0, OFF(space.brdf_dir), 0, NULL},

@@ -111,6 +111,7 @@ typedef struct {
 typedef struct {
     int dimensions;      /* axes of the space, capped by the embedding's (default 4) */
     double length_scale; /* l of Eq. 11; 0 = from the data */
+    double mu;           /* μ of Eq. 11; 0 = from the data (leave-one-out) */
     char *embedding;     /* a `triad fit` JSON/CSV used until a final embedding exists */
     char *images;        /* folder of ID.png display renders; "" = the stimuli's images */
     char *brdf_dir;      /* folder of ID.binary MERL BRDFs; "" = stimuli[].data if all set */

@@ -118,13 +118,23 @@ static json_t *info_json(const SpaceView *v, json_t *source)
                                         "height", space_images_height(v->images), "channels",
                                         space_images_channels(v->images))
                             : json_null();
-    json_t *info = json_pack("{s:i, s:i, s:i, s:f, s:f, s:o, s:o, s:o, s:o, s:o, s:s, s:o, s:b}",
+    const SpaceLoo *loo = space_loo(sp);
+    json_t *jloo = loo->done ? json_pack("{s:f, s:f, s:f, s:f, s:i, s:b, s:s}", "rmse", loo->rmse,
+                                         "nearest_rmse", loo->nearest_rmse, "better_share",
+                                         loo->better_share, "self_rmse", loo->self_rmse,
+                                         "candidates", loo->candidates,
+                                         "chosen", loo->chosen, "data", "images")
+                             : json_null();
+    json_t *info = json_pack("{s:i, s:i, s:i, s:f, s:f, s:o, s:o, s:o, s:o, s:o, s:s, s:o, s:b, "
+                             "s:s, s:o}",
                              "dimensions", d, "n", n, "embedding_dimensions",
                              space_embedding_dims(sp), "mu", space_mu(sp), "length_scale",
                              space_length_scale(sp), "variance_kept",
                              var >= 0 ? json_real(var) : json_null(), "axes", axes, "centre",
                              centre, "stimuli", stim, "source", source, "version", v->version,
-                             "image", img, "brdf", v->brdfs != NULL);
+                             "image", img, "brdf", v->brdfs != NULL, "blend",
+                             space_blend(sp) == SPACE_BLEND_CONVEX ? "convex" : "affine", "loo",
+                             jloo);
     free(lo);
     free(hi);
     free(ce);
@@ -182,6 +192,16 @@ static SpaceView *view_build(const SpaceLive *sl, const SpaceSource *src, const 
             free(e);
             goto cleanup;
         }
+        /* l (and μ when asked) by leave-one-out over the display images */
+        double values = 0, *gram = space_images_gram(v->images, &values);
+        char *e2 = NULL;
+        if (!gram || space_fit_loo(v->space, gram, values, &e2) < 0) {
+            set_err(errmsg, "space: %s", e2 ? e2 : "out of memory");
+            free(e2);
+            free(gram);
+            goto cleanup;
+        }
+        free(gram);
     }
     /* BRDFs: ID.binary in space.brdf_dir, else stimuli[].data when all have one. */
     int have_brdf = o->brdf_dir != NULL;
@@ -272,6 +292,10 @@ SpaceLiveOptions space_live_options(const Config *cfg, Store *store, char *emb, 
     o.settings = space_default_settings();
     o.settings.dimensions = cfg->space.dimensions;
     o.settings.length_scale = cfg->space.length_scale;
+    if (cfg->space.mu > 0) {
+        o.settings.mu = cfg->space.mu;
+        o.settings.choose_mu = 0;
+    }
     resolve_into(cfg, cfg->space.embedding, emb);
     resolve_into(cfg, cfg->space.images, img);
     resolve_into(cfg, cfg->space.brdf_dir, brdf);

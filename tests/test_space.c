@@ -18,6 +18,7 @@
 #include "space.h"
 #include "space_source.h"
 #include "xrng.h"
+#include "space_targets.h"
 
 #define N 7
 #define D 3
@@ -32,15 +33,25 @@ static void random_embedding(double *X, int n, int d)
         X[i] = 2 * unif() - 1;
 }
 
-static Space *make_space(const double *X, int n, int d)
+/* μ tiny, so that the stimuli are reproduced within rounding. */
+#define TEST_MU 1e-9
+
+static Space *make_space_blend(const double *X, int n, int d, SpaceBlend blend)
 {
     char *err = NULL;
     SpaceSettings s = space_default_settings();
     s.dimensions = d;
+    s.mu = TEST_MU;
+    s.blend = blend;
     Space *sp = space_new(n, d, X, NULL, NULL, &s, &err);
     if (!sp)
         fail_msg("space_new: %s", err);
     return sp;
+}
+
+static Space *make_space(const double *X, int n, int d)
+{
+    return make_space_blend(X, n, d, SPACE_BLEND_CONVEX);
 }
 
 static char *tmp_path(const char *suffix)
@@ -56,9 +67,11 @@ static char *tmp_path(const char *suffix)
     return p;
 }
 
-/* Eq. 10 by the book: Gauss-Jordan on V, then w = V⁻¹ v*. */
+/* Eq. 10 by the book: Gauss-Jordan on V = K + μI, w = V⁻¹ v* (no nugget in
+ * v*), then the prior mean (weights + (1 − Σw)/n) and, if convex, negative
+ * weights to 0 and the rest rescaled. */
 static void direct_weights(const double *X, int n, int d, double l, double mu, const double *x,
-                           double *w)
+                           int convex, double *w)
 {
     double *A = calloc((size_t)n * (n + 1), sizeof(double));
     for (int i = 0; i < n; i++) {
@@ -69,12 +82,9 @@ static void direct_weights(const double *X, int n, int d, double l, double mu, c
             A[i * (n + 1) + j] = exp(-s / (2 * l * l)) + (i == j ? mu : 0);
         }
         double s = 0;
-        int same = 1;
-        for (int c = 0; c < d; c++) {
+        for (int c = 0; c < d; c++)
             s += (X[i * d + c] - x[c]) * (X[i * d + c] - x[c]);
-            same &= X[i * d + c] == x[c];
-        }
-        A[i * (n + 1) + n] = exp(-s / (2 * l * l)) + (same ? mu : 0);
+        A[i * (n + 1) + n] = exp(-s / (2 * l * l));
     }
     for (int c = 0; c < n; c++) {
         int p = c;
@@ -94,8 +104,17 @@ static void direct_weights(const double *X, int n, int d, double l, double mu, c
                 A[r * (n + 1) + k] -= f * A[c * (n + 1) + k];
         }
     }
+    double sum = 0, pos = 0;
     for (int i = 0; i < n; i++)
-        w[i] = A[i * (n + 1) + n] / A[i * (n + 1) + i];
+        sum += w[i] = A[i * (n + 1) + n] / A[i * (n + 1) + i];
+    for (int i = 0; i < n; i++) {
+        w[i] += (1 - sum) / n;
+        if (convex)
+            w[i] = w[i] > 0 ? w[i] : 0;
+        pos += w[i];
+    }
+    for (int i = 0; convex && i < n; i++)
+        w[i] /= pos;
     free(A);
 }
 
@@ -104,25 +123,149 @@ static void weights_match_a_direct_solve_of_eq_10(void **state)
     (void)state;
     double X[N * D], x[D], w[N], ref[N];
     random_embedding(X, N, D);
-    Space *sp = make_space(X, N, D);
-    assert_int_equal(space_dims(sp), D);
-    assert_true(space_length_scale(sp) > 0);
-    for (int t = 0; t < 20; t++) {
-        for (int c = 0; c < D; c++)
-            x[c] = 2 * unif() - 1;
-        assert_int_equal(space_weights(sp, x, w), 0);
-        direct_weights(X, N, D, space_length_scale(sp), 1e-4, x, ref);
-        for (int i = 0; i < N; i++)
-            assert_float_equal(w[i], ref[i], 1e-7 * (1 + fabs(ref[i])));
+    for (int convex = 0; convex <= 1; convex++) {
+        Space *sp = make_space_blend(X, N, D, convex ? SPACE_BLEND_CONVEX : SPACE_BLEND_AFFINE);
+        assert_int_equal(space_dims(sp), D);
+        assert_true(space_length_scale(sp) > 0);
+        for (int t = 0; t < 20; t++) {
+            for (int c = 0; c < D; c++)
+                x[c] = 2 * unif() - 1;
+            assert_int_equal(space_weights(sp, x, w), 0);
+            direct_weights(X, N, D, space_length_scale(sp), TEST_MU, x, convex, ref);
+            double sum = 0;
+            for (int i = 0; i < N; i++) {
+                assert_float_equal(w[i], ref[i], 1e-6 * (1 + fabs(ref[i])));
+                assert_true(!convex || w[i] >= 0);
+                sum += w[i];
+            }
+            assert_float_equal(sum, 1, 1e-12); /* affine: the prior mean */
+        }
+        x[0] = NAN;
+        assert_int_equal(space_weights(sp, x, w), -1);
+        space_free(sp);
     }
-    /* at a stimulus's own coordinates (δ = 1): the unit vector */
+}
+
+/* The nugget on V's diagonal only: next to a stimulus the weights are those
+ * at the stimulus (the δ of v* once made them jump), and far from all of
+ * them the prediction is the mean (weights 1/n). */
+static void weights_are_continuous_and_tend_to_the_mean(void **state)
+{
+    (void)state;
+    double X[N * D], x[D], w[N], w2[N];
+    random_embedding(X, N, D);
+    SpaceSettings s = space_default_settings();
+    s.dimensions = D;
+    s.mu = 1e-2;
+    Space *sp = space_new(N, D, X, NULL, NULL, &s, NULL);
     for (int i = 0; i < N; i++) {
         assert_int_equal(space_weights(sp, space_point(sp, i), w), 0);
+        for (int c = 0; c < D; c++)
+            x[c] = space_point(sp, i)[c] + (c == 0 ? 1e-9 : 0);
+        assert_int_equal(space_weights(sp, x, w2), 0);
         for (int j = 0; j < N; j++)
-            assert_float_equal(w[j], i == j, 1e-9);
+            assert_float_equal(w[j], w2[j], 1e-6);
+        assert_true(w[i] > 0.5); /* still mostly the stimulus itself */
     }
-    x[0] = NAN;
-    assert_int_equal(space_weights(sp, x, w), -1);
+    for (int c = 0; c < D; c++)
+        x[c] = 1e3;
+    assert_int_equal(space_weights(sp, x, w), 0);
+    for (int j = 0; j < N; j++)
+        assert_float_equal(w[j], 1.0 / N, 1e-12);
+    space_free(sp);
+}
+
+/* The closed-form leave-one-out equals refitting without each stimulus. */
+static void leave_one_out_matches_refits(void **state)
+{
+    (void)state;
+    enum { M = 9, P = 5 };
+    double X[M * D], Z[M * P], G[M * M];
+    random_embedding(X, M, D);
+    for (int q = 0; q < M * P; q++)
+        Z[q] = 255 * unif();
+    for (int i = 0; i < M; i++)
+        for (int j = 0; j < M; j++) {
+            G[i * M + j] = 0;
+            for (int q = 0; q < P; q++)
+                G[i * M + j] += Z[i * P + q] * Z[j * P + q];
+        }
+    for (int convex = 0; convex <= 1; convex++) {
+        SpaceSettings s = space_default_settings();
+        s.dimensions = D;
+        s.mu = 1e-3;
+        s.blend = convex ? SPACE_BLEND_CONVEX : SPACE_BLEND_AFFINE;
+        s.length_scale = 0.7;
+        Space *sp = space_new(M, D, X, NULL, NULL, &s, NULL);
+        double loo[M], nn[M];
+        assert_int_equal(space_loo_errors(sp, G, P, loo, nn, NULL), 0);
+        for (int i = 0; i < M; i++) {
+            double Xo[(M - 1) * D], w[M - 1], e = 0;
+            int k = 0;
+            for (int j = 0; j < M; j++)
+                if (j != i)
+                    memcpy(Xo + D * k++, X + D * j, D * sizeof(double));
+            Space *so = space_new(M - 1, D, Xo, NULL, NULL, &s, NULL);
+            assert_int_equal(space_weights(so, X + D * i, w), 0);
+            for (int q = 0; q < P; q++) {
+                double z = 0;
+                k = 0;
+                for (int j = 0; j < M; j++)
+                    if (j != i)
+                        z += w[k++] * Z[j * P + q];
+                e += (z - Z[i * P + q]) * (z - Z[i * P + q]);
+            }
+            assert_float_equal(loo[i], sqrt(e / P), 1e-6 * (1 + loo[i]));
+            space_free(so);
+        }
+        /* and space_fit_loo picks the best of its grid, reporting it */
+        s.length_scale = 0;
+        Space *fit = space_new(M, D, X, NULL, NULL, &s, NULL);
+        assert_int_equal(space_fit_loo(fit, G, P, NULL), 0);
+        const SpaceLoo *r = space_loo(fit);
+        assert_true(r->done && r->chosen && r->candidates == 21 * 5);
+        double sl = 0;
+        for (int i = 0; i < M; i++)
+            sl += loo[i] * loo[i] / M;
+        assert_true(r->rmse <= sqrt(sl) + 1e-9); /* no worse than l = 0.7, μ = 1e-3 */
+        space_free(fit);
+        space_free(sp);
+    }
+}
+
+/* The targets of analysis/README.md "The perceptual space's targets" on the
+ * shipped demo (config/demo-space.json, static/space/stpeters); the strips
+ * image goes to build/test_space_strips.png. */
+static void demo_space_meets_its_targets(void **state)
+{
+    (void)state;
+    Space *sp;
+    SpaceImages *set;
+    char *err = NULL;
+    SpaceSettings s = space_default_settings();
+    if (targets_demo("config/demo-space.json", &sp, &set, &s, &err) < 0)
+        fail_msg("demo space: %s", err);
+    assert_int_equal(space_dims(sp), 4);
+    double strip, stimuli;
+    targets_strips(sp, set, &strip, &stimuli);
+    int where;
+    int cont = targets_continuity(sp, set, 100, &where);
+    double lr, nr, share = targets_loo(sp, set, &lr, &nr), min;
+    double neg = targets_brdf(sp, "build", &min);
+    Image *img = space_strips(sp, set, 9, 8, &err);
+    assert_non_null(img);
+    assert_int_equal(png_write("build/test_space_strips.png", img, &err), 0);
+    image_free(img);
+    print_message("demo space: l %.4g, mu %g; strips clipped <= %.2f%% (stimuli %.2f%%); "
+                  "continuity %d/255; leave-one-out beats the nearest for %.0f%% (RMSE %.2f vs "
+                  "%.2f); BRDF negatives %.2f%% (min %g); strips in build/test_space_strips.png\n",
+                  space_length_scale(sp), space_mu(sp), 100 * strip, 100 * stimuli, cont,
+                  100 * share, lr, nr, 100 * neg, min);
+    assert_true(strip <= stimuli + 0.01);
+    assert_true(cont <= 2);
+    assert_true(share >= 0.8);
+    assert_true(neg == 0 && min > 0);
+    space_images_free(set);
     space_free(sp);
 }
 
@@ -417,7 +560,7 @@ static void brdf_interpolation_is_linear_in_the_data(void **state)
     merl_read(of, &hh, &self, &err);
     merl_read(f[1], &hh, &orig, &err);
     for (size_t q = 0; q < 3 * hh.samples; q++)
-        assert_float_equal(self[q], orig[q], 1e-12 * (1 + fabs(orig[q])));
+        assert_float_equal(self[q], orig[q], 1e-6 * (1 + fabs(orig[q])));
     free(self);
     free(orig);
     free(a);
@@ -527,6 +670,9 @@ int main(void)
     xrng_seed(&rng, 9);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(weights_match_a_direct_solve_of_eq_10),
+        cmocka_unit_test(weights_are_continuous_and_tend_to_the_mean),
+        cmocka_unit_test(leave_one_out_matches_refits),
+        cmocka_unit_test(demo_space_meets_its_targets),
         cmocka_unit_test(length_scale_is_the_rms_radius),
         cmocka_unit_test(dimensions_are_capped_and_variance_reported),
         cmocka_unit_test(bad_embeddings_are_refused),

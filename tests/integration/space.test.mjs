@@ -158,7 +158,13 @@ test('GET /api/v1/space/brdf: a valid .binary; at a stimulus its own BRDF', asyn
     const m = 3 * DIMS[0] * DIMS[1] * DIMS[2];
     assert.equal(r.buf.length, 12 + 8 * m);
     assert.deepEqual([0, 1, 2].map((k) => r.buf.readInt32LE(4 * k)), DIMS);
-    for (let q = 0; q < m; q += 7) assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * q) - (4 + q / 100)) < 1e-9);
+    // stimulus k's BRDF is k + q/100: the export is the convex blend with the
+    // image's weights, Σ w_k k + q/100, and at stimulus 4 mostly stimulus 4
+    // (the nugget smooths; analysis/README.md "The perceptual space's targets")
+    const c = r.buf.readDoubleLE(12) - 0;
+    for (let q = 0; q < m; q += 7) assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * q) - (c + q / 100)) < 1e-9);
+    assert.ok(c >= 0 && c <= s.n - 1 && Math.abs(c - 4) < 0.5, `blend index ${c}`);
+    assert.ok(s.loo && s.loo.rmse > 0 && s.loo.candidates > 1 && s.blend === 'convex', JSON.stringify(s.loo));
     assert.equal((await api(srv.url, 'GET', '/api/v1/space/brdf?x=1')).status, 400);
   } finally {
     await srv.stop();
@@ -176,7 +182,7 @@ test('GET /api/v1/space/brdf: a valid .binary; at a stimulus its own BRDF', asyn
     assert.equal(s.brdf, true);
     const r = await getBytes(`${srv3.url}/api/v1/space/brdf?x=${s.stimuli[2].x.join(',')}`);
     assert.equal(r.status, 200);
-    assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * 5) - (2 + 5 / 100)) < 1e-9);
+    assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * 5) - (2 + 5 / 100)) < 0.5);
   } finally {
     await srv3.stop();
     exp3.cleanup();

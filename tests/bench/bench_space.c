@@ -9,6 +9,11 @@
  *       ../shared/data/merl100/havran_stpeters (100 RGB 256²) when present;
  *   (c) BRDF export: 4 synthetic 90x90x180 .binary files (35 MB each) in build/,
  *       interpolated into a fifth, against reading the 4 and writing 1 plainly.
+ *   (d) the demo's targets (analysis/README.md "The perceptual space's targets",
+ *       also asserted by tests/test_space.c): strips' clipped share, continuity,
+ *       leave-one-out against the nearest stimulus, BRDF negatives; and the same
+ *       for the affine blend and for the 27 metals' rows of an all-votes fit
+ *       made here from ../shared/data/merl100 when present (skipped without).
  * The editor's grid at its 128-pixel thumbnails too.
  * Wall and process CPU time; with other engineers' jobs on the machine, CPU time
  * and the ratios are the steadier figures. TRIAD_BENCH_SKIP_BRDF=1 skips (c). */
@@ -23,6 +28,7 @@
 #include "space.h"
 #include "space_source.h"
 #include "xrng.h"
+#include "../space_targets.h"
 
 static Xrng rng;
 
@@ -157,6 +163,15 @@ static void demo(void)
     Timer t = start();
     SpaceImages *set = space_images_load((const char *const *)paths, src.n, &err);
     stop(t, 1, "load the 27 demo PNGs");
+    double values = 0, *gram = NULL;
+    t = start();
+    gram = set ? space_images_gram(set, &values) : NULL;
+    stop(t, 1, "Gram matrix of the 27 images");
+    t = start();
+    if (sp && gram && space_fit_loo(sp, gram, values, &err) < 0)
+        printf("  leave-one-out failed: %s\n", err);
+    stop(t, 1, "l and mu by leave-one-out (105 candidates)");
+    free(gram);
     if (sp && set)
         run_set(sp, set, "(b) demo space, St. Peter's renders");
     space_images_free(set);
@@ -188,6 +203,74 @@ static void demo(void)
     free(paths);
     space_free(sp);
     space_source_free(&src);
+}
+
+static void report_targets(const char *label, const char *embedding, SpaceBlend blend)
+{
+    Space *sp;
+    SpaceImages *set;
+    char *err = NULL;
+    SpaceSettings s = space_default_settings();
+    s.blend = blend;
+    if (targets_demo(embedding, &sp, &set, &s, &err) < 0) {
+        printf("  %s: skipped (%s)\n", label, err);
+        free(err);
+        space_free(sp);
+        space_images_free(set);
+        return;
+    }
+    double strip, stimuli, lr, nr, min;
+    int where, cont = targets_continuity(sp, set, 200, &where);
+    targets_strips(sp, set, &strip, &stimuli);
+    double share = targets_loo(sp, set, &lr, &nr), neg = targets_brdf(sp, "build", &min);
+    const SpaceLoo *loo = space_loo(sp);
+    printf("  %s: %d axes, l %.4g, mu %g\n"
+           "    strips (9 steps) clipped <= %.2f%% (stimuli <= %.2f%%; target <= +1 pp)\n"
+           "    continuity %d/255 over 1e-3 of the box (worst at %s; target <= 2)\n"
+           "    leave-one-out RMSE %.2f/255, nearest stimulus %.2f/255, better for %.0f%% "
+           "(target >= 80%%); at the stimuli %.2f/255\n"
+           "    BRDF export: %.2f%% negative, min %.3g (target: none)\n",
+           label, space_dims(sp), space_length_scale(sp), space_mu(sp), 100 * strip,
+           100 * stimuli, cont, where >= 0 ? space_id(sp, where) : "a random point", lr, nr,
+           100 * share, loo->self_rmse, 100 * neg, min);
+    space_images_free(set);
+    space_free(sp);
+}
+
+/* The 27 metals' rows of a fit of all the MERL votes, made here (node and
+ * build/triad), at lambda; NULL when ../shared is absent or a step fails. */
+static const char *all_votes_demo(double lambda)
+{
+    static char out[128];
+    if (access("../shared/data/merl100/answers_train.json", R_OK) != 0)
+        return NULL;
+    char cmd[1024];
+    snprintf(out, sizeof out, "build/bench_space_demo_%g.json", lambda);
+    snprintf(cmd, sizeof cmd,
+             "node config/demo-space.mjs votes ../shared/data/merl100 build/bench_merl100 2>/dev/null"
+             " && build/triad fit --format merl --names build/bench_merl100-names.txt --lambda %g"
+             " --dims 0 --out build/bench_merl100_fit build/bench_merl100-votes.json >/dev/null 2>&1"
+             " && node config/demo-space.mjs subset build/bench_merl100_fit.json"
+             " config/demo-stimuli.txt > %s 2>/dev/null", lambda, out);
+    return system(cmd) == 0 ? out : NULL;
+}
+
+static void targets(void)
+{
+    printf("(d) the demo's targets\n");
+    report_targets("shipped demo, convex blend", "config/demo-space.json", SPACE_BLEND_CONVEX);
+    report_targets("shipped demo, affine blend (clamped)", "config/demo-space.json",
+                   SPACE_BLEND_AFFINE);
+    const double lambdas[] = {26, 75};
+    for (int k = 0; k < 2; k++) {
+        const char *emb = all_votes_demo(lambdas[k]);
+        char label[96];
+        snprintf(label, sizeof label, "all MERL votes, lambda %g, regenerated", lambdas[k]);
+        if (emb)
+            report_targets(label, emb, SPACE_BLEND_CONVEX);
+        else
+            printf("  %s: skipped (../shared/data/merl100, node or build/triad absent)\n", label);
+    }
 }
 
 static void brdf(void)
@@ -255,6 +338,7 @@ int main(void)
             space_free(sp);
         }
     demo();
+    targets();
     brdf();
     return 0;
 }

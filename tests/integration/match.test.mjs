@@ -24,7 +24,8 @@ function makeStudy({ matching = {}, extra = {} } = {}) {
     database: join(dir, 'match.db'), admin_token_env: 'TRIAD_TEST_TOKEN',
     static_dir: join(ROOT, 'static'),
     stimuli: METALS.map((id) => ({ id, image: `stimuli/merl-metals/${id}.png` })),
-    space: { embedding: join(ROOT, 'config', 'demo-space.json'), images: join(ROOT, 'static', 'space', 'stpeters') },
+    // 3 of the demo's 4 axes: the points below are 3-D
+    space: { embedding: join(ROOT, 'config', 'demo-space.json'), images: join(ROOT, 'static', 'space', 'stpeters'), dimensions: 3 },
     matching: {
       intro_min_ms: 150, image_size: 32,
       training: { start: 'gold-paint', target: 'nickel' },

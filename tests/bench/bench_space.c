@@ -224,15 +224,28 @@ static void report_targets(const char *label, const char *embedding, SpaceBlend 
     targets_strips(sp, set, &strip, &stimuli);
     double share = targets_loo(sp, set, &lr, &nr), neg = targets_brdf(sp, "build", &min);
     const SpaceLoo *loo = space_loo(sp);
+    /* the path chrome -> black-oxidized-steel, at its midpoint */
+    int a = -1, b = -1, d = space_dims(sp);
+    for (int i = 0; i < space_n(sp); i++) {
+        a = !strcmp(space_id(sp, i), "chrome") ? i : a;
+        b = !strcmp(space_id(sp, i), "black-oxidized-steel") ? i : b;
+    }
+    double mid[64], midclip = -1;
+    if (a >= 0 && b >= 0) {
+        for (int c = 0; c < d; c++)
+            mid[c] = 0.5 * (space_point(sp, a)[c] + space_point(sp, b)[c]);
+        midclip = targets_clip_at(sp, set, mid);
+    }
     printf("  %s: %d axes, l %.4g, mu %g\n"
            "    strips (9 steps) clipped <= %.2f%% (stimuli <= %.2f%%; target <= +1 pp)\n"
            "    continuity %d/255 over 1e-3 of the box (worst at %s; target <= 2)\n"
            "    leave-one-out RMSE %.2f/255, nearest stimulus %.2f/255, better for %.0f%% "
            "(target >= 80%%); at the stimuli %.2f/255\n"
-           "    BRDF export: %.2f%% negative, min %.3g (target: none)\n",
+           "    BRDF export: %.2f%% negative, min %.3g (target: none)\n"
+           "    chrome -> black-oxidized-steel midpoint: %.2f%% clipped\n",
            label, space_dims(sp), space_length_scale(sp), space_mu(sp), 100 * strip,
            100 * stimuli, cont, where >= 0 ? space_id(sp, where) : "a random point", lr, nr,
-           100 * share, loo->self_rmse, 100 * neg, min);
+           100 * share, loo->self_rmse, 100 * neg, min, 100 * midclip);
     space_images_free(set);
     space_free(sp);
 }

@@ -75,7 +75,7 @@
 #define SPACE_DEFAULT_DIMENSIONS 4
 #define SPACE_DEFAULT_MU 1e-4
 /* Above this many points space_fit_loo keeps l and μ (only measures). */
-#define SPACE_LOO_MAX_N 400
+#define SPACE_LOO_MAX_N 200
 
 typedef enum { SPACE_BLEND_CONVEX = 0, SPACE_BLEND_AFFINE = 1 } SpaceBlend;
 

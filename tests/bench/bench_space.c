@@ -189,6 +189,15 @@ static void demo(void)
         closedir(dir);
         SpaceImages *rgb = space_images_load((const char *const *)all, n, &err);
         Space *sp100 = random_space(n, 4);
+        double v100 = 0, *g100 = NULL;
+        Timer tg = start();
+        g100 = rgb ? space_images_gram(rgb, &v100) : NULL;
+        stop(tg, 1, "Gram matrix of the 100 RGB images");
+        tg = start();
+        if (sp100 && g100 && space_fit_loo(sp100, g100, v100, &err) < 0)
+            printf("  leave-one-out failed: %s\n", err);
+        stop(tg, 1, "l and mu by leave-one-out, N = 100");
+        free(g100);
         if (rgb && sp100)
             run_set(sp100, rgb, "(b) 100 MERL renders (RGB), random 4-D embedding");
         space_images_free(rgb);

@@ -79,7 +79,7 @@ function run(args) {
 }
 
 test('GET /api/v1/space: axes, box, centre, variance kept, source', async () => {
-  const exp = spaceExperiment({ space: { dimensions: 4 } });
+  const exp = spaceExperiment({ space: { dimensions: 4, mu: 1e-4 } });
   const srv = await startServer(exp.config);
   try {
     const r = await api(srv.url, 'GET', '/api/v1/space');
@@ -88,8 +88,12 @@ test('GET /api/v1/space: axes, box, centre, variance kept, source', async () => 
     assert.equal(s.dimensions, 3, '4 asked, capped by the 3 columns of the fit');
     assert.equal(s.embedding_dimensions, 3);
     assert.equal(s.n, 6);
-    assert.equal(s.mu, 1e-4);
+    assert.equal(s.mu, 1e-4, 'space.mu fixes the nugget');
     assert.ok(s.length_scale > 0);
+    // l chosen by leave-one-out over the 21 length scales, μ as configured
+    assert.equal(s.loo.candidates, 21);
+    assert.equal(s.loo.chosen, true);
+    assert.ok(s.loo.rmse > 0 && s.loo.nearest_rmse > 0 && s.loo.better_share >= 0 && s.loo.better_share <= 1);
     assert.ok(Math.abs(s.variance_kept - 1) < 1e-12);
     assert.equal(s.source.kind, 'file');
     assert.equal(s.source.lambda, 7);

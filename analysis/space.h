@@ -37,7 +37,7 @@
  *
  * HTTP (server/api/handlers_space.c, server/README.md), no authentication:
  *   GET /api/v1/space
- *       200 {"dimensions": d, "n": N, "mu": 1e-4, "length_scale": l,
+ *       200 {"dimensions": d, "n": N, "mu": μ, "length_scale": l (both as chosen),
  *            "variance_kept": fraction of Σ eigenvalues in the d axes (null if
  *            unknown), "embedding_dimensions": columns the fit had,
  *            "axes": [{"min", "max", "centre"}, ...d], "centre": [...d],

@@ -80,7 +80,7 @@ function run(args) {
 }
 
 test('GET /api/v1/space: axes, box, centre, variance kept, source', async () => {
-  const exp = spaceExperiment({ space: { dimensions: 4 } });
+  const exp = spaceExperiment({ space: { dimensions: 4, mu: 1e-4 } });
   const srv = await startServer(exp.config);
   try {
     const r = await api(srv.url, 'GET', '/api/v1/space');
@@ -89,8 +89,12 @@ test('GET /api/v1/space: axes, box, centre, variance kept, source', async () => 
     assert.equal(s.dimensions, 3, '4 asked, capped by the 3 columns of the fit');
     assert.equal(s.embedding_dimensions, 3);
     assert.equal(s.n, 6);
-    assert.equal(s.mu, 1e-4);
+    assert.equal(s.mu, 1e-4, 'space.mu fixes the nugget');
     assert.ok(s.length_scale > 0);
+    // l chosen by leave-one-out over the 21 length scales, μ as configured
+    assert.equal(s.loo.candidates, 21);
+    assert.equal(s.loo.chosen, true);
+    assert.ok(s.loo.rmse > 0 && s.loo.nearest_rmse > 0 && s.loo.better_share >= 0 && s.loo.better_share <= 1);
     assert.ok(Math.abs(s.variance_kept - 1) < 1e-12);
     assert.equal(s.source.kind, 'file');
     assert.equal(s.source.lambda, 7);
@@ -159,7 +163,13 @@ test('GET /api/v1/space/brdf: a valid .binary; at a stimulus its own BRDF', asyn
     const m = 3 * DIMS[0] * DIMS[1] * DIMS[2];
     assert.equal(r.buf.length, 12 + 8 * m);
     assert.deepEqual([0, 1, 2].map((k) => r.buf.readInt32LE(4 * k)), DIMS);
-    for (let q = 0; q < m; q += 7) assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * q) - (4 + q / 100)) < 1e-9);
+    // stimulus k's BRDF is k + q/100: the export is the convex blend with the
+    // image's weights, Σ w_k k + q/100, and at stimulus 4 mostly stimulus 4
+    // (the nugget smooths; analysis/README.md "The perceptual space's targets")
+    const c = r.buf.readDoubleLE(12) - 0;
+    for (let q = 0; q < m; q += 7) assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * q) - (c + q / 100)) < 1e-9);
+    assert.ok(c >= 0 && c <= s.n - 1 && Math.abs(c - 4) < 0.5, `blend index ${c}`);
+    assert.ok(s.loo && s.loo.rmse > 0 && s.loo.candidates > 1 && s.blend === 'convex', JSON.stringify(s.loo));
     assert.equal((await api(srv.url, 'GET', '/api/v1/space/brdf?x=1')).status, 400);
   } finally {
     await srv.stop();
@@ -177,7 +187,7 @@ test('GET /api/v1/space/brdf: a valid .binary; at a stimulus its own BRDF', asyn
     assert.equal(s.brdf, true);
     const r = await getBytes(`${srv3.url}/api/v1/space/brdf?x=${s.stimuli[2].x.join(',')}`);
     assert.equal(r.status, 200);
-    assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * 5) - (2 + 5 / 100)) < 1e-9);
+    assert.ok(Math.abs(r.buf.readDoubleLE(12 + 8 * 5) - (2 + 5 / 100)) < 0.5);
   } finally {
     await srv3.stop();
     exp3.cleanup();

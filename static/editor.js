@@ -10,9 +10,12 @@
 //     step: 1,                      // index into steps of the first step size
 //     gridSize: 128, viewSize: 256, // requested image sizes (longer side, pixels)
 //     exportControls: true,         // show "Export coordinates" (and BRDF when available)
+//     spaceInfo: true,              // show the space's line (axes, variance, materials, source)
 //     onOperation(op) {},           // called for every grid click, slider move, undo, redo, step change
 //   });
-//   editor.getPoint(); editor.setPoint(x); editor.undo(); editor.redo();
+//   editor.getPoint(); editor.undo(); editor.redo();
+//   editor.setPoint(x);  // a new start set by the page: not an operation, clears undo and redo
+//   editor.flush();      // ends a slider operation under way (getPoint and log do it too)
 //   editor.log;          // every operation so far (the same objects onOperation got)
 //   editor.space;        // the GET /api/v1/space body
 //   editor.destroy();
@@ -20,6 +23,10 @@
 // An operation is {seq, type: 'grid'|'slider'|'undo'|'redo'|'step', axis?, column?, from, to,
 // t (ms since mount, performance.now), time (ISO 8601 wall clock)}; for grid, slider, undo and
 // redo, from/to are points (arrays of d numbers), for step the step fractions.
+// Record = screen: every change of the point the page shows is one operation, whatever made it
+// (a grid click or key, a click on a slider's track, a drag, a slider's arrow key), so replaying
+// the log's "to" points from the start ends at the point on screen, and undo returns to it.
+// Grid cells beyond the box (the stimuli's extent per axis) show no image but the reason.
 // The grid (§7.1): one row per axis, 5 images at uniform steps in increasing order with the
 // current point in the centre column; clicking an image makes it the current point and
 // re-centres every row. Sliders and grid follow each other. Keyboard: Tab into the grid, the
@@ -59,6 +66,7 @@ export async function mountEditor(root, options = {}) {
     gridSize: 128,
     viewSize: 256,
     exportControls: true,
+    spaceInfo: true,
     onOperation: null,
     ...options,
   };
@@ -78,12 +86,18 @@ export async function mountEditor(root, options = {}) {
   const withGrid = o.conditions !== 'sliders';
   const t0 = performance.now();
 
-  let point = clamp(Array.isArray(o.initial) && o.initial.length === d ? o.initial : space.centre);
+  // The first point as given (not rounded): it is the start the server knows, and a trial
+  // finished without an operation must end exactly there.
+  let point = (Array.isArray(o.initial) && o.initial.length === d ? o.initial : space.centre).map((v, a) => clampAxis(a, Number(v)));
   let stepIndex = Math.min(Math.max(0, o.step | 0), o.steps.length - 1);
   const past = [];   // undo stack of points
   const future = []; // redo stack
   const log = [];
   let destroyed = false;
+  // The slider operation under way: from its first input event until it is committed (its
+  // change event, the slider losing focus, or any other operation or read of the point), so
+  // that a drag is one operation and a click on the track or an arrow key is one too.
+  let sliding = null; // {axis, from}
 
   const imageURL = (x, size) =>
     `${o.api}/image?x=${x.map(String).join(',')}&size=${size}&v=${encodeURIComponent(space.version)}`;
@@ -125,10 +139,11 @@ export async function mountEditor(root, options = {}) {
     cells[a] = [];
     for (let k = 0; k < COLUMNS; k++) {
       const img = el('img', { alt: '', width: o.gridSize, height: o.gridSize, draggable: 'false', decoding: 'async' });
-      const button = el('button', { type: 'button', class: 'ed-cell' + (k === HALF ? ' ed-current' : ''), role: 'gridcell', tabindex: '-1', 'data-axis': a, 'data-col': k - HALF }, img);
+      const note = el('span', { class: 'ed-outside-note', text: 'beyond the space', hidden: true });
+      const button = el('button', { type: 'button', class: 'ed-cell' + (k === HALF ? ' ed-current' : ''), role: 'gridcell', tabindex: '-1', 'data-axis': a, 'data-col': k - HALF }, img, note);
       button.addEventListener('click', () => pickCell(a, k));
       row.append(button);
-      cells[a].push({ button, img, x: null });
+      cells[a].push({ button, img, note, x: null });
     }
     grid.append(row);
   }
@@ -154,28 +169,20 @@ export async function mountEditor(root, options = {}) {
     const id = `ed-slider-${Math.random().toString(36).slice(2)}-${a}`;
     const input = el('input', { type: 'range', id, class: 'ed-slider', min: lo[a], max: hi[a], step: range[a] / 1000 || 'any', 'data-axis': a });
     const value = el('output', { class: 'ed-value', for: id });
-    let dragFrom = null;
-    const begin = () => { if (!dragFrom) dragFrom = point.slice(); };
-    input.addEventListener('pointerdown', begin);
-    input.addEventListener('keydown', begin);
-    input.addEventListener('focus', () => { dragFrom = null; });
     input.addEventListener('input', () => {
-      begin();
+      if (sliding && sliding.axis !== a) commitSlide();
+      if (!sliding) sliding = { axis: a, from: point.slice() };
       const x = point.slice();
       x[a] = round(clampAxis(a, Number(input.value)));
       point = x;
       value.textContent = fmt(x[a]);
       scheduleRender();
     });
-    input.addEventListener('change', () => {
-      const from = dragFrom || point;
-      dragFrom = null;
-      if (same(from, point)) return;
-      past.push(from);
-      future.length = 0;
-      record({ type: 'slider', axis: a, from, to: point.slice() });
-      render();
-    });
+    // Chromium's order for a click on the track is pointerdown, input, focus, pointerup, change;
+    // for an arrow key keydown, input, change. Either way the change (or leaving the slider)
+    // ends the operation.
+    input.addEventListener('change', commitSlide);
+    input.addEventListener('blur', commitSlide);
     sliders.push({ input, value });
     sliderSection.append(el('div', { class: 'ed-slider-row' }, el('label', { for: id, class: 'ed-axis', text: `Axis ${a + 1}` }), input, value));
   }
@@ -212,10 +219,12 @@ export async function mountEditor(root, options = {}) {
     }
     utils.append(exp);
   }
-  const meta = el('p', { class: 'ed-meta' });
-  const kept = space.variance_kept == null ? '' : `, ${(100 * space.variance_kept).toFixed(1)}% of the variance`;
-  meta.textContent = `${d} axes${kept} · ${space.n} materials · ${space.source?.kind === 'final' ? `final embedding of batch ${space.source.batch}` : 'embedding file'}`;
-  utils.append(meta);
+  if (o.spaceInfo) {
+    const meta = el('p', { class: 'ed-meta' });
+    const kept = space.variance_kept == null ? '' : `, ${(100 * space.variance_kept).toFixed(1)}% of the variance`;
+    meta.textContent = `${d} axes${kept} · ${space.n} materials · ${space.source?.kind === 'final' ? `final embedding of batch ${space.source.batch}` : 'embedding file'}`;
+    utils.append(meta);
+  }
 
   const layout = el('div', { class: 'ed-layout' + (withGrid ? '' : ' ed-no-grid') });
   if (withGrid) layout.append(gridSection);
@@ -239,7 +248,19 @@ export async function mountEditor(root, options = {}) {
   });
 
   // ---------- state changes ----------
+  // Every change of the point the screen shows becomes one operation: a slider's change is
+  // recorded here at the latest, before anything else can change or read the point.
+  function commitSlide() {
+    const s = sliding;
+    sliding = null;
+    if (!s || same(s.from, point)) return;
+    past.push(s.from);
+    future.length = 0;
+    record({ type: 'slider', axis: s.axis, from: s.from, to: point.slice() });
+    render();
+  }
   function pickCell(a, k) {
+    commitSlide();
     const c = cells[a][k];
     if (!c.x || c.button.disabled) return;
     const from = point.slice();
@@ -253,6 +274,7 @@ export async function mountEditor(root, options = {}) {
     focusCell(a, HALF); // the picked image is now the centre of its row
   }
   function undo() {
+    commitSlide();
     if (!past.length) return false;
     const from = point.slice();
     future.push(from);
@@ -262,6 +284,7 @@ export async function mountEditor(root, options = {}) {
     return true;
   }
   function redo() {
+    commitSlide();
     if (!future.length) return false;
     const from = point.slice();
     past.push(from);
@@ -293,17 +316,22 @@ export async function mountEditor(root, options = {}) {
       for (let k = 0; k < COLUMNS; k++) {
         const c = cells[a][k];
         const v = round(point[a] + (k - HALF) * step * range[a]);
-        const inside = v >= lo[a] - 1e-12 * (1 + Math.abs(lo[a])) && v <= hi[a] + 1e-12 * (1 + Math.abs(hi[a]));
+        const slack = 1e-6 * range[a]; // what rounding to six digits may add
+        const inside = k === HALF || (v >= lo[a] - slack && v <= hi[a] + slack);
         const x = point.slice();
-        x[a] = round(clampAxis(a, v));
+        if (k !== HALF) x[a] = round(clampAxis(a, v)); // the centre is the current point itself
         c.x = inside ? x : null;
-        c.button.disabled = !inside && k !== HALF;
+        c.button.disabled = !inside;
         c.button.classList.toggle('ed-outside', !inside);
-        c.button.setAttribute('aria-label', inside ? `Axis ${a + 1} = ${fmt(x[a])}${k === HALF ? ' (current)' : ''}` : `Axis ${a + 1}: outside the space`);
-        const src = inside ? imageURL(x, o.gridSize) : '';
-        if (c.img.getAttribute('src') !== src) {
-          if (src) c.img.src = src; else c.img.removeAttribute('src');
-        }
+        const label = inside ? `Axis ${a + 1} = ${fmt(x[a])}${k === HALF ? ' (current)' : ''}`
+          : `Axis ${a + 1} = ${fmt(v)}: beyond the space (its materials span ${fmt(lo[a])} to ${fmt(hi[a])})`;
+        c.button.setAttribute('aria-label', label);
+        c.button.title = inside ? '' : label;
+        // A cell beyond the box has no image: grey, with the reason, never a broken image.
+        c.img.hidden = !inside;
+        c.note.hidden = inside;
+        if (!inside) c.img.removeAttribute('src');
+        else if (c.img.getAttribute('src') !== imageURL(x, o.gridSize)) c.img.src = imageURL(x, o.gridSize);
       }
     }
   }
@@ -326,12 +354,16 @@ export async function mountEditor(root, options = {}) {
 
   return {
     space,
-    log,
+    get log() { commitSlide(); return log; },
     root,
-    getPoint: () => point.slice(),
+    getPoint: () => { commitSlide(); return point.slice(); },
+    flush: commitSlide,
     setPoint(x) {
+      commitSlide();
       if (!Array.isArray(x) || x.length !== d || !x.every(Number.isFinite)) throw new Error(`setPoint: ${d} finite numbers`);
       point = clamp(x);
+      past.length = 0;
+      future.length = 0;
       render();
     },
     getStep: () => o.steps[stepIndex],

@@ -1,5 +1,5 @@
-// match.js: the participant page of a matching study (match.html, issue 10,
-// paper §7.2). The server is the authority: GET /api/v1/match/sessions/{s}
+// match.js: the participant page of a matching study (match.html, paper
+// §7.2). The server is the authority: GET /api/v1/match/sessions/{s}
 // says which phase and trial come next; this page shows it, mounts the
 // perceptual editor (editor.js) for each trial, and sends every grid click,
 // slider move, undo and redo to the server as it happens, in order, one
@@ -164,7 +164,7 @@ async function showTrial(state) {
   try {
     editor = await mountEditor(mount, {
       api: API + 'space', conditions: tr.condition === 3 ? 'sliders' : 'grid+sliders',
-      target: { x: tr.target }, initial: tr.current, exportControls: false, onOperation,
+      target: { x: tr.target }, initial: tr.current, exportControls: false, spaceInfo: false, onOperation,
     });
   } catch (e) {
     fail('The editor cannot be shown: ' + e.message, () => location.reload());
@@ -174,13 +174,16 @@ async function showTrial(state) {
 $('trial-done').addEventListener('click', async () => {
   const btn = $('trial-done');
   btn.disabled = true;
+  if (editor) editor.flush(); // a slider operation under way is the last one
   await drained();
   if (T.failed) {
     fail('Your last edits could not be saved: ' + T.failed.message, () => location.reload());
     return;
   }
+  // The point on screen, always: the server checks it against its last acknowledged
+  // operation (or the start), so the recorded final point is the one the participant saw.
   const body = { trial_id: T.trial.id, client_ms: Math.round(performance.timeOrigin + performance.now()) };
-  if (T.ops > 0 && editor) body.point = editor.getPoint(); // checked against the last acknowledged operation
+  if (editor) body.point = editor.getPoint();
   try {
     render(await call('POST', `match/sessions/${session}/finish`, body));
   } catch (e) {

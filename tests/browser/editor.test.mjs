@@ -5,7 +5,9 @@
 // Covers: clicking the grid moves the sliders and re-centres every row; dragging a
 // slider updates the grid; undo and redo restore states; the target view shows;
 // keyboard operation; every operation logged with its time; the sliders-only
-// condition; no page errors. Screenshots at laptop and phone width go to
+// condition; no page errors; record = screen (a click on a slider's track, a drag, arrow
+// keys, grid clicks and keys are each one operation, the log replays to the point on screen,
+// undo returns to the start); cells beyond the box grey with the reason. Screenshots at laptop and phone width go to
 // build/screenshots/editor-*.png.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -79,6 +81,7 @@ const point = (page) => page.evaluate(() => window.triadEditor.getPoint());
 const opLog = (page) => page.evaluate(() => window.triadEditor.log);
 const cellSrc = (page, a, col) => page.$eval(`.ed-cell[data-axis="${a}"][data-col="${col}"] img`, (i) => i.getAttribute('src'));
 const xOf = (src) => new URL(src, 'http://x/').searchParams.get('x').split(',').map(Number);
+const same = (a, b) => a.every((v, i) => v === b[i]);
 const close = (a, b, tol = 1e-4) => a.length === b.length && a.every((v, i) => Math.abs(v - b[i]) <= tol * (1 + Math.abs(v)));
 
 test('the grid, the sliders, undo and redo, and the target view', { skip }, async () => {
@@ -224,5 +227,139 @@ test('phone width and the sliders-only condition', { skip }, async () => {
     assert.deepEqual(g.errors, []);
   } finally {
     await g.page.close();
+  }
+});
+
+// The point the screen shows: the large view's image, the sliders and the coordinates line.
+async function shown(page) {
+  return page.evaluate(() => ({
+    view: new URL(document.querySelector('.ed-view').getAttribute('src'), location.href).searchParams.get('x').split(',').map(Number),
+    sliders: [...document.querySelectorAll('.ed-slider')].map((s) => Number(s.value)),
+    steps: [...document.querySelectorAll('.ed-slider')].map((s) => Number(s.step)),
+  }));
+}
+
+// Replays the log from start: each operation starts where the one before ended, and the last
+// ends at the point on screen.
+function replay(log, start) {
+  let x = start;
+  for (const op of log.filter((o) => o.type !== 'step')) {
+    assert.ok(close(op.from, x, 1e-12), `op ${op.seq} (${op.type}) starts at ${op.from}, the screen was at ${x}`);
+    x = op.to;
+  }
+  return x;
+}
+
+test('record = screen: track clicks, drags, arrow keys and the grid are each one operation', { skip }, async () => {
+  const { page, errors } = await open('');
+  try {
+    const p0 = await point(page);
+    const track = async (a, frac) => {
+      const box = await page.locator('.ed-slider').nth(a).boundingBox();
+      return { x: box.x + box.width * frac, y: box.y + box.height / 2 };
+    };
+    const expectOps = async (n, what) => {
+      const log = await opLog(page);
+      assert.equal(log.filter((o) => o.type !== 'step').length, n, `${what}: ${JSON.stringify(log.map((o) => o.type))}`);
+      assert.equal(await page.textContent('#op-count'), String(log.length), `${what}: the page's count`);
+      await settled(page);
+      const s = await shown(page);
+      const last = replay(log, p0);
+      assert.ok(close(last, s.view, 1e-12), `${what}: the log ends at ${last}, the view shows ${s.view}`);
+      assert.ok(close(last, await point(page), 1e-12));
+      s.sliders.forEach((v, a) => assert.ok(Math.abs(v - last[a]) <= s.steps[a], `${what}: slider ${a + 1} at ${v}, the log at ${last[a]}`));
+      return last;
+    };
+
+    // one click on a slider's track (pointerdown, input, focus, pointerup, change)
+    let at = await track(0, 0.1);
+    await page.mouse.click(at.x, at.y);
+    const p1 = await expectOps(1, 'a click on the track');
+    assert.ok(p1[0] < p0[0] - 0.1, `the click moved axis 1: ${p0[0]} -> ${p1[0]}`);
+    assert.deepEqual((await opLog(page))[0].type, 'slider');
+
+    // a drag on another slider: one operation from its start to its end
+    at = await track(1, 0.5);
+    await page.mouse.move(at.x, at.y);
+    await page.mouse.down();
+    for (const f of [0.6, 0.75, 0.9]) await page.mouse.move((await track(1, f)).x, at.y, { steps: 4 });
+    await page.mouse.up();
+    const p2 = await expectOps(2, 'a drag');
+    assert.ok(p2[1] > p1[1]);
+
+    // a second click on the same track, right after the drag
+    at = await track(1, 0.3);
+    await page.mouse.click(at.x, at.y);
+    await expectOps(3, 'a second click on a focused slider');
+
+    // arrow keys on a slider: one operation each
+    await page.keyboard.press('ArrowLeft');
+    await page.keyboard.press('ArrowLeft');
+    await page.keyboard.press('End');
+    await expectOps(6, 'three keys on a slider');
+
+    // grid clicks and the grid's keyboard
+    await page.locator('.ed-cell[data-axis="2"][data-col="1"]').click();
+    await expectOps(7, 'a grid click');
+    await page.focus('.ed-cell[tabindex="0"]');
+    await page.keyboard.press('ArrowUp');
+    await page.keyboard.press('ArrowLeft'); // axis 2 is at its end: -1 is inside
+    await page.keyboard.press('Enter');
+    await expectOps(8, 'a grid pick by keyboard');
+
+    // a track click and then at once a grid click: still two operations
+    at = await track(2, 0.8);
+    await page.mouse.click(at.x, at.y);
+    await page.locator('.ed-cell[data-axis="0"][data-col="1"]').click();
+    await expectOps(10, 'a track click, then a grid click');
+    assert.deepEqual((await opLog(page)).slice(-2).map((o) => o.type), ['slider', 'grid']);
+
+    // undo all the way returns to the start, on screen too
+    let n = 10;
+    while (!(await page.isDisabled('.ed-undo'))) {
+      await page.click('.ed-undo');
+      n++;
+    }
+    const back = await expectOps(n, 'undo to the start');
+    assert.ok(close(back, p0, 1e-12), `undo ends at ${back}, the start was ${p0}`);
+    assert.equal(n, 20, `one undo per operation: ${JSON.stringify((await opLog(page)).map((o) => [o.type, same(o.from, o.to)]))}`);
+    assert.ok((await opLog(page)).every((o) => !same(o.from, o.to)), 'every operation changed the point');
+    assert.deepEqual(errors, []);
+  } finally {
+    await page.close();
+  }
+});
+
+test('cells beyond the box: grey, with the reason, never a broken image', { skip }, async () => {
+  const space = await (await fetch(base + 'api/v1/space')).json();
+  const at = space.centre.slice();
+  at[0] = space.axes[0].min; // the low edge of axis 1: its two left cells are beyond the box
+  const { page, errors } = await open(`?at=${at.join(',')}`);
+  try {
+    for (const col of [-2, -1]) {
+      const cell = page.locator(`.ed-cell[data-axis="0"][data-col="${col}"]`);
+      assert.ok(await cell.isDisabled());
+      assert.equal(await cell.locator('img').isVisible(), false, 'no image, so no broken-image icon');
+      assert.equal((await cell.locator('.ed-outside-note').textContent()).trim(), 'beyond the space');
+      assert.match(await cell.getAttribute('aria-label'), /beyond the space/);
+    }
+    // every image shown has loaded; every cell shows an image or the reason
+    const bad = await page.$$eval('.ed-cell', (cs) => cs.filter((c) => {
+      const img = c.querySelector('img'), note = c.querySelector('.ed-outside-note');
+      const imgShown = !img.hidden && img.getAttribute('src') && img.complete && img.naturalWidth > 0;
+      return !imgShown === note.hidden;
+    }).map((c) => `${c.dataset.axis}/${c.dataset.col}`));
+    assert.deepEqual(bad, []);
+    await page.screenshot({ path: path.join(SHOTS, 'editor-edge.png') });
+    // clicking one does nothing
+    await page.locator('.ed-cell[data-axis="0"][data-col="-2"]').click({ force: true });
+    assert.equal((await opLog(page)).length, 0);
+    // moving back inside brings the images back
+    await page.locator('.ed-cell[data-axis="0"][data-col="2"]').click();
+    await settled(page);
+    assert.equal(await page.locator('.ed-cell[data-axis="0"][data-col="-1"] img').isVisible(), true);
+    assert.deepEqual(errors, []);
+  } finally {
+    await page.close();
   }
 });

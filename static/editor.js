@@ -178,11 +178,13 @@ export async function mountEditor(root, options = {}) {
       value.textContent = fmt(x[a]);
       scheduleRender();
     });
-    // Chromium's order for a click on the track is pointerdown, input, focus, pointerup, change;
-    // for an arrow key keydown, input, change. Either way the change (or leaving the slider)
-    // ends the operation.
-    input.addEventListener('change', commitSlide);
-    input.addEventListener('blur', commitSlide);
+    // Chromium's order for a click on the track is pointerdown, input, focus, pointerup, change
+    // (and the blur of the slider focused before comes after this one's first input); for an
+    // arrow key keydown, input, change. This slider's change, or its losing the focus, ends
+    // its operation.
+    const end = () => { if (sliding && sliding.axis === a) commitSlide(); };
+    input.addEventListener('change', end);
+    input.addEventListener('blur', end);
     sliders.push({ input, value });
     sliderSection.append(el('div', { class: 'ed-slider-row' }, el('label', { for: id, class: 'ed-axis', text: `Axis ${a + 1}` }), input, value));
   }

@@ -314,6 +314,8 @@ async function refresh() {
   }
 }
 
+// Before anything is recorded: the study's consent text (study.consent_file), and a
+// repeat worker hears it before reading the consent. A reload with a session resumes.
 async function start() {
   if (who.preview) {
     fail('This is a preview of the HIT. Accept the HIT to start the study.', null, 'Preview');
@@ -323,19 +325,49 @@ async function start() {
     fail('The link is missing the worker id.', null, 'Cannot start');
     return;
   }
-  if (!session) {
-    try {
-      const r = await call('POST', 'match/sessions', { worker_id: who.worker_id, assignment_id: who.assignment_id || null,
-        hit_id: who.hit_id || null, turk_submit_to: who.turk_submit_to || null });
-      session = r.session;
-      store.setItem(sessionKey, session);
-    } catch (e) {
-      const final = e.code === 'repeat_worker' || e.code === 'preview' || e.status === 404;
-      fail(e.message, final ? null : () => start(), final ? 'Cannot start' : null);
-      return;
-    }
+  if (session) { refresh(); return; }
+  const q = new URLSearchParams({ worker_id: who.worker_id });
+  if (who.assignment_id) q.set('assignment_id', who.assignment_id);
+  let st;
+  try {
+    st = await call('GET', 'study?' + q);
+  } catch (e) {
+    fail(e.message, () => start());
+    return;
+  }
+  if (st.kind !== 'matching') {
+    fail('This server does not run a matching study.', null, 'Cannot start');
+    return;
+  }
+  if (st.taken_part) {
+    fail('Our records show that you have already taken part in this study, which can be done only once. ' +
+      'Thank you for your interest!', null, 'Already taken part');
+    return;
+  }
+  if (typeof st.consent_html === 'string' && st.consent_html.trim()) $('consent-text').innerHTML = st.consent_html; // the page's CSP runs no scripts in it
+  if (st.contact) $('consent-contact').textContent = 'If you have questions about the study, contact ' + st.contact + '.';
+  $('declined-mturk').hidden = who.platform !== 'mturk';
+  show('consent');
+}
+
+async function begin() {
+  $('consent-yes').disabled = true;
+  try {
+    const r = await call('POST', 'match/sessions', { worker_id: who.worker_id, assignment_id: who.assignment_id || null,
+      hit_id: who.hit_id || null, turk_submit_to: who.turk_submit_to || null });
+    session = r.session;
+    store.setItem(sessionKey, session);
+  } catch (e) {
+    const final = e.code === 'repeat_worker' || e.code === 'preview' || e.status === 404;
+    fail(e.message, final ? null : () => begin(), final ? 'Cannot start' : null);
+    return;
+  } finally {
+    $('consent-yes').disabled = false;
   }
   refresh();
 }
+
+$('consent-yes').addEventListener('click', begin);
+$('consent-no').addEventListener('click', () => show('declined'));
 
 start();

@@ -54,6 +54,8 @@ enum MHD_Result handle_export_embedding(Request *r);
 enum MHD_Result handle_export_backup(Request *r);
 enum MHD_Result handle_export_imported(Request *r);
 /* The matching study: handlers_match.c. */
+/* GET /api/v1/study when the server runs a matching study (handlers_study.c asks). */
+enum MHD_Result handle_match_study_info(Request *r, const char *worker, const char *assignment);
 enum MHD_Result handle_match_start(Request *r);
 enum MHD_Result handle_match_state(Request *r);
 enum MHD_Result handle_match_intro(Request *r);

@@ -94,6 +94,26 @@ enum MHD_Result handle_match_intro(Request *r)
     return reply(r, code, out, err, MHD_HTTP_OK);
 }
 
+/* GET /api/v1/study on a matching study: what the page shows before the
+ * consent (study.consent_file, study.contact) and whether this worker would
+ * be turned away as a repeat worker. worker and assignment are checked ids or
+ * NULL. */
+enum MHD_Result handle_match_study_info(Request *r, const char *worker, const char *assignment)
+{
+    MatchApp *m = app_of(r);
+    const StudyConfig *st = &r->app->cfg->study;
+    int taken = 0;
+    char *err = NULL;
+    if (match_store_taken_part(m->store, worker, assignment, &taken, &err) < 0)
+        return http_reply_internal(r, err);
+    const MatchConfig *mc = m->plan->mc;
+    json_t *o = json_pack("{s:s, s:s, s:o, s:i, s:b, s:b}", "kind", "matching", "contact",
+                          st->contact, "consent_html",
+                          st->consent_html ? json_string(st->consent_html) : json_null(), "trials",
+                          mc->n_tasks * mc->n_conditions, "accepting", 1, "taken_part", taken);
+    return o ? http_reply_json(r, MHD_HTTP_OK, o) : http_reply_error(r, ERR_INTERNAL, "out of memory");
+}
+
 /* A point: an array of exactly dims finite numbers into x. */
 static int get_point(json_t *v, int dims, double *x)
 {

@@ -66,6 +66,8 @@ enum MHD_Result handle_study_info(Request *r)
         worker = NULL;
     if (assignment && !plain_id(assignment))
         assignment = NULL;
+    if (r->app->match)
+        return handle_match_study_info(r, worker, assignment);
     int accepting = 0, taken = 0;
     char *err = NULL;
     if (store_study_status(r->app->store, worker, assignment, &accepting, &taken, &err) < 0) {

@@ -290,6 +290,46 @@ static int insert_trial(MatchStore *m, int64_t session, int idx, int task_idx, i
     return rc;
 }
 
+int match_store_taken_part(MatchStore *m, const char *worker_id, const char *assignment_id,
+                           int *taken_part, char **errmsg)
+{
+    *taken_part = 0;
+    if (!worker_id || !worker_id[0] || m->cfg->protocol.allow_repeat_workers)
+        return 0;
+    Store *s = m->s;
+    int rc = -1, resumes = 0, seen = 0, step;
+    pthread_mutex_lock(&s->mu);
+    /* The same decisions as match_session_start, without starting anything. */
+    if (assignment_id && assignment_id[0]) {
+        sqlite3_stmt *q = mst(m, M_SESSION_OF_ASSIGNMENT);
+        store_bind_text(q, 1, worker_id);
+        store_bind_text(q, 2, assignment_id);
+        step = sqlite3_step(q);
+        resumes = step == SQLITE_ROW;
+        sqlite3_reset(q);
+        if (step != SQLITE_ROW && step != SQLITE_DONE) {
+            store_db_err(s, "matching study status", errmsg);
+            goto cleanup;
+        }
+    }
+    if (!resumes) {
+        sqlite3_stmt *q = mst(m, M_WORKER_EXISTS);
+        store_bind_text(q, 1, worker_id);
+        step = sqlite3_step(q);
+        seen = step == SQLITE_ROW;
+        sqlite3_reset(q);
+        if (step != SQLITE_ROW && step != SQLITE_DONE) {
+            store_db_err(s, "matching study status", errmsg);
+            goto cleanup;
+        }
+    }
+    *taken_part = seen;
+    rc = 0;
+cleanup:
+    pthread_mutex_unlock(&s->mu);
+    return rc;
+}
+
 ErrCode match_session_start(MatchStore *m, const SessionStart *in, int64_t now, json_t **reply,
                             char **errmsg)
 {

@@ -52,6 +52,12 @@ void match_store_close(MatchStore *m);
 ErrCode match_session_start(MatchStore *m, const SessionStart *in, int64_t now, json_t **reply,
                             char **errmsg);
 
+/* Whether worker_id (with assignment_id, either may be NULL) would be turned
+ * away as a repeat worker by match_session_start, asked before the consent:
+ * *taken_part 1 if so (a resumable assignment is not). 0, or -1 + *errmsg. */
+int match_store_taken_part(MatchStore *m, const char *worker_id, const char *assignment_id,
+                           int *taken_part, char **errmsg);
+
 /* The session's state (see server/README.md, "Matching study"): phase, the
  * current trial (served: started_at set on the first request), the review
  * items, or the completion. ERR_UNKNOWN_SESSION. */

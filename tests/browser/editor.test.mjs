@@ -278,8 +278,9 @@ test('record = screen: track clicks, drags, arrow keys and the grid are each one
     assert.ok(p1[0] < p0[0] - 0.1, `the click moved axis 1: ${p0[0]} -> ${p1[0]}`);
     assert.deepEqual((await opLog(page))[0].type, 'slider');
 
-    // a drag on another slider: one operation from its start to its end
-    at = await track(1, 0.5);
+    // a press on another slider's track, away from its thumb, and a drag from there: one
+    // operation from its start to its end (the first slider's blur comes after the press)
+    at = await track(1, 0.3);
     await page.mouse.move(at.x, at.y);
     await page.mouse.down();
     for (const f of [0.6, 0.75, 0.9]) await page.mouse.move((await track(1, f)).x, at.y, { steps: 4 });

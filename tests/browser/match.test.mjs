@@ -1,9 +1,13 @@
-// match.test.mjs: a participant's whole matching study (issue 10) in real
-// headless Chromium against the real `triad serve` ($TRIAD_BIN): the
-// introduction's wait, the practice trial, every trial with grid clicks,
+// match.test.mjs: a participant's whole matching study (paper §7.2) in real
+// headless Chromium against the real `triad serve` ($TRIAD_BIN): the consent
+// (the config's study.consent_file), the introduction's wait, the practice trial, every trial with grid clicks,
 // slider moves, undo and redo through the real editor (static/editor.js), the
 // review's ratings, and the MTurk and Prolific completions; then the server's
-// record must hold exactly the operations made. The space is the
+// record must hold exactly the operations made, and its final points the
+// points the screen showed (record = screen: clicks on a slider's track,
+// drags, arrow keys and grid clicks, replayed against the export); no
+// technical line for participants; the dashboard shows only the matching
+// panels. The space is the
 // repository's demo space. Screenshots go to build/screenshots/match-*.png
 // (laptop and phone width).
 import { test, before, after } from 'node:test';
@@ -33,9 +37,11 @@ const contexts = [];
 before(async () => {
   tmp = fs.mkdtempSync(path.join(os.tmpdir(), 'triad-match-browser-'));
   fs.mkdirSync(SHOTS, { recursive: true });
+  fs.writeFileSync(path.join(tmp, 'consent.html'), '<p id="own-consent">Our own consent text for the matching study.</p>\n');
   const cfg = {
     name: 'match-browser', kind: 'matching', listen: { address: '127.0.0.1', port: 0 },
     database: path.join(tmp, 'match.db'), admin_token_env: 'TRIAD_ADMIN_TOKEN', static_dir: path.join(ROOT, 'static'),
+    study: { consent_file: 'consent.html', contact: 'The Lab <lab@example.org>' },
     stimuli: METALS.map((id) => ({ id, image: `stimuli/merl-metals/${id}.png` })),
     space: { embedding: path.join(ROOT, 'config', 'demo-space.json'), images: path.join(ROOT, 'static', 'space', 'stpeters') },
     matching: {
@@ -107,12 +113,22 @@ async function waitTrial(page, title) {
   await settled(page);
 }
 
+// The consent step: the config's text, then "I agree".
+async function consent(page, shot) {
+  await page.waitForSelector('#screen-consent:not([hidden])');
+  assert.equal(await page.textContent('#own-consent'), 'Our own consent text for the matching study.');
+  assert.match(await page.textContent('#consent-contact'), /The Lab <lab@example\.org>/);
+  if (shot) await page.screenshot({ path: path.join(SHOTS, shot) });
+  await page.click('#consent-yes');
+}
+
 async function saved(page) {
   await page.waitForFunction(() => document.getElementById('save-state').textContent === 'Saved');
 }
 
 test('one participant completes the matching study in Chromium (laptop), every operation recorded', async () => {
   const { page, errors } = await open(LAPTOP, 'workerId=WB1&assignmentId=AB1&hitId=HB&turkSubmitTo=https%3A%2F%2Fworkersandbox.mturk.com');
+  await consent(page, 'match-consent-laptop.png');
   // the introduction cannot be left at once
   await page.waitForSelector('#screen-intro:not([hidden])');
   const first = await page.waitForFunction(() => window.__introWait).then((h) => h.jsonValue());
@@ -124,6 +140,8 @@ test('one participant completes the matching study in Chromium (laptop), every o
   // practice: one grid click, then Done
   await waitTrial(page, 'Practice');
   assert.equal(await page.locator('#editor .ed-target-img').count(), 1);
+  assert.equal(await page.locator('#editor .ed-meta').count(), 0, 'no technical line for participants');
+  assert.doesNotMatch(await page.textContent('body'), /of the variance|embedding file/);
   const cell = page.locator('#editor .ed-cell:not(.ed-current):not([disabled])').first();
   const col = Number(await cell.getAttribute('data-col'));
   await cell.click();
@@ -193,6 +211,7 @@ test('one participant completes the matching study in Chromium (laptop), every o
 
 test('a Prolific participant on a phone: practice, trials without edits, completion link', async () => {
   const { page, errors } = await open(PHONE, 'PROLIFIC_PID=PB2&STUDY_ID=ST&SESSION_ID=SE');
+  await consent(page);
   await page.waitForSelector('#screen-intro:not([hidden])');
   await page.screenshot({ path: path.join(SHOTS, 'match-intro-phone.png') });
   await page.waitForFunction(() => !document.getElementById('intro-go').disabled);
@@ -223,6 +242,107 @@ test('a Prolific participant on a phone: practice, trials without edits, complet
   assert.equal(mine.length, 5);
   assert.ok(mine.every((t) => t.ops.length === 0 && t.finished_at));
   assert.ok(mine.slice(1).every((t) => t.rating === 2));
+});
+
+// The point the screen shows: the large view's image (its x, full precision).
+const shownPoint = (page) => page.$eval('#editor .ed-view', (i) => new URL(i.getAttribute('src'), location.href).searchParams.get('x').split(',').map(Number));
+const csvRows = (text) => {
+  const [head, ...rows] = text.trim().split(/\r?\n/).map((l) => l.split(','));
+  return rows.map((r) => Object.fromEntries(head.map((h, i) => [h, r[i]])));
+};
+
+test('record = screen: track clicks, drags, arrow keys and grid clicks are the record, and the export ends where the screen did', async () => {
+  const { page, errors } = await open(LAPTOP, 'worker_id=RS1');
+  await consent(page);
+  await page.waitForFunction(() => !document.getElementById('intro-go').disabled);
+  await page.click('#intro-go');
+  await waitTrial(page, 'Practice');
+  await page.click('#trial-done');
+  const track = async (a, frac) => {
+    const box = await page.locator('#editor .ed-slider').nth(a).boundingBox();
+    return { x: box.x + box.width * frac, y: box.y + box.height / 2 };
+  };
+  // a point on slider a's track well away from its thumb
+  const away = async (a) => {
+    const at = await page.locator('#editor .ed-slider').nth(a).evaluate((s) => (s.value - s.min) / (s.max - s.min));
+    return track(a, at < 0.5 ? 0.8 : 0.2);
+  };
+  const made = []; // per trial: {types, shown}
+  for (let i = 1; i <= 4; i++) {
+    await waitTrial(page, `Trial ${i} of 4`);
+    const start = await shownPoint(page);
+    const withGrid = (await page.locator('#editor .ed-cell').count()) > 0;
+    const types = [];
+    // one click on a slider's track: the picture moves, and that is one operation
+    let at = await away(0);
+    await page.mouse.click(at.x, at.y);
+    types.push('slider');
+    assert.notDeepEqual(await shownPoint(page), start, `the click at ${JSON.stringify(at)} moved the picture`);
+    if (i >= 3) {
+      // a drag on another slider, then arrow keys on it
+      at = await track(1, 0.3);
+      await page.mouse.move(at.x, at.y);
+      await page.mouse.down();
+      for (const f of [0.45, 0.6, 0.7]) await page.mouse.move((await track(1, f)).x, at.y, { steps: 3 });
+      await page.mouse.up();
+      types.push('slider');
+      await page.keyboard.press('ArrowRight');
+      await page.keyboard.press('ArrowRight');
+      types.push('slider', 'slider');
+    }
+    if (withGrid) {
+      await page.locator('#editor .ed-cell:not(.ed-current):not([disabled])').first().click();
+      types.push('grid');
+    }
+    // a last track click and Done at once, before anything is acknowledged
+    at = await away(withGrid ? 2 : 1);
+    await page.mouse.click(at.x, at.y);
+    types.push('slider');
+    const shown = await shownPoint(page);
+    await page.click('#trial-done');
+    made.push({ condition: withGrid ? 1 : 3, types, shown, start });
+  }
+  await page.waitForSelector('#screen-review:not([hidden])');
+  assert.deepEqual(errors, []);
+  assert.ok(made.some((m) => m.condition === 3) && made.some((m) => m.condition === 1));
+  // the server's record: the operations made, chained from the start to the point shown
+  const dump = (await admin('api/v1/admin/export/match.json')).study;
+  const mine = dump.trials.filter((t) => t.worker_id === 'RS1').slice(1);
+  assert.equal(mine.length, 4);
+  mine.forEach((t, k) => {
+    const m = made[k];
+    assert.equal(t.condition, m.condition);
+    assert.deepEqual(t.ops.map((o) => o.type), m.types, `trial ${k + 1}: ${JSON.stringify(t.ops.map((o) => [o.axis, o.point, o.client_ms]))}`);
+    assert.deepEqual(t.start, m.start, `trial ${k + 1}: the screen started at the trial's start`);
+    assert.deepEqual(t.ops.at(-1).point, m.shown, `trial ${k + 1}: the last operation is the last point shown`);
+    assert.deepEqual(t.final, m.shown, `trial ${k + 1}: the final point is the last point shown`);
+  });
+  // the CSV the researcher analyses says the same
+  const csv = await (await fetch(base + 'api/v1/admin/export/match_trials.csv', { headers: { Authorization: 'Bearer ' + TOKEN } })).text();
+  const rows = csvRows(csv).filter((r) => r.worker_id === 'RS1');
+  assert.equal(rows.length, 4);
+  rows.forEach((r, k) => {
+    const m = made[k];
+    assert.equal(Number(r.n_slider), m.types.filter((x) => x === 'slider').length, `trial ${k + 1}: n_slider`);
+    assert.equal(Number(r.n_grid), m.types.filter((x) => x === 'grid').length, `trial ${k + 1}: n_grid`);
+    assert.deepEqual(r.final.split(' ').map(Number), m.shown, `trial ${k + 1}: final in match_trials.csv`);
+    assert.notDeepEqual(r.final, r.start);
+  });
+});
+
+test('consent: declining records nothing; a repeat worker hears it before the consent', async () => {
+  const before = (await admin('api/v1/admin/export/match.json')).study.trials.length;
+  const a = await open(LAPTOP, 'worker_id=DECLINES1');
+  await a.page.waitForSelector('#screen-consent:not([hidden])');
+  await a.page.click('#consent-no');
+  await a.page.waitForSelector('#screen-declined:not([hidden])');
+  assert.equal((await admin('api/v1/admin/export/match.json')).study.trials.length, before, 'nothing recorded');
+  assert.deepEqual(a.errors, []);
+  // WB1 finished the study above: a new visit (a new browser) is told so, with no consent shown
+  const b = await open(LAPTOP, 'worker_id=WB1');
+  await b.page.waitForSelector('#screen-error:not([hidden])');
+  assert.equal(await b.page.textContent('#error-title'), 'Already taken part');
+  assert.equal(await b.page.isVisible('#screen-consent'), false);
 });
 
 test('the dashboard shows the matching panel: summaries, tests, error curves', async () => {

@@ -730,6 +730,7 @@
         if (c) { b.accepted = c.accepted; b.needed = c.needed; b.total = c.total; if (b.triplets == null) b.triplets = c.triplets; }
       });
       state.embedding = v(3);
+      document.body.classList.toggle('study-matching', !!status && status.kind === 'matching'); // admin.css
       renderStatus(status);
       renderServerLog(status);
       renderBatches(batches);

@@ -1,9 +1,10 @@
-/* match_admin.js: the dashboard's matching-study panel (issue 10), separate
+/* match_admin.js: the dashboard's matching-study panel (paper §7.2), separate
  * from admin.js. It uses the token admin.js keeps in sessionStorage, reads
  * GET /api/v1/admin/match/analysis and shows, per task and condition, the
  * means of time to completion, the errors, the ratings and the grid share
  * (Figs. 9, 10, 12, 13), the paired tests between the conditions (Table 1),
- * and one participant's error over time (Fig. 11). On a triplet study the
+ * one participant's error over time (Fig. 11), and the participants with
+ * their progress. On a triplet study the
  * endpoint answers 404 and the panel stays hidden. */
 'use strict';
 
@@ -127,12 +128,39 @@
     });
   }
 
+  /* What a session's outcome means here: accepted = finished, a live state = in progress. */
+  function stateName(o) {
+    return o === 'accepted' ? 'finished' : o === 'training' || o === 'experiment' ? 'in progress' : o || '–';
+  }
+
+  function participantsTable(a) {
+    var tb = $('match-parts').querySelector('tbody');
+    tb.textContent = '';
+    var by = new Map();
+    a.trials.forEach(function (t) {
+      var p = by.get(t.participant);
+      if (!p) by.set(t.participant, p = { worker: t.worker_id, outcome: t.outcome, n: 0, done: 0, rated: 0, time: 0 });
+      p.n++;
+      if (t.final !== null) { p.done++; p.time += t.time_s || 0; }
+      if (t.rating !== null && t.rating !== undefined) p.rated++;
+    });
+    Array.from(by.keys()).sort(function (x, y) { return y - x; }).forEach(function (k) {
+      var p = by.get(k), tr = el('tr');
+      [String(k), p.worker, stateName(p.outcome), p.done + ' / ' + p.n, p.rated + ' / ' + p.n, fmt(p.time, 1)].forEach(function (v, i) {
+        tr.append(el('td', v, i >= 3 ? 'num' : ''));
+      });
+      tb.append(tr);
+    });
+    return by;
+  }
+
   function render(a) {
     last = a;
     card.hidden = false;
-    var n = new Set(a.trials.map(function (t) { return t.participant; })).size;
+    var parts = participantsTable(a), n = parts.size, finished = 0;
+    parts.forEach(function (p) { if (p.outcome === 'accepted') finished++; });
     var done = a.trials.filter(function (t) { return t.final !== null; }).length;
-    $('match-meta').textContent = n + ' participant' + (n === 1 ? '' : 's') + ', ' + done + ' of ' + a.trials.length +
+    $('match-meta').textContent = n + ' participant' + (n === 1 ? '' : 's') + ' (' + finished + ' finished), ' + done + ' of ' + a.trials.length +
       ' task trials finished, ' + a.dims + ' dimensions. Errors: final point vs target. p: paired t-test / Wilcoxon signed-rank, conditions ' +
       a.conditions.map(function (c) { return c.condition; }).join(' vs ') + ' (analysis/README.md).';
     summaryTable(a);

@@ -17,6 +17,7 @@ enum MHD_Result handle_monitor_status(Request *r)
     char started[32], at[32];
     format_iso_ms(r->app->started_at, started);
     format_iso_ms(now, at);
+    json_object_set_new(out, "kind", json_string(r->app->cfg->kind)); /* the dashboard's panels */
     json_object_set_new(out, "server",
                         json_pack("{s:s, s:s, s:I}", "time", at, "started_at", started, "uptime_s",
                                   (json_int_t)((now - r->app->started_at) / 1000)));

@@ -90,6 +90,9 @@ test('the dashboard loads, draws its charts, and downloads an export', async () 
   assert.equal((await page.textContent('#stat-participants')).trim(), '4');
   assert.match(await page.textContent('#stat-responses'), /^12 \/ 48$/);
   assert.match(await page.textContent('#stat-eta'), /h|min/);
+  // a triplet study: its panels, not the matching study's
+  for (const sel of ['#stat-responses', '#h-batches', '#h-funnel', '#parts-table']) assert.equal(await page.isVisible(sel), true, sel);
+  assert.equal(await page.isVisible('#match-card'), false);
 
   // Batch table, funnel, participant table.
   assert.equal(await page.locator('#batches-table tbody tr').count(), 1);

@@ -345,7 +345,7 @@ test('consent: declining records nothing; a repeat worker hears it before the co
   assert.equal(await b.page.isVisible('#screen-consent'), false);
 });
 
-test('the dashboard shows the matching panel: summaries, tests, error curves', async () => {
+test('the dashboard shows the matching panels only: summaries, tests, error curves, participants', async () => {
   const { page, errors } = await open(LAPTOP, '', 'admin.html');
   await page.fill('#token', TOKEN);
   await page.click('#login-form button[type=submit]');
@@ -356,6 +356,16 @@ test('the dashboard shows the matching panel: summaries, tests, error curves', a
   assert.ok((await page.locator('#match-tests tbody tr').count()) >= 3 * 6);
   assert.equal(await page.locator('#match-curves svg').count(), 2);
   assert.ok((await page.locator('#match-curves svg path').count()) >= 2 + 4); // axes + a line per trial
+  // only the matching panels (and the server's log): none of the triplet study's
+  for (const sel of ['#stat-responses', '#h-batches', '#h-funnel', '#h-time', '#h-emb', '#h-lambda', '#h-dl', '#parts-table'])
+    assert.equal(await page.isVisible(sel), false, `${sel} is a triplet panel`);
+  assert.equal(await page.isVisible('#log-card'), true);
+  assert.doesNotMatch(await page.innerText('body'), /No participant has been accepted yet|RESPONSES|30,000/i);
+  // the participants, one row each, with their progress
+  const workers = new Set((await admin('api/v1/admin/match/analysis?curves=0')).trials.map((t) => t.worker_id));
+  assert.equal(await page.locator('#match-parts tbody tr').count(), workers.size);
+  assert.match(await page.textContent('#match-parts'), /WB1\s*finished\s*4 \/ 4\s*4 \/ 4/);
+  await page.screenshot({ path: path.join(SHOTS, 'match-admin-page.png'), fullPage: true });
   await page.locator('#match-card').scrollIntoViewIfNeeded();
   await page.locator('#match-card').screenshot({ path: path.join(SHOTS, 'match-admin-laptop.png') });
   assert.deepEqual(errors, []);

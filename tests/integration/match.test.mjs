@@ -1,4 +1,4 @@
-// match.test.mjs: the matching study (issue 10) against the real `triad serve`:
+// match.test.mjs: the matching study (paper §7.2) against the real `triad serve`:
 // the HTTP protocol and its errors, simulated matchers (`triad
 // match-simulate`) whose operation logs must reproduce exactly in the
 // exports, the analysis telling the conditions apart when the matchers
@@ -94,6 +94,15 @@ test('matching protocol over HTTP: platforms, introduction, operations, finish, 
     assert.equal(r.status, 200);
     assert.equal(r.json.session, s);
     assert.equal((await post(base, '/api/v1/match/sessions', { worker_id: 'W1', assignment_id: 'A2' })).json.error.code, 'repeat_worker');
+    // the study info before the consent: the matching shape, and the repeat worker told there
+    r = await api(base, 'GET', '/api/v1/study?worker_id=W1&assignment_id=A2');
+    assert.equal(r.json.kind, 'matching');
+    assert.equal(r.json.taken_part, true);
+    assert.equal(r.json.trials, 6);
+    assert.equal(r.json.consent_html, null); // no study.consent_file: the page's own text
+    assert.equal((await api(base, 'GET', '/api/v1/study?worker_id=W1&assignment_id=A1')).json.taken_part, false, 'resumes');
+    assert.equal((await api(base, 'GET', '/api/v1/study?worker_id=W2')).json.taken_part, false);
+    assert.equal((await api(base, 'GET', '/api/v1/study')).json.taken_part, false);
     assert.equal((await api(base, 'GET', '/api/v1/match/sessions/' + '0'.repeat(48))).status, 404);
     r = await api(base, 'GET', `/api/v1/match/sessions/${s}`);
     assert.equal(r.json.phase, 'intro');

@@ -10,7 +10,7 @@
 //     step: 1,                      // index into steps of the first step size
 //     gridSize: 128, viewSize: 256, // requested image sizes (longer side, pixels)
 //     exportControls: true,         // show "Export coordinates" (and BRDF when available)
-//     spaceInfo: true,              // show the space's line (axes, variance, materials, source)
+//     spaceInfo: true,              // show x = (...) and the space's line (axes, variance, source)
 //     onOperation(op) {},           // called for every grid click, slider move, undo, redo, step change
 //   });
 //   editor.getPoint(); editor.undo(); editor.redo();
@@ -205,7 +205,8 @@ export async function mountEditor(root, options = {}) {
   undoBtn.addEventListener('click', () => undo());
   redoBtn.addEventListener('click', () => redo());
   const coords = el('output', { class: 'ed-coords', 'aria-label': 'Current coordinates' });
-  utils.append(views, el('div', { class: 'ed-history' }, undoBtn, redoBtn), el('p', { class: 'ed-coords-line' }, 'x = ', coords));
+  utils.append(views, el('div', { class: 'ed-history' }, undoBtn, redoBtn));
+  if (o.spaceInfo) utils.append(el('p', { class: 'ed-coords-line' }, 'x = ', coords));
   if (o.exportControls) {
     const exp = el('div', { class: 'ed-export' });
     const coordsBtn = el('button', { type: 'button', class: 'ed-export-coords', text: 'Export coordinates' });

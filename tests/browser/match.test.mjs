@@ -140,7 +140,7 @@ test('one participant completes the matching study in Chromium (laptop), every o
   // practice: one grid click, then Done
   await waitTrial(page, 'Practice');
   assert.equal(await page.locator('#editor .ed-target-img').count(), 1);
-  assert.equal(await page.locator('#editor .ed-meta').count(), 0, 'no technical line for participants');
+  assert.equal(await page.locator('#editor .ed-meta, #editor .ed-coords').count(), 0, 'no technical line for participants');
   assert.doesNotMatch(await page.textContent('body'), /of the variance|embedding file/);
   const cell = page.locator('#editor .ed-cell:not(.ed-current):not([disabled])').first();
   const col = Number(await cell.getAttribute('data-col'));

@@ -5,6 +5,7 @@
  * own (space.images/ID.png, else the stimuli's images), at the study's
  * image_size: a SpaceView does not expose its set, and the analysis wants
  * float pixels rather than PNGs. */
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -91,6 +92,32 @@ cleanup:
     return sized;
 }
 
+/* Every trial's start within the space's box: the editor's sliders cannot show a point beyond
+ * it, and the screen must start where the record does. 0, or -1 + *errmsg naming the key. */
+static int starts_in_box(const MatchPlan *p, const double *lo, const double *hi, char **errmsg)
+{
+    const MatchConfig *mc = p->mc;
+    for (int t = -1; t < mc->n_tasks; t++) {
+        const double *x = t < 0 ? p->train_start : p->task_start[t];
+        for (int a = 0; a < p->dims; a++) {
+            double slack = 1e-9 * (hi[a] - lo[a]);
+            if (x[a] >= lo[a] - slack && x[a] <= hi[a] + slack)
+                continue;
+            char key[48];
+            if (t < 0)
+                snprintf(key, sizeof key, "training");
+            else
+                snprintf(key, sizeof key, "tasks[%d]", t);
+            set_err(errmsg,
+                    "matching.%s.start: coordinate %d is %.6g, outside the space's box [%.6g, %.6g] "
+                    "(the stimuli's extent), where the editor cannot show it",
+                    key, a + 1, x[a], lo[a], hi[a]);
+            return -1;
+        }
+    }
+    return 0;
+}
+
 MatchApp *match_app_new(Store *s, const Config *cfg, const struct Space *sp,
                         const char *image_folder, int with_images, char **errmsg)
 {
@@ -117,6 +144,11 @@ MatchApp *match_app_new(Store *s, const Config *cfg, const struct Space *sp,
     char *e = NULL;
     if (!(a->plan = match_plan_new(mc, d, a->centre, stim_point, &sc, &e))) {
         set_err(errmsg, "%s: %s", cfg->path, e ? e : "out of memory");
+        free(e);
+        goto fail;
+    }
+    if (starts_in_box(a->plan, a->lo, a->hi, &e) < 0) {
+        set_err(errmsg, "%s: %s", cfg->path, e);
         free(e);
         goto fail;
     }

@@ -203,7 +203,7 @@ test('matching protocol over HTTP: platforms, introduction, operations, finish, 
   }
 });
 
-test('a matching study without a space, or with a GGX condition, does not start', async () => {
+test('a matching study without a space, with a GGX condition, or with a start beyond the box, does not start', async () => {
   let study = makeStudy({ extra: { space: {} } });
   let r = await runFailing(study.config);
   assert.notEqual(r.code, 0);
@@ -216,6 +216,11 @@ test('a matching study without a space, or with a GGX condition, does not start'
   study = makeStudy({ matching: { tasks: [{ id: 'a', target: [0, 0] }] } });
   r = await runFailing(study.config);
   assert.match(r.stderr, /2 coordinates but the space has 3 dimensions/);
+  study.cleanup();
+  // a start the editor could not show: beyond the box of the stimuli
+  study = makeStudy({ matching: { tasks: [{ id: 'a', start: [0.1, 5, 0], target: 'chrome' }] } });
+  r = await runFailing(study.config);
+  assert.match(r.stderr, /matching\.tasks\[0\]\.start: coordinate 2 is 5, outside the space's box/);
   study.cleanup();
 });
 

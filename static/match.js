@@ -1,5 +1,5 @@
-// match.js: the participant page of a matching study (match.html, paper §7.2,
-// paper §7.2). The server is the authority: GET /api/v1/match/sessions/{s}
+// match.js: the participant page of a matching study (match.html, paper
+// §7.2). The server is the authority: GET /api/v1/match/sessions/{s}
 // says which phase and trial come next; this page shows it, mounts the
 // perceptual editor (editor.js) for each trial, and sends every grid click,
 // slider move, undo and redo to the server as it happens, in order, one
@@ -164,7 +164,7 @@ async function showTrial(state) {
   try {
     editor = await mountEditor(mount, {
       api: API + 'space', conditions: tr.condition === 3 ? 'sliders' : 'grid+sliders',
-      target: { x: tr.target }, initial: tr.current, exportControls: false, onOperation,
+      target: { x: tr.target }, initial: tr.current, exportControls: false, spaceInfo: false, onOperation,
     });
   } catch (e) {
     fail('The editor cannot be shown: ' + e.message, () => location.reload());
@@ -174,13 +174,16 @@ async function showTrial(state) {
 $('trial-done').addEventListener('click', async () => {
   const btn = $('trial-done');
   btn.disabled = true;
+  if (editor) editor.flush(); // a slider operation under way is the last one
   await drained();
   if (T.failed) {
     fail('Your last edits could not be saved: ' + T.failed.message, () => location.reload());
     return;
   }
+  // The point on screen, always: the server checks it against its last acknowledged
+  // operation (or the start), so the recorded final point is the one the participant saw.
   const body = { trial_id: T.trial.id, client_ms: Math.round(performance.timeOrigin + performance.now()) };
-  if (T.ops > 0 && editor) body.point = editor.getPoint(); // checked against the last acknowledged operation
+  if (editor) body.point = editor.getPoint();
   try {
     render(await call('POST', `match/sessions/${session}/finish`, body));
   } catch (e) {
@@ -311,6 +314,8 @@ async function refresh() {
   }
 }
 
+// Before anything is recorded: the study's consent text (study.consent_file), and a
+// repeat worker hears it before reading the consent. A reload with a session resumes.
 async function start() {
   if (who.preview) {
     fail('This is a preview of the HIT. Accept the HIT to start the study.', null, 'Preview');
@@ -320,19 +325,49 @@ async function start() {
     fail('The link is missing the worker id.', null, 'Cannot start');
     return;
   }
-  if (!session) {
-    try {
-      const r = await call('POST', 'match/sessions', { worker_id: who.worker_id, assignment_id: who.assignment_id || null,
-        hit_id: who.hit_id || null, turk_submit_to: who.turk_submit_to || null });
-      session = r.session;
-      store.setItem(sessionKey, session);
-    } catch (e) {
-      const final = e.code === 'repeat_worker' || e.code === 'preview' || e.status === 404;
-      fail(e.message, final ? null : () => start(), final ? 'Cannot start' : null);
-      return;
-    }
+  if (session) { refresh(); return; }
+  const q = new URLSearchParams({ worker_id: who.worker_id });
+  if (who.assignment_id) q.set('assignment_id', who.assignment_id);
+  let st;
+  try {
+    st = await call('GET', 'study?' + q);
+  } catch (e) {
+    fail(e.message, () => start());
+    return;
+  }
+  if (st.kind !== 'matching') {
+    fail('This server does not run a matching study.', null, 'Cannot start');
+    return;
+  }
+  if (st.taken_part) {
+    fail('Our records show that you have already taken part in this study, which can be done only once. ' +
+      'Thank you for your interest!', null, 'Already taken part');
+    return;
+  }
+  if (typeof st.consent_html === 'string' && st.consent_html.trim()) $('consent-text').innerHTML = st.consent_html; // the page's CSP runs no scripts in it
+  if (st.contact) $('consent-contact').textContent = 'If you have questions about the study, contact ' + st.contact + '.';
+  $('declined-mturk').hidden = who.platform !== 'mturk';
+  show('consent');
+}
+
+async function begin() {
+  $('consent-yes').disabled = true;
+  try {
+    const r = await call('POST', 'match/sessions', { worker_id: who.worker_id, assignment_id: who.assignment_id || null,
+      hit_id: who.hit_id || null, turk_submit_to: who.turk_submit_to || null });
+    session = r.session;
+    store.setItem(sessionKey, session);
+  } catch (e) {
+    const final = e.code === 'repeat_worker' || e.code === 'preview' || e.status === 404;
+    fail(e.message, final ? null : () => begin(), final ? 'Cannot start' : null);
+    return;
+  } finally {
+    $('consent-yes').disabled = false;
   }
   refresh();
 }
+
+$('consent-yes').addEventListener('click', begin);
+$('consent-no').addEventListener('click', () => show('declined'));
 
 start();

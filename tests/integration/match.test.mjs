@@ -1,10 +1,10 @@
-// match.test.mjs: the matching study (paper §7.2) against the real `triad
-// serve`: the HTTP protocol and its errors, simulated matchers (`triad
-// match-simulate`) whose operation logs must reproduce exactly in the exports,
-// the analysis telling the conditions apart when the matchers differ (and not
-// when they do not), and durability across kill -9. The space is the
-// repository's demo space (config/demo-space.json and the St. Peter's renders
-// in static/space/stpeters), not ../shared.
+// match.test.mjs: the matching study (paper §7.2) against the real `triad serve`:
+// the HTTP protocol and its errors, simulated matchers (`triad
+// match-simulate`) whose operation logs must reproduce exactly in the
+// exports, the analysis telling the conditions apart when the matchers
+// differ (and not when they do not), and durability across kill -9.
+// The space is the repository's demo space (config/demo-space.json and the
+// St. Peter's renders in static/space/stpeters), not ../shared.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { execFile } from 'node:child_process';
@@ -95,6 +95,15 @@ test('matching protocol over HTTP: platforms, introduction, operations, finish, 
     assert.equal(r.status, 200);
     assert.equal(r.json.session, s);
     assert.equal((await post(base, '/api/v1/match/sessions', { worker_id: 'W1', assignment_id: 'A2' })).json.error.code, 'repeat_worker');
+    // the study info before the consent: the matching shape, and the repeat worker told there
+    r = await api(base, 'GET', '/api/v1/study?worker_id=W1&assignment_id=A2');
+    assert.equal(r.json.kind, 'matching');
+    assert.equal(r.json.taken_part, true);
+    assert.equal(r.json.trials, 6);
+    assert.equal(r.json.consent_html, null); // no study.consent_file: the page's own text
+    assert.equal((await api(base, 'GET', '/api/v1/study?worker_id=W1&assignment_id=A1')).json.taken_part, false, 'resumes');
+    assert.equal((await api(base, 'GET', '/api/v1/study?worker_id=W2')).json.taken_part, false);
+    assert.equal((await api(base, 'GET', '/api/v1/study')).json.taken_part, false);
     assert.equal((await api(base, 'GET', '/api/v1/match/sessions/' + '0'.repeat(48))).status, 404);
     r = await api(base, 'GET', `/api/v1/match/sessions/${s}`);
     assert.equal(r.json.phase, 'intro');
@@ -195,7 +204,7 @@ test('matching protocol over HTTP: platforms, introduction, operations, finish, 
   }
 });
 
-test('a matching study without a space, or with a GGX condition, does not start', async () => {
+test('a matching study without a space, with a GGX condition, or with a start beyond the box, does not start', async () => {
   let study = makeStudy({ extra: { space: {} } });
   let r = await runFailing(study.config);
   assert.notEqual(r.code, 0);
@@ -208,6 +217,11 @@ test('a matching study without a space, or with a GGX condition, does not start'
   study = makeStudy({ matching: { tasks: [{ id: 'a', target: [0, 0] }] } });
   r = await runFailing(study.config);
   assert.match(r.stderr, /2 coordinates but the space has 3 dimensions/);
+  study.cleanup();
+  // a start the editor could not show: beyond the box of the stimuli
+  study = makeStudy({ matching: { tasks: [{ id: 'a', start: [0.1, 5, 0], target: 'chrome' }] } });
+  r = await runFailing(study.config);
+  assert.match(r.stderr, /matching\.tasks\[0\]\.start: coordinate 2 is 5, outside the space's box/);
   study.cleanup();
 });
 

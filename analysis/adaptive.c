@@ -30,6 +30,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->rescore_asked = 0;
     s->random_share = 0;
     s->sample_power = 0;
+    s->fit_only = 0;
     s->exclude = NULL;
     s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
@@ -207,6 +208,11 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
         goto cleanup;
     out->t_noise = now_s() - t;
+    if (st.fit_only) {
+        out->t_total = now_s() - t0;
+        rc = 0;
+        goto cleanup;
+    }
 
     /* 4. Posterior and the IG of every candidate. */
     t = now_s();

@@ -45,6 +45,8 @@ typedef struct {
                                 of by IG; 0 (default): by IG */
     double random_share;     /* fraction of the batch drawn uniformly from the candidates
                                 the IG rule left, as a guard against model error (default 0) */
+    int fit_only;            /* 1: steps 1-3 only (the fit a random study stores between
+                                batches; no candidates, count = 0); 0 (default): all five */
     const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
                                 benchmark's held-out triplets; NULL (default) for none */
     size_t nexclude;

@@ -211,11 +211,6 @@
 
   /* ---------- rendering ---------- */
 
-  // The random selector fits nothing while the experiment runs.
-  var RANDOM_NOTE = 'This experiment uses the random selector, which fits no embedding while it runs: ' +
-    'fit the downloaded responses with `triad fit` (or choose "selector": "adaptive").';
-  function randomRun() { return state.selector === 'random'; }
-
   function renderStatus(s) {
     if (!s) {
       ['stat-batch', 'stat-responses', 'stat-participants', 'stat-eta'].forEach(function (id) { $(id).textContent = '–'; });
@@ -335,7 +330,8 @@
     var box = $('chart-ig');
     if (!ig.some(function (v) { return v != null; })) {
       dropChart('ig', box);
-      empty('chart-ig-empty', !series.length ? 'No batches yet.' : randomRun() ? RANDOM_NOTE
+      empty('chart-ig-empty', !series.length ? 'No batches yet.' : state.selector === 'random'
+        ? 'No information gain: the random selector draws every batch at random (its refits after each batch are in the panels below).'
         : 'No information-gain figures yet: batch 1 is random, and later batches report their mean IG once the adaptive selector has scored them.');
     } else {
       empty('chart-ig-empty', '');
@@ -353,7 +349,7 @@
     if (!tr.concat(cv).some(function (v) { return v != null; })) {
       dropChart('err', ebox);
       $('err-meta').textContent = '';
-      empty('chart-err-empty', !series.length ? 'No batches yet.' : randomRun() ? RANDOM_NOTE
+      empty('chart-err-empty', !series.length ? 'No batches yet.'
         : 'No error figures yet: the first comes with the refit when batch 1 completes.');
     } else {
       empty('chart-err-empty', '');
@@ -492,7 +488,7 @@
       $('emb-meta').textContent = '';
       var which = $('emb-which').value;
       empty('emb-empty', which === 'final' ? 'No final embedding yet: it is stored when the experiment converges.'
-        : randomRun() ? RANDOM_NOTE : 'No embedding yet: the first one is fitted when batch 1 completes.');
+        : 'No embedding yet: the first one is fitted when batch 1 completes.');
       return;
     }
     wrap.hidden = false;

@@ -26,6 +26,7 @@ static int tri_cmp(const void *pa, const void *pb)
 
 typedef struct {
     const Config *cfg;
+    SelectorPick pick;
     AdaptiveSettings st;
     int n;
     double *K; /* the last fit's K (warm start), or NULL */
@@ -153,6 +154,23 @@ static void keep_K(Adaptive *a, AdaptiveResult *r)
 
 static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg);
 
+/* out->triplets, out->n: the random selector's draw (selector_random.h). */
+static int draw_random(const SelectorInput *in, SelectorOutput *out, char **errmsg)
+{
+    out->triplets = malloc(((size_t)in->batch_size + 1) * sizeof *out->triplets);
+    int n = out->triplets ? triplets_draw(in->seed, in->n_stimuli, in->batch_size, in->asked,
+                                          in->n_asked, out->triplets)
+                          : -1;
+    if (n <= 0) {
+        free(out->triplets);
+        out->triplets = NULL;
+        set_err(errmsg, "random selector: cannot draw triplets");
+        return -1;
+    }
+    out->n = n;
+    return 0;
+}
+
 /* Appends to tri[*n] (the first *n chosen, capacity in->batch_size) random
  * triplets not yet in it, preferring ones never asked, until the batch is
  * full or C(N,3) is exhausted.  Returns how many it added, or -1 (no memory). */
@@ -201,7 +219,7 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
     memset(out, 0, sizeof *out);
     const char *model = resp_model_name(a->st.model);
     int failed = step(a, in, &r, &err) < 0;
-    if (failed && in->early) {
+    if (failed && in->early && a->pick == SELECTOR_PICK_INFO_GAIN) {
         /* Ahead of time: no fallback (and no warning); the scheduler asks
          * again at completion, with every response. */
         set_err(errmsg, "adaptive: %s", err ? err : "error");
@@ -211,22 +229,21 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
     if (failed) {
         /* Keep the experiment going: a random batch, recorded as a fallback
          * with its reason (the batch's selector is then "random"). */
-        LOG(LOG_WARN, "adaptive: batch %d: %s; drawing it at random", in->batch_index,
+        LOG(LOG_WARN, "%s: batch %d: %s; drawing it at random",
+            a->pick == SELECTOR_PICK_RANDOM ? "random (fit)" : "adaptive", in->batch_index,
             err ? err : "error");
-        int(*tri)[3] = malloc(((size_t)in->batch_size + 1) * sizeof *tri);
-        int n = tri ? triplets_draw(in->seed, in->n_stimuli, in->batch_size, in->asked, in->n_asked, tri)
-                    : -1;
-        if (n <= 0) {
-            free(tri);
-            set_err(errmsg, "adaptive: %s; and no random fallback", err ? err : "error");
+        if (draw_random(in, out, errmsg) < 0) {
             free(err);
             return -1;
         }
-        out->triplets = tri;
-        out->n = n;
-        out->selector = "random";
-        out->fallback = xasprintf("adaptive step failed: %s", err ? err : "error");
-        json_t *m = json_pack("{s:s, s:s}", "fallback", "random", "error", err ? err : "error");
+        json_t *m;
+        if (a->pick == SELECTOR_PICK_RANDOM) {
+            m = json_pack("{s:s}", "fit_error", err ? err : "error");
+        } else {
+            out->selector = "random";
+            out->fallback = xasprintf("adaptive step failed: %s", err ? err : "error");
+            m = json_pack("{s:s, s:s}", "fallback", "random", "error", err ? err : "error");
+        }
         out->metrics_json = m ? json_dumps(m, JSON_COMPACT) : NULL;
         json_decref(m);
         free(err);
@@ -243,8 +260,10 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
      * because the candidates ran out (then the batch is topped up). */
     double change = prediction_change(a, r.X, r.d);
     json_object_set_new(m, "prediction_change", change >= 0 ? json_real(change) : json_null());
-    int settled = change >= 0 && change < a->cfg->sampling.min_prediction_change;
-    int converged = (r.count > 0 && r.mean_ig < a->cfg->sampling.min_mean_info_gain) || settled;
+    int settled = a->pick == SELECTOR_PICK_INFO_GAIN && change >= 0 &&
+                  change < a->cfg->sampling.min_prediction_change;
+    int converged = a->pick == SELECTOR_PICK_INFO_GAIN &&
+                    ((r.count > 0 && r.mean_ig < a->cfg->sampling.min_mean_info_gain) || settled);
     if (converged && in->early) {
         /* Prepared ahead of the previous batch's completion: say so and
          * store nothing; the scheduler asks again with every response, and
@@ -273,12 +292,24 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
                                    in->n_responses, &r, model, m, now_ms(), errmsg) < 0) {
         goto cleanup;
     }
-    LOG(LOG_INFO,
-        "adaptive: batch %d: mean IG %.3g bits over %zu triplets (of %zu candidates); fit %.0f ms, "
-        "noise %s %.3g, %d-D; total %.0f ms",
-        in->batch_index, r.mean_ig, r.count, r.n_candidates, r.t_fit * 1e3, model, r.noise.theta,
-        r.d, r.t_total * 1e3);
-    if (converged) {
+    if (a->pick == SELECTOR_PICK_INFO_GAIN)
+        LOG(LOG_INFO,
+            "adaptive: batch %d: mean IG %.3g bits over %zu triplets (of %zu candidates); fit "
+            "%.0f ms, noise %s %.3g, %d-D, lambda %g; total %.0f ms",
+            in->batch_index, r.mean_ig, r.count, r.n_candidates, r.t_fit * 1e3, model,
+            r.noise.theta, r.d, r.lambda, r.t_total * 1e3);
+    if (a->pick == SELECTOR_PICK_RANDOM) {
+        LOG(LOG_INFO, "random: batch %d: fit %.0f ms, noise %s %.3g, %d-D, lambda %g; batch drawn at random",
+            in->batch_index, r.t_fit * 1e3, model, r.noise.theta, r.d, r.lambda);
+        if (draw_random(in, out, errmsg) < 0)
+            goto cleanup;
+        out->metrics_json = json_dumps(m, JSON_COMPACT);
+        if (!out->metrics_json) {
+            selector_output_clear(out);
+            set_err(errmsg, "random: out of memory");
+            goto cleanup;
+        }
+    } else if (converged) {
         if (!settled)
             LOG(LOG_INFO, "adaptive: mean IG %.3g < min_mean_info_gain %.3g: converged", r.mean_ig,
                 a->cfg->sampling.min_mean_info_gain);
@@ -370,8 +401,8 @@ static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, do
     } else {
         json_decref(unc);
     }
-    LOG(LOG_INFO, "adaptive: final cross-validation: best lambda %g (configured %g), %.1f s",
-        cr.best_lambda, a->st.lambda, cr.seconds);
+    LOG(LOG_INFO, "%s: final cross-validation: best lambda %g (configured %g), %.1f s",
+        a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", cr.best_lambda, a->st.lambda, cr.seconds);
     cv_result_free(&cr);
     return 0;
 }
@@ -390,8 +421,8 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
     if (a->cfg->sampling.final_cv) {
         char *err = NULL;
         if (final_cv(a, in, &lambda, cv_err, &cvj, &err) < 0) {
-            LOG(LOG_ERROR, "adaptive: final cross-validation failed (%s); keeping lambda %g",
-                err ? err : "error", a->st.lambda);
+            LOG(LOG_ERROR, "%s: final cross-validation failed (%s); keeping lambda %g",
+                a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", err ? err : "error", a->st.lambda);
             free(err);
             lambda = a->st.lambda;
         }
@@ -422,8 +453,8 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
     int rc = store_embedding_put(in->store, "final", in->batch_index - 1, in->n_responses, &r, model,
                                  m, now_ms(), errmsg);
     if (rc == 0)
-        LOG(LOG_INFO, "adaptive: final embedding from %d responses: %d-D, lambda %g, objective %.6g, noise %.3g",
-            in->n_responses, r.d, lambda, r.fit.objective, r.noise.theta);
+        LOG(LOG_INFO, "%s: final embedding from %d responses: %d-D, lambda %g, objective %.6g, noise %.3g",
+            a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", in->n_responses, r.d, lambda, r.fit.objective, r.noise.theta);
     json_decref(m);
     keep_K(a, &r);
     adaptive_result_clear(&r);
@@ -437,14 +468,21 @@ static int finish(void *ctx, const SelectorInput *in, char **errmsg)
 
 int selector_adaptive_create(const Config *cfg, Selector *sel, char **errmsg)
 {
+    return selector_adaptive_setup(cfg, SELECTOR_PICK_INFO_GAIN, sel, errmsg);
+}
+
+int selector_adaptive_setup(const Config *cfg, SelectorPick pick, Selector *sel, char **errmsg)
+{
     Adaptive *a = calloc(1, sizeof *a);
     if (!a) {
         set_err(errmsg, "out of memory");
         return -1;
     }
     a->cfg = cfg;
+    a->pick = pick;
     a->n = cfg->n_stimuli;
     adaptive_default_settings(&a->st);
+    a->st.fit_only = pick == SELECTOR_PICK_RANDOM; /* no candidates to score */
     a->st.lambda = cfg->sampling.lambda;
     a->st.dimensions = cfg->sampling.dimensions;
     a->st.rescore_asked = cfg->sampling.rescore_asked;
@@ -457,7 +495,7 @@ int selector_adaptive_create(const Config *cfg, Selector *sel, char **errmsg)
     /* The solver runs on the scheduler thread next to the HTTP threads. */
     a->st.gnmds.threads = 1;
     memset(sel, 0, sizeof *sel);
-    sel->name = "adaptive";
+    sel->name = pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive";
     sel->ctx = a;
     sel->next_batch = next_batch;
     sel->destroy = destroy;

@@ -30,4 +30,15 @@
 /* Fills *sel for cfg (borrowed; it must outlive the selector). 0 or -1 + *errmsg. */
 int selector_adaptive_create(const Config *cfg, Selector *sel, char **errmsg);
 
+/* How a fitting selector picks each batch after its refit. */
+typedef enum {
+    SELECTOR_PICK_INFO_GAIN, /* "adaptive": the batch rule above, convergence by IG */
+    SELECTOR_PICK_RANDOM     /* "random": a uniform draw (selector_random.h); the same refit and
+                                stored fits, ends only at max_iterations */
+} SelectorPick;
+
+/* The selector that refits between batches and picks by pick (the
+ * constructor of both "adaptive" and "random"). 0 or -1 + *errmsg. */
+int selector_adaptive_setup(const Config *cfg, SelectorPick pick, Selector *sel, char **errmsg);
+
 #endif

@@ -105,12 +105,14 @@ test('the dashboard loads, draws its charts, and downloads an export', async () 
   await page.waitForSelector('#chart-time canvas');
   assert.equal(await canvasInked(page, '#chart-time canvas'), true);
 
-  // A random-selector run: no IG, errors or embedding; empty panels that say
-  // why, no made-up plot.
+  // A random-selector run whose batch 1 is still open: no IG, no fit yet;
+  // empty panels that say why (the refit comes when batch 1 completes), no
+  // made-up plot.
   assert.equal(await page.locator('#chart-ig canvas').count(), 0);
   assert.equal(await page.locator('#chart-err canvas').count(), 0);
-  for (const id of ['#chart-ig-empty', '#chart-err-empty', '#emb-empty'])
-    assert.match(await page.textContent(id), /random selector, which fits no embedding/, id);
+  assert.match(await page.textContent('#chart-ig-empty'), /random selector draws every batch at random/);
+  assert.match(await page.textContent('#chart-err-empty'), /the first comes with the refit when batch 1 completes/);
+  assert.match(await page.textContent('#emb-empty'), /the first one is fitted when batch 1 completes/);
   assert.equal(await page.isVisible('#emb-x'), false, 'no axis controls without an embedding');
   assert.match(await page.textContent('#chart-lambda-empty'), /No λ cross-validation/);
 

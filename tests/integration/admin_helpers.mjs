@@ -75,6 +75,8 @@ export function makeExperiment(overrides = {}) {
     sampling: {
       batch_size: 8, responses_per_triplet: 2, max_iterations: 3, min_mean_info_gain: 1e-6,
       selector: 'random', lambda: 1, dimensions: 2, seed: 7,
+      // No early start: batch 1 stays without a fit until it completes.
+      early_start: 0,
     },
   };
   for (const [k, v] of Object.entries(overrides))

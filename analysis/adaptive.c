@@ -23,6 +23,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
 {
     s->lambda = 26;
     s->lambda_responses = 0;
+    s->lambda_power = 0.5;
     s->dimensions = 0;
     s->variance_target = 0.99;
     s->ig_variance_target = 1.0;
@@ -43,6 +44,16 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->gnmds.max_seconds = ADAPTIVE_STEP_MAX_SECONDS;
     ig_default_settings(&s->ig);
     select_default_settings(&s->select);
+}
+
+double adaptive_lambda(const AdaptiveSettings *s, const Triplet *resp, size_t nresp)
+{
+    if (!(s->lambda_responses > 0) || s->lambda_power == 0)
+        return s->lambda;
+    double w = 0;
+    for (size_t q = 0; q < nresp; q++)
+        w += resp[q].w > 0 ? resp[q].w : 0;
+    return s->lambda * pow(w / s->lambda_responses, s->lambda_power);
 }
 
 void adaptive_result_clear(AdaptiveResult *r)
@@ -134,13 +145,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     }
     out->n = n;
     out->n_records = nrec;
-    if (st.lambda_responses > 0) {
-        double w = 0;
-        for (size_t q = 0; q < nrec; q++)
-            w += rec[q].w;
-        if (w < st.lambda_responses)
-            st.lambda *= w / st.lambda_responses;
-    }
+    st.lambda = adaptive_lambda(&st, rec, nrec);
     out->lambda = st.lambda;
 
     /* 1. GNMDS refit, warm start. */

@@ -29,9 +29,11 @@
 
 typedef struct {
     double lambda;           /* GNMDS trace weight (default 26, the paper's CV value) */
-    double lambda_responses; /* > 0: the refit's λ is lambda · min(1, W / lambda_responses),
-                                W the responses so far (their total weight): λ per response
-                                is held at that of the planned total; 0 (default): λ */
+    double lambda_responses; /* W0 > 0: the refit's λ is lambda · (W / W0)^lambda_power, W
+                                the responses so far (their total weight), so λ follows the
+                                data; 0 (default): λ fixed */
+    double lambda_power;     /* that power (default 0.5: CV's λ grows as about √W, measured
+                                in analysis/README.md, "λ that follows the data") */
     int dimensions;          /* embedding dimension; 0 = smallest with >= 99% variance */
     double variance_target;  /* that fraction (default 0.99) */
     double ig_variance_target; /* the info-gain model uses the leading components holding
@@ -92,6 +94,10 @@ void adaptive_default_settings(AdaptiveSettings *s);
 int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, size_t nasked,
                   int batch_size, const double *warm_K, const AdaptiveSettings *s, uint64_t seed,
                   AdaptiveResult *out, char **errmsg);
+
+/* The λ a step fits resp[nresp] at (s->lambda, or with lambda_responses
+ * lambda · (W / lambda_responses)^lambda_power, W the positive weights' sum). */
+double adaptive_lambda(const AdaptiveSettings *s, const Triplet *resp, size_t nresp);
 
 /* Frees what *r owns and zeroes it; NULL is fine. */
 void adaptive_result_clear(AdaptiveResult *r);

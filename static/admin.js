@@ -147,6 +147,7 @@
           cvErr: pick(r, ['cv_error', 'validation_error']),
           fit: pick(r, ['fit']),
           lambda: pick(r, ['lambda']),
+          dims: pick(r, ['dims']),
           fitted: pick(r, ['responses_fitted']),
         };
       }).filter(function (r) { return r.batch != null; });
@@ -364,22 +365,25 @@
     }
   }
 
-  /* Which fits the error points are: the λ of the batch refits, and the
-   * final fit with its (maybe cross-validated) λ. */
+  /* Which fits the error points are: each batch refit's λ (it follows the
+   * number of responses) and fitted dimension, and the final fit with its
+   * (maybe cross-validated) λ. */
   function errMeta(series) {
-    var lams = [], fin = null;
+    var refits = [], fin = null;
     series.forEach(function (r) {
       if (r.fit === 'final') fin = r;
-      else if (num(r.lambda) && lams.indexOf(r.lambda) < 0) lams.push(r.lambda);
+      else if (num(r.lambda)) refits.push('batch ' + r.batch + ': λ ' + fmtLambda(r.lambda) + (num(r.dims) ? ', ' + r.dims + '-D' : ''));
     });
-    var t = lams.length ? 'Refits after each batch at λ = ' + lams.join(', ') : '';
+    var t = refits.length ? 'Refits after each batch (' + refits.join('; ') + ')' : '';
     if (fin) {
-      t += (t ? '; ' : '') + 'final fit after batch ' + fin.batch + (num(fin.lambda) ? ' at λ = ' + fin.lambda : '') +
+      t += (t ? '; ' : '') + 'final fit after batch ' + fin.batch + (num(fin.lambda) ? ' at λ = ' + fmtLambda(fin.lambda) : '') +
+        (num(fin.dims) ? ', ' + fin.dims + '-D' : '') +
         (num(fin.fitted) ? ' on ' + fmtInt(fin.fitted) + ' responses' : '') +
         (num(fin.cvErr) ? ', held-out error ' + fmtPct(fin.cvErr) + ' (λ cross-validation)' : '');
     }
     return t ? t + '.' : '';
   }
+  function fmtLambda(v) { return v >= 10 ? v.toFixed(0) : v.toPrecision(2); }
 
   /* The collection curve: accepted test responses so far, at each accepted
    * participant's finish (convergence.timeline = [[t_s, n], ...]). */

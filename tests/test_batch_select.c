@@ -228,9 +228,14 @@ static void adaptive_batch_options(void **state)
             same += memcmp(pw.abc + 3 * q, top.abc + 3 * u, 3 * sizeof(int)) == 0;
     assert_true(same < 30);
     adaptive_result_clear(&pw);
-    /* λ per response: 120 responses of a planned 480 fit at a quarter of λ. */
+    /* λ follows the data: 120 responses of the 480 at which λ holds fit at
+     * half of λ with the default power 0.5, a quarter with power 1. */
     st.sample_power = 0;
     st.lambda_responses = 480;
+    step(&st, &pw, asked, &na);
+    assert_true(fabs(pw.lambda - st.lambda / 2) < 1e-12);
+    adaptive_result_clear(&pw);
+    st.lambda_power = 1;
     step(&st, &pw, asked, &na);
     assert_true(fabs(pw.lambda - st.lambda / 4) < 1e-12);
     adaptive_result_clear(&pw);

@@ -78,7 +78,7 @@ static Config *make_config(void)
              "\"protocol\":{\"delay_ms\":0,\"training_trials\":2,\"training_max_errors\":0,"
              "\"test_trials\":6,\"validation_trials\":1,\"validation_min_consistency\":0.5},"
              "\"sampling\":{\"selector\":\"adaptive\",\"batch_size\":12,\"responses_per_triplet\":1,"
-             "\"max_iterations\":4,\"min_mean_info_gain\":0,\"lambda\":2,\"seed\":9,\"final_cv\":true}}");
+             "\"max_iterations\":4,\"min_mean_info_gain\":0,\"lambda\":2,\"lambda_power\":0,\"seed\":9,\"final_cv\":true}}");
     snprintf(p, sizeof p, "%s/config.json", dir);
     write_file(p, cfgtxt);
     snprintf(dbpath, sizeof dbpath, "%s/exp.db", dir);

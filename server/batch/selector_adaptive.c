@@ -365,6 +365,7 @@ cleanup:
 static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, double err_sd[2],
                     json_t **cvj, char **errmsg)
 {
+    double rule = adaptive_lambda(&a->st, in->responses, (size_t)in->n_responses);
     CvSettings cs = cv_default_settings();
     cs.solver = a->st.gnmds;
     cs.threads = 2;
@@ -388,7 +389,7 @@ static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, do
     for (int k = 0; k < cr.nlambda; k++)
         json_array_append_new(unc, json_integer(cr.uncertified[k]));
     *cvj = json_pack("{s:f, s:f, s:i, s:i, s:f, s:o, s:o, s:o, s:o, s:o, s:o, s:s}",
-                     "best_lambda", cr.best_lambda, "lambda_configured", a->st.lambda, "repeats",
+                     "best_lambda", cr.best_lambda, "lambda_configured", rule, "repeats",
                      cr.repeats, "unsolved", cr.unsolved, "seconds", cr.seconds, "lambda", lam,
                      "validation_error_mean", vm, "validation_error_sd", vs, "training_error_mean",
                      tm, "training_error_sd", ts, "rank_mean", rk, "error_unit", CV_ERROR_UNIT);
@@ -401,8 +402,8 @@ static int final_cv(const Adaptive *a, const SelectorInput *in, double *best, do
     } else {
         json_decref(unc);
     }
-    LOG(LOG_INFO, "%s: final cross-validation: best lambda %g (configured %g), %.1f s",
-        a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", cr.best_lambda, a->st.lambda, cr.seconds);
+    LOG(LOG_INFO, "%s: final cross-validation: best lambda %g (the refits' rule: %g), %.1f s",
+        a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", cr.best_lambda, rule, cr.seconds);
     cv_result_free(&cr);
     return 0;
 }
@@ -413,7 +414,7 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
 {
     AdaptiveResult r;
     json_t *cvj = NULL;
-    double lambda = a->st.lambda, cv_err[2] = {NAN, NAN};
+    double lambda = a->st.lambda, cv_err[2] = {NAN, NAN}; /* the rule's, in adaptive_step */
     if (in->n_responses == 0) {
         set_err(errmsg, "no accepted responses to fit");
         return -1;
@@ -421,14 +422,16 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
     if (a->cfg->sampling.final_cv) {
         char *err = NULL;
         if (final_cv(a, in, &lambda, cv_err, &cvj, &err) < 0) {
-            LOG(LOG_ERROR, "%s: final cross-validation failed (%s); keeping lambda %g",
-                a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", err ? err : "error", a->st.lambda);
+            LOG(LOG_ERROR, "%s: final cross-validation failed (%s); lambda by the refits' rule",
+                a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", err ? err : "error");
             free(err);
             lambda = a->st.lambda;
         }
     }
     AdaptiveSettings st = a->st;
     st.lambda = lambda;
+    if (cvj)
+        st.lambda_responses = 0; /* the cross-validated λ as it is */
     /* The final embedding is certified at the solver's own tolerance, with
      * no time limit (the steps between batches are looser, adaptive.h). */
     GnmdsSettings gd = gnmds_default_settings();
@@ -454,7 +457,7 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
                                  m, now_ms(), errmsg);
     if (rc == 0)
         LOG(LOG_INFO, "%s: final embedding from %d responses: %d-D, lambda %g, objective %.6g, noise %.3g",
-            a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", in->n_responses, r.d, lambda, r.fit.objective, r.noise.theta);
+            a->pick == SELECTOR_PICK_RANDOM ? "random" : "adaptive", in->n_responses, r.d, r.lambda, r.fit.objective, r.noise.theta);
     json_decref(m);
     keep_K(a, &r);
     adaptive_result_clear(&r);
@@ -484,6 +487,8 @@ int selector_adaptive_setup(const Config *cfg, SelectorPick pick, Selector *sel,
     adaptive_default_settings(&a->st);
     a->st.fit_only = pick == SELECTOR_PICK_RANDOM; /* no candidates to score */
     a->st.lambda = cfg->sampling.lambda;
+    a->st.lambda_responses = cfg->sampling.lambda_responses;
+    a->st.lambda_power = cfg->sampling.lambda_power;
     a->st.dimensions = cfg->sampling.dimensions;
     a->st.rescore_asked = cfg->sampling.rescore_asked;
     if (resp_model_parse(cfg->sampling.response_model ? cfg->sampling.response_model : "softmax",

@@ -98,7 +98,10 @@ typedef struct {
     double early_margin;  /* ... and it is expected to complete within this many times the last
                              steps' wall time (0 = as soon as early_start is in) */
     char *selector; /* "adaptive" or "random" */
-    double lambda;
+    double lambda;        /* λ at lambda_responses responses (the paper's 26 at 15 x 400 x 5) */
+    double lambda_responses; /* W0: the responses at which lambda holds */
+    double lambda_power;  /* the refits' λ = lambda · (W / W0)^power, W the responses so far
+                             (0 = λ fixed, the paper's; default 0.5, measured) */
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector) */
     int final_cv;         /* bool: λ cross-validation on the final data */
     int rescore_asked;    /* bool: asked triplets stay adaptive candidates (default 0) */

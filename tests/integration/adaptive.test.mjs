@@ -57,7 +57,7 @@ test('simulated workers drive adaptive batches to converged; batches and embeddi
   const exp = makeExperiment({
     n: 10,
     protocol: { delay_ms: 5, training_trials: 2, training_max_errors: 0, test_trials: 6, validation_trials: 1, validation_min_consistency: 0.5 },
-    sampling: { selector: 'adaptive', batch_size: 12, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, seed: 5 },
+    sampling: { selector: 'adaptive', batch_size: 12, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, lambda_power: 0, seed: 5 },
   });
   const srv = await startServer(exp.config);
   try {
@@ -164,7 +164,7 @@ test('a mean information gain below min_mean_info_gain ends the experiment with 
   const exp = makeExperiment({
     n: 8,
     protocol: { delay_ms: 5, training_trials: 2, training_max_errors: 0, test_trials: 6, validation_trials: 1, validation_min_consistency: 0.5 },
-    sampling: { selector: 'adaptive', batch_size: 20, responses_per_triplet: 1, max_iterations: 10, min_mean_info_gain: 2, lambda: 1, seed: 3, final_cv: true },
+    sampling: { selector: 'adaptive', batch_size: 20, responses_per_triplet: 1, max_iterations: 10, min_mean_info_gain: 2, lambda: 1, lambda_power: 0, seed: 3, final_cv: true },
   });
   // Before any fit, there is no embedding to export.
   const srv0 = await startServer(exp.config);

@@ -104,3 +104,43 @@ test('a random study refits after every batch and stores the fit as the adaptive
     exp.cleanup();
   }
 });
+
+// λ follows the number of responses (sampling.lambda_power): the shipped dry
+// run, as the top-level README plays it, converges with every batch the
+// adaptive selector's own and no "K is zero" fallback.
+test('config/dry-run.json, played as the README says, converges with no fallback', { timeout: 600000 }, async () => {
+  const repo = fileURLToPath(new URL('../..', import.meta.url));
+  const tmp = mkdtempSync(join(tmpdir(), 'triad-dry-'));
+  try {
+    const cfg = JSON.parse(readFileSync(join(repo, 'config', 'dry-run.json'), 'utf8'));
+    cfg.listen.port = 0;
+    cfg.public_url = '';
+    cfg.database = join(tmp, 'dry-run.db');
+    cfg.static_dir = join(repo, 'static');
+    cfg.admin_token_env = 'TRIAD_TEST_TOKEN';
+    cfg.sampling.seed = 11;
+    writeFileSync(join(tmp, 'config.json'), JSON.stringify(cfg, null, 2));
+    const srv = await startServer(join(tmp, 'config.json'), { timeoutMs: 60000 });
+    try {
+      await simulate(srv.url, ['--workers', '130', '--concurrency', '3', '--type', 'diligent:0.8,random:0.1,inconsistent:0.05,biased:0.05', '--seed', '4', '--quiet'], { timeoutMs: 500000 });
+      const st = await converged(srv.url);
+      assert.equal(st.batches.length, cfg.sampling.max_iterations);
+      const b = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
+      assert.deepEqual(b.map((x) => x.fallback), b.map(() => null), srv.stderr());
+      assert.deepEqual(b.slice(1).map((x) => x.selector), b.slice(1).map(() => 'adaptive'));
+      // The refits' λ grows with the responses, and each reports its dimension.
+      const lams = b.slice(1).map((x) => x.metrics.lambda);
+      for (let i = 1; i < lams.length; i++) assert.ok(lams[i] > lams[i - 1], JSON.stringify(lams));
+      assert.ok(lams[0] < cfg.sampling.lambda, JSON.stringify(lams));
+      for (const x of b.slice(1)) assert.ok(x.metrics.dims >= 1);
+      assert.doesNotMatch(srv.stderr(), /K is zero/);
+      const emb = (await admin(srv.url, '/api/v1/admin/embedding')).json;
+      assert.ok(emb.final && emb.final.dims >= 1);
+    } finally {
+      await srv.stop();
+    }
+  } finally {
+    rmSync(tmp, { recursive: true, force: true });
+  }
+});
+

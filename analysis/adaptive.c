@@ -41,7 +41,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
      * from the last fit).  The final embedding is fitted at the solver's
      * defaults (server/batch/selector_adaptive.c). */
     s->gnmds.tol = ADAPTIVE_STEP_TOL;
-    s->gnmds.max_seconds = ADAPTIVE_STEP_MAX_SECONDS;
+    s->gnmds.max_cpu_seconds = ADAPTIVE_STEP_MAX_CPU_SECONDS;
     ig_default_settings(&s->ig);
     select_default_settings(&s->select);
 }
@@ -162,10 +162,10 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
         goto cleanup;
     if (out->fit.status == GNMDS_TIME_LIMIT && !(out->fit.trace > 0)) {
-        /* A cold start on a loaded machine can hit the time limit before
+        /* A cold start can hit the CPU budget before
          * leaving K = 0; that K chooses nothing, so this one fit goes on
          * without the limit. */
-        st.gnmds.max_seconds = 0;
+        st.gnmds.max_cpu_seconds = 0;
         if (gnmds_update_settings(solver, &st.gnmds, errmsg) < 0 ||
             gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
             goto cleanup;

@@ -23,9 +23,11 @@
 #include "triplets.h"
 
 /* The refit's solver settings between batches (adaptive_default_settings):
- * relative gap 1e-3 (the solver's default is 1e-4) and at most 0.5 s. */
+ * relative gap 1e-3 (the solver's default is 1e-4) and at most 1 s of the
+ * solving thread's CPU time (not wall time: the budget, and so the refit,
+ * does not depend on how busy the machine is). */
 #define ADAPTIVE_STEP_TOL 1e-3
-#define ADAPTIVE_STEP_MAX_SECONDS 0.5
+#define ADAPTIVE_STEP_MAX_CPU_SECONDS 1.0
 
 typedef struct {
     double lambda;           /* GNMDS trace weight (default 26, the paper's CV value) */
@@ -53,7 +55,7 @@ typedef struct {
                                 benchmark's held-out triplets; NULL (default) for none */
     size_t nexclude;
     GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above;
-                                tol and max_seconds default to the ADAPTIVE_STEP_* above */
+                                tol and max_cpu_seconds default to the ADAPTIVE_STEP_* above */
     IgSettings ig;
     SelectSettings select;
 } AdaptiveSettings;

@@ -190,6 +190,13 @@ static double now_seconds(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+static double thread_cpu_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 static double thread_seconds(void)
 {
     struct timespec ts;
@@ -204,6 +211,7 @@ GnmdsSettings gnmds_default_settings(void)
     s.tol = 1e-4;
     s.max_iterations = 20000;
     s.max_seconds = 0;
+    s.max_cpu_seconds = 0;
     s.check_every = 16;
     s.verbose = 0;
     s.threads = 1;
@@ -249,9 +257,9 @@ static int check_settings(const GnmdsSettings *s, char **errmsg)
         put_err(errmsg, "gnmds: eig_partial must be -1, 0 or 1 (got %d)", s->eig_partial);
         return -1;
     }
-    if (s->max_iterations < 1 || s->check_every < 1 || s->max_seconds < 0 || s->threads < 0) {
+    if (s->max_iterations < 1 || s->check_every < 1 || s->max_seconds < 0 || s->max_cpu_seconds < 0 || s->threads < 0) {
         put_err(errmsg, "gnmds: max_iterations and check_every must be >= 1, "
-                                "max_seconds and threads >= 0");
+                                "max_seconds, max_cpu_seconds and threads >= 0");
         return -1;
     }
     return 0;
@@ -1758,7 +1766,7 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
 {
     int n = s->n, rc = -1;
     size_t nn = (size_t)n * n, nr = s->nrow, nrb = nr ? nr : 1;
-    double t0 = now_seconds();
+    double t0 = now_seconds(), c0 = thread_cpu_seconds();
     double lam = s->set.lambda;
     GnmdsInfo out;
     memset(&out, 0, sizeof out);
@@ -1928,7 +1936,8 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
         }
         if (check) {
             s->cg_hx_ok = 0; /* bound the drift of the updated (A*A + βI) x */
-            if (s->set.max_seconds > 0 && now_seconds() - t0 > s->set.max_seconds) {
+            if ((s->set.max_seconds > 0 && now_seconds() - t0 > s->set.max_seconds) ||
+                (s->set.max_cpu_seconds > 0 && thread_cpu_seconds() - c0 > s->set.max_cpu_seconds)) {
                 status = GNMDS_TIME_LIMIT;
                 swap_state(s);
                 break;

@@ -69,6 +69,9 @@ typedef struct {
     double tol;          /* target relative duality gap (default 1e-4) */
     int max_iterations;  /* ADMM iteration limit (default 20000) */
     double max_seconds;  /* wall-clock limit per solve, 0 = none (default 0) */
+    double max_cpu_seconds; /* limit on the solving thread's CPU time per solve, 0 = none
+                               (default 0): a budget that does not shrink when the
+                               machine is busy */
     int check_every;     /* iterations between certificate checks (default 16) */
     int verbose;         /* 0 silent, 1 one line per solve, 2 progress (stderr) */
     int threads;         /* 1 = one thread (default), ≥ 2 = two (see Threading); OpenBLAS

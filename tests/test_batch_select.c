@@ -194,7 +194,7 @@ static void adaptive_batch_options(void **state)
     AdaptiveSettings st;
     adaptive_default_settings(&st);
     st.lambda = 1; /* 120 answers: λ = 26 would fit K = 0 */
-    st.gnmds.max_seconds = 0;
+    st.gnmds.max_cpu_seconds = 0;
     AdaptiveResult top, mix, pw;
     step(&st, &top, asked, &na);
     assert_int_equal(top.count, 30);

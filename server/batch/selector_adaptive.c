@@ -436,7 +436,7 @@ static int store_final(Adaptive *a, const SelectorInput *in, char **errmsg)
      * no time limit (the steps between batches are looser, adaptive.h). */
     GnmdsSettings gd = gnmds_default_settings();
     st.gnmds.tol = gd.tol;
-    st.gnmds.max_seconds = 0;
+    st.gnmds.max_cpu_seconds = 0;
     if (adaptive_step(a->n, in->responses, (size_t)in->n_responses, (const int *)in->asked,
                       (size_t)in->n_asked, in->batch_size, a->K, &st, in->seed, &r, errmsg) < 0) {
         json_decref(cvj);

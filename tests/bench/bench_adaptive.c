@@ -60,6 +60,9 @@
 #include <jansson.h>
 
 #include "adaptive.h"
+#include "embedding.h"
+#include "gnmds.h"
+#include "responses_io.h"
 #include "anchor_rank.h"
 #include "batch_select.h"
 #include "infogain.h"
@@ -81,10 +84,10 @@ enum { W_DILIGENT, W_RANDOM, W_INCONSISTENT };
 
 /* One cell's world: truth, held-out set, answer counters. */
 typedef struct {
-    int n;
+    int n, d;               /* stimuli, truth dimensions */
     double noise;
     uint64_t seed;
-    double *truth;          /* n x D_TRUE */
+    double *truth;          /* n x d */
     int held[HELD * 3];
     int held_label[HELD];   /* noise-free closest pair: 0 ab, 1 ac, 2 bc */
     unsigned short *kcount; /* answers so far per triplet rank (the crowd's k) */
@@ -100,7 +103,7 @@ static int abatch;          /* BENCH_BATCH: triplets per adaptive batch after th
 static int afirst;          /* BENCH_FIRST: triplets of the adaptive arm's first batch (rbatch), the
                                first of the random arm's (the server's batch_size sizes every batch) */
 static int fit_val;        /* BENCH_FITVAL: validation repeats' answers are fitted too */
-static int rank_random;    /* BENCH_RANKRAND: the random arm's repeats from the better half of
+static int rank_random = 1; /* BENCH_RANKRAND: the random arm's repeats from the better half of
                               its batch by the newest fit (anchor_rank.h), not from any trial */
 static double early = 1; /* BENCH_EARLY: the share of a batch's responses the adaptive step sees */
 
@@ -123,9 +126,9 @@ static int crowd(const World *w, int a, int b, int c, int k)
 {
     Xrng r;
     xrng_seed(&r, (select_rank(a, b, c) * 977 + (uint64_t)k + 12345) ^ (w->seed * 0x9e3779b97f4a7c15ULL));
-    double d0 = edist(w->truth, D_TRUE, a, b) + w->noise * xrng_normal(&r);
-    double d1 = edist(w->truth, D_TRUE, a, c) + w->noise * xrng_normal(&r);
-    double d2 = edist(w->truth, D_TRUE, b, c) + w->noise * xrng_normal(&r);
+    double d0 = edist(w->truth, w->d, a, b) + w->noise * xrng_normal(&r);
+    double d1 = edist(w->truth, w->d, a, c) + w->noise * xrng_normal(&r);
+    double d2 = edist(w->truth, w->d, b, c) + w->noise * xrng_normal(&r);
     return d0 <= d1 && d0 <= d2 ? 0 : (d1 <= d2 ? 1 : 2);
 }
 
@@ -159,7 +162,8 @@ static json_t *jnum(double v)
 
 typedef struct {
     int responses, sessions, d;
-    double err, step_s, step_cpu_s, mean_ig;
+    double err, step_s, step_cpu_s, mean_ig, gap, lambda;
+    int limited; /* the refit stopped at its CPU budget before the gap */
 } Point;
 
 typedef struct {
@@ -470,6 +474,9 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         pt->sessions = arm->sessions;
         pt->err = held_error(w, res.X, res.d);
         pt->d = res.d;
+        pt->gap = res.fit.gap;
+        pt->lambda = res.lambda;
+        pt->limited = res.fit.status == GNMDS_TIME_LIMIT;
         if (nsel < nr) { /* the error is the embedding of every response so far */
             AdaptiveResult full;
             if (adaptive_step(w->n, resp, nr, asked, na, bsize, res.K, &st,
@@ -542,23 +549,125 @@ static double to_reach(const Arm *a, double err, int sessions)
     return -1;
 }
 
+/* BENCH_TRUTH=merl: the 5-D fit of the merl100 votes (merl_truth), N <= 100
+ * of its rows (round(k * 100 / N), as /work/truths' 39-stimulus subset). */
+static double *merl_X;
+static int merl_n;
+#define MERL_DIMS 5
+
+/* Fits the merl100 training votes (GNMDS at λ 26, the solver's defaults, 5
+ * axes of X = U Σ^½) into merl_X.  0, 1 when the data are not there (the
+ * benchmark then skips), -1 on error. */
+static int merl_truth(void)
+{
+    const char *paths[] = {"../shared/data/merl100/answers_train.json",
+                           "/work/shared/data/merl100/answers_train.json"};
+    const char *path = NULL;
+    for (size_t i = 0; i < sizeof paths / sizeof paths[0] && !path; i++) {
+        FILE *f = fopen(paths[i], "r");
+        if (f) {
+            fclose(f);
+            path = paths[i];
+        }
+    }
+    if (!path)
+        return 1;
+    ResponseSet rs;
+    char *err = NULL;
+    if (responses_read(path, RESP_MERL, NULL, 0, &rs, &err) < 0) {
+        fprintf(stderr, "bench: %s\n", err);
+        free(err);
+        return -1;
+    }
+    GnmdsSettings gs = gnmds_default_settings();
+    gs.lambda = 26;
+    GnmdsSolver *sv = gnmds_init(rs.n, rs.t, rs.count, &gs, &err);
+    double *K = malloc((size_t)rs.n * rs.n * sizeof *K);
+    GnmdsInfo info;
+    Embedding emb;
+    int rc = -1;
+    if (sv && K && gnmds_solve(sv, NULL, K, &info, &err) == 0 &&
+        embedding_from_gram(rs.n, K, MERL_DIMS, 0.99, &emb, &err) == 0) {
+        merl_X = emb.X;
+        merl_n = rs.n;
+        free(emb.eigenvalues);
+        free(emb.explained);
+        printf("truth: %s, %d stimuli, %.0f votes, lambda 26: %d iterations, gap %.1e, %d axes\n", path,
+               rs.n, rs.responses, info.iterations, info.gap, MERL_DIMS);
+        rc = 0;
+    }
+    if (err) {
+        fprintf(stderr, "bench: %s\n", err);
+        free(err);
+    }
+    gnmds_finish(sv);
+    free(K);
+    responses_free(&rs);
+    return rc;
+}
+
+/* The share of 40,000 uniformly random triplets on which the crowd's
+ * observer at noise picks the noise-free closest pair. */
+static double agreement(World *w, double noise)
+{
+    Xrng r;
+    xrng_seed(&r, 4040);
+    int agree = 0, m = 40000;
+    double keep = w->noise;
+    w->noise = noise;
+    for (int q = 0; q < m; q++) {
+        int a = (int)xrng_below(&r, (uint64_t)w->n), b, c;
+        do
+            b = (int)xrng_below(&r, (uint64_t)w->n);
+        while (b == a);
+        do
+            c = (int)xrng_below(&r, (uint64_t)w->n);
+        while (c == a || c == b);
+        agree += crowd(w, a, b, c, q + 100000) == predict(w->truth, w->d, a, b, c);
+    }
+    w->noise = keep;
+    return (double)agree / m;
+}
+
+/* The noise at which agreement(w) is target (bisection on a log scale). */
+static double calibrate(World *w, double target)
+{
+    double lo = 1e-4, hi = 10;
+    for (int it = 0; it < 30; it++) {
+        double mid = sqrt(lo * hi);
+        if (agreement(w, mid) > target)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return sqrt(lo * hi);
+}
+
 static void world_init(World *w, int n, double noise, uint64_t seed)
 {
     w->n = n;
+    w->d = merl_X ? MERL_DIMS : D_TRUE;
     w->noise = noise;
     w->seed = seed;
-    w->truth = malloc((size_t)n * D_TRUE * sizeof *w->truth);
+    w->truth = malloc((size_t)n * w->d * sizeof *w->truth);
     w->kcount = calloc((size_t)select_num_triplets(n), sizeof *w->kcount);
     Xrng r;
     xrng_seed(&r, 39 + seed * 1000 + (uint64_t)n);
-    for (int q = 0; q < n * D_TRUE; q++)
-        w->truth[q] = xrng_normal(&r);
+    if (merl_X) {
+        for (int k = 0; k < n; k++)
+            memcpy(w->truth + (size_t)k * w->d,
+                   merl_X + (size_t)lround((double)k * merl_n / n) * MERL_DIMS,
+                   MERL_DIMS * sizeof *w->truth);
+    } else {
+        for (int q = 0; q < n * w->d; q++)
+            w->truth[q] = xrng_normal(&r);
+    }
     int *all = NULL;
     size_t nall = 0;
     select_random(n, NULL, 0, HELD, 777 + seed, &all, &nall, NULL);
     memcpy(w->held, all, sizeof w->held);
     for (int q = 0; q < HELD; q++)
-        w->held_label[q] = predict(w->truth, D_TRUE, all[3 * q], all[3 * q + 1], all[3 * q + 2]);
+        w->held_label[q] = predict(w->truth, w->d, all[3 * q], all[3 * q + 1], all[3 * q + 2]);
     free(all);
 }
 
@@ -632,11 +741,11 @@ static double scoring_ms(int n)
             x[1] = (int)xrng_below(&r, (uint64_t)n);
             x[2] = (int)xrng_below(&r, (uint64_t)n);
         } while (x[0] == x[1] || x[0] == x[2] || x[1] == x[2]);
-        t[q] = as_triplet(x, predict(w.truth, D_TRUE, x[0], x[1], x[2]));
+        t[q] = as_triplet(x, predict(w.truth, w.d, x[0], x[1], x[2]));
     }
     IgPosterior *p = NULL;
     double med = -1;
-    if (ig_posterior_build(&m, w.truth, n, D_TRUE, t, 2000, NULL, &p, NULL, NULL) == 0) {
+    if (ig_posterior_build(&m, w.truth, n, w.d, t, 2000, NULL, &p, NULL, NULL) == 0) {
         int *abc = NULL;
         size_t nc = 0;
         select_candidates(n, NULL, 0, NULL, 1, &abc, &nc, NULL);
@@ -669,6 +778,25 @@ int main(void)
     int nn = parse_list(getenv("BENCH_N") ? getenv("BENCH_N") : full ? "39,60,100" : "39", ns, 8);
     int nz = parse_list(getenv("BENCH_NOISE") ? getenv("BENCH_NOISE") : full ? "0.1,0.2,0.5" : "0.2,0.5",
                         noises, 8);
+    /* BENCH_TRUTH=merl: the 5-D fit of the merl100 votes; BENCH_AGREE: the
+     * crowd's agreement levels (the noise is calibrated to each). */
+    const char *truth = getenv("BENCH_TRUTH");
+    if (truth && strcmp(truth, "merl")) {
+        fprintf(stderr, "bench: BENCH_TRUTH is merl (the 5-D fit of the merl100 votes)\n");
+        return 2;
+    }
+    if (truth) {
+        int m = merl_truth();
+        if (m == 1) {
+            printf("bench_adaptive: no ../shared/data/merl100 (nor /work/shared): skipped\n");
+            return 0;
+        }
+        if (m < 0)
+            return 1;
+    }
+    int by_agreement = getenv("BENCH_AGREE") != NULL;
+    if (by_agreement)
+        nz = parse_list(getenv("BENCH_AGREE"), noises, 8);
     int seeds = getenv("BENCH_SEEDS") ? atoi(getenv("BENCH_SEEDS")) : 3;
     if (seeds < 1 || seeds > MAX_SEEDS)
         seeds = 3;
@@ -709,14 +837,18 @@ int main(void)
     adaptive_default_settings(&st);
     if (getenv("BENCH_LAMBDA"))
         st.lambda = atof(getenv("BENCH_LAMBDA"));
+    st.lambda_responses = 30000; /* the server's sampling.lambda_responses, lambda_power */
+    st.lambda_power = 0.5;
     if (getenv("BENCH_LAMRESP"))
-        st.lambda_responses = atof(getenv("BENCH_LAMRESP")) * batches * rbatch * reps;
+        st.lambda_responses = atof(getenv("BENCH_LAMRESP"));
+    if (getenv("BENCH_LAMPOW"))
+        st.lambda_power = atof(getenv("BENCH_LAMPOW"));
     if (getenv("BENCH_DIMS"))
         st.dimensions = atoi(getenv("BENCH_DIMS"));
     if (getenv("BENCH_TOL"))
         st.gnmds.tol = atof(getenv("BENCH_TOL"));
-    if (getenv("BENCH_MAXSEC"))
-        st.gnmds.max_seconds = atof(getenv("BENCH_MAXSEC"));
+    if (getenv("BENCH_MAXCPU"))
+        st.gnmds.max_cpu_seconds = atof(getenv("BENCH_MAXCPU"));
     if (getenv("BENCH_IGVAR"))
         st.ig_variance_target = atof(getenv("BENCH_IGVAR"));
     if (getenv("BENCH_MINSHARE"))
@@ -745,22 +877,26 @@ int main(void)
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
-           "lambda %g (scaled below %g responses), dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
-           D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses,
-           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
+           "lambda %g at %g responses, power %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s CPU, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
+           merl_X ? MERL_DIMS : D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses, st.lambda_power,
+           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_cpu_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);
     json_t *cells = json_array();
     char table[8192];
     int tl = snprintf(table, sizeof table,
-                      "\n|   N | noise | random final err | adaptive final err | responses ratio | "
+                      "\n|   N | noise (or agreement) | random final err | adaptive final err | responses ratio | "
                       "paid-session ratio | honest rejected adaptive / random | worst batch excess "
-                      "(mean, sd) | adaptive step s, wall (CPU), median / max; all steps' CPU |\n|---|---|---|---|---|---|---|---|---|\n");
+                      "from batch 3 (mean, sd) | adaptive step s, wall (CPU), median / max; all steps' CPU |\n|---|---|---|---|---|---|---|---|---|\n");
     for (int a = 0; a < nn; a++)
         for (int b = 0; b < nz; b++) {
             int n = (int)ns[a];
-            double noise = noises[b];
+            double noise = noises[b], agree = NAN;
+            if (merl_X && n > merl_n) {
+                fprintf(stderr, "bench: N %d: the merl truth has %d stimuli\n", n, merl_n);
+                return 2;
+            }
             double fin_r[MAX_SEEDS], fin_a[MAX_SEEDS], rr[MAX_SEEDS], sr[MAX_SEEDS], hra[MAX_SEEDS],
                 hrr[MAX_SEEDS], steps[MAX_SEEDS * MAX_BATCHES], cpus[MAX_SEEDS * MAX_BATCHES],
                 tot[MAX_SEEDS];
@@ -769,7 +905,13 @@ int main(void)
             json_t *cj = json_array();
             for (int s = 0; s < seeds; s++) {
                 World w;
-                world_init(&w, n, noise, (uint64_t)s + 1);
+                world_init(&w, n, by_agreement ? 0 : noise, (uint64_t)s + 1);
+                if (by_agreement) {
+                    agree = noises[b];
+                    w.noise = noise = calibrate(&w, agree);
+                    printf("N %d seed %d: noise %.4f for %.1f%% agreement (check %.2f%%)\n", n, s + 1,
+                           noise, 100 * agree, 100 * agreement(&w, noise));
+                }
                 static Arm ad, ra;
                 if (run_arm(&w, 1, &st, &ad) < 0 || run_arm(&w, 0, &st, &ra) < 0)
                     return 1;
@@ -821,7 +963,16 @@ int main(void)
                 printf("\n   per batch dimension (adaptive/random):");
                 for (int i = 0; i < batches; i++)
                     printf(" %d/%d", ad.pt[aligned(i)].d, ra.pt[i].d);
-                printf("\n");
+                int limited = 0;
+                double gmax = 0;
+                printf("\n   adaptive refits' lambda:");
+                for (int i = 0; i < ad.nb; i++) {
+                    limited += ad.pt[i].limited;
+                    gmax = fmax(gmax, ad.pt[i].gap);
+                    printf(" %.1f", ad.pt[i].lambda);
+                }
+                printf("\n   adaptive refits at the CPU budget before the gap: %d of %d; largest gap %.1e\n",
+                       limited, ad.nb, gmax);
                 fflush(stdout);
                 world_free(&w);
             }
@@ -837,7 +988,7 @@ int main(void)
             mean_sd(hrr, seeds, &m2, &sd2, &lo2, &hi2);
             snprintf(c5, sizeof c5, "%.1f%% / %.1f%%", 100 * m, 100 * m2);
             double worst = -INFINITY, worst_sd = 0;
-            for (int i = 0; i < batches; i++) {
+            for (int i = 2; i < batches; i++) { /* from batch 3 on */
                 mean_sd(diff[i], seeds, &m, &sd, &lo, &hi);
                 if (m > worst) {
                     worst = m;
@@ -861,9 +1012,10 @@ int main(void)
             snprintf(c7, sizeof c7, "%.2f / %.2f (CPU %.2f / %.2f); CPU %.1f s per seed",
                      nsteps ? steps[nsteps / 2] : NAN, nsteps ? steps[nsteps - 1] : NAN,
                      nsteps ? cpus[nsteps / 2] : NAN, nsteps ? cpus[nsteps - 1] : NAN, m);
-            tl += snprintf(table + tl, sizeof table - (size_t)tl, "| %3d | %.1f | %s | %s | %s | %s | %s | %s | %s |\n",
-                           n, noise, c1, c2, c3, c4, c5, c6, c7);
-            json_array_append_new(cells, json_pack("{s:i,s:f,s:o}", "n", n, "noise", noise, "seeds", cj));
+            tl += snprintf(table + tl, sizeof table - (size_t)tl, "| %3d | %.3g | %s | %s | %s | %s | %s | %s | %s |\n",
+                           n, by_agreement ? agree : noise, c1, c2, c3, c4, c5, c6, c7);
+            json_array_append_new(cells, json_pack("{s:i,s:f,s:o,s:o}", "n", n, "noise", noise, "agreement",
+                                                   jnum(agree), "seeds", cj));
         }
     printf("%s", table);
     printf("(ratios: what adaptive needs to reach random's final held-out error, over what random "

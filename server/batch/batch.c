@@ -51,6 +51,7 @@ struct BatchAhead {
     int64_t seen_ms;
     double seen_share;
     double step_s[2];  /* wall seconds of the last two selector steps (0: none yet) */
+    int waiting;       /* sessions under way the final step waits for (last logged) */
 };
 
 /* Forgets the prepared batch (keeps what the timing rule learnt). */
@@ -245,6 +246,9 @@ static int prepare(Store *store, const Config *cfg, Selector *sel, const BatchSt
     return 1;
 }
 
+/* How long a session may have been idle and still hold up the final step. */
+#define FINAL_WAIT_IDLE_MS 120000
+
 int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhead *p, char **errmsg)
 {
     BatchState st;
@@ -257,6 +261,27 @@ int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhe
     if (!st.last_complete)
         return prepare(store, cfg, sel, &st, p, errmsg);
     int finished = st.n_complete >= cfg->sampling.max_iterations;
+    if (finished) {
+        /* New sessions are refused once the last batch is complete; the
+         * sessions still under way are paid, so the final fit waits for them
+         * and uses their answers.  Only for those active in the last
+         * FINAL_WAIT_IDLE_MS: one idle longer has probably been left (what a
+         * late one is served then is counted in status as unused). */
+        int flying = 0;
+        int64_t idle = (int64_t)cfg->protocol.assignment_timeout_s * 1000;
+        if (idle > FINAL_WAIT_IDLE_MS)
+            idle = FINAL_WAIT_IDLE_MS;
+        if (store_sessions_in_flight(store, now_ms() - idle, &flying, errmsg) < 0)
+            return -1;
+        if (flying > 0) {
+            if (!p || p->waiting != flying)
+                LOG(LOG_INFO, "the last batch is complete: the final step waits for %d session%s "
+                    "under way, whose answers it will fit", flying, flying == 1 ? "" : "s");
+            if (p)
+                p->waiting = flying;
+            return 0;
+        }
+    }
     if (finished && !sel->finish) {
         LOG(LOG_INFO, "%d batches complete (max_iterations): the experiment is finished",
             st.n_complete);

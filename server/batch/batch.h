@@ -20,7 +20,11 @@
 int batch_ensure_first(Store *store, const Config *cfg, char **errmsg);
 
 /* One step of the lifecycle, synchronously: if the last batch is complete,
- * converge or commit the next one from sel. Returns 1 if it changed something,
+ * converge or commit the next one from sel.  After the last of
+ * max_iterations batches no session starts, and the final step (the
+ * selector's finish, the final fit) waits until no session active in the
+ * last two minutes is under way, so that the paid answers of the sessions in
+ * flight are fitted (status: test_trials_served_unused counts the rest). Returns 1 if it changed something,
  * 0 if there was nothing to do, -1 with *errmsg on error. */
 int batch_advance(Store *store, const Config *cfg, Selector *sel, char **errmsg);
 

@@ -103,6 +103,10 @@ int store_batch_state(Store *s, BatchState *out, char **errmsg);
  * (ms since the epoch, 0 while active). 0, or -1 + *errmsg (no such batch). */
 int store_batch_progress(Store *s, int idx, double *share, int64_t *completed_at, char **errmsg);
 
+/* *n: sessions in training or in the experiment that were active at or
+ * after since_ms (ms since the epoch). 0, or -1 + *errmsg. */
+int store_sessions_in_flight(Store *s, int64_t since_ms, int *n, char **errmsg);
+
 /* Snapshot for a selector: every accepted test response as TRIPLET_ODD records
  * (*responses, *n_responses) and every triplet already in a batch (*asked,
  * sorted, *n_asked). Both arrays are malloc'ed, the caller's. 0 or -1. */

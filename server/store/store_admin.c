@@ -60,6 +60,9 @@ int store_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
     }
     sqlite3_reset(q);
     json_object_set_new(people, "started", json_integer(started));
+    q = store_stmt(s, ST_SERVED_UNUSED);
+    json_int_t unused = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int64(q, 0) : 0;
+    sqlite3_reset(q);
     q = store_stmt(s, ST_BATCH_LIST);
     sqlite3_bind_int(q, 1, R);
     int64_t accepted_total = 0;
@@ -105,6 +108,10 @@ int store_status_json(Store *s, int64_t now, json_t **out, char **errmsg)
                                             json_object_get(current, "responses_pending"))
                                 : json_null());
     json_object_set_new(root, "responses_accepted", json_integer(accepted_total));
+    /* Paid test trials that no fit uses: served after the final fit (the
+     * final step waits for the sessions in flight, batch.h, so 0 unless a
+     * session outlived the wait). */
+    json_object_set_new(root, "test_trials_served_unused", json_integer(unused));
     json_object_set_new(root, "participants", people);
     json_object_set_new(root, "batches", batches);
     people = batches = NULL;

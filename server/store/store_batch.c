@@ -99,6 +99,21 @@ int store_batch_progress(Store *s, int idx, double *share, int64_t *completed_at
     return rc;
 }
 
+int store_sessions_in_flight(Store *s, int64_t since_ms, int *n, char **errmsg)
+{
+    int rc = 0;
+    pthread_mutex_lock(&s->mu);
+    sqlite3_stmt *q = store_stmt(s, ST_IN_FLIGHT);
+    sqlite3_bind_int64(q, 1, since_ms);
+    if (sqlite3_step(q) == SQLITE_ROW)
+        *n = sqlite3_column_int(q, 0);
+    else
+        rc = store_db_err(s, "sessions in flight", errmsg);
+    sqlite3_reset(q);
+    pthread_mutex_unlock(&s->mu);
+    return rc;
+}
+
 int store_selector_input(Store *s, Triplet **responses, int *n_responses, int (**asked)[3],
                          int *n_asked, char **errmsg)
 {

@@ -55,6 +55,8 @@ typedef enum {
     ST_BATCH_INSERT,
     ST_BT_INSERT,
     ST_STALE,
+    ST_IN_FLIGHT,
+    ST_SERVED_UNUSED,
     ST_ABANDON,
     ST_ASKED,
     ST_ACCEPTED_RESPONSES,

@@ -135,6 +135,12 @@ static const struct {
      "INSERT INTO batch_triplets (batch, a, b, c, score, shuffle_key) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"},
     {ST_STALE,
      "SELECT id FROM sessions WHERE state IN ('training', 'experiment') AND last_active_at < ?1"},
+    {ST_IN_FLIGHT, "SELECT count(*) FROM sessions WHERE state IN ('training', 'experiment')"
+                   " AND last_active_at >= ?1"},
+    /* Test trials served after the final fit, which no fit uses. */
+    {ST_SERVED_UNUSED,
+     "SELECT count(*) FROM trials t, experiment e WHERE e.id = 1 AND e.state = 'converged'"
+     " AND t.kind = 'test' AND t.served_at IS NOT NULL AND t.served_at > e.finished_at"},
     {ST_ABANDON,
      "UPDATE sessions SET state = 'done', outcome = 'abandoned', finished_at = ?1 WHERE id = ?2"},
     {ST_ASKED, "SELECT DISTINCT a, b, c FROM batch_triplets ORDER BY a, b, c"},

@@ -98,6 +98,11 @@ test('a random study refits after every batch and stores the fit as the adaptive
     assert.ok(conv.series.filter((s) => typeof s.training_error === 'number').length >= 2, JSON.stringify(conv.series));
     const emb = (await admin(srv.url, '/api/v1/admin/embedding')).json;
     assert.ok(emb.current && emb.final, 'the current and the final embedding');
+    // The sessions under way when the last batch completed were waited for:
+    // the final fit has every accepted answer, and no paid trial went unused.
+    const st = (await admin(srv.url, '/api/v1/admin/status')).json;
+    assert.equal(emb.final.responses, st.responses_accepted, JSON.stringify(st.batches));
+    assert.equal(st.test_trials_served_unused, 0);
     assert.match(srv.stderr(), /random: batch 2: fit \d+ ms/);
   } finally {
     await srv.stop();
@@ -136,6 +141,9 @@ test('config/dry-run.json, played as the README says, converges with no fallback
       assert.doesNotMatch(srv.stderr(), /K is zero/);
       const emb = (await admin(srv.url, '/api/v1/admin/embedding')).json;
       assert.ok(emb.final && emb.final.dims >= 1);
+      assert.equal(emb.final.responses, st.responses_accepted);
+      assert.equal(st.test_trials_served_unused, 0);
+      assert.match(srv.stderr(), /the final step waits for \d+ sessions? under way/);
     } finally {
       await srv.stop();
     }

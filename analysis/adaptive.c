@@ -32,6 +32,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->random_share = 0;
     s->sample_power = 0;
     s->fit_only = 0;
+    s->min_agreement = 0;
     s->exclude = NULL;
     s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
@@ -67,6 +68,36 @@ void adaptive_result_clear(AdaptiveResult *r)
     free(r->abc);
     free(r->ig);
     memset(r, 0, sizeof *r);
+}
+
+#define AGREEMENT_PROBES 2000
+
+/* AdaptiveResult.agreement for X (n x d) at model m. */
+static double model_agreement(const RespModel *m, const double *X, int n, int d)
+{
+    Xrng r;
+    xrng_seed(&r, 0xa9ee3e47ULL);
+    double sum = 0;
+    for (int q = 0; q < AGREEMENT_PROBES; q++) {
+        int a = (int)xrng_below(&r, (uint64_t)n), b, c;
+        do
+            b = (int)xrng_below(&r, (uint64_t)n);
+        while (b == a);
+        do
+            c = (int)xrng_below(&r, (uint64_t)n);
+        while (c == a || c == b);
+        double dd[3] = {0, 0, 0}, p[3];
+        for (int k = 0; k < d; k++) {
+            double xa = X[a * d + k], xb = X[b * d + k], xc = X[c * d + k];
+            dd[0] += (xa - xb) * (xa - xb);
+            dd[1] += (xa - xc) * (xa - xc);
+            dd[2] += (xb - xc) * (xb - xc);
+        }
+        resp_probs3(m, dd[0], dd[1], dd[2], p);
+        int best = dd[0] <= dd[1] && dd[0] <= dd[2] ? 0 : dd[1] <= dd[2] ? 1 : 2;
+        sum += p[best];
+    }
+    return sum / AGREEMENT_PROBES;
 }
 
 static int rec_cmp(const void *pa, const void *pb)
@@ -213,6 +244,8 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
         goto cleanup;
     out->t_noise = now_s() - t;
+    RespModel fitted = {st.model, out->noise.theta};
+    out->agreement = model_agreement(&fitted, Xig, n, out->d_ig);
     if (st.fit_only) {
         out->t_total = now_s() - t0;
         rc = 0;
@@ -269,7 +302,12 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         goto cleanup;
     }
     /* A share of the batch at random among the candidates the IG rule left. */
-    size_t nrand = st.random_share > 0 ? (size_t)llround(fmin(st.random_share, 1.0) * batch_size) : 0;
+    double share = st.random_share;
+    if (st.min_agreement > 0 && out->agreement < st.min_agreement) {
+        share = 1; /* too noisy a crowd for IG: a uniform batch */
+        out->hedged = 1;
+    }
+    size_t nrand = share > 0 ? (size_t)llround(fmin(share, 1.0) * batch_size) : 0;
     const double *key = cig;
     if (st.sample_power > 0) {
         /* Efraimidis-Spirakis: the top of w / E is a weighted draw without replacement. */

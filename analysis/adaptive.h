@@ -49,6 +49,10 @@ typedef struct {
                                 of by IG; 0 (default): by IG */
     double random_share;     /* fraction of the batch drawn uniformly from the candidates
                                 the IG rule left, as a guard against model error (default 0) */
+    double min_agreement;    /* > 0: when the fitted model's agreement (below) is under it,
+                                the crowd is too noisy for information gain to pay (its
+                                picks are near coin flips): the batch is drawn uniformly
+                                from the candidates instead (hedged = 1); 0 (default): off */
     int fit_only;            /* 1: steps 1-3 only (the fit a random study stores between
                                 batches; no candidates, count = 0); 0 (default): all five */
     const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
@@ -71,6 +75,10 @@ typedef struct {
     GnmdsInfo fit;      /* solver figures (objective, gap, status, ...) */
     double lambda;      /* the refit's λ */
     RespFitInfo noise;  /* θ and the log-likelihood */
+    double agreement;   /* the fitted model's agreement: over 2,000 random triplets, the mean
+                           probability that an answer at the fitted noise picks the fit's
+                           closest pair (the study's own estimate of the crowd's agreement) */
+    int hedged;         /* 1: agreement < min_agreement, the batch is uniform (not by IG) */
     IgPosteriorInfo posterior;
     size_t n_records;   /* distinct (triplet, answer) records fitted */
     size_t n_candidates;

@@ -109,6 +109,7 @@ static json_t *metrics_json(const AdaptiveResult *r, const char *model, int resp
         (json_int_t)r->n_records);
     if (!m)
         return NULL;
+    json_object_set_new(m, "agreement", json_real(r->agreement));
     /* training_error: triad's one error (cv.h), the fraction of training
      * triplets whose majority answer the embedding contradicts */
     MajorityResult mr;
@@ -336,6 +337,17 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         }
         for (int q = (int)r.count; q < out->n; q++)
             out->score[q] = NAN;
+        if (r.hedged) {
+            /* The study's own data say information gain would not help. */
+            out->selector = "random";
+            out->fallback = xasprintf(
+                "adaptive selection is not helping: the fit agrees with the crowd on %.1f%% of "
+                "random triplets (below sampling.min_agreement %.1f%%), so this batch is drawn "
+                "at random",
+                100 * r.agreement, 100 * a->cfg->sampling.min_agreement);
+            json_object_set_new(m, "hedged", json_true());
+            LOG(LOG_WARN, "adaptive: batch %d: %s", in->batch_index, out->fallback);
+        }
         if (added > 0) {
             LOG(LOG_WARN,
                 "adaptive: batch %d: only %zu scored candidates for batch_size %d; %d random "
@@ -489,6 +501,7 @@ int selector_adaptive_setup(const Config *cfg, SelectorPick pick, Selector *sel,
     a->st.lambda = cfg->sampling.lambda;
     a->st.lambda_responses = cfg->sampling.lambda_responses;
     a->st.lambda_power = cfg->sampling.lambda_power;
+    a->st.min_agreement = pick == SELECTOR_PICK_INFO_GAIN ? cfg->sampling.min_agreement : 0;
     a->st.dimensions = cfg->sampling.dimensions;
     a->st.rescore_asked = cfg->sampling.rescore_asked;
     if (resp_model_parse(cfg->sampling.response_model ? cfg->sampling.response_model : "softmax",

@@ -162,7 +162,8 @@ static json_t *jnum(double v)
 
 typedef struct {
     int responses, sessions, d;
-    double err, step_s, step_cpu_s, mean_ig, gap, lambda;
+    double err, step_s, step_cpu_s, mean_ig, gap, lambda, agreement;
+    int hedged;
     int limited; /* the refit stopped at its CPU budget before the gap */
 } Point;
 
@@ -409,7 +410,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         size_t nr0 = nr;
         if (adaptive && it > 0 && (napool = anchor_pool(w, &b1, K, &st, theta, apool, &err)) < 0)
             goto done;
-        if (!adaptive && rank_random && K && (cur.clear = calloc((size_t)cur.n + 1, 1))) {
+        if ((!adaptive || fallback) && rank_random && K && (cur.clear = calloc((size_t)cur.n + 1, 1))) {
             RespModel m = {st.model, theta};
             size_t *ord = malloc(((size_t)cur.n + 1) * sizeof *ord);
             long keep = ord ? anchor_rank(&m, K, w->n, cur.abc, (size_t)cur.n, VAL, ord, &err) : -1;
@@ -465,7 +466,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         }
         if (sr < 0)
             goto done;
-        fallback = 0;
+        fallback = adaptive && res.hedged; /* a uniform batch, as the server's: no anchors */
         Point *pt = &arm->pt[it];
         pt->step_s = now_s() - t0;
         pt->step_cpu_s = thread_cpu_s() - c0;
@@ -476,6 +477,8 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         pt->d = res.d;
         pt->gap = res.fit.gap;
         pt->lambda = res.lambda;
+        pt->agreement = res.agreement;
+        pt->hedged = res.hedged;
         pt->limited = res.fit.status == GNMDS_TIME_LIMIT;
         if (nsel < nr) { /* the error is the embedding of every response so far */
             AdaptiveResult full;
@@ -855,6 +858,9 @@ int main(void)
         st.select.min_share = atof(getenv("BENCH_MINSHARE"));
     if (getenv("BENCH_MAXSHARE"))
         st.select.max_share = atof(getenv("BENCH_MAXSHARE"));
+    st.min_agreement = 0.78; /* the server's sampling.min_agreement */
+    if (getenv("BENCH_MINAGREE"))
+        st.min_agreement = atof(getenv("BENCH_MINAGREE"));
     if (getenv("BENCH_RANDOM"))
         st.random_share = atof(getenv("BENCH_RANDOM"));
     if (getenv("BENCH_POWER"))
@@ -971,6 +977,9 @@ int main(void)
                     gmax = fmax(gmax, ad.pt[i].gap);
                     printf(" %.1f", ad.pt[i].lambda);
                 }
+                printf("\n   adaptive refits' model agreement (* = batch drawn uniformly):");
+                for (int i = 0; i < ad.nb; i++)
+                    printf(" %.3f%s", ad.pt[i].agreement, ad.pt[i].hedged ? "*" : "");
                 printf("\n   adaptive refits at the CPU budget before the gap: %d of %d; largest gap %.1e\n",
                        limited, ad.nb, gmax);
                 fflush(stdout);

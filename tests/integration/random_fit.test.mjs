@@ -152,3 +152,32 @@ test('config/dry-run.json, played as the README says, converges with no fallback
   }
 });
 
+
+// When the study's own fit says the crowd is too noisy for information gain
+// to pay (its agreement with the fit below sampling.min_agreement), the batch
+// is drawn at random, and the batch's fallback says why (shown on the dashboard).
+test('adaptive selection that the data say is not helping gives way to random, and says so', { timeout: 300000 }, async () => {
+  const exp = makeExperiment({
+    n: 10,
+    protocol: { delay_ms: 2, training_trials: 2, training_max_errors: 0, test_trials: 20, validation_trials: 2, validation_min_consistency: 0.5 },
+    sampling: { selector: 'adaptive', batch_size: 40, responses_per_triplet: 2, max_iterations: 3, min_agreement: 0.99, seed: 4 },
+  });
+  const srv = await startServer(exp.config);
+  try {
+    const sim = await simulate(srv.url, ['--workers', '30', '--type', 'diligent', '--noise', '0.3', '--concurrency', '3', '--seed', '6', '--quiet']);
+    assert.equal(sim.out.errors, 0, sim.stderr + srv.stderr());
+    await converged(srv.url, 120000);
+    const b = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
+    for (const x of b.slice(1)) {
+      assert.equal(x.selector, 'random');
+      assert.match(x.fallback, /adaptive selection is not helping: the fit agrees with the crowd on \d+\.\d% of random triplets \(below sampling.min_agreement 99\.0%\)/);
+      assert.equal(x.metrics.hedged, true);
+      assert.ok(x.metrics.agreement > 0.33 && x.metrics.agreement < 0.99, JSON.stringify(x.metrics));
+    }
+    const st = (await admin(srv.url, '/api/v1/admin/status')).json;
+    assert.match(st.batches[1].fallback, /not helping/);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});

@@ -16,7 +16,13 @@
  * experiment ends by max_iterations, its finish step fits all responses and
  * stores the final embedding.  If a step fails (e.g. a λ so large that K =
  * 0), the batch is drawn at random instead, with the error in its metrics,
- * so the experiment keeps collecting data.
+ * so the experiment keeps collecting data.  When the refit's own estimate of
+ * the crowd's agreement (AdaptiveResult.agreement) is below
+ * sampling.min_agreement, the batch is drawn uniformly instead and recorded
+ * as a random batch with a fallback that says why.
+ *
+ * The "random" selector is this one with SELECTOR_PICK_RANDOM: the same refit
+ * and stored fits, the batch drawn at random.
  *
  * A restart in the middle of a step simply redoes it: the store commits a
  * batch only if it is the next one, and a fit row for the same batch is

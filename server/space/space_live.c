@@ -167,7 +167,7 @@ static SpaceView *view_build(const SpaceLive *sl, const SpaceSource *src, const 
                                 "folder of ID.png renders)", path, id, cfg->path);
                 goto cleanup;
             }
-            paths[i] = xasprintf("%s/%s", cfg->static_dir, cfg->stimuli[k].image);
+            paths[i] = xstrdup(cfg->stimuli[k].file); /* under stimuli_dir or static_dir */
         }
         if (!paths[i]) {
             set_err(errmsg, "space: out of memory");

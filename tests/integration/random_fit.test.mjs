@@ -67,6 +67,14 @@ test('a 15-stimulus triad init study (random selector) ends with a final embeddi
       assert.ok(conv.lambda_cv.best_lambda > 0);
       assert.match(srv.stderr(), /random: final cross-validation: best lambda/);
       assert.match(srv.stderr(), /random: final embedding from \d+ responses: \d+-D/);
+      // The editor's space is the study's own final embedding.
+      let space;
+      for (let i = 0; i < 150 && !(space && space.status === 200); i++) {
+        if (i) await sleep(200);
+        space = await fetch(srv.url + '/api/v1/space');
+      }
+      assert.equal(space.status, 200, await space.text());
+      assert.match(srv.stderr(), /perceptual space: now the experiment's final embedding/);
     } finally {
       await srv.stop();
     }

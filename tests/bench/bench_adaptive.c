@@ -2,7 +2,8 @@
  * measured in what a researcher pays for: paid sessions (HITs), counting the
  * ones that training and validation reject.
  *
- * Grid: N stimuli x crowd noise x seeds.  Each seed plants a 4-D truth
+ * Grid: N stimuli x crowd noise x seeds.  Each seed plants a 4-D truth (or
+ * takes BENCH_TRUTH's)
  * (standard normal coordinates), draws a held-out set of HELD triplets that
  * neither arm is ever offered, and plays both arms with batches of BATCH
  * triplets x REPS accepted responses.
@@ -32,8 +33,13 @@
  * Settings (environment): BENCH_FULL=1 runs N 39,60,100 x noise 0.1,0.2,0.5;
  * the default (quick) runs N 39 x noise 0.2,0.5.  BENCH_N, BENCH_NOISE
  * (comma lists), BENCH_SEEDS (3), BENCH_BATCHES (15), BENCH_LAMBDA,
- * BENCH_DIMS, BENCH_TOL and BENCH_MAXSEC (the refits' GNMDS tolerance and
- * time limit; default the adaptive step's), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
+ * BENCH_DIMS, BENCH_TOL and BENCH_MAXCPU (the refits' GNMDS tolerance and
+ * CPU budget; default the adaptive step's), BENCH_LAMRESP, BENCH_LAMPOW (λ's
+ * rule; default the server's 30000, 0.5), BENCH_MINAGREE (min_agreement;
+ * default the server's 0.78), BENCH_TRUTH=merl (the truth is the 5-D fit of
+ * ../shared/data/merl100's votes, fitted here; skipped without them),
+ * BENCH_AGREE (agreement levels, comma list, instead of BENCH_NOISE: the
+ * noise is calibrated to each), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
  * BENCH_ANCHORS (1 = ranked, the server's; 0 = repeats of any test trial, the
  * protocol before anchors; 2 = anchors uniform over batch 1, unranked),
  * BENCH_BATCH (400: triplets per adaptive batch after the first, a divisor
@@ -41,7 +47,7 @@
  * the same total), BENCH_FIRST (400: triplets of the adaptive arm's first
  * batch, a prefix of the random arm's; BENCH_FIRST=BENCH_BATCH is what
  * sampling.batch_size does in the server, which sizes every batch), BENCH_REPS (5: accepted responses per triplet, in both
- * arms; a batch is then 2,000 / BENCH_REPS triplets), BENCH_RANKRAND (0; 1:
+ * arms; a batch is then 2,000 / BENCH_REPS triplets), BENCH_RANKRAND (1, the default;
  * the random arm's validation repeats come from the test trials whose
  * triplet is in the better half of its batch by the newest fit, the
  * anchors' rule applied to a random-selector study), BENCH_FITVAL (0; 1: both arms also fit the validation

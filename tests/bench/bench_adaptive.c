@@ -2,9 +2,8 @@
  * measured in what a researcher pays for: paid sessions (HITs), counting the
  * ones that training and validation reject.
  *
- * Grid: N stimuli x crowd noise x seeds.  Each seed plants a 4-D truth (or
- * takes BENCH_TRUTH's)
- * (standard normal coordinates), draws a held-out set of HELD triplets that
+ * Grid: N stimuli x crowd noise x seeds.  Each seed plants a 4-D truth
+ * (standard normal coordinates; or BENCH_TRUTH's), draws a held-out set of HELD triplets that
  * neither arm is ever offered, and plays both arms with batches of BATCH
  * triplets x REPS accepted responses.
  *

@@ -23,6 +23,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
 {
     s->lambda = 26;
     s->lambda_responses = 0;
+    s->lambda_power = 0.5;
     s->dimensions = 0;
     s->variance_target = 0.99;
     s->ig_variance_target = 1.0;
@@ -30,6 +31,8 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->rescore_asked = 0;
     s->random_share = 0;
     s->sample_power = 0;
+    s->fit_only = 0;
+    s->min_agreement = 0;
     s->exclude = NULL;
     s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
@@ -39,9 +42,19 @@ void adaptive_default_settings(AdaptiveSettings *s)
      * from the last fit).  The final embedding is fitted at the solver's
      * defaults (server/batch/selector_adaptive.c). */
     s->gnmds.tol = ADAPTIVE_STEP_TOL;
-    s->gnmds.max_seconds = ADAPTIVE_STEP_MAX_SECONDS;
+    s->gnmds.max_cpu_seconds = ADAPTIVE_STEP_MAX_CPU_SECONDS;
     ig_default_settings(&s->ig);
     select_default_settings(&s->select);
+}
+
+double adaptive_lambda(const AdaptiveSettings *s, const Triplet *resp, size_t nresp)
+{
+    if (!(s->lambda_responses > 0) || s->lambda_power == 0)
+        return s->lambda;
+    double w = 0;
+    for (size_t q = 0; q < nresp; q++)
+        w += resp[q].w > 0 ? resp[q].w : 0;
+    return s->lambda * pow(w / s->lambda_responses, s->lambda_power);
 }
 
 void adaptive_result_clear(AdaptiveResult *r)
@@ -55,6 +68,36 @@ void adaptive_result_clear(AdaptiveResult *r)
     free(r->abc);
     free(r->ig);
     memset(r, 0, sizeof *r);
+}
+
+#define AGREEMENT_PROBES 2000
+
+/* AdaptiveResult.agreement for X (n x d) at model m. */
+static double model_agreement(const RespModel *m, const double *X, int n, int d)
+{
+    Xrng r;
+    xrng_seed(&r, 0xa9ee3e47ULL);
+    double sum = 0;
+    for (int q = 0; q < AGREEMENT_PROBES; q++) {
+        int a = (int)xrng_below(&r, (uint64_t)n), b, c;
+        do
+            b = (int)xrng_below(&r, (uint64_t)n);
+        while (b == a);
+        do
+            c = (int)xrng_below(&r, (uint64_t)n);
+        while (c == a || c == b);
+        double dd[3] = {0, 0, 0}, p[3];
+        for (int k = 0; k < d; k++) {
+            double xa = X[a * d + k], xb = X[b * d + k], xc = X[c * d + k];
+            dd[0] += (xa - xb) * (xa - xb);
+            dd[1] += (xa - xc) * (xa - xc);
+            dd[2] += (xb - xc) * (xb - xc);
+        }
+        resp_probs3(m, dd[0], dd[1], dd[2], p);
+        int best = dd[0] <= dd[1] && dd[0] <= dd[2] ? 0 : dd[1] <= dd[2] ? 1 : 2;
+        sum += p[best];
+    }
+    return sum / AGREEMENT_PROBES;
 }
 
 static int rec_cmp(const void *pa, const void *pb)
@@ -133,13 +176,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     }
     out->n = n;
     out->n_records = nrec;
-    if (st.lambda_responses > 0) {
-        double w = 0;
-        for (size_t q = 0; q < nrec; q++)
-            w += rec[q].w;
-        if (w < st.lambda_responses)
-            st.lambda *= w / st.lambda_responses;
-    }
+    st.lambda = adaptive_lambda(&st, rec, nrec);
     out->lambda = st.lambda;
 
     /* 1. GNMDS refit, warm start. */
@@ -156,10 +193,10 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
         goto cleanup;
     if (out->fit.status == GNMDS_TIME_LIMIT && !(out->fit.trace > 0)) {
-        /* A cold start on a loaded machine can hit the time limit before
+        /* A cold start can hit the CPU budget before
          * leaving K = 0; that K chooses nothing, so this one fit goes on
          * without the limit. */
-        st.gnmds.max_seconds = 0;
+        st.gnmds.max_cpu_seconds = 0;
         if (gnmds_update_settings(solver, &st.gnmds, errmsg) < 0 ||
             gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
             goto cleanup;
@@ -207,6 +244,13 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
         goto cleanup;
     out->t_noise = now_s() - t;
+    RespModel fitted = {st.model, out->noise.theta};
+    out->agreement = model_agreement(&fitted, Xig, n, out->d_ig);
+    if (st.fit_only) {
+        out->t_total = now_s() - t0;
+        rc = 0;
+        goto cleanup;
+    }
 
     /* 4. Posterior and the IG of every candidate. */
     t = now_s();
@@ -258,7 +302,12 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         goto cleanup;
     }
     /* A share of the batch at random among the candidates the IG rule left. */
-    size_t nrand = st.random_share > 0 ? (size_t)llround(fmin(st.random_share, 1.0) * batch_size) : 0;
+    double share = st.random_share;
+    if (st.min_agreement > 0 && out->agreement < st.min_agreement) {
+        share = 1; /* too noisy a crowd for IG: a uniform batch */
+        out->hedged = 1;
+    }
+    size_t nrand = share > 0 ? (size_t)llround(fmin(share, 1.0) * batch_size) : 0;
     const double *key = cig;
     if (st.sample_power > 0) {
         /* Efraimidis-Spirakis: the top of w / E is a weighted draw without replacement. */

@@ -702,6 +702,15 @@
       : nWarn + (nWarn === 1 ? ' warning' : ' warnings') + ' in 10 min';
   }
 
+  // status.not_ready: what real participants still need (Prolific codes,
+  // consent placeholders, study.contact), shown for as long as it holds.
+  function renderNotReady(s) {
+    var list = (s && s.not_ready) || [], ul = $('not-ready-list');
+    ul.textContent = '';
+    list.forEach(function (m) { var li = document.createElement('li'); li.textContent = m; ul.appendChild(li); });
+    $('not-ready').hidden = !list.length;
+  }
+
   /* ---------- refresh loop ---------- */
 
   function settle(p) { return p.then(function (v) { return { ok: true, v: v }; }, function (e) { return { ok: false, e: e }; }); }
@@ -732,6 +741,7 @@
       state.embedding = v(3);
       renderStatus(status);
       renderServerLog(status);
+      renderNotReady(status);
       renderBatches(batches);
       renderConvergence(convergenceSeries(conv, batches));
       renderTimeline(conv);

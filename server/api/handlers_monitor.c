@@ -3,6 +3,7 @@
  * with reasons. Shapes: README "## Monitoring and exports". */
 #include <stdlib.h>
 
+#include "config_ready.h"
 #include "handlers.h"
 #include "monitor.h"
 #include "util.h"
@@ -20,6 +21,16 @@ enum MHD_Result handle_monitor_status(Request *r)
     json_object_set_new(out, "server",
                         json_pack("{s:s, s:s, s:I}", "time", at, "started_at", started, "uptime_s",
                                   (json_int_t)((now - r->app->started_at) / 1000)));
+    /* What real participants still need (config_ready.h), for as long as it holds. */
+    json_t *nr = json_array();
+    char **missing = NULL;
+    int n = config_not_ready(r->app->cfg, &missing);
+    for (int i = 0; i < n; i++) {
+        json_array_append_new(nr, json_string(missing[i]));
+        free(missing[i]);
+    }
+    free(missing);
+    json_object_set_new(out, "not_ready", nr);
     return http_reply_json(r, MHD_HTTP_OK, out);
 }
 

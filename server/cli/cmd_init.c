@@ -2,6 +2,7 @@
  * folder.
  *
  *   triad init DIR [--color] [--size PX] [--title TEXT] [--static PAGE_DIR] --stimuli A.png B.png ...
+ *   (options in any order; --stimuli takes the arguments up to the next option)
  *
  * DIR (new or empty, anywhere; typically outside the repository) gets
  *   stimuli/ID.png      each image converted (grey by default, --color keeps
@@ -332,34 +333,42 @@ static json_t *config_json(const char *name, const char *title, const char *stat
 int cmd_init(int argc, char **argv)
 {
     const char *dir = NULL, *title = "Which two look most alike?", *given_static = NULL;
-    int color = 0, size = 298, status = 1, n = 0, first_image = 0;
+    int color = 0, size = 298, status = 1, n = 0, seen_stimuli = 0;
+    const char **images = NULL; /* the --stimuli arguments */
     char **ids = NULL;
     int *has_2x = NULL;
     char static_root[PATH_MAX], path[PATH_MAX + 200], path2[PATH_MAX + 200];
     json_t *cfg = NULL;
     char *text = NULL;
 
+    /* Options may come anywhere: --stimuli takes the arguments up to the
+     * next option (a shell glob's files; name one starting with '-' as ./-x.png). */
+    images = calloc((size_t)argc, sizeof *images);
+    if (!images)
+        goto oom;
     for (int i = 1; i < argc; i++) {
-        if (first_image) {
-            continue;
-        } else if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) {
+        if (!strcmp(argv[i], "-h") || !strcmp(argv[i], "--help")) {
             fputs(usage_text, stdout);
-            return 0;
+            status = 0;
+            goto cleanup;
         } else if (!strcmp(argv[i], "--color") || !strcmp(argv[i], "--colour")) {
             color = 1;
         } else if (!strcmp(argv[i], "--stimuli")) {
-            first_image = i + 1;
+            seen_stimuli = 1;
+            while (i + 1 < argc && argv[i + 1][0] != '-')
+                images[n++] = argv[++i];
         } else if ((!strcmp(argv[i], "--size") || !strcmp(argv[i], "--title") ||
                     !strcmp(argv[i], "--static")) && i + 1 < argc) {
             const char *v = argv[++i];
             if (argv[i - 1][2] == 's' && argv[i - 1][3] == 'i') {
                 char *end;
-                long s = strtol(v, &end, 10);
-                if (*end || s < 16 || s > 4096) {
+                long sz = strtol(v, &end, 10);
+                if (*end || sz < 16 || sz > 4096) {
                     fprintf(stderr, "triad init: --size must be 16-4096 pixels\n");
-                    return 2;
+                    status = 2;
+                    goto cleanup;
                 }
-                size = (int)s;
+                size = (int)sz;
             } else if (argv[i - 1][2] == 't') {
                 title = v;
             } else {
@@ -367,32 +376,36 @@ int cmd_init(int argc, char **argv)
             }
         } else if (argv[i][0] == '-') {
             fprintf(stderr, "triad init: unknown option '%s'\n%s", argv[i], usage_text);
-            return 2;
+            status = 2;
+            goto cleanup;
         } else if (!dir) {
             dir = argv[i];
         } else {
             fprintf(stderr, "triad init: unexpected '%s' (images go after --stimuli)\n%s", argv[i], usage_text);
-            return 2;
+            status = 2;
+            goto cleanup;
         }
     }
-    if (!dir || !first_image) {
+    if (!dir || !seen_stimuli) {
         fputs(usage_text, stderr);
-        return 2;
+        status = 2;
+        goto cleanup;
     }
-    n = argc - first_image;
     if (n < 3 || n > MAX_IMAGES) {
         fprintf(stderr, "triad init: need 3 to %d images after --stimuli, got %d\n", MAX_IMAGES, n);
-        return 2;
+        status = 2;
+        goto cleanup;
     }
     if (!title[0] || strlen(title) > 200) {
         fprintf(stderr, "triad init: --title must be 1-200 characters\n");
-        return 2;
+        status = 2;
+        goto cleanup;
     }
     if (find_static(given_static, static_root) < 0) {
         fprintf(stderr, "triad init: cannot find the installed participant page (index.html)%s%s;"
                         " give it with --static DIR (the repository's static/)\n",
                 given_static ? " in " : "", given_static ? given_static : "");
-        return 1;
+        goto cleanup;
     }
     ids = calloc((size_t)n, sizeof *ids);
     has_2x = calloc((size_t)n, sizeof *has_2x);
@@ -400,7 +413,7 @@ int cmd_init(int argc, char **argv)
         goto oom;
     /* Check every name before touching the disk. */
     for (int i = 0; i < n; i++) {
-        const char *src = argv[first_image + i], *base = strrchr(src, '/');
+        const char *src = images[i], *base = strrchr(src, '/');
         base = base ? base + 1 : src;
         size_t len = strlen(base);
         if (len < 5 || strcmp(base + len - 4, ".png")) {
@@ -418,7 +431,7 @@ int cmd_init(int argc, char **argv)
         for (int j = 0; j < i; j++)
             if (!strcmp(ids[j], ids[i])) {
                 fprintf(stderr, "triad init: two images are named %s.png (%s and %s)\n", ids[i],
-                        argv[first_image + j], src);
+                        images[j], src);
                 goto cleanup;
             }
     }
@@ -443,8 +456,8 @@ int cmd_init(int argc, char **argv)
         char *err = NULL;
         snprintf(path, sizeof path, "%s/stimuli/%s.png", dir, ids[i]);
         snprintf(path2, sizeof path2, "%s/stimuli/%s@2x.png", dir, ids[i]);
-        if (stimuli_prepare(argv[first_image + i], path, path2, &opt, NULL, NULL, &has_2x[i], &err) < 0) {
-            fprintf(stderr, "triad init: %s: %s\n", argv[first_image + i], err ? err : "out of memory");
+        if (stimuli_prepare(images[i], path, path2, &opt, NULL, NULL, &has_2x[i], &err) < 0) {
+            fprintf(stderr, "triad init: %s: %s\n", images[i], err ? err : "out of memory");
             free(err);
             goto cleanup;
         }
@@ -492,6 +505,7 @@ cleanup:
         free(ids[i]);
     free(ids);
     free(has_2x);
+    free(images);
     free(text);
     json_decref(cfg);
     return status;

@@ -6,13 +6,18 @@
 #include <string.h>
 
 #include "commands.h"
+#include "config.h"
 #include "mturk.h"
+#include "util.h"
 
 static void mturk_usage(FILE *out)
 {
     fprintf(out,
-            "usage: triad mturk question --url URL [--frame-height H] [--allow-http] [-o FILE]\n"
+            "usage: triad mturk question (--url URL | --config CONFIG.json) [--frame-height H]\n"
+            "                            [--allow-http] [-o FILE]\n"
             "  Writes the ExternalQuestion XML for the participant page at URL (https).\n"
+            "  --config        the page of this study: its public_url (with the entry key,\n"
+            "                  and match.html for a matching study)\n"
             "  --frame-height  frame height in pixels (default 800; 0 = fit the window)\n"
             "  --allow-http    accept an http:// URL (local dry runs; MTurk itself refuses it)\n"
             "  -o FILE         write to FILE instead of standard output\n");
@@ -30,9 +35,9 @@ static int parse_height(const char *s)
 
 int cmd_mturk(int argc, char **argv)
 {
-    const char *url = NULL, *outpath = NULL;
+    const char *url = NULL, *outpath = NULL, *config = NULL;
     int height = 800, allow_http = 0, rc = 1;
-    char *xml = NULL, *err = NULL;
+    char *xml = NULL, *err = NULL, *from_config = NULL;
 
     if (argc < 2 || !strcmp(argv[1], "-h") || !strcmp(argv[1], "--help")) {
         mturk_usage(argc < 2 ? stderr : stdout);
@@ -47,6 +52,8 @@ int cmd_mturk(int argc, char **argv)
         const char *a = argv[i];
         if (!strcmp(a, "--url") && i + 1 < argc)
             url = argv[++i];
+        else if (!strcmp(a, "--config") && i + 1 < argc)
+            config = argv[++i];
         else if (!strcmp(a, "--frame-height") && i + 1 < argc) {
             height = parse_height(argv[++i]);
             if (height < 0) {
@@ -67,8 +74,29 @@ int cmd_mturk(int argc, char **argv)
             return 2;
         }
     }
+    if (url && config) {
+        fprintf(stderr, "triad mturk: give --url or --config, not both\n");
+        return 2;
+    }
+    if (config) {
+        Config *cfg = config_load(config, &err);
+        if (!cfg) {
+            fprintf(stderr, "triad mturk: %s\n", err);
+            goto cleanup;
+        }
+        if (!cfg->public_url_set)
+            fprintf(stderr, "triad mturk: %s: public_url is not set: set it to the https address "
+                            "participants reach (config/README.md)\n", config);
+        else
+            from_config = xasprintf("%s/%s%s%s", cfg->public_url, cfg->matching ? "match.html" : "",
+                                    cfg->access.entry_key[0] ? "?key=" : "", cfg->access.entry_key);
+        config_free(cfg);
+        if (!from_config)
+            goto cleanup;
+        url = from_config;
+    }
     if (!url) {
-        fprintf(stderr, "triad mturk: --url is required\n");
+        fprintf(stderr, "triad mturk: --url or --config is required\n");
         mturk_usage(stderr);
         return 2;
     }
@@ -92,6 +120,7 @@ int cmd_mturk(int argc, char **argv)
     }
     rc = 0;
 cleanup:
+    free(from_config);
     free(xml);
     free(err);
     return rc;

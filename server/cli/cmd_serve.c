@@ -1,6 +1,7 @@
-/* cmd_serve.c: `triad serve CONFIG`: load and check the config, open and
- * migrate the database, make sure batch 1 exists, start the scheduler and the
- * HTTP daemon, print where to go, and shut down cleanly on SIGINT/SIGTERM. */
+/* cmd_serve.c: `triad serve CONFIG`: load and check the config, bind the
+ * port, open and migrate the database, make sure batch 1 exists, start the
+ * scheduler and the HTTP daemon, print where to go, and shut down cleanly on
+ * SIGINT/SIGTERM. */
 #define _XOPEN_SOURCE 700 /* realpath */
 #include <errno.h>
 #include <fcntl.h>
@@ -17,6 +18,7 @@
 #include "auth.h"
 #include "commands.h"
 #include "config.h"
+#include "config_ready.h"
 #include "config_warn.h"
 #include "handlers.h"
 #include "http.h"
@@ -115,7 +117,7 @@ int cmd_serve(int argc, char **argv)
                         "  Serves the experiment described by CONFIG (see config/example.json).\n");
         return 2;
     }
-    int rc = 1, port = 0, lock_fd = -1;
+    int rc = 1, port = 0, lock_fd = -1, listen_fd = -1;
     char *err = NULL;
     char static_root[PATH_MAX], study_root[PATH_MAX];
     Config *cfg = NULL;
@@ -156,6 +158,13 @@ int cmd_serve(int argc, char **argv)
         free(warn[i]);
     }
     free(warn);
+    char **missing = NULL; /* what real participants need: stated loudly, not fatal */
+    int n_missing = config_not_ready(cfg, &missing);
+    for (int i = 0; i < n_missing; i++) {
+        LOG(LOG_WARN, "%s: NOT READY FOR PARTICIPANTS: %s", cfg->path, missing[i]);
+        free(missing[i]);
+    }
+    free(missing);
     const char *token = getenv(cfg->admin_token_env);
     if (!token || strlen(token) < AUTH_MIN_TOKEN_LEN) {
         set_err(&err, "%s: admin_token_env: the environment variable %s must hold the admin token"
@@ -197,6 +206,10 @@ int cmd_serve(int argc, char **argv)
         set_err(&err, "out of memory");
         goto cleanup;
     }
+    /* The port first: a port in use must fail before anything is written. */
+    listen_fd = http_listen(cfg, &port, &err);
+    if (listen_fd < 0)
+        goto cleanup;
     lock_fd = lock_database(cfg->database, &err);
     if (lock_fd < 0)
         goto cleanup;
@@ -251,7 +264,8 @@ int cmd_serve(int argc, char **argv)
         .access = access,
         .admin_token = token,
     };
-    d = http_start(&hs, &port, &err);
+    d = http_start_on(&hs, listen_fd, &err);
+    listen_fd = -1; /* the daemon's now */
     if (!d)
         goto cleanup;
 
@@ -294,6 +308,8 @@ cleanup:
     store_close(store);  /* every answer was committed when acknowledged */
     if (lock_fd >= 0)
         close(lock_fd);
+    if (listen_fd >= 0)
+        close(listen_fd);
     selector_destroy(&sel);
     wire_images_free(wire);
     access_free(access);

@@ -2,6 +2,7 @@
 #include "http.h"
 
 #include <arpa/inet.h>
+#include <errno.h>
 #include <stdatomic.h>
 #include <netinet/in.h>
 #include <stdlib.h>
@@ -9,6 +10,7 @@
 #include <strings.h>
 #include <sys/resource.h>
 #include <sys/socket.h>
+#include <unistd.h>
 
 #include "auth.h"
 #include "client_addr.h"
@@ -494,27 +496,55 @@ static void mhd_log(void *cls, const char *fmt, va_list ap)
     LOG(LOG_WARN, "microhttpd: %s", line);
 }
 
-struct MHD_Daemon *http_start(const HttpSettings *hs, int *port, char **errmsg)
+int http_listen(const Config *cfg, int *port, char **errmsg)
 {
-    const Config *cfg = hs->cfg;
     struct sockaddr_storage ss;
     memset(&ss, 0, sizeof ss);
-    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG | MHD_ALLOW_SUSPEND_RESUME;
     struct sockaddr_in *v4 = (struct sockaddr_in *)&ss;
     struct sockaddr_in6 *v6 = (struct sockaddr_in6 *)&ss;
+    socklen_t len;
     if (inet_pton(AF_INET, cfg->listen_address, &v4->sin_addr) == 1) {
         v4->sin_family = AF_INET;
         v4->sin_port = htons((uint16_t)cfg->listen_port);
+        len = sizeof *v4;
     } else if (inet_pton(AF_INET6, cfg->listen_address, &v6->sin6_addr) == 1) {
         v6->sin6_family = AF_INET6;
         v6->sin6_port = htons((uint16_t)cfg->listen_port);
-        flags |= MHD_USE_IPv6;
+        len = sizeof *v6;
     } else {
         set_err(errmsg, "%s: listen.address: '%s' is not an IPv4 or IPv6 address", cfg->path,
                 cfg->listen_address);
-        return NULL;
+        return -1;
     }
-    flags |= MHD_USE_EPOLL;
+    int fd = socket(ss.ss_family, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    int on = 1;
+    if (fd < 0 || setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &on, sizeof on) < 0 ||
+        (ss.ss_family == AF_INET6 && setsockopt(fd, IPPROTO_IPV6, IPV6_V6ONLY, &on, sizeof on) < 0) ||
+        bind(fd, (struct sockaddr *)&ss, len) < 0 || listen(fd, SOMAXCONN) < 0) {
+        int e = errno;
+        set_err(errmsg, "%s: listen: cannot listen on %s port %d: %s%s", cfg->path,
+                cfg->listen_address, cfg->listen_port, strerror(e),
+                e == EADDRINUSE ? " (another server holds it: stop it or choose another listen.port)"
+                : e == EACCES   ? " (ports below 1024 need privileges: use a higher listen.port)"
+                                : "");
+        if (fd >= 0)
+            close(fd);
+        return -1;
+    }
+    len = sizeof ss;
+    *port = cfg->listen_port;
+    if (getsockname(fd, (struct sockaddr *)&ss, &len) == 0)
+        *port = ntohs(ss.ss_family == AF_INET6 ? v6->sin6_port : v4->sin_port);
+    return fd;
+}
+
+struct MHD_Daemon *http_start_on(const HttpSettings *hs, int listen_fd, char **errmsg)
+{
+    const Config *cfg = hs->cfg;
+    unsigned flags = MHD_USE_INTERNAL_POLLING_THREAD | MHD_USE_ERROR_LOG | MHD_ALLOW_SUSPEND_RESUME |
+                     MHD_USE_EPOLL;
+    if (strchr(cfg->listen_address, ':'))
+        flags |= MHD_USE_IPv6;
     /* Connections beyond the open-file limit would make accept(), and worse
      * SQLite's own files (WAL, backups), fail: keep 64 descriptors spare. */
     unsigned max_conn = (unsigned)cfg->listen_max_connections;
@@ -534,7 +564,7 @@ struct MHD_Daemon *http_start(const HttpSettings *hs, int *port, char **errmsg)
     }
     struct MHD_Daemon *d = MHD_start_daemon(
         flags, 0, NULL, NULL, access_cb, (void *)hs, MHD_OPTION_EXTERNAL_LOGGER, mhd_log, NULL,
-        MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&ss,
+        MHD_OPTION_LISTEN_SOCKET, listen_fd,
         MHD_OPTION_THREAD_POOL_SIZE, (unsigned)cfg->listen_threads,
         MHD_OPTION_NOTIFY_COMPLETED, completed_cb, (void *)hs,
         MHD_OPTION_NOTIFY_CONNECTION, hs->deadlines ? deadlines_notify : NULL, hs->deadlines,
@@ -548,13 +578,17 @@ struct MHD_Daemon *http_start(const HttpSettings *hs, int *port, char **errmsg)
         MHD_OPTION_CONNECTION_MEMORY_LIMIT, (size_t)(16 * 1024), MHD_OPTION_UNESCAPE_CALLBACK,
         unescape_cb, NULL, MHD_OPTION_END);
     if (!d) {
-        set_err(errmsg, "cannot listen on %s:%d (in use? permission?)", cfg->listen_address,
+        set_err(errmsg, "cannot start the HTTP daemon on %s:%d", cfg->listen_address,
                 cfg->listen_port);
-        return NULL;
+        close(listen_fd);
     }
-    const union MHD_DaemonInfo *info = MHD_get_daemon_info(d, MHD_DAEMON_INFO_BIND_PORT);
-    *port = info ? info->port : cfg->listen_port;
     return d;
+}
+
+struct MHD_Daemon *http_start(const HttpSettings *hs, int *port, char **errmsg)
+{
+    int fd = http_listen(hs->cfg, port, errmsg);
+    return fd < 0 ? NULL : http_start_on(hs, fd, errmsg);
 }
 
 void http_stop(struct MHD_Daemon *d)

@@ -109,8 +109,17 @@ json_t *http_json_body(Request *r, enum MHD_Result *result);
  * forwards for when the peer is in listen.trusted_proxies (client_addr.h). */
 void http_client_addr(Request *r, char out[64]);
 
-/* Starts the daemon on settings->cfg's address and port (settings borrowed).
- * Writes the bound port to *port. Returns the daemon, or NULL with *errmsg set. */
+/* Binds and listens on cfg's listen.address and listen.port; writes the bound
+ * port to *port. Returns the socket, or -1 with *errmsg set (naming the port
+ * and why). `serve` calls it before it touches the database. */
+int http_listen(const Config *cfg, int *port, char **errmsg);
+
+/* Starts the daemon on listen_fd (from http_listen; the daemon owns it from
+ * here on, also on failure); settings borrowed. Returns the daemon, or NULL
+ * with *errmsg set. */
+struct MHD_Daemon *http_start_on(const HttpSettings *settings, int listen_fd, char **errmsg);
+
+/* http_listen, then http_start_on. */
 struct MHD_Daemon *http_start(const HttpSettings *settings, int *port, char **errmsg);
 
 /* Stops it; NULL is fine. */

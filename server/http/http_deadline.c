@@ -1,7 +1,10 @@
 /* http_deadline.c: per-request deadlines (see http_deadline.h). */
 #include "http_deadline.h"
 
+#include <linux/tcp.h> /* struct tcp_info with tcpi_bytes_received (Linux 4.1) */
+#include <netinet/in.h>
 #include <pthread.h>
+#include <stddef.h>
 #include <stdlib.h>
 #include <sys/socket.h>
 #include <time.h>
@@ -15,6 +18,7 @@ typedef struct Conn {
     int fd;
     int armed;        /* a request is (or may be) arriving */
     int64_t since_ms; /* when its clock started (monotonic) */
+    uint64_t rx_at_arm; /* bytes received on fd when the clock started */
 } Conn;
 
 struct Deadlines {
@@ -23,7 +27,7 @@ struct Deadlines {
     pthread_cond_t cond;
     Conn *head;
     int stop;
-    uint64_t closed, closed_logged;
+    uint64_t closed, stalled, stalled_logged; /* all closes; those mid-request */
     pthread_t thread;
 };
 
@@ -32,6 +36,25 @@ static int64_t mono_ms(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (int64_t)ts.tv_sec * 1000 + ts.tv_nsec / 1000000;
+}
+
+/* Bytes received on fd so far; UINT64_MAX if the kernel does not say. */
+static uint64_t bytes_received(int fd)
+{
+    struct tcp_info ti;
+    socklen_t len = sizeof ti;
+    if (getsockopt(fd, IPPROTO_TCP, TCP_INFO, &ti, &len) < 0 ||
+        len < offsetof(struct tcp_info, tcpi_bytes_received) + sizeof ti.tcpi_bytes_received)
+        return UINT64_MAX;
+    return ti.tcpi_bytes_received;
+}
+
+/* Whether c's request had begun: bytes arrived since its clock started (when
+ * the kernel cannot tell, yes). */
+static int began_request(const Conn *c)
+{
+    uint64_t now = bytes_received(c->fd);
+    return now == UINT64_MAX || c->rx_at_arm == UINT64_MAX || now > c->rx_at_arm;
 }
 
 static void *sweep(void *arg)
@@ -44,16 +67,20 @@ static void *sweep(void *arg)
         for (Conn *c = d->head; c; c = c->next) {
             if (c->armed && now - c->since_ms > d->limit_ms) {
                 /* Under mu: MHD cannot have closed fd yet (it tells us first). */
+                d->stalled += began_request(c);
                 shutdown(c->fd, SHUT_RDWR);
                 c->armed = 0;
                 d->closed++;
             }
         }
-        /* One summary line at most every 10 s, however many were closed. */
-        if (d->closed != d->closed_logged && now - last_log >= 10000) {
-            LOG(LOG_WARN, "closed %llu connections that missed the %lld s request deadline",
-                (unsigned long long)(d->closed - d->closed_logged), (long long)(d->limit_ms / 1000));
-            d->closed_logged = d->closed;
+        /* A keep-alive connection that stays idle is routine; a request that
+         * began and did not finish in time is a slow or hostile client. One
+         * summary line at most every 10 s, however many were closed. */
+        if (d->stalled != d->stalled_logged && now - last_log >= 10000) {
+            LOG(LOG_WARN, "closed %llu connections whose request did not arrive within the %lld s "
+                "request deadline (listen.request_timeout_s)",
+                (unsigned long long)(d->stalled - d->stalled_logged), (long long)(d->limit_ms / 1000));
+            d->stalled_logged = d->stalled;
             last_log = now;
         }
         struct timespec ts;
@@ -172,9 +199,11 @@ void deadlines_request_end(struct MHD_Connection *conn)
     Conn *c = conn_of(conn);
     if (!c)
         return;
+    uint64_t rx = bytes_received(c->fd);
     pthread_mutex_lock(&c->owner->mu);
     c->armed = 1;
     c->since_ms = mono_ms();
+    c->rx_at_arm = rx;
     pthread_mutex_unlock(&c->owner->mu);
 }
 

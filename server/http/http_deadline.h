@@ -37,7 +37,10 @@ void deadlines_request_in(struct MHD_Connection *conn);
 /* The request on conn has ended: the next one's clock starts now. */
 void deadlines_request_end(struct MHD_Connection *conn);
 
-/* Connections closed for missing their deadline, since start. */
+/* Connections closed for missing their deadline, since start. Only those
+ * whose request had begun (bytes arrived after the clock started) are logged,
+ * as a warning: an idle keep-alive connection closed at its deadline is
+ * routine. */
 uint64_t deadlines_closed(Deadlines *d);
 
 #endif

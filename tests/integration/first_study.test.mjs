@@ -7,7 +7,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { spawnSync } from 'node:child_process';
 import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
-import { createServer } from 'node:net';
+import { connect, createServer } from 'node:net';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -123,5 +123,32 @@ test('serve states what a fresh init study lacks, at start and on the dashboard,
     }
   } finally {
     rmSync(tmp, { recursive: true, force: true });
+  }
+});
+
+test('an idle keep-alive close is not a warning; a request stalled mid-way is', { timeout: 60000 }, async () => {
+  const exp = makeExperiment({ extra: { listen: { address: '127.0.0.1', port: 0, timeout_s: 30, request_timeout_s: 1 } } });
+  const srv = await startServer(exp.config);
+  const started = Date.now();
+  try {
+    const { port, hostname } = new URL(srv.url);
+    const open = (send) => new Promise((resolve) => {
+      const s = connect(+port, hostname, () => { if (send) s.write(send); });
+      s.on('error', () => {});
+      s.on('close', () => resolve(Date.now()));
+    });
+    // Three idle connections (a browser's spare keep-alive sockets), one that
+    // sent half a request line and stalled.
+    const closes = await Promise.all([open(), open(), open(), open('GET /api/v1/study HT')]);
+    for (const t of closes) assert.ok(t - started < 5000, 'closed at the deadline');
+    // The summary line comes at most every 10 s.
+    while (Date.now() - started < 11500 && !/closed \d+ connections/.test(srv.stderr())) await new Promise((r) => setTimeout(r, 200));
+    assert.match(srv.stderr(), /closed 1 connections whose request did not arrive within the 1 s request deadline/);
+    const st = await admin(srv.url, '/api/v1/admin/status');
+    const warnings = st.json.server_log.recent.filter((e) => /connections/.test(e.message));
+    assert.equal(warnings.length, 1);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
   }
 });

@@ -11,7 +11,7 @@ import { connect, createServer } from 'node:net';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { startServer, runFailing, admin, BIN, makeExperiment } from './helpers.mjs';
+import { startServer, runFailing, admin, api, startSession, BIN, makeExperiment } from './helpers.mjs';
 import { writeStimulus } from './png.mjs';
 
 const STATIC = fileURLToPath(new URL('../../static', import.meta.url));
@@ -147,6 +147,30 @@ test('an idle keep-alive close is not a warning; a request stalled mid-way is', 
     const st = await admin(srv.url, '/api/v1/admin/status');
     const warnings = st.json.server_log.recent.filter((e) => /connections/.test(e.message));
     assert.equal(warnings.length, 1);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});
+
+test('image caching is as server/README.md says: a trial\'s images private, the page\'s public', { timeout: 30000 }, async () => {
+  const exp = makeExperiment();
+  const srv = await startServer(exp.config);
+  try {
+    const readme = readFileSync(fileURLToPath(new URL('../../server/README.md', import.meta.url)), 'utf8');
+    const session = await startSession(srv.url, 'CACHE1');
+    const t = await api(srv.url, 'GET', `/api/v1/sessions/${session}/trial`);
+    const img = await fetch(`${srv.url}/${t.json.trial.images[0]}`);
+    assert.equal(img.status, 200);
+    const trialCc = img.headers.get('cache-control');
+    assert.equal(trialCc, 'private, max-age=86400');
+    const stat = await fetch(`${srv.url}/img/s0.png`);
+    assert.equal(stat.status, 200);
+    const staticCc = stat.headers.get('cache-control');
+    assert.equal(staticCc, 'public, max-age=3600');
+    const headers = readme.slice(readme.indexOf('**Headers.**'), readme.indexOf('**Headers.**') + 800);
+    assert.ok(headers.includes(`a trial's images, whose URLs are one session's: \`${trialCc}\``), headers);
+    assert.ok(headers.includes(`\`/study/\`: \`${staticCc}\``), headers);
   } finally {
     await srv.stop();
     exp.cleanup();

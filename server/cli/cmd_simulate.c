@@ -30,7 +30,11 @@
  * first column) holds the id and every other numeric column except one
  * named index (the server's embedding.csv) a coordinate.
  * A stimulus missing from the file, or every stimulus without --truth, gets a
- * fixed pseudo-random 4-D position derived from its id and the seed.
+ * fixed pseudo-random 4-D position derived from its id and the seed: without
+ * --truth the crowd agrees on a random embedding, not on the stimuli's looks.
+ * Worker ids are sim<seed>-<run>-<n>, new on every run; --prefix fixes them.
+ * A worker id the server already knows resumes its session ("resumed";
+ * "already_done" when it was over: no outcome of this run).
  */
 #include <jansson.h>
 #include <math.h>
@@ -40,6 +44,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "commands.h"
 #include "http_client.h"
@@ -75,6 +80,7 @@ typedef struct {
     int next_worker;
     int stop;             /* set when the server says the experiment is over */
     long answers, too_early, errors, refused, started;
+    long resumed, already_done; /* starts the server answered with an existing session */
     long outcomes[4];     /* accepted, rejected_training, rejected_validation, other */
     long by_type[W_TYPES];
     long accepted_by_type[W_TYPES];
@@ -399,9 +405,15 @@ static int play(Sim *sim, HttpClient *hc, int w)
         goto done;
     }
     strcpy(token, tok);
+    /* 200, not 201: this worker id already has a session there (an earlier
+     * run's, with the same --prefix): it is resumed, and one that is already
+     * over is not this run's outcome. */
+    int resumed = resp.status == 200, answered = 0;
     pthread_mutex_lock(&sim->lock);
-    sim->started++;
-    sim->by_type[type]++;
+    sim->started += !resumed;
+    sim->resumed += resumed;
+    if (!resumed)
+        sim->by_type[type]++;
     pthread_mutex_unlock(&sim->lock);
     int idle = 0;
     for (;;) {
@@ -425,9 +437,13 @@ static int play(Sim *sim, HttpClient *hc, int w)
             int slot = !oc ? 3 : !strcmp(oc, "accepted") ? 0 : !strcmp(oc, "rejected_training") ? 1
                                  : !strcmp(oc, "rejected_validation") ? 2 : 3;
             pthread_mutex_lock(&sim->lock);
-            sim->outcomes[slot]++;
-            if (slot == 0)
-                sim->accepted_by_type[type]++;
+            if (resumed && !answered) {
+                sim->already_done++;
+            } else {
+                sim->outcomes[slot]++;
+                if (slot == 0 && !resumed)
+                    sim->accepted_by_type[type]++;
+            }
             pthread_mutex_unlock(&sim->lock);
             break;
         }
@@ -482,6 +498,7 @@ static int play(Sim *sim, HttpClient *hc, int w)
                 fprintf(stderr, "triad simulate: worker %d: POST answer -> %d %s\n", w, resp.status, resp.body);
             goto done;
         }
+        answered++;
         pthread_mutex_lock(&sim->lock);
         sim->answers++;
         pthread_mutex_unlock(&sim->lock);
@@ -569,7 +586,9 @@ static int usage(void)
             "                      [--truth embedding.csv] [--noise s] [--concurrency k] [--seed s]\n"
             "                      [--prefix worker_id_prefix] [--admin-token-env NAME] [--quiet]\n"
             "  Non-random workers read what each trial shows from the admin API, with the\n"
-            "  token in $TRIAD_ADMIN_TOKEN (or $NAME).\n");
+            "  token in $TRIAD_ADMIN_TOKEN (or $NAME). Without --truth they answer from a\n"
+            "  random embedding (a fixed position per stimulus id and seed), not the images.\n"
+            "  Worker ids are new on every run (sim<seed>-<run>-<n>) unless --prefix is given.\n");
     return 2;
 }
 
@@ -634,10 +653,13 @@ int cmd_simulate(int argc, char **argv)
                         " from the admin API (the participant API does not say)\n", token_env);
         return 2;
     }
+    /* Worker ids new on every run (the answers still follow the seed), so
+     * that a second run is a second crowd; --prefix gives fixed ids. */
     if (prefix)
         snprintf(sim.prefix, sizeof sim.prefix, "%s", prefix);
     else
-        snprintf(sim.prefix, sizeof sim.prefix, "sim%llu-", (unsigned long long)sim.seed);
+        snprintf(sim.prefix, sizeof sim.prefix, "sim%llu-%06x-", (unsigned long long)sim.seed,
+                 (unsigned)(((uint64_t)time(NULL) * 2654435761u) ^ (uint64_t)getpid()) & 0xffffffu);
     sim.cap = 100000;
     sim.pts = calloc((size_t)sim.cap, sizeof *sim.pts);
     if (!sim.pts)
@@ -676,6 +698,14 @@ int cmd_simulate(int argc, char **argv)
                                 json_pack("{s:i,s:i}", "sessions", (int)sim.by_type[t], "accepted",
                                           (int)sim.accepted_by_type[t]));
     json_object_set_new(out, "types", types);
+    /* Not new sessions: ids the server already knew, and of those the ones
+     * over before this run (counted in no outcome). */
+    json_object_set_new(out, "resumed", json_integer(sim.resumed));
+    json_object_set_new(out, "already_done", json_integer(sim.already_done));
+    if (sim.resumed)
+        fprintf(stderr, "triad simulate: %ld worker id%s already had a session on the server "
+                "(resumed; %ld already over): give a new --prefix for new participants\n",
+                sim.resumed, sim.resumed == 1 ? "" : "s", sim.already_done);
     char *txt = json_dumps(out, JSON_INDENT(2));
     if (txt)
         printf("%s\n", txt);

@@ -11,7 +11,7 @@ import { connect, createServer } from 'node:net';
 import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { fileURLToPath } from 'node:url';
-import { startServer, runFailing, admin, api, startSession, BIN, makeExperiment } from './helpers.mjs';
+import { startServer, runFailing, admin, api, startSession, simulate, BIN, makeExperiment } from './helpers.mjs';
 import { writeStimulus } from './png.mjs';
 
 const STATIC = fileURLToPath(new URL('../../static', import.meta.url));
@@ -171,6 +171,29 @@ test('image caching is as server/README.md says: a trial\'s images private, the 
     const headers = readme.slice(readme.indexOf('**Headers.**'), readme.indexOf('**Headers.**') + 800);
     assert.ok(headers.includes(`a trial's images, whose URLs are one session's: \`${trialCc}\``), headers);
     assert.ok(headers.includes(`\`/study/\`: \`${staticCc}\``), headers);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});
+
+test('triad simulate: a re-run is a new crowd; a known worker id is reported resumed, not accepted', { timeout: 120000 }, async () => {
+  const exp = makeExperiment({ n: 8, sampling: { batch_size: 56, responses_per_triplet: 5, max_iterations: 1 } });
+  const srv = await startServer(exp.config);
+  try {
+    const args = ['--workers', '2', '--type', 'random', '--quiet'];
+    const first = await simulate(srv.url, args);
+    assert.equal(first.out.outcomes.accepted + first.out.outcomes.rejected_training + first.out.outcomes.rejected_validation, 2);
+    const again = await simulate(srv.url, args); // the same default seed
+    assert.equal(again.out.sessions, 2, JSON.stringify(again.out));
+    assert.equal(again.out.resumed, 0);
+    assert.ok(again.out.answers > 0, 'the second crowd answered');
+    const fixed = ['--prefix', 'FIX', ...args];
+    await simulate(srv.url, fixed);
+    const rerun = await simulate(srv.url, fixed);
+    assert.deepEqual([rerun.out.sessions, rerun.out.resumed, rerun.out.already_done, rerun.out.answers], [0, 2, 2, 0]);
+    assert.equal(rerun.out.outcomes.accepted, 0, 'no accepted session with 0 answers');
+    assert.match(rerun.stderr, /2 worker ids already had a session/);
   } finally {
     await srv.stop();
     exp.cleanup();

@@ -495,7 +495,7 @@
   function showDone(data) {
     clearInterval(T.timer);
     const outcome = data.outcome || 'accepted';
-    if (questionsDue(outcome)) {
+    if (questionsDue(outcome) && data.questions_answered !== true) { // answered: in any browser
       showQuestions(() => showDone(data));
       return;
     }
@@ -797,6 +797,11 @@
     }
     session = store.getItem(sessionKey);
     if (session) { nextTrial(); return; } // a reload: resume where the server says we are
+    if (st.resumes) { // the same link in another browser: consent was given, maybe all of it done
+      show('loading');
+      startSession();
+      return;
+    }
     if (!st.accepting) {
       fail('This study has collected all the answers it needs and takes no more participants. ' +
         'Thank you for your interest!', null, 'The study is complete');

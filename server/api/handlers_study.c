@@ -66,9 +66,9 @@ enum MHD_Result handle_study_info(Request *r)
         worker = NULL;
     if (assignment && !plain_id(assignment))
         assignment = NULL;
-    int accepting = 0, taken = 0;
+    int accepting = 0, taken = 0, resumes = 0;
     char *err = NULL;
-    if (store_study_status(r->app->store, worker, assignment, &accepting, &taken, &err) < 0) {
+    if (store_study_status(r->app->store, worker, assignment, &accepting, &taken, &resumes, &err) < 0) {
         return http_reply_internal(r, err);
     }
     json_t *o = json_pack(
@@ -85,6 +85,7 @@ enum MHD_Result handle_study_info(Request *r)
         "preview_2x", url_list(cfg, st->preview, 1), "questions", questions_json(st), "accepting",
         accepting, "taken_part", taken);
     json_object_set_new(o, "seconds_per_trial", json_integer(st->seconds_per_trial));
+    json_object_set_new(o, "resumes", json_boolean(resumes));
     return http_reply_json(r, MHD_HTTP_OK, o);
 }
 

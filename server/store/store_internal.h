@@ -65,6 +65,7 @@ typedef enum {
     ST_TRIAL_COUNT,
     ST_QUESTIONS_SAVE, /* store_study.c */
     ST_QUESTIONS_LIST,
+    ST_QUESTIONS_EXISTS, /* store_session.c */
     ST_COUNT_
 } StmtId;
 

@@ -540,10 +540,24 @@ static const char *completion_code_for(const Config *cfg, const SessionRow *sess
     return fixed[0] ? fixed : own;
 }
 
-static json_t *done_reply(const Config *cfg, const SessionRow *sess)
+/* Whether the session's end-of-study questions are answered: the page asks
+ * them once, in whatever browser the participant comes back with. */
+static int questions_answered(Store *s, int64_t session)
 {
+    sqlite3_stmt *q = store_stmt(s, ST_QUESTIONS_EXISTS);
+    sqlite3_bind_int64(q, 1, session);
+    int yes = sqlite3_step(q) == SQLITE_ROW;
+    sqlite3_reset(q);
+    return yes;
+}
+
+static json_t *done_reply(Store *s, const SessionRow *sess)
+{
+    const Config *cfg = s->cfg;
     json_t *r = json_pack("{s:s, s:s, s:s}", "state", "done", "outcome", outcome_name(sess->outcome),
                           "completion_code", completion_code_for(cfg, sess));
+    if (r && cfg->study.n_questions)
+        json_object_set_new(r, "questions_answered", json_boolean(questions_answered(s, sess->id)));
     if (r && sess->assignment_id)
         json_object_set_new(r, "assignment_id", json_string(sess->assignment_id));
     if (r && sess->turk_submit_to)
@@ -592,7 +606,7 @@ ErrCode store_session_trial_tx(Store *s, const char *token, int64_t now, json_t 
         goto cleanup;
     }
     if (sess.phase == PHASE_DONE) {
-        *reply = done_reply(s->cfg, &sess);
+        *reply = done_reply(s, &sess);
         code = *reply ? ERR_NONE : ERR_INTERNAL;
         goto cleanup;
     }
@@ -745,7 +759,7 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     }
     sess.phase = next;
     sess.outcome = outcome;
-    json_t *r = next == PHASE_DONE ? done_reply(s->cfg, &sess)
+    json_t *r = next == PHASE_DONE ? done_reply(s, &sess)
                                    : json_pack("{s:s}", "state", phase_name(next));
     if (!r)
         goto cleanup;

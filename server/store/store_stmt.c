@@ -172,6 +172,7 @@ static const struct {
     {ST_QUESTIONS_LIST,
      "SELECT s.id, s.worker_id, s.platform, s.outcome, q.created_at, q.answers"
      " FROM session_questions q JOIN sessions s ON s.id = q.session ORDER BY s.id"},
+    {ST_QUESTIONS_EXISTS, "SELECT 1 FROM session_questions WHERE session = ?1"},
 };
 
 int store_db_err(Store *s, const char *what, char **errmsg)

@@ -8,12 +8,13 @@
 #include "store_internal.h"
 
 int store_study_status(Store *s, const char *worker_id, const char *assignment_id,
-                       int *accepting, int *taken_part, char **errmsg)
+                       int *accepting, int *taken_part, int *resumes, char **errmsg)
 {
     const Config *cfg = s->cfg;
     int rc = -1;
     *accepting = 0;
     *taken_part = 0;
+    *resumes = 0;
     pthread_mutex_lock(&s->mu);
     /* The same decisions as store_session_start, without starting anything. */
     sqlite3_stmt *q = store_stmt(s, ST_EXP_GET);
@@ -30,16 +31,15 @@ int store_study_status(Store *s, const char *worker_id, const char *assignment_i
                     !strcmp(store_col_text(q, 1), "complete");
     sqlite3_reset(q);
     *accepting = !converged && have_batch && !collected;
+    if (worker_id && worker_id[0] && assignment_id && assignment_id[0]) {
+        q = store_stmt(s, ST_SESSION_OF_ASSIGNMENT); /* store_session_start resumes it */
+        store_bind_text(q, 1, worker_id);
+        store_bind_text(q, 2, assignment_id);
+        *resumes = sqlite3_step(q) == SQLITE_ROW;
+        sqlite3_reset(q);
+    }
     if (worker_id && worker_id[0] && !cfg->protocol.allow_repeat_workers) {
-        int resumes = 0;
-        if (assignment_id && assignment_id[0]) {
-            q = store_stmt(s, ST_SESSION_OF_ASSIGNMENT);
-            store_bind_text(q, 1, worker_id);
-            store_bind_text(q, 2, assignment_id);
-            resumes = sqlite3_step(q) == SQLITE_ROW;
-            sqlite3_reset(q);
-        }
-        if (!resumes) {
+        if (!*resumes) {
             q = store_stmt(s, ST_WORKER_EXISTS);
             store_bind_text(q, 1, worker_id);
             *taken_part = sqlite3_step(q) == SQLITE_ROW;

@@ -12,13 +12,14 @@
 #include "store.h"
 
 /* Whether the study takes new participants (*accepting: not converged, the
- * last batch not complete), and whether worker_id (may be NULL) has taken
- * part already and may not again (*taken_part; never with
- * allow_repeat_workers, nor when worker_id already has a session on the same
- * non-empty assignment_id, which resumes). Borrowed strings. Returns 0, or
- * -1 with *errmsg set. */
+ * last batch not complete), whether worker_id (may be NULL) already has a
+ * session on the same non-empty assignment_id, which a session start resumes
+ * (*resumes: consent was given, finished or not), and whether worker_id has
+ * taken part already and may not again (*taken_part; never with
+ * allow_repeat_workers, nor when it resumes). Borrowed strings. Returns 0,
+ * or -1 with *errmsg set. */
 int store_study_status(Store *s, const char *worker_id, const char *assignment_id,
-                       int *accepting, int *taken_part, char **errmsg);
+                       int *accepting, int *taken_part, int *resumes, char **errmsg);
 
 /* Saves the questions step's answers (answers_json: a JSON object, checked by
  * the caller) for the session with this token, which must be done. Saving

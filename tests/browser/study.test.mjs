@@ -200,6 +200,18 @@ test('Prolific participant completes: study text, break, time left, questions, f
   assert.match(await again.page.textContent('#error-contact'), /ada@example\.org/);
   await shot(again.page, 'phone-repeat-worker');
   await again.context.close();
+
+  // The same finished link in a fresh browser: its done screen at once, no
+  // consent, instructions or questions a second time.
+  // (No click: consent, instructions or questions would wait for one.)
+  const fresh = await browser(PHONE);
+  await fresh.page.goto(base + '?PROLIFIC_PID=PDONE&STUDY_ID=SCOLOUR&SESSION_ID=XDONE');
+  await waitScreen(fresh.page, 'done');
+  assert.equal(await fresh.page.textContent('#done-code-value'), 'C0MPLETE');
+  assert.equal(await fresh.page.getAttribute('#screen-done', 'data-outcome'), 'accepted');
+  await shot(fresh.page, 'phone-done-fresh-browser');
+  assert.deepEqual(fresh.errors, []);
+  await fresh.context.close();
 });
 
 test('Prolific participant screened out by the practice gets the screened-out code', { skip, timeout: 240000 }, async () => {

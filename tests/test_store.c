@@ -264,7 +264,11 @@ static void a_session_from_start_to_acceptance(void **state)
     char *token = start(fx, "W1", now);
     char id[32], phase[16], id2[32], phase2[16];
     int shown[3], shown2[3];
+    /* A start writes the session's row only; each trial's row comes when it
+     * is first served (the peak of arrivals costs one insert each). */
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials"), 0);
     assert_string_equal(get_trial(fx, token, now, id, shown, phase), "training");
+    assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials"), 1);
     /* A reload returns the same trial; the served time is not reset. */
     assert_string_equal(get_trial(fx, token, now + 50, id2, shown2, phase2), "training");
     assert_string_equal(id, id2);
@@ -287,19 +291,15 @@ static void a_session_from_start_to_acceptance(void **state)
     assert_int_equal(sql_int(fx, "SELECT count(*) FROM trials WHERE answered_at IS NOT NULL"), 1);
     assert_int_equal(sql_int(fx, "SELECT answered_at - served_at FROM trials WHERE answered_at IS NOT NULL"),
                      DELAY);
-    /* A planned but not current trial (its id is not public) is refused. Only
-     * training rows exist before they are served (experiment rows are created
-     * when first served), so take training trial 1. */
+    /* A planned but not current trial (its id is not public) is refused: the
+     * rows a session started by an earlier version wrote for all its trials. */
     sqlite3 *db;
     sqlite3_open(fx->cfg->database, &db);
-    sqlite3_stmt *st;
-    sqlite3_prepare_v2(db, "SELECT public_id FROM trials WHERE idx = 1 AND session = 1", -1, &st, NULL);
-    assert_int_equal(sqlite3_step(st), SQLITE_ROW);
-    char later[32];
-    snprintf(later, sizeof later, "%s", sqlite3_column_text(st, 0));
-    sqlite3_finalize(st);
+    assert_int_equal(sqlite3_exec(db, "INSERT INTO trials (session, idx, public_id, kind)"
+                                      " VALUES (1, 5, 'feedfacefeedface', 'test')", NULL, NULL, NULL),
+                     SQLITE_OK);
     sqlite3_close(db);
-    assert_int_equal(answer(fx, token, later, 0, 1, now + 9000, NULL, NULL), ERR_NOT_CURRENT);
+    assert_int_equal(answer(fx, token, "feedfacefeedface", 0, 1, now + 9000, NULL, NULL), ERR_NOT_CURRENT);
     assert_int_equal(answer(fx, token, "0000000000000000", 0, 1, now + 9000, NULL, NULL),
                      ERR_UNKNOWN_TRIAL);
     assert_int_equal(answer(fx, "00000000", id, 0, 1, now + 9000, NULL, NULL), ERR_UNKNOWN_SESSION);

@@ -4,6 +4,7 @@
 #include <errno.h>
 #include <fcntl.h>
 #include <stdio.h>
+#include <sys/random.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -31,6 +32,16 @@ void format_iso_ms(int64_t ms, char out[32])
 
 int os_random(void *buf, size_t n)
 {
+    /* One system call (the writer draws two per session start); the device
+     * where the kernel has no getrandom. Up to 256 bytes never come short. */
+    if (n <= 256) {
+        ssize_t k;
+        do
+            k = getrandom(buf, n, 0);
+        while (k < 0 && errno == EINTR);
+        if (k == (ssize_t)n)
+            return 0;
+    }
     int fd = open("/dev/urandom", O_RDONLY | O_CLOEXEC);
     if (fd < 0)
         return -1;

@@ -18,7 +18,8 @@ int64_t now_ms(void);
  * e.g. "2026-12-13T02:46:40.123Z", into out (at least 32 bytes). */
 void format_iso_ms(int64_t ms, char out[32]);
 
-/* Fills buf with n bytes from /dev/urandom. Returns 0, or -1 if it cannot. */
+/* Fills buf with n bytes from the kernel (getrandom, else /dev/urandom).
+ * Returns 0, or -1 if it cannot. */
 int os_random(void *buf, size_t n);
 
 /* Writes 2*n lowercase hex digits of n fresh /dev/urandom bytes into out

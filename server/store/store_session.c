@@ -161,11 +161,50 @@ static int plan_experiment(int64_t salt, int n_test, int n_val, SlotKind *kinds)
     return protocol_plan_experiment(&r, n_test, n_val, kinds);
 }
 
-/* Creates the row of experiment trial idx (not yet served) from the plan.
+/* Training trial idx of a session, drawn from its salt like the experiment's
+ * plan: a random choice of the listed training triplets in random order, each
+ * with its images in a random order (the correct positions follow them). */
+static int plan_training(const Config *cfg, int64_t salt, int idx, int *item, int shown[3],
+                         int correct[2], char **errmsg)
+{
+    int n = cfg->n_training;
+    int *items = n > 0 ? malloc((size_t)n * sizeof *items) : NULL;
+    if (!items) {
+        set_err(errmsg, n > 0 ? "out of memory" : "training trial %d, but no training triplets are listed", idx);
+        return -1;
+    }
+    Xrng r;
+    xrng_seed(&r, (uint64_t)salt ^ 0x6a09e667f3bcc909ULL);
+    for (int i = 0; i < n; i++)
+        items[i] = i;
+    xrng_shuffle_int(&r, items, n);
+    *item = items[idx % n]; /* % n: fewer listed now than when the session started */
+    free(items);
+    int perm[3];
+    for (int i = 0; i <= idx; i++)
+        protocol_random_order(&r, perm);
+    const ConfigTraining *tr = &cfg->training[*item];
+    int nc = 0;
+    for (int k = 0; k < 3; k++) {
+        shown[k] = tr->stim[perm[k]];
+        if (perm[k] == tr->pair[0] || perm[k] == tr->pair[1])
+            correct[nc++] = k;
+    }
+    return 0;
+}
+
+/* Creates the row of trial idx (not yet served) from the session's plan, when
+ * it is first served: a session start writes one row, not 10 or 110.
  * Sessions started before rows were created lazily already have every row. */
 static int materialize(Store *s, const SessionRow *sess, int idx, char **errmsg)
 {
     const ProtocolConfig *p = &s->cfg->protocol;
+    if (idx < sess->n_training) {
+        int item, shown[3], correct[2];
+        if (plan_training(s->cfg, sess->salt, idx, &item, shown, correct, errmsg) < 0)
+            return -1;
+        return insert_trial(s, sess->id, idx, SLOT_TRAINING, item, shown, correct, errmsg);
+    }
     int n_exp = sess->n_trials - sess->n_training;
     int n_val = p->validation_trials, n_test = n_exp - n_val;
     SlotKind *kinds = malloc(((size_t)n_exp + 1) * sizeof *kinds);
@@ -190,7 +229,6 @@ ErrCode store_session_start_tx(Store *s, const SessionStart *in, int64_t now, js
     const ProtocolConfig *p = &cfg->protocol;
     ErrCode code = ERR_INTERNAL;
     SlotKind *kinds = NULL;
-    int *items = NULL;
     *reply = NULL;
     /* The same worker on the same assignment (a lost reply, another browser)
      * gets their session back instead of a repeat_worker refusal. */
@@ -278,34 +316,15 @@ ErrCode store_session_start_tx(Store *s, const SessionStart *in, int64_t now, js
     store_bind_text(q, 13, in->platform);
     if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
-    int64_t session = sqlite3_last_insert_rowid(s->db);
-
-    /* Training: a random choice of the listed triplets, in random order, each
-     * with its images in a random order (the correct positions follow them). */
-    items = malloc(((size_t)cfg->n_training + 1) * sizeof *items);
+    /* Every trial's row is created as it is first served (materialize): the
+     * plan is a function of the salt, so a session start writes its own row
+     * only. The plan is checked now, so that a start never promises a
+     * session it cannot serve. */
     kinds = malloc(((size_t)n_exp + 1) * sizeof *kinds);
-    if (!items || !kinds) {
+    if (!kinds) {
         set_err(errmsg, "out of memory");
         goto cleanup;
     }
-    for (int i = 0; i < cfg->n_training; i++)
-        items[i] = i;
-    xrng_shuffle_int(&s->rng, items, cfg->n_training);
-    for (int i = 0; i < n_training; i++) {
-        const ConfigTraining *tr = &cfg->training[items[i]];
-        int perm[3], shown[3], correct[2], nc = 0;
-        protocol_random_order(&s->rng, perm);
-        for (int k = 0; k < 3; k++) {
-            shown[k] = tr->stim[perm[k]];
-            if (perm[k] == tr->pair[0] || perm[k] == tr->pair[1])
-                correct[nc++] = k;
-        }
-        if (insert_trial(s, session, i, SLOT_TRAINING, items[i], shown, correct, errmsg) < 0)
-            goto cleanup;
-    }
-    /* The experiment trials' rows are created one by one as they are first
-     * served (materialize below): their plan is a function of the salt, so a
-     * session start costs its training rows only, not 100+ inserts. */
     if (plan_experiment(salt, p->test_trials, p->validation_trials, kinds) < 0) {
         set_err(errmsg, "cannot plan %d validation trials among %d test trials",
                 p->validation_trials, p->test_trials);
@@ -316,7 +335,6 @@ ErrCode store_session_start_tx(Store *s, const SessionStart *in, int64_t now, js
     if (!*reply)
         set_err(errmsg, "out of memory");
 cleanup:
-    free(items);
     free(kinds);
     return code;
 }
@@ -611,7 +629,7 @@ ErrCode store_session_trial_tx(Store *s, const char *token, int64_t now, json_t 
         goto cleanup;
     }
     found = load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg);
-    if (found == 1 && sess.current_idx >= sess.n_training && sess.current_idx < sess.n_trials) {
+    if (found == 1 && sess.current_idx < sess.n_trials) {
         if (materialize(s, &sess, sess.current_idx, errmsg) < 0)
             goto cleanup;
         found = load_trial(s, sess.id, sess.current_idx, NULL, &t, errmsg);

@@ -235,6 +235,7 @@ int figure_convergence(const json_t *j, PlotFormat fmt, const PlotPage *pg, unsi
     PlotPanel p[2] = {plot_default_panel(), plot_default_panel()};
     p[0].title = "Convergence";
     p[0].xlabel = "batch";
+    p[0].x_integer = p[1].x_integer = 1; /* no batch 2.5 */
     p[0].ylabel = "information gain (bits)";
     p[0].series = s1;
     p[0].nseries = 1;

@@ -161,11 +161,11 @@ static double text_width(cairo_t *cr, double size, const char *s)
     return te.x_advance;
 }
 
-/* Tick step: 1, 2 or 5 × 10^k giving about `want` intervals over span. */
-static double nice_step(double span, int want)
+double plot_tick_step(double span, int want, int whole)
 {
     double raw = span / want, p = pow(10, floor(log10(raw))), f = raw / p;
-    return (f < 1.5 ? 1 : f < 3.5 ? 2 : f < 7.5 ? 5 : 10) * p;
+    double step = (f < 1.5 ? 1 : f < 3.5 ? 2 : f < 7.5 ? 5 : 10) * p;
+    return whole && step < 1 ? 1 : step;
 }
 
 static void fmt_tick(char *buf, size_t cap, double v, double step, int percent)
@@ -192,11 +192,11 @@ static double fy(const Frame *f, double y) { return f->y0 + f->h - (y - f->ymin)
 
 /* Axes box, ticks with labels, axis titles. */
 static void draw_axes(cairo_t *cr, const Frame *f, const char *xl, const char *yl, int ypct,
-                      int grid)
+                      int xint, int grid)
 {
     char lab[32];
     cairo_set_line_width(cr, 0.6);
-    double xs = nice_step(f->xmax - f->xmin, 6), ys = nice_step(f->ymax - f->ymin, 5);
+    double xs = plot_tick_step(f->xmax - f->xmin, 6, xint), ys = plot_tick_step(f->ymax - f->ymin, 5, 0);
     for (int axis = 0; axis < 2; axis++) {
         double st = axis ? ys : xs, lo = axis ? f->ymin : f->xmin, hi = axis ? f->ymax : f->xmax;
         for (double v = ceil(lo / st - 1e-9) * st; v <= hi + st * 1e-9; v += st) {
@@ -305,7 +305,7 @@ static int draw_panel(cairo_t *cr, const PlotPanel *p, double bx, double by, dou
         put_err(errmsg, "plot: the page is too small for the plot");
         return -1;
     }
-    draw_axes(cr, &f, p->xlabel, p->ylabel, p->y_percent, 1);
+    draw_axes(cr, &f, p->xlabel, p->ylabel, p->y_percent, p->x_integer, 1);
     if (p->title) {
         cairo_select_font_face(cr, FONT, CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
         text_at(cr, f.x0 + f.w / 2, by + 4, 10.5, 0.5, 0, p->title);
@@ -518,7 +518,7 @@ int plot_scatter_render(PlotFormat fmt, const PlotPage *page, const PlotScatter 
     cairo_t *cr = begin(fmt, &pg, &b, &sf, errmsg);
     if (!cr)
         return -1;
-    draw_axes(cr, &f, sc->xlabel, sc->ylabel, 0, 0);
+    draw_axes(cr, &f, sc->xlabel, sc->ylabel, 0, 0, 0);
     if (sc->title) {
         cairo_select_font_face(cr, FONT, CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
         text_at(cr, f.x0 + f.w / 2, 5, 10.5, 0.5, 0, sc->title);

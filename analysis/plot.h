@@ -35,6 +35,7 @@ typedef struct {
     const char *title, *xlabel, *ylabel; /* may be NULL */
     double xmin, xmax, ymin, ymax;       /* axis ranges; min == max = from the data */
     int y_percent;                       /* y values are fractions: ticks read "12%" */
+    int x_integer;                       /* x counts (batches): ticks on whole numbers only */
     double vline;                        /* x of a dashed vertical marker, NAN for none */
     const char *vline_label;             /* its text, or NULL */
     const char *note;                    /* a line of small text under the plot, or NULL */
@@ -72,6 +73,10 @@ typedef struct {
  * could not be drawn. */
 int plot_scatter_render(PlotFormat fmt, const PlotPage *page, const PlotScatter *sc,
                         unsigned char **out, size_t *len, int *missing, char **errmsg);
+
+/* The tick step over span: 1, 2 or 5 x 10^k giving about `want` intervals;
+ * at least 1 when whole (an axis of counts, such as batches). */
+double plot_tick_step(double span, int want, int whole);
 
 /* Writes len bytes to path.  Returns 0 or -1 with *errmsg set. */
 int plot_write_file(const char *path, const unsigned char *buf, size_t len, char **errmsg);

@@ -742,6 +742,7 @@
       renderStatus(status);
       renderServerLog(status);
       renderNotReady(status);
+      renderFigureButtons(conv, state.embedding);
       renderBatches(batches);
       renderConvergence(convergenceSeries(conv, batches));
       renderTimeline(conv);
@@ -766,6 +767,28 @@
   }
 
   /* ---------- downloads ---------- */
+
+  // A figure button works once its data exist (the same tests as the
+  // server's figures): otherwise it is disabled and says what it waits for.
+  var FIGURE_WAIT = {
+    embedding: 'No embedding yet: the first is fitted when batch 1 completes (with the random selector, at the end).',
+    cv: 'No λ cross-validation yet: it runs on the final data when the config sets sampling.final_cv.',
+    convergence: 'No convergence figure yet: it comes with the fit after batch 1 completes.',
+  };
+  function renderFigureButtons(conv, emb) {
+    var series = (conv && conv.series) || [];
+    var cv = pick(conv, ['lambda_cv']);
+    var have = {
+      embedding: !!(emb && (embeddingPoints(emb.final) || embeddingPoints(emb.current))),
+      cv: !!(cv && Array.isArray(cv.lambda) && cv.lambda.length),
+      convergence: series.some(function (r) { return num(r.mean_ig) || num(r.training_error) || num(r.cv_error); }),
+    };
+    document.querySelectorAll('[data-dl^="figures/"]').forEach(function (b) {
+      var kind = b.getAttribute('data-dl').slice(8).split('.')[0];
+      b.disabled = !have[kind];
+      b.title = have[kind] ? '' : FIGURE_WAIT[kind];
+    });
+  }
 
   function download(btn) {
     var path = btn.getAttribute('data-dl'), file = btn.getAttribute('data-file');
@@ -794,7 +817,7 @@
         if (e instanceof AuthError) { showLogin(e.message || 'The token was refused.'); return; }
         status.textContent = file + ': ' + (e.message || e);
       })
-      .then(function () { btn.disabled = false; });
+      .then(function () { btn.disabled = !!btn.title; }); // a figure still waiting stays disabled
   }
 
   /* ---------- wiring ---------- */

@@ -90,13 +90,31 @@ enum MHD_Result handle_admin_figure(Request *r)
     free(ids);
     free(note);
     enum MHD_Result ret;
-    if (rc != 0) {
-        /* no data yet (or a bad dimension): the client's to fix or wait for */
-        ret = http_reply_error(r, strstr(err ? err : "", "dimension") ? ERR_BAD_REQUEST : ERR_NOT_FOUND,
-                               err);
+    if (rc != 0 && strstr(err ? err : "", "dimension")) {
+        ret = http_reply_error(r, ERR_BAD_REQUEST, err); /* the embedding lacks it */
+    } else if (rc != 0) {
+        /* No data yet: say what the figure waits for (the dashboard's words). */
+        ret = http_reply_error(
+            r, ERR_NOT_FOUND,
+            is_emb && fo.which && !strcmp(fo.which, "final")
+                ? "No final embedding yet: it is fitted when data collection ends."
+            : is_emb ? "No embedding yet: the first is fitted when batch 1 completes (with the random "
+                       "selector, at the end)."
+            : is_cv ? "No λ cross-validation yet: it runs on the final data when the config sets "
+                      "sampling.final_cv."
+                    : "No convergence figure yet: it comes with the fit after batch 1 completes.");
     } else {
-        char name[48];
-        snprintf(name, sizeof name, "%s.%s", kind, plot_format_name((PlotFormat)fmt));
+        /* NAME-KIND.FMT: figures of two studies do not overwrite each other. */
+        char name[128], study[80];
+        size_t k = 0;
+        for (const char *c = cfg->name; *c && k + 1 < sizeof study; c++)
+            study[k++] = (*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') ||
+                                 (*c >= '0' && *c <= '9') || *c == '.' || *c == '-' || *c == '_'
+                             ? *c
+                             : '_';
+        study[k] = '\0';
+        snprintf(name, sizeof name, "%s%s%s.%s", study, k ? "-" : "", kind,
+                 plot_format_name((PlotFormat)fmt));
         ret = http_reply_bytes(r, MHD_HTTP_OK, plot_format_mime((PlotFormat)fmt), (const char *)buf,
                                len, name);
     }

@@ -113,6 +113,12 @@ test('the dashboard loads, draws its charts, and downloads an export', async () 
     assert.match(await page.textContent(id), /random selector, which fits no embedding/, id);
   assert.equal(await page.isVisible('#emb-x'), false, 'no axis controls without an embedding');
   assert.match(await page.textContent('#chart-lambda-empty'), /No λ cross-validation/);
+  // No figure exists yet: its buttons are disabled and say what they wait for.
+  for (const kind of ['embedding', 'cv', 'convergence']) {
+    const b = page.locator(`button[data-dl^="figures/${kind}."]`).first();
+    assert.equal(await b.isDisabled(), true, kind);
+    assert.match(await b.getAttribute('title'), /^No .* yet/, kind);
+  }
 
   await page.screenshot({ path: path.join(shots, 'admin-desktop.png'), fullPage: true });
 
@@ -128,6 +134,15 @@ test('the dashboard loads, draws its charts, and downloads an export', async () 
   assert.equal(csv.header[0], 'session');
   assert.equal(csv.rows.length, 12);
   await page.waitForFunction(() => /Downloaded/.test(document.getElementById('dl-status').textContent));
+
+  // The Prolific approvals and the questions' answers (README step 10).
+  for (const f of ['prolific', 'questions']) {
+    const [d] = await Promise.all([page.waitForEvent('download'), page.click(`button[data-dl="export/${f}.csv"]`)]);
+    assert.match(d.suggestedFilename(), new RegExp(`${f}\\.csv$`));
+    const p = path.join(exp.dir, `dl-${f}.csv`);
+    await d.saveAs(p);
+    assert.match(fs.readFileSync(p, 'utf8'), f === 'prolific' ? /^participant_id,submission_id/ : /^session,worker_id/);
+  }
 
   // The backup too (binary).
   const [bk] = await Promise.all([page.waitForEvent('download'), page.click('button[data-dl="export/backup.db"]')]);
@@ -231,6 +246,17 @@ test('an adaptive run to converged: IG, errors, scatter with thumbnails, lambda 
     await page.selectOption('#emb-which', 'final');
     assert.match(await page.textContent('#emb-meta'), /final fit after batch 3/);
     await page.screenshot({ path: path.join(shots, 'admin-adaptive.png'), fullPage: true });
+
+    // The figures exist now: enabled, named after the experiment, and the
+    // embedding a square map (6 x 6 in at 300 dpi).
+    assert.equal(await page.isDisabled('button[data-dl="figures/embedding.png"]'), false);
+    assert.equal(await page.isDisabled('button[data-dl="figures/convergence.pdf"]'), false);
+    const [fig] = await Promise.all([page.waitForEvent('download'), page.click('button[data-dl="figures/embedding.png"]')]);
+    assert.equal(fig.suggestedFilename(), 'admin-test-embedding.png');
+    const figFile = path.join(ax.dir, 'emb.png');
+    await fig.saveAs(figFile);
+    const png = fs.readFileSync(figFile);
+    assert.deepEqual([png.readUInt32BE(16), png.readUInt32BE(20)], [1800, 1800]);
 
     // The final embedding, downloaded with the token: one row per stimulus.
     const [dl] = await Promise.all([

@@ -199,3 +199,20 @@ test('triad simulate: a re-run is a new crowd; a known worker id is reported res
     exp.cleanup();
   }
 });
+
+test('a figure that does not exist yet says what it waits for, in a researcher\'s words', { timeout: 30000 }, async () => {
+  const exp = makeExperiment();
+  const srv = await startServer(exp.config);
+  try {
+    for (const [kind, text] of [['embedding', /^No embedding yet: the first is fitted when batch 1 completes/],
+      ['cv', /^No λ cross-validation yet: .*sampling\.final_cv/], ['convergence', /^No convergence figure yet/]]) {
+      const r = await admin(srv.url, `/api/v1/admin/figures/${kind}.png`);
+      assert.equal(r.status, 404, kind);
+      assert.match(r.json.error.message, text, kind);
+      assert.doesNotMatch(r.json.error.message, /JSON|figure:/, kind);
+    }
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});

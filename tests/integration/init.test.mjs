@@ -163,8 +163,11 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
       assert.equal(lens[2].size, 1, 'one length for every 2x image');
 
       // The crowd: 20 accepted participants (and a few more, refused at the end).
-      // No config warning at start (config_warn.c) for what init chose.
-      assert.doesNotMatch(srv.stderr(), / warn /, srv.stderr());
+      // No config warning at start (config_warn.c) for what init chose; of
+      // what real participants need (config_ready.c) only the Prolific codes
+      // are missing (contact and consent were filled in above).
+      const warns = srv.stderr().split('\n').filter((l) => / warn /.test(l));
+      assert.deepEqual(warns.map((l) => l.replace(/^.*NOT READY FOR PARTICIPANTS: (prolific):.*$/, '$1')), ['prolific'], srv.stderr());
       const sim = await new Promise((resolve) => {
         execFile(BIN, ['simulate', srv.url, '--workers', '26', '--type', 'diligent', '--noise', '0.05', '--concurrency', '3', '--seed', '5', '--quiet'],
           { timeout: 500000, env: { ...process.env, TRIAD_ADMIN_TOKEN: TOKEN } }, (err, stdout, stderr) => resolve({ err, stdout, stderr }));

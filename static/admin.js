@@ -702,6 +702,15 @@
       : nWarn + (nWarn === 1 ? ' warning' : ' warnings') + ' in 10 min';
   }
 
+  // status.not_ready: what real participants still need (Prolific codes,
+  // consent placeholders, study.contact), shown for as long as it holds.
+  function renderNotReady(s) {
+    var list = (s && s.not_ready) || [], ul = $('not-ready-list');
+    ul.textContent = '';
+    list.forEach(function (m) { var li = document.createElement('li'); li.textContent = m; ul.appendChild(li); });
+    $('not-ready').hidden = !list.length;
+  }
+
   /* ---------- refresh loop ---------- */
 
   function settle(p) { return p.then(function (v) { return { ok: true, v: v }; }, function (e) { return { ok: false, e: e }; }); }
@@ -733,6 +742,8 @@
       document.body.classList.toggle('study-matching', !!status && status.kind === 'matching'); // admin.css
       renderStatus(status);
       renderServerLog(status);
+      renderNotReady(status);
+      renderFigureButtons(conv, state.embedding);
       renderBatches(batches);
       renderConvergence(convergenceSeries(conv, batches));
       renderTimeline(conv);
@@ -757,6 +768,28 @@
   }
 
   /* ---------- downloads ---------- */
+
+  // A figure button works once its data exist (the same tests as the
+  // server's figures): otherwise it is disabled and says what it waits for.
+  var FIGURE_WAIT = {
+    embedding: 'No embedding yet: the first is fitted when batch 1 completes (with the random selector, at the end).',
+    cv: 'No λ cross-validation yet: it runs on the final data when the config sets sampling.final_cv.',
+    convergence: 'No convergence figure yet: it comes with the fit after batch 1 completes.',
+  };
+  function renderFigureButtons(conv, emb) {
+    var series = (conv && conv.series) || [];
+    var cv = pick(conv, ['lambda_cv']);
+    var have = {
+      embedding: !!(emb && (embeddingPoints(emb.final) || embeddingPoints(emb.current))),
+      cv: !!(cv && Array.isArray(cv.lambda) && cv.lambda.length),
+      convergence: series.some(function (r) { return num(r.mean_ig) || num(r.training_error) || num(r.cv_error); }),
+    };
+    document.querySelectorAll('[data-dl^="figures/"]').forEach(function (b) {
+      var kind = b.getAttribute('data-dl').slice(8).split('.')[0];
+      b.disabled = !have[kind];
+      b.title = have[kind] ? '' : FIGURE_WAIT[kind];
+    });
+  }
 
   function download(btn) {
     var path = btn.getAttribute('data-dl'), file = btn.getAttribute('data-file');
@@ -785,7 +818,7 @@
         if (e instanceof AuthError) { showLogin(e.message || 'The token was refused.'); return; }
         status.textContent = file + ': ' + (e.message || e);
       })
-      .then(function () { btn.disabled = false; });
+      .then(function () { btn.disabled = !!btn.title; }); // a figure still waiting stays disabled
   }
 
   /* ---------- wiring ---------- */

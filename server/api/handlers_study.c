@@ -68,9 +68,9 @@ enum MHD_Result handle_study_info(Request *r)
         assignment = NULL;
     if (r->app->match)
         return handle_match_study_info(r, worker, assignment);
-    int accepting = 0, taken = 0;
+    int accepting = 0, taken = 0, resumes = 0;
     char *err = NULL;
-    if (store_study_status(r->app->store, worker, assignment, &accepting, &taken, &err) < 0) {
+    if (store_study_status(r->app->store, worker, assignment, &accepting, &taken, &resumes, &err) < 0) {
         return http_reply_internal(r, err);
     }
     json_t *o = json_pack(
@@ -87,6 +87,7 @@ enum MHD_Result handle_study_info(Request *r)
         "preview_2x", url_list(cfg, st->preview, 1), "questions", questions_json(st), "accepting",
         accepting, "taken_part", taken);
     json_object_set_new(o, "seconds_per_trial", json_integer(st->seconds_per_trial));
+    json_object_set_new(o, "resumes", json_boolean(resumes));
     return http_reply_json(r, MHD_HTTP_OK, o);
 }
 

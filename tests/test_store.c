@@ -46,7 +46,9 @@ static void write_file(const char *p, const char *text)
     fclose(f);
 }
 
-/* 6 stimuli, 2 training, 3 test + 1 validation, batches of 4, 1 response each. */
+/* 6 stimuli, 2 training, 3 test + 1 validation, batches of 4, 1 response each.
+ * The paper's screening rule: one repeat is too few for the fair rule to
+ * reject anyone (its own tests: tests/test_screen.c, validation.test.mjs). */
 static int setup(void **state)
 {
     Fx *fx = calloc(1, sizeof *fx);
@@ -69,7 +71,8 @@ static int setup(void **state)
                " \"training\": [{\"stimuli\": [\"s0\", \"s0\", \"s1\"], \"pair\": [0, 1]},"
                " {\"stimuli\": [\"s2\", \"s3\", \"s3\"], \"pair\": [1, 2]}],\n"
                " \"protocol\": {\"delay_ms\": 100, \"training_trials\": 2, \"training_max_errors\": 0,"
-               " \"test_trials\": 3, \"validation_trials\": 1, \"assignment_timeout_s\": 60},\n"
+               " \"test_trials\": 3, \"validation_trials\": 1, \"assignment_timeout_s\": 60,"
+               " \"screening\": \"paper\"},\n"
                " \"sampling\": {\"selector\": \"random\", \"batch_size\": 4, \"responses_per_triplet\": 1,"
                " \"max_iterations\": 2, \"seed\": 5}}\n");
     char *err = NULL;

@@ -78,6 +78,8 @@ typedef struct {
     long outcomes[4];     /* accepted, rejected_training, rejected_validation, other */
     long by_type[W_TYPES];
     long accepted_by_type[W_TYPES];
+    long outcomes_by_type[W_TYPES][4];
+    FILE *sessions_log; /* --sessions: worker id, type, outcome per finished session */
     double t0;
 } Sim;
 
@@ -428,6 +430,10 @@ static int play(Sim *sim, HttpClient *hc, int w)
             sim->outcomes[slot]++;
             if (slot == 0)
                 sim->accepted_by_type[type]++;
+            sim->outcomes_by_type[type][slot]++;
+            if (sim->sessions_log)
+                fprintf(sim->sessions_log, "%s%d\t%s\t%s\n", sim->prefix, w, type_names[type],
+                        oc ? oc : "");
             pthread_mutex_unlock(&sim->lock);
             break;
         }
@@ -568,6 +574,7 @@ static int usage(void)
             "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|memoriser|T:w,...]\n"
             "                      [--truth embedding.csv] [--noise s] [--concurrency k] [--seed s]\n"
             "                      [--prefix worker_id_prefix] [--admin-token-env NAME] [--quiet]\n"
+            "                      [--sessions FILE: worker id, type, outcome per line]\n"
             "  Non-random workers read what each trial shows from the admin API, with the\n"
             "  token in $TRIAD_ADMIN_TOKEN (or $NAME).\n");
     return 2;
@@ -611,6 +618,12 @@ int cmd_simulate(int argc, char **argv)
             i++;
         } else if (!strcmp(a, "--admin-token-env") && v) {
             token_env = v;
+            i++;
+        } else if (!strcmp(a, "--sessions") && v) {
+            if (!(sim.sessions_log = fopen(v, "w"))) {
+                fprintf(stderr, "triad simulate: cannot write %s\n", v);
+                return 2;
+            }
             i++;
         } else if (!strcmp(a, "--quiet")) {
             sim.quiet = 1;
@@ -673,8 +686,10 @@ int cmd_simulate(int argc, char **argv)
     for (int t = 0; t < W_TYPES; t++)
         if (sim.by_type[t])
             json_object_set_new(types, type_names[t],
-                                json_pack("{s:i,s:i}", "sessions", (int)sim.by_type[t], "accepted",
-                                          (int)sim.accepted_by_type[t]));
+                                json_pack("{s:i,s:i,s:i,s:i}", "sessions", (int)sim.by_type[t],
+                                          "accepted", (int)sim.accepted_by_type[t],
+                                          "rejected_training", (int)sim.outcomes_by_type[t][1],
+                                          "rejected_validation", (int)sim.outcomes_by_type[t][2]));
     json_object_set_new(out, "types", types);
     char *txt = json_dumps(out, JSON_INDENT(2));
     if (txt)
@@ -683,6 +698,8 @@ int cmd_simulate(int argc, char **argv)
     json_decref(out);
     status = sim.errors ? 1 : 0;
 cleanup:
+    if (sim.sessions_log)
+        fclose(sim.sessions_log);
     for (int i = 0; i < sim.npts; i++)
         free(sim.pts[i].id);
     free(sim.pts);

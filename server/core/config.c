@@ -56,6 +56,8 @@ static const Field fields[] = {
     {"protocol", "test_trials", T_INT, 1, 100000, NULL, 100, OFF(protocol.test_trials), 0, NULL},
     {"protocol", "validation_trials", T_INT, 0, 100000, NULL, 10, OFF(protocol.validation_trials), 0, NULL},
     {"protocol", "validation_min_consistency", T_NUM, 0, 1, NULL, 0.8, OFF(protocol.validation_min_consistency), 0, NULL},
+    {"protocol", "screening", T_STR, 0, 0, "fair", 0, OFF(protocol.screening), 0, "fair|paper"},
+    {"protocol", "screening_action", T_STR, 0, 0, "reject", 0, OFF(protocol.screening_action), 0, "reject|flag"},
     {"protocol", "assignment_timeout_s", T_INT, 1, 30 * 86400, NULL, 3600, OFF(protocol.assignment_timeout_s), 0, NULL},
     {"protocol", "allow_repeat_workers", T_BOOL, 0, 1, NULL, 0, OFF(protocol.allow_repeat_workers), 0, NULL},
     {"protocol", "completion_code", T_STR, 0, 0, "", 0, OFF(protocol.completion_code), 0, NULL},

@@ -69,7 +69,9 @@ typedef struct {
     int training_max_errors;
     int test_trials;
     int validation_trials;
-    double validation_min_consistency;
+    double validation_min_consistency; /* the paper's rule */
+    char *screening;          /* "fair" (server/README.md "Screening") or "paper" (§4: consistency only) */
+    char *screening_action;   /* fair rule, a session that agrees with nothing: "reject" or "flag" */
     int assignment_timeout_s;
     int allow_repeat_workers; /* bool */
     char *completion_code;    /* "" = a random code per session */

@@ -116,8 +116,30 @@ static void csv_json(Buf *b, json_t *v, int first)
         csv_int(b, json_integer_value(v), first);
     else if (json_is_real(v))
         csv_num(b, json_real_value(v), first);
+    else if (json_is_boolean(v))
+        csv_field(b, json_is_true(v) ? "true" : "false", first);
     else
         csv_field(b, NULL, first);
+}
+
+/* The worker-facing reason of a rejection under the fair rule (what the
+ * platform shows the worker), replacing mturk_decide's consistency text. */
+static void fair_reason(json_t *p, char **reason)
+{
+    const char *rule = str_at(p, "screening_rule"), *by = str_at(p, "decided_by");
+    if (!*reason || !rule || strcmp(rule, "fair") || !by)
+        return;
+    const char *text = !strcmp(by, "agreement")
+                           ? "Your answers did not agree with how other people see these pictures "
+                             "any better than random clicking would."
+                       : !strcmp(by, "repeats")
+                           ? "Your answers to repeated comparisons changed more often than an "
+                             "attentive worker's do on those comparisons."
+                           : NULL;
+    if (text) {
+        free(*reason);
+        *reason = strdup(text);
+    }
 }
 
 int exports_participants_csv(Store *s, int64_t now, char **body, size_t *len, char **errmsg)
@@ -125,7 +147,8 @@ int exports_participants_csv(Store *s, int64_t now, char **body, size_t *len, ch
     static const char *const cols[] = {
         "session", "worker_id", "assignment_id", "hit_id", "state", "outcome", "reason",
         "training_errors", "training_trials", "validation_consistency", "answered", "trials",
-        "started_at", "last_active_at", "finished_at", "duration_s", "completion_code", NULL};
+        "started_at", "last_active_at", "finished_at", "duration_s", "completion_code",
+        "screening_rule", "decided_by", "statistic", "threshold", "flagged", NULL};
     json_t *reply = NULL, *p;
     size_t i;
     Buf b = {0};
@@ -192,6 +215,7 @@ int exports_assignments_csv(Store *s, int64_t now, int reject_mask, char **body,
             (int)json_integer_value(json_object_get(p, "training_errors")),
             pc->training_max_errors, json_is_number(vc) ? json_number_value(vc) : -1,
             pc->validation_min_consistency, &reason);
+        fair_reason(p, &reason);
         if (d != MTURK_SKIP) {
             csv_field(&b, str_at(p, "hit_id"), 1);
             csv_field(&b, str_at(p, "assignment_id"), 0);
@@ -239,6 +263,7 @@ int exports_prolific_csv(Store *s, int64_t now, int reject_mask, char **body, si
                 (int)json_integer_value(json_object_get(p, "training_errors")),
                 pc->training_max_errors, json_is_number(vc) ? json_number_value(vc) : -1,
                 pc->validation_min_consistency, &reason);
+            fair_reason(p, &reason);
             action = d == MTURK_REJECT ? "REJECT" : "APPROVE";
         }
         const char *code = !strcmp(outcome, "rejected_training") && s->cfg->prolific.screened_out_code[0]

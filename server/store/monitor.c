@@ -57,6 +57,28 @@ char *monitor_reason(const char *outcome, int training_errors, int training_max_
     return xstrdup("");
 }
 
+/* The fair rule's reason for a rejection (or a flag), malloc'd; NULL when
+ * monitor_reason's applies. */
+static char *monitor_screen_reason(const json_t *scr)
+{
+    const char *rule = json_string_value(json_object_get(scr, "rule"));
+    const char *by = json_string_value(json_object_get(scr, "decided_by"));
+    if (!rule || strcmp(rule, "fair") || !by)
+        return NULL;
+    int flagged = json_is_true(json_object_get(scr, "flagged"));
+    double stat = json_number_value(json_object_get(scr, "statistic"));
+    double thr = json_number_value(json_object_get(scr, "threshold"));
+    if (!strcmp(by, "repeats") && stat < thr)
+        return xasprintf("%.0f of %lld repeats consistent, fewer than the %.0f an honest worker "
+                         "gives on them (fair rule)", stat,
+                         (long long)json_integer_value(json_object_get(scr, "repeats")), thr);
+    if (!strcmp(by, "agreement") && stat < thr)
+        return xasprintf("%sanswers agree with the %s no better than chance: z %.2f below %.2f "
+                         "(fair rule)", flagged ? "flagged, accepted: " : "",
+                         json_string_value(json_object_get(scr, "agreement_basis")), stat, thr);
+    return NULL;
+}
+
 /* Accepted test responses of sessions accepted since `since` (ms), the
  * number of imported triplets, and when the first session started (ms; -1
  * if none). */
@@ -366,6 +388,19 @@ int monitor_participants_json(Store *s, int64_t now, json_t **out, char **errmsg
                                       json_is_number(vc) ? json_number_value(vc) : NAN,
                                       cfg->protocol.validation_min_consistency,
                                       cfg->protocol.assignment_timeout_s);
+        json_t *scr = json_object_get(p, "screening");
+        if (json_is_object(scr)) { /* what decided, flat for the CSV */
+            json_object_set(p, "screening_rule", json_object_get(scr, "rule"));
+            json_object_set(p, "decided_by", json_object_get(scr, "decided_by"));
+            json_object_set(p, "statistic", json_object_get(scr, "statistic"));
+            json_object_set(p, "threshold", json_object_get(scr, "threshold"));
+            json_object_set_new(p, "flagged", json_boolean(json_is_true(json_object_get(scr, "flagged"))));
+            char *fair = monitor_screen_reason(scr);
+            if (fair) {
+                free(reason);
+                reason = fair;
+            }
+        }
         json_object_set_new(p, "reason", json_string(reason ? reason : ""));
         free(reason);
         int64_t t0 = monitor_parse_iso_ms(json_string_value(json_object_get(p, "started_at")));

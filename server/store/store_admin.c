@@ -146,6 +146,12 @@ int store_participants_json(Store *s, json_t **out, char **errmsg)
             "completion_code", text_or_null(q, 14));
         if (p)
             json_object_set_new(p, "platform", text_or_null(q, 15));
+        const char *scr = store_col_text(q, 16); /* what decided (store_screen.c) */
+        json_t *sj = scr ? json_loads(scr, 0, NULL) : NULL;
+        if (p)
+            json_object_set_new(p, "screening", sj ? sj : json_null());
+        else
+            json_decref(sj);
         if (p)
             json_array_append_new(list, p);
     }

@@ -6,6 +6,7 @@
 #include <pthread.h>
 #include <sqlite3.h>
 
+#include "protocol.h"
 #include "response_model.h"
 #include "store.h"
 #include "util.h"
@@ -41,6 +42,7 @@ typedef enum {
     ST_TRIAL_SERVE_VAL,
     ST_SESSION_TOUCH,
     ST_TRIAL_ANSWER,
+    ST_TRIAL_REPLY,
     ST_SESSION_UPDATE,
     ST_VAL_COUNT,
     ST_ACCEPT_COUNTERS,
@@ -65,6 +67,10 @@ typedef enum {
     ST_TRIAL_COUNT,
     ST_QUESTIONS_SAVE, /* store_study.c */
     ST_QUESTIONS_LIST,
+    ST_SCREEN_REPEATS, /* store_screen.c */
+    ST_SCREEN_TESTS,
+    ST_SCREEN_CROWD,
+    ST_SESSION_SCREENING,
     ST_COUNT_
 } StmtId;
 
@@ -80,6 +86,7 @@ struct Store {
     struct Anchor *anchors;
     int n_anchors, anchor_batch;
     int64_t anchor_fit;
+    struct ScreenFit *screen_fit; /* the newest fit, cached (store_screen.c) */
 };
 
 /* Prepares every statement of the table (store_stmt.c): 0, or -1 + *errmsg
@@ -141,6 +148,19 @@ int store_fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg);
 int store_anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri[3], char **errmsg);
 /* Frees the anchor pool (store_close). */
 void store_anchor_pool_free(Store *s);
+
+/* Screening (store_screen.c).  The newest fit's predicted repeat consistency
+ * of the canonical triplet t (Σ p_k², analysis/anchor_rank.h) in *c, -1 if
+ * there is no fit: 0 or -1 + *errmsg. */
+int store_screen_expect(Store *s, const int t[3], double *c, char **errmsg);
+/* The fair rule's decision on a session whose every answer is stored:
+ * *outcome accepted or rejected_validation, *consistency its repeats' share,
+ * *json_text (the caller frees) what decided, for sessions.screening.
+ * 0 or -1 + *errmsg. */
+int store_screen_decide(Store *s, int64_t session, Outcome *outcome, double *consistency,
+                        char **json_text, char **errmsg);
+/* Frees the cached fit (store_close). */
+void store_screen_fit_free(Store *s);
 
 /* Abandons stale sessions inside the caller's transaction. */
 int store_sweep_locked(Store *s, int64_t now, int *released, char **errmsg);

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "log.h"
+#include "anchor_rank.h"
 #include "protocol.h"
 #include "store_internal.h"
 #include "wire_images.h"
@@ -438,8 +439,18 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
 typedef struct {
     int64_t id, triplet;
     int idx, t[3], s[3];
-    int anchor; /* its triplet is from a random batch */
+    int anchor;    /* its triplet is from a random batch */
+    double expect; /* the newest fit's predicted repeat consistency; -1: no fit */
 } Candidate;
+
+/* Most consistent first; ties by position, so the draw is reproducible. */
+static int by_expect(const void *x, const void *y)
+{
+    const Candidate *a = x, *b = y;
+    if (a->expect != b->expect)
+        return a->expect > b->expect ? -1 : 1;
+    return (a->idx > b->idx) - (a->idx < b->idx);
+}
 
 static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64_t now,
                             char **errmsg)
@@ -487,11 +498,22 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
             c[na++] = c[i];
     if (na > 0)
         n = na;
-    /* Uniform among the earlier, not yet repeated test trials; not the one just
-     * before, if there is another, so the repeat is not obvious. */
-    int m = n;
+    /* Not the one just before, if there is another, so the repeat is not
+     * obvious. */
     if (n > 1 && c[n - 1].idx == t->idx - 1)
-        m = n - 1;
+        n--;
+    /* With a fit, only the share it predicts an honest worker answers the
+     * same way twice (analysis/anchor_rank.h), whatever the selector; the
+     * prediction is stored with the repeat to judge it (store_screen.c). */
+    for (int i = 0; i < n; i++)
+        if (store_screen_expect(s, c[i].t, &c[i].expect, errmsg) < 0)
+            goto cleanup;
+    int m = n;
+    if (n > 1 && c[0].expect >= 0) {
+        qsort(c, (size_t)n, sizeof *c, by_expect);
+        m = (int)(ANCHOR_SHARE * n + 0.5);
+        m = m < 1 ? 1 : m;
+    }
     const Candidate *o = &c[xrng_below_exact(&s->rng, (uint64_t)m)];
     protocol_validation_order(&s->rng, o->s, t->s);
     q = store_stmt(s, ST_TRIAL_SERVE_VAL);
@@ -503,6 +525,8 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
     }
     sqlite3_bind_int64(q, 9, now);
     sqlite3_bind_int64(q, 10, t->id);
+    if (o->expect >= 0)
+        sqlite3_bind_double(q, 11, o->expect);
     if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     t->triplet = o->triplet;
@@ -654,7 +678,7 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     ErrCode code = ERR_INTERNAL;
     SessionRow sess = {0};
     TrialRow t = {0};
-    char *reply_text = NULL;
+    char *reply_text = NULL, *screening = NULL;
     *reply = NULL;
     *batch_completed = 0;
     if (pa > pb) {
@@ -726,7 +750,23 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     Outcome outcome;
     Phase next = protocol_next_phase(p, sess.n_training, sess.n_trials, answered, errors, &outcome);
     double consistency = -1;
-    if (next == PHASE_DONE && outcome == OUTCOME_NONE) {
+    int stored_early = 0;
+    if (next == PHASE_DONE && outcome == OUTCOME_NONE && !strcmp(p->screening, "fair")) {
+        /* The fair rule reads every answer from the table, this one too:
+         * stored now, and again with its reply below. */
+        sqlite3_stmt *q = store_stmt(s, ST_TRIAL_ANSWER);
+        sqlite3_bind_int64(q, 1, now);
+        sqlite3_bind_int(q, 2, pa);
+        sqlite3_bind_int(q, 3, pb);
+        sqlite3_bind_int64(q, 4, rt_ms);
+        if (correct >= 0)
+            sqlite3_bind_int(q, 5, correct);
+        sqlite3_bind_int64(q, 7, t.id);
+        stored_early = 1;
+        if (store_step_done(s, q, errmsg) < 0 ||
+            store_screen_decide(s, sess.id, &outcome, &consistency, &screening, errmsg) < 0)
+            goto cleanup;
+    } else if (next == PHASE_DONE && outcome == OUTCOME_NONE) {
         sqlite3_stmt *q = store_stmt(s, ST_VAL_COUNT);
         sqlite3_bind_int64(q, 1, sess.id);
         int n_val = 0, n_ok = 0;
@@ -736,6 +776,11 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
         }
         sqlite3_reset(q);
         outcome = protocol_final_outcome(p, n_val, n_ok, &consistency);
+        screening = xasprintf("{\"rule\":\"paper\",\"decided_by\":\"consistency\",\"statistic\":%.6g,"
+                              "\"threshold\":%.6g}", consistency, p->validation_min_consistency);
+    } else if (outcome == OUTCOME_REJECTED_TRAINING) {
+        screening = xasprintf("{\"rule\":\"%s\",\"decided_by\":\"training\",\"statistic\":%d,"
+                              "\"threshold\":%d}", p->screening, errors, p->training_max_errors);
     }
     if (next == PHASE_DONE) {
         if (settle(s, sess.id, outcome, errmsg) < 0)
@@ -756,15 +801,20 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     }
     reply_text = json_dumps(r, JSON_COMPACT);
     *reply = r;
-    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_ANSWER);
-    sqlite3_bind_int64(q, 1, now);
-    sqlite3_bind_int(q, 2, pa);
-    sqlite3_bind_int(q, 3, pb);
-    sqlite3_bind_int64(q, 4, rt_ms);
-    if (correct >= 0)
-        sqlite3_bind_int(q, 5, correct);
-    store_bind_text(q, 6, reply_text);
-    sqlite3_bind_int64(q, 7, t.id);
+    sqlite3_stmt *q = store_stmt(s, stored_early ? ST_TRIAL_REPLY : ST_TRIAL_ANSWER);
+    if (stored_early) {
+        store_bind_text(q, 1, reply_text);
+        sqlite3_bind_int64(q, 2, t.id);
+    } else {
+        sqlite3_bind_int64(q, 1, now);
+        sqlite3_bind_int(q, 2, pa);
+        sqlite3_bind_int(q, 3, pb);
+        sqlite3_bind_int64(q, 4, rt_ms);
+        if (correct >= 0)
+            sqlite3_bind_int(q, 5, correct);
+        store_bind_text(q, 6, reply_text);
+        sqlite3_bind_int64(q, 7, t.id);
+    }
     if (!reply_text || store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     q = store_stmt(s, ST_SESSION_UPDATE);
@@ -780,6 +830,13 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     sqlite3_bind_int64(q, 8, sess.id);
     if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
+    if (screening) {
+        q = store_stmt(s, ST_SESSION_SCREENING);
+        store_bind_text(q, 1, screening);
+        sqlite3_bind_int64(q, 2, sess.id);
+        if (store_step_done(s, q, errmsg) < 0)
+            goto cleanup;
+    }
     if (next == PHASE_DONE)
         LOG(LOG_INFO, "session %lld (worker %s) done: %s", (long long)sess.id, sess.worker_id,
             outcome_name(outcome));
@@ -795,6 +852,7 @@ cleanup:
     session_row_clear(&sess);
     free(t.reply);
     free(reply_text);
+    free(screening);
     return code;
 }
 

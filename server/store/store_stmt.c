@@ -96,11 +96,12 @@ static const struct {
      " ORDER BY t.idx"},
     {ST_TRIAL_SERVE_VAL,
      "UPDATE trials SET triplet = ?1, repeat_of = ?2, ta = ?3, tb = ?4, tc = ?5, s0 = ?6,"
-     " s1 = ?7, s2 = ?8, served_at = ?9 WHERE id = ?10"},
+     " s1 = ?7, s2 = ?8, served_at = ?9, expect = ?11 WHERE id = ?10"},
     {ST_SESSION_TOUCH, "UPDATE sessions SET last_active_at = ?1 WHERE id = ?2"},
     {ST_TRIAL_ANSWER,
      "UPDATE trials SET answered_at = ?1, pos_a = ?2, pos_b = ?3, rt_ms = ?4, correct = ?5,"
      " reply = ?6 WHERE id = ?7 AND answered_at IS NULL"},
+    {ST_TRIAL_REPLY, "UPDATE trials SET reply = ?1 WHERE id = ?2"},
     {ST_SESSION_UPDATE,
      "UPDATE sessions SET state = ?1, outcome = ?2, current_idx = ?3, training_errors = ?4,"
      " validation_consistency = ?5, finished_at = ?6, last_active_at = ?7 WHERE id = ?8"},
@@ -151,7 +152,7 @@ static const struct {
     {ST_PARTICIPANTS,
      "SELECT id, worker_id, assignment_id, hit_id, state, outcome, training_errors,"
      " validation_consistency, current_idx, n_trials, n_training, created_at, last_active_at,"
-     " finished_at, completion_code, platform FROM sessions ORDER BY id"},
+     " finished_at, completion_code, platform, screening FROM sessions ORDER BY id"},
     {ST_EXPORT,
      "SELECT s.id, s.worker_id, s.assignment_id, s.hit_id, bt.batch, t.idx, t.kind, t.s0, t.s1,"
      " t.s2, t.pos_a, t.pos_b, t.rt_ms, t.served_at, t.answered_at, s.state, s.outcome,"
@@ -172,6 +173,19 @@ static const struct {
     {ST_QUESTIONS_LIST,
      "SELECT s.id, s.worker_id, s.platform, s.outcome, q.created_at, q.answers"
      " FROM session_questions q JOIN sessions s ON s.id = q.session ORDER BY s.id"},
+    /* Screening (store_screen.c): a session's repeats, its test answers,
+     * and the other sessions' answers to one batch triplet. */
+    {ST_SCREEN_REPEATS,
+     "SELECT correct, expect FROM trials WHERE session = ?1 AND kind = 'validation'"
+     " AND answered_at IS NOT NULL"},
+    {ST_SCREEN_TESTS,
+     "SELECT triplet, ta, tb, tc, s0, s1, s2, pos_a, pos_b FROM trials WHERE session = ?1"
+     " AND kind = 'test' AND answered_at IS NOT NULL"},
+    {ST_SCREEN_CROWD,
+     "SELECT o.s0, o.s1, o.s2, o.pos_a, o.pos_b FROM trials o JOIN sessions x ON x.id = o.session"
+     " WHERE o.triplet = ?1 AND o.session <> ?2 AND o.kind = 'test' AND o.answered_at IS NOT NULL"
+     " AND (x.outcome IS NULL OR x.outcome = 'accepted')"},
+    {ST_SESSION_SCREENING, "UPDATE sessions SET screening = ?1 WHERE id = ?2"},
 };
 
 int store_db_err(Store *s, const char *what, char **errmsg)

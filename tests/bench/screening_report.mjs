@@ -1,0 +1,55 @@
+// screening_report.mjs DIR CELL SECONDS: one cell of tests/bench/screening.sh.
+// Reads the simulator's summary (sim.json) and per-session log
+// (sessions.tsv), the participants export and the responses export, and
+// prints per worker type the sessions, the rejections (at training, at the
+// end), the honest rejections per batch (a session's batch: that of its
+// first test trial), the deciding statistics and the paid sessions per
+// accepted one.
+import fs from 'node:fs';
+
+const [dir, cell, seconds] = process.argv.slice(2);
+const csv = (f) => {
+  const [head, ...rows] = fs.readFileSync(`${dir}/${f}`, 'utf8').trim().split(/\r?\n/);
+  const cols = head.split(',');
+  return rows.map((r) => Object.fromEntries(r.split(',').map((v, i) => [cols[i], v])));
+};
+const types = new Map(fs.readFileSync(`${dir}/sessions.tsv`, 'utf8').trim().split('\n')
+  .filter(Boolean).map((l) => l.split('\t')).map(([w, t]) => [w, t]));
+const parts = csv('participants.csv');
+const batchOf = new Map();
+for (const r of csv('responses.csv'))
+  if (r.kind === 'test' && r.batch !== '' && !batchOf.has(r.session)) batchOf.set(r.session, Number(r.batch));
+const per = {};
+const honestByBatch = {};
+const decided = {};
+let paid = 0, accepted = 0;
+for (const p of parts) {
+  const t = types.get(p.worker_id);
+  if (!t || p.state !== 'done') continue;
+  const o = per[t] ||= { sessions: 0, accepted: 0, training: 0, end: 0 };
+  o.sessions++;
+  if (p.outcome === 'accepted') o.accepted++;
+  else if (p.outcome === 'rejected_training') o.training++;
+  else if (p.outcome === 'rejected_validation') o.end++;
+  // Paid: every session that submitted (accepted or rejected at the end;
+  // a training rejection ends the HIT early, unpaid here).
+  if (p.outcome === 'accepted' || p.outcome === 'rejected_validation') paid++;
+  if (p.outcome === 'accepted') accepted++;
+  if (p.outcome === 'rejected_validation') {
+    const k = `${t}:${p.decided_by}`;
+    decided[k] = (decided[k] || 0) + 1;
+  }
+  if (t === 'diligent') {
+    const b = batchOf.get(p.session) ?? 0;
+    const h = honestByBatch[b] ||= [0, 0];
+    h[0]++;
+    if (p.outcome !== 'accepted') h[1]++;
+  }
+}
+const pct = (a, b) => (b ? (100 * a / b).toFixed(1) : '-').padStart(5);
+for (const [t, o] of Object.entries(per))
+  console.log(`${cell} ${t.padEnd(12)} sessions ${String(o.sessions).padStart(4)}  rejected ${pct(o.sessions - o.accepted, o.sessions)}%` +
+    `  (training ${o.training}, end ${o.end})`);
+const hb = Object.entries(honestByBatch).map(([b, [n, r]]) => `b${b} ${r}/${n}`).join(', ');
+console.log(`${cell} honest rejected by batch: ${hb}; rejections decided by ${JSON.stringify(decided)};` +
+  ` paid ${paid} for ${accepted} accepted (${(paid / Math.max(1, accepted)).toFixed(3)} per accepted); ${seconds} s`);

@@ -1,0 +1,129 @@
+/* test_screen.c: the fair screening rule's statistics (server/study/screen.c):
+ * the honest minimum of consistent repeats, the agreement Z and its
+ * calibration-free null (a random clicker passes ~1%), the power condition,
+ * and the outcome of a display. */
+#include <math.h>
+#include <setjmp.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <cmocka.h>
+
+#include "screen.h"
+#include "xrng.h"
+
+static void honest_consistency_is_shrunk_and_floored(void **state)
+{
+    (void)state;
+    assert_true(fabs(screen_honest_consistency(-1) - SCREEN_PRIOR_CONSISTENCY) < 1e-12);
+    assert_true(fabs(screen_honest_consistency(1.0) - (1.0 / 3 + 0.5)) < 1e-12);
+    assert_true(fabs(screen_honest_consistency(0.8) - (1.0 / 3 + 0.75 * (0.8 - 1.0 / 3))) < 1e-12);
+    assert_true(fabs(screen_honest_consistency(0.34) - SCREEN_PRIOR_CONSISTENCY) < 1e-12);
+}
+
+/* Pr(Bin(n, h) < k) by brute force. */
+static double below(int n, double h, int k)
+{
+    double p = 0;
+    for (int j = 0; j < k; j++) {
+        double c = 1;
+        for (int i = 0; i < j; i++)
+            c = c * (n - i) / (i + 1);
+        p += c * pow(h, j) * pow(1 - h, n - j);
+    }
+    return p;
+}
+
+static void repeats_min_is_the_honest_one_percent_point(void **state)
+{
+    (void)state;
+    double h[10];
+    for (double v = 0.55; v <= 0.9 + 1e-9; v += 0.05) {
+        for (int i = 0; i < 10; i++)
+            h[i] = v;
+        int k = screen_repeats_min(h, 10);
+        assert_true(below(10, v, k) <= SCREEN_ALPHA_HONEST);
+        assert_true(below(10, v, k + 1) > SCREEN_ALPHA_HONEST);
+    }
+    for (int i = 0; i < 10; i++)
+        h[i] = 0.9;
+    assert_int_equal(screen_repeats_min(h, 10), 6); /* 5 of 10 is Pr 0.16% at 0.9 */
+    for (int i = 0; i < 10; i++)
+        h[i] = 0.55;
+    assert_int_equal(screen_repeats_min(h, 10), 2); /* the no-fit prior: only 0 or 1 of 10 fail */
+    assert_int_equal(screen_repeats_min(h, 1), 0);  /* one repeat never rejects */
+    assert_int_equal(screen_repeats_min(h, 0), 0);
+}
+
+static void outcome_of_a_display(void **state)
+{
+    (void)state;
+    int t[3] = {2, 5, 9};
+    int shown[3] = {9, 2, 5};
+    assert_int_equal(screen_outcome(t, shown, 1, 2), 0); /* pair 2,5: odd 9 */
+    assert_int_equal(screen_outcome(t, shown, 0, 1), 1); /* pair 9,2: odd 5 */
+    assert_int_equal(screen_outcome(t, shown, 0, 2), 2); /* pair 9,5: odd 2 */
+    assert_int_equal(screen_outcome(t, shown, 1, 1), -1);
+    int other[3] = {9, 2, 7};
+    assert_int_equal(screen_outcome(t, other, 0, 1), -1);
+}
+
+/* 100 trials with reference probabilities like a fit's; answers drawn from
+ * the reference (honest) or uniformly (random clicker), 4,000 sessions each. */
+static void agreement_separates_honest_from_random(void **state)
+{
+    (void)state;
+    Xrng r;
+    xrng_seed(&r, 11);
+    int honest_rejected = 0, random_passed = 0, sessions = 4000;
+    for (int s = 0; s < sessions; s++) {
+        ScreenAgree h = {0}, c = {0};
+        for (int i = 0; i < 100; i++) {
+            double p[3], top = 0.45 + 0.5 * xrng_uniform(&r);
+            int k = (int)xrng_below_exact(&r, 3);
+            for (int j = 0; j < 3; j++)
+                p[j] = j == k ? top : (1 - top) / 2;
+            double u = xrng_uniform(&r);
+            int ans = u < p[0] ? 0 : u < p[0] + p[1] ? 1 : 2;
+            screen_agree_add(&h, p, ans);
+            screen_agree_add(&c, p, (int)xrng_below_exact(&r, 3));
+        }
+        assert_true(screen_agree_tested(&h));
+        honest_rejected += screen_agree_z(&h) < SCREEN_Z_AGREE;
+        random_passed += screen_agree_z(&c) >= SCREEN_Z_AGREE;
+    }
+    /* The null is exact up to the normal approximation: ~1% of clickers pass. */
+    assert_true(random_passed > 0.002 * sessions && random_passed < 0.025 * sessions);
+    assert_true(honest_rejected < 0.002 * sessions);
+}
+
+static void few_or_uninformative_trials_are_not_tested(void **state)
+{
+    (void)state;
+    ScreenAgree a = {0};
+    double flat[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3}, clear[3] = {0.9, 0.05, 0.05};
+    for (int i = 0; i < 100; i++)
+        screen_agree_add(&a, flat, 0);
+    assert_false(screen_agree_tested(&a)); /* a uniform reference says nothing */
+    ScreenAgree b = {0};
+    for (int i = 0; i < 3; i++)
+        screen_agree_add(&b, clear, 0);
+    assert_false(screen_agree_tested(&b)); /* three trials cannot reach the power */
+    for (int i = 0; i < 30; i++)
+        screen_agree_add(&b, clear, 0);
+    assert_true(screen_agree_tested(&b));
+    assert_true(screen_agree_z(&b) > SCREEN_Z_AGREE);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(honest_consistency_is_shrunk_and_floored),
+        cmocka_unit_test(repeats_min_is_the_honest_one_percent_point),
+        cmocka_unit_test(outcome_of_a_display),
+        cmocka_unit_test(agreement_separates_honest_from_random),
+        cmocka_unit_test(few_or_uninformative_trials_are_not_tested),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}

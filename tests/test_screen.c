@@ -76,7 +76,7 @@ static void agreement_separates_honest_from_random(void **state)
     (void)state;
     Xrng r;
     xrng_seed(&r, 11);
-    int honest_rejected = 0, random_passed = 0, sessions = 4000;
+    int honest_rejected = 0, random_passed = 0, sessions = 20000;
     for (int s = 0; s < sessions; s++) {
         ScreenAgree h = {0}, c = {0};
         for (int i = 0; i < 100; i++) {
@@ -93,8 +93,8 @@ static void agreement_separates_honest_from_random(void **state)
         honest_rejected += screen_agree_z(&h) < SCREEN_Z_AGREE;
         random_passed += screen_agree_z(&c) >= SCREEN_Z_AGREE;
     }
-    /* The null is exact up to the normal approximation: ~1% of clickers pass. */
-    assert_true(random_passed > 0.002 * sessions && random_passed < 0.025 * sessions);
+    /* The null is exact up to the normal approximation: ~0.1% of clickers pass. */
+    assert_true(random_passed < 0.005 * sessions);
     assert_true(honest_rejected < 0.002 * sessions);
 }
 

@@ -18,7 +18,11 @@
  *   memoriser     a script that picks one of the three pairs uniformly the
  *                 first time it sees a set of stimuli and the same pair
  *                 whenever the set comes back: always consistent, so only
- *                 training can catch it.
+ *                 training can catch it;
+ *   imagebot      a memoriser that also passes training: of two copies of
+ *                 one image it picks those (what a bot comparing perceptual
+ *                 hashes of the pictures does; tests/integration/
+ *                 image_bot.test.mjs plays one on the real PNGs).
  * A mix is written type:weight,... (e.g. diligent:0.8,random:0.2); each
  * worker draws its type from it with the seed.
  *
@@ -45,9 +49,9 @@
 #include "http_client.h"
 #include "xrng.h"
 
-enum { W_DILIGENT, W_RANDOM, W_BIASED, W_INCONSISTENT, W_MEMORISER, W_TYPES };
+enum { W_DILIGENT, W_RANDOM, W_BIASED, W_INCONSISTENT, W_MEMORISER, W_IMAGEBOT, W_TYPES };
 static const char *const type_names[W_TYPES] = {"diligent", "random", "biased", "inconsistent",
-                                                "memoriser"};
+                                                "memoriser", "imagebot"};
 
 #define MAX_DIM 32
 #define TRUTH_DIM_DEFAULT 4
@@ -292,7 +296,14 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
         return 0;
     }
     int best = 0;
-    if (type == W_MEMORISER) {
+    if (type == W_IMAGEBOT) /* two copies of one image: the training answer */
+        for (int k = 0; k < 3; k++)
+            if (!strcmp(ids[pairs[k][0]], ids[pairs[k][1]])) {
+                *pa = pairs[k][0];
+                *pb = pairs[k][1];
+                return 0;
+            }
+    if (type == W_MEMORISER || type == W_IMAGEBOT) {
         best = (int)xrng_below(r, 3);
     } else {
         const double *x[3];
@@ -308,7 +319,7 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
             }
         }
     }
-    if (type == W_INCONSISTENT || type == W_MEMORISER) {
+    if (type == W_INCONSISTENT || type == W_MEMORISER || type == W_IMAGEBOT) {
         /* Key: the multiset of ids, independent of the display order. */
         const char *s[3] = {ids[0], ids[1], ids[2]}, *t;
         if (strcmp(s[0], s[1]) > 0) { t = s[0]; s[0] = s[1]; s[1] = t; }
@@ -328,7 +339,7 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
             }
             int k = (int)xrng_below(r, 2);
             if (prev >= 0)
-                best = type == W_MEMORISER ? prev : (k >= prev ? k + 1 : k);
+                best = type != W_INCONSISTENT ? prev : (k >= prev ? k + 1 : k);
             goto chosen;
         }
         if (*nmem < memcap) {
@@ -571,7 +582,7 @@ static int parse_mix(const char *s, double mix[W_TYPES])
 static int usage(void)
 {
     fprintf(stderr,
-            "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|memoriser|T:w,...]\n"
+            "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|memoriser|imagebot|T:w,...]\n"
             "                      [--truth embedding.csv] [--noise s] [--concurrency k] [--seed s]\n"
             "                      [--prefix worker_id_prefix] [--admin-token-env NAME] [--quiet]\n"
             "                      [--sessions FILE: worker id, type, outcome per line]\n"

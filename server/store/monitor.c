@@ -74,7 +74,7 @@ static char *monitor_screen_reason(const json_t *scr)
                          (long long)json_integer_value(json_object_get(scr, "repeats")), thr);
     if (!strcmp(by, "agreement") && stat < thr)
         return xasprintf("%sanswers agree with the %s no better than chance: z %.2f below %.2f "
-                         "(fair rule)", flagged ? "flagged, accepted: " : "",
+                         "(fair rule)", flagged ? "flagged and accepted: " : "",
                          json_string_value(json_object_get(scr, "agreement_basis")), stat, thr);
     return NULL;
 }

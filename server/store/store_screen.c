@@ -3,10 +3,9 @@
  * "Screening" the rule and its error rates), and the newest fit's predicted
  * repeat consistency that chooses and judges its validation repeats.
  *
- * The reference a session's test answers are compared with is the newest
- * fit when there is one; before the first fit (batch 1 of any study, every
- * batch of a random study that fits nothing) it is the other sessions'
- * answers to the same triplets so far, except those rejected at validation.
+ * The reference a session's test answers are compared with is the other
+ * sessions' answers to the same triplets so far, with the newest fit (if
+ * any) as a prior worth SCREEN_PRIOR_ANSWERS answers (see agreement()).
  * Every call runs under the store mutex. */
 #include <math.h>
 #include <stdlib.h>
@@ -77,30 +76,24 @@ static void fit_probs(const LatestFit *f, int n, const int t[3], double p[3])
 #undef D
 }
 
-/* The other sessions' answers to batch triplet bt as probabilities
- * (Laplace: one pseudo-answer each); 0 if there are none. -1 + *errmsg. */
-static int crowd_probs(Store *s, int64_t session, int64_t bt, const int t[3], double p[3],
-                       char **errmsg)
+/* The other sessions' answers to batch triplet bt, counted by outcome
+ * into c[3]. 0 or -1 + *errmsg. */
+static int crowd_counts(Store *s, int64_t session, int64_t bt, const int t[3], double c[3],
+                        char **errmsg)
 {
     sqlite3_stmt *q = store_stmt(s, ST_SCREEN_CROWD);
     sqlite3_bind_int64(q, 1, bt);
     sqlite3_bind_int64(q, 2, session);
-    double c[3] = {1, 1, 1};
-    int n = 0, st;
+    int st;
+    c[0] = c[1] = c[2] = 0;
     while ((st = sqlite3_step(q)) == SQLITE_ROW) {
         int shown[3] = {sqlite3_column_int(q, 0), sqlite3_column_int(q, 1), sqlite3_column_int(q, 2)};
         int o = screen_outcome(t, shown, sqlite3_column_int(q, 3), sqlite3_column_int(q, 4));
-        if (o >= 0) {
+        if (o >= 0)
             c[o]++;
-            n++;
-        }
     }
     sqlite3_reset(q);
-    if (st != SQLITE_DONE)
-        return store_db_err(s, "screening: the crowd's answers", errmsg);
-    for (int k = 0; k < 3; k++)
-        p[k] = c[k] / (n + 3);
-    return n > 0;
+    return st == SQLITE_DONE ? 0 : store_db_err(s, "screening: the crowd's answers", errmsg);
 }
 
 /* The agreement statistic of the session's answered test trials; *basis
@@ -150,19 +143,31 @@ static int agreement(Store *s, int64_t session, ScreenAgree *a, const char **bas
         free(rows);
         return store_db_err(s, "screening: the session's answers", errmsg);
     }
-    *basis = f ? "fit" : "crowd";
+    /* The reference: the other sessions' answers, with SCREEN_PRIOR_ANSWERS
+     * pseudo-answers drawn from the newest fit (half of it uniform) or,
+     * without one, uniform.  The crowd outweighs a fit as soon as it has a
+     * few answers, so a poor early fit cannot reject honest workers for
+     * disagreeing with it (and their answers count in the crowd whatever
+     * their outcome, so no rejection can starve it). */
+    long crowd = 0;
     for (size_t i = 0; i < m; i++) {
-        double p[3];
-        int have = 1;
-        if (f)
-            fit_probs(f, n, rows[i].t, p);
-        else if ((have = crowd_probs(s, session, rows[i].bt, rows[i].t, p, errmsg)) < 0) {
+        double c[3], p[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3};
+        if (crowd_counts(s, session, rows[i].bt, rows[i].t, c, errmsg) < 0) {
             free(rows);
             return -1;
         }
-        if (have)
-            screen_agree_add(a, p, rows[i].o);
+        if (f) {
+            fit_probs(f, n, rows[i].t, p);
+            for (int k = 0; k < 3; k++)
+                p[k] = 0.5 * p[k] + 0.5 / 3;
+        }
+        double tot = c[0] + c[1] + c[2];
+        crowd += (long)tot;
+        for (int k = 0; k < 3; k++)
+            p[k] = (c[k] + SCREEN_PRIOR_ANSWERS * p[k]) / (tot + SCREEN_PRIOR_ANSWERS);
+        screen_agree_add(a, p, rows[i].o);
     }
+    *basis = crowd && f ? "crowd and fit" : crowd ? "crowd" : f ? "fit" : "none";
     free(rows);
     if (!screen_agree_tested(a))
         *basis = "none";

@@ -182,9 +182,8 @@ static const struct {
      "SELECT triplet, ta, tb, tc, s0, s1, s2, pos_a, pos_b FROM trials WHERE session = ?1"
      " AND kind = 'test' AND answered_at IS NOT NULL"},
     {ST_SCREEN_CROWD,
-     "SELECT o.s0, o.s1, o.s2, o.pos_a, o.pos_b FROM trials o JOIN sessions x ON x.id = o.session"
-     " WHERE o.triplet = ?1 AND o.session <> ?2 AND o.kind = 'test' AND o.answered_at IS NOT NULL"
-     " AND (x.outcome IS NULL OR x.outcome = 'accepted')"},
+     "SELECT o.s0, o.s1, o.s2, o.pos_a, o.pos_b FROM trials o"
+     " WHERE o.triplet = ?1 AND o.session <> ?2 AND o.kind = 'test' AND o.answered_at IS NOT NULL"},
     {ST_SESSION_SCREENING, "UPDATE sessions SET screening = ?1 WHERE id = ?2"},
 };
 

@@ -10,13 +10,13 @@
  *              honest worker gives with probability SCREEN_ALPHA_HONEST: the
  *              Poisson-binomial of the honest consistencies h_i predicted for
  *              its repeats (screen_honest_consistency).
- *   agreement  its test answers against a reference (the newest fit, or
- *              without one the other sessions' answers to the same triplets):
+ *   agreement  its test answers against a reference (the other sessions'
+ *              answers to the same triplets, the newest fit as a prior):
  *              S = Σ ln 3q(answer), the log-likelihood ratio of "answers like
  *              the reference" over "clicks at random", standardised by its
  *              exact mean and variance under a random clicker (which need no
  *              calibrated reference).  Z below SCREEN_Z_AGREE (a random
- *              clicker reaches it with probability ~1%) means the answers
+ *              clicker reaches it with probability ~0.1%) means the answers
  *              agree with the reference no better than chance.
  */
 #ifndef TRIAD_SCREEN_H
@@ -24,19 +24,22 @@
 
 /* The honest worker's allowed false-rejection probability on the repeats. */
 #define SCREEN_ALPHA_HONEST 0.01
-/* One-sided 1% point of the standard normal: the agreement threshold. */
-#define SCREEN_Z_AGREE 2.326
-/* The agreement test is only made when an honest worker who answered like
- * the reference would have a Z this large on average (so that one falls
- * below SCREEN_Z_AGREE with ~1%): a session of a few uninformative trials
- * is not rejected for the reference's silence. */
-#define SCREEN_Z_POWER (2 * SCREEN_Z_AGREE)
+/* One-sided 0.1% point of the standard normal: the agreement threshold. */
+#define SCREEN_Z_AGREE 3.090
+/* The agreement test is only made when a worker who answered like the
+ * reference would on average pass it: a session of a few uninformative
+ * trials is not rejected for the reference's silence.  (References are
+ * under-confident, the crowd's with few answers most of all, so honest
+ * workers score well above this average: tests/README.md "Screening".) */
+#define SCREEN_Z_POWER SCREEN_Z_AGREE
 /* A repeat's honest consistency when no fit predicts it (batch 1): below
  * what an honest worker at 75% agreement gives on a random triplet. */
 #define SCREEN_PRIOR_CONSISTENCY 0.55
 /* The reference's probabilities are mixed with this share of uniform, so
  * that one answer against an over-confident reference costs at most ln 0.3. */
 #define SCREEN_LAPSE 0.1
+/* The newest fit's weight in the agreement reference, in answers. */
+#define SCREEN_PRIOR_ANSWERS 2.0
 
 /* The honest consistency of a repeat whose predicted consistency (Σ p_k² of
  * the newest fit, analysis/anchor_rank.h) is c; c < 0: no prediction.  The

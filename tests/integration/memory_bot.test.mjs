@@ -90,6 +90,10 @@ async function runBots({ variants, training }) {
     protocol: {
       delay_ms: 5, training_trials: training, training_max_errors: 1, test_trials: 20, validation_trials: 10,
       validation_min_consistency: 0.8, image_variants: variants,
+      // What the bytes and URLs betray, measured by the paper's consistency
+      // rule: with bots only there is no honest crowd for the fair rule's
+      // agreement test (image_bot.test.mjs has one).
+      screening: 'paper',
     },
     sampling: { selector: 'random', batch_size: 120, responses_per_triplet: 10, max_iterations: 1, seed: 11 },
   });

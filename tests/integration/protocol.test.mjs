@@ -10,7 +10,10 @@ import {
 
 let exp, srv, base;
 before(async () => {
-  exp = makeExperiment({ n: 7, sampling: { batch_size: 20, responses_per_triplet: 3 } });
+  // The paper's screening rule: these sessions of 4 test trials and one
+  // repeat are too short for the fair rule to reject anyone (its own tests:
+  // validation.test.mjs, image_bot.test.mjs).
+  exp = makeExperiment({ n: 7, protocol: { screening: 'paper' }, sampling: { batch_size: 20, responses_per_triplet: 3 } });
   srv = await startServer(exp.config);
   base = srv.url;
 });

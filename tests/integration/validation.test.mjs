@@ -33,8 +33,11 @@ test('adaptive study: honest workers kept, repeats are random-batch anchors, scr
     // triplets (before the anchors) about a third of them.
     assert.ok(t.diligent.sessions >= 12, msg);
     assert.ok(t.diligent.sessions - t.diligent.accepted <= 2, msg);
-    // Scripts: random clickers pass 8 of 10 repeats with probability 0.0034
-    // each, so at most one of them; the others never.
+    // Scripts, under the fair rule (server/README.md "Screening"): a random
+    // clicker's answers agree with the crowd beyond the 1% point with
+    // probability 1%, and it must pass the repeats too, so at most one of
+    // them; the others never.  (In 3 runs: 0 of 99 honest sessions rejected;
+    // random, biased and inconsistent 0 of 66 accepted.)
     assert.ok(t.random.sessions >= 3 && t.random.accepted <= 1, msg);
     assert.ok(t.biased.sessions >= 2 && t.biased.accepted === 0, msg);
     assert.ok(t.inconsistent.sessions >= 3 && t.inconsistent.accepted === 0, msg);

@@ -23,6 +23,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
 {
     s->lambda = 26;
     s->lambda_responses = 0;
+    s->lambda_power = 0.5;
     s->dimensions = 0;
     s->variance_target = 0.99;
     s->ig_variance_target = 1.0;
@@ -30,6 +31,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->rescore_asked = 0;
     s->random_share = 0;
     s->sample_power = 0;
+    s->fit_only = 0;
     s->exclude = NULL;
     s->nexclude = 0;
     s->gnmds = gnmds_default_settings();
@@ -39,9 +41,19 @@ void adaptive_default_settings(AdaptiveSettings *s)
      * from the last fit).  The final embedding is fitted at the solver's
      * defaults (server/batch/selector_adaptive.c). */
     s->gnmds.tol = ADAPTIVE_STEP_TOL;
-    s->gnmds.max_seconds = ADAPTIVE_STEP_MAX_SECONDS;
+    s->gnmds.max_cpu_seconds = ADAPTIVE_STEP_MAX_CPU_SECONDS;
     ig_default_settings(&s->ig);
     select_default_settings(&s->select);
+}
+
+double adaptive_lambda(const AdaptiveSettings *s, const Triplet *resp, size_t nresp)
+{
+    if (!(s->lambda_responses > 0) || s->lambda_power == 0)
+        return s->lambda;
+    double w = 0;
+    for (size_t q = 0; q < nresp; q++)
+        w += resp[q].w > 0 ? resp[q].w : 0;
+    return s->lambda * pow(w / s->lambda_responses, s->lambda_power);
 }
 
 void adaptive_result_clear(AdaptiveResult *r)
@@ -133,13 +145,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     }
     out->n = n;
     out->n_records = nrec;
-    if (st.lambda_responses > 0) {
-        double w = 0;
-        for (size_t q = 0; q < nrec; q++)
-            w += rec[q].w;
-        if (w < st.lambda_responses)
-            st.lambda *= w / st.lambda_responses;
-    }
+    st.lambda = adaptive_lambda(&st, rec, nrec);
     out->lambda = st.lambda;
 
     /* 1. GNMDS refit, warm start. */
@@ -156,10 +162,10 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
         goto cleanup;
     if (out->fit.status == GNMDS_TIME_LIMIT && !(out->fit.trace > 0)) {
-        /* A cold start on a loaded machine can hit the time limit before
+        /* A cold start can hit the CPU budget before
          * leaving K = 0; that K chooses nothing, so this one fit goes on
          * without the limit. */
-        st.gnmds.max_seconds = 0;
+        st.gnmds.max_cpu_seconds = 0;
         if (gnmds_update_settings(solver, &st.gnmds, errmsg) < 0 ||
             gnmds_solve(solver, warm_K, out->K, &out->fit, errmsg) < 0)
             goto cleanup;
@@ -207,6 +213,11 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
         goto cleanup;
     out->t_noise = now_s() - t;
+    if (st.fit_only) {
+        out->t_total = now_s() - t0;
+        rc = 0;
+        goto cleanup;
+    }
 
     /* 4. Posterior and the IG of every candidate. */
     t = now_s();

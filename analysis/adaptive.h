@@ -23,15 +23,19 @@
 #include "triplets.h"
 
 /* The refit's solver settings between batches (adaptive_default_settings):
- * relative gap 1e-3 (the solver's default is 1e-4) and at most 0.5 s. */
+ * relative gap 1e-3 (the solver's default is 1e-4) and at most 1 s of the
+ * solving thread's CPU time (not wall time: the budget, and so the refit,
+ * does not depend on how busy the machine is). */
 #define ADAPTIVE_STEP_TOL 1e-3
-#define ADAPTIVE_STEP_MAX_SECONDS 0.5
+#define ADAPTIVE_STEP_MAX_CPU_SECONDS 1.0
 
 typedef struct {
     double lambda;           /* GNMDS trace weight (default 26, the paper's CV value) */
-    double lambda_responses; /* > 0: the refit's λ is lambda · min(1, W / lambda_responses),
-                                W the responses so far (their total weight): λ per response
-                                is held at that of the planned total; 0 (default): λ */
+    double lambda_responses; /* W0 > 0: the refit's λ is lambda · (W / W0)^lambda_power, W
+                                the responses so far (their total weight), so λ follows the
+                                data; 0 (default): λ fixed */
+    double lambda_power;     /* that power (default 0.5: CV's λ grows as about √W, measured
+                                in analysis/README.md, "λ that follows the data") */
     int dimensions;          /* embedding dimension; 0 = smallest with >= 99% variance */
     double variance_target;  /* that fraction (default 0.99) */
     double ig_variance_target; /* the info-gain model uses the leading components holding
@@ -45,11 +49,13 @@ typedef struct {
                                 of by IG; 0 (default): by IG */
     double random_share;     /* fraction of the batch drawn uniformly from the candidates
                                 the IG rule left, as a guard against model error (default 0) */
+    int fit_only;            /* 1: steps 1-3 only (the fit a random study stores between
+                                batches; no candidates, count = 0); 0 (default): all five */
     const int *exclude;      /* 3*nexclude ints (borrowed) never candidates, e.g. a
                                 benchmark's held-out triplets; NULL (default) for none */
     size_t nexclude;
     GnmdsSettings gnmds;     /* solver settings; lambda is overwritten by the field above;
-                                tol and max_seconds default to the ADAPTIVE_STEP_* above */
+                                tol and max_cpu_seconds default to the ADAPTIVE_STEP_* above */
     IgSettings ig;
     SelectSettings select;
 } AdaptiveSettings;
@@ -90,6 +96,10 @@ void adaptive_default_settings(AdaptiveSettings *s);
 int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, size_t nasked,
                   int batch_size, const double *warm_K, const AdaptiveSettings *s, uint64_t seed,
                   AdaptiveResult *out, char **errmsg);
+
+/* The λ a step fits resp[nresp] at (s->lambda, or with lambda_responses
+ * lambda · (W / lambda_responses)^lambda_power, W the positive weights' sum). */
+double adaptive_lambda(const AdaptiveSettings *s, const Triplet *resp, size_t nresp);
 
 /* Frees what *r owns and zeroes it; NULL is fine. */
 void adaptive_result_clear(AdaptiveResult *r);

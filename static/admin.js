@@ -147,6 +147,7 @@
           cvErr: pick(r, ['cv_error', 'validation_error']),
           fit: pick(r, ['fit']),
           lambda: pick(r, ['lambda']),
+          dims: pick(r, ['dims']),
           fitted: pick(r, ['responses_fitted']),
         };
       }).filter(function (r) { return r.batch != null; });
@@ -210,11 +211,6 @@
   }
 
   /* ---------- rendering ---------- */
-
-  // The random selector fits nothing while the experiment runs.
-  var RANDOM_NOTE = 'This experiment uses the random selector, which fits no embedding while it runs: ' +
-    'fit the downloaded responses with `triad fit` (or choose "selector": "adaptive").';
-  function randomRun() { return state.selector === 'random'; }
 
   function renderStatus(s) {
     if (!s) {
@@ -335,7 +331,8 @@
     var box = $('chart-ig');
     if (!ig.some(function (v) { return v != null; })) {
       dropChart('ig', box);
-      empty('chart-ig-empty', !series.length ? 'No batches yet.' : randomRun() ? RANDOM_NOTE
+      empty('chart-ig-empty', !series.length ? 'No batches yet.' : state.selector === 'random'
+        ? 'No information gain: the random selector draws every batch at random (its refits after each batch are in the panels below).'
         : 'No information-gain figures yet: batch 1 is random, and later batches report their mean IG once the adaptive selector has scored them.');
     } else {
       empty('chart-ig-empty', '');
@@ -353,7 +350,7 @@
     if (!tr.concat(cv).some(function (v) { return v != null; })) {
       dropChart('err', ebox);
       $('err-meta').textContent = '';
-      empty('chart-err-empty', !series.length ? 'No batches yet.' : randomRun() ? RANDOM_NOTE
+      empty('chart-err-empty', !series.length ? 'No batches yet.'
         : 'No error figures yet: the first comes with the refit when batch 1 completes.');
     } else {
       empty('chart-err-empty', '');
@@ -368,22 +365,25 @@
     }
   }
 
-  /* Which fits the error points are: the λ of the batch refits, and the
-   * final fit with its (maybe cross-validated) λ. */
+  /* Which fits the error points are: each batch refit's λ (it follows the
+   * number of responses) and fitted dimension, and the final fit with its
+   * (maybe cross-validated) λ. */
   function errMeta(series) {
-    var lams = [], fin = null;
+    var refits = [], fin = null;
     series.forEach(function (r) {
       if (r.fit === 'final') fin = r;
-      else if (num(r.lambda) && lams.indexOf(r.lambda) < 0) lams.push(r.lambda);
+      else if (num(r.lambda)) refits.push('batch ' + r.batch + ': λ ' + fmtLambda(r.lambda) + (num(r.dims) ? ', ' + r.dims + '-D' : ''));
     });
-    var t = lams.length ? 'Refits after each batch at λ = ' + lams.join(', ') : '';
+    var t = refits.length ? 'Refits after each batch (' + refits.join('; ') + ')' : '';
     if (fin) {
-      t += (t ? '; ' : '') + 'final fit after batch ' + fin.batch + (num(fin.lambda) ? ' at λ = ' + fin.lambda : '') +
+      t += (t ? '; ' : '') + 'final fit after batch ' + fin.batch + (num(fin.lambda) ? ' at λ = ' + fmtLambda(fin.lambda) : '') +
+        (num(fin.dims) ? ', ' + fin.dims + '-D' : '') +
         (num(fin.fitted) ? ' on ' + fmtInt(fin.fitted) + ' responses' : '') +
         (num(fin.cvErr) ? ', held-out error ' + fmtPct(fin.cvErr) + ' (λ cross-validation)' : '');
     }
     return t ? t + '.' : '';
   }
+  function fmtLambda(v) { return v >= 10 ? v.toFixed(0) : v.toPrecision(2); }
 
   /* The collection curve: accepted test responses so far, at each accepted
    * participant's finish (convergence.timeline = [[t_s, n], ...]). */
@@ -492,7 +492,7 @@
       $('emb-meta').textContent = '';
       var which = $('emb-which').value;
       empty('emb-empty', which === 'final' ? 'No final embedding yet: it is stored when the experiment converges.'
-        : randomRun() ? RANDOM_NOTE : 'No embedding yet: the first one is fitted when batch 1 completes.');
+        : 'No embedding yet: the first one is fitted when batch 1 completes.');
       return;
     }
     wrap.hidden = false;

@@ -16,9 +16,12 @@
 # end), the sessions paid per accepted session, and the rejections of
 # honest workers per batch.  A benchmark: figures, nothing is pass/fail.
 #
-# A cell is N:selector:agreement:seed:rule, e.g. 39:random:0.875:1:fair.
+# A cell is N:selector:agreement:seed:rule[:bots], e.g. 39:random:0.875:1:fair;
+# with :bots the crowd is 80% diligent and 5% each random, inconsistent,
+# memoriser (answers at random, repeats its answers) and imagebot (a
+# memoriser that passes training, as a perceptual-hash bot does).
 # Without arguments: both N, both selectors, the three agreements, seeds 1
-# and 2, rule fair, plus the paper's rule for random at 87.5%.
+# and 2, rule fair; the paper's rule for random at 87.5%; the bots cells.
 # Env: BATCHES (default 3; N = 100 uses BATCHES100, default 2), TRIAD_BIN,
 # KEEP=1 keeps the folders (under $TMPDIR).
 set -eu
@@ -84,12 +87,14 @@ echo "truths: $(head -c 300 "$WORK/fit.out" | tr '\n' ' '); noise: $(tr '\n' ';'
 
 # One cell: prints one line per worker type and one summary line.
 cell() {
-  n=$1 selector=$2 agreement=$3 seed=$4 rule=$5
+  n=$1 selector=$2 agreement=$3 seed=$4 rule=$5 mix=${6:-crowd}
+  types=diligent:0.9,random:0.05,inconsistent:0.05
+  [ "$mix" = crowd ] || types=diligent:0.8,random:0.05,inconsistent:0.05,memoriser:0.05,imagebot:0.05
   truth=$WORK/merl${n}_d5.csv
   noise=$(awk -v f="merl${n}_d5.csv" -v a="$agreement" '$1 == f && $2 + 0 == a + 0 { print $3 }' "$WORK/noise.txt")
   batches=$BATCHES
   [ "$n" -lt 100 ] || batches=$BATCHES100
-  dir=$WORK/$n-$selector-$agreement-$seed-$rule
+  dir=$WORK/$n-$selector-$agreement-$seed-$rule-$mix
   mkdir -p "$dir"
   node -e '
 const fs = require("fs");
@@ -119,13 +124,13 @@ fs.writeFileSync(out, JSON.stringify({
   t0=$(date +%s)
   "$BIN" simulate "$url" --admin-token-env TRIAD_BENCH_TOKEN --workers 20000 --concurrency 6 \
     --truth "$truth" --noise "$noise" --seed "$seed" --quiet --prefix "S$seed-" \
-    --type diligent:0.9,random:0.05,inconsistent:0.05 --sessions "$dir/sessions.tsv" > "$dir/sim.json" 2> "$dir/sim.err" || true
+    --type "$types" --sessions "$dir/sessions.tsv" > "$dir/sim.json" 2> "$dir/sim.err" || true
   curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/export/participants.csv" > "$dir/participants.csv"
   curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/export/responses.csv?rejected=1" > "$dir/responses.csv"
   kill $PID 2>/dev/null || true
   wait $PID 2>/dev/null || true
   PID=
-  node "$ROOT/tests/bench/screening_report.mjs" "$dir" "$n:$selector:$agreement:$seed:$rule" $(( $(date +%s) - t0 ))
+  node "$ROOT/tests/bench/screening_report.mjs" "$dir" "$n:$selector:$agreement:$seed:$rule:$mix" $(( $(date +%s) - t0 ))
 }
 
 export ROOT
@@ -138,12 +143,13 @@ if [ $# -eq 0 ]; then
       done
     done
   done
-  set -- "$@" 39:random:0.875:1:paper 39:random:0.875:2:paper 100:random:0.875:1:paper 100:random:0.875:2:paper
+  set -- "$@" 39:random:0.875:1:paper 39:random:0.875:2:paper 100:random:0.875:1:paper 100:random:0.875:2:paper \
+    39:random:0.875:1:fair:bots 39:adaptive:0.875:1:fair:bots
 fi
 echo "load: $(cut -d' ' -f1-3 /proc/loadavg)"
 for c in "$@"; do
-  IFS=: read -r n sel a seed rule <<EOC
+  IFS=: read -r n sel a seed rule mix <<EOC
 $c
 EOC
-  cell "$n" "$sel" "$a" "$seed" "$rule"
+  cell "$n" "$sel" "$a" "$seed" "$rule" "$mix"
 done

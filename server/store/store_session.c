@@ -394,48 +394,6 @@ static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt
     return 0;
 }
 
-static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
-{
-    sqlite3_stmt *q = store_stmt(s, ST_BATCH_CURRENT);
-    if (sqlite3_step(q) != SQLITE_ROW) {
-        sqlite3_reset(q);
-        set_err(errmsg, "no batch to serve from");
-        return -1;
-    }
-    int batch = sqlite3_column_int(q, 0);
-    char *selector = xstrdup(store_col_text(q, 1));
-    sqlite3_reset(q);
-    int anchor = wants_anchor(s, sess, selector, errmsg);
-    free(selector);
-    int64_t bt;
-    int tri[3];
-    if (anchor > 0) /* 0: none left, the current batch's */
-        anchor = store_anchor_pick(s, sess->id, batch, &bt, tri, errmsg);
-    if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, &bt, tri, errmsg) < 0))
-        return -1;
-    int perm[3];
-    protocol_random_order(&s->rng, perm); /* image positions are random and stored */
-    for (int k = 0; k < 3; k++)
-        t->s[k] = tri[perm[k]];
-    q = store_stmt(s, ST_TRIAL_SERVE_TEST);
-    sqlite3_bind_int64(q, 1, bt);
-    for (int k = 0; k < 3; k++) {
-        sqlite3_bind_int(q, 2 + k, tri[k]);
-        sqlite3_bind_int(q, 5 + k, t->s[k]);
-    }
-    sqlite3_bind_int64(q, 8, now);
-    sqlite3_bind_int64(q, 9, t->id);
-    if (store_step_done(s, q, errmsg) < 0)
-        return -1;
-    q = store_stmt(s, ST_PENDING_INC);
-    sqlite3_bind_int64(q, 1, bt);
-    if (store_step_done(s, q, errmsg) < 0)
-        return -1;
-    t->triplet = bt;
-    t->served_at = now;
-    return 0;
-}
-
 typedef struct {
     int64_t id, triplet;
     int idx, t[3], s[3];
@@ -452,26 +410,27 @@ static int by_expect(const void *x, const void *y)
     return (a->idx > b->idx) - (a->idx < b->idx);
 }
 
-static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64_t now,
-                            char **errmsg)
+/* The session's answered, not yet repeated test trials in *c (the caller
+ * frees), *n of them: 0 or -1 + *errmsg. */
+static int list_candidates(Store *s, const SessionRow *sess, Candidate **c, int *n, char **errmsg)
 {
-    Candidate *c = NULL;
-    int n = 0, cap = 0, rc = -1;
+    int cap = 0, step;
+    *c = NULL;
+    *n = 0;
     sqlite3_stmt *q = store_stmt(s, ST_VAL_CANDIDATES);
     sqlite3_bind_int64(q, 1, sess->id);
-    int step;
     while ((step = sqlite3_step(q)) == SQLITE_ROW) {
-        if (n == cap) {
+        if (*n == cap) {
             cap = cap ? 2 * cap : 64;
-            Candidate *nc = realloc(c, (size_t)cap * sizeof *c);
+            Candidate *nc = realloc(*c, (size_t)cap * sizeof **c);
             if (!nc) {
-                set_err(errmsg, "out of memory");
                 sqlite3_reset(q);
-                goto cleanup;
+                set_err(errmsg, "out of memory");
+                return -1;
             }
-            c = nc;
+            *c = nc;
         }
-        Candidate *x = &c[n++];
+        Candidate *x = &(*c)[(*n)++];
         x->id = sqlite3_column_int64(q, 0);
         x->idx = sqlite3_column_int(q, 1);
         x->triplet = sqlite3_column_int64(q, 2);
@@ -480,12 +439,93 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
             x->s[k] = sqlite3_column_int(q, 6 + k);
         }
         x->anchor = sqlite3_column_int(q, 9);
+        x->expect = sqlite3_column_type(q, 10) == SQLITE_NULL ? -1 : sqlite3_column_double(q, 10);
     }
     sqlite3_reset(q);
-    if (step != SQLITE_DONE) {
-        store_db_err(s, "validation candidates", errmsg);
-        goto cleanup;
+    return step == SQLITE_DONE ? 0 : store_db_err(s, "validation candidates", errmsg);
+}
+
+/* The test triplet the session would be served now (an anchor or the
+ * current batch's least answered), and its predicted repeat consistency
+ * (-1 without a fit): 0 or -1 + *errmsg. */
+static int choose_test(Store *s, const SessionRow *sess, int64_t *bt, int tri[3], double *expect,
+                       char **errmsg)
+{
+    sqlite3_stmt *q = store_stmt(s, ST_BATCH_CURRENT);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        set_err(errmsg, "no batch to serve from");
+        return -1;
     }
+    int batch = sqlite3_column_int(q, 0);
+    char *selector = xstrdup(store_col_text(q, 1));
+    sqlite3_reset(q);
+    int anchor = wants_anchor(s, sess, selector, errmsg);
+    free(selector);
+    if (anchor > 0) /* 0: none left, the current batch's */
+        anchor = store_anchor_pick(s, sess->id, batch, bt, tri, errmsg);
+    if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, bt, tri, errmsg) < 0))
+        return -1;
+    /* Predicted now rather than when a validation trial picks among the
+     * session's trials, which then only sorts what is stored. */
+    return store_screen_expect(s, tri, expect, errmsg);
+}
+
+static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+{
+    int64_t bt;
+    int tri[3];
+    double expect;
+    if (choose_test(s, sess, &bt, tri, &expect, errmsg) < 0)
+        return -1;
+    /* The repeat candidates too, unused, as a validation trial makes a test
+     * trial's choice (serve_validation): one cost for both kinds. */
+    Candidate *unused = NULL;
+    int n_unused;
+    int listed = list_candidates(s, sess, &unused, &n_unused, errmsg);
+    free(unused);
+    if (listed < 0)
+        return -1;
+    int perm[3];
+    protocol_random_order(&s->rng, perm); /* image positions are random and stored */
+    for (int k = 0; k < 3; k++)
+        t->s[k] = tri[perm[k]];
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_SERVE_TEST);
+    sqlite3_bind_int64(q, 1, bt);
+    for (int k = 0; k < 3; k++) {
+        sqlite3_bind_int(q, 2 + k, tri[k]);
+        sqlite3_bind_int(q, 5 + k, t->s[k]);
+    }
+    sqlite3_bind_int64(q, 8, now);
+    sqlite3_bind_int64(q, 9, t->id);
+    if (expect >= 0)
+        sqlite3_bind_double(q, 10, expect);
+    if (store_step_done(s, q, errmsg) < 0)
+        return -1;
+    q = store_stmt(s, ST_PENDING_INC);
+    sqlite3_bind_int64(q, 1, bt);
+    if (store_step_done(s, q, errmsg) < 0)
+        return -1;
+    t->triplet = bt;
+    t->served_at = now;
+    return 0;
+}
+
+static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64_t now,
+                            char **errmsg)
+{
+    Candidate *c = NULL;
+    int n = 0, rc = -1;
+    /* A test trial's choice too, unused, as a test trial lists the repeat
+     * candidates (serve_test): serving costs the same whatever the trial's
+     * kind, so its timing does not betray a repeat (bench_serve_kind). */
+    int64_t unused_bt;
+    int unused_tri[3];
+    double unused_expect;
+    if (choose_test(s, sess, &unused_bt, unused_tri, &unused_expect, errmsg) < 0)
+        return -1;
+    if (list_candidates(s, sess, &c, &n, errmsg) < 0)
+        goto cleanup;
     if (n == 0) { /* the plan guarantees an earlier unrepeated test trial */
         set_err(errmsg, "no earlier test trial to repeat at trial %d", t->idx);
         goto cleanup;
@@ -502,21 +542,19 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
      * obvious. */
     if (n > 1 && c[n - 1].idx == t->idx - 1)
         n--;
-    /* With a fit, only the share it predicts an honest worker answers the
-     * same way twice (analysis/anchor_rank.h), whatever the selector; the
-     * prediction is stored with the repeat to judge it (store_screen.c). */
-    for (int i = 0; i < n; i++)
-        if (store_screen_expect(s, c[i].t, &c[i].expect, errmsg) < 0)
-            goto cleanup;
+    /* With a fit, only the share it predicted (when each was served) an
+     * honest worker answers the same way twice (analysis/anchor_rank.h),
+     * whatever the selector; the prediction goes with the repeat to judge it
+     * (store_screen.c). */
     int m = n;
+    qsort(c, (size_t)n, sizeof *c, by_expect);
     if (n > 1 && c[0].expect >= 0) {
-        qsort(c, (size_t)n, sizeof *c, by_expect);
         m = (int)(ANCHOR_SHARE * n + 0.5);
         m = m < 1 ? 1 : m;
     }
     const Candidate *o = &c[xrng_below_exact(&s->rng, (uint64_t)m)];
     protocol_validation_order(&s->rng, o->s, t->s);
-    q = store_stmt(s, ST_TRIAL_SERVE_VAL);
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_SERVE_VAL);
     sqlite3_bind_int64(q, 1, o->triplet);
     sqlite3_bind_int64(q, 2, o->id);
     for (int k = 0; k < 3; k++) {

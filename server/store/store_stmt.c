@@ -83,14 +83,14 @@ static const struct {
      " (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
     {ST_TRIAL_SERVE_TEST,
      "UPDATE trials SET triplet = ?1, ta = ?2, tb = ?3, tc = ?4, s0 = ?5, s1 = ?6, s2 = ?7,"
-     " served_at = ?8 WHERE id = ?9"},
+     " served_at = ?8, expect = ?10 WHERE id = ?9"},
     {ST_PENDING_INC, "UPDATE batch_triplets SET n_pending = n_pending + 1 WHERE id = ?1"},
     {ST_TRIAL_SERVE, "UPDATE trials SET served_at = ?1 WHERE id = ?2"},
     /* Column 9: whether the trial's triplet is from a random batch (an anchor). */
     {ST_VAL_CANDIDATES,
      "SELECT t.id, t.idx, t.triplet, t.ta, t.tb, t.tc, t.s0, t.s1, t.s2,"
      " EXISTS (SELECT 1 FROM batch_triplets bt JOIN batches b ON b.idx = bt.batch"
-     " WHERE bt.id = t.triplet AND b.selector = 'random') FROM trials t"
+     " WHERE bt.id = t.triplet AND b.selector = 'random'), t.expect FROM trials t"
      " WHERE t.session = ?1 AND t.kind = 'test' AND t.answered_at IS NOT NULL"
      " AND NOT EXISTS (SELECT 1 FROM trials v WHERE v.session = ?1 AND v.repeat_of = t.id)"
      " ORDER BY t.idx"},

@@ -39,6 +39,9 @@ WORK=$(mktemp -d "${TMPDIR:-/tmp}/triad-screening-XXXXXX")
 PID=
 trap '[ -z "$PID" ] || kill $PID 2>/dev/null || true; [ -n "${KEEP:-}" ] || rm -rf "$WORK"' EXIT
 export TRIAD_BENCH_TOKEN=screening-bench-token-0123456789
+# A private copy, so that a rebuild during the run does not pull it away.
+cp "$BIN" "$WORK/triad"
+BIN=$WORK/triad
 
 # The truths and their noise levels.
 ls "$DATA/havran_ennis" | sed -n 's/\.png$//p' | sort > "$WORK/names100.txt"
@@ -125,7 +128,7 @@ fs.writeFileSync(out, JSON.stringify({
   "$BIN" simulate "$url" --admin-token-env TRIAD_BENCH_TOKEN --workers 20000 --concurrency 6 \
     --truth "$truth" --noise "$noise" --seed "$seed" --quiet --prefix "S$seed-" \
     --type "$types" --sessions "$dir/sessions.tsv" > "$dir/sim.json" 2> "$dir/sim.err" || true
-  curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/export/participants.csv" > "$dir/participants.csv"
+  curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/participants" > "$dir/participants.json"
   curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/export/responses.csv?rejected=1" > "$dir/responses.csv"
   kill $PID 2>/dev/null || true
   wait $PID 2>/dev/null || true

@@ -15,7 +15,7 @@ const csv = (f) => {
 };
 const types = new Map(fs.readFileSync(`${dir}/sessions.tsv`, 'utf8').trim().split('\n')
   .filter(Boolean).map((l) => l.split('\t')).map(([w, t]) => [w, t]));
-const parts = csv('participants.csv');
+const parts = JSON.parse(fs.readFileSync(`${dir}/participants.json`, 'utf8')).participants;
 const batchOf = new Map();
 for (const r of csv('responses.csv'))
   if (r.kind === 'test' && r.batch !== '' && !batchOf.has(r.session)) batchOf.set(r.session, Number(r.batch));
@@ -40,7 +40,7 @@ for (const p of parts) {
     decided[k] = (decided[k] || 0) + 1;
   }
   if (t === 'diligent') {
-    const b = batchOf.get(p.session) ?? 0;
+    const b = batchOf.get(String(p.session)) ?? 0;
     const h = honestByBatch[b] ||= [0, 0];
     h[0]++;
     if (p.outcome !== 'accepted') h[1]++;

@@ -7,6 +7,8 @@
 // ambiguous), and the scripts are rejected.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
+import { readFileSync } from 'node:fs';
+import { join } from 'node:path';
 import { makeExperiment, startServer, admin, parseCsv, simulate } from './helpers.mjs';
 
 test('adaptive study: honest workers kept, repeats are random-batch anchors, scripts rejected', async () => {
@@ -18,7 +20,7 @@ test('adaptive study: honest workers kept, repeats are random-batch anchors, scr
   const srv = await startServer(exp.config);
   try {
     const sim = await simulate(srv.url, ['--workers', '400', '--type', 'diligent:0.55,random:0.15,biased:0.15,inconsistent:0.15',
-      '--noise', '0.1', '--concurrency', '4', '--seed', '3', '--quiet']);
+      '--noise', '0.1', '--concurrency', '4', '--seed', '3', '--quiet', '--sessions', join(exp.dir, 'sessions.tsv')]);
     assert.equal(sim.out.errors, 0, sim.stderr);
     const t = sim.out.types;
     const msg = JSON.stringify(sim.out);
@@ -34,11 +36,18 @@ test('adaptive study: honest workers kept, repeats are random-batch anchors, scr
     assert.ok(t.diligent.sessions >= 12, msg);
     assert.ok(t.diligent.sessions - t.diligent.accepted <= 2, msg);
     // Scripts, under the fair rule (server/README.md "Screening"): a random
-    // clicker's answers agree with the crowd beyond the 1% point with
-    // probability 1%, and it must pass the repeats too, so at most one of
-    // them; the others never.  (In 3 runs: 0 of 99 honest sessions rejected;
-    // random, biased and inconsistent 0 of 66 accepted.)
-    assert.ok(t.random.sessions >= 3 && t.random.accepted <= 1, msg);
+    // clicker's answers agree with the crowd beyond the 0.1% point with
+    // probability 0.1%; the others never.  (In 4 runs: 1 honest session of
+    // about 130 rejected; 3 random clickers of about 45 accepted, each
+    // untested.)
+    assert.ok(t.random.sessions >= 3 && t.random.accepted <= 2, msg);
+    // ... and one that passes is a session the agreement test could not
+    // judge: among the study's first, with no other answers to its triplets
+    // yet and no fit to speak for them.
+    const typeOf = new Map(readFileSync(join(exp.dir, 'sessions.tsv'), 'utf8').trim().split('\n').map((l) => l.split('\t')));
+    const parts = (await admin(srv.url, '/api/v1/admin/participants')).json.participants;
+    for (const p of parts.filter((x) => x.outcome === 'accepted' && typeOf.get(x.worker_id) !== 'diligent'))
+      assert.equal(p.screening.agreement_basis, 'none', JSON.stringify(p));
     assert.ok(t.biased.sessions >= 2 && t.biased.accepted === 0, msg);
     assert.ok(t.inconsistent.sessions >= 3 && t.inconsistent.accepted === 0, msg);
     // Every validation trial repeats a test trial of the same session whose

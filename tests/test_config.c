@@ -126,6 +126,8 @@ static void loads_with_defaults_comments_and_resolved_paths(void **state)
     assert_int_equal(cfg->sampling.max_iterations, 15);
     assert_true(cfg->sampling.min_mean_info_gain == 1e-6);
     assert_string_equal(cfg->sampling.selector, "adaptive");
+    assert_string_equal(cfg->protocol.screening, "fair");
+    assert_string_equal(cfg->protocol.screening_action, "reject");
     assert_string_equal(cfg->listen_address, "127.0.0.1");
     assert_int_equal(cfg->listen_port, 8080);
     assert_string_equal(cfg->admin_token_env, "TRIAD_ADMIN_TOKEN");
@@ -190,6 +192,10 @@ static void unknown_and_mistyped_keys(void **state)
     expect_error("{" BASE ", \"sampling\": {\"selector\": \"clever\"}}", "sampling.selector",
                  "adaptive|random");
     expect_error("{" BASE ", \"sampling\": {\"seed\": -3}}", "sampling.seed", NULL);
+    expect_error("{" BASE ", \"protocol\": {\"screening\": \"strict\"}}", "protocol.screening",
+                 "fair|paper");
+    expect_error("{" BASE ", \"protocol\": {\"screening_action\": \"warn\"}}",
+                 "protocol.screening_action", "reject|flag");
     expect_error("{" BASE ", \"name\": \"\"}", "name", "empty");
     expect_error("{" BASE ", \"name\": null}", "name", "string");
 }

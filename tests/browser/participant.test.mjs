@@ -56,6 +56,9 @@ function writeConfig() {
       delay_ms: DELAY_MS, training_trials: TRAINING, training_max_errors: 1, test_trials: TESTS,
       validation_trials: VALIDATION, validation_min_consistency: 0.8, assignment_timeout_s: 3600,
       allow_repeat_workers: false, completion_code: '',
+      // The paper's rule: one repeat is too few for the fair rule to reject
+      // anyone, and the page's rejected screen is what is tested here.
+      screening: 'paper',
     },
     sampling: {
       batch_size: 20, responses_per_triplet: 3, max_iterations: 3, min_mean_info_gain: 1e-6,

@@ -71,6 +71,9 @@ export function makeExperiment(overrides = {}) {
       delay_ms: 15, training_trials: 4, training_max_errors: 1, test_trials: 6,
       validation_trials: 2, validation_min_consistency: 0.5, assignment_timeout_s: 3600,
       allow_repeat_workers: false, completion_code: '',
+      // The paper's rule: sessions of 6 test trials and 2 repeats are too
+      // short for the fair rule to reject anyone (server/README.md "Screening").
+      screening: 'paper',
     },
     sampling: {
       batch_size: 8, responses_per_triplet: 2, max_iterations: 3, min_mean_info_gain: 1e-6,

@@ -19,7 +19,9 @@ function simulate(url, args) {
 test('diligent workers follow the truth file; inconsistent ones fail validation; random ones fail training', async () => {
   const exp = makeExperiment({
     n: 8,
-    protocol: { delay_ms: 5, training_trials: 4, training_max_errors: 0, test_trials: 6, validation_trials: 2, validation_min_consistency: 1 },
+    // The paper's rule: two repeats are too few for the fair rule to reject
+    // an inconsistent worker (server/README.md "Screening").
+    protocol: { delay_ms: 5, training_trials: 4, training_max_errors: 0, test_trials: 6, validation_trials: 2, validation_min_consistency: 1, screening: 'paper' },
     sampling: { selector: 'random', batch_size: 56, responses_per_triplet: 3, max_iterations: 1, seed: 4 },
   });
   // 1-D truth with distinct gaps: every triplet has one clear closest pair.

@@ -118,7 +118,7 @@ fs.writeFileSync(out, JSON.stringify({
   "$BIN" serve "$dir/config.json" > "$dir/serve.out" 2> "$dir/serve.err" &
   PID=$!
   url=
-  for _ in $(seq 1 240); do
+  for _ in $(seq 1 1200); do # up to 5 min: a loaded machine encodes the image variants slowly
     url=$(sed -n 's/.*listening on \(http:[^ ]*\).*/\1/p' "$dir/serve.out")
     [ -n "$url" ] && break
     sleep 0.25

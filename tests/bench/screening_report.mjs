@@ -2,8 +2,8 @@
 // Reads the simulator's summary (sim.json) and per-session log
 // (sessions.tsv), the participants export and the responses export, and
 // prints per worker type the sessions, the rejections (at training, at the
-// end), the honest rejections per batch (a session's batch: that of its
-// first test trial), the deciding statistics and the paid sessions per
+// end), the honest rejections per batch (a session's batch: the newest its
+// test trials came from), the deciding statistics and the paid sessions per
 // accepted one.
 import fs from 'node:fs';
 
@@ -17,8 +17,8 @@ const types = new Map(fs.readFileSync(`${dir}/sessions.tsv`, 'utf8').trim().spli
   .filter(Boolean).map((l) => l.split('\t')).map(([w, t]) => [w, t]));
 const parts = JSON.parse(fs.readFileSync(`${dir}/participants.json`, 'utf8')).participants;
 const batchOf = new Map();
-for (const r of csv('responses.csv'))
-  if (r.kind === 'test' && r.batch !== '' && !batchOf.has(r.session)) batchOf.set(r.session, Number(r.batch));
+for (const r of csv('responses.csv')) // the newest batch a session drew from (anchors are older)
+  if (r.kind === 'test' && r.batch !== '') batchOf.set(r.session, Math.max(batchOf.get(r.session) || 0, Number(r.batch)));
 const per = {};
 const honestByBatch = {};
 const decided = {};

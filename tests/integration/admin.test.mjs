@@ -176,13 +176,19 @@ test('participants CSV: one row per session with the documented columns', async 
   const { header, rows } = parseCsv(await r.text());
   assert.deepEqual(header, ['session', 'worker_id', 'assignment_id', 'hit_id', 'state', 'outcome', 'reason',
     'training_errors', 'training_trials', 'validation_consistency', 'answered', 'trials', 'started_at',
-    'last_active_at', 'finished_at', 'duration_s', 'completion_code']);
+    'last_active_at', 'finished_at', 'duration_s', 'completion_code',
+    'screening_rule', 'decided_by', 'statistic', 'threshold', 'flagged']);
   assert.equal(rows.length, 5);
   const w = rows.find((x) => x.worker_id === 'W-INCONS');
   assert.equal(w.outcome, 'rejected_validation');
   assert.equal(w.assignment_id, 'ASG-W-INCONS');
   assert.equal(w.validation_consistency, '0');
   assert.match(w.reason, /below the minimum/);
+  // What decided, and its threshold (server/README.md "Screening").
+  assert.equal(w.screening_rule, 'paper');
+  assert.equal(w.decided_by, 'consistency');
+  assert.equal(Number(w.statistic), 0);
+  assert.equal(Number(w.threshold), 0.5);
 });
 
 test('assignments CSV: MTurk batch-review columns, approve/reject per outcome', async () => {

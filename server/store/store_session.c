@@ -542,13 +542,15 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
      * obvious. */
     if (n > 1 && c[n - 1].idx == t->idx - 1)
         n--;
-    /* With a fit, only the share it predicted (when each was served) an
-     * honest worker answers the same way twice (analysis/anchor_rank.h),
-     * whatever the selector; the prediction goes with the repeat to judge it
-     * (store_screen.c). */
+    /* The fair rule, with a fit: only the share it predicted (when each was
+     * served) an honest worker answers the same way twice
+     * (analysis/anchor_rank.h), whatever the selector; the prediction goes
+     * with the repeat to judge it (store_screen.c).  The paper's: any. */
     int m = n;
-    qsort(c, (size_t)n, sizeof *c, by_expect);
-    if (n > 1 && c[0].expect >= 0) {
+    int fair = !strcmp(s->cfg->protocol.screening, "fair");
+    if (fair)
+        qsort(c, (size_t)n, sizeof *c, by_expect);
+    if (fair && n > 1 && c[0].expect >= 0) {
         m = (int)(ANCHOR_SHARE * n + 0.5);
         m = m < 1 ? 1 : m;
     }

@@ -17,9 +17,9 @@
 # honest workers per batch.  A benchmark: figures, nothing is pass/fail.
 #
 # A cell is N:selector:agreement:seed:rule[:bots], e.g. 39:random:0.875:1:fair;
-# with :bots the crowd is 80% diligent and 5% each random, inconsistent,
-# memoriser (answers at random, repeats its answers) and imagebot (a
-# memoriser that passes training, as a perceptual-hash bot does).
+# with :bots, 8 each of imagebot (a memoriser that passes training, as a
+# perceptual-hash bot does), memoriser (answers at random, repeats its
+# answers) and inconsistent workers play alongside the crowd from 20 s in.
 # Without arguments: both N, both selectors, the three agreements, seeds 1
 # and 2, rule fair; the paper's rule for random at 87.5%; the bots cells.
 # Env: BATCHES (default 3; N = 100 uses BATCHES100, default 2), TRIAD_BIN,
@@ -92,7 +92,6 @@ echo "truths: $(head -c 300 "$WORK/fit.out" | tr '\n' ' '); noise: $(tr '\n' ';'
 cell() {
   n=$1 selector=$2 agreement=$3 seed=$4 rule=$5 mix=${6:-crowd}
   types=diligent:0.9,random:0.05,inconsistent:0.05
-  [ "$mix" = crowd ] || types=diligent:0.8,random:0.05,inconsistent:0.05,memoriser:0.05,imagebot:0.05
   truth=$WORK/merl${n}_d5.csv
   noise=$(awk -v f="merl${n}_d5.csv" -v a="$agreement" '$1 == f && $2 + 0 == a + 0 { print $3 }' "$WORK/noise.txt")
   batches=$BATCHES
@@ -125,9 +124,20 @@ fs.writeFileSync(out, JSON.stringify({
   done
   [ -n "$url" ] || { echo "screening.sh: the server did not start:" >&2; cat "$dir/serve.err" >&2; exit 1; }
   t0=$(date +%s)
+  bots=
+  if [ "$mix" = bots ]; then # 8 each of the bots, alongside the crowd, from 20 s in
+    for b in imagebot memoriser inconsistent; do
+      (sleep 20; "$BIN" simulate "$url" --admin-token-env TRIAD_BENCH_TOKEN --workers 8 --concurrency 2 \
+        --truth "$truth" --noise "$noise" --seed "$seed" --quiet --prefix "$b-" --type "$b" \
+        --sessions "$dir/sessions-$b.tsv" > "$dir/sim-$b.json" 2>&1 || true) &
+      bots="$bots $!"
+    done
+  fi
   "$BIN" simulate "$url" --admin-token-env TRIAD_BENCH_TOKEN --workers 20000 --concurrency 6 \
     --truth "$truth" --noise "$noise" --seed "$seed" --quiet --prefix "S$seed-" \
     --type "$types" --sessions "$dir/sessions.tsv" > "$dir/sim.json" 2> "$dir/sim.err" || true
+  for b in $bots; do wait "$b" || true; done
+  cat "$dir"/sessions-*.tsv >> "$dir/sessions.tsv" 2>/dev/null || true
   curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/participants" > "$dir/participants.json"
   curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/export/responses.csv?rejected=1" > "$dir/responses.csv"
   kill $PID 2>/dev/null || true

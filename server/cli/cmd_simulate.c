@@ -18,7 +18,11 @@
  *   memoriser     a script that picks one of the three pairs uniformly the
  *                 first time it sees a set of stimuli and the same pair
  *                 whenever the set comes back: always consistent, so only
- *                 training can catch it.
+ *                 training can catch it;
+ *   imagebot      a memoriser that also passes training: of two copies of
+ *                 one image it picks those (what a bot comparing perceptual
+ *                 hashes of the pictures does; tests/integration/
+ *                 image_bot.test.mjs plays one on the real PNGs).
  * A mix is written type:weight,... (e.g. diligent:0.8,random:0.2); each
  * worker draws its type from it with the seed.
  *
@@ -50,9 +54,9 @@
 #include "http_client.h"
 #include "xrng.h"
 
-enum { W_DILIGENT, W_RANDOM, W_BIASED, W_INCONSISTENT, W_MEMORISER, W_TYPES };
+enum { W_DILIGENT, W_RANDOM, W_BIASED, W_INCONSISTENT, W_MEMORISER, W_IMAGEBOT, W_TYPES };
 static const char *const type_names[W_TYPES] = {"diligent", "random", "biased", "inconsistent",
-                                                "memoriser"};
+                                                "memoriser", "imagebot"};
 
 #define MAX_DIM 32
 #define TRUTH_DIM_DEFAULT 4
@@ -84,6 +88,8 @@ typedef struct {
     long outcomes[4];     /* accepted, rejected_training, rejected_validation, other */
     long by_type[W_TYPES];
     long accepted_by_type[W_TYPES];
+    long outcomes_by_type[W_TYPES][4];
+    FILE *sessions_log; /* --sessions: worker id, type, outcome per finished session */
     double t0;
 } Sim;
 
@@ -296,7 +302,14 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
         return 0;
     }
     int best = 0;
-    if (type == W_MEMORISER) {
+    if (type == W_IMAGEBOT) /* two copies of one image: the training answer */
+        for (int k = 0; k < 3; k++)
+            if (!strcmp(ids[pairs[k][0]], ids[pairs[k][1]])) {
+                *pa = pairs[k][0];
+                *pb = pairs[k][1];
+                return 0;
+            }
+    if (type == W_MEMORISER || type == W_IMAGEBOT) {
         best = (int)xrng_below(r, 3);
     } else {
         const double *x[3];
@@ -312,7 +325,7 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
             }
         }
     }
-    if (type == W_INCONSISTENT || type == W_MEMORISER) {
+    if (type == W_INCONSISTENT || type == W_MEMORISER || type == W_IMAGEBOT) {
         /* Key: the multiset of ids, independent of the display order. */
         const char *s[3] = {ids[0], ids[1], ids[2]}, *t;
         if (strcmp(s[0], s[1]) > 0) { t = s[0]; s[0] = s[1]; s[1] = t; }
@@ -332,7 +345,7 @@ static int answer(Sim *sim, int type, Xrng *r, char ids[3][128], Memory *mem, in
             }
             int k = (int)xrng_below(r, 2);
             if (prev >= 0)
-                best = type == W_MEMORISER ? prev : (k >= prev ? k + 1 : k);
+                best = type != W_INCONSISTENT ? prev : (k >= prev ? k + 1 : k);
             goto chosen;
         }
         if (*nmem < memcap) {
@@ -443,7 +456,11 @@ static int play(Sim *sim, HttpClient *hc, int w)
                 sim->outcomes[slot]++;
                 if (slot == 0 && !resumed)
                     sim->accepted_by_type[type]++;
+                sim->outcomes_by_type[type][slot]++;
             }
+            if (sim->sessions_log)
+                fprintf(sim->sessions_log, "%s%d\t%s\t%s\n", sim->prefix, w, type_names[type],
+                        oc ? oc : "");
             pthread_mutex_unlock(&sim->lock);
             break;
         }
@@ -582,9 +599,10 @@ static int parse_mix(const char *s, double mix[W_TYPES])
 static int usage(void)
 {
     fprintf(stderr,
-            "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|memoriser|T:w,...]\n"
+            "usage: triad simulate URL --workers N [--type diligent|random|biased|inconsistent|memoriser|imagebot|T:w,...]\n"
             "                      [--truth embedding.csv] [--noise s] [--concurrency k] [--seed s]\n"
             "                      [--prefix worker_id_prefix] [--admin-token-env NAME] [--quiet]\n"
+            "                      [--sessions FILE: worker id, type, outcome per line]\n"
             "  Non-random workers read what each trial shows from the admin API, with the\n"
             "  token in $TRIAD_ADMIN_TOKEN (or $NAME). Without --truth they answer from a\n"
             "  random embedding (a fixed position per stimulus id and seed), not the images.\n"
@@ -630,6 +648,12 @@ int cmd_simulate(int argc, char **argv)
             i++;
         } else if (!strcmp(a, "--admin-token-env") && v) {
             token_env = v;
+            i++;
+        } else if (!strcmp(a, "--sessions") && v) {
+            if (!(sim.sessions_log = fopen(v, "w"))) {
+                fprintf(stderr, "triad simulate: cannot write %s\n", v);
+                return 2;
+            }
             i++;
         } else if (!strcmp(a, "--quiet")) {
             sim.quiet = 1;
@@ -695,8 +719,10 @@ int cmd_simulate(int argc, char **argv)
     for (int t = 0; t < W_TYPES; t++)
         if (sim.by_type[t])
             json_object_set_new(types, type_names[t],
-                                json_pack("{s:i,s:i}", "sessions", (int)sim.by_type[t], "accepted",
-                                          (int)sim.accepted_by_type[t]));
+                                json_pack("{s:i,s:i,s:i,s:i}", "sessions", (int)sim.by_type[t],
+                                          "accepted", (int)sim.accepted_by_type[t],
+                                          "rejected_training", (int)sim.outcomes_by_type[t][1],
+                                          "rejected_validation", (int)sim.outcomes_by_type[t][2]));
     json_object_set_new(out, "types", types);
     /* Not new sessions: ids the server already knew, and of those the ones
      * over before this run (counted in no outcome). */
@@ -713,6 +739,8 @@ int cmd_simulate(int argc, char **argv)
     json_decref(out);
     status = sim.errors ? 1 : 0;
 cleanup:
+    if (sim.sessions_log)
+        fclose(sim.sessions_log);
     for (int i = 0; i < sim.npts; i++)
         free(sim.pts[i].id);
     free(sim.pts);

@@ -6,6 +6,7 @@
 #include <string.h>
 
 #include "log.h"
+#include "anchor_rank.h"
 #include "protocol.h"
 #include "store_internal.h"
 #include "wire_images.h"
@@ -411,7 +412,62 @@ static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt
     return 0;
 }
 
-static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+typedef struct {
+    int64_t id, triplet;
+    int idx, t[3], s[3];
+    int anchor;    /* its triplet is from a random batch */
+    double expect; /* the newest fit's predicted repeat consistency; -1: no fit */
+} Candidate;
+
+/* Most consistent first; ties by position, so the draw is reproducible. */
+static int by_expect(const void *x, const void *y)
+{
+    const Candidate *a = x, *b = y;
+    if (a->expect != b->expect)
+        return a->expect > b->expect ? -1 : 1;
+    return (a->idx > b->idx) - (a->idx < b->idx);
+}
+
+/* The session's answered, not yet repeated test trials in *c (the caller
+ * frees), *n of them: 0 or -1 + *errmsg. */
+static int list_candidates(Store *s, const SessionRow *sess, Candidate **c, int *n, char **errmsg)
+{
+    int cap = 0, step;
+    *c = NULL;
+    *n = 0;
+    sqlite3_stmt *q = store_stmt(s, ST_VAL_CANDIDATES);
+    sqlite3_bind_int64(q, 1, sess->id);
+    while ((step = sqlite3_step(q)) == SQLITE_ROW) {
+        if (*n == cap) {
+            cap = cap ? 2 * cap : 64;
+            Candidate *nc = realloc(*c, (size_t)cap * sizeof **c);
+            if (!nc) {
+                sqlite3_reset(q);
+                set_err(errmsg, "out of memory");
+                return -1;
+            }
+            *c = nc;
+        }
+        Candidate *x = &(*c)[(*n)++];
+        x->id = sqlite3_column_int64(q, 0);
+        x->idx = sqlite3_column_int(q, 1);
+        x->triplet = sqlite3_column_int64(q, 2);
+        for (int k = 0; k < 3; k++) {
+            x->t[k] = sqlite3_column_int(q, 3 + k);
+            x->s[k] = sqlite3_column_int(q, 6 + k);
+        }
+        x->anchor = sqlite3_column_int(q, 9);
+        x->expect = sqlite3_column_type(q, 10) == SQLITE_NULL ? -1 : sqlite3_column_double(q, 10);
+    }
+    sqlite3_reset(q);
+    return step == SQLITE_DONE ? 0 : store_db_err(s, "validation candidates", errmsg);
+}
+
+/* The test triplet the session would be served now (an anchor or the
+ * current batch's least answered), and its predicted repeat consistency
+ * (-1 without a fit): 0 or -1 + *errmsg. */
+static int choose_test(Store *s, const SessionRow *sess, int64_t *bt, int tri[3], double *expect,
+                       char **errmsg)
 {
     sqlite3_stmt *q = store_stmt(s, ST_BATCH_CURRENT);
     if (sqlite3_step(q) != SQLITE_ROW) {
@@ -424,17 +480,35 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
     sqlite3_reset(q);
     int anchor = wants_anchor(s, sess, selector, errmsg);
     free(selector);
+    if (anchor > 0) /* 0: none left, the current batch's */
+        anchor = store_anchor_pick(s, sess->id, batch, bt, tri, errmsg);
+    if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, bt, tri, errmsg) < 0))
+        return -1;
+    /* Predicted now rather than when a validation trial picks among the
+     * session's trials, which then only sorts what is stored. */
+    return store_screen_expect(s, tri, expect, errmsg);
+}
+
+static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+{
     int64_t bt;
     int tri[3];
-    if (anchor > 0) /* 0: none left, the current batch's */
-        anchor = store_anchor_pick(s, sess->id, batch, &bt, tri, errmsg);
-    if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, &bt, tri, errmsg) < 0))
+    double expect;
+    if (choose_test(s, sess, &bt, tri, &expect, errmsg) < 0)
+        return -1;
+    /* The repeat candidates too, unused, as a validation trial makes a test
+     * trial's choice (serve_validation): one cost for both kinds. */
+    Candidate *unused = NULL;
+    int n_unused;
+    int listed = list_candidates(s, sess, &unused, &n_unused, errmsg);
+    free(unused);
+    if (listed < 0)
         return -1;
     int perm[3];
     protocol_random_order(&s->rng, perm); /* image positions are random and stored */
     for (int k = 0; k < 3; k++)
         t->s[k] = tri[perm[k]];
-    q = store_stmt(s, ST_TRIAL_SERVE_TEST);
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_SERVE_TEST);
     sqlite3_bind_int64(q, 1, bt);
     for (int k = 0; k < 3; k++) {
         sqlite3_bind_int(q, 2 + k, tri[k]);
@@ -442,6 +516,8 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
     }
     sqlite3_bind_int64(q, 8, now);
     sqlite3_bind_int64(q, 9, t->id);
+    if (expect >= 0)
+        sqlite3_bind_double(q, 10, expect);
     if (store_step_done(s, q, errmsg) < 0)
         return -1;
     q = store_stmt(s, ST_PENDING_INC);
@@ -453,46 +529,21 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
     return 0;
 }
 
-typedef struct {
-    int64_t id, triplet;
-    int idx, t[3], s[3];
-    int anchor; /* its triplet is from a random batch */
-} Candidate;
-
 static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64_t now,
                             char **errmsg)
 {
     Candidate *c = NULL;
-    int n = 0, cap = 0, rc = -1;
-    sqlite3_stmt *q = store_stmt(s, ST_VAL_CANDIDATES);
-    sqlite3_bind_int64(q, 1, sess->id);
-    int step;
-    while ((step = sqlite3_step(q)) == SQLITE_ROW) {
-        if (n == cap) {
-            cap = cap ? 2 * cap : 64;
-            Candidate *nc = realloc(c, (size_t)cap * sizeof *c);
-            if (!nc) {
-                set_err(errmsg, "out of memory");
-                sqlite3_reset(q);
-                goto cleanup;
-            }
-            c = nc;
-        }
-        Candidate *x = &c[n++];
-        x->id = sqlite3_column_int64(q, 0);
-        x->idx = sqlite3_column_int(q, 1);
-        x->triplet = sqlite3_column_int64(q, 2);
-        for (int k = 0; k < 3; k++) {
-            x->t[k] = sqlite3_column_int(q, 3 + k);
-            x->s[k] = sqlite3_column_int(q, 6 + k);
-        }
-        x->anchor = sqlite3_column_int(q, 9);
-    }
-    sqlite3_reset(q);
-    if (step != SQLITE_DONE) {
-        store_db_err(s, "validation candidates", errmsg);
+    int n = 0, rc = -1;
+    /* A test trial's choice too, unused, as a test trial lists the repeat
+     * candidates (serve_test): serving costs the same whatever the trial's
+     * kind, so its timing does not betray a repeat (bench_serve_kind). */
+    int64_t unused_bt;
+    int unused_tri[3];
+    double unused_expect;
+    if (choose_test(s, sess, &unused_bt, unused_tri, &unused_expect, errmsg) < 0)
+        return -1;
+    if (list_candidates(s, sess, &c, &n, errmsg) < 0)
         goto cleanup;
-    }
     if (n == 0) { /* the plan guarantees an earlier unrepeated test trial */
         set_err(errmsg, "no earlier test trial to repeat at trial %d", t->idx);
         goto cleanup;
@@ -505,14 +556,25 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
             c[na++] = c[i];
     if (na > 0)
         n = na;
-    /* Uniform among the earlier, not yet repeated test trials; not the one just
-     * before, if there is another, so the repeat is not obvious. */
-    int m = n;
+    /* Not the one just before, if there is another, so the repeat is not
+     * obvious. */
     if (n > 1 && c[n - 1].idx == t->idx - 1)
-        m = n - 1;
+        n--;
+    /* The fair rule, with a fit: only the share it predicted (when each was
+     * served) an honest worker answers the same way twice
+     * (analysis/anchor_rank.h), whatever the selector; the prediction goes
+     * with the repeat to judge it (store_screen.c).  The paper's: any. */
+    int m = n;
+    int fair = !strcmp(s->cfg->protocol.screening, "fair");
+    if (fair)
+        qsort(c, (size_t)n, sizeof *c, by_expect);
+    if (fair && n > 1 && c[0].expect >= 0) {
+        m = (int)(ANCHOR_SHARE * n + 0.5);
+        m = m < 1 ? 1 : m;
+    }
     const Candidate *o = &c[xrng_below_exact(&s->rng, (uint64_t)m)];
     protocol_validation_order(&s->rng, o->s, t->s);
-    q = store_stmt(s, ST_TRIAL_SERVE_VAL);
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_SERVE_VAL);
     sqlite3_bind_int64(q, 1, o->triplet);
     sqlite3_bind_int64(q, 2, o->id);
     for (int k = 0; k < 3; k++) {
@@ -521,6 +583,8 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
     }
     sqlite3_bind_int64(q, 9, now);
     sqlite3_bind_int64(q, 10, t->id);
+    if (o->expect >= 0)
+        sqlite3_bind_double(q, 11, o->expect);
     if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     t->triplet = o->triplet;
@@ -685,7 +749,7 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     ErrCode code = ERR_INTERNAL;
     SessionRow sess = {0};
     TrialRow t = {0};
-    char *reply_text = NULL;
+    char *reply_text = NULL, *screening = NULL;
     *reply = NULL;
     *batch_completed = 0;
     if (pa > pb) {
@@ -757,7 +821,23 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     Outcome outcome;
     Phase next = protocol_next_phase(p, sess.n_training, sess.n_trials, answered, errors, &outcome);
     double consistency = -1;
-    if (next == PHASE_DONE && outcome == OUTCOME_NONE) {
+    int stored_early = 0;
+    if (next == PHASE_DONE && outcome == OUTCOME_NONE && !strcmp(p->screening, "fair")) {
+        /* The fair rule reads every answer from the table, this one too:
+         * stored now, and again with its reply below. */
+        sqlite3_stmt *q = store_stmt(s, ST_TRIAL_ANSWER);
+        sqlite3_bind_int64(q, 1, now);
+        sqlite3_bind_int(q, 2, pa);
+        sqlite3_bind_int(q, 3, pb);
+        sqlite3_bind_int64(q, 4, rt_ms);
+        if (correct >= 0)
+            sqlite3_bind_int(q, 5, correct);
+        sqlite3_bind_int64(q, 7, t.id);
+        stored_early = 1;
+        if (store_step_done(s, q, errmsg) < 0 ||
+            store_screen_decide(s, sess.id, &outcome, &consistency, &screening, errmsg) < 0)
+            goto cleanup;
+    } else if (next == PHASE_DONE && outcome == OUTCOME_NONE) {
         sqlite3_stmt *q = store_stmt(s, ST_VAL_COUNT);
         sqlite3_bind_int64(q, 1, sess.id);
         int n_val = 0, n_ok = 0;
@@ -767,6 +847,11 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
         }
         sqlite3_reset(q);
         outcome = protocol_final_outcome(p, n_val, n_ok, &consistency);
+        screening = xasprintf("{\"rule\":\"paper\",\"decided_by\":\"consistency\",\"statistic\":%.6g,"
+                              "\"threshold\":%.6g}", consistency, p->validation_min_consistency);
+    } else if (outcome == OUTCOME_REJECTED_TRAINING) {
+        screening = xasprintf("{\"rule\":\"%s\",\"decided_by\":\"training\",\"statistic\":%d,"
+                              "\"threshold\":%d}", p->screening, errors, p->training_max_errors);
     }
     if (next == PHASE_DONE) {
         if (settle(s, sess.id, outcome, errmsg) < 0)
@@ -787,15 +872,20 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     }
     reply_text = json_dumps(r, JSON_COMPACT);
     *reply = r;
-    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_ANSWER);
-    sqlite3_bind_int64(q, 1, now);
-    sqlite3_bind_int(q, 2, pa);
-    sqlite3_bind_int(q, 3, pb);
-    sqlite3_bind_int64(q, 4, rt_ms);
-    if (correct >= 0)
-        sqlite3_bind_int(q, 5, correct);
-    store_bind_text(q, 6, reply_text);
-    sqlite3_bind_int64(q, 7, t.id);
+    sqlite3_stmt *q = store_stmt(s, stored_early ? ST_TRIAL_REPLY : ST_TRIAL_ANSWER);
+    if (stored_early) {
+        store_bind_text(q, 1, reply_text);
+        sqlite3_bind_int64(q, 2, t.id);
+    } else {
+        sqlite3_bind_int64(q, 1, now);
+        sqlite3_bind_int(q, 2, pa);
+        sqlite3_bind_int(q, 3, pb);
+        sqlite3_bind_int64(q, 4, rt_ms);
+        if (correct >= 0)
+            sqlite3_bind_int(q, 5, correct);
+        store_bind_text(q, 6, reply_text);
+        sqlite3_bind_int64(q, 7, t.id);
+    }
     if (!reply_text || store_step_done(s, q, errmsg) < 0)
         goto cleanup;
     q = store_stmt(s, ST_SESSION_UPDATE);
@@ -811,6 +901,13 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     sqlite3_bind_int64(q, 8, sess.id);
     if (store_step_done(s, q, errmsg) < 0)
         goto cleanup;
+    if (screening) {
+        q = store_stmt(s, ST_SESSION_SCREENING);
+        store_bind_text(q, 1, screening);
+        sqlite3_bind_int64(q, 2, sess.id);
+        if (store_step_done(s, q, errmsg) < 0)
+            goto cleanup;
+    }
     if (next == PHASE_DONE)
         LOG(LOG_INFO, "session %lld (worker %s) done: %s", (long long)sess.id, sess.worker_id,
             outcome_name(outcome));
@@ -826,6 +923,7 @@ cleanup:
     session_row_clear(&sess);
     free(t.reply);
     free(reply_text);
+    free(screening);
     return code;
 }
 

@@ -83,24 +83,25 @@ static const struct {
      " (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
     {ST_TRIAL_SERVE_TEST,
      "UPDATE trials SET triplet = ?1, ta = ?2, tb = ?3, tc = ?4, s0 = ?5, s1 = ?6, s2 = ?7,"
-     " served_at = ?8 WHERE id = ?9"},
+     " served_at = ?8, expect = ?10 WHERE id = ?9"},
     {ST_PENDING_INC, "UPDATE batch_triplets SET n_pending = n_pending + 1 WHERE id = ?1"},
     {ST_TRIAL_SERVE, "UPDATE trials SET served_at = ?1 WHERE id = ?2"},
     /* Column 9: whether the trial's triplet is from a random batch (an anchor). */
     {ST_VAL_CANDIDATES,
      "SELECT t.id, t.idx, t.triplet, t.ta, t.tb, t.tc, t.s0, t.s1, t.s2,"
      " EXISTS (SELECT 1 FROM batch_triplets bt JOIN batches b ON b.idx = bt.batch"
-     " WHERE bt.id = t.triplet AND b.selector = 'random') FROM trials t"
+     " WHERE bt.id = t.triplet AND b.selector = 'random'), t.expect FROM trials t"
      " WHERE t.session = ?1 AND t.kind = 'test' AND t.answered_at IS NOT NULL"
      " AND NOT EXISTS (SELECT 1 FROM trials v WHERE v.session = ?1 AND v.repeat_of = t.id)"
      " ORDER BY t.idx"},
     {ST_TRIAL_SERVE_VAL,
      "UPDATE trials SET triplet = ?1, repeat_of = ?2, ta = ?3, tb = ?4, tc = ?5, s0 = ?6,"
-     " s1 = ?7, s2 = ?8, served_at = ?9 WHERE id = ?10"},
+     " s1 = ?7, s2 = ?8, served_at = ?9, expect = ?11 WHERE id = ?10"},
     {ST_SESSION_TOUCH, "UPDATE sessions SET last_active_at = ?1 WHERE id = ?2"},
     {ST_TRIAL_ANSWER,
      "UPDATE trials SET answered_at = ?1, pos_a = ?2, pos_b = ?3, rt_ms = ?4, correct = ?5,"
      " reply = ?6 WHERE id = ?7 AND answered_at IS NULL"},
+    {ST_TRIAL_REPLY, "UPDATE trials SET reply = ?1 WHERE id = ?2"},
     {ST_SESSION_UPDATE,
      "UPDATE sessions SET state = ?1, outcome = ?2, current_idx = ?3, training_errors = ?4,"
      " validation_consistency = ?5, finished_at = ?6, last_active_at = ?7 WHERE id = ?8"},
@@ -157,7 +158,7 @@ static const struct {
     {ST_PARTICIPANTS,
      "SELECT id, worker_id, assignment_id, hit_id, state, outcome, training_errors,"
      " validation_consistency, current_idx, n_trials, n_training, created_at, last_active_at,"
-     " finished_at, completion_code, platform FROM sessions ORDER BY id"},
+     " finished_at, completion_code, platform, screening FROM sessions ORDER BY id"},
     {ST_EXPORT,
      "SELECT s.id, s.worker_id, s.assignment_id, s.hit_id, bt.batch, t.idx, t.kind, t.s0, t.s1,"
      " t.s2, t.pos_a, t.pos_b, t.rt_ms, t.served_at, t.answered_at, s.state, s.outcome,"
@@ -179,6 +180,18 @@ static const struct {
      "SELECT s.id, s.worker_id, s.platform, s.outcome, q.created_at, q.answers"
      " FROM session_questions q JOIN sessions s ON s.id = q.session ORDER BY s.id"},
     {ST_QUESTIONS_EXISTS, "SELECT 1 FROM session_questions WHERE session = ?1"},
+    /* Screening (store_screen.c): a session's repeats, its test answers,
+     * and the other sessions' answers to one batch triplet. */
+    {ST_SCREEN_REPEATS,
+     "SELECT correct, expect FROM trials WHERE session = ?1 AND kind = 'validation'"
+     " AND answered_at IS NOT NULL"},
+    {ST_SCREEN_TESTS,
+     "SELECT triplet, ta, tb, tc, s0, s1, s2, pos_a, pos_b FROM trials WHERE session = ?1"
+     " AND kind = 'test' AND answered_at IS NOT NULL"},
+    {ST_SCREEN_CROWD,
+     "SELECT o.s0, o.s1, o.s2, o.pos_a, o.pos_b FROM trials o"
+     " WHERE o.triplet = ?1 AND o.session <> ?2 AND o.kind = 'test' AND o.answered_at IS NOT NULL"},
+    {ST_SESSION_SCREENING, "UPDATE sessions SET screening = ?1 WHERE id = ?2"},
 };
 
 int store_db_err(Store *s, const char *what, char **errmsg)

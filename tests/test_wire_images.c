@@ -192,6 +192,7 @@ static void rate_limit_flood_keeps_locks(void **state)
     int retry = 0;
     assert_true(ratelimit_blocked(rl, "203.0.113.7", 5000, &retry));
     assert_int_equal(retry, 596);
+    ratelimit_free(rl);
     /* ... nor does a flood of keys that lock themselves: each stays, none is lost */
     RateLimit *two = ratelimit_new(1, 600000);
     for (int i = 0; i < 40000; i++) {

@@ -426,7 +426,7 @@
       (num(best) ? '; chosen λ = ' + best + ' (dashed' + (curve.rule === 'one_se' ? ', one-standard-error rule' : curve.rule === 'min' ? ', lowest error' : '') + ')' : '') +
       (curve.edge === 'low' || curve.edge === 'high' ? ' at the ' + curve.edge + ' end of the grid' : '') +
       (curve.uncertified ? '; ' + curve.uncertified + ' solves not certified' : '') +
-      (num(curve.configured) ? ', configured λ = ' + curve.configured : '');
+      (num(curve.configured) ? ', λ without cross-validation = ' + fmtLambda(curve.configured) : '');
     var faint = function (c) { return { stroke: c, width: 0.5, points: { show: false }, label: '±sd', value: function (u, v) { return fmtPct(v); } }; };
     plot('lambda', box, {
       height: 280,

@@ -21,13 +21,14 @@
 #include "store.h"
 #include "util.h"
 
+#include "bench_study.h"
+
 static double cpu_ms(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
     return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
 }
-
 
 enum { SESSIONS = 40, TRIALS = 110 };
 static double cost[SESSIONS][TRIALS];
@@ -50,33 +51,11 @@ static void report(const char *what, double *v, int n)
 
 int main(void)
 {
-    char dir[] = "build/bench_serve_kind_XXXXXX";
-    if (!mkdtemp(dir)) {
-        perror("mkdtemp");
+    char dir[] = "build/bench_serve_kind_XXXXXX", p[256];
+    if (bench_study_write(dir, "{\"delay_ms\": 0, \"training_trials\": 0}",
+                          "{\"selector\": \"random\", \"responses_per_triplet\": 20, \"seed\": 1}", p,
+                          sizeof p) < 0)
         return 1;
-    }
-    char p[256];
-    snprintf(p, sizeof p, "%s/static", dir);
-    mkdir(p, 0700);
-    FILE *f;
-    for (int i = 0; i < 39; i++) {
-        snprintf(p, sizeof p, "%s/static/s%02d.png", dir, i);
-        f = fopen(p, "w");
-        fputs("png", f);
-        fclose(f);
-    }
-    snprintf(p, sizeof p, "%s/exp.json", dir);
-    f = fopen(p, "w");
-    fprintf(f, "{\"database\": \"exp.db\", \"static_dir\": \"static\", \"stimuli\": [");
-    for (int i = 0; i < 39; i++)
-        fprintf(f, "%s{\"id\": \"s%02d\", \"image\": \"s%02d.png\"}", i ? ", " : "", i, i);
-    fprintf(f, "], \"training\": [");
-    for (int i = 0; i < 10; i++)
-        fprintf(f, "%s{\"stimuli\": [\"s%02d\", \"s%02d\", \"s%02d\"], \"pair\": [0, 1]}", i ? ", " : "",
-                i, i, i + 1);
-    fprintf(f, "], \"protocol\": {\"delay_ms\": 0, \"training_trials\": 0}, \"sampling\": {\"selector\": \"random\","
-               " \"responses_per_triplet\": 20, \"seed\": 1}}\n");
-    fclose(f);
     char *err = NULL;
     Config *cfg = config_load(p, &err);
     Store *s = cfg ? store_open(cfg->database, &err) : NULL;

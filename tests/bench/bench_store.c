@@ -14,6 +14,8 @@
 #include "store.h"
 #include "util.h"
 
+#include "bench_study.h"
+
 static double mono_ms(void)
 {
     struct timespec ts;
@@ -23,32 +25,9 @@ static double mono_ms(void)
 
 int main(void)
 {
-    char dir[] = "build/bench_store_XXXXXX";
-    if (!mkdtemp(dir)) {
-        perror("mkdtemp");
+    char dir[] = "build/bench_store_XXXXXX", p[256];
+    if (bench_study_write(dir, "{\"delay_ms\": 0}", "{\"selector\": \"random\", \"seed\": 1}", p, sizeof p) < 0)
         return 1;
-    }
-    char p[256];
-    snprintf(p, sizeof p, "%s/static", dir);
-    mkdir(p, 0700);
-    FILE *f;
-    for (int i = 0; i < 39; i++) {
-        snprintf(p, sizeof p, "%s/static/s%02d.png", dir, i);
-        f = fopen(p, "w");
-        fputs("png", f);
-        fclose(f);
-    }
-    snprintf(p, sizeof p, "%s/exp.json", dir);
-    f = fopen(p, "w");
-    fprintf(f, "{\"database\": \"exp.db\", \"static_dir\": \"static\", \"stimuli\": [");
-    for (int i = 0; i < 39; i++)
-        fprintf(f, "%s{\"id\": \"s%02d\", \"image\": \"s%02d.png\"}", i ? ", " : "", i, i);
-    fprintf(f, "], \"training\": [");
-    for (int i = 0; i < 10; i++)
-        fprintf(f, "%s{\"stimuli\": [\"s%02d\", \"s%02d\", \"s%02d\"], \"pair\": [0, 1]}", i ? ", " : "",
-                i, i, i + 1);
-    fprintf(f, "], \"protocol\": {\"delay_ms\": 0}, \"sampling\": {\"selector\": \"random\", \"seed\": 1}}\n");
-    fclose(f);
     char *err = NULL;
     Config *cfg = config_load(p, &err);
     Store *s = cfg ? store_open(cfg->database, &err) : NULL;

@@ -15,17 +15,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { inflateSync } from 'node:zlib';
 import { makeExperiment, startServer, admin, simulate, sleep } from './helpers.mjs';
-
-function rng(seed) { // mulberry32, so a run is reproducible
-  let a = seed >>> 0;
-  return () => {
-    a = (a + 0x6d2b79f5) >>> 0;
-    let t = a;
-    t = Math.imul(t ^ (t >>> 15), t | 1);
-    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
-    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
-  };
-}
+import { json, PAIRS, rng } from './bot_helpers.mjs';
 
 // Decodes an 8-bit, non-interlaced grey, RGB or RGBA PNG to grey values.
 export function decodeGrey(buf) {
@@ -76,15 +66,6 @@ export function phash(buf) {
       n[k]++;
     }
   return out.map((v, k) => v / Math.max(1, n[k]));
-}
-
-const PAIRS = [[0, 1], [0, 2], [1, 2]];
-
-async function json(base, method, path, body) {
-  const res = await fetch(base + path, {
-    method, headers: body ? { 'Content-Type': 'application/json' } : {}, body: body ? JSON.stringify(body) : undefined,
-  });
-  return { status: res.status, json: await res.json() };
 }
 
 // Plays one session as the perceptual-hash bot: {outcome, trainingErrors, recognised}.

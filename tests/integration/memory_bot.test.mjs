@@ -12,27 +12,7 @@ import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import { createHash } from 'node:crypto';
 import { makeExperiment, startServer, admin, sleep } from './helpers.mjs';
-
-// A small seeded PRNG (mulberry32), so a run is reproducible.
-function rng(seed) {
-  let a = seed >>> 0;
-  return () => {
-    a = (a + 0x6d2b79f5) >>> 0;
-    let t = a;
-    t = Math.imul(t ^ (t >>> 15), t | 1);
-    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
-    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
-  };
-}
-
-const PAIRS = [[0, 1], [0, 2], [1, 2]];
-
-async function json(base, method, path, body) {
-  const res = await fetch(base + path, {
-    method, headers: body ? { 'Content-Type': 'application/json' } : {}, body: body ? JSON.stringify(body) : undefined,
-  });
-  return { status: res.status, json: await res.json() };
-}
+import { json, PAIRS, rng } from './bot_helpers.mjs';
 
 // Plays one session as the memory bot. Returns {outcome, bytes, images, repeatsRecognised}.
 export async function memoryBot(base, worker, seed) {

@@ -20,6 +20,9 @@
 #include "xrng.h"
 #include "space_targets.h"
 
+/* Where the test writes what a person should look at: the binary's folder. */
+static char out_dir[1024];
+
 #define N 7
 #define D 3
 
@@ -251,16 +254,22 @@ static void demo_space_meets_its_targets(void **state)
     int where;
     int cont = targets_continuity(sp, set, 100, &where);
     double lr, nr, share = targets_loo(sp, set, &lr, &nr), min;
-    double neg = targets_brdf(sp, "build", &min);
+    char scratch[] = "/tmp/triad_space_targets_XXXXXX";
+    assert_non_null(mkdtemp(scratch));
+    double neg = targets_brdf(sp, scratch, &min);
+    rmdir(scratch);
     Image *img = space_strips(sp, set, 9, 8, &err);
     assert_non_null(img);
-    assert_int_equal(png_write("build/test_space_strips.png", img, &err), 0);
+    char strips[1100];
+    snprintf(strips, sizeof strips, "%s/test_space_strips.png", out_dir);
+    if (png_write(strips, img, &err) < 0)
+        fail_msg("%s", err);
     image_free(img);
     print_message("demo space: l %.4g, mu %g; strips clipped <= %.2f%% (stimuli %.2f%%); "
                   "continuity %d/255; leave-one-out beats the nearest for %.0f%% (RMSE %.2f vs "
-                  "%.2f); BRDF negatives %.2f%% (min %g); strips in build/test_space_strips.png\n",
+                  "%.2f); BRDF negatives %.2f%% (min %g); strips in %s\n",
                   space_length_scale(sp), space_mu(sp), 100 * strip, 100 * stimuli, cont,
-                  100 * share, lr, nr, 100 * neg, min);
+                  100 * share, lr, nr, 100 * neg, min, strips);
     assert_true(strip <= stimuli + 0.01);
     assert_true(cont <= 2);
     assert_true(share >= 0.8);
@@ -665,8 +674,16 @@ static void embedding_files_are_read(void **state)
     free(csv);
 }
 
-int main(void)
+int main(int argc, char **argv)
 {
+    (void)argc;
+    /* The strips go beside the test binary (build/ or build-asan/). */
+    snprintf(out_dir, sizeof out_dir, "%s", argv[0]);
+    char *slash = strrchr(out_dir, '/');
+    if (slash)
+        *slash = '\0';
+    else
+        snprintf(out_dir, sizeof out_dir, ".");
     xrng_seed(&rng, 9);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(weights_match_a_direct_solve_of_eq_10),

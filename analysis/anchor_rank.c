@@ -6,12 +6,17 @@
 
 #include "xstr.h"
 
-double anchor_consistency(const RespModel *m, const double *K, int n, const int t[3])
+void anchor_probs(const RespModel *m, const double *K, int n, const int t[3], double p[3])
 {
 #define D(i, j) (K[(size_t)(i) * n + (i)] + K[(size_t)(j) * n + (j)] - 2 * K[(size_t)(i) * n + (j)])
-    double p[3];
     resp_probs3(m, D(t[0], t[1]), D(t[0], t[2]), D(t[1], t[2]), p);
 #undef D
+}
+
+double anchor_consistency(const RespModel *m, const double *K, int n, const int t[3])
+{
+    double p[3];
+    anchor_probs(m, K, n, t, p);
     return p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
 }
 

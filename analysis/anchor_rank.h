@@ -25,6 +25,11 @@
 /* Share of the random-batch triplets kept as anchors, the most consistent first. */
 #define ANCHOR_SHARE 0.5
 
+/* The fit's answer probabilities of the triplet t[3] (stimuli in [0, n)):
+ * p[3] for the pairs (t0,t1), (t0,t2), (t1,t2) under the response model m
+ * on the squared distances of the Gram matrix K (n*n, borrowed). */
+void anchor_probs(const RespModel *m, const double *K, int n, const int t[3], double p[3]);
+
 /* Σ_k p_k² of the triplet t[3] (stimuli in [0, n)) under the Gram matrix K
  * (n*n, column-major, borrowed) and the response model m: the probability
  * that two answers of one observer agree, if the model were the observer. */

@@ -190,13 +190,6 @@ static double now_seconds(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static double thread_cpu_seconds(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
-    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
-}
-
 static double thread_seconds(void)
 {
     struct timespec ts;
@@ -1766,7 +1759,7 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
 {
     int n = s->n, rc = -1;
     size_t nn = (size_t)n * n, nr = s->nrow, nrb = nr ? nr : 1;
-    double t0 = now_seconds(), c0 = thread_cpu_seconds();
+    double t0 = now_seconds(), c0 = thread_seconds();
     double lam = s->set.lambda;
     GnmdsInfo out;
     memset(&out, 0, sizeof out);
@@ -1937,7 +1930,7 @@ static int solve_from(GnmdsSolver *s, const double *warm_K, double *K_out, Gnmds
         if (check) {
             s->cg_hx_ok = 0; /* bound the drift of the updated (A*A + βI) x */
             if ((s->set.max_seconds > 0 && now_seconds() - t0 > s->set.max_seconds) ||
-                (s->set.max_cpu_seconds > 0 && thread_cpu_seconds() - c0 > s->set.max_cpu_seconds)) {
+                (s->set.max_cpu_seconds > 0 && thread_seconds() - c0 > s->set.max_cpu_seconds)) {
                 status = GNMDS_TIME_LIMIT;
                 swap_state(s);
                 break;

@@ -110,7 +110,7 @@ void store_close(Store *s)
         return;
     store_stmt_finalize_all(s);
     store_anchor_pool_free(s);
-    store_screen_fit_free(s);
+    store_fit_cache_free(s);
     sqlite3_close(s->db);
     pthread_mutex_destroy(&s->mu);
     free(s);

@@ -66,12 +66,14 @@ cleanup:
     return rc;
 }
 
-/* Rebuilds the pool for batch from the newest fit. 0 or -1 + *errmsg. */
-static int pool_build(Store *s, int batch, char **errmsg)
+/* Rebuilds the pool for batch from the newest fit (row fit; 0: none). An
+ * unreadable fit ranks nothing, and is read only once (store_fit_cached_locked).
+ * 0 or -1 + *errmsg. */
+static int pool_build(Store *s, int batch, int64_t fit, char **errmsg)
 {
     int n = s->cfg->n_stimuli;
-    LatestFit f;
-    if (store_fit_latest_locked(s, n, &f, errmsg) < 0)
+    const LatestFit *f;
+    if (store_fit_cached_locked(s, &f, errmsg) < 0)
         return -1;
     store_anchor_pool_free(s);
     int cap = 0, rc = -1, step;
@@ -101,14 +103,13 @@ static int pool_build(Store *s, int batch, char **errmsg)
         store_db_err(s, "anchor pool", errmsg);
         goto cleanup;
     }
-    if (f.K && s->n_anchors > 0 && pool_rank(s, &f, errmsg) < 0)
+    if (f && s->n_anchors > 0 && pool_rank(s, f, errmsg) < 0)
         goto cleanup;
     s->anchor_batch = batch;
-    s->anchor_fit = f.K ? f.id : 0;
+    s->anchor_fit = fit;
     rc = 0;
 cleanup:
     sqlite3_reset(q);
-    free(f.K);
     if (rc < 0)
         store_anchor_pool_free(s);
     return rc;
@@ -133,10 +134,8 @@ int store_anchor_pick(Store *s, int64_t session, int batch, int64_t *bt, int tri
     int64_t fit;
     if (store_fit_latest_id_locked(s, s->cfg->n_stimuli, &fit, errmsg) < 0)
         return -1;
-    /* A fit that cannot be read leaves anchor_fit 0, so it is retried with
-     * each pick until it can (or a batch without a fit is current). */
     if ((!s->anchors || s->anchor_batch != batch || s->anchor_fit != fit) &&
-        pool_build(s, batch, errmsg) < 0)
+        pool_build(s, batch, fit, errmsg) < 0)
         return -1;
     if (s->n_anchors == 0)
         return 0;

@@ -154,6 +154,40 @@ cleanup:
     return rc;
 }
 
+void store_fit_cache_free(Store *s)
+{
+    if (s->fit_cache)
+        free(s->fit_cache->K);
+    free(s->fit_cache);
+    s->fit_cache = NULL;
+}
+
+int store_fit_cached_locked(Store *s, const LatestFit **f, char **errmsg)
+{
+    int n = s->cfg->n_stimuli;
+    int64_t id;
+    *f = NULL;
+    int have = store_fit_latest_id_locked(s, n, &id, errmsg);
+    if (have <= 0)
+        return have;
+    if (!s->fit_cache || s->fit_cache->id != id) {
+        store_fit_cache_free(s);
+        LatestFit *c = calloc(1, sizeof *c);
+        if (!c) {
+            set_err(errmsg, "out of memory");
+            return -1;
+        }
+        if (store_fit_latest_locked(s, n, c, errmsg) < 0) {
+            free(c);
+            return -1;
+        }
+        c->id = id; /* K NULL: unreadable, kept so that it is not read again */
+        s->fit_cache = c;
+    }
+    *f = s->fit_cache->K ? s->fit_cache : NULL;
+    return 0;
+}
+
 int store_embedding_latest_K(Store *s, int n, double **K, char **errmsg)
 {
     LatestFit f;

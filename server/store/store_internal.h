@@ -85,11 +85,11 @@ struct Store {
     Xrng rng;             /* trial orders, ids, tie-break salts; under mu */
     int short_batch_warned; /* last batch whose running short was logged (store_session.c) */
     /* Validation anchors (store_anchor.c): candidate triplets of random
-     * batches, built for anchor_batch from the fit anchor_fit (0: none). */
+     * batches, built for anchor_batch from the fit row anchor_fit (0: none). */
     struct Anchor *anchors;
     int n_anchors, anchor_batch;
     int64_t anchor_fit;
-    struct ScreenFit *screen_fit; /* the newest fit, cached (store_screen.c) */
+    struct LatestFit *fit_cache; /* the newest fit, parsed once (store_fit_cached_locked) */
 };
 
 /* Prepares every statement of the table (store_stmt.c): 0, or -1 + *errmsg
@@ -140,7 +140,7 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
  * that holds mu.  On 1, *f has its row id, its K (n*n column-major, the
  * caller frees) and its response model; 0 if there is none or it cannot be
  * read (f->K NULL); -1 + *errmsg on a database error. */
-typedef struct {
+typedef struct LatestFit {
     int64_t id;
     double *K;
     RespModel model;
@@ -148,6 +148,13 @@ typedef struct {
 int store_fit_latest_locked(Store *s, int n, LatestFit *f, char **errmsg);
 /* Only its row id (0 if none): 1, 0 or -1 + *errmsg; the anchor pool's key. */
 int store_fit_latest_id_locked(Store *s, int n, int64_t *id, char **errmsg);
+/* The newest fit for the config's stimuli, parsed once per fit row and kept
+ * in the store (a row is never rewritten in place: a replaced fit has a new
+ * id): *f borrowed until the next call, NULL when there is none or it cannot
+ * be read. 0 or -1 + *errmsg. */
+int store_fit_cached_locked(Store *s, const LatestFit **f, char **errmsg);
+/* Frees that cache (store_close). */
+void store_fit_cache_free(Store *s);
 
 /* A validation anchor for session (store_anchor.c): a triplet of a random
  * batch, that the session has not seen, drawn uniformly from those the
@@ -168,8 +175,6 @@ int store_screen_expect(Store *s, const int t[3], double *c, char **errmsg);
  * 0 or -1 + *errmsg. */
 int store_screen_decide(Store *s, int64_t session, Outcome *outcome, double *consistency,
                         char **json_text, char **errmsg);
-/* Frees the cached fit (store_close). */
-void store_screen_fit_free(Store *s);
 
 /* Abandons stale sessions inside the caller's transaction. */
 int store_sweep_locked(Store *s, int64_t now, int *released, char **errmsg);

@@ -15,84 +15,62 @@
 #include "screen.h"
 #include "store_internal.h"
 
-/* The newest fit, cached by its row id: a session's end must not parse an
- * n*n Gram matrix each time. */
-struct ScreenFit {
-    LatestFit f;
-};
-
-void store_screen_fit_free(Store *s)
-{
-    if (s->screen_fit)
-        free(s->screen_fit->f.K);
-    free(s->screen_fit);
-    s->screen_fit = NULL;
-}
-
-/* The newest fit (NULL if none can be read) in *f. 0 or -1 + *errmsg. */
-static int newest_fit(Store *s, const LatestFit **f, char **errmsg)
-{
-    int n = s->cfg->n_stimuli;
-    int64_t id;
-    *f = NULL;
-    int have = store_fit_latest_id_locked(s, n, &id, errmsg);
-    if (have < 0)
-        return -1;
-    if (!have)
-        return 0;
-    if (!s->screen_fit || s->screen_fit->f.id != id) {
-        store_screen_fit_free(s);
-        struct ScreenFit *c = calloc(1, sizeof *c);
-        if (!c) {
-            set_err(errmsg, "out of memory");
-            return -1;
-        }
-        if (store_fit_latest_locked(s, n, &c->f, errmsg) < 0) {
-            free(c);
-            return -1;
-        }
-        s->screen_fit = c; /* K NULL: unreadable, kept so it is not re-read */
-        c->f.id = id;
-    }
-    *f = s->screen_fit->f.K ? &s->screen_fit->f : NULL;
-    return 0;
-}
-
 int store_screen_expect(Store *s, const int t[3], double *c, char **errmsg)
 {
     const LatestFit *f;
     *c = -1;
-    if (newest_fit(s, &f, errmsg) < 0)
+    if (store_fit_cached_locked(s, &f, errmsg) < 0)
         return -1;
     if (f)
         *c = anchor_consistency(&f->model, f->K, s->cfg->n_stimuli, t);
     return 0;
 }
 
-static void fit_probs(const LatestFit *f, int n, const int t[3], double p[3])
+/* One answered test trial of the session, and the other sessions' answers
+ * to its batch triplet, counted by outcome. */
+typedef struct {
+    int64_t bt;
+    int t[3], o;
+    double crowd[3];
+} ScreenRow;
+
+static int by_bt(const void *x, const void *y)
 {
-#define D(i, j) (f->K[(size_t)(i) * n + (i)] + f->K[(size_t)(j) * n + (j)] - 2 * f->K[(size_t)(i) * n + (j)])
-    resp_probs3(&f->model, D(t[0], t[1]), D(t[0], t[2]), D(t[1], t[2]), p);
-#undef D
+    const ScreenRow *a = *(const ScreenRow *const *)x, *b = *(const ScreenRow *const *)y;
+    return (a->bt > b->bt) - (a->bt < b->bt);
 }
 
-/* The other sessions' answers to batch triplet bt, counted by outcome
- * into c[3]. 0 or -1 + *errmsg. */
-static int crowd_counts(Store *s, int64_t session, int64_t bt, const int t[3], double c[3],
-                        char **errmsg)
+/* Counts into rows[m].crowd the other sessions' answers to the rows'
+ * triplets, in one query over all of them. 0 or -1 + *errmsg. */
+static int crowd_counts(Store *s, int64_t session, ScreenRow *rows, size_t m, char **errmsg)
 {
+    ScreenRow **by = malloc((m ? m : 1) * sizeof *by);
+    if (!by) {
+        set_err(errmsg, "out of memory");
+        return -1;
+    }
+    for (size_t i = 0; i < m; i++)
+        by[i] = &rows[i];
+    qsort(by, m, sizeof *by, by_bt);
     sqlite3_stmt *q = store_stmt(s, ST_SCREEN_CROWD);
-    sqlite3_bind_int64(q, 1, bt);
-    sqlite3_bind_int64(q, 2, session);
+    sqlite3_bind_int64(q, 1, session);
     int st;
-    c[0] = c[1] = c[2] = 0;
     while ((st = sqlite3_step(q)) == SQLITE_ROW) {
-        int shown[3] = {sqlite3_column_int(q, 0), sqlite3_column_int(q, 1), sqlite3_column_int(q, 2)};
-        int o = screen_outcome(t, shown, sqlite3_column_int(q, 3), sqlite3_column_int(q, 4));
-        if (o >= 0)
-            c[o]++;
+        ScreenRow key = {.bt = sqlite3_column_int64(q, 0)}, *kp = &key;
+        ScreenRow **hit = bsearch(&kp, by, m, sizeof *by, by_bt);
+        if (!hit)
+            continue; /* a trial of the session the screen does not judge */
+        while (hit > by && hit[-1]->bt == key.bt)
+            hit--;
+        int shown[3] = {sqlite3_column_int(q, 1), sqlite3_column_int(q, 2), sqlite3_column_int(q, 3)};
+        for (; hit < by + m && (*hit)->bt == key.bt; hit++) {
+            int o = screen_outcome((*hit)->t, shown, sqlite3_column_int(q, 4), sqlite3_column_int(q, 5));
+            if (o >= 0)
+                (*hit)->crowd[o]++;
+        }
     }
     sqlite3_reset(q);
+    free(by);
     return st == SQLITE_DONE ? 0 : store_db_err(s, "screening: the crowd's answers", errmsg);
 }
 
@@ -102,22 +80,19 @@ static int agreement(Store *s, int64_t session, ScreenAgree *a, const char **bas
 {
     const LatestFit *f;
     memset(a, 0, sizeof *a);
-    if (newest_fit(s, &f, errmsg) < 0)
+    if (store_fit_cached_locked(s, &f, errmsg) < 0)
         return -1;
     int n = s->cfg->n_stimuli;
-    /* Read the session's trials first: the crowd query reuses the connection. */
+    /* The session's trials first, then one query for the crowd's answers. */
     sqlite3_stmt *q = store_stmt(s, ST_SCREEN_TESTS);
     sqlite3_bind_int64(q, 1, session);
     size_t m = 0, cap = 0;
-    struct Row {
-        int64_t bt;
-        int t[3], o;
-    } *rows = NULL;
+    ScreenRow *rows = NULL;
     int st;
     while ((st = sqlite3_step(q)) == SQLITE_ROW) {
         if (m == cap) {
             cap = cap ? 2 * cap : 128;
-            struct Row *nr = realloc(rows, cap * sizeof *rows);
+            ScreenRow *nr = realloc(rows, cap * sizeof *rows);
             if (!nr) {
                 sqlite3_reset(q);
                 free(rows);
@@ -126,7 +101,8 @@ static int agreement(Store *s, int64_t session, ScreenAgree *a, const char **bas
             }
             rows = nr;
         }
-        struct Row *r = &rows[m];
+        ScreenRow *r = &rows[m];
+        memset(r, 0, sizeof *r);
         r->bt = sqlite3_column_int64(q, 0);
         int shown[3], ok = 1;
         for (int k = 0; k < 3; k++) {
@@ -149,15 +125,16 @@ static int agreement(Store *s, int64_t session, ScreenAgree *a, const char **bas
      * few answers, so a poor early fit cannot reject honest workers for
      * disagreeing with it (and their answers count in the crowd whatever
      * their outcome, so no rejection can starve it). */
+    if (crowd_counts(s, session, rows, m, errmsg) < 0) {
+        free(rows);
+        return -1;
+    }
     long crowd = 0;
     for (size_t i = 0; i < m; i++) {
-        double c[3], p[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3};
-        if (crowd_counts(s, session, rows[i].bt, rows[i].t, c, errmsg) < 0) {
-            free(rows);
-            return -1;
-        }
+        const double *c = rows[i].crowd;
+        double p[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3};
         if (f) {
-            fit_probs(f, n, rows[i].t, p);
+            anchor_probs(&f->model, f->K, n, rows[i].t, p);
             for (int k = 0; k < 3; k++)
                 p[k] = 0.5 * p[k] + 0.5 / 3;
         }

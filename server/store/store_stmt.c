@@ -181,7 +181,7 @@ static const struct {
      " FROM session_questions q JOIN sessions s ON s.id = q.session ORDER BY s.id"},
     {ST_QUESTIONS_EXISTS, "SELECT 1 FROM session_questions WHERE session = ?1"},
     /* Screening (store_screen.c): a session's repeats, its test answers,
-     * and the other sessions' answers to one batch triplet. */
+     * and the other sessions' answers to those test trials' batch triplets. */
     {ST_SCREEN_REPEATS,
      "SELECT correct, expect FROM trials WHERE session = ?1 AND kind = 'validation'"
      " AND answered_at IS NOT NULL"},
@@ -189,8 +189,10 @@ static const struct {
      "SELECT triplet, ta, tb, tc, s0, s1, s2, pos_a, pos_b FROM trials WHERE session = ?1"
      " AND kind = 'test' AND answered_at IS NOT NULL"},
     {ST_SCREEN_CROWD,
-     "SELECT o.s0, o.s1, o.s2, o.pos_a, o.pos_b FROM trials o"
-     " WHERE o.triplet = ?1 AND o.session <> ?2 AND o.kind = 'test' AND o.answered_at IS NOT NULL"},
+     "SELECT o.triplet, o.s0, o.s1, o.s2, o.pos_a, o.pos_b FROM trials o"
+     " WHERE o.triplet IN (SELECT triplet FROM trials WHERE session = ?1 AND kind = 'test'"
+     " AND answered_at IS NOT NULL) AND o.session <> ?1 AND o.kind = 'test'"
+     " AND o.answered_at IS NOT NULL"},
     {ST_SESSION_SCREENING, "UPDATE sessions SET screening = ?1 WHERE id = ?2"},
 };
 

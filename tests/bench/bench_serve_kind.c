@@ -112,12 +112,7 @@ int main(void)
             }
             char id[32];
             snprintf(id, sizeof id, "%s", json_string_value(json_object_get(t, "id")));
-            json_t *imgs = json_object_get(t, "images");
-            const char *a = json_string_value(json_array_get(imgs, 0));
-            const char *b = json_string_value(json_array_get(imgs, 1));
-            const char *c = json_string_value(json_array_get(imgs, 2));
             int pa = 0, pb = 1; /* positions 0, 1: every session is the same clicker */
-            (void)a, (void)b, (void)c;
             json_decref(r);
             int done = 0;
             now += 10;

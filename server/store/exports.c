@@ -135,6 +135,9 @@ static void fair_reason(json_t *p, char **reason)
                        : !strcmp(by, "repeats")
                            ? "Your answers to repeated comparisons changed more often than an "
                              "attentive worker's do on those comparisons."
+                       : !strcmp(by, "positions")
+                           ? "Your answers picked the same places on the screen far more often "
+                             "than the pictures, shown in a random order each time, explain."
                            : NULL;
     if (text) {
         free(*reason);

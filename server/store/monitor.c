@@ -72,6 +72,10 @@ static char *monitor_screen_reason(const json_t *scr)
         return xasprintf("%.0f of %lld repeats consistent, fewer than the %.0f an honest worker "
                          "gives on them (fair rule)", stat,
                          (long long)json_integer_value(json_object_get(scr, "repeats")), thr);
+    if (!strcmp(by, "positions") && stat >= thr)
+        return xasprintf("picked the same two positions in %.0f of %lld trials, %.0f or more is "
+                         "clicking places, not pictures (fair rule)", stat,
+                         (long long)json_integer_value(json_object_get(scr, "positions")), thr);
     if (!strcmp(by, "agreement") && stat < thr)
         return xasprintf("%sanswers agree with the %s no better than chance: z %.2f below %.2f "
                          "(fair rule)", flagged ? "flagged and accepted: " : "",

@@ -73,6 +73,7 @@ typedef enum {
     ST_SCREEN_REPEATS, /* store_screen.c */
     ST_SCREEN_TESTS,
     ST_SCREEN_CROWD,
+    ST_SCREEN_POSITIONS,
     ST_SESSION_SCREENING,
     ST_COUNT_
 } StmtId;

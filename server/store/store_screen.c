@@ -151,6 +151,29 @@ static int agreement(Store *s, int64_t session, ScreenAgree *a, const char **bas
     return 0;
 }
 
+/* The session's answered test and validation trials, counted by the pair
+ * of positions picked: *n and the most picked pair's count *top. */
+static int positions(Store *s, int64_t session, int *n, int *top, char **errmsg)
+{
+    int count[3] = {0, 0, 0}, st;
+    sqlite3_stmt *q = store_stmt(s, ST_SCREEN_POSITIONS);
+    sqlite3_bind_int64(q, 1, session);
+    *n = 0;
+    while ((st = sqlite3_step(q)) == SQLITE_ROW) {
+        int k = screen_position_pair(sqlite3_column_int(q, 0), sqlite3_column_int(q, 1));
+        if (k >= 0) {
+            count[k]++;
+            (*n)++;
+        }
+    }
+    sqlite3_reset(q);
+    if (st != SQLITE_DONE)
+        return store_db_err(s, "screening: the positions", errmsg);
+    *top = count[0] > count[1] ? count[0] : count[1];
+    *top = *top > count[2] ? *top : count[2];
+    return 0;
+}
+
 int store_screen_decide(Store *s, int64_t session, Outcome *outcome, double *consistency,
                         char **json_text, char **errmsg)
 {
@@ -193,20 +216,25 @@ int store_screen_decide(Store *s, int64_t session, Outcome *outcome, double *con
     const char *basis = "none";
     if (agreement(s, session, &a, &basis, errmsg) < 0)
         return -1;
-    double z = screen_agree_z(&a);
+    int n_pos = 0, top = 0;
+    if (positions(s, session, &n_pos, &top, errmsg) < 0)
+        return -1;
+    int top_max = screen_position_max(n_pos);
+    double z = screen_agree_z(&a), z_min = screen_agree_min(&a);
     int tested = screen_agree_tested(&a);
-    int repeats_ok = k >= k_min, agree_ok = !tested || z >= SCREEN_Z_AGREE;
+    int repeats_ok = k >= k_min, agree_ok = !tested || z >= z_min, pos_ok = top < top_max;
     int flag = !agree_ok && !strcmp(p->screening_action, "flag");
-    const char *by = !repeats_ok ? "repeats" : tested ? "agreement" : "repeats";
-    *outcome = repeats_ok && (agree_ok || flag) ? OUTCOME_ACCEPTED : OUTCOME_REJECTED_VALIDATION;
-    json_t *j = json_pack("{s:s, s:s, s:f, s:f, s:i, s:i, s:i, s:f, s:f, s:f, s:i, s:s, s:b}",
-                          "rule", "fair", "decided_by", by, "statistic",
-                          !strcmp(by, "repeats") ? (double)k : z, "threshold",
-                          !strcmp(by, "repeats") ? (double)k_min : SCREEN_Z_AGREE, "repeats",
-                          nv, "repeats_consistent", k, "repeats_min", k_min,
+    const char *by = !pos_ok ? "positions" : !repeats_ok ? "repeats" : tested ? "agreement" : "repeats";
+    double stat = !pos_ok ? top : !repeats_ok || !tested ? k : z;
+    double thr = !pos_ok ? top_max : !repeats_ok || !tested ? k_min : z_min;
+    *outcome = pos_ok && repeats_ok && (agree_ok || flag) ? OUTCOME_ACCEPTED : OUTCOME_REJECTED_VALIDATION;
+    json_t *j = json_pack("{s:s, s:s, s:f, s:f, s:i, s:i, s:i, s:f, s:f, s:f, s:i, s:s, s:i, s:i, s:i, s:b}",
+                          "rule", "fair", "decided_by", by, "statistic", stat, "threshold", thr,
+                          "repeats", nv, "repeats_consistent", k, "repeats_min", k_min,
                           "repeats_honest_consistency", h_mean, "agreement_z", z,
-                          "agreement_min", SCREEN_Z_AGREE, "agreement_trials", a.n,
-                          "agreement_basis", basis, "flagged", flag);
+                          "agreement_min", tested ? z_min : SCREEN_Z_AGREE, "agreement_trials", a.n,
+                          "agreement_basis", basis, "positions", n_pos, "positions_top", top,
+                          "positions_max", top_max, "flagged", flag);
     *json_text = j ? json_dumps(j, JSON_COMPACT) : NULL;
     json_decref(j);
     if (!*json_text) {

@@ -181,7 +181,10 @@ static const struct {
      " FROM session_questions q JOIN sessions s ON s.id = q.session ORDER BY s.id"},
     {ST_QUESTIONS_EXISTS, "SELECT 1 FROM session_questions WHERE session = ?1"},
     /* Screening (store_screen.c): a session's repeats, its test answers,
-     * and the other sessions' answers to those test trials' batch triplets. */
+     * the other sessions' answers to those test trials' batch triplets
+     * (but those of sessions already rejected: a script's answers would
+     * teach the reference to disagree with honest workers), and the
+     * positions it picked. */
     {ST_SCREEN_REPEATS,
      "SELECT correct, expect FROM trials WHERE session = ?1 AND kind = 'validation'"
      " AND answered_at IS NOT NULL"},
@@ -193,6 +196,9 @@ static const struct {
      " WHERE o.triplet IN (SELECT triplet FROM trials WHERE session = ?1 AND kind = 'test'"
      " AND answered_at IS NOT NULL) AND o.session <> ?1 AND o.kind = 'test'"
      " AND o.answered_at IS NOT NULL"},
+    {ST_SCREEN_POSITIONS,
+     "SELECT pos_a, pos_b FROM trials WHERE session = ?1"
+     " AND kind IN ('test', 'validation') AND answered_at IS NOT NULL"},
     {ST_SESSION_SCREENING, "UPDATE sessions SET screening = ?1 WHERE id = ?2"},
 };
 

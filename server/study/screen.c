@@ -43,8 +43,13 @@ void screen_agree_add(ScreenAgree *a, const double p[3], int answer)
         m += l[k] / 3;
         m2 += l[k] * l[k] / 3;
     }
-    for (int k = 0; k < 3; k++)
-        a->mean_ref += p[k] * l[k];
+    double r = 0, r2 = 0;
+    for (int k = 0; k < 3; k++) {
+        r += p[k] * l[k];
+        r2 += p[k] * l[k] * l[k];
+    }
+    a->mean_ref += r;
+    a->var_ref += r2 - r * r > 0 ? r2 - r * r : 0;
     a->s += l[answer];
     a->mean0 += m;
     a->var0 += m2 - m * m > 0 ? m2 - m * m : 0;
@@ -53,7 +58,16 @@ void screen_agree_add(ScreenAgree *a, const double p[3], int answer)
 
 int screen_agree_tested(const ScreenAgree *a)
 {
-    return a->var0 > 1e-9 && (a->mean_ref - a->mean0) / sqrt(a->var0) >= SCREEN_Z_POWER;
+    return a->var0 > 1e-9;
+}
+
+double screen_agree_min(const ScreenAgree *a)
+{
+    if (!screen_agree_tested(a))
+        return -HUGE_VAL;
+    double sd0 = sqrt(a->var0);
+    double honest = (a->mean_ref - SCREEN_Z_HONEST * sqrt(a->var_ref) - a->mean0) / sd0;
+    return honest < SCREEN_Z_AGREE ? honest : SCREEN_Z_AGREE;
 }
 
 double screen_agree_z(const ScreenAgree *a)
@@ -67,4 +81,31 @@ int screen_outcome(const int t[3], const int shown[3], int pa, int pb)
         return -1;
     int odd = shown[3 - pa - pb];
     return odd == t[2] ? 0 : odd == t[1] ? 1 : odd == t[0] ? 2 : -1;
+}
+
+int screen_position_max(int n)
+{
+    if (n <= 0)
+        return 1;
+    /* Pr(Bin(n, 1/3) >= c), summed down from c = n. */
+    double tail = 0, lp = n * log(1.0 / 3); /* ln Pr(X = n) */
+    int c = n + 1;
+    while (c > 0) {
+        double next = tail + exp(lp);
+        if (3 * next > SCREEN_ALPHA_POSITION)
+            break;
+        tail = next;
+        c--;
+        /* Pr(X = c-1) = Pr(X = c) * c / (n - c + 1) * (2/3) / (1/3) */
+        lp += log((double)c / (n - c + 1)) + log(2.0);
+    }
+    int share = (int)ceil(SCREEN_POSITION_SHARE * n);
+    return c > share ? c : share;
+}
+
+int screen_position_pair(int pa, int pb)
+{
+    if (pa < 0 || pb < 0 || pa > 2 || pb > 2 || pa == pb)
+        return -1;
+    return pa + pb - 1; /* (0,1) 0, (0,2) 1, (1,2) 2 */
 }

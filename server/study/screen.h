@@ -15,9 +15,11 @@
  *              S = Σ ln 3q(answer), the log-likelihood ratio of "answers like
  *              the reference" over "clicks at random", standardised by its
  *              exact mean and variance under a random clicker (which need no
- *              calibrated reference).  Z below SCREEN_Z_AGREE (a random
- *              clicker reaches it with probability ~0.1%) means the answers
- *              agree with the reference no better than chance.
+ *              calibrated reference).  A session is rejected when its Z
+ *              is both below SCREEN_Z_AGREE (a random clicker reaches it
+ *              with probability ~0.1%: no better than chance) and below
+ *              what a worker answering like the reference reaches with
+ *              probability ~99% (screen_agree_min).
  */
 #ifndef TRIAD_SCREEN_H
 #define TRIAD_SCREEN_H
@@ -26,12 +28,12 @@
 #define SCREEN_ALPHA_HONEST 0.01
 /* One-sided 0.1% point of the standard normal: the agreement threshold. */
 #define SCREEN_Z_AGREE 3.090
-/* The agreement test is only made when a worker who answered like the
- * reference would on average pass it: a session of a few uninformative
- * trials is not rejected for the reference's silence.  (References are
- * under-confident, the crowd's with few answers most of all, so honest
- * workers score well above this average: tests/README.md "Screening".) */
-#define SCREEN_Z_POWER SCREEN_Z_AGREE
+/* A worker who answers like the reference falls below the agreement
+ * threshold with probability at most ~1% (SCREEN_Z_HONEST of its own
+ * standard deviations under its mean): where the trials or the reference
+ * say too little to tell honest from random at both error rates, honest
+ * workers are protected and the threshold is lowered (screen_agree_min). */
+#define SCREEN_Z_HONEST 2.326
 /* A repeat's honest consistency when no fit predicts it (batch 1): below
  * what an honest worker at 75% agreement gives on a random triplet. */
 #define SCREEN_PRIOR_CONSISTENCY 0.55
@@ -54,7 +56,7 @@ int screen_repeats_min(const double *h, int n);
 /* The agreement statistic, accumulated one test answer at a time. */
 typedef struct {
     double s, mean0, var0; /* Σ ln 3q(answer); its mean and variance for a random clicker */
-    double mean_ref;       /* its mean for a worker who answers like the reference */
+    double mean_ref, var_ref; /* its mean and variance for a worker who answers like the reference */
     int n;                 /* answers counted */
 } ScreenAgree;
 
@@ -66,8 +68,29 @@ void screen_agree_add(ScreenAgree *a, const double p[3], int answer);
  * a uniform reference), which the caller reports as untested. */
 double screen_agree_z(const ScreenAgree *a);
 
-/* Whether the test has the power to be made (SCREEN_Z_POWER). */
+/* Whether the answers carry any information on the reference (some trial
+ * whose reference is not uniform). */
 int screen_agree_tested(const ScreenAgree *a);
+
+/* The Z below which the session is rejected: SCREEN_Z_AGREE, or lower
+ * where a worker answering like the reference would fall below that more
+ * often than ~1% of the time; -HUGE_VAL when untested. */
+double screen_agree_min(const ScreenAgree *a);
+
+/* The position test: the server shows a triplet's images in a uniformly
+ * random order, so whatever an honest worker sees, the two positions it
+ * picks are each of the three pairs with probability 1/3.  A session that
+ * picks one pair of positions in screen_position_max(n) or more of its n
+ * answered trials clicks places, not pictures: at least
+ * SCREEN_POSITION_SHARE of them, and beyond what a position-blind worker
+ * reaches with probability SCREEN_ALPHA_POSITION (over the three pairs). */
+#define SCREEN_POSITION_SHARE 0.6
+#define SCREEN_ALPHA_POSITION 1e-4
+int screen_position_max(int n);
+
+/* The position pair (0 = (0,1), 1 = (0,2), 2 = (1,2)) of two positions;
+ * -1 if they are not two distinct positions 0-2. */
+int screen_position_pair(int pa, int pb);
 
 /* The outcome (0, 1, 2) of the pair at positions (pa, pb) of the display
  * shown[3], for the canonical triplet t[3]: 0 = (t0,t1), 1 = (t0,t2),

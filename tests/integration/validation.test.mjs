@@ -27,28 +27,30 @@ test('adaptive study: honest workers kept, repeats are random-batch anchors, scr
     // The study ran its adaptive batches.
     const batches = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
     assert.ok(batches.length >= 3 && batches.slice(1).some((b) => b.selector === 'adaptive'), JSON.stringify(batches.map((b) => b.selector)));
-    // Honest workers: at most two of about 30 rejected.  In 3 runs 1 of 93
-    // honest sessions failed (anchors from the better half of a 60-triplet
-    // random batch, ranked by a fit on 120 answers), so three or more fail
-    // about once in 250 runs; with anchors drawn from the whole random batch
-    // it was 3 of 96, and with repeats of the adaptive batches' own
-    // triplets (before the anchors) about a third of them.
+    // Honest workers: at most two of about 30 rejected.  In 14 runs (8 with
+    // the ASan build, whose slower fits screen the first sessions against a
+    // crowd of one answer, 45% of them scripts) 4 of 441 honest sessions
+    // failed.  With a fixed 3.09 agreement threshold it was 4 of 8 ASan runs
+    // failing, up to 4 honest sessions each.
     assert.ok(t.diligent.sessions >= 12, msg);
     assert.ok(t.diligent.sessions - t.diligent.accepted <= 2, msg);
     // Scripts, under the fair rule (server/README.md "Screening"): a random
-    // clicker's answers agree with the crowd beyond the 0.1% point with
-    // probability 0.1%; the others never.  (In 4 runs: 1 honest session of
-    // about 130 rejected; 3 random clickers of about 45 accepted, each
-    // untested.)
+    // clicker passes where 30 trials against a thin reference cannot tell it
+    // from an honest worker at both error rates (11 of 137 in the 14 runs);
+    // position clickers fail the position test (0 of 66 accepted) and
+    // inconsistent workers their repeats (0 of 126).
     assert.ok(t.random.sessions >= 3 && t.random.accepted <= 2, msg);
     // ... and one that passes is a session the agreement test could not
-    // judge: among the study's first, with no other answers to its triplets
-    // yet and no fit to speak for them.
+    // judge at the full 0.1%: its threshold was lowered so that an honest
+    // worker on the same trials and reference would pass (or there was no
+    // reference at all).
     const typeOf = new Map(readFileSync(join(exp.dir, 'sessions.tsv'), 'utf8').trim().split('\n').map((l) => l.split('\t')));
     const parts = (await admin(srv.url, '/api/v1/admin/participants')).json.participants;
     for (const p of parts.filter((x) => x.outcome === 'accepted' && typeOf.get(x.worker_id) !== 'diligent'))
-      assert.equal(p.screening.agreement_basis, 'none', JSON.stringify(p));
+      assert.ok(p.screening.agreement_basis === 'none' || p.screening.agreement_min < 3.09, typeOf.get(p.worker_id) + ' ' + JSON.stringify(p));
     assert.ok(t.biased.sessions >= 2 && t.biased.accepted === 0, msg);
+    for (const p of parts.filter((x) => typeOf.get(x.worker_id) === 'biased'))
+      assert.equal(p.decided_by, 'positions', JSON.stringify(p));
     assert.ok(t.inconsistent.sessions >= 3 && t.inconsistent.accepted === 0, msg);
     // Every validation trial repeats a test trial of the same session whose
     // triplet is from a random batch.

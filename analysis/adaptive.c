@@ -30,7 +30,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->model = RESP_SOFTMAX;
     s->rescore_asked = 0;
     s->random_share = 0;
-    s->sample_power = 0;
+    s->sample_power = 1;
     s->fit_only = 0;
     s->min_agreement = 0;
     s->exclude = NULL;

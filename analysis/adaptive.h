@@ -44,9 +44,10 @@ typedef struct {
     int rescore_asked;       /* 1: already-asked triplets stay candidates, scored by the
                                 information of one more response; 0 (default): only unasked
                                 ones (measured better: tests/README.md, bench_adaptive) */
-    double sample_power;     /* > 0: the IG rule ranks candidates by IG^p / E, E ~ Exp(1)
-                                (sampling in proportion to IG^p without replacement) instead
-                                of by IG; 0 (default): by IG */
+    double sample_power;     /* > 0 (default 1): the IG rule ranks candidates by IG^p / E,
+                                E ~ Exp(1) (a draw in proportion to IG^p without
+                                replacement: a batch of diverse informative triplets, not
+                                400 about the same uncertainty); 0: by IG */
     double random_share;     /* fraction of the batch drawn uniformly from the candidates
                                 the IG rule left, as a guard against model error (default 0) */
     double min_agreement;    /* > 0: when the fitted model's agreement (below) is under it,

@@ -195,6 +195,8 @@ static void adaptive_batch_options(void **state)
     adaptive_default_settings(&st);
     st.lambda = 1; /* 120 answers: λ = 26 would fit K = 0 */
     st.gnmds.max_cpu_seconds = 0;
+    assert_true(st.sample_power == 1); /* the default: draws in proportion to IG */
+    st.sample_power = 0;               /* the top-IG rule first */
     AdaptiveResult top, mix, pw;
     step(&st, &top, asked, &na);
     assert_int_equal(top.count, 30);

@@ -502,6 +502,7 @@ int selector_adaptive_setup(const Config *cfg, SelectorPick pick, Selector *sel,
     a->st.lambda_responses = cfg->sampling.lambda_responses;
     a->st.lambda_power = cfg->sampling.lambda_power;
     a->st.min_agreement = pick == SELECTOR_PICK_INFO_GAIN ? cfg->sampling.min_agreement : 0;
+    a->st.sample_power = cfg->sampling.sample_power;
     a->st.dimensions = cfg->sampling.dimensions;
     a->st.rescore_asked = cfg->sampling.rescore_asked;
     if (resp_model_parse(cfg->sampling.response_model ? cfg->sampling.response_model : "softmax",

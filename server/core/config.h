@@ -104,6 +104,7 @@ typedef struct {
     double lambda_responses; /* W0: the responses at which lambda holds */
     double lambda_power;  /* the refits' λ = lambda · (W / W0)^power, W the responses so far
                              (0 = λ fixed, the paper's; default 0.5, measured) */
+    double sample_power;  /* adaptive: a batch is drawn in proportion to IG^power (0 = the top IG) */
     double min_agreement; /* adaptive: below this fitted agreement a batch is random */
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector) */
     int final_cv;         /* bool: λ cross-validation on the final data */

@@ -78,6 +78,10 @@
 #define BATCH_RESPONSES 2000 /* accepted responses per batch (the paper: 400 x 5) */
 #define MAX_BATCHES 128
 #define HELD 1000
+/* The error is measured on EVAL distinct random triplets (all of them when
+ * C(N,3) is smaller), asked or not: at 4% error 1,000 triplets alone read
+ * it to +-0.6 pp, more than the arms differ by. */
+#define EVAL 20000
 #define TRAIN 10
 #define TRAIN_MAX_ERR 2
 #define TEST 100
@@ -95,6 +99,8 @@ typedef struct {
     double *truth;          /* n x d */
     int held[HELD * 3];
     int held_label[HELD];   /* noise-free closest pair: 0 ab, 1 ac, 2 bc */
+    int *eval, *eval_label; /* the EVAL triplets (3 ints each) and their closest pairs */
+    size_t neval;
     unsigned short *kcount; /* answers so far per triplet rank (the crowd's k) */
 } World;
 
@@ -153,10 +159,10 @@ static Triplet as_triplet(const int *t, int ans)
 
 static double held_error(const World *w, const double *X, int d)
 {
-    int wrong = 0;
-    for (int q = 0; q < HELD; q++)
-        wrong += predict(X, d, w->held[3 * q], w->held[3 * q + 1], w->held[3 * q + 2]) != w->held_label[q];
-    return (double)wrong / HELD;
+    size_t wrong = 0;
+    for (size_t q = 0; q < w->neval; q++)
+        wrong += predict(X, d, w->eval[3 * q], w->eval[3 * q + 1], w->eval[3 * q + 2]) != w->eval_label[q];
+    return (double)wrong / (double)w->neval;
 }
 
 /* A JSON number, or null for NaN (jansson refuses NaN). */
@@ -677,10 +683,17 @@ static void world_init(World *w, int n, double noise, uint64_t seed)
     for (int q = 0; q < HELD; q++)
         w->held_label[q] = predict(w->truth, w->d, all[3 * q], all[3 * q + 1], all[3 * q + 2]);
     free(all);
+    size_t ne = select_num_triplets(n) < EVAL ? (size_t)select_num_triplets(n) : EVAL;
+    select_random(n, NULL, 0, ne, 555 + seed, &w->eval, &w->neval, NULL);
+    w->eval_label = malloc(w->neval * sizeof *w->eval_label);
+    for (size_t q = 0; q < w->neval; q++)
+        w->eval_label[q] = predict(w->truth, w->d, w->eval[3 * q], w->eval[3 * q + 1], w->eval[3 * q + 2]);
 }
 
 static void world_free(World *w)
 {
+    free(w->eval);
+    free(w->eval_label);
     free(w->truth);
     free(w->kcount);
 }
@@ -887,9 +900,9 @@ int main(void)
     use_rescore = st.rescore_asked;
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
-           "5%% random / 5%% inconsistent, %d seeds, held-out %d triplets vs noise-free truth, "
+           "5%% random / 5%% inconsistent, %d seeds, error on %d random triplets vs noise-free truth (%d held out from both arms), "
            "lambda %g at %g responses, power %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s CPU, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
-           merl_X ? MERL_DIMS : D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, HELD, st.lambda, st.lambda_responses, st.lambda_power,
+           merl_X ? MERL_DIMS : D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, EVAL, HELD, st.lambda, st.lambda_responses, st.lambda_power,
            st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_cpu_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));

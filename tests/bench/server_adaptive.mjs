@@ -2,7 +2,7 @@
 // A `triad init` study on N stimuli named as the truth's ids (images are
 // placeholders), served with a short delay, played to `converged` by
 // `triad simulate --truth` (90% diligent at the given noise, 5% random, 5%
-// inconsistent); then each batch's stored refit is scored on 3,000 random
+// inconsistent); then each batch's stored refit is scored on 20,000 random
 // triplets against the noise-free truth, with the sessions paid so far.
 //   node tests/bench/server_adaptive.mjs TRUTH.csv NOISE SELECTOR [SEED] [BATCHES]
 // Prints one JSON line.  Skips (exit 0) when the truth file is missing.
@@ -60,11 +60,12 @@ try {
   const st = await admin(url, '/api/v1/admin/status');
   const batches = (await admin(url, '/api/v1/admin/batches')).batches;
   const emb = await admin(url, '/api/v1/admin/embedding');
-  // 3,000 random triplets, noise-free labels.
+  // 20,000 random triplets, noise-free labels (3,000 read a 5% error to
+  // +-0.4 pp, more than the arms differ by).
   let sd = 99;
   const rnd = () => ((sd = (sd * 48271) % 2147483647) / 2147483647);
   const held = [];
-  while (held.length < 3000) {
+  while (held.length < 20000) {
     const a = Math.floor(rnd() * n), b = Math.floor(rnd() * n), c = Math.floor(rnd() * n);
     if (a !== b && b !== c && a !== c) held.push([a, b, c]);
   }

@@ -876,7 +876,7 @@ int main(void)
         st.select.min_share = atof(getenv("BENCH_MINSHARE"));
     if (getenv("BENCH_MAXSHARE"))
         st.select.max_share = atof(getenv("BENCH_MAXSHARE"));
-    st.min_agreement = 0.78; /* the server's sampling.min_agreement */
+    st.min_agreement = 0.65; /* the server's sampling.min_agreement */
     if (getenv("BENCH_MINAGREE"))
         st.min_agreement = atof(getenv("BENCH_MINAGREE"));
     if (getenv("BENCH_RANDOM"))

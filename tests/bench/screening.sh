@@ -19,7 +19,8 @@
 # A cell is N:selector:agreement:seed:rule[:bots], e.g. 39:random:0.875:1:fair;
 # with :bots, 8 each of imagebot (a memoriser that passes training, as a
 # perceptual-hash bot does), memoriser (answers at random, repeats its
-# answers) and inconsistent workers play alongside the crowd from 20 s in.
+# answers), inconsistent and biased (clicks the first two images 80% of the
+# time) workers play alongside the crowd from 20 s in.
 # Without arguments: both N, both selectors, the three agreements, seeds 1
 # and 2, rule fair; the paper's rule for random at 87.5%; the bots cells.
 # Env: BATCHES (default 3; N = 100 uses BATCHES100, default 2), TRIAD_BIN,
@@ -126,7 +127,7 @@ fs.writeFileSync(out, JSON.stringify({
   t0=$(date +%s)
   bots=
   if [ "$mix" = bots ]; then # 8 each of the bots, alongside the crowd, from 20 s in
-    for b in imagebot memoriser inconsistent; do
+    for b in imagebot memoriser inconsistent biased; do
       (sleep 20; "$BIN" simulate "$url" --admin-token-env TRIAD_BENCH_TOKEN --workers 8 --concurrency 2 \
         --truth "$truth" --noise "$noise" --seed "$seed" --quiet --prefix "$b-" --type "$b" \
         --sessions "$dir/sessions-$b.tsv" > "$dir/sim-$b.json" 2>&1 || true) &

@@ -20,7 +20,8 @@
 # with :bots, 8 each of imagebot (a memoriser that passes training, as a
 # perceptual-hash bot does), memoriser (answers at random, repeats its
 # answers), inconsistent and biased (clicks the first two images 80% of the
-# time) workers play alongside the crowd from 20 s in.
+# time) workers play alongside the crowd once batch 2 is out (a crowd and a
+# fit to judge them by).
 # Without arguments: both N, both selectors, the three agreements, seeds 1
 # and 2, rule fair; the paper's rule for random at 87.5%; the bots cells.
 # Env: BATCHES (default 3; N = 100 uses BATCHES100, default 2), TRIAD_BIN,
@@ -126,9 +127,12 @@ fs.writeFileSync(out, JSON.stringify({
   [ -n "$url" ] || { echo "screening.sh: the server did not start:" >&2; cat "$dir/serve.err" >&2; exit 1; }
   t0=$(date +%s)
   bots=
-  if [ "$mix" = bots ]; then # 8 each of the bots, alongside the crowd, from 20 s in
+  if [ "$mix" = bots ]; then # 8 each of the bots, alongside the crowd, once batch 2 is out
     for b in imagebot memoriser inconsistent biased; do
-      (sleep 20; "$BIN" simulate "$url" --admin-token-env TRIAD_BENCH_TOKEN --workers 8 --concurrency 2 \
+      (until [ "$(curl -s -H "Authorization: Bearer $TRIAD_BENCH_TOKEN" "$url/api/v1/admin/batches" |
+                 node -e 'let s = ""; process.stdin.on("data", (d) => s += d).on("end", () =>
+                   console.log(JSON.parse(s || "{}").batches?.length ?? 0))')" -ge 2 ]; do sleep 0.2; done
+       "$BIN" simulate "$url" --admin-token-env TRIAD_BENCH_TOKEN --workers 8 --concurrency 2 \
         --truth "$truth" --noise "$noise" --seed "$seed" --quiet --prefix "$b-" --type "$b" \
         --sessions "$dir/sessions-$b.tsv" > "$dir/sim-$b.json" 2>&1 || true) &
       bots="$bots $!"

@@ -156,8 +156,13 @@ test('the fair rule rejects them: their answers agree with the crowd no better t
   assert.ok(r.bots.every((b) => b.trainingErrors === 0 && b.recognised === 10), JSON.stringify(r.bots));
   assert.equal(bots.length, 6);
   // A bot that answers at random passes the agreement test with probability
-  // 0.1% (its null), so all six are rejected but once in ~170 runs.
-  for (const p of bots) {
+  // about 0.1% (its null): one of six passing happens in about 1 run of 170
+  // (seen once in the ASan build, z 3.31), two in about 1 of 70,000.
+  const passed = bots.filter((p) => p.outcome === 'accepted');
+  assert.ok(passed.length <= 1, JSON.stringify(passed));
+  for (const p of passed)
+    assert.ok(p.decided_by === 'agreement' && p.statistic >= p.threshold, JSON.stringify(p));
+  for (const p of bots.filter((x) => x.outcome !== 'accepted')) {
     assert.equal(p.outcome, 'rejected_validation', JSON.stringify(p));
     assert.equal(p.screening_rule, 'fair');
     assert.equal(p.decided_by, 'agreement');
@@ -174,7 +179,10 @@ test('the fair rule rejects them: their answers agree with the crowd no better t
 test('with screening_action flag they are accepted and flagged for the researcher', async () => {
   const r = await crowdThenBots({ screening_action: 'flag' });
   const bots = r.rows.filter((p) => p.worker_id.startsWith('BOT'));
-  assert.ok(bots.length === 6 && bots.every((p) => p.outcome === 'accepted' && p.flagged === true), JSON.stringify(bots));
-  assert.ok(bots.every((p) => /^flagged and accepted/.test(p.reason)));
+  // All accepted; all but (about once in 170 runs) one flagged, as above.
+  assert.ok(bots.length === 6 && bots.every((p) => p.outcome === 'accepted'), JSON.stringify(bots));
+  const flagged = bots.filter((p) => p.flagged === true);
+  assert.ok(flagged.length >= 5, JSON.stringify(bots));
+  assert.ok(flagged.every((p) => /^flagged and accepted/.test(p.reason)));
   assert.ok(r.rows.filter((x) => x.worker_id.startsWith('H')).every((p) => p.flagged === false));
 });

@@ -224,9 +224,18 @@ int store_screen_decide(Store *s, int64_t session, Outcome *outcome, double *con
     int tested = screen_agree_tested(&a);
     int repeats_ok = k >= k_min, agree_ok = !tested || z >= z_min, pos_ok = top < top_max;
     int flag = !agree_ok && !strcmp(p->screening_action, "flag");
-    const char *by = !pos_ok ? "positions" : !repeats_ok ? "repeats" : tested ? "agreement" : "repeats";
-    double stat = !pos_ok ? top : !repeats_ok || !tested ? k : z;
-    double thr = !pos_ok ? top_max : !repeats_ok || !tested ? k_min : z_min;
+    /* What decided: the first test failed, else the last one made. */
+    const char *by = "repeats";
+    double stat = k, thr = k_min;
+    if (!pos_ok) {
+        by = "positions";
+        stat = top;
+        thr = top_max;
+    } else if (repeats_ok && tested) {
+        by = "agreement";
+        stat = z;
+        thr = z_min;
+    }
     *outcome = pos_ok && repeats_ok && (agree_ok || flag) ? OUTCOME_ACCEPTED : OUTCOME_REJECTED_VALIDATION;
     json_t *j = json_pack("{s:s, s:s, s:f, s:f, s:i, s:i, s:i, s:f, s:f, s:f, s:i, s:s, s:i, s:i, s:i, s:b}",
                           "rule", "fair", "decided_by", by, "statistic", stat, "threshold", thr,

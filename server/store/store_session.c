@@ -741,6 +741,24 @@ static int settle(Store *s, int64_t session, Outcome outcome, char **errmsg)
     return 0;
 }
 
+/* The answer's row update, bound: its time, positions, rt, correctness
+ * (< 0: not a training trial) and reply (NULL: stored later with
+ * ST_TRIAL_REPLY, once the screen that needs this answer has run). */
+static sqlite3_stmt *answer_stmt(Store *s, int64_t trial, int64_t now, int pa, int pb,
+                                 int64_t rt_ms, int correct, const char *reply)
+{
+    sqlite3_stmt *q = store_stmt(s, ST_TRIAL_ANSWER);
+    sqlite3_bind_int64(q, 1, now);
+    sqlite3_bind_int(q, 2, pa);
+    sqlite3_bind_int(q, 3, pb);
+    sqlite3_bind_int64(q, 4, rt_ms);
+    if (correct >= 0)
+        sqlite3_bind_int(q, 5, correct);
+    store_bind_text(q, 6, reply);
+    sqlite3_bind_int64(q, 7, trial);
+    return q;
+}
+
 ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
                           int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
                           char **errmsg)
@@ -825,16 +843,8 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     if (next == PHASE_DONE && outcome == OUTCOME_NONE && !strcmp(p->screening, "fair")) {
         /* The fair rule reads every answer from the table, this one too:
          * stored now, and again with its reply below. */
-        sqlite3_stmt *q = store_stmt(s, ST_TRIAL_ANSWER);
-        sqlite3_bind_int64(q, 1, now);
-        sqlite3_bind_int(q, 2, pa);
-        sqlite3_bind_int(q, 3, pb);
-        sqlite3_bind_int64(q, 4, rt_ms);
-        if (correct >= 0)
-            sqlite3_bind_int(q, 5, correct);
-        sqlite3_bind_int64(q, 7, t.id);
         stored_early = 1;
-        if (store_step_done(s, q, errmsg) < 0 ||
+        if (store_step_done(s, answer_stmt(s, t.id, now, pa, pb, rt_ms, correct, NULL), errmsg) < 0 ||
             store_screen_decide(s, sess.id, &outcome, &consistency, &screening, errmsg) < 0)
             goto cleanup;
     } else if (next == PHASE_DONE && outcome == OUTCOME_NONE) {
@@ -872,19 +882,13 @@ ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_i
     }
     reply_text = json_dumps(r, JSON_COMPACT);
     *reply = r;
-    sqlite3_stmt *q = store_stmt(s, stored_early ? ST_TRIAL_REPLY : ST_TRIAL_ANSWER);
+    sqlite3_stmt *q;
     if (stored_early) {
+        q = store_stmt(s, ST_TRIAL_REPLY);
         store_bind_text(q, 1, reply_text);
         sqlite3_bind_int64(q, 2, t.id);
     } else {
-        sqlite3_bind_int64(q, 1, now);
-        sqlite3_bind_int(q, 2, pa);
-        sqlite3_bind_int(q, 3, pb);
-        sqlite3_bind_int64(q, 4, rt_ms);
-        if (correct >= 0)
-            sqlite3_bind_int(q, 5, correct);
-        store_bind_text(q, 6, reply_text);
-        sqlite3_bind_int64(q, 7, t.id);
+        q = answer_stmt(s, t.id, now, pa, pb, rt_ms, correct, reply_text);
     }
     if (!reply_text || store_step_done(s, q, errmsg) < 0)
         goto cleanup;

@@ -181,10 +181,8 @@ static const struct {
      " FROM session_questions q JOIN sessions s ON s.id = q.session ORDER BY s.id"},
     {ST_QUESTIONS_EXISTS, "SELECT 1 FROM session_questions WHERE session = ?1"},
     /* Screening (store_screen.c): a session's repeats, its test answers,
-     * the other sessions' answers to those test trials' batch triplets
-     * (but those of sessions already rejected: a script's answers would
-     * teach the reference to disagree with honest workers), and the
-     * positions it picked. */
+     * the other sessions' answers to those test trials' batch triplets,
+     * and the positions it picked. */
     {ST_SCREEN_REPEATS,
      "SELECT correct, expect FROM trials WHERE session = ?1 AND kind = 'validation'"
      " AND answered_at IS NOT NULL"},

@@ -77,7 +77,7 @@ double screen_agree_z(const ScreenAgree *a)
 
 int screen_outcome(const int t[3], const int shown[3], int pa, int pb)
 {
-    if (pa < 0 || pb < 0 || pa > 2 || pb > 2 || pa == pb)
+    if (screen_position_pair(pa, pb) < 0)
         return -1;
     int odd = shown[3 - pa - pb];
     return odd == t[2] ? 0 : odd == t[1] ? 1 : odd == t[0] ? 2 : -1;

@@ -51,18 +51,14 @@ static void report(const char *what, double *v, int n)
 
 int main(void)
 {
-    char dir[] = "build/bench_serve_kind_XXXXXX", p[256];
-    if (bench_study_write(dir, "{\"delay_ms\": 0, \"training_trials\": 0}",
-                          "{\"selector\": \"random\", \"responses_per_triplet\": 20, \"seed\": 1}", p,
-                          sizeof p) < 0)
+    char dir[] = "build/bench_serve_kind_XXXXXX";
+    Config *cfg = NULL;
+    Store *s = NULL;
+    if (bench_study_open("bench_serve_kind", dir, "{\"delay_ms\": 0, \"training_trials\": 0}",
+                         "{\"selector\": \"random\", \"responses_per_triplet\": 20, \"seed\": 1}", &cfg,
+                         &s) < 0)
         return 1;
     char *err = NULL;
-    Config *cfg = config_load(p, &err);
-    Store *s = cfg ? store_open(cfg->database, &err) : NULL;
-    if (!s || store_bind_config(s, cfg, &err) < 0 || batch_ensure_first(s, cfg, &err) < 0) {
-        fprintf(stderr, "bench_serve_kind: %s\n", err);
-        return 1;
-    }
     int64_t now = 1800000000000LL;
     for (int k = 0; k < SESSIONS; k++) {
         if (k == SESSIONS / 2) { /* the second half with a fit: a 2-D line of the stimuli */
@@ -146,8 +142,5 @@ int main(void)
         report("validation", v[fit][1], nv[fit][1]);
         printf("  validation/test medians %.3f\n", v[fit][1][nv[fit][1] / 2] / tm);
     }
-    store_close(s);
-    config_free(cfg);
-    snprintf(p, sizeof p, "rm -rf '%s'", dir);
-    return system(p) == 0 ? 0 : 1;
+    return bench_study_close(dir, cfg, s);
 }

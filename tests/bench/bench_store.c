@@ -25,16 +25,13 @@ static double mono_ms(void)
 
 int main(void)
 {
-    char dir[] = "build/bench_store_XXXXXX", p[256];
-    if (bench_study_write(dir, "{\"delay_ms\": 0}", "{\"selector\": \"random\", \"seed\": 1}", p, sizeof p) < 0)
+    char dir[] = "build/bench_store_XXXXXX";
+    Config *cfg = NULL;
+    Store *s = NULL;
+    if (bench_study_open("bench_store", dir, "{\"delay_ms\": 0}", "{\"selector\": \"random\", \"seed\": 1}",
+                         &cfg, &s) < 0)
         return 1;
     char *err = NULL;
-    Config *cfg = config_load(p, &err);
-    Store *s = cfg ? store_open(cfg->database, &err) : NULL;
-    if (!s || store_bind_config(s, cfg, &err) < 0 || batch_ensure_first(s, cfg, &err) < 0) {
-        fprintf(stderr, "bench_store: %s\n", err);
-        return 1;
-    }
     int sessions = 10, answers = 0;
     double t_start = 0, t_trial = 0, t_answer = 0, worst = 0;
     int64_t now = 1800000000000LL;
@@ -87,8 +84,5 @@ int main(void)
     printf("  GET trial (serve + assign):       %.2f ms mean\n", t_trial / (answers + sessions));
     printf("  answer (committed, fsync'ed):     %.2f ms mean, %.2f ms worst, %d answers\n",
            t_answer / answers, worst, answers);
-    store_close(s);
-    config_free(cfg);
-    snprintf(p, sizeof p, "rm -rf '%s'", dir);
-    return system(p) == 0 ? 0 : 1;
+    return bench_study_close(dir, cfg, s);
 }

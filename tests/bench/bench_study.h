@@ -8,6 +8,10 @@
 #include <stdlib.h>
 #include <sys/stat.h>
 
+#include "batch.h"
+#include "config.h"
+#include "store.h"
+
 /* Makes dir (a mkdtemp template, changed in place) with static/s00..s38.png and
  * exp.json, whose "protocol" and "sampling" objects are the given JSON texts;
  * writes the config's path to path[size]. 0, or -1 after printing why. */
@@ -46,6 +50,35 @@ static int bench_study_write(char *dir, const char *protocol, const char *sampli
     fprintf(f, "], \"protocol\": %s, \"sampling\": %s}\n", protocol, sampling);
     fclose(f);
     return 0;
+}
+
+/* bench_study_write, then the study's config, store and first batch: 0, or
+ * -1 after printing why (after name). */
+static int bench_study_open(const char *name, char *dir, const char *protocol, const char *sampling,
+                            Config **cfg, Store **s)
+{
+    char p[256], *err = NULL;
+    *s = NULL;
+    if (bench_study_write(dir, protocol, sampling, p, sizeof p) < 0)
+        return -1;
+    *cfg = config_load(p, &err);
+    *s = *cfg ? store_open((*cfg)->database, &err) : NULL;
+    if (!*s || store_bind_config(*s, *cfg, &err) < 0 || batch_ensure_first(*s, *cfg, &err) < 0) {
+        fprintf(stderr, "%s: %s\n", name, err);
+        free(err);
+        return -1;
+    }
+    return 0;
+}
+
+/* Closes what bench_study_open opened and removes dir: the exit status. */
+static int bench_study_close(const char *dir, Config *cfg, Store *s)
+{
+    char p[256];
+    store_close(s);
+    config_free(cfg);
+    snprintf(p, sizeof p, "rm -rf '%s'", dir);
+    return system(p) == 0 ? 0 : 1;
 }
 
 #endif

@@ -9,8 +9,7 @@
  *
  * The protocol model follows the server (server/store/store_session.c): a session
  * is TRAIN training trials (at most TRAIN_MAX_ERR errors), TEST test trials
- * and VAL validation repeats (accepted if at least MIN_CONS of them agree with
- * the original).  Test trials go to the current batch's least-answered
+ * and VAL validation repeats, judged by the server's fair rule (BENCH_SCREEN, below).  Test trials go to the current batch's least-answered
  * triplets (ties at random); under adaptive batches the first VAL test trials
  * are anchors, drawn uniformly from the better half of batch 1 (random) as
  * the newest fit ranks it by predicted repeat consistency (the server's rule,
@@ -40,7 +39,13 @@
  * BENCH_AGREE (agreement levels, comma list, instead of BENCH_NOISE: the
  * noise is calibrated to each), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
  * BENCH_ANCHORS (1 = ranked, the server's; 0 = repeats of any test trial, the
- * protocol before anchors; 2 = anchors uniform over batch 1, unranked),
+ * protocol before anchors; 2 = anchors uniform over batch 1, unranked; 3 = no
+ * anchors, repeats of the session's own test trials the fit ranks clear, as
+ * a random batch's), BENCH_ANCHORN (anchors per session, VAL: the validation
+ * repeats draw from all of them, the rest are fitted only), BENCH_SCREEN (fair, the default: the server's fair rule
+ * (server/study/screen.h) decides, its repeats test against the honest minimum
+ * and its agreement test against every earlier session's answers with the
+ * newest fit as prior; paper: at least MIN_CONS of the repeats consistent),
  * BENCH_BATCH (400: triplets per adaptive batch after the first, a divisor
  * of 400; the adaptive arm then plays 1 + 14 x 400 / BENCH_BATCH batches,
  * the same total), BENCH_FIRST (400: triplets of the adaptive arm's first
@@ -71,6 +76,7 @@
 #include "anchor_rank.h"
 #include "batch_select.h"
 #include "infogain.h"
+#include "screen.h"
 #include "xrng.h"
 #include "bench_clock.h"
 
@@ -102,10 +108,13 @@ typedef struct {
     int *eval, *eval_label; /* the EVAL triplets (3 ints each) and their closest pairs */
     size_t neval;
     unsigned short *kcount; /* answers so far per triplet rank (the crowd's k) */
+    unsigned short *votes;  /* BENCH_SCREEN fair: every session's test answers so far per triplet
+                               rank and outcome (3 per rank), whatever the session's outcome:
+                               the agreement test's crowd reference, as the server's */
 } World;
 
 /* BENCH_ANCHORS: the validation repeats under adaptive batches. */
-enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM };
+enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM, ANCHORS_OWN };
 
 static int batches = 15, use_rescore = -1, use_anchors = ANCHORS_RANKED;
 static int reps = 5;        /* BENCH_REPS: accepted responses per triplet */
@@ -117,6 +126,12 @@ static int fit_val;        /* BENCH_FITVAL: validation repeats' answers are fitt
 static int rank_random = 1; /* BENCH_RANKRAND: the random arm's repeats from the better half of
                               its batch by the newest fit (anchor_rank.h), not from any trial */
 static double early = 1; /* BENCH_EARLY: the share of a batch's responses the adaptive step sees */
+static int switch_at;     /* BENCH_SWITCH: > 0, batches from this one on are random in the adaptive arm */
+static int anchors_per_session = VAL; /* BENCH_ANCHORN: anchors per session (at least VAL) */
+static int fair = 1;      /* BENCH_SCREEN: 1 (fair) the server's fair rule decides a session
+                             (server/study/screen.h: repeats against the honest minimum,
+                             agreement with the crowd and the newest fit); 0 (paper) at least
+                             MIN_CONS of the repeats consistent */
 
 static double edist(const double *X, int d, int a, int b)
 {
@@ -182,6 +197,7 @@ typedef struct {
     Point pt[MAX_BATCHES];
     int nb; /* batches played */
     int honest_sessions, honest_rejected;
+    int scripts, scripts_accepted; /* random clickers past training, and inconsistent workers */
     int sessions, rejected_training, rejected_validation;
     double step_cpu_total_s; /* every step's CPU time, the first (cold) one included */
     int fallbacks;           /* adaptive steps that failed, so that the batch was random */
@@ -238,14 +254,46 @@ static int pool_done(const Pool *p)
     return 1;
 }
 
+/* The fair rule on one finished session (server/store/store_screen.c): its
+ * ok consistent repeats of the test trials rep_of[nval] against the honest
+ * minimum, and its test answers ans[ntest] to tri[] against the other
+ * sessions' answers so far with the newest fit (K, m; K NULL: none) as a
+ * prior of SCREEN_PRIOR_ANSWERS answers.  The answers then join the crowd,
+ * whatever the outcome.  1 accepted, 0 rejected. */
+static int fair_accepts(World *w, const double *K, const RespModel *m, const int *const *tri,
+                        const int *ans, int ntest, const int *rep_of, int nval, int ok)
+{
+    double h[VAL];
+    for (int q = 0; q < nval; q++)
+        h[q] = screen_honest_consistency(K ? anchor_consistency(m, K, w->n, tri[rep_of[q]]) : -1);
+    ScreenAgree a;
+    memset(&a, 0, sizeof a);
+    for (int q = 0; q < ntest; q++) {
+        const unsigned short *c = w->votes + 3 * select_rank(tri[q][0], tri[q][1], tri[q][2]);
+        double p[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3}, tot = c[0] + c[1] + c[2];
+        if (K) {
+            anchor_probs(m, K, w->n, tri[q], p);
+            for (int k = 0; k < 3; k++)
+                p[k] = 0.5 * p[k] + 0.5 / 3;
+        }
+        for (int k = 0; k < 3; k++)
+            p[k] = (c[k] + SCREEN_PRIOR_ANSWERS * p[k]) / (tot + SCREEN_PRIOR_ANSWERS);
+        screen_agree_add(&a, p, ans[q]);
+    }
+    for (int q = 0; q < ntest; q++)
+        w->votes[3 * select_rank(tri[q][0], tri[q][1], tri[q][2]) + ans[q]]++;
+    int agree_ok = !screen_agree_tested(&a) || screen_agree_z(&a) >= screen_agree_min(&a);
+    return ok >= screen_repeats_min(h, nval) && agree_ok;
+}
+
 /* Plays sessions until the current batch cur is complete; appends accepted
  * test answers to resp (and with fit_val the validation repeats' answers).
  * b1 is batch 1; the anchors are drawn uniformly from its entries
  * apool[napool] (napool 0: no anchors). */
-static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napool, Xrng *types,
-                    Xrng *r, Triplet *resp, size_t *nr, Arm *arm)
+static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napool, const double *K,
+                    const RespModel *m, Xrng *types, Xrng *r, Triplet *resp, size_t *nr, Arm *arm)
 {
-    int ti[TEST], ai[VAL], ans[TEST], nt, rep_ans[VAL], rep_of[VAL];
+    int ti[TEST], ai[TEST], ans[TEST], nt, rep_ans[VAL], rep_of[VAL];
     uint64_t taken[TEST];
     while (!pool_done(cur)) {
         double u = xrng_uniform(types);
@@ -262,10 +310,11 @@ static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napo
                 continue;
             }
         }
+        arm->scripts += type != W_DILIGENT;
         /* Anchors uniformly from the pool (as the server: least-answered would
          * re-serve the ones that got honest workers rejected). */
         int na = 0;
-        while (na < VAL && na < napool) {
+        while (na < anchors_per_session && na < napool) {
             int x = (int)apool[xrng_below(r, (uint64_t)napool)], dup = 0;
             for (int q = 0; q < na && !dup; q++)
                 dup = ai[q] == x;
@@ -319,12 +368,14 @@ static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napo
             rep_ans[q] = rep;
             rep_of[q] = o;
         }
-        if (nval > 0 && (double)ok / nval < MIN_CONS - 1e-12) {
+        if (fair ? !fair_accepts(w, K, m, tri, ans, ntest, rep_of, nval, ok)
+                 : nval > 0 && (double)ok / nval < MIN_CONS - 1e-12) {
             arm->rejected_validation++;
             if (type == W_DILIGENT)
                 arm->honest_rejected++;
             continue;
         }
+        arm->scripts_accepted += type != W_DILIGENT;
         for (int q = 0; q < ntest; q++)
             resp[(*nr)++] = as_triplet(tri[q], ans[q]);
         for (int q = 0; fit_val && q < nval; q++)
@@ -369,7 +420,7 @@ static int aligned(int i)
 static long anchor_pool(const World *w, const Pool *b1, const double *K, const AdaptiveSettings *st,
                         double theta, size_t *pool, char **err)
 {
-    if (use_anchors == ANCHORS_NONE)
+    if (use_anchors == ANCHORS_NONE || use_anchors == ANCHORS_OWN)
         return 0;
     if (use_anchors == ANCHORS_UNIFORM || !K) {
         for (int q = 0; q < b1->n; q++)
@@ -385,6 +436,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
 {
     memset(arm, 0, sizeof *arm);
     memset(w->kcount, 0, (size_t)select_num_triplets(w->n) * sizeof *w->kcount);
+    memset(w->votes, 0, 3 * (size_t)select_num_triplets(w->n) * sizeof *w->votes);
     AdaptiveSettings st = *st0;
     st.exclude = w->held;
     st.nexclude = HELD;
@@ -421,7 +473,8 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         size_t nr0 = nr;
         if (adaptive && it > 0 && (napool = anchor_pool(w, &b1, K, &st, theta, apool, &err)) < 0)
             goto done;
-        if ((!adaptive || fallback) && rank_random && K && (cur.clear = calloc((size_t)cur.n + 1, 1))) {
+        int own = !adaptive || fallback || use_anchors == ANCHORS_OWN; /* repeats of its own trials */
+        if (own && rank_random && K && (cur.clear = calloc((size_t)cur.n + 1, 1))) {
             RespModel m = {st.model, theta};
             size_t *ord = malloc(((size_t)cur.n + 1) * sizeof *ord);
             long keep = ord ? anchor_rank(&m, K, w->n, cur.abc, (size_t)cur.n, VAL, ord, &err) : -1;
@@ -431,8 +484,9 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
             if (keep < 0)
                 goto done;
         }
-        collect(w, &cur, &b1, apool, adaptive && it > 0 && !fallback ? (int)napool : 0, &types, &r, resp,
-                &nr, arm);
+        RespModel fit_model = {st.model, theta};
+        collect(w, &cur, &b1, apool, adaptive && it > 0 && !fallback ? (int)napool : 0, K, &fit_model, &types,
+                &r, resp, &nr, arm);
         if (it == 0)
             memcpy(b1.acc, cur.acc, (size_t)cur.n * sizeof *cur.acc);
         /* The server's early start (sampling.early_start): the step that
@@ -477,7 +531,8 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         }
         if (sr < 0)
             goto done;
-        fallback = adaptive && res.hedged; /* a uniform batch, as the server's: no anchors */
+        int switched = adaptive && switch_at > 0 && it + 2 > switch_at; /* BENCH_SWITCH */
+        fallback = adaptive && (res.hedged || switched); /* a uniform batch, as the server's: no anchors */
         Point *pt = &arm->pt[it];
         pt->step_s = now_s() - t0;
         pt->step_cpu_s = thread_cpu_s() - c0;
@@ -508,11 +563,11 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         res.K = NULL;
         int *next = NULL;
         size_t nn = 0;
-        if (adaptive) {
+        if (adaptive && !switched) {
             next = res.abc;
             nn = res.count;
             res.abc = NULL;
-        } else if (select_random(w->n, asked, na, rbatch, w->seed + 2021 + (uint64_t)it + 1, &next, &nn,
+        } else if (select_random(w->n, asked, na, bsize, w->seed + 2021 + (uint64_t)it + 1, &next, &nn,
                                  &err) < 0) {
             adaptive_result_clear(&res);
             goto done;
@@ -665,6 +720,7 @@ static void world_init(World *w, int n, double noise, uint64_t seed)
     w->seed = seed;
     w->truth = malloc((size_t)n * w->d * sizeof *w->truth);
     w->kcount = calloc((size_t)select_num_triplets(n), sizeof *w->kcount);
+    w->votes = calloc(3 * (size_t)select_num_triplets(n), sizeof *w->votes);
     Xrng r;
     xrng_seed(&r, 39 + seed * 1000 + (uint64_t)n);
     if (merl_X) {
@@ -696,6 +752,7 @@ static void world_free(World *w)
     free(w->eval_label);
     free(w->truth);
     free(w->kcount);
+    free(w->votes);
 }
 
 static int parse_list(const char *s, double *v, int max)
@@ -829,8 +886,9 @@ int main(void)
         use_rescore = atoi(getenv("BENCH_RESCORE"));
     if (getenv("BENCH_ANCHORS"))
         use_anchors = atoi(getenv("BENCH_ANCHORS"));
-    if (use_anchors < ANCHORS_NONE || use_anchors > ANCHORS_UNIFORM) {
-        fprintf(stderr, "bench: BENCH_ANCHORS is 0 (none), 1 (ranked, the server's) or 2 (uniform)\n");
+    if (use_anchors < ANCHORS_NONE || use_anchors > ANCHORS_OWN) {
+        fprintf(stderr, "bench: BENCH_ANCHORS is 0 (none), 1 (ranked), 2 (uniform) or 3 (none, repeats "
+                "of the session's own trials the fit ranks clear)\n");
         return 2;
     }
     if (getenv("BENCH_REPS"))
@@ -852,6 +910,12 @@ int main(void)
     }
     if (getenv("BENCH_FITVAL"))
         fit_val = atoi(getenv("BENCH_FITVAL"));
+    if (getenv("BENCH_SWITCH"))
+        switch_at = atoi(getenv("BENCH_SWITCH"));
+    if (getenv("BENCH_ANCHORN"))
+        anchors_per_session = atoi(getenv("BENCH_ANCHORN"));
+    if (getenv("BENCH_SCREEN"))
+        fair = strcmp(getenv("BENCH_SCREEN"), "paper") != 0;
     if (getenv("BENCH_RANKRAND"))
         rank_random = atoi(getenv("BENCH_RANKRAND"));
     AdaptiveSettings st;
@@ -899,10 +963,10 @@ int main(void)
         st.rescore_asked = use_rescore;
     use_rescore = st.rescore_asked;
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
-           "HITs of %d training + %d test + %d validation (min consistency %.1f), crowd 90%% diligent / "
+           "HITs of %d training + %d test + %d validation (screening %s), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, error on %d random triplets vs noise-free truth (%d held out from both arms), "
            "lambda %g at %g responses, power %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s CPU, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
-           merl_X ? MERL_DIMS : D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, MIN_CONS, seeds, EVAL, HELD, st.lambda, st.lambda_responses, st.lambda_power,
+           merl_X ? MERL_DIMS : D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, fair ? "fair" : "paper, min consistency 0.8", seeds, EVAL, HELD, st.lambda, st.lambda_responses, st.lambda_power,
            st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_cpu_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
@@ -978,9 +1042,10 @@ int main(void)
                                   ra.rejected_validation));
                 printf("N %3d noise %.2f seed %d: random final %.4f (%d resp, %d sessions); adaptive final "
                        "%.4f (%d resp, %d sessions); to reach random's: responses x%.2f, sessions x%.2f; "
-                       "honest rejected %.1f%% / %.1f%%; %d adaptive steps (%d failed: random batches), %.1f s CPU\n",
+                       "honest rejected %.1f%% / %.1f%%; scripts accepted %d/%d / %d/%d; %d adaptive steps (%d failed: random batches), %.1f s CPU\n",
                        n, noise, s + 1, fr, lr->responses, lr->sessions, fin_a[s], la->responses,
-                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.nb, ad.fallbacks, tot[s]);
+                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.scripts_accepted, ad.scripts, ra.scripts_accepted, ra.scripts, ad.nb,
+                       ad.fallbacks, tot[s]);
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)
                     printf(" %.3f/%.3f", ad.pt[aligned(i)].err, ra.pt[i].err);

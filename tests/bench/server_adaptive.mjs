@@ -3,9 +3,10 @@
 // placeholders), served with a short delay, played to `converged` by
 // `triad simulate --truth` (90% diligent at the given noise, 5% random, 5%
 // inconsistent); then each batch's stored refit is scored on 20,000 random
-// triplets against the noise-free truth, with the sessions paid so far.
+// triplets against the noise-free truth, with the sessions paid so far (started
+// by the time the batch it fitted completed).
 //   node tests/bench/server_adaptive.mjs TRUTH.csv NOISE SELECTOR [SEED] [BATCHES]
-// Prints one JSON line.  Skips (exit 0) when the truth file is missing.
+// Prints one JSON line; server_ratio.mjs compares two.  Skips (exit 0) when the truth file is missing.
 import { spawn, spawnSync, execFile } from 'node:child_process';
 import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -79,10 +80,15 @@ try {
     const P = ids.map((id) => e.coordinates[id]);
     return held.filter((t, q) => close(P, t) !== labels[q]).length / held.length;
   };
-  const per_batch = batches.filter((b) => b.embedding).map((b) => ({ batch: b.index - 1, selector: b.selector, fallback: b.fallback, dims: b.embedding.dims, lambda: b.embedding.lambda, responses: b.embedding.responses, error: err(b.embedding) }));
+  // Paid sessions at each refit: those started by the time the batch it
+  // fitted completed (the refit stored on batch i fits batches 1..i-1).
+  const started = (await admin(url, '/api/v1/admin/participants')).participants.map((p) => Date.parse(p.started_at));
+  const doneAt = new Map(batches.map((b) => [b.index, Date.parse(b.completed_at)]));
+  const paid = (i) => started.filter((t) => t <= doneAt.get(i)).length;
+  const per_batch = batches.filter((b) => b.embedding).map((b) => ({ batch: b.index - 1, selector: b.selector, fallback: b.fallback, dims: b.embedding.dims, lambda: b.embedding.lambda, responses: b.embedding.responses, sessions: paid(b.index - 1), error: err(b.embedding) }));
   console.log(JSON.stringify({ n, noise: Number(noise), selector, seed: Number(seedArg), seconds: (Date.now() - t0) / 1000, state: st.experiment.state,
     participants: st.participants, responses_accepted: st.responses_accepted, test_trials_served_unused: st.test_trials_served_unused,
-    final: emb.final ? { dims: emb.final.dims, lambda: emb.final.lambda, responses: emb.final.responses, error: err(emb.final) } : null, per_batch }));
+    final: emb.final ? { dims: emb.final.dims, lambda: emb.final.lambda, responses: emb.final.responses, sessions: started.length, error: err(emb.final) } : null, per_batch }));
   srv.kill('SIGTERM');
 } finally {
   rmSync(tmp, { recursive: true, force: true });

@@ -1,7 +1,10 @@
 // server_ratio.mjs: the paid-session ratio of two server_adaptive.mjs runs of
 // one cell: the sessions the first (adaptive) run had paid when its refits
-// reached the second (random) run's final error, interpolated between
-// refits, over the sessions the second paid in all; "never" if it did not.
+// reached the error of the second (random) run's last refit, interpolated
+// between refits, over the sessions the second had paid for that refit;
+// "never" if it did not.  Refits only: the final embedding is solved to a
+// tighter gap than the refits (1e-4 against 1e-3), which would favour
+// whichever arm it ends.
 //   node tests/bench/server_ratio.mjs ADAPTIVE.json RANDOM.json
 import { readFileSync } from 'node:fs';
 
@@ -12,8 +15,8 @@ if (!fa || !fr) {
 }
 const load = (f) => {
   const j = JSON.parse(readFileSync(f, 'utf8').trim().split('\n').pop());
-  if (!j.final || !j.per_batch) throw new Error(`${f}: no final embedding or per-batch refits`);
-  return [...j.per_batch, j.final];
+  if (!j.per_batch || !j.per_batch.length) throw new Error(`${f}: no per-batch refits`);
+  return j.per_batch;
 };
 const a = load(fa), r = load(fr);
 const target = r[r.length - 1].error, paid = r[r.length - 1].sessions;
@@ -24,5 +27,5 @@ for (let i = 0; i < a.length && need === null; i++) {
   const f = prev && prev.error > a[i].error ? (prev.error - target) / (prev.error - a[i].error) : 1;
   need = prev ? prev.sessions + f * (a[i].sessions - prev.sessions) : a[i].sessions;
 }
-console.log(JSON.stringify({ random_final_error: target, random_sessions: paid, adaptive_final_error: a[a.length - 1].error,
+console.log(JSON.stringify({ random_last_refit_error: target, random_sessions: paid, adaptive_last_refit_error: a[a.length - 1].error,
   adaptive_sessions: a[a.length - 1].sessions, adaptive_sessions_to_reach: need, paid_ratio: need === null ? 'never' : need / paid }));

@@ -536,12 +536,16 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
     int n = 0, rc = -1;
     /* A test trial's choice too, unused, as a test trial lists the repeat
      * candidates (serve_test): serving costs the same whatever the trial's
-     * kind, so its timing does not betray a repeat (bench_serve_kind). */
+     * kind, so its timing does not betray a repeat (bench_serve_kind).  A
+     * session that has seen every triplet (test_trials equal to the batch's
+     * size in a one-batch study) has none left to choose, which is no reason
+     * to refuse its repeat. */
     int64_t unused_bt;
     int unused_tri[3];
     double unused_expect;
-    if (choose_test(s, sess, &unused_bt, unused_tri, &unused_expect, errmsg) < 0)
-        return -1;
+    char *unused_err = NULL;
+    if (choose_test(s, sess, &unused_bt, unused_tri, &unused_expect, &unused_err) < 0)
+        free(unused_err);
     if (list_candidates(s, sess, &c, &n, errmsg) < 0)
         goto cleanup;
     if (n == 0) { /* the plan guarantees an earlier unrepeated test trial */

@@ -9,12 +9,15 @@
  *
  * The protocol model follows the server (server/store/store_session.c): a session
  * is TRAIN training trials (at most TRAIN_MAX_ERR errors), TEST test trials
- * and VAL validation repeats, judged by the server's fair rule (BENCH_SCREEN, below).  Test trials go to the current batch's least-answered
- * triplets (ties at random); under adaptive batches the first VAL test trials
- * are anchors, drawn uniformly from the better half of batch 1 (random) as
- * the newest fit ranks it by predicted repeat consistency (the server's rule,
- * analysis/anchor_rank.h), and validation repeats only those, as the server
- * does.  Anchors are test trials: their answers are fitted, as the server's.  The crowd: 90% diligent (a Thurstonian observer: each of
+ * and VAL validation repeats, judged by the server's fair rule (BENCH_SCREEN,
+ * below).  Test trials go to the current batch's least-answered triplets
+ * (ties at random); under adaptive batches (BENCH_ANCHORS) the first VAL test
+ * trials are anchors, drawn uniformly from
+ * the better half of batch 1 (random) as the newest fit ranks it by predicted
+ * repeat consistency (analysis/anchor_rank.h), and validation repeats only
+ * those, as the server does; otherwise the repeats are of the session's own
+ * test trials in the better half.  Anchors are test trials: their answers are
+ * fitted, as the server's.  The crowd: 90% diligent (a Thurstonian observer: each of
  * the three distances of the truth plus N(0, noise²), the closest pair wins),
  * 5% random clickers, 5% inconsistent workers (diligent, but a repeat never
  * matches).  Every session started is paid; only accepted sessions' test
@@ -34,14 +37,15 @@
  * BENCH_DIMS, BENCH_TOL and BENCH_MAXCPU (the refits' GNMDS tolerance and
  * CPU budget; default the adaptive step's), BENCH_LAMRESP, BENCH_LAMPOW (λ's
  * rule; default the server's 30000, 0.5), BENCH_MINAGREE (min_agreement;
- * default the server's 0.78), BENCH_TRUTH=merl (the truth is the 5-D fit of
+ * default the server's 0.65), BENCH_TRUTH=merl (the truth is the 5-D fit of
  * ../shared/data/merl100's votes, fitted here; skipped without them),
  * BENCH_AGREE (agreement levels, comma list, instead of BENCH_NOISE: the
  * noise is calibrated to each), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
- * BENCH_ANCHORS (1 = ranked, the server's; 0 = repeats of any test trial, the
- * protocol before anchors; 2 = anchors uniform over batch 1, unranked; 3 = no
- * anchors, repeats of the session's own test trials the fit ranks clear, as
- * a random batch's), BENCH_ANCHORN (anchors per session, VAL: the validation
+ * BENCH_ANCHORS (1, the default: ranked anchors in every session, the
+ * server's; 0 = repeats of any test trial, the protocol before anchors; 2 =
+ * anchors uniform over batch 1, unranked; 3 = no anchors, repeats of the
+ * session's own test trials the fit ranks clear; 4 = ranked anchors only while
+ * any of the last 20 sessions judged had a weak agreement test, else as 3), BENCH_ANCHORN (anchors per session, VAL: the validation
  * repeats draw from all of them, the rest are fitted only), BENCH_SCREEN (fair, the default: the server's fair rule
  * (server/study/screen.h) decides, its repeats test against the honest minimum
  * and its agreement test against every earlier session's answers with the
@@ -114,7 +118,11 @@ typedef struct {
 } World;
 
 /* BENCH_ANCHORS: the validation repeats under adaptive batches. */
-enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM, ANCHORS_OWN };
+enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM, ANCHORS_OWN, ANCHORS_WHILE_WEAK };
+/* BENCH_ANCHORS 4: under the fair rule a session gets anchors while any of
+ * the last ANCHOR_LOOKBACK sessions judged had a weak agreement test (or
+ * fewer were judged). */
+#define ANCHOR_LOOKBACK 20
 
 static int batches = 15, use_rescore = -1, use_anchors = ANCHORS_RANKED;
 static int reps = 5;        /* BENCH_REPS: accepted responses per triplet */
@@ -198,6 +206,9 @@ typedef struct {
     int nb; /* batches played */
     int honest_sessions, honest_rejected;
     int scripts, scripts_accepted; /* random clickers past training, and inconsistent workers */
+    int judged;                    /* sessions the fair rule judged */
+    unsigned char weak[ANCHOR_LOOKBACK]; /* ring of the last ones: 1 = agreement test below full strength */
+    int anchored;                  /* sessions served anchors */
     int sessions, rejected_training, rejected_validation;
     double step_cpu_total_s; /* every step's CPU time, the first (cold) one included */
     int fallbacks;           /* adaptive steps that failed, so that the batch was random */
@@ -259,9 +270,10 @@ static int pool_done(const Pool *p)
  * minimum, and its test answers ans[ntest] to tri[] against the other
  * sessions' answers so far with the newest fit (K, m; K NULL: none) as a
  * prior of SCREEN_PRIOR_ANSWERS answers.  The answers then join the crowd,
- * whatever the outcome.  1 accepted, 0 rejected. */
+ * whatever the outcome.  *weak: the agreement test was below full strength
+ * (untested, or its threshold lowered).  1 accepted, 0 rejected. */
 static int fair_accepts(World *w, const double *K, const RespModel *m, const int *const *tri,
-                        const int *ans, int ntest, const int *rep_of, int nval, int ok)
+                        const int *ans, int ntest, const int *rep_of, int nval, int ok, int *weak)
 {
     double h[VAL];
     for (int q = 0; q < nval; q++)
@@ -282,7 +294,9 @@ static int fair_accepts(World *w, const double *K, const RespModel *m, const int
     }
     for (int q = 0; q < ntest; q++)
         w->votes[3 * select_rank(tri[q][0], tri[q][1], tri[q][2]) + ans[q]]++;
-    int agree_ok = !screen_agree_tested(&a) || screen_agree_z(&a) >= screen_agree_min(&a);
+    int tested = screen_agree_tested(&a);
+    *weak = !tested || screen_agree_min(&a) < SCREEN_Z_AGREE - 1e-9;
+    int agree_ok = !tested || screen_agree_z(&a) >= screen_agree_min(&a);
     return ok >= screen_repeats_min(h, nval) && agree_ok;
 }
 
@@ -312,9 +326,17 @@ static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napo
         }
         arm->scripts += type != W_DILIGENT;
         /* Anchors uniformly from the pool (as the server: least-answered would
-         * re-serve the ones that got honest workers rejected). */
-        int na = 0;
-        while (na < anchors_per_session && na < napool) {
+         * re-serve the ones that got honest workers rejected); under
+         * BENCH_ANCHORS 4 only while the agreement test is weak. */
+        int na = 0, want = napool > 0 ? anchors_per_session : 0;
+        if (want && fair && use_anchors == ANCHORS_WHILE_WEAK && arm->judged >= ANCHOR_LOOKBACK) {
+            int weak = 0;
+            for (int q = 0; q < ANCHOR_LOOKBACK; q++)
+                weak += arm->weak[q];
+            want = weak ? want : 0;
+        }
+        arm->anchored += want > 0;
+        while (na < want && na < napool) {
             int x = (int)apool[xrng_below(r, (uint64_t)napool)], dup = 0;
             for (int q = 0; q < na && !dup; q++)
                 dup = ai[q] == x;
@@ -368,8 +390,11 @@ static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napo
             rep_ans[q] = rep;
             rep_of[q] = o;
         }
-        if (fair ? !fair_accepts(w, K, m, tri, ans, ntest, rep_of, nval, ok)
-                 : nval > 0 && (double)ok / nval < MIN_CONS - 1e-12) {
+        int weak = 0, accept = fair ? fair_accepts(w, K, m, tri, ans, ntest, rep_of, nval, ok, &weak)
+                                    : !(nval > 0 && (double)ok / nval < MIN_CONS - 1e-12);
+        if (fair)
+            arm->weak[arm->judged++ % ANCHOR_LOOKBACK] = (unsigned char)weak;
+        if (!accept) {
             arm->rejected_validation++;
             if (type == W_DILIGENT)
                 arm->honest_rejected++;
@@ -473,7 +498,8 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         size_t nr0 = nr;
         if (adaptive && it > 0 && (napool = anchor_pool(w, &b1, K, &st, theta, apool, &err)) < 0)
             goto done;
-        int own = !adaptive || fallback || use_anchors == ANCHORS_OWN; /* repeats of its own trials */
+        /* repeats of its own trials (under BENCH_ANCHORS 4, for the sessions without anchors) */
+        int own = !adaptive || fallback || use_anchors == ANCHORS_OWN || use_anchors == ANCHORS_WHILE_WEAK;
         if (own && rank_random && K && (cur.clear = calloc((size_t)cur.n + 1, 1))) {
             RespModel m = {st.model, theta};
             size_t *ord = malloc(((size_t)cur.n + 1) * sizeof *ord);
@@ -886,9 +912,10 @@ int main(void)
         use_rescore = atoi(getenv("BENCH_RESCORE"));
     if (getenv("BENCH_ANCHORS"))
         use_anchors = atoi(getenv("BENCH_ANCHORS"));
-    if (use_anchors < ANCHORS_NONE || use_anchors > ANCHORS_OWN) {
-        fprintf(stderr, "bench: BENCH_ANCHORS is 0 (none), 1 (ranked), 2 (uniform) or 3 (none, repeats "
-                "of the session's own trials the fit ranks clear)\n");
+    if (use_anchors < ANCHORS_NONE || use_anchors > ANCHORS_WHILE_WEAK) {
+        fprintf(stderr, "bench: BENCH_ANCHORS is 0 (none), 1 (ranked, every session), 2 (uniform), 3 (none, "
+                "repeats of the session's own trials the fit ranks clear) or 4 (ranked while the agreement "
+                "test is weak)\n");
         return 2;
     }
     if (getenv("BENCH_REPS"))
@@ -1042,9 +1069,9 @@ int main(void)
                                   ra.rejected_validation));
                 printf("N %3d noise %.2f seed %d: random final %.4f (%d resp, %d sessions); adaptive final "
                        "%.4f (%d resp, %d sessions); to reach random's: responses x%.2f, sessions x%.2f; "
-                       "honest rejected %.1f%% / %.1f%%; scripts accepted %d/%d / %d/%d; %d adaptive steps (%d failed: random batches), %.1f s CPU\n",
+                       "honest rejected %.1f%% / %.1f%%; scripts accepted %d/%d / %d/%d; sessions with anchors %d; %d adaptive steps (%d failed: random batches), %.1f s CPU\n",
                        n, noise, s + 1, fr, lr->responses, lr->sessions, fin_a[s], la->responses,
-                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.scripts_accepted, ad.scripts, ra.scripts_accepted, ra.scripts, ad.nb,
+                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.scripts_accepted, ad.scripts, ra.scripts_accepted, ra.scripts, ad.anchored, ad.nb,
                        ad.fallbacks, tot[s]);
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)

@@ -198,3 +198,25 @@ test('a finished session refuses new answers to its trials', async () => {
   assert.equal(again.status, 409);
   assert.ok(last.id);
 });
+
+test('a session that sees every triplet of a one-batch study still gets its repeats', async () => {
+  // test_trials equal to batch_size = C(6,3): after its last test trial a
+  // session has no unseen triplet left, and each of its validation trials
+  // must still be served (it was a 500 when one came after the last test
+  // trial).  Eight sessions: in most of them a repeat comes last.
+  const small = makeExperiment({ n: 6, protocol: { test_trials: 20, validation_trials: 4, screening: 'paper' },
+    sampling: { batch_size: 20, responses_per_triplet: 8, max_iterations: 1 } });
+  const s = await startServer(small.config);
+  try {
+    for (let w = 0; w < 8; w++) {
+      const r = await playSession(s.url, `ALLSEEN${w}`);
+      assert.equal(r.outcome, 'accepted');
+      const exp = r.trials.filter((t) => t.phase === 'experiment');
+      assert.equal(exp.length, 24);
+      assert.equal(new Set(exp.map((t) => shownIds(t).slice().sort().join(' '))).size, 20);
+    }
+  } finally {
+    await s.stop();
+    small.cleanup();
+  }
+});

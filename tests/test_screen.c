@@ -56,6 +56,21 @@ static void repeats_min_is_the_honest_one_percent_point(void **state)
     assert_int_equal(screen_repeats_min(h, 0), 0);
 }
 
+static void reference_weighs_the_crowd_against_the_fit(void **state)
+{
+    (void)state;
+    double none[3] = {0, 0, 0}, crowd[3] = {4, 0, 0}, fit[3] = {0.7, 0.2, 0.1}, p[3];
+    screen_reference(none, NULL, p); /* nothing known: uniform */
+    for (int k = 0; k < 3; k++)
+        assert_true(fabs(p[k] - 1.0 / 3) < 1e-12);
+    screen_reference(none, fit, p); /* the fit alone, half of it uniform */
+    for (int k = 0; k < 3; k++)
+        assert_true(fabs(p[k] - (0.5 * fit[k] + 0.5 / 3)) < 1e-12);
+    screen_reference(crowd, fit, p); /* 4 answers outweigh the fit's 2 */
+    assert_true(fabs(p[0] - (4 + 2 * (0.35 + 0.5 / 3)) / 6) < 1e-12);
+    assert_true(fabs(p[0] + p[1] + p[2] - 1) < 1e-12);
+}
+
 static void outcome_of_a_display(void **state)
 {
     (void)state;
@@ -191,6 +206,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(honest_consistency_is_shrunk_and_floored),
         cmocka_unit_test(repeats_min_is_the_honest_one_percent_point),
+        cmocka_unit_test(reference_weighs_the_crowd_against_the_fit),
         cmocka_unit_test(outcome_of_a_display),
         cmocka_unit_test(agreement_separates_honest_from_random),
         cmocka_unit_test(few_or_uninformative_trials_lower_the_threshold),

@@ -132,16 +132,11 @@ static int agreement(Store *s, int64_t session, ScreenAgree *a, const char **bas
     long crowd = 0;
     for (size_t i = 0; i < m; i++) {
         const double *c = rows[i].crowd;
-        double p[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3};
-        if (f) {
-            anchor_probs(&f->model, f->K, n, rows[i].t, p);
-            for (int k = 0; k < 3; k++)
-                p[k] = 0.5 * p[k] + 0.5 / 3;
-        }
-        double tot = c[0] + c[1] + c[2];
-        crowd += (long)tot;
-        for (int k = 0; k < 3; k++)
-            p[k] = (c[k] + SCREEN_PRIOR_ANSWERS * p[k]) / (tot + SCREEN_PRIOR_ANSWERS);
+        double fit[3], p[3];
+        if (f)
+            anchor_probs(&f->model, f->K, n, rows[i].t, fit);
+        crowd += (long)(c[0] + c[1] + c[2]);
+        screen_reference(c, f ? fit : NULL, p);
         screen_agree_add(a, p, rows[i].o);
     }
     *basis = crowd && f ? "crowd and fit" : crowd ? "crowd" : f ? "fit" : "none";

@@ -75,6 +75,15 @@ double screen_agree_z(const ScreenAgree *a)
     return a->var0 > 1e-9 ? (a->s - a->mean0) / sqrt(a->var0) : 0;
 }
 
+void screen_reference(const double crowd[3], const double *fit, double p[3])
+{
+    double tot = crowd[0] + crowd[1] + crowd[2];
+    for (int k = 0; k < 3; k++) {
+        double prior = fit ? 0.5 * fit[k] + 0.5 / 3 : 1.0 / 3;
+        p[k] = (crowd[k] + SCREEN_PRIOR_ANSWERS * prior) / (tot + SCREEN_PRIOR_ANSWERS);
+    }
+}
+
 int screen_outcome(const int t[3], const int shown[3], int pa, int pb)
 {
     if (screen_position_pair(pa, pb) < 0)

@@ -43,6 +43,12 @@
 /* The newest fit's weight in the agreement reference, in answers. */
 #define SCREEN_PRIOR_ANSWERS 2.0
 
+/* The agreement reference p[3] of one test trial: the other sessions'
+ * answers crowd[3] to its triplet (counts by outcome), with SCREEN_PRIOR_ANSWERS
+ * pseudo-answers drawn from the newest fit's probabilities fit[3], half of
+ * them uniform (fit NULL: no fit, all uniform). */
+void screen_reference(const double crowd[3], const double *fit, double p[3]);
+
 /* The honest consistency of a repeat whose predicted consistency (Σ p_k² of
  * the newest fit, analysis/anchor_rank.h) is c; c < 0: no prediction.  The
  * prediction is shrunk towards chance, because an early fit is not

@@ -269,7 +269,7 @@ static int pool_done(const Pool *p)
  * ok consistent repeats of the test trials rep_of[nval] against the honest
  * minimum, and its test answers ans[ntest] to tri[] against the other
  * sessions' answers so far with the newest fit (K, m; K NULL: none) as a
- * prior of SCREEN_PRIOR_ANSWERS answers.  The answers then join the crowd,
+ * prior (screen_reference).  The answers then join the crowd,
  * whatever the outcome.  *weak: the agreement test was below full strength
  * (untested, or its threshold lowered).  1 accepted, 0 rejected. */
 static int fair_accepts(World *w, const double *K, const RespModel *m, const int *const *tri,
@@ -280,20 +280,17 @@ static int fair_accepts(World *w, const double *K, const RespModel *m, const int
         h[q] = screen_honest_consistency(K ? anchor_consistency(m, K, w->n, tri[rep_of[q]]) : -1);
     ScreenAgree a;
     memset(&a, 0, sizeof a);
+    /* A session's test triplets are distinct, so each trial's reference is
+     * the others' answers even as the session's own join the crowd. */
     for (int q = 0; q < ntest; q++) {
-        const unsigned short *c = w->votes + 3 * select_rank(tri[q][0], tri[q][1], tri[q][2]);
-        double p[3] = {1.0 / 3, 1.0 / 3, 1.0 / 3}, tot = c[0] + c[1] + c[2];
-        if (K) {
-            anchor_probs(m, K, w->n, tri[q], p);
-            for (int k = 0; k < 3; k++)
-                p[k] = 0.5 * p[k] + 0.5 / 3;
-        }
-        for (int k = 0; k < 3; k++)
-            p[k] = (c[k] + SCREEN_PRIOR_ANSWERS * p[k]) / (tot + SCREEN_PRIOR_ANSWERS);
+        unsigned short *v = w->votes + 3 * select_rank(tri[q][0], tri[q][1], tri[q][2]);
+        double crowd[3] = {v[0], v[1], v[2]}, fit[3], p[3];
+        if (K)
+            anchor_probs(m, K, w->n, tri[q], fit);
+        screen_reference(crowd, K ? fit : NULL, p);
         screen_agree_add(&a, p, ans[q]);
+        v[ans[q]]++;
     }
-    for (int q = 0; q < ntest; q++)
-        w->votes[3 * select_rank(tri[q][0], tri[q][1], tri[q][2]) + ans[q]]++;
     int tested = screen_agree_tested(&a);
     *weak = !tested || screen_agree_min(&a) < SCREEN_Z_AGREE - 1e-9;
     int agree_ok = !tested || screen_agree_z(&a) >= screen_agree_min(&a);

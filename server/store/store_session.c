@@ -348,14 +348,24 @@ cleanup:
  * repeats are drawn from those anchors (store_anchor.c), so an honest
  * worker is judged on triplets the model expects to be answered
  * consistently, not on the ambiguous ones that adaptive selection seeks.
- * 1 yes, 0 no, -1 error. */
-static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_selector,
+ * Under the fair rule a session takes anchors only if it starts its test
+ * trials in the batch while the batch is young (a triplet of it not yet
+ * served to anyone), and keeps to that: such a session's own triplets would
+ * have no other answer to judge its agreement by (only the fit, which finds
+ * them ambiguous), and the anchors' crowd is thick.  A later session's
+ * triplets have the earlier sessions' answers, and its repeats are its own
+ * test trials the fit ranks clear, as under a random batch: the anchors' 10
+ * of 100 test trials are then selected ones.  A session still without
+ * anchors when a new batch opens takes them there as it would have at its
+ * start.  1 yes, 0 no, -1 error. */
+static int wants_anchor(Store *s, const SessionRow *sess, int batch, const char *batch_selector,
                         char **errmsg)
 {
     if (!batch_selector || !strcmp(batch_selector, "random"))
         return 0; /* every trial of a random batch is one */
     sqlite3_stmt *q = store_stmt(s, ST_ANCHOR_NEED);
     sqlite3_bind_int64(q, 1, sess->id);
+    sqlite3_bind_int(q, 2, batch);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
         return store_db_err(s, "validation anchors", errmsg);
@@ -367,9 +377,12 @@ static int wants_anchor(Store *s, const SessionRow *sess, const char *batch_sele
     int planned = sess->n_trials - sess->n_training == p->test_trials + p->validation_trials
                       ? p->validation_trials
                       : sqlite3_column_int(q, 0);
-    int need = planned - sqlite3_column_int(q, 1);
+    int anchors = sqlite3_column_int(q, 1), in_batch = sqlite3_column_int(q, 2);
+    int young = sqlite3_column_int(q, 3);
     sqlite3_reset(q);
-    return need > 0;
+    if (!strcmp(p->screening, "fair") && anchors == 0 && (in_batch > 0 || !young))
+        return 0;
+    return planned - anchors > 0;
 }
 
 /* The current batch's least-answered triplet that the session has not seen,
@@ -478,7 +491,7 @@ static int choose_test(Store *s, const SessionRow *sess, int64_t *bt, int tri[3]
     int batch = sqlite3_column_int(q, 0);
     char *selector = xstrdup(store_col_text(q, 1));
     sqlite3_reset(q);
-    int anchor = wants_anchor(s, sess, selector, errmsg);
+    int anchor = wants_anchor(s, sess, batch, selector, errmsg);
     free(selector);
     if (anchor > 0) /* 0: none left, the current batch's */
         anchor = store_anchor_pick(s, sess->id, batch, bt, tri, errmsg);

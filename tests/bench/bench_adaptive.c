@@ -12,7 +12,7 @@
  * and VAL validation repeats, judged by the server's fair rule (BENCH_SCREEN,
  * below).  Test trials go to the current batch's least-answered triplets
  * (ties at random); under adaptive batches (BENCH_ANCHORS) the first VAL test
- * trials are anchors, drawn uniformly from
+ * trials of a session that starts while the batch is young are anchors, drawn uniformly from
  * the better half of batch 1 (random) as the newest fit ranks it by predicted
  * repeat consistency (analysis/anchor_rank.h), and validation repeats only
  * those, as the server does; otherwise the repeats are of the session's own
@@ -41,11 +41,12 @@
  * ../shared/data/merl100's votes, fitted here; skipped without them),
  * BENCH_AGREE (agreement levels, comma list, instead of BENCH_NOISE: the
  * noise is calibrated to each), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
- * BENCH_ANCHORS (1, the default: ranked anchors in every session, the
- * server's; 0 = repeats of any test trial, the protocol before anchors; 2 =
- * anchors uniform over batch 1, unranked; 3 = no anchors, repeats of the
- * session's own test trials the fit ranks clear; 4 = ranked anchors only while
- * any of the last 20 sessions judged had a weak agreement test, else as 3), BENCH_ANCHORN (anchors per session, VAL: the validation
+ * BENCH_ANCHORS (4, the default, the server's: under the fair rule ranked
+ * anchors only for a session that starts while some triplet of the batch has
+ * fewer than BENCH_ANCHORMIN (1) answers, else as 3; under the paper's rule as
+ * 1; 1 = ranked anchors in every session; 0 = repeats of any test trial, the
+ * protocol before anchors; 2 = anchors uniform over batch 1, unranked; 3 = no
+ * anchors, repeats of the session's own test trials the fit ranks clear), BENCH_ANCHORN (anchors per session, VAL: the validation
  * repeats draw from all of them, the rest are fitted only), BENCH_SCREEN (fair, the default: the server's fair rule
  * (server/study/screen.h) decides, its repeats test against the honest minimum
  * and its agreement test against every earlier session's answers with the
@@ -118,13 +119,14 @@ typedef struct {
 } World;
 
 /* BENCH_ANCHORS: the validation repeats under adaptive batches. */
-enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM, ANCHORS_OWN, ANCHORS_WHILE_WEAK };
-/* BENCH_ANCHORS 4: under the fair rule a session gets anchors while any of
- * the last ANCHOR_LOOKBACK sessions judged had a weak agreement test (or
- * fewer were judged). */
-#define ANCHOR_LOOKBACK 20
+enum { ANCHORS_NONE, ANCHORS_RANKED, ANCHORS_UNIFORM, ANCHORS_OWN, ANCHORS_YOUNG };
+/* BENCH_ANCHORS 4 (the server's under the fair rule): a session gets anchors
+ * while some triplet of the current batch has fewer than anchor_min
+ * (BENCH_ANCHORMIN) accepted answers, i.e. while its own test trials would
+ * have a thin crowd reference; otherwise as 3. */
+static int anchor_min = 1;
 
-static int batches = 15, use_rescore = -1, use_anchors = ANCHORS_RANKED;
+static int batches = 15, use_rescore = -1, use_anchors = ANCHORS_YOUNG;
 static int reps = 5;        /* BENCH_REPS: accepted responses per triplet */
 static int rbatch = 400;    /* triplets per random batch (and the first): BATCH_RESPONSES / reps */
 static int abatch;          /* BENCH_BATCH: triplets per adaptive batch after the first (rbatch) */
@@ -206,9 +208,8 @@ typedef struct {
     int nb; /* batches played */
     int honest_sessions, honest_rejected;
     int scripts, scripts_accepted; /* random clickers past training, and inconsistent workers */
-    int judged;                    /* sessions the fair rule judged */
-    unsigned char weak[ANCHOR_LOOKBACK]; /* ring of the last ones: 1 = agreement test below full strength */
     int anchored;                  /* sessions served anchors */
+    int bare_weak;                 /* sessions without anchors whose agreement test was weak */
     int sessions, rejected_training, rejected_validation;
     double step_cpu_total_s; /* every step's CPU time, the first (cold) one included */
     int fallbacks;           /* adaptive steps that failed, so that the batch was random */
@@ -324,13 +325,13 @@ static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napo
         arm->scripts += type != W_DILIGENT;
         /* Anchors uniformly from the pool (as the server: least-answered would
          * re-serve the ones that got honest workers rejected); under
-         * BENCH_ANCHORS 4 only while the agreement test is weak. */
+         * BENCH_ANCHORS 4 and the fair rule only while the batch is young. */
         int na = 0, want = napool > 0 ? anchors_per_session : 0;
-        if (want && fair && use_anchors == ANCHORS_WHILE_WEAK && arm->judged >= ANCHOR_LOOKBACK) {
-            int weak = 0;
-            for (int q = 0; q < ANCHOR_LOOKBACK; q++)
-                weak += arm->weak[q];
-            want = weak ? want : 0;
+        if (want && fair && use_anchors == ANCHORS_YOUNG) {
+            int young = 0;
+            for (int q = 0; q < cur->n && !young; q++)
+                young = cur->acc[q] < anchor_min;
+            want = young ? want : 0;
         }
         arm->anchored += want > 0;
         while (na < want && na < napool) {
@@ -389,8 +390,7 @@ static void collect(World *w, Pool *cur, Pool *b1, const size_t *apool, int napo
         }
         int weak = 0, accept = fair ? fair_accepts(w, K, m, tri, ans, ntest, rep_of, nval, ok, &weak)
                                     : !(nval > 0 && (double)ok / nval < MIN_CONS - 1e-12);
-        if (fair)
-            arm->weak[arm->judged++ % ANCHOR_LOOKBACK] = (unsigned char)weak;
+        arm->bare_weak += fair && weak && na == 0 && napool > 0;
         if (!accept) {
             arm->rejected_validation++;
             if (type == W_DILIGENT)
@@ -496,7 +496,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
         if (adaptive && it > 0 && (napool = anchor_pool(w, &b1, K, &st, theta, apool, &err)) < 0)
             goto done;
         /* repeats of its own trials (under BENCH_ANCHORS 4, for the sessions without anchors) */
-        int own = !adaptive || fallback || use_anchors == ANCHORS_OWN || use_anchors == ANCHORS_WHILE_WEAK;
+        int own = !adaptive || fallback || use_anchors >= ANCHORS_OWN;
         if (own && rank_random && K && (cur.clear = calloc((size_t)cur.n + 1, 1))) {
             RespModel m = {st.model, theta};
             size_t *ord = malloc(((size_t)cur.n + 1) * sizeof *ord);
@@ -909,10 +909,10 @@ int main(void)
         use_rescore = atoi(getenv("BENCH_RESCORE"));
     if (getenv("BENCH_ANCHORS"))
         use_anchors = atoi(getenv("BENCH_ANCHORS"));
-    if (use_anchors < ANCHORS_NONE || use_anchors > ANCHORS_WHILE_WEAK) {
+    if (use_anchors < ANCHORS_NONE || use_anchors > ANCHORS_YOUNG) {
         fprintf(stderr, "bench: BENCH_ANCHORS is 0 (none), 1 (ranked, every session), 2 (uniform), 3 (none, "
-                "repeats of the session's own trials the fit ranks clear) or 4 (ranked while the agreement "
-                "test is weak)\n");
+                "repeats of the session's own trials the fit ranks clear) or 4 (ranked while the batch is "
+                "young, BENCH_ANCHORMIN)\n");
         return 2;
     }
     if (getenv("BENCH_REPS"))
@@ -936,6 +936,8 @@ int main(void)
         fit_val = atoi(getenv("BENCH_FITVAL"));
     if (getenv("BENCH_SWITCH"))
         switch_at = atoi(getenv("BENCH_SWITCH"));
+    if (getenv("BENCH_ANCHORMIN"))
+        anchor_min = atoi(getenv("BENCH_ANCHORMIN"));
     if (getenv("BENCH_ANCHORN"))
         anchors_per_session = atoi(getenv("BENCH_ANCHORN"));
     if (getenv("BENCH_SCREEN"))
@@ -1066,9 +1068,9 @@ int main(void)
                                   ra.rejected_validation));
                 printf("N %3d noise %.2f seed %d: random final %.4f (%d resp, %d sessions); adaptive final "
                        "%.4f (%d resp, %d sessions); to reach random's: responses x%.2f, sessions x%.2f; "
-                       "honest rejected %.1f%% / %.1f%%; scripts accepted %d/%d / %d/%d; sessions with anchors %d; %d adaptive steps (%d failed: random batches), %.1f s CPU\n",
+                       "honest rejected %.1f%% / %.1f%%; scripts accepted %d/%d / %d/%d; sessions with anchors %d (without, weakly judged %d); %d adaptive steps (%d failed: random batches), %.1f s CPU\n",
                        n, noise, s + 1, fr, lr->responses, lr->sessions, fin_a[s], la->responses,
-                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.scripts_accepted, ad.scripts, ra.scripts_accepted, ra.scripts, ad.anchored, ad.nb,
+                       la->sessions, rr[s], sr[s], 100 * hra[s], 100 * hrr[s], ad.scripts_accepted, ad.scripts, ra.scripts_accepted, ra.scripts, ad.anchored, ad.bare_weak, ad.nb,
                        ad.fallbacks, tot[s]);
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)

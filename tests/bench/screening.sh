@@ -16,12 +16,13 @@
 # end), the sessions paid per accepted session, and the rejections of
 # honest workers per batch.  A benchmark: figures, nothing is pass/fail.
 #
-# A cell is N:selector:agreement:seed:rule[:bots], e.g. 39:random:0.875:1:fair;
+# A cell is N:selector:agreement:seed:rule[:bots|:imagebots], e.g. 39:random:0.875:1:fair;
 # with :bots, 8 each of imagebot (a memoriser that passes training, as a
 # perceptual-hash bot does), memoriser (answers at random, repeats its
 # answers), inconsistent and biased (clicks the first two images 80% of the
 # time) workers play alongside the crowd once batch 2 is out (a crowd and a
-# fit to judge them by).
+# fit to judge them by); with :imagebots, 10% of the crowd itself are imagebots,
+# arriving throughout the study (also late in a batch, without anchors).
 # Without arguments: both N, both selectors, the three agreements, seeds 1
 # and 2, rule fair; the paper's rule for random at 87.5%; the bots cells.
 # Env: BATCHES (default 3; N = 100 uses BATCHES100, default 2), TRIAD_BIN,
@@ -94,6 +95,7 @@ echo "truths: $(head -c 300 "$WORK/fit.out" | tr '\n' ' '); noise: $(tr '\n' ';'
 cell() {
   n=$1 selector=$2 agreement=$3 seed=$4 rule=$5 mix=${6:-crowd}
   types=diligent:0.9,random:0.05,inconsistent:0.05
+  [ "$mix" != imagebots ] || types=diligent:0.8,random:0.05,inconsistent:0.05,imagebot:0.1
   truth=$WORK/merl${n}_d5.csv
   noise=$(awk -v f="merl${n}_d5.csv" -v a="$agreement" '$1 == f && $2 + 0 == a + 0 { print $3 }' "$WORK/noise.txt")
   batches=$BATCHES

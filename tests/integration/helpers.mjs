@@ -157,9 +157,10 @@ export async function startSession(base, worker, extra = {}) {
 
 // Plays one session to its end. choose(trial) gives the pair for experiment
 // trials; training is answered right unless trainingWrong. Waits delay+margin
-// before every answer. Returns {outcome, trials: [...served trials]}.
-export async function playSession(base, worker, { delayMs = 20, choose = consistentPair, trainingWrong = false, stopAfter = Infinity } = {}) {
-  const session = await startSession(base, worker);
+// before every answer; with session, goes on with that session instead of
+// starting one. Returns {outcome, trials: [...served trials]}.
+export async function playSession(base, worker, { delayMs = 20, choose = consistentPair, trainingWrong = false, stopAfter = Infinity, session = null } = {}) {
+  session ||= await startSession(base, worker);
   const trials = [];
   for (let step = 0; step < 1000; step++) {
     const t = await api(base, 'GET', `/api/v1/sessions/${session}/trial`);

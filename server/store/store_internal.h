@@ -31,6 +31,7 @@ typedef enum {
     ST_WIRE_TRIAL, /* store_wire.c */
     ST_PICK_TRIPLET,
     ST_ANCHOR_NEED,
+    ST_BATCH_YOUNG,
     ST_FIT_LATEST_ID, /* store_embedding.c */
     ST_RANDOM_TRIPLETS,
     ST_SEEN,

@@ -378,11 +378,23 @@ static int wants_anchor(Store *s, const SessionRow *sess, int batch, const char 
                       ? p->validation_trials
                       : sqlite3_column_int(q, 0);
     int anchors = sqlite3_column_int(q, 1), in_batch = sqlite3_column_int(q, 2);
-    int young = sqlite3_column_int(q, 3);
     sqlite3_reset(q);
-    if (!strcmp(p->screening, "fair") && anchors == 0 && (in_batch > 0 || !young))
+    if (planned - anchors <= 0)
         return 0;
-    return planned - anchors > 0;
+    if (anchors > 0 || strcmp(p->screening, "fair"))
+        return 1;
+    if (in_batch > 0)
+        return 0;
+    /* Its first test trial in this batch: asked once per session and batch. */
+    q = store_stmt(s, ST_BATCH_YOUNG);
+    sqlite3_bind_int(q, 1, batch);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        return store_db_err(s, "validation anchors", errmsg);
+    }
+    int young = sqlite3_column_int(q, 0);
+    sqlite3_reset(q);
+    return young;
 }
 
 /* The current batch's least-answered triplet that the session has not seen,

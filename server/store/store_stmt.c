@@ -60,16 +60,17 @@ static const struct {
      " WHERE NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?2 AND t.ta = c.a"
      " AND t.tb = c.b AND t.tc = c.c) LIMIT 1"},
     /* Validation trials of the session, its test trials from random batches
-     * so far, its test trials from batch ?2 so far, and whether batch ?2
-     * still has a triplet nobody has been served. */
+     * so far, and its test trials from batch ?2 so far. */
     {ST_ANCHOR_NEED,
      "SELECT (SELECT count(*) FROM trials WHERE session = ?1 AND kind = 'validation'),"
      " (SELECT count(*) FROM trials t JOIN batch_triplets bt ON bt.id = t.triplet"
      " JOIN batches b ON b.idx = bt.batch WHERE t.session = ?1 AND t.kind = 'test'"
      " AND b.selector = 'random'),"
      " (SELECT count(*) FROM trials t JOIN batch_triplets bt ON bt.id = t.triplet"
-     " WHERE t.session = ?1 AND t.kind = 'test' AND bt.batch = ?2),"
-     " EXISTS (SELECT 1 FROM batch_triplets WHERE batch = ?2 AND n_accepted + n_pending = 0)"},
+     " WHERE t.session = ?1 AND t.kind = 'test' AND bt.batch = ?2)"},
+    /* Whether batch ?1 still has a triplet nobody has been served. */
+    {ST_BATCH_YOUNG,
+     "SELECT EXISTS (SELECT 1 FROM batch_triplets WHERE batch = ?1 AND n_accepted + n_pending = 0)"},
     /* The newest fit for n stimuli (fit_latest_id_locked, store_embedding.c). */
     {ST_FIT_LATEST_ID,
      "SELECT id FROM embeddings WHERE n = ?1 ORDER BY batch DESC, kind = 'final' DESC LIMIT 1"},

@@ -47,17 +47,18 @@ for (const p of parts) {
     const k = `${t}:${p.decided_by}`;
     decided[k] = (decided[k] || 0) + 1;
   }
-  const nb = batchOf.get(String(p.session)) ?? 0;
+  // The session's newest batch, and whether it had no anchors (test trials of
+  // batch 1) although it drew from a later batch.
+  const b = batchOf.get(String(p.session)) ?? 0;
+  const bare = b > 1 && !fromBatch1.has(String(p.session));
   const sc = p.screening || {};
-  if (nb > 1 && typeof sc.agreement_min === 'number') {
-    const k = fromBatch1.has(String(p.session)) ? strength.anchored : strength.without;
+  if (b > 1 && typeof sc.agreement_min === 'number') {
+    const k = bare ? strength.without : strength.anchored;
     k[0]++;
     if (sc.agreement_min >= 3.09 - 1e-9) k[1]++;
   }
   if (t === 'imagebot' && p.outcome !== 'rejected_training') {
-    const b = batchOf.get(String(p.session)) ?? 0;
     const h = botsByBatch[b] ||= [0, 0, 0, 0];
-    const bare = b > 1 && !fromBatch1.has(String(p.session));
     h[0]++;
     h[2] += bare;
     if (p.outcome === 'accepted') {
@@ -66,7 +67,6 @@ for (const p of parts) {
     }
   }
   if (t === 'diligent') {
-    const b = batchOf.get(String(p.session)) ?? 0;
     const h = honestByBatch[b] ||= [0, 0];
     h[0]++;
     if (p.outcome !== 'accepted') h[1]++;

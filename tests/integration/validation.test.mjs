@@ -137,8 +137,9 @@ test('anchors only for sessions that start while the adaptive batch is young', a
     sid.sort((a, b) => Number(a) - Number(b)); // the order they started in, one at a time
     // Anchors (batch-1 triplets) before the session's first batch-2 trial.
     const anchoredInB2 = sid.map((s) => {
-      const t = tests(s);
-      return t.findIndex((r) => Number(r.batch) === 1) >= 0 && t.findIndex((r) => Number(r.batch) === 1) < t.findIndex((r) => Number(r.batch) === b2.index);
+      const batchesOf = tests(s).map((r) => Number(r.batch));
+      const anchor = batchesOf.indexOf(1);
+      return anchor >= 0 && anchor < batchesOf.indexOf(b2.index);
     });
     assert.ok(anchoredInB2.length >= 6, `sessions of batch 2: ${sid}`);
     assert.deepEqual(anchoredInB2, anchoredInB2.map((_, i) => i < 3), `sessions of batch 2: ${sid}`);

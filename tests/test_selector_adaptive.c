@@ -117,7 +117,7 @@ static void play(Store *s, int worker)
     json_decref(rep);
     for (int step = 0; step < 100; step++) {
         clock_ms += 10;
-        assert_int_equal(store_session_trial(s, token, clock_ms, &rep, &err), ERR_NONE);
+        assert_int_equal(store_session_trial(s, token, clock_ms, &rep, &(int){0}, &err), ERR_NONE);
         if (!strcmp(json_string_value(json_object_get(rep, "state")), "done")) {
             assert_string_equal(json_string_value(json_object_get(rep, "outcome")), "accepted");
             json_decref(rep);

@@ -128,13 +128,19 @@ static char *start(Fx *fx, const char *worker, int64_t now)
     return token;
 }
 
+/* Set when serving a trial completed the batch (its last needed answer
+ * served); play() reports it with the answers' completions. */
+static int served_completed;
+
 /* The current trial: its id into id[32] and the shown stimulus indices. */
 static const char *get_trial(Fx *fx, const char *token, int64_t now, char id[32], int shown[3],
                              char phase[16])
 {
     json_t *r = NULL;
     char *err = NULL;
-    assert_int_equal(store_session_trial(fx->store, token, now, &r, &err), ERR_NONE);
+    int done = 0;
+    assert_int_equal(store_session_trial(fx->store, token, now, &r, &done, &err), ERR_NONE);
+    served_completed |= done;
     static char state[16];
     snprintf(state, sizeof state, "%s", json_string_value(json_object_get(r, "state")));
     json_t *t = json_object_get(r, "trial");
@@ -201,12 +207,14 @@ static char *play(Fx *fx, const char *worker, int consistent, int64_t *now, int 
         *now += DELAY;
         int c = 0;
         assert_int_equal(answer(fx, token, id, p, q, *now, &c, NULL), ERR_NONE);
-        if (completed && c)
+        if (completed && (c || served_completed))
             *completed = 1;
+        served_completed = 0;
     }
     json_t *r = NULL;
     char *err = NULL;
-    store_session_trial(fx->store, token, *now, &r, &err);
+    int done = 0;
+    store_session_trial(fx->store, token, *now, &r, &done, &err);
     char *outcome = strdup(json_string_value(json_object_get(r, "outcome")));
     json_decref(r);
     free(token);

@@ -100,18 +100,12 @@ static enum MHD_Result finish_trial(Request *r, WriterOp *op)
 {
     if (op->code != ERR_NONE)
         return http_reply_error(r, op->code, op->err);
+    if (op->batch_completed)
+        scheduler_notify(r->app->scheduler); /* never waits for the next batch */
     json_t *reply = op->reply;
     op->reply = NULL;
     return http_reply_json(r, MHD_HTTP_OK, reply);
 }
-
-static enum MHD_Result finish_answer(Request *r, WriterOp *op)
-{
-    if (op->code == ERR_NONE && op->batch_completed)
-        scheduler_notify(r->app->scheduler); /* never waits for the next batch */
-    return finish_trial(r, op);
-}
-
 
 /* The entry key and one start of the client's address (access.h); the
  * reservation's key goes to addr_key[64]. 0, or -1 after queueing the error
@@ -290,7 +284,7 @@ enum MHD_Result handle_session_answer(Request *r)
     c->op.pa = (int)json_integer_value(p0);
     c->op.pb = (int)json_integer_value(p1);
     c->op.rt_ms = (int64_t)llround(rt_ms);
-    return http_defer(r, &c->op, finish_answer, call_release);
+    return http_defer(r, &c->op, finish_trial, call_release);
 cleanup:
     json_decref(body);
     json_decref(reply);

@@ -69,6 +69,7 @@ Store *store_open(const char *path, char **errmsg)
     }
     pthread_mutex_init(&s->mu, NULL);
     xrng_seed(&s->rng, 1);
+    s->holes = 1; /* a restart looks once */
     if (sqlite3_open_v2(path, &s->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
                         NULL) != SQLITE_OK) {
         set_err(errmsg, "%s: cannot open database: %s", path,

@@ -62,9 +62,11 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
 /* The session's current trial, served (served_at set, triplet assigned) on the
  * first request and returned unchanged on later ones. Reply
  * {state, trial: {id, phase, index, total, images, enable_after_ms, ...}} or, when
- * over, {state: "done", outcome, completion_code, ...}. ERR_UNKNOWN_SESSION. */
+ * over, {state: "done", outcome, completion_code, ...}. ERR_UNKNOWN_SESSION.
+ * *batch_completed is set to 1 when serving it completed the current batch
+ * (its last needed answer served; server/README.md, Batches). */
 ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
-                            char **errmsg);
+                            int *batch_completed, char **errmsg);
 
 /* A client's rt_ms may exceed the server's own served-to-answered time by at
  * most this (clock rates, timer granularity); beyond it the answer is refused. */

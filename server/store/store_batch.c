@@ -7,6 +7,14 @@
 #include "log.h"
 #include "store_internal.h"
 
+/* A batch completes once every triplet has been served responses_per_triplet
+ * times and at least this share of those answers is accepted: the next batch
+ * then opens while the sessions still answering finish (their answers feed
+ * the following step), instead of those sessions answering the batch again;
+ * the share keeps a step from choosing on almost none of its batch (a single
+ * session serving a whole small batch). */
+#define BATCH_CLOSE_ACCEPTED 0.5
+
 int store_batch_check_complete(Store *s, int64_t now, int *completed, char **errmsg)
 {
     *completed = 0;
@@ -20,14 +28,18 @@ int store_batch_check_complete(Store *s, int64_t now, int *completed, char **err
     sqlite3_reset(q);
     if (!active)
         return 0;
+    int need = s->cfg->sampling.responses_per_triplet;
     q = store_stmt(s, ST_BATCH_UNMET);
     sqlite3_bind_int(q, 1, idx);
-    sqlite3_bind_int(q, 2, s->cfg->sampling.responses_per_triplet);
-    int unmet = sqlite3_step(q) == SQLITE_ROW ? sqlite3_column_int(q, 0) : -1;
-    sqlite3_reset(q);
-    if (unmet < 0)
+    sqlite3_bind_int(q, 2, need);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
         return store_db_err(s, "counting batch responses", errmsg);
-    if (unmet > 0)
+    }
+    int64_t unmet = sqlite3_column_int64(q, 0), accepted = sqlite3_column_int64(q, 1),
+            n = sqlite3_column_int64(q, 2);
+    sqlite3_reset(q);
+    if (unmet > 0 || (double)accepted < BATCH_CLOSE_ACCEPTED * (double)(n * need))
         return 0;
     q = store_stmt(s, ST_BATCH_COMPLETE);
     sqlite3_bind_int64(q, 1, now);

@@ -36,6 +36,8 @@ typedef enum {
     ST_RANDOM_TRIPLETS,
     ST_SEEN,
     ST_PICK_TRIPLET_ANY,
+    ST_PICK_HOLE,
+    ST_HOLES_ANY,
     ST_TRIAL_SERVE_TEST,
     ST_PENDING_INC,
     ST_TRIAL_SERVE,
@@ -86,6 +88,10 @@ struct Store {
     const Config *cfg;   /* borrowed, set by store_bind_config */
     Xrng rng;             /* trial orders, ids, tie-break salts; under mu */
     int short_batch_warned; /* last batch whose running short was logged (store_session.c) */
+    int holes;              /* a batch before the current one may have a triplet short of
+                               answers (a session ended without acceptance): look for them
+                               first (store_session.c); 1 at open */
+
     /* Validation anchors (store_anchor.c): candidate triplets of random
      * batches, built for anchor_batch from the fit row anchor_fit (0: none). */
     struct Anchor *anchors;
@@ -133,7 +139,7 @@ int store_db_err(Store *s, const char *what, char **errmsg);
 ErrCode store_session_start_tx(Store *s, const SessionStart *in, int64_t now, json_t **reply,
                          char **errmsg);
 ErrCode store_session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
-                         char **errmsg);
+                               int *batch_completed, char **errmsg);
 ErrCode store_session_answer_tx(Store *s, const char *token, const char *trial_id, int pa, int pb,
                           int64_t rt_ms, int64_t now, json_t **reply, int *batch_completed,
                           char **errmsg);

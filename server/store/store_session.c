@@ -397,11 +397,55 @@ static int wants_anchor(Store *s, const SessionRow *sess, int batch, const char 
     return young;
 }
 
-/* The current batch's least-answered triplet that the session has not seen,
- * or if it has none, any batch's.  0 with *bt and tri[3], or -1 + *errmsg. */
-static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt, int tri[3],
-                        char **errmsg)
+/* A hole of an earlier batch the session has not seen: 1 with *bt, tri[3]
+ * and *served, 0 for none, -1 + *errmsg.  A batch completes once served out
+ * (store_batch.c), so the answers a rejected or abandoned session leaves
+ * missing there are served again before the current batch's. */
+static int pick_hole(Store *s, const SessionRow *sess, int batch, int64_t *bt, int tri[3],
+                     int *served, char **errmsg)
 {
+    int need = s->cfg->sampling.responses_per_triplet;
+    sqlite3_stmt *q = store_stmt(s, ST_PICK_HOLE);
+    sqlite3_bind_int(q, 1, batch);
+    sqlite3_bind_int64(q, 2, sess->id);
+    sqlite3_bind_int(q, 3, need);
+    int rc = sqlite3_step(q);
+    if (rc == SQLITE_ROW) {
+        *bt = sqlite3_column_int64(q, 0);
+        for (int k = 0; k < 3; k++)
+            tri[k] = sqlite3_column_int(q, 1 + k);
+        *served = sqlite3_column_int(q, 4);
+        sqlite3_reset(q);
+        return 1;
+    }
+    sqlite3_reset(q);
+    if (rc != SQLITE_DONE)
+        return store_db_err(s, "looking for missing answers", errmsg);
+    /* None for this session; none at all ends the search until the next loss. */
+    q = store_stmt(s, ST_HOLES_ANY);
+    sqlite3_bind_int(q, 1, batch);
+    sqlite3_bind_int(q, 2, need);
+    if (sqlite3_step(q) != SQLITE_ROW) {
+        sqlite3_reset(q);
+        return store_db_err(s, "looking for missing answers", errmsg);
+    }
+    s->holes = sqlite3_column_int(q, 0);
+    sqlite3_reset(q);
+    return 0;
+}
+
+/* A hole of an earlier batch (pick_hole), else the current batch's
+ * least-answered triplet that the session has not seen, or if it has none,
+ * any batch's.  0 with *bt, tri[3] and *served (its answers in or being
+ * given before this one), or -1 + *errmsg. */
+static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt, int tri[3],
+                        int *served, char **errmsg)
+{
+    if (s->holes) {
+        int h = pick_hole(s, sess, batch, bt, tri, served, errmsg);
+        if (h != 0)
+            return h < 0 ? -1 : 0;
+    }
     sqlite3_stmt *q = store_stmt(s, ST_PICK_TRIPLET);
     sqlite3_bind_int(q, 1, batch);
     sqlite3_bind_int64(q, 2, sess->id);
@@ -433,6 +477,7 @@ static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt
     *bt = sqlite3_column_int64(q, 0);
     for (int k = 0; k < 3; k++)
         tri[k] = sqlite3_column_int(q, 1 + k);
+    *served = sqlite3_column_int(q, 4);
     sqlite3_reset(q);
     return 0;
 }
@@ -488,12 +533,14 @@ static int list_candidates(Store *s, const SessionRow *sess, Candidate **c, int 
     return step == SQLITE_DONE ? 0 : store_db_err(s, "validation candidates", errmsg);
 }
 
-/* The test triplet the session would be served now (an anchor or the
- * current batch's least answered), and its predicted repeat consistency
- * (-1 without a fit): 0 or -1 + *errmsg. */
+/* The test triplet the session would be served now (an anchor, a hole, or
+ * the current batch's least answered), its predicted repeat consistency (-1
+ * without a fit) and, unless an anchor, its answers in or being given
+ * (*served, else -1): 0 or -1 + *errmsg. */
 static int choose_test(Store *s, const SessionRow *sess, int64_t *bt, int tri[3], double *expect,
-                       char **errmsg)
+                       int *served, char **errmsg)
 {
+    *served = -1;
     sqlite3_stmt *q = store_stmt(s, ST_BATCH_CURRENT);
     if (sqlite3_step(q) != SQLITE_ROW) {
         sqlite3_reset(q);
@@ -507,19 +554,20 @@ static int choose_test(Store *s, const SessionRow *sess, int64_t *bt, int tri[3]
     free(selector);
     if (anchor > 0) /* 0: none left, the current batch's */
         anchor = store_anchor_pick(s, sess->id, batch, bt, tri, errmsg);
-    if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, bt, tri, errmsg) < 0))
+    if (anchor < 0 || (anchor == 0 && pick_triplet(s, sess, batch, bt, tri, served, errmsg) < 0))
         return -1;
     /* Predicted now rather than when a validation trial picks among the
      * session's trials, which then only sorts what is stored. */
     return store_screen_expect(s, tri, expect, errmsg);
 }
 
-static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, int *closed,
+                      char **errmsg)
 {
     int64_t bt;
-    int tri[3];
+    int tri[3], served;
     double expect;
-    if (choose_test(s, sess, &bt, tri, &expect, errmsg) < 0)
+    if (choose_test(s, sess, &bt, tri, &expect, &served, errmsg) < 0)
         return -1;
     /* The repeat candidates too, unused, as a validation trial makes a test
      * trial's choice (serve_validation): one cost for both kinds. */
@@ -549,6 +597,12 @@ static int serve_test(Store *s, const SessionRow *sess, TrialRow *t, int64_t now
     sqlite3_bind_int64(q, 1, bt);
     if (store_step_done(s, q, errmsg) < 0)
         return -1;
+    /* The least-answered triplet reaching the target may have served the
+     * batch out: it completes now, and the next one opens while this
+     * session and the others in flight answer (server/README.md, Batches). */
+    if (served + 1 == s->cfg->sampling.responses_per_triplet &&
+        store_batch_check_complete(s, now, closed, errmsg) < 0)
+        return -1;
     t->triplet = bt;
     t->served_at = now;
     return 0;
@@ -566,10 +620,10 @@ static int serve_validation(Store *s, const SessionRow *sess, TrialRow *t, int64
      * size in a one-batch study) has none left to choose, which is no reason
      * to refuse its repeat. */
     int64_t unused_bt;
-    int unused_tri[3];
+    int unused_tri[3], unused_served;
     double unused_expect;
     char *unused_err = NULL;
-    if (choose_test(s, sess, &unused_bt, unused_tri, &unused_expect, &unused_err) < 0)
+    if (choose_test(s, sess, &unused_bt, unused_tri, &unused_expect, &unused_served, &unused_err) < 0)
         free(unused_err);
     if (list_candidates(s, sess, &c, &n, errmsg) < 0)
         goto cleanup;
@@ -625,10 +679,11 @@ cleanup:
     return rc;
 }
 
-static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, char **errmsg)
+static int serve(Store *s, const SessionRow *sess, TrialRow *t, int64_t now, int *closed,
+                 char **errmsg)
 {
     if (t->kind == SLOT_TEST)
-        return serve_test(s, sess, t, now, errmsg);
+        return serve_test(s, sess, t, now, closed, errmsg);
     if (t->kind == SLOT_VALIDATION)
         return serve_validation(s, sess, t, now, errmsg);
     sqlite3_stmt *q = store_stmt(s, ST_TRIAL_SERVE);
@@ -704,12 +759,13 @@ static json_t *trial_reply(const Store *s, const char *token, const SessionRow *
 }
 
 ErrCode store_session_trial_tx(Store *s, const char *token, int64_t now, json_t **reply,
-                         char **errmsg)
+                               int *batch_completed, char **errmsg)
 {
     ErrCode code = ERR_INTERNAL;
     SessionRow sess = {0};
     TrialRow t = {0};
     *reply = NULL;
+    *batch_completed = 0;
     int found = load_session(s, token, &sess, errmsg);
     if (found != 0) {
         code = found > 0 ? ERR_UNKNOWN_SESSION : ERR_INTERNAL;
@@ -734,7 +790,7 @@ ErrCode store_session_trial_tx(Store *s, const char *token, int64_t now, json_t 
     /* Only the first request serves the trial (and counts as activity); a
      * re-read writes nothing. */
     if (t.served_at < 0) {
-        if (serve(s, &sess, &t, now, errmsg) < 0)
+        if (serve(s, &sess, &t, now, batch_completed, errmsg) < 0)
             goto cleanup;
         sqlite3_stmt *q = store_stmt(s, ST_SESSION_TOUCH);
         sqlite3_bind_int64(q, 1, now);
@@ -762,6 +818,8 @@ static int settle(Store *s, int64_t session, Outcome outcome, char **errmsg)
     sqlite3_bind_int64(q, 1, session);
     if (store_step_done(s, q, errmsg) < 0)
         return -1;
+    if (outcome != OUTCOME_ACCEPTED)
+        s->holes = 1; /* its answers are missing, perhaps in a batch already served out */
     if (outcome == OUTCOME_REJECTED_VALIDATION) { /* flagged, never deleted */
         q = store_stmt(s, ST_FLAG_REJECTED);
         sqlite3_bind_int64(q, 1, session);
@@ -997,12 +1055,17 @@ ErrCode store_session_start(Store *s, const SessionStart *in, int64_t now, json_
 }
 
 ErrCode store_session_trial(Store *s, const char *token, int64_t now, json_t **reply,
-                            char **errmsg)
+                            int *batch_completed, char **errmsg)
 {
     *reply = NULL;
+    *batch_completed = 0;
     if (call_begin(s, errmsg) < 0)
         return ERR_INTERNAL;
-    return call_end(s, store_session_trial_tx(s, token, now, reply, errmsg), reply, errmsg);
+    ErrCode code = store_session_trial_tx(s, token, now, reply, batch_completed, errmsg);
+    code = call_end(s, code, reply, errmsg);
+    if (code != ERR_NONE)
+        *batch_completed = 0;
+    return code;
 }
 
 ErrCode store_session_answer(Store *s, const char *token, const char *trial_id, int pa, int pb,

@@ -54,7 +54,8 @@ static const struct {
     /* The batch is sorted first (a co-routine, never flattened: LIMIT -1) and
      * the "not seen" probe runs only until the first fit, not on every row. */
     {ST_PICK_TRIPLET,
-     "SELECT c.id, c.a, c.b, c.c FROM (SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt"
+     "SELECT c.id, c.a, c.b, c.c, c.served FROM (SELECT bt.id, bt.a, bt.b, bt.c,"
+     " bt.n_accepted + bt.n_pending AS served FROM batch_triplets bt"
      " WHERE bt.batch = ?1 ORDER BY bt.n_accepted + bt.n_pending,"
      " (bt.shuffle_key | ?3) - (bt.shuffle_key & ?3) LIMIT -1) c"
      " WHERE NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?2 AND t.ta = c.a"
@@ -82,11 +83,21 @@ static const struct {
     /* When the current batch has nothing this session has not seen: the
      * least-answered unseen triplet of any batch (a full scan, rare). */
     {ST_PICK_TRIPLET_ANY,
-     "SELECT bt.id, bt.a, bt.b, bt.c FROM batch_triplets bt WHERE"
+     "SELECT bt.id, bt.a, bt.b, bt.c, bt.n_accepted + bt.n_pending FROM batch_triplets bt WHERE"
      " NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?1 AND t.ta = bt.a"
      " AND t.tb = bt.b AND t.tc = bt.c)"
      " ORDER BY bt.n_accepted + bt.n_pending,"
      " (bt.shuffle_key | ?2) - (bt.shuffle_key & ?2) LIMIT 1"},
+    /* A hole: a triplet of a batch before ?1 that a rejected or abandoned
+     * session left short of ?3 answers, oldest batch first. */
+    {ST_PICK_HOLE,
+     "SELECT bt.id, bt.a, bt.b, bt.c, bt.n_accepted + bt.n_pending FROM batch_triplets bt"
+     " WHERE bt.batch < ?1 AND bt.n_accepted + bt.n_pending < ?3"
+     " AND NOT EXISTS (SELECT 1 FROM trials t WHERE t.session = ?2 AND t.ta = bt.a"
+     " AND t.tb = bt.b AND t.tc = bt.c)"
+     " ORDER BY bt.batch, bt.n_accepted + bt.n_pending LIMIT 1"},
+    {ST_HOLES_ANY,
+     "SELECT EXISTS (SELECT 1 FROM batch_triplets WHERE batch < ?1 AND n_accepted + n_pending < ?2)"},
     {ST_TRIAL_SERVE_TEST,
      "UPDATE trials SET triplet = ?1, ta = ?2, tb = ?3, tc = ?4, s0 = ?5, s1 = ?6, s2 = ?7,"
      " served_at = ?8, expect = ?10 WHERE id = ?9"},
@@ -127,7 +138,11 @@ static const struct {
     {ST_BATCH_LAST, "SELECT idx, state FROM batches ORDER BY idx DESC LIMIT 1"},
     {ST_BATCH_CURRENT, "SELECT idx, selector FROM batches ORDER BY idx DESC LIMIT 1"},
     {ST_BATCH_COUNTS, "SELECT count(*), coalesce(sum(state = 'complete'), 0) FROM batches"},
-    {ST_BATCH_UNMET, "SELECT count(*) FROM batch_triplets WHERE batch = ?1 AND n_accepted < ?2"},
+    /* Triplets not yet served ?2 times (answered or being answered), the
+     * accepted answers towards the ?2 each, and the triplets. */
+    {ST_BATCH_UNMET,
+     "SELECT coalesce(sum(n_accepted + n_pending < ?2), 0), coalesce(sum(min(n_accepted, ?2)), 0),"
+     " count(*) FROM batch_triplets WHERE batch = ?1"},
     /* serves the scheduler's early start (scheduler.h): a batch's share of responses in */
     {ST_BATCH_PROGRESS,
      "SELECT count(bt.id), coalesce(sum(min(bt.n_accepted, ?2)), 0), b.completed_at"

@@ -44,8 +44,10 @@ static ErrCode apply(Store *s, WriterOp *op, int64_t now, int in_tx)
         return in_tx ? store_session_start_tx(s, &op->start, now, &op->reply, &op->err)
                      : store_session_start(s, &op->start, now, &op->reply, &op->err);
     case WOP_TRIAL:
-        return in_tx ? store_session_trial_tx(s, op->token, now, &op->reply, &op->err)
-                     : store_session_trial(s, op->token, now, &op->reply, &op->err);
+        return in_tx ? store_session_trial_tx(s, op->token, now, &op->reply, &op->batch_completed,
+                                              &op->err)
+                     : store_session_trial(s, op->token, now, &op->reply, &op->batch_completed,
+                                           &op->err);
     case WOP_ANSWER:
         return in_tx ? store_session_answer_tx(s, op->token, op->trial_id, op->pa, op->pb,
                                                op->rt_ms, now, &op->reply, &op->batch_completed,

@@ -41,7 +41,8 @@ struct WriterOp {
      * (malloc'ed) become the submitter's. */
     ErrCode code;
     json_t *reply;
-    int batch_completed; /* WOP_ANSWER: this answer completed the batch */
+    int batch_completed; /* this operation completed the batch (a trial served its last
+                            needed answer, or an answer's session was accepted) */
     char *err;
     WriterDone done;
     void *done_cls;

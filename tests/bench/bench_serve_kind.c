@@ -98,7 +98,7 @@ int main(void)
         json_decref(r);
         for (int idx = 0;; idx++) {
             double t0 = cpu_ms();
-            store_session_trial(s, token, now, &r, &err);
+            store_session_trial(s, token, now, &r, &(int){0}, &err);
             if (idx < TRIALS)
                 cost[k][idx] = cpu_ms() - t0;
             json_t *t = json_object_get(r, "trial");

@@ -48,7 +48,7 @@ int main(void)
         json_decref(r);
         for (;;) {
             t0 = mono_ms();
-            store_session_trial(s, token, now, &r, &err);
+            store_session_trial(s, token, now, &r, &(int){0}, &err);
             t_trial += mono_ms() - t0;
             json_t *t = json_object_get(r, "trial");
             if (!t) {

@@ -61,7 +61,7 @@ static void refresh_trial(void)
     for (int tries = 0; tries < 2; tries++) {
         json_t *reply = NULL;
         char *err = NULL;
-        ErrCode c = store_session_trial(app.store, token, now_ms(), &reply, &err);
+        ErrCode c = store_session_trial(app.store, token, now_ms(), &reply, &(int){0}, &err);
         free(err);
         json_t *t = json_object_get(reply, "trial");
         if (c == ERR_NONE && t) {

@@ -78,7 +78,7 @@ test('status: state, batch i of max, responses collected/needed, participants by
   assert.equal(p.in_progress, 1);
   // 2 accepted sessions x 6 test trials, counted at most 2 per triplet.
   assert.ok(s.progress.responses_collected > 0 && s.progress.responses_collected <= 12);
-  assert.equal(s.progress.responses_needed, 3 * 8 * 2);
+  assert.equal(s.progress.responses_needed, 3 * 10 * 2);
   // The rate is over the time since the first session started (this test
   // is seconds old), but over at least 60 s: 12 responses -> 12 per window.
   const w = s.progress.window_s;

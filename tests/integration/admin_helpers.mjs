@@ -76,7 +76,7 @@ export function makeExperiment(overrides = {}) {
       screening: 'paper',
     },
     sampling: {
-      batch_size: 8, responses_per_triplet: 2, max_iterations: 3, min_mean_info_gain: 1e-6,
+      batch_size: 10, responses_per_triplet: 2, max_iterations: 3, min_mean_info_gain: 1e-6,
       selector: 'random', lambda: 1, dimensions: 2, seed: 7,
       // No early start: batch 1 stays without a fit until it completes.
       early_start: 0,

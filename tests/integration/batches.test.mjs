@@ -1,7 +1,8 @@
 // batches.test.mjs: the batch lifecycle over HTTP (paper §4; server/README.md,
 // Batches): a batch completes and the next one starts, the experiment finishes
-// after max_iterations, concurrent sessions, and abandoned assignments
-// released.
+// after max_iterations, concurrent sessions, abandoned assignments released, and
+// a served-out batch opens the next while its sessions still answer, with what an
+// abandoned session leaves missing served again first.
 import { test } from 'node:test';
 import assert from 'node:assert/strict';
 import {
@@ -119,6 +120,50 @@ test('an abandoned assignment gives its triplets back after assignment_timeout_s
     assert.equal(r.outcome, 'accepted');
     const keys = r.trials.map((x) => shownIds(x).sort().join(' '));
     assert.ok(keys.includes(shownIds(t).sort().join(' ')));
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});
+
+test('a served-out batch opens the next one while its last session answers; what it leaves missing is served again first', async () => {
+  // 7 stimuli, batches of 4 triplets answered once, sessions of 2 test trials.
+  const exp = makeExperiment({ n: 7, protocol: { training_trials: 0, test_trials: 2, validation_trials: 0, assignment_timeout_s: 1 }, sampling: { batch_size: 4, responses_per_triplet: 1, max_iterations: 4 } });
+  const srv = await startServer(exp.config);
+  try {
+    const a = await playSession(srv.url, 'FIRST');
+    assert.equal(a.outcome, 'accepted');
+    // B answers one trial and is served its second: batch 1 is served out with
+    // half its answers accepted, and batch 2 opens while B is still answering.
+    const b = await playSession(srv.url, 'SLOW', { stopAfter: 1 });
+    assert.equal(b.outcome, null);
+    const s1 = await waitFor(async () => {
+      const s = (await admin(srv.url, '/api/v1/admin/status')).json;
+      return s.batches.length === 2 ? s : null;
+    }, 'batch 2 while batch 1 is still being answered');
+    assert.equal(s1.batches[0].state, 'complete');
+    assert.equal(s1.batches[0].responses_accepted, 2);
+    assert.equal(s1.batches[0].responses_pending, 2);
+    // B walks away: its 2 answers are released, and the next session gets
+    // B's triplets of batch 1 before any of batch 2's.
+    const served = await api(srv.url, 'GET', `/api/v1/sessions/${b.session}/trial`);
+    const bKeys = b.trials.map((t) => shownIds(t).sort().join(' ')).concat(shownIds(served.json.trial).sort().join(' '));
+    await sleep(1300); // > assignment_timeout_s
+    await waitFor(async () => {
+      const x = (await admin(srv.url, '/api/v1/admin/status')).json;
+      return x.participants.abandoned === 1 && x.batches[0].responses_pending === 0 ? x : null;
+    }, 'release');
+    const c = await playSession(srv.url, 'TAKER');
+    assert.equal(c.outcome, 'accepted');
+    assert.deepEqual(c.trials.map((t) => shownIds(t).sort().join(' ')).sort(), [...bKeys].sort());
+    const s2 = (await admin(srv.url, '/api/v1/admin/status')).json;
+    assert.equal(s2.batches[0].responses_accepted, 4);
+    assert.equal(s2.batches[1].responses_accepted, 0);
+    // Batch 2 waited untouched: the next session answers it.
+    const d = await playSession(srv.url, 'NEXT');
+    assert.equal(d.outcome, 'accepted');
+    const s3 = (await admin(srv.url, '/api/v1/admin/status')).json;
+    assert.equal(s3.batches[1].responses_accepted, 2);
   } finally {
     await srv.stop();
     exp.cleanup();

@@ -16,7 +16,7 @@ test('adaptive study: honest workers kept, repeats are anchors where a session h
   const exp = makeExperiment({
     n: 15,
     protocol: { delay_ms: 5, training_trials: 0, test_trials: 30, validation_trials: 10, validation_min_consistency: 0.8 },
-    sampling: { selector: 'adaptive', batch_size: 60, responses_per_triplet: 2, max_iterations: 4, min_mean_info_gain: 0, lambda: 2, seed: 8 },
+    sampling: { selector: 'adaptive', batch_size: 60, responses_per_triplet: 2, max_iterations: 6, min_mean_info_gain: 0, lambda: 2, seed: 8 },
   });
   const srv = await startServer(exp.config);
   try {
@@ -28,21 +28,19 @@ test('adaptive study: honest workers kept, repeats are anchors where a session h
     // The study ran its adaptive batches.
     const batches = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
     assert.ok(batches.length >= 3 && batches.slice(1).some((b) => b.selector === 'adaptive'), JSON.stringify(batches.map((b) => b.selector)));
-    // Honest workers: at most two of about 30 rejected.  Over 76 seeds (24
-    // with the ASan build, whose slower fits screen the first sessions
-    // against a crowd of one answer, 45% of them scripts) 8 of 2,446 honest
-    // sessions failed, at most 2 in a run (4 of 2,457 with anchors in every
-    // adaptive session).  With a fixed 3.09 agreement threshold it was 4 of
-    // 8 ASan runs failing, up to 4 honest sessions each.
+    // Honest workers: at most two of about 34 rejected.  Over 40 seeds of
+    // this study 5 of 1,363 honest sessions failed, at most 1 in a run
+    // (before batches opened once served out, over 76 seeds of a 4-batch
+    // study, 24 with the ASan build, whose slower fits screen the first
+    // sessions against a crowd of one answer: 8 of 2,446, at most 2).
     assert.ok(t.diligent.sessions >= 12, msg);
     assert.ok(t.diligent.sessions - t.diligent.accepted <= 2, msg);
     // Scripts, under the fair rule (server/README.md "Screening"): a random
     // clicker passes where 30 trials against a thin reference cannot tell it
-    // from an honest worker at both error rates: 34 of 663 over 76 seeds of
-    // this study (24 with the ASan build), at most 2 in a run, 3 once in 6
-    // ASan runs of this test; with anchors in every adaptive session 35 of
-    // 668.  Position clickers fail the position test and inconsistent
-    // workers their repeats (0 of 1,221 accepted).
+    // from an honest worker at both error rates: 11 of 375 over the 40
+    // seeds, at most 2 in a run (34 of 663 and once 3 in a run before).
+    // Position clickers fail the position test and inconsistent workers
+    // their repeats (0 of 712 accepted).
     assert.ok(t.random.sessions >= 3 && t.random.accepted <= 3, msg);
     // ... and one that passes is a session the agreement test could not
     // judge at the full 0.1%: its threshold was lowered so that an honest
@@ -120,8 +118,13 @@ test('anchors only for sessions that start while the adaptive batch is young', a
       throw new Error(`no batch after ${index}`);
     };
     let w = 0;
-    // Batch 1 (random, 40 answers) and the fit that makes batch 2.
-    while ((await batchesNow())[0].state !== 'complete') await play(`young-${w++}`);
+    // Batch 1 (random, 40 answers) and the fit that makes batch 2; the last of
+    // these sessions goes on into batch 2 once batch 1 is served out.
+    const inB1 = new Set();
+    while ((await batchesNow())[0].state !== 'complete') {
+      inB1.add(`young-${w}`);
+      await play(`young-${w++}`);
+    }
     const b2 = await nextBatch(1);
     assert.equal(b2.selector, 'adaptive');
     for (let k = 0; k < 3; k++) await play(`young-${w++}`);
@@ -133,7 +136,8 @@ test('anchors only for sessions that start while the adaptive batch is young', a
 
     const rows = parseCsv((await admin(srv.url, '/api/v1/admin/export/responses.csv')).text);
     const tests = (s) => rows.filter((r) => r.session === s && r.kind === 'test').sort((a, b) => a.trial_index - b.trial_index);
-    const sid = [...new Set(rows.filter((r) => r.kind === 'test' && Number(r.batch) === b2.index).map((r) => r.session))];
+    // The sessions that started their test trials in batch 2.
+    const sid = [...new Set(rows.filter((r) => r.kind === 'test' && Number(r.batch) === b2.index && !inB1.has(r.worker_id)).map((r) => r.session))];
     sid.sort((a, b) => Number(a) - Number(b)); // the order they started in, one at a time
     // Anchors (batch-1 triplets) before the session's first batch-2 trial.
     const anchoredInB2 = sid.map((s) => {
@@ -147,7 +151,9 @@ test('anchors only for sessions that start while the adaptive batch is young', a
     const byTrial = new Map(rows.map((r) => [`${r.session} ${r.trial_index}`, r]));
     const bare = sid.filter((_, i) => !anchoredInB2[i]);
     const pausedId = bare[0];
-    for (const s of bare.slice(1))
+    // (One still answering when batch 2 is served out goes on into batch 3,
+    // which gives it anchors as it does the paused one below.)
+    for (const s of bare.slice(1).filter((x) => !tests(x).some((r) => Number(r.batch) === b3.index)))
       for (const v of rows.filter((r) => r.session === s && r.kind === 'validation'))
         assert.equal(Number(byTrial.get(`${s} ${v.repeat_of}`).batch), b2.index);
     // The paused one: batch 2's triplets, then, once batch 3 is current,

@@ -12,7 +12,9 @@
  * then opens while the sessions still answering finish (their answers feed
  * the following step), instead of those sessions answering the batch again;
  * the share keeps a step from choosing on almost none of its batch (a single
- * session serving a whole small batch). */
+ * session serving a whole small batch).  The last batch (max_iterations)
+ * completes only with every answer accepted: no later batch's sessions would
+ * replace what a rejected or abandoned one leaves missing. */
 #define BATCH_CLOSE_ACCEPTED 0.5
 
 int store_batch_check_complete(Store *s, int64_t now, int *completed, char **errmsg)
@@ -39,7 +41,8 @@ int store_batch_check_complete(Store *s, int64_t now, int *completed, char **err
     int64_t unmet = sqlite3_column_int64(q, 0), accepted = sqlite3_column_int64(q, 1),
             n = sqlite3_column_int64(q, 2);
     sqlite3_reset(q);
-    if (unmet > 0 || (double)accepted < BATCH_CLOSE_ACCEPTED * (double)(n * need))
+    double share = idx >= s->cfg->sampling.max_iterations ? 1.0 : BATCH_CLOSE_ACCEPTED;
+    if (unmet > 0 || (double)accepted < share * (double)(n * need))
         return 0;
     q = store_stmt(s, ST_BATCH_COMPLETE);
     sqlite3_bind_int64(q, 1, now);

@@ -88,7 +88,7 @@ test('the dashboard loads, draws its charts, and downloads an export', async () 
   assert.match(await page.textContent('#state-badge'), /running/);
   assert.equal((await page.textContent('#stat-batch')).trim(), '1 of 3');
   assert.equal((await page.textContent('#stat-participants')).trim(), '4');
-  assert.match(await page.textContent('#stat-responses'), /^12 \/ 48$/);
+  assert.match(await page.textContent('#stat-responses'), /^12 \/ 60$/);
   assert.match(await page.textContent('#stat-eta'), /h|min/);
   // a triplet study: its panels, not the matching study's
   for (const sel of ['#stat-responses', '#h-batches', '#h-funnel', '#parts-table']) assert.equal(await page.isVisible(sel), true, sel);

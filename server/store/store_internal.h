@@ -91,7 +91,6 @@ struct Store {
     int holes;              /* a batch before the current one may have a triplet short of
                                answers (a session ended without acceptance): look for them
                                first (store_session.c); 1 at open */
-
     /* Validation anchors (store_anchor.c): candidate triplets of random
      * batches, built for anchor_batch from the fit row anchor_fit (0: none). */
     struct Anchor *anchors;

@@ -314,8 +314,18 @@ int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhe
         } else {
             note_lead(&out, completed_at - p->ready_ms);
         }
-    } else if (choose(store, cfg, sel, &st, 0, 1.0, &out, &n_resp, p, errmsg) < 0) {
-        goto cleanup;
+    } else {
+        /* Chosen at completion: on the batch's answers accepted so far (at
+         * least half of them, store_batch.c). */
+        double share = 1.0;
+        int64_t completed_at = 0;
+        char *err = NULL;
+        if (store_batch_progress(store, st.last_index, &share, &completed_at, &err) < 0) {
+            free(err);
+            share = 1.0;
+        }
+        if (choose(store, cfg, sel, &st, 0, share, &out, &n_resp, p, errmsg) < 0)
+            goto cleanup;
     }
     if (p)
         prepared_clear(p);

@@ -181,11 +181,12 @@ test('kill -9s during early-start refits lose nothing and keep every batch recor
     n: 12,
     protocol: { delay_ms: 5, test_trials: 6, validation_trials: 1, validation_min_consistency: 0 },
     sampling: { selector: 'adaptive', batch_size: 12, responses_per_triplet: 4, max_iterations: 1000,
-                min_mean_info_gain: 0, early_start: 0.3, early_margin: 0 },
+                min_mean_info_gain: 0, early_start: 0.1, early_margin: 0 },
   });
   // 24 participants answering every ~200 ms: a batch's 48 answers take about
-  // half a second, so the scheduler's 100 ms check sees it between 30% and
-  // done (at full speed on a quiet machine a batch completed between checks).
+  // half a second, so the scheduler's 100 ms check sees it between 10% and
+  // the half accepted at which, served out, it completes (at full speed on a
+  // quiet machine a batch completed between checks).
   const batches = async (url) => (await admin(url, '/api/v1/admin/status')).json.batches.length;
   const { srv, acked, errors } = await answerUnderKills(exp, 12, async (url) => (await batches(url)) >= 6, 200);
   try {
@@ -205,7 +206,7 @@ test('kill -9s during early-start refits lose nothing and keep every batch recor
       + ' FROM batches WHERE idx > 1').split('\n').map((l) => l.split('|').map(Number));
     for (const [early, share] of sched) {
       assert.ok(early === 0 || early === 1, 'schedule.early recorded');
-      assert.ok(early ? share >= 0.3 && share < 1 : share === 1, `share ${share} fits early ${early}`);
+      assert.ok(early ? share >= 0.1 && share < 1 : share >= 0.5 && share <= 1, `share ${share} fits early ${early}`);
     }
     assert.ok(sched.some(([early]) => early === 1), 'some batch was chosen ahead');
   } finally {

@@ -303,29 +303,22 @@ int batch_advance_ahead(Store *store, const Config *cfg, Selector *sel, BatchAhe
         return store_set_converged(store, now_ms(), errmsg) < 0 ? -1 : 1;
     }
     int early = p && p->ready && p->index == st.last_index + 1;
+    /* The completed batch's share of accepted answers (at least half,
+     * store_batch.c) and when it completed: the record's figures only. */
+    double share = 1.0;
+    int64_t completed_at = 0;
+    char *err = NULL;
+    int progress = store_batch_progress(store, st.last_index, &share, &completed_at, &err);
+    free(err);
+    if (progress < 0)
+        share = 1.0;
     if (early) {
         out = p->out; /* taken */
         memset(&p->out, 0, sizeof p->out);
-        double share;
-        int64_t completed_at = 0;
-        char *err = NULL;
-        if (store_batch_progress(store, st.last_index, &share, &completed_at, &err) < 0) {
-            free(err); /* only the record's lead time is missing */
-        } else {
+        if (progress == 0)
             note_lead(&out, completed_at - p->ready_ms);
-        }
-    } else {
-        /* Chosen at completion: on the batch's answers accepted so far (at
-         * least half of them, store_batch.c). */
-        double share = 1.0;
-        int64_t completed_at = 0;
-        char *err = NULL;
-        if (store_batch_progress(store, st.last_index, &share, &completed_at, &err) < 0) {
-            free(err);
-            share = 1.0;
-        }
-        if (choose(store, cfg, sel, &st, 0, share, &out, &n_resp, p, errmsg) < 0)
-            goto cleanup;
+    } else if (choose(store, cfg, sel, &st, 0, share, &out, &n_resp, p, errmsg) < 0) {
+        goto cleanup;
     }
     if (p)
         prepared_clear(p);

@@ -397,6 +397,16 @@ static int wants_anchor(Store *s, const SessionRow *sess, int batch, const char 
     return young;
 }
 
+/* The picked row of q (id, a, b, c, answers in or being given) into *bt,
+ * tri[3] and *served. */
+static void take_pick(sqlite3_stmt *q, int64_t *bt, int tri[3], int *served)
+{
+    *bt = sqlite3_column_int64(q, 0);
+    for (int k = 0; k < 3; k++)
+        tri[k] = sqlite3_column_int(q, 1 + k);
+    *served = sqlite3_column_int(q, 4);
+}
+
 /* A hole of an earlier batch the session has not seen: 1 with *bt, tri[3]
  * and *served, 0 for none, -1 + *errmsg.  A batch completes once served out
  * (store_batch.c), so the answers a rejected or abandoned session leaves
@@ -411,10 +421,7 @@ static int pick_hole(Store *s, const SessionRow *sess, int batch, int64_t *bt, i
     sqlite3_bind_int(q, 3, need);
     int rc = sqlite3_step(q);
     if (rc == SQLITE_ROW) {
-        *bt = sqlite3_column_int64(q, 0);
-        for (int k = 0; k < 3; k++)
-            tri[k] = sqlite3_column_int(q, 1 + k);
-        *served = sqlite3_column_int(q, 4);
+        take_pick(q, bt, tri, served);
         sqlite3_reset(q);
         return 1;
     }
@@ -474,10 +481,7 @@ static int pick_triplet(Store *s, const SessionRow *sess, int batch, int64_t *bt
         sqlite3_reset(q);
         return -1;
     }
-    *bt = sqlite3_column_int64(q, 0);
-    for (int k = 0; k < 3; k++)
-        tri[k] = sqlite3_column_int(q, 1 + k);
-    *served = sqlite3_column_int(q, 4);
+    take_pick(q, bt, tri, served);
     sqlite3_reset(q);
     return 0;
 }

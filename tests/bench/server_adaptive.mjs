@@ -7,6 +7,7 @@
 // by the time the batch it fitted completed).
 //   node tests/bench/server_adaptive.mjs TRUTH.csv NOISE SELECTOR [SEED] [BATCHES]
 // Prints one JSON line; server_ratio.mjs compares two.  Skips (exit 0) when the truth file is missing.
+// Env: SAMPLING, JSON merged into the config's sampling; KEEP=1 keeps the study folder.
 import { spawn, spawnSync, execFile } from 'node:child_process';
 import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -36,6 +37,7 @@ try {
   Object.assign(cfg.protocol, { delay_ms: 2 });
   Object.assign(cfg.sampling, { selector, seed: Number(seedArg), final_cv: false });
   if (batchesArg) cfg.sampling.max_iterations = Number(batchesArg);
+  Object.assign(cfg.sampling, JSON.parse(process.env.SAMPLING || '{}')); // a variant, e.g. SAMPLING='{"early_start":0}'
   cfg.listen.port = 0;
   cfg.admin_token_env = 'BENCH_TOKEN';
   writeFileSync(cfgPath, JSON.stringify(cfg, null, 2));
@@ -85,11 +87,12 @@ try {
   const started = (await admin(url, '/api/v1/admin/participants')).participants.map((p) => Date.parse(p.started_at));
   const doneAt = new Map(batches.map((b) => [b.index, Date.parse(b.completed_at)]));
   const paid = (i) => started.filter((t) => t <= doneAt.get(i)).length;
-  const per_batch = batches.filter((b) => b.embedding).map((b) => ({ batch: b.index - 1, selector: b.selector, fallback: b.fallback, dims: b.embedding.dims, lambda: b.embedding.lambda, responses: b.embedding.responses, sessions: paid(b.index - 1), error: err(b.embedding) }));
+  const per_batch = batches.filter((b) => b.embedding).map((b) => ({ batch: b.index - 1, selector: b.selector, fallback: b.fallback, dims: b.embedding.dims, lambda: b.embedding.lambda, responses: b.embedding.responses, sessions: paid(b.index - 1), error: err(b.embedding),
+    chosen_early: b.metrics?.schedule?.early ?? null, chosen_on_share: b.metrics?.schedule?.batch_share ?? null }));
   console.log(JSON.stringify({ n, noise: Number(noise), selector, seed: Number(seedArg), seconds: (Date.now() - t0) / 1000, state: st.experiment.state,
     participants: st.participants, responses_accepted: st.responses_accepted, test_trials_served_unused: st.test_trials_served_unused,
     final: emb.final ? { dims: emb.final.dims, lambda: emb.final.lambda, responses: emb.final.responses, sessions: started.length, error: err(emb.final) } : null, per_batch }));
   srv.kill('SIGTERM');
 } finally {
-  rmSync(tmp, { recursive: true, force: true });
+  if (process.env.KEEP) console.error(`kept ${tmp}`); else rmSync(tmp, { recursive: true, force: true });
 }

@@ -7,7 +7,7 @@
 // by the time the batch it fitted completed).
 //   node tests/bench/server_adaptive.mjs TRUTH.csv NOISE SELECTOR [SEED] [BATCHES]
 // Prints one JSON line; server_ratio.mjs compares two.  Skips (exit 0) when the truth file is missing.
-// Env: SAMPLING, JSON merged into the config's sampling; KEEP=1 keeps the study folder.
+// Env: SAMPLING and PROTOCOL, JSON merged into the config's sampling and protocol; KEEP=1 keeps the study folder.
 import { spawn, spawnSync, execFile } from 'node:child_process';
 import { existsSync, mkdirSync, mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
@@ -34,7 +34,7 @@ try {
   if (init.status !== 0) throw new Error(init.stderr);
   const cfgPath = join(tmp, 'study', 'config.json');
   const cfg = JSON.parse(readFileSync(cfgPath, 'utf8'));
-  Object.assign(cfg.protocol, { delay_ms: 2 });
+  Object.assign(cfg.protocol, { delay_ms: 2 }, JSON.parse(process.env.PROTOCOL || '{}')); // PROTOCOL='{"delay_ms":60}': a slower crowd
   Object.assign(cfg.sampling, { selector, seed: Number(seedArg), final_cv: false });
   if (batchesArg) cfg.sampling.max_iterations = Number(batchesArg);
   Object.assign(cfg.sampling, JSON.parse(process.env.SAMPLING || '{}')); // a variant, e.g. SAMPLING='{"early_start":0}'

@@ -31,6 +31,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->rescore_asked = 0;
     s->random_share = 0;
     s->sample_power = 1;
+    s->epig_targets = 0;
     s->fit_only = 0;
     s->min_agreement = 0;
     s->exclude = NULL;
@@ -152,7 +153,8 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     IgPosterior *post = NULL;
     Triplet *rec = NULL;
     int *cand = NULL, *skip_buf = NULL;
-    double *cig = NULL, *Xig = NULL, *skey = NULL;
+    double *cig = NULL, *Xig = NULL, *skey = NULL, *epig = NULL;
+    int *tgt = NULL;
     size_t *chosen = NULL, *left = NULL;
     double t0 = now_s(), t;
     memset(out, 0, sizeof *out);
@@ -291,6 +293,34 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     for (size_t q = 0; q < nc; q++)
         sum += cig[q];
     out->mean_ig_candidates = nc ? sum / nc : 0;
+    /* What ranks the candidates: their IG, or their EPIG about uniformly
+     * random target triplets (the IG stays what is reported and stopped on). */
+    const double *score = cig;
+    if (st.epig_targets > 0) {
+        tgt = malloc((size_t)st.epig_targets * 3 * sizeof *tgt);
+        epig = malloc((nc ? nc : 1) * sizeof *epig);
+        if (!tgt || !epig) {
+            set_err(errmsg, "adaptive step: out of memory");
+            goto cleanup;
+        }
+        Xrng r;
+        xrng_seed(&r, seed * 0x9e3779b97f4a7c15ULL + 41);
+        for (int q = 0; q < st.epig_targets; q++) {
+            int *x = tgt + 3 * (size_t)q;
+            do {
+                x[0] = (int)xrng_below(&r, (uint64_t)n);
+                x[1] = (int)xrng_below(&r, (uint64_t)n);
+                x[2] = (int)xrng_below(&r, (uint64_t)n);
+            } while (x[0] == x[1] || x[0] == x[2] || x[1] == x[2]);
+        }
+        IgTargets *T = NULL;
+        if (ig_targets_new(post, tgt, st.epig_targets, &T, errmsg) < 0)
+            goto cleanup;
+        ig_epig_score(post, T, cand, nc, st.ig.threads, epig);
+        ig_targets_free(T);
+        score = epig;
+        out->epig_targets = st.epig_targets;
+    }
     out->t_score = now_s() - t;
 
     /* 5. The batch. */
@@ -308,7 +338,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         out->hedged = 1;
     }
     size_t nrand = share > 0 ? (size_t)llround(fmin(share, 1.0) * batch_size) : 0;
-    const double *key = cig;
+    const double *key = score;
     if (st.sample_power > 0) {
         /* Efraimidis-Spirakis: the top of w / E is a weighted draw without replacement. */
         skey = malloc((nc ? nc : 1) * sizeof *skey);
@@ -319,7 +349,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         Xrng r;
         xrng_seed(&r, seed * 0x9e3779b97f4a7c15ULL + 29);
         for (size_t q = 0; q < nc; q++)
-            skey[q] = pow(fmax(cig[q], 0), st.sample_power) / -log1p(-xrng_uniform(&r));
+            skey[q] = pow(fmax(score[q], 0), st.sample_power) / -log1p(-xrng_uniform(&r));
         key = skey;
     }
     if (select_batch(n, cand, key, nc, batch_size - (int)nrand, &st.select, chosen, &k, errmsg) < 0)
@@ -382,5 +412,7 @@ cleanup:
     free(chosen);
     free(left);
     free(skey);
+    free(tgt);
+    free(epig);
     return rc;
 }

@@ -48,6 +48,9 @@ typedef struct {
                                 E ~ Exp(1) (a draw in proportion to IG^p without
                                 replacement: a batch of diverse informative triplets, not
                                 400 about the same uncertainty); 0: by IG */
+    int epig_targets;        /* > 0: candidates are ranked by their EPIG about this many
+                                uniformly random target triplets (infogain.h, ig_epig)
+                                instead of their IG; 0 (default): by IG */
     double random_share;     /* fraction of the batch drawn uniformly from the candidates
                                 the IG rule left, as a guard against model error (default 0) */
     double min_agreement;    /* > 0: when the fitted model's agreement (below) is under it,
@@ -80,6 +83,8 @@ typedef struct {
                            probability that an answer at the fitted noise picks the fit's
                            closest pair (the study's own estimate of the crowd's agreement) */
     int hedged;         /* 1: agreement < min_agreement, the batch is uniform (not by IG) */
+    int epig_targets;   /* > 0: the candidates were ranked by their EPIG about this many
+                           targets (AdaptiveSettings.epig_targets); 0: by IG */
     IgPosteriorInfo posterior;
     size_t n_records;   /* distinct (triplet, answer) records fitted */
     size_t n_candidates;

@@ -732,6 +732,222 @@ cleanup:
     return rc;
 }
 
+/* ---- expected predictive information gain ---- */
+
+struct IgTargets {
+    int n, S, nt;
+    int *abc;       /* nt x 3, sorted */
+    double *q;      /* per target [y][s]: p(y | X^(s)), y in pair order (ab, ac, bc) */
+    double *marg;   /* per target, the 3 marginals mean_s q */
+    int *start;     /* CSR by stimulus: the targets containing it */
+    int *list;
+};
+
+/* p(y | X^(s)) of triplet a < b < c for every sample, into pr[3][S]. */
+static void triplet_probs(const IgPosterior *p, int a, int b, int c, double *pr)
+{
+    int n = p->n, S = p->S;
+    const double *r[3] = {p->tab + pair_index(n, a, b) * (size_t)S,
+                          p->tab + pair_index(n, a, c) * (size_t)S,
+                          p->tab + pair_index(n, b, c) * (size_t)S};
+    const double *l[3] = {p->ltab + pair_index(n, a, b) * (size_t)S,
+                          p->ltab + pair_index(n, a, c) * (size_t)S,
+                          p->ltab + pair_index(n, b, c) * (size_t)S};
+    for (int s = 0; s < S; s++) {
+        double e0 = r[0][s], e1 = r[1][s], e2 = r[2][s], z = e0 + e1 + e2;
+        if (!(z > 1e-280)) { /* underflow: shift by the largest log-weight */
+            double hi = fmax(l[0][s], fmax(l[1][s], l[2][s]));
+            e0 = exp(l[0][s] - hi);
+            e1 = exp(l[1][s] - hi);
+            e2 = exp(l[2][s] - hi);
+            z = e0 + e1 + e2;
+        }
+        pr[s] = e0 / z;
+        pr[S + s] = e1 / z;
+        pr[2 * S + s] = e2 / z;
+    }
+}
+
+static void sort3i(int *t)
+{
+    int x;
+    if (t[0] > t[1]) { x = t[0]; t[0] = t[1]; t[1] = x; }
+    if (t[1] > t[2]) { x = t[1]; t[1] = t[2]; t[2] = x; }
+    if (t[0] > t[1]) { x = t[0]; t[0] = t[1]; t[1] = x; }
+}
+
+void ig_targets_free(IgTargets *T)
+{
+    if (!T)
+        return;
+    free(T->abc);
+    free(T->q);
+    free(T->marg);
+    free(T->start);
+    free(T->list);
+    free(T);
+}
+
+int ig_targets_new(const IgPosterior *p, const int *abc, int nt, IgTargets **out, char **errmsg)
+{
+    int n = p->n, S = p->S;
+    *out = NULL;
+    IgTargets *T = calloc(1, sizeof *T);
+    if (!T || nt < 0)
+        goto oom;
+    T->n = n;
+    T->S = S;
+    T->nt = nt;
+    T->abc = malloc(((size_t)nt * 3 + 1) * sizeof *T->abc);
+    T->q = malloc(((size_t)nt * 3 * S + 1) * sizeof *T->q);
+    T->marg = malloc(((size_t)nt * 3 + 1) * sizeof *T->marg);
+    T->start = calloc((size_t)n + 1, sizeof *T->start);
+    T->list = malloc(((size_t)nt * 3 + 1) * sizeof *T->list);
+    if (!T->abc || !T->q || !T->marg || !T->start || !T->list)
+        goto oom;
+    for (int t = 0; t < nt; t++) {
+        int *x = T->abc + 3 * (size_t)t;
+        memcpy(x, abc + 3 * (size_t)t, 3 * sizeof *x);
+        sort3i(x);
+        if (x[0] < 0 || x[2] >= n || x[0] == x[1] || x[1] == x[2]) {
+            put_err(errmsg, "info gain: target %d is not 3 distinct stimuli of [0, %d)", t, n);
+            ig_targets_free(T);
+            return -1;
+        }
+        double *q = T->q + (size_t)t * 3 * S;
+        triplet_probs(p, x[0], x[1], x[2], q);
+        for (int y = 0; y < 3; y++) {
+            double m = 0;
+            for (int s = 0; s < S; s++)
+                m += q[y * S + s];
+            T->marg[3 * t + y] = m / S;
+        }
+        for (int k = 0; k < 3; k++)
+            T->start[x[k] + 1]++;
+    }
+    for (int i = 0; i < n; i++)
+        T->start[i + 1] += T->start[i];
+    int *fill = calloc((size_t)n, sizeof *fill);
+    if (!fill)
+        goto oom;
+    for (int t = 0; t < nt; t++)
+        for (int k = 0; k < 3; k++) {
+            int i = T->abc[3 * t + k];
+            T->list[T->start[i] + fill[i]++] = t;
+        }
+    free(fill);
+    *out = T;
+    return 0;
+oom:
+    ig_targets_free(T);
+    put_err(errmsg, "info gain: out of memory");
+    return -1;
+}
+
+double ig_epig(const IgPosterior *p, const IgTargets *T, int a, int b, int c)
+{
+    int n = p->n, S = p->S;
+    if (!T || T->n != n || T->S != S || a < 0 || b < 0 || c < 0 || a >= n || b >= n || c >= n ||
+        a == b || a == c || b == c)
+        return -1;
+    if (T->nt == 0)
+        return 0;
+    int x[3] = {a, b, c};
+    sort3i(x);
+    double pr[3 * 4096], *pc = S <= 4096 ? pr : malloc((size_t)3 * S * sizeof *pc);
+    if (!pc)
+        return -1;
+    triplet_probs(p, x[0], x[1], x[2], pc);
+    double m[3] = {0, 0, 0};
+    for (int y = 0; y < 3; y++) {
+        for (int s = 0; s < S; s++)
+            m[y] += pc[y * S + s];
+        m[y] /= S;
+    }
+    double sum = 0;
+    for (int k = 0; k < 3; k++) {
+        int i = x[k];
+        for (int e = T->start[i]; e < T->start[i + 1]; e++) {
+            int t = T->list[e];
+            const int *tt = T->abc + 3 * (size_t)t;
+            /* a target sharing two stimuli is counted once, at the first */
+            int dup = 0;
+            for (int j = 0; j < k; j++)
+                dup |= tt[0] == x[j] || tt[1] == x[j] || tt[2] == x[j];
+            if (dup)
+                continue;
+            /* The joint predictive of the two answers, mean_s p(y|s) q(y*|s):
+             * independent across stimuli, so only shared ones make it differ
+             * from the product of marginals. */
+            const double *q = T->q + (size_t)t * 3 * S, *mq = T->marg + 3 * (size_t)t;
+            /* Four sums; the rest follow from each sample's rows summing to 1. */
+            double j00 = 0, j01 = 0, j10 = 0, j11 = 0;
+            for (int s = 0; s < S; s++) {
+                j00 += pc[s] * q[s];
+                j01 += pc[s] * q[S + s];
+                j10 += pc[S + s] * q[s];
+                j11 += pc[S + s] * q[S + s];
+            }
+            double J[3][3];
+            J[0][0] = j00 / S;
+            J[0][1] = j01 / S;
+            J[1][0] = j10 / S;
+            J[1][1] = j11 / S;
+            J[0][2] = m[0] - J[0][0] - J[0][1];
+            J[1][2] = m[1] - J[1][0] - J[1][1];
+            for (int z = 0; z < 3; z++)
+                J[2][z] = mq[z] - J[0][z] - J[1][z];
+            double mi = 0;
+            for (int y = 0; y < 3; y++)
+                for (int z = 0; z < 3; z++)
+                    if (J[y][z] > 0 && m[y] > 0 && mq[z] > 0)
+                        mi += J[y][z] * log(J[y][z] / (m[y] * mq[z]));
+            sum += mi > 0 ? mi : 0;
+        }
+    }
+    if (pc != pr)
+        free(pc);
+    return sum / T->nt / LN2;
+}
+
+typedef struct {
+    const IgPosterior *p;
+    const IgTargets *T;
+    const int *abc;
+    double *out;
+    size_t lo, hi;
+} EpigJob;
+
+static void *epig_worker(void *arg)
+{
+    EpigJob *J = arg;
+    for (size_t q = J->lo; q < J->hi; q++)
+        J->out[q] = ig_epig(J->p, J->T, J->abc[3 * q], J->abc[3 * q + 1], J->abc[3 * q + 2]);
+    return NULL;
+}
+
+void ig_epig_score(const IgPosterior *p, const IgTargets *T, const int *abc, size_t nc,
+                   int threads, double *out)
+{
+    enum { MAX_THREADS = 16 };
+    int nth = threads < 1 ? 1 : threads > MAX_THREADS ? MAX_THREADS : threads;
+    if ((size_t)nth > nc / 256 + 1)
+        nth = (int)(nc / 256 + 1); /* not worth a thread for a few candidates */
+    EpigJob job[MAX_THREADS];
+    pthread_t th[MAX_THREADS];
+    int started[MAX_THREADS] = {0};
+    for (int k = 0; k < nth; k++)
+        job[k] = (EpigJob){p, T, abc, out, nc * (size_t)k / nth, nc * (size_t)(k + 1) / nth};
+    for (int k = 1; k < nth; k++)
+        started[k] = pthread_create(&th[k], NULL, epig_worker, &job[k]) == 0;
+    epig_worker(&job[0]);
+    for (int k = 1; k < nth; k++)
+        if (started[k])
+            pthread_join(th[k], NULL);
+        else
+            epig_worker(&job[k]); /* no thread: do its share here */
+}
+
 /* ---- scoring ---- */
 
 static double entropy3(double p0, double p1, double p2)

@@ -121,6 +121,33 @@ int ig_posterior_samples(const IgPosterior *p);
  * NULL for a posterior made from samples). */
 const double *ig_posterior_mean(const IgPosterior *p, int i);
 
+/* Targets of the expected predictive information gain (EPIG, after Bickford
+ * Smith et al. 2023, "Prediction-oriented Bayesian active learning"): the
+ * triplets whose answers the study wants to predict, e.g. a uniform random
+ * set.  Built from p (borrowed; their answer probabilities per sample are
+ * kept, so conditioning p afterwards does not reach them); abc[3*nt] (any
+ * order within a triplet) borrowed. */
+typedef struct IgTargets IgTargets;
+int ig_targets_new(const IgPosterior *p, const int *abc, int nt, IgTargets **out, char **errmsg);
+void ig_targets_free(IgTargets *T);
+
+/* EPIG of the unordered triplet {a,b,c} in bits: the mean over the targets
+ * t* of the mutual information between the next answer to {a,b,c} and the
+ * next answer to t*, under p,
+ *     I(y; y*) = Σ P(y,y*) ln P(y,y*) / (P(y) P(y*)),  P(y,y*) = mean_s p(y|s) p(y*|s).
+ * The stimuli's posteriors are independent, so targets sharing no stimulus
+ * with {a,b,c} contribute 0 and are skipped.  Where IG asks what the answer
+ * tells about the embedding, EPIG asks what it tells about the answers to
+ * the targets: an ambiguous triplet whose answer moves no prediction scores
+ * low.  Returns a negative value for invalid indices or targets of another
+ * posterior. */
+double ig_epig(const IgPosterior *p, const IgTargets *T, int a, int b, int c);
+
+/* ig_epig of nc candidates abc[3*nc] (borrowed) into out[nc] (the caller's),
+ * over `threads` threads (p and T are only read). */
+void ig_epig_score(const IgPosterior *p, const IgTargets *T, const int *abc, size_t nc,
+                   int threads, double *out);
+
 /* IG in bits of the unordered triplet {a,b,c} (distinct, in [0, n)); p is
  * borrowed and only read, so several threads may score at once.  Returns a
  * negative value for invalid indices. */

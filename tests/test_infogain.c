@@ -6,6 +6,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <cmocka.h>
 
@@ -283,6 +284,101 @@ static void balanced_draws_vary_less_across_seeds(void **state)
     free(t);
 }
 
+/* EPIG: a candidate's answer is only informative about targets sharing a
+ * stimulus with it, and about its own next answer at most what it is about
+ * the embedding (y - X - y* is a Markov chain, so I(y; y*) <= I(y; X) holds
+ * for the samples' mixture exactly). */
+static void epig_bounds(void **state)
+{
+    (void)state;
+    enum { N = 10, D = 2 };
+    double X[N * D];
+    Xrng r;
+    xrng_seed(&r, 11);
+    for (int q = 0; q < N * D; q++)
+        X[q] = 1.5 * xrng_normal(&r);
+    Triplet *t = malloc(120 * sizeof *t);
+    assert_non_null(t);
+    size_t nt = planted_responses(X, N, D, 1, 9, 0.5, t);
+    RespModel m = {RESP_SOFTMAX, 0.5};
+    IgPosterior *p = NULL;
+    assert_int_equal(ig_posterior_build(&m, X, N, D, t, nt, NULL, &p, NULL, NULL), 0);
+    /* The most informative triplet with the unseen stimulus 9. */
+    int self[3] = {0, 1, 9};
+    for (int a = 0; a < 9; a++)
+        for (int b = a + 1; b < 9; b++)
+            if (ig_triplet(p, a, b, 9) > ig_triplet(p, self[0], self[1], 9)) {
+                self[0] = a;
+                self[1] = b;
+            }
+    IgTargets *T = NULL;
+    assert_int_equal(ig_targets_new(p, self, 1, &T, NULL), 0);
+    double ig = ig_triplet(p, self[0], self[1], 9), e = ig_epig(p, T, 9, self[1], self[0]);
+    assert_true(ig > 0.3);
+    assert_true(e > 0.1 * ig);
+    assert_true(e <= ig + 1e-12);
+    /* Disjoint from the target: nothing. */
+    int far[3], nf = 0;
+    for (int a = 0; a < 9 && nf < 3; a++)
+        if (a != self[0] && a != self[1])
+            far[nf++] = a;
+    assert_true(ig_epig(p, T, far[0], far[1], far[2]) == 0);
+    assert_true(ig_epig(p, T, far[0], far[1], self[0]) > 0);
+    ig_targets_free(T);
+    /* Two targets: the mean of the two; a target sharing two stimuli with
+     * the candidate counts once. */
+    int two[6] = {0, 1, 2, 3, 4, 6};
+    assert_int_equal(ig_targets_new(p, two, 2, &T, NULL), 0);
+    IgTargets *T1 = NULL;
+    assert_int_equal(ig_targets_new(p, two, 1, &T1, NULL), 0);
+    double e2 = ig_epig(p, T, 0, 1, 7), e1 = ig_epig(p, T1, 0, 1, 7);
+    assert_true(e1 > 0);
+    assert_true(fabs(e2 - e1 / 2) < 1e-12);
+    assert_true(ig_epig(p, T, 0, 1, 99) < 0);
+    assert_true(ig_epig(p, T, 0, 1, 1) < 0);
+    ig_targets_free(T);
+    ig_targets_free(T1);
+    /* Against the formula computed by hand from explicit samples. */
+    enum { S = 6 };
+    double smp[S * N * D];
+    for (int q = 0; q < S * N * D; q++)
+        smp[q] = xrng_normal(&r);
+    IgPosterior *ps = NULL;
+    assert_int_equal(ig_posterior_from_samples(&m, smp, S, N, D, &ps, NULL), 0);
+    int tg[3] = {3, 4, 8};
+    assert_int_equal(ig_targets_new(ps, tg, 1, &T, NULL), 0);
+    double J[3][3] = {{0}}, my[3] = {0}, mz[3] = {0};
+    for (int sm = 0; sm < S; sm++) {
+        const double *x = smp + (size_t)sm * N * D;
+#define SQD(i, j) ((x[(i)*D] - x[(j)*D]) * (x[(i)*D] - x[(j)*D]) + (x[(i)*D + 1] - x[(j)*D + 1]) * (x[(i)*D + 1] - x[(j)*D + 1]))
+        double py[3], pz[3];
+        resp_probs3(&m, SQD(1, 3), SQD(1, 5), SQD(3, 5), py);
+        resp_probs3(&m, SQD(3, 4), SQD(3, 8), SQD(4, 8), pz);
+#undef SQD
+        for (int y = 0; y < 3; y++) {
+            my[y] += py[y] / S;
+            mz[y] += pz[y] / S;
+            for (int z = 0; z < 3; z++)
+                J[y][z] += py[y] * pz[z] / S;
+        }
+    }
+    double mi = 0;
+    for (int y = 0; y < 3; y++)
+        for (int z = 0; z < 3; z++)
+            mi += J[y][z] * log(J[y][z] / (my[y] * mz[z]));
+    assert_true(mi > 1e-4);
+    assert_true(fabs(ig_epig(ps, T, 5, 3, 1) - mi / log(2)) < 1e-12);
+    ig_targets_free(T);
+    ig_posterior_free(ps);
+    int bad[3] = {0, 0, 1};
+    char *err = NULL;
+    assert_int_equal(ig_targets_new(p, bad, 1, &T, &err), -1);
+    assert_non_null(err);
+    free(err);
+    ig_posterior_free(p);
+    free(t);
+}
+
 static void build_rejects_bad_input(void **state)
 {
     (void)state;
@@ -318,6 +414,7 @@ int main(void)
         cmocka_unit_test(tables_match_plain_formula),
         cmocka_unit_test(posterior_shrinks_with_data),
         cmocka_unit_test(balanced_draws_vary_less_across_seeds),
+        cmocka_unit_test(epig_bounds),
         cmocka_unit_test(build_rejects_bad_input),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

@@ -110,6 +110,7 @@ static json_t *metrics_json(const AdaptiveResult *r, const char *model, int resp
     if (!m)
         return NULL;
     json_object_set_new(m, "agreement", json_real(r->agreement));
+    json_object_set_new(m, "ranked_by", json_string(r->epig_targets > 0 ? "epig" : "info_gain"));
     /* training_error: triad's one error (cv.h), the fraction of training
      * triplets whose majority answer the embedding contradicts */
     MajorityResult mr;
@@ -503,6 +504,7 @@ int selector_adaptive_setup(const Config *cfg, SelectorPick pick, Selector *sel,
     a->st.lambda_power = cfg->sampling.lambda_power;
     a->st.min_agreement = pick == SELECTOR_PICK_INFO_GAIN ? cfg->sampling.min_agreement : 0;
     a->st.sample_power = cfg->sampling.sample_power;
+    a->st.epig_targets = cfg->sampling.epig_targets;
     a->st.dimensions = cfg->sampling.dimensions;
     a->st.rescore_asked = cfg->sampling.rescore_asked;
     if (resp_model_parse(cfg->sampling.response_model ? cfg->sampling.response_model : "softmax",

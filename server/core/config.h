@@ -105,6 +105,8 @@ typedef struct {
     double lambda_power;  /* the refits' λ = lambda · (W / W0)^power, W the responses so far
                              (0 = λ fixed, the paper's; default 0.5, measured) */
     double sample_power;  /* adaptive: a batch is drawn in proportion to IG^power (0 = the top IG) */
+    int epig_targets;     /* adaptive: > 0 ranks candidates by their EPIG about this many random
+                             triplets instead of their IG (analysis/infogain.h); 0 = by IG */
     double min_agreement; /* adaptive: below this fitted agreement a batch is random */
     char *response_model; /* "softmax" or "crowd_kernel" (adaptive selector) */
     int final_cv;         /* bool: λ cross-validation on the final data */

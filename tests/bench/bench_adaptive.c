@@ -136,6 +136,8 @@ static int fit_val;        /* BENCH_FITVAL: validation repeats' answers are fitt
 static int rank_random = 1; /* BENCH_RANKRAND: the random arm's repeats from the better half of
                               its batch by the newest fit (anchor_rank.h), not from any trial */
 static double early = 1; /* BENCH_EARLY: the share of a batch's responses the adaptive step sees */
+static int epig_from;     /* BENCH_EPIGFROM: > 0, batches before this one are chosen by IG drawn
+                             with sample power 1 (the young model), EPIG as set from it on */
 static int switch_at;     /* BENCH_SWITCH: > 0, batches from this one on are random in the adaptive arm */
 static int anchors_per_session = VAL; /* BENCH_ANCHORN: anchors per session (at least VAL) */
 static int fair = 1;      /* BENCH_SCREEN: 1 (fair) the server's fair rule decides a session
@@ -516,6 +518,12 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
          * chooses the next batch sees the batch's first responses only. */
         size_t nsel = adaptive && early < 1 ? nr0 + (size_t)(early * (double)(nr - nr0)) : nr;
         AdaptiveResult res;
+        st.epig_targets = st0->epig_targets;
+        st.sample_power = st0->sample_power;
+        if (epig_from > 0 && it + 2 < epig_from) { /* BENCH_EPIGFROM */
+            st.epig_targets = 0;
+            st.sample_power = 1;
+        }
         double t0 = now_s(), c0 = thread_cpu_s();
         int sr = adaptive_step(w->n, resp, nsel, asked, na, bsize, K, &st,
                                (uint64_t)it + 1 + w->seed * 100, &res, &err);
@@ -934,6 +942,8 @@ int main(void)
     }
     if (getenv("BENCH_FITVAL"))
         fit_val = atoi(getenv("BENCH_FITVAL"));
+    if (getenv("BENCH_EPIGFROM"))
+        epig_from = atoi(getenv("BENCH_EPIGFROM"));
     if (getenv("BENCH_SWITCH"))
         switch_at = atoi(getenv("BENCH_SWITCH"));
     if (getenv("BENCH_ANCHORMIN"))
@@ -973,6 +983,8 @@ int main(void)
         st.random_share = atof(getenv("BENCH_RANDOM"));
     if (getenv("BENCH_POWER"))
         st.sample_power = atof(getenv("BENCH_POWER"));
+    if (getenv("BENCH_EPIG"))
+        st.epig_targets = atoi(getenv("BENCH_EPIG"));
     if (getenv("BENCH_MODEL") && resp_model_parse(getenv("BENCH_MODEL"), &st.model) < 0) {
         fprintf(stderr, "bench: BENCH_MODEL is softmax or crowd_kernel\n");
         return 2;
@@ -991,9 +1003,9 @@ int main(void)
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (screening %s), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, error on %d random triplets vs noise-free truth (%d held out from both arms), "
-           "lambda %g at %g responses, power %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, model %s, gnmds tol %g max %g s CPU, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
+           "lambda %g at %g responses, power %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, epig %d from batch %d, model %s, gnmds tol %g max %g s CPU, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
            merl_X ? MERL_DIMS : D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, fair ? "fair" : "paper, min consistency 0.8", seeds, EVAL, HELD, st.lambda, st.lambda_responses, st.lambda_power,
-           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_cpu_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
+           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, st.epig_targets, epig_from, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_cpu_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);

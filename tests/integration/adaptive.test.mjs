@@ -83,6 +83,7 @@ test('simulated workers drive adaptive batches to converged; batches and embeddi
       assert.equal(b.n_triplets, 12);
       assert.ok(b.mean_info_gain > 0 && b.mean_info_gain <= Math.log2(3));
       assert.ok(Math.abs(b.mean_info_gain - b.metrics.mean_info_gain) < 1e-9);
+      assert.equal(b.metrics.ranked_by, 'info_gain');
       for (const t of b.triplets) {
         assert.equal(t.stimuli.length, 3);
         assert.ok(t.info_gain >= 0);
@@ -153,6 +154,36 @@ test('simulated workers drive adaptive batches to converged; batches and embeddi
     // Admin only.
     assert.equal((await api(srv.url, 'GET', '/api/v1/admin/embedding')).status, 401);
     assert.equal((await api(srv.url, 'GET', '/api/v1/admin/batches')).status, 401);
+  } finally {
+    await srv.stop();
+    exp.cleanup();
+  }
+});
+
+test('sampling.epig_targets ranks the adaptive batches by EPIG; the reported scores stay IG', async () => {
+  const exp = makeExperiment({
+    n: 10,
+    protocol: { delay_ms: 5, training_trials: 2, training_max_errors: 0, test_trials: 6, validation_trials: 1, validation_min_consistency: 0.5 },
+    sampling: { selector: 'adaptive', batch_size: 12, responses_per_triplet: 2, max_iterations: 3, min_mean_info_gain: 0, lambda: 2, lambda_power: 0, seed: 5, epig_targets: 40, sample_power: 0 },
+  });
+  const srv = await startServer(exp.config);
+  try {
+    const sim = await simulate(srv.url, ['--workers', '50', '--type', 'diligent', '--concurrency', '4', '--seed', '11', '--quiet']);
+    assert.equal(sim.out.errors, 0, sim.stderr);
+    await waitFor(async () => {
+      const s = (await admin(srv.url, '/api/v1/admin/status')).json;
+      return s.experiment.state === 'converged' ? s : null;
+    }, 'converged');
+    const batches = (await admin(srv.url, '/api/v1/admin/batches')).json.batches;
+    assert.equal(batches.length, 3);
+    for (const b of batches.slice(1)) {
+      assert.equal(b.selector, 'adaptive');
+      assert.equal(b.fallback, null);
+      assert.equal(b.metrics.ranked_by, 'epig');
+      assert.equal(b.n_triplets, 12);
+      assert.ok(b.mean_info_gain > 0 && b.mean_info_gain <= Math.log2(3));
+      for (const t of b.triplets) assert.ok(t.info_gain >= 0);
+    }
   } finally {
     await srv.stop();
     exp.cleanup();

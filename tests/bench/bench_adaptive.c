@@ -170,6 +170,22 @@ static int crowd(const World *w, int a, int b, int c, int k)
     return d0 <= d1 && d0 <= d2 ? 0 : (d1 <= d2 ? 1 : 2);
 }
 
+/* The mean over the triplets abc[3*nt] of the share of 24 crowd answers
+ * (never played: k from 60000) that pick the truth's closest pair: how clear
+ * a batch's questions are to the crowd. */
+static double batch_clarity(const World *w, const int *abc, size_t nt)
+{
+    double s = 0;
+    for (size_t q = 0; q < nt; q++) {
+        int a = abc[3 * q], b = abc[3 * q + 1], c = abc[3 * q + 2], hit = 0;
+        int truth = predict(w->truth, w->d, a, b, c);
+        for (int k = 0; k < 24; k++)
+            hit += crowd(w, a, b, c, 60000 + k) == truth;
+        s += hit / 24.0;
+    }
+    return nt ? s / nt : 0;
+}
+
 static int next_answer(World *w, const int *t)
 {
     uint64_t r = select_rank(t[0], t[1], t[2]);
@@ -203,6 +219,8 @@ typedef struct {
     double err, step_s, step_cpu_s, mean_ig, gap, lambda, agreement;
     int hedged;
     int limited; /* the refit stopped at its CPU budget before the gap */
+    double clarity; /* the next batch's mean share of crowd answers picking the truth's
+                       closest pair (1/3: coin flips among three) */
 } Point;
 
 typedef struct {
@@ -604,6 +622,7 @@ static int run_arm(World *w, int adaptive, const AdaptiveSettings *st0, Arm *arm
             goto done;
         }
         adaptive_result_clear(&res);
+        pt->clarity = batch_clarity(w, next, nn);
         if (nn < (size_t)bsize && it + 1 < nb_arm) {
             fprintf(stderr, "bench: batch %d has %zu triplets, not %d: C(%d,3) is too few for %d batches of "
                     "%d responses per triplet\n", it + 2, nn, bsize, w->n, nb_arm, reps);
@@ -1087,6 +1106,9 @@ int main(void)
                 printf("   per batch error (adaptive/random):");
                 for (int i = 0; i < batches; i++)
                     printf(" %.3f/%.3f", ad.pt[aligned(i)].err, ra.pt[i].err);
+                printf("\n   next batch's clarity, the crowd's share picking the truth's pair (adaptive/random):");
+                for (int i = 0; i < batches - 1; i++)
+                    printf(" %.3f/%.3f", ad.pt[aligned(i)].clarity, ra.pt[i].clarity);
                 printf("\n   per batch dimension (adaptive/random):");
                 for (int i = 0; i < batches; i++)
                     printf(" %d/%d", ad.pt[aligned(i)].d, ra.pt[i].d);

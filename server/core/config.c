@@ -80,7 +80,7 @@ static const Field fields[] = {
     {"sampling", "lambda_responses", T_NUM, 1, 1e12, NULL, 30000, OFF(sampling.lambda_responses), 0, NULL},
     {"sampling", "lambda_power", T_NUM, 0, 2, NULL, 0.5, OFF(sampling.lambda_power), 0, NULL},
     {"sampling", "sample_power", T_NUM, 0, 8, NULL, 1, OFF(sampling.sample_power), 0, NULL},
-    {"sampling", "epig_targets", T_INT, 0, 1000000, NULL, 0, OFF(sampling.epig_targets), 0, NULL},
+    {"sampling", "epig_targets", T_INT, 0, 20000, NULL, 0, OFF(sampling.epig_targets), 0, NULL},
     {"sampling", "min_agreement", T_NUM, 0, 1, NULL, 0.65, OFF(sampling.min_agreement), 0, NULL},
     {"sampling", "response_model", T_STR, 0, 0, "softmax", 0, OFF(sampling.response_model), 0, "softmax|crowd_kernel"},
     {"sampling", "final_cv", T_BOOL, 0, 1, NULL, 0, OFF(sampling.final_cv), 0, NULL},

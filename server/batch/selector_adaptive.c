@@ -110,7 +110,6 @@ static json_t *metrics_json(const AdaptiveResult *r, const char *model, int resp
     if (!m)
         return NULL;
     json_object_set_new(m, "agreement", json_real(r->agreement));
-    json_object_set_new(m, "ranked_by", json_string(r->epig_targets > 0 ? "epig" : "info_gain"));
     /* training_error: triad's one error (cv.h), the fraction of training
      * triplets whose majority answer the embedding contradicts */
     MajorityResult mr;
@@ -338,6 +337,8 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         }
         for (int q = (int)r.count; q < out->n; q++)
             out->score[q] = NAN;
+        if (!r.hedged) /* what ranked the candidates of this batch */
+            json_object_set_new(m, "ranked_by", json_string(r.epig_targets > 0 ? "epig" : "info_gain"));
         if (r.hedged) {
             /* The study's own data say information gain would not help. */
             out->selector = "random";

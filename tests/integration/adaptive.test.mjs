@@ -77,6 +77,7 @@ test('simulated workers drive adaptive batches to converged; batches and embeddi
     assert.equal(batches.length, 4);
     assert.equal(batches[0].selector, 'random');
     assert.equal(batches[0].embedding, null);
+    assert.equal(batches[0].metrics?.ranked_by, undefined, 'batch 1 is drawn, not ranked');
     for (const b of batches.slice(1)) {
       assert.equal(b.selector, 'adaptive');
       assert.equal(b.state, 'complete');

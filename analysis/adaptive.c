@@ -319,7 +319,6 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         ig_epig_score(post, T, cand, nc, st.ig.threads, epig);
         ig_targets_free(T);
         score = epig;
-        out->epig_targets = st.epig_targets;
     }
     out->t_score = now_s() - t;
 

@@ -83,8 +83,6 @@ typedef struct {
                            probability that an answer at the fitted noise picks the fit's
                            closest pair (the study's own estimate of the crowd's agreement) */
     int hedged;         /* 1: agreement < min_agreement, the batch is uniform (not by IG) */
-    int epig_targets;   /* > 0: the candidates were ranked by their EPIG about this many
-                           targets (AdaptiveSettings.epig_targets); 0: by IG */
     IgPosteriorInfo posterior;
     size_t n_records;   /* distinct (triplet, answer) records fitted */
     size_t n_candidates;

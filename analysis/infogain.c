@@ -768,6 +768,17 @@ static void triplet_probs(const IgPosterior *p, int a, int b, int c, double *pr)
     }
 }
 
+/* The three answers' means over the samples of pr[3][S] (triplet_probs). */
+static void row_means(const double *pr, int S, double m[3])
+{
+    for (int y = 0; y < 3; y++) {
+        double v = 0;
+        for (int s = 0; s < S; s++)
+            v += pr[y * S + s];
+        m[y] = v / S;
+    }
+}
+
 static void sort3i(int *t)
 {
     int x;
@@ -816,12 +827,7 @@ int ig_targets_new(const IgPosterior *p, const int *abc, int nt, IgTargets **out
         }
         double *q = T->q + (size_t)t * 3 * S;
         triplet_probs(p, x[0], x[1], x[2], q);
-        for (int y = 0; y < 3; y++) {
-            double m = 0;
-            for (int s = 0; s < S; s++)
-                m += q[y * S + s];
-            T->marg[3 * t + y] = m / S;
-        }
+        row_means(q, S, T->marg + 3 * (size_t)t);
         for (int k = 0; k < 3; k++)
             T->start[x[k] + 1]++;
     }
@@ -858,12 +864,8 @@ double ig_epig(const IgPosterior *p, const IgTargets *T, int a, int b, int c)
     if (!pc)
         return -1;
     triplet_probs(p, x[0], x[1], x[2], pc);
-    double m[3] = {0, 0, 0};
-    for (int y = 0; y < 3; y++) {
-        for (int s = 0; s < S; s++)
-            m[y] += pc[y * S + s];
-        m[y] /= S;
-    }
+    double m[3];
+    row_means(pc, S, m);
     double sum = 0;
     for (int k = 0; k < 3; k++) {
         int i = x[k];
@@ -984,10 +986,11 @@ double ig_triplet(const IgPosterior *p, int a, int b, int c)
     if (a < 0 || b < 0 || c < 0 || a >= n || b >= n || c >= n || a == b || a == c || b == c)
         return -1;
     /* Sort so that the rows are the pairs (a,b), (a,c), (b,c) with a<b<c. */
-    int t;
-    if (a > b) { t = a; a = b; b = t; }
-    if (b > c) { t = b; b = c; c = t; }
-    if (a > b) { t = a; a = b; b = t; }
+    int x[3] = {a, b, c};
+    sort3i(x);
+    a = x[0];
+    b = x[1];
+    c = x[2];
     size_t S_ = (size_t)S;
     const double *r0 = p->tab + pair_index(n, a, b) * S_;
     const double *r1 = p->tab + pair_index(n, a, c) * S_;

@@ -338,7 +338,7 @@ static int next_batch(void *ctx, const SelectorInput *in, SelectorOutput *out, c
         for (int q = (int)r.count; q < out->n; q++)
             out->score[q] = NAN;
         if (!r.hedged) /* what ranked the candidates of this batch */
-            json_object_set_new(m, "ranked_by", json_string(r.epig_targets > 0 ? "epig" : "info_gain"));
+            json_object_set_new(m, "ranked_by", json_string(a->st.epig_targets > 0 ? "epig" : "info_gain"));
         if (r.hedged) {
             /* The study's own data say information gain would not help. */
             out->selector = "random";

@@ -28,6 +28,7 @@ void adaptive_default_settings(AdaptiveSettings *s)
     s->variance_target = 0.99;
     s->ig_variance_target = 1.0;
     s->model = RESP_SOFTMAX;
+    s->refine_iterations = MAP_REFINE_ITERATIONS;
     s->rescore_asked = 0;
     s->random_share = 0;
     s->sample_power = 1;
@@ -241,11 +242,23 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     for (int i = 0; i < n; i++)
         memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
 
-    /* 3. Noise parameter by maximum likelihood. */
+    /* 3. Noise parameter by maximum likelihood; X refined at it, and the
+     * noise fitted again at the refined X. */
     t = now_s();
     if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
         goto cleanup;
     out->t_noise = now_s() - t;
+    if (st.refine_iterations > 0) {
+        t = now_s();
+        RespModel at = {st.model, out->noise.theta};
+        if (map_refine(&at, out->X, n, out->d, rec, nrec, st.refine_iterations, &out->refine, errmsg) < 0)
+            goto cleanup;
+        for (int i = 0; i < n; i++)
+            memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
+        if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
+            goto cleanup;
+        out->t_refine = now_s() - t;
+    }
     RespModel fitted = {st.model, out->noise.theta};
     out->agreement = model_agreement(&fitted, Xig, n, out->d_ig);
     if (st.fit_only) {

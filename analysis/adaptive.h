@@ -3,7 +3,9 @@
  *   1. refit GNMDS (Eq. 7-8) at λ, warm-started from the previous K;
  *   2. take the embedding X = U Σ^½ (Eq. 9) in d dimensions (d given, or the
  *      smallest holding >= 99% of the variance);
- *   3. fit the response model's noise parameter by maximum likelihood;
+ *   3. fit the response model's noise parameter by maximum likelihood, refine
+ *      X to the model's most probable embedding (map_refine.h) and fit the
+ *      noise again at it;
  *   4. build the sampled posterior and score every candidate triplet's
  *      information gain (infogain.h);
  *   5. pick the batch by the rule of batch_select.h.
@@ -19,6 +21,7 @@
 #include "batch_select.h"
 #include "gnmds.h"
 #include "infogain.h"
+#include "map_refine.h"
 #include "response_model.h"
 #include "triplets.h"
 
@@ -41,6 +44,9 @@ typedef struct {
     double ig_variance_target; /* the info-gain model uses the leading components holding
                                   this fraction of the variance, at most d (default 1 = all d) */
     RespModelKind model;     /* response model (default softmax) */
+    int refine_iterations;   /* > 0 (default MAP_REFINE_ITERATIONS): X is refined to the response
+                                model's most probable embedding in at most this many steps
+                                (map_refine.h); 0: X is the GNMDS fit's U Σ^½ */
     int rescore_asked;       /* 1: already-asked triplets stay candidates, scored by the
                                 information of one more response; 0 (default): only unasked
                                 ones (measured better: tests/README.md, bench_adaptive) */
@@ -73,12 +79,14 @@ typedef struct {
     int d_ig;           /* leading components used by the response model and the posterior
                            (at most IG_MAX_DIM) */
     double *K;          /* n*n Gram matrix, column-major (owned) */
-    double *X;          /* n*d embedding, row-major (owned) */
-    double *evals;      /* n eigenvalues of K, decreasing, negatives clipped to 0 (owned) */
+    double *X;          /* n*d embedding, row-major (owned): U Σ^½ of K refined (refine) */
+    double *evals;      /* n eigenvalues of K, decreasing, negatives clipped to 0 (owned);
+                           K and these are the GNMDS fit's, which chose d */
     double *variance;   /* n: fraction of Σ eigenvalues per component (owned) */
     GnmdsInfo fit;      /* solver figures (objective, gap, status, ...) */
     double lambda;      /* the refit's λ */
-    RespFitInfo noise;  /* θ and the log-likelihood */
+    RespFitInfo noise;  /* θ and the log-likelihood, at X */
+    MapRefineInfo refine; /* the refinement's figures (iterations 0: not refined) */
     double agreement;   /* the fitted model's agreement: over 2,000 random triplets, the mean
                            probability that an answer at the fitted noise picks the fit's
                            closest pair (the study's own estimate of the crowd's agreement) */
@@ -91,7 +99,7 @@ typedef struct {
     double *ig;         /* their IG in bits (owned) */
     size_t count;
     double mean_ig, max_ig, min_ig; /* over the selected triplets */
-    double t_fit, t_noise, t_posterior, t_score, t_select, t_total; /* seconds */
+    double t_fit, t_noise, t_refine, t_posterior, t_score, t_select, t_total; /* seconds */
 } AdaptiveResult;
 
 /* The defaults above in *s (the caller's). */

@@ -22,6 +22,7 @@
 #include "cv.h"
 #include "embedding.h"
 #include "gnmds.h"
+#include "map_refine.h"
 #include "paths.h"
 #include "responses_io.h"
 #include "store_embedding.h"
@@ -44,6 +45,7 @@ typedef struct {
     int threads;
     double tol;
     int max_iter;
+    int refine;         /* --refine N: map_refine.h steps at most; 0 = the GNMDS X */
     int verbose;
     CvRule rule;        /* --rule */
     int lambda_given;
@@ -76,6 +78,9 @@ static void usage(const char *cmd, FILE *f)
             "  --dims D          embedding dimension; 0 = smallest holding 99%% (default)\n"
             "  --tol T           relative duality gap to stop at (default 1e-4)\n"
             "  --max-iter N      solver iteration limit (default 20000)\n"
+            "  --refine N        the embedding refined to the softmax model's most probable\n"
+            "                    one given the answers, in at most N steps (default %d, as\n"
+            "                    the server's fits; 0 = the GNMDS fit's U S^1/2 as it is)\n"
             "  --out PREFIX      output prefix (default: embedding, cv)\n"
             "  cv:   --lambdas A:B:S or a,b,c (default 0:100:1)  --repeats R (10)\n"
             "        --holdout F (0.2)  --seed S (1)  --threads T (1): splits at once\n"
@@ -85,8 +90,8 @@ static void usage(const char *cmd, FILE *f)
             "        the lowest validation error (default), or the lowest itself\n"
             "  eval: --embedding FILE (embedding.csv: id,index,dim_1..; or the JSON of triad fit)\n"
             "  -v                solver progress on stderr\n",
-            cmd,
-            !strcmp(cmd, "eval") ? "(--embedding EMB HELDOUT | TRAIN HELDOUT)" : "RESPONSES");
+            cmd, !strcmp(cmd, "eval") ? "(--embedding EMB HELDOUT | TRAIN HELDOUT)" : "RESPONSES",
+            MAP_REFINE_ITERATIONS);
 }
 
 /* Reads stimulus ids and sampling defaults from an experiment config. */
@@ -153,7 +158,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         {"threads", required_argument, 0, 't'},  {"tol", required_argument, 0, 'T'},
         {"max-iter", required_argument, 0, 'm'}, {"help", no_argument, 0, 'h'},
         {"names", required_argument, 0, 'N'},    {"rule", required_argument, 0, 'R'},
-        {"alg-label", required_argument, 0, 'A'},
+        {"alg-label", required_argument, 0, 'A'}, {"refine", required_argument, 0, 'F'},
         {0, 0, 0, 0}};
     memset(o, 0, sizeof *o);
     o->lambda = 26;
@@ -164,6 +169,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
     o->threads = 1;
     o->tol = 1e-4;
     o->max_iter = 20000;
+    o->refine = MAP_REFINE_ITERATIONS;
     int c, lambda_given = 0, dims_given = 0;
     optind = 1;
     while ((c = getopt_long(argc, argv, "vh", lo, NULL)) != -1) {
@@ -201,6 +207,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         case 't': o->threads = (int)strtol(optarg, &end, 10); break;
         case 'T': o->tol = strtod(optarg, &end); break;
         case 'm': o->max_iter = (int)strtol(optarg, &end, 10); break;
+        case 'F': o->refine = (int)strtol(optarg, &end, 10); break;
         case 'v': o->verbose++; break;
         case 'h': return -1;
         default: return -2;
@@ -210,8 +217,8 @@ static int parse_opts(int argc, char **argv, Opts *o)
             return -2;
         }
     }
-    if (o->dims < 0 || o->repeats < 1 || o->threads < 1 || !(o->lambda >= 0)) {
-        fprintf(stderr, "triad: --dims >= 0, --repeats >= 1, --threads >= 1, --lambda >= 0\n");
+    if (o->dims < 0 || o->repeats < 1 || o->threads < 1 || !(o->lambda >= 0) || o->refine < 0) {
+        fprintf(stderr, "triad: --dims >= 0, --repeats >= 1, --threads >= 1, --lambda >= 0, --refine >= 0\n");
         return -2;
     }
     if (o->config && o->names) {
@@ -288,7 +295,8 @@ static GnmdsSettings solver_settings(const Opts *o, double lambda)
 }
 
 static int write_embedding(const char *prefix, const ResponseSet *rs, const Embedding *e,
-                           double lambda, const GnmdsInfo *info, double train_err)
+                           double lambda, const GnmdsInfo *info, const MapRefineInfo *ri,
+                           double train_err)
 {
     char *csv = NULL, *js = NULL;
     int rc = -1;
@@ -342,6 +350,7 @@ static int write_embedding(const char *prefix, const ResponseSet *rs, const Embe
     json_object_set_new(o, "training_error", json_real(train_err));
     json_object_set_new(o, "error_unit", json_string(CV_ERROR_UNIT));
     json_object_set_new(o, "iterations", json_integer(info->iterations));
+    json_object_set_new(o, "refine_iterations", json_integer(ri->iterations));
     json_object_set_new(o, "seconds", json_real(info->seconds));
     json_object_set_new(o, "responses", json_real(rs->responses));
     json_object_set_new(o, "records", json_integer((json_int_t)rs->count));
@@ -362,7 +371,7 @@ cleanup:
 /* Fits rs at λ; fills e (caller frees), info and *train_err (triad's error,
  * cv.h: the fraction of training triplets whose majority answer e contradicts). */
 static int fit(const Opts *o, const ResponseSet *rs, double lambda, Embedding *e, GnmdsInfo *info,
-               double *train_err)
+               MapRefineInfo *ri, double *train_err)
 {
     char *err = NULL;
     int rc = -1;
@@ -373,6 +382,21 @@ static int fit(const Opts *o, const ResponseSet *rs, double lambda, Embedding *e
         embedding_from_gram(rs->n, K, o->dims, o->min_variance, e, &err) != 0) {
         fprintf(stderr, "triad: %s\n", err ? err : "out of memory");
         goto cleanup;
+    }
+    memset(ri, 0, sizeof *ri);
+    if (o->refine > 0) {
+        RespFitInfo noise;
+        if (resp_fit(RESP_SOFTMAX, e->X, e->n, e->d, rs->t, rs->count, &noise, &err) != 0) {
+            fprintf(stderr, "triad: %s\n", err);
+            goto cleanup;
+        }
+        RespModel m = {RESP_SOFTMAX, noise.theta};
+        if (map_refine(&m, e->X, e->n, e->d, rs->t, rs->count, o->refine, ri, &err) != 0) {
+            fprintf(stderr, "triad: %s\n", err);
+            goto cleanup;
+        }
+        fprintf(stderr, "triad: refined in %d steps: mean log-likelihood %.4f -> %.4f (softmax, tau %.4g)\n",
+                ri->iterations, ri->mean_loglik_start, ri->mean_loglik, noise.theta);
     }
     MajorityResult mr;
     if (majority_agreement(e->n, e->d, e->X, rs->t, rs->count, &mr, &err) != 0) {
@@ -413,13 +437,14 @@ int cmd_fit(int argc, char **argv)
     ResponseSet rs;
     Embedding e = {0};
     GnmdsInfo info;
+    MapRefineInfo ri;
     static const char *const fit_out[] = {".csv", ".json"};
     if (check_outputs(&o, argv[first], o.out ? o.out : "embedding", fit_out, 2) != 0 ||
         read_responses(&o, argv[first], &rs) != 0)
         goto done;
     double te = NAN;
-    if (fit(&o, &rs, o.lambda, &e, &info, &te) == 0 &&
-        write_embedding(o.out ? o.out : "embedding", &rs, &e, o.lambda, &info, te) == 0)
+    if (fit(&o, &rs, o.lambda, &e, &info, &ri, &te) == 0 &&
+        write_embedding(o.out ? o.out : "embedding", &rs, &e, o.lambda, &info, &ri, te) == 0)
         rc = 0;
     embedding_free(&e);
     responses_free(&rs);
@@ -558,9 +583,10 @@ int cmd_cv(int argc, char **argv)
                     "hit)\n", r.lambda[l], r.uncertified[l], r.repeats);
     printf("%g\n", r.best_lambda);
     GnmdsInfo info;
+    MapRefineInfo ri;
     double te = NAN;
-    if (fit(&o, &rs, r.best_lambda, &e, &info, &te) == 0 &&
-        write_embedding(emb, &rs, &e, r.best_lambda, &info, te) == 0)
+    if (fit(&o, &rs, r.best_lambda, &e, &info, &ri, &te) == 0 &&
+        write_embedding(emb, &rs, &e, r.best_lambda, &info, &ri, te) == 0)
         rc = 0;
 done:
     free(err);
@@ -694,9 +720,10 @@ int cmd_eval(int argc, char **argv)
             goto done;
     } else {
         GnmdsInfo info;
+        MapRefineInfo ri;
         double te;
         if (read_responses(&o, argv[first], &tr) != 0 ||
-            fit(&o, &tr, o.lambda, &e, &info, &te) != 0)
+            fit(&o, &tr, o.lambda, &e, &info, &ri, &te) != 0)
             goto done;
         n = e.n;
         d = e.d;

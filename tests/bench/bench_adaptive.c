@@ -41,6 +41,7 @@
  * ../shared/data/merl100's votes, fitted here; skipped without them),
  * BENCH_AGREE (agreement levels, comma list, instead of BENCH_NOISE: the
  * noise is calibrated to each), BENCH_RESCORE (sampling.rescore_asked; default the library's, 0),
+ * BENCH_REFINE (AdaptiveSettings.refine_iterations; 0 = the GNMDS fit's X unrefined),
  * BENCH_ANCHORS (4, the default, the server's: under the fair rule ranked
  * anchors only for a session that starts while some triplet of the batch has
  * fewer than BENCH_ANCHORMIN (1) answers, else as 3; under the paper's rule as
@@ -1008,6 +1009,8 @@ int main(void)
         fprintf(stderr, "bench: BENCH_MODEL is softmax or crowd_kernel\n");
         return 2;
     }
+    if (getenv("BENCH_REFINE"))
+        st.refine_iterations = atoi(getenv("BENCH_REFINE"));
     if (getenv("BENCH_IGS"))
         st.ig.samples = atoi(getenv("BENCH_IGS"));
     if (getenv("BENCH_PRIOR"))
@@ -1022,9 +1025,9 @@ int main(void)
     printf("adaptive vs random in paid sessions: %d-D truth, %d batches x %d triplets x %d responses, "
            "HITs of %d training + %d test + %d validation (screening %s), crowd 90%% diligent / "
            "5%% random / 5%% inconsistent, %d seeds, error on %d random triplets vs noise-free truth (%d held out from both arms), "
-           "lambda %g at %g responses, power %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, epig %d from batch %d, model %s, gnmds tol %g max %g s CPU, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
+           "lambda %g at %g responses, power %g, dimensions %d, ig variance %g, shares %g-%g, prior %g, random share %g, sample power %g, epig %d from batch %d, model %s, refine %d, gnmds tol %g max %g s CPU, rescore_asked %d, anchors %d, early start %g, adaptive batches of %d after %d (%d batches), validation repeats fitted %d, random arm's repeats ranked %d\n",
            merl_X ? MERL_DIMS : D_TRUE, batches, rbatch, reps, TRAIN, TEST, VAL, fair ? "fair" : "paper, min consistency 0.8", seeds, EVAL, HELD, st.lambda, st.lambda_responses, st.lambda_power,
-           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, st.epig_targets, epig_from, resp_model_name(st.model), st.gnmds.tol, st.gnmds.max_cpu_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
+           st.dimensions, st.ig_variance_target, st.select.min_share, st.select.max_share, st.ig.prior_scale, st.random_share, st.sample_power, st.epig_targets, epig_from, resp_model_name(st.model), st.refine_iterations, st.gnmds.tol, st.gnmds.max_cpu_seconds, use_rescore, use_anchors, early, abatch, afirst, arm_batches(1), fit_val, rank_random);
     printf("IG scoring of all C(39,3) = 9139 triplets (S = %d): median %.2f ms of 11 runs\n",
            st.ig.samples, scoring_ms(39));
     fflush(stdout);

@@ -242,8 +242,9 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     for (int i = 0; i < n; i++)
         memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
 
-    /* 3. Noise parameter by maximum likelihood; X refined at it, and the
-     * noise fitted again at the refined X. */
+    /* 3. Noise parameter by maximum likelihood, and X refined at it.  θ stays
+     * the one fitted at the solver's K, which the screening's predictions
+     * read with it (store_anchor.c); X is the most probable embedding at θ. */
     t = now_s();
     if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
         goto cleanup;
@@ -255,8 +256,8 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
             goto cleanup;
         for (int i = 0; i < n; i++)
             memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
-        if (resp_fit(st.model, Xig, n, out->d_ig, rec, nrec, &out->noise, errmsg) < 0)
-            goto cleanup;
+        out->noise.mean_loglik = out->refine.mean_loglik;
+        out->noise.loglik = out->refine.mean_loglik * out->noise.weight;
         out->t_refine = now_s() - t;
     }
     RespModel fitted = {st.model, out->noise.theta};

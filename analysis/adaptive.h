@@ -3,9 +3,8 @@
  *   1. refit GNMDS (Eq. 7-8) at λ, warm-started from the previous K;
  *   2. take the embedding X = U Σ^½ (Eq. 9) in d dimensions (d given, or the
  *      smallest holding >= 99% of the variance);
- *   3. fit the response model's noise parameter by maximum likelihood, refine
- *      X to the model's most probable embedding (map_refine.h) and fit the
- *      noise again at it;
+ *   3. fit the response model's noise parameter by maximum likelihood and
+ *      refine X to the model's most probable embedding at it (map_refine.h);
  *   4. build the sampled posterior and score every candidate triplet's
  *      information gain (infogain.h);
  *   5. pick the batch by the rule of batch_select.h.
@@ -85,7 +84,7 @@ typedef struct {
     double *variance;   /* n: fraction of Σ eigenvalues per component (owned) */
     GnmdsInfo fit;      /* solver figures (objective, gap, status, ...) */
     double lambda;      /* the refit's λ */
-    RespFitInfo noise;  /* θ and the log-likelihood, at X */
+    RespFitInfo noise;  /* θ (fitted at U Σ^½) and the log-likelihood at X */
     MapRefineInfo refine; /* the refinement's figures (iterations 0: not refined) */
     double agreement;   /* the fitted model's agreement: over 2,000 random triplets, the mean
                            probability that an answer at the fitted noise picks the fit's

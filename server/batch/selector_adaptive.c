@@ -507,6 +507,7 @@ int selector_adaptive_setup(const Config *cfg, SelectorPick pick, Selector *sel,
     a->st.sample_power = cfg->sampling.sample_power;
     a->st.epig_targets = cfg->sampling.epig_targets;
     a->st.dimensions = cfg->sampling.dimensions;
+    a->st.refine_iterations = cfg->sampling.refine_iterations;
     a->st.rescore_asked = cfg->sampling.rescore_asked;
     if (resp_model_parse(cfg->sampling.response_model ? cfg->sampling.response_model : "softmax",
                          &a->st.model) < 0) {

@@ -86,6 +86,7 @@ static const Field fields[] = {
     {"sampling", "final_cv", T_BOOL, 0, 1, NULL, 0, OFF(sampling.final_cv), 0, NULL},
     {"sampling", "rescore_asked", T_BOOL, 0, 1, NULL, 0, OFF(sampling.rescore_asked), 0, NULL},
     {"sampling", "dimensions", T_INT, 0, 1000, NULL, 0, OFF(sampling.dimensions), 0, NULL},
+    {"sampling", "refine_iterations", T_INT, 0, 100000, NULL, 100, OFF(sampling.refine_iterations), 0, NULL},
     {"sampling", "seed", T_I64, 0, 9007199254740991.0, NULL, 0, OFF(sampling.seed), 0, NULL},
     /* The participant page's text and options. */
     {"study", "title", T_STR, 0, 0, "Which two look most alike?", 0, OFF(study.title), F_NONEMPTY, NULL},

@@ -112,6 +112,9 @@ typedef struct {
     int final_cv;         /* bool: λ cross-validation on the final data */
     int rescore_asked;    /* bool: asked triplets stay adaptive candidates (default 0) */
     int dimensions;
+    int refine_iterations; /* every fit's X refined to the response model's most probable
+                              embedding in at most this many steps (analysis/map_refine.h);
+                              0 = the GNMDS fit's U Σ^½ as it is */
     int64_t seed;   /* 0 = from the clock/OS */
 } SamplingConfig;
 

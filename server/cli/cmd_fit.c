@@ -68,7 +68,7 @@ static void usage(const char *cmd, FILE *f)
             "                    auto: decided by the CSV header or the JSON's keys; a\n"
             "                    headerless 3-column CSV needs --format odd or classic)\n"
             "  --config FILE     experiment config: stimulus ids (index = position), and\n"
-            "                    sampling.lambda / sampling.dimensions as defaults\n"
+            "                    sampling.lambda / dimensions / refine_iterations as defaults\n"
             "  --names FILE      stimulus names, one a line (index = position)\n"
             "  --alg-label L     NEXT files: only queries of these alg_labels (L1,L2), or with\n"
             "                    a leading ! all but these (!Test); for every file read\n"
@@ -95,7 +95,7 @@ static void usage(const char *cmd, FILE *f)
 }
 
 /* Reads stimulus ids and sampling defaults from an experiment config. */
-static int load_config(Opts *o, int lambda_given, int dims_given)
+static int load_config(Opts *o, int lambda_given, int dims_given, int refine_given)
 {
     json_error_t je;
     json_t *root = json_load_file(o->config, 0, &je);
@@ -125,6 +125,8 @@ static int load_config(Opts *o, int lambda_given, int dims_given)
         o->lambda = json_number_value(json_object_get(sa, "lambda"));
     if (!dims_given && json_is_integer(json_object_get(sa, "dimensions")))
         o->dims = (int)json_integer_value(json_object_get(sa, "dimensions"));
+    if (!refine_given && json_is_integer(json_object_get(sa, "refine_iterations")))
+        o->refine = (int)json_integer_value(json_object_get(sa, "refine_iterations"));
     json_decref(root);
     return 0;
 }
@@ -170,7 +172,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
     o->tol = 1e-4;
     o->max_iter = 20000;
     o->refine = MAP_REFINE_ITERATIONS;
-    int c, lambda_given = 0, dims_given = 0;
+    int c, lambda_given = 0, dims_given = 0, refine_given = 0;
     optind = 1;
     while ((c = getopt_long(argc, argv, "vh", lo, NULL)) != -1) {
         char *end = NULL;
@@ -207,7 +209,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         case 't': o->threads = (int)strtol(optarg, &end, 10); break;
         case 'T': o->tol = strtod(optarg, &end); break;
         case 'm': o->max_iter = (int)strtol(optarg, &end, 10); break;
-        case 'F': o->refine = (int)strtol(optarg, &end, 10); break;
+        case 'F': o->refine = (int)strtol(optarg, &end, 10); refine_given = 1; break;
         case 'v': o->verbose++; break;
         case 'h': return -1;
         default: return -2;
@@ -226,7 +228,7 @@ static int parse_opts(int argc, char **argv, Opts *o)
         return -2;
     }
     o->lambda_given = lambda_given;
-    if (o->config && load_config(o, lambda_given, dims_given) != 0)
+    if (o->config && load_config(o, lambda_given, dims_given, refine_given) != 0)
         return -3;
     if (o->config && !lambda_given)
         study_lambda(o);

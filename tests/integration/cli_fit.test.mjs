@@ -47,6 +47,17 @@ test('fit writes CSV and JSON, eval scores held-out triplets', () => {
     assert.ok(js.gap <= 1e-4);
     assert.equal(js.coordinates.length, names.length);
     assert.ok(Math.abs(js.variance_explained.reduce((s, v) => s + v, 0) - 1) < 1e-9);
+    // refined to the softmax model's most probable embedding unless --refine 0
+    assert.match(r.stderr, /refined in \d+ steps: mean log-likelihood -?[0-9.]+ -> -?[0-9.]+/);
+    assert.ok(js.refine_iterations > 1);
+    const plain = spawnSync(BIN, ['fit', '--lambda', '0.5', '--refine', '0', '--out', out + '-plain',
+                                  join(dir, 'train.csv')], { encoding: 'utf8' });
+    assert.equal(plain.status, 0, plain.stderr);
+    assert.doesNotMatch(plain.stderr, /refined/);
+    const pj = JSON.parse(readFileSync(out + '-plain.json', 'utf8'));
+    assert.equal(pj.refine_iterations, 0);
+    assert.equal(pj.dimensions, js.dimensions);
+    assert.notDeepEqual(pj.coordinates, js.coordinates);
     const ev = execFileSync(BIN, ['eval', '--format', 'odd', '--embedding', out + '.csv',
                              join(dir, 'held.csv')], { encoding: 'utf8' });
     const pct = Number(/majority agreement ([0-9.]+)%/.exec(ev)[1]);
@@ -136,6 +147,9 @@ test('bad input gives a clear error and a non-zero status', () => {
     assert.equal(r.status, 2);
     r = spawnSync(BIN, ['fit', '--format', 'nope', 'x'], { encoding: 'utf8' });
     assert.equal(r.status, 2);
+    r = spawnSync(BIN, ['fit', '--refine', '-1', join(dir, 'close.csv')], { encoding: 'utf8' });
+    assert.equal(r.status, 2);
+    assert.match(r.stderr, /--refine >= 0/);
   } finally {
     rmSync(dir, { recursive: true, force: true });
   }

@@ -42,6 +42,10 @@ static const char usage_text[] =
     "  --static DIR   the installed participant page (default: ../static next to this\n"
     "                 triad binary, or $TRIAD_STATIC)\n";
 
+/* Up to this many stimuli init ranks adaptive candidates by the top of their
+ * EPIG (sampling.epig_targets 500, sample_power 0). */
+#define INIT_EPIG_MAX_N 60
+
 /* The sizes chosen for n stimuli (the rules are those of config/README.md). */
 typedef struct {
     int64_t all;          /* n choose 3 distinct triplets */
@@ -320,6 +324,18 @@ static json_t *config_json(const char *name, const char *title, const char *stat
         z->iterations > 1 ? "Batch 1 random, later batches the triplets of highest information gain (§4)."
                           : "One batch holds all the triplets there are, so there is nothing to choose "
                             "adaptively: random (adaptive needs 2 batches or more, about 20 stimuli).");
+    /* The ranking rule by size, as measured (tests/README.md, "Adaptive on
+     * MERL truths"): the top of the EPIG ranking saves more up to N = 60 and
+     * falls behind random early at N = 100. */
+    int epig = z->iterations > 1 && n <= INIT_EPIG_MAX_N;
+    put(o, "epig_targets", json_integer(epig ? 500 : 0),
+        epig ? "Up to 60 stimuli: rank candidates by what their answer tells about 500 random "
+               "triplets' answers (EPIG), and take the top (sample_power 0); measured cheaper than "
+               "the information gain there."
+             : "Above 60 stimuli: rank candidates by their information gain (EPIG measured behind "
+               "random early at N = 100).");
+    put(o, "sample_power", json_integer(epig ? 0 : 1),
+        epig ? "0: the top of the ranking." : "1: a draw in proportion to the information gain (a diverse batch).");
     put(o, "lambda", json_integer(26),
         "GNMDS trace weight (Eq. 7) while collecting; final_cv picks the final one.");
     put(o, "final_cv", json_true(),

@@ -73,6 +73,13 @@ test('triad init sizes the study from N; serve checks every file; a simulated cr
     const c20 = JSON.parse(readFileSync(join(tmp, 'n20', 'config.json'), 'utf8'));
     assert.deepEqual([c20.protocol.test_trials, c20.sampling.batch_size, c20.sampling.max_iterations, c20.sampling.responses_per_triplet],
       [100, 400, 2, 15]);
+    // Up to 60 stimuli an adaptive study takes the top of the EPIG ranking.
+    assert.deepEqual([c20.sampling.selector, c20.sampling.epig_targets, c20.sampling.sample_power], ['adaptive', 500, 0]);
+    // and from 61 on the information gain, drawn in proportion.
+    const n61 = init(join(tmp, 'n61'), ['--static', STATIC, '--size', '16', '--stimuli', ...images(join(tmp, 'n61src'), 61, 16)]);
+    assert.equal(n61.status, 0, n61.stderr);
+    const c61 = JSON.parse(readFileSync(join(tmp, 'n61', 'config.json'), 'utf8'));
+    assert.deepEqual([c61.sampling.selector, c61.sampling.epig_targets, c61.sampling.sample_power], ['adaptive', 0, 1]);
     // Grey by default.
     const g = init(join(tmp, 'grey'), ['--static', STATIC, '--stimuli', ...src.slice(0, 3)]);
     assert.equal(g.status, 0, g.stderr);

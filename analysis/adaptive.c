@@ -252,7 +252,9 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (st.refine_iterations > 0) {
         t = now_s();
         RespModel at = {st.model, out->noise.theta};
-        if (map_refine(&at, out->X, n, out->d, rec, nrec, st.refine_iterations, &out->refine, errmsg) < 0)
+        /* Within the refit's own CPU budget (none for a final fit). */
+        if (map_refine(&at, out->X, n, out->d, rec, nrec, st.refine_iterations, st.gnmds.max_cpu_seconds,
+                       &out->refine, errmsg) < 0)
             goto cleanup;
         for (int i = 0; i < n; i++)
             memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);

@@ -44,8 +44,9 @@ typedef struct {
                                   this fraction of the variance, at most d (default 1 = all d) */
     RespModelKind model;     /* response model (default softmax) */
     int refine_iterations;   /* > 0 (default MAP_REFINE_ITERATIONS): X is refined to the response
-                                model's most probable embedding in at most this many steps
-                                (map_refine.h); 0: X is the GNMDS fit's U Σ^½ */
+                                model's most probable embedding in at most this many steps and
+                                gnmds.max_cpu_seconds of CPU (map_refine.h); 0: X is the GNMDS
+                                fit's U Σ^½ */
     int rescore_asked;       /* 1: already-asked triplets stay candidates, scored by the
                                 information of one more response; 0 (default): only unasked
                                 ones (measured better: tests/README.md, bench_adaptive) */

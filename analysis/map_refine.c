@@ -5,9 +5,17 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "lapack.h"
 #include "xstr.h"
+
+static double thread_seconds(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
 
 /* The objective of map_refine.h at X and its gradient G (n x d); *ll gets
  * the log-likelihood part. */
@@ -112,8 +120,9 @@ done:
 }
 
 int map_refine(const RespModel *m, double *X, int n, int d, const Triplet *t, size_t nt,
-               int max_iterations, MapRefineInfo *info, char **errmsg)
+               int max_iterations, double max_cpu_seconds, MapRefineInfo *info, char **errmsg)
 {
+    double cpu0 = thread_seconds();
     if (n < 3 || d < 1 || !X || !m || max_iterations < 1) {
         put_err(errmsg, "map refine: need n >= 3, d >= 1 and at least one iteration (n=%d, d=%d, %d)",
                 n, d, max_iterations);
@@ -155,13 +164,17 @@ int map_refine(const RespModel *m, double *X, int n, int d, const Triplet *t, si
     memcpy(X0, X, sz * sizeof *X0);
     double ll, lln;
     double f = objective(m, X, n, d, t, nt, inv_var, G, &ll);
-    MapRefineInfo in = {1, f, f, ll / wsum, ll / wsum};
+    MapRefineInfo in = {1, f, f, ll / wsum, ll / wsum, 0};
     double gg = 0;
     for (size_t e = 0; e < sz; e++)
         gg += G[e] * G[e];
     /* The first step moves the points by about 1e-3 of their spread. */
     double step = gg > 0 ? 1e-3 * sqrt(spread * n / gg) : 0;
     while (in.iterations < max_iterations && step > 0) {
+        if (max_cpu_seconds > 0 && thread_seconds() - cpu0 >= max_cpu_seconds) {
+            in.limited = 1;
+            break;
+        }
         for (size_t e = 0; e < sz; e++)
             Xn[e] = X[e] + step * G[e];
         double fn = objective(m, Xn, n, d, t, nt, inv_var, Gn, &lln);

@@ -1,6 +1,7 @@
 /* test_map_refine.c: the fit refined to the response model's most probable
  * embedding: closer to a planted truth than the GNMDS fit it starts from, a
- * higher log-posterior, principal axes, and bad input refused. */
+ * higher log-posterior, principal axes, the CPU budget, and bad input
+ * refused. */
 #include <setjmp.h>
 #include <stdarg.h>
 #include <stddef.h>
@@ -113,25 +114,30 @@ static void bad_input_is_an_error(void **state)
     memcpy(keep, X, sizeof X);
     Triplet ok = {0, 1, 2, TRIPLET_ODD, 1.0}, out = {0, 1, 4, TRIPLET_ODD, 1.0}, none = {0, 1, 2, TRIPLET_ODD, 0};
     char *err = NULL;
-    assert_int_equal(map_refine(&m, X, 2, 2, &ok, 1, 10, NULL, &err), -1);
+    assert_int_equal(map_refine(&m, X, 2, 2, &ok, 1, 10, 0, NULL, &err), -1);
     assert_non_null(strstr(err, "n >= 3"));
     free(err);
-    assert_int_equal(map_refine(&m, X, 4, 2, &ok, 1, 0, NULL, &err), -1);
+    assert_int_equal(map_refine(&m, X, 4, 2, &ok, 1, 0, 0, NULL, &err), -1);
     free(err);
-    assert_int_equal(map_refine(&m, X, 4, 2, &out, 1, 10, NULL, &err), -1);
+    assert_int_equal(map_refine(&m, X, 4, 2, &out, 1, 10, 0, NULL, &err), -1);
     assert_non_null(strstr(err, "outside"));
     free(err);
-    assert_int_equal(map_refine(&m, X, 4, 2, &none, 1, 10, NULL, &err), -1);
+    assert_int_equal(map_refine(&m, X, 4, 2, &none, 1, 10, 0, NULL, &err), -1);
     assert_non_null(strstr(err, "no responses"));
     free(err);
     double flat[4 * 2] = {0, 0, 1, 0, 2, 0, 3, 0}; /* column 2 all zero */
-    assert_int_equal(map_refine(&m, flat, 4, 2, &ok, 1, 10, NULL, &err), -1);
+    assert_int_equal(map_refine(&m, flat, 4, 2, &ok, 1, 10, 0, NULL, &err), -1);
     assert_non_null(strstr(err, "component 2"));
     free(err);
     assert_memory_equal(X, keep, sizeof X);
     MapRefineInfo info;
-    assert_int_equal(map_refine(&m, X, 4, 2, &ok, 1, 10, &info, &err), 0);
+    assert_int_equal(map_refine(&m, X, 4, 2, &ok, 1, 10, 0, &info, &err), 0);
     assert_true(info.logpost >= info.logpost_start);
+    assert_int_equal(info.limited, 0);
+    /* A CPU budget already spent stops it after the first evaluation. */
+    assert_int_equal(map_refine(&m, X, 4, 2, &ok, 1, 10, 1e-12, &info, &err), 0);
+    assert_int_equal(info.limited, 1);
+    assert_int_equal(info.iterations, 1);
 }
 
 int main(void)

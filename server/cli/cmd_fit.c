@@ -393,7 +393,7 @@ static int fit(const Opts *o, const ResponseSet *rs, double lambda, Embedding *e
             goto cleanup;
         }
         RespModel m = {RESP_SOFTMAX, noise.theta};
-        if (map_refine(&m, e->X, e->n, e->d, rs->t, rs->count, o->refine, ri, &err) != 0) {
+        if (map_refine(&m, e->X, e->n, e->d, rs->t, rs->count, o->refine, 0, ri, &err) != 0) {
             fprintf(stderr, "triad: %s\n", err);
             goto cleanup;
         }

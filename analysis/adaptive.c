@@ -252,10 +252,13 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
     if (st.refine_iterations > 0) {
         t = now_s();
         RespModel at = {st.model, out->noise.theta};
-        /* Within the refit's own CPU budget (none for a final fit). */
+        /* Within the refit's own CPU budget (none for a final fit).  A
+         * refinement that fails (out of memory) leaves the solver's X. */
+        char *rerr = NULL;
         if (map_refine(&at, out->X, n, out->d, rec, nrec, st.refine_iterations, st.gnmds.max_cpu_seconds,
-                       &out->refine, errmsg) < 0)
-            goto cleanup;
+                       &out->refine, &rerr) < 0)
+            memset(&out->refine, 0, sizeof out->refine);
+        free(rerr);
         for (int i = 0; i < n; i++)
             memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
         out->noise.mean_loglik = out->refine.mean_loglik;

@@ -144,6 +144,13 @@ static Triplet *aggregate(const Triplet *resp, size_t nresp, size_t *nout)
     return t;
 }
 
+/* The first k of X's d columns (n x d, row-major) into Y (n x k). */
+static void leading_components(const double *X, int n, int d, int k, double *Y)
+{
+    for (int i = 0; i < n; i++)
+        memcpy(Y + (size_t)i * k, X + (size_t)i * d, (size_t)k * sizeof *Y);
+}
+
 int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, size_t nasked,
                   int batch_size, const double *warm_K, const AdaptiveSettings *s, uint64_t seed,
                   AdaptiveResult *out, char **errmsg)
@@ -239,8 +246,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
         set_err(errmsg, "adaptive step: out of memory");
         goto cleanup;
     }
-    for (int i = 0; i < n; i++)
-        memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
+    leading_components(out->X, n, out->d, out->d_ig, Xig);
 
     /* 3. Noise parameter by maximum likelihood, and X refined at it.  θ stays
      * the one fitted at the solver's K, which the screening's predictions
@@ -259,8 +265,7 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
                        &out->refine, &rerr) < 0)
             memset(&out->refine, 0, sizeof out->refine);
         free(rerr);
-        for (int i = 0; i < n; i++)
-            memcpy(Xig + (size_t)i * out->d_ig, out->X + (size_t)i * out->d, (size_t)out->d_ig * sizeof *Xig);
+        leading_components(out->X, n, out->d, out->d_ig, Xig);
         out->noise.mean_loglik = out->refine.mean_loglik;
         out->noise.loglik = out->refine.mean_loglik * out->noise.weight;
         out->t_refine = now_s() - t;

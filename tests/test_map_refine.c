@@ -47,15 +47,23 @@ static void fit(const Triplet *t, size_t nt, int refine, AdaptiveResult *r)
     assert_int_equal(adaptive_step(N, t, nt, NULL, 0, 1, NULL, &st, 1, r, &err), 0);
 }
 
+/* REPS answers to each of TRIP triplets of a planted truth (truth[N*D]) at
+ * noise 0.3 of the mean squared distance: some answers differ from the
+ * truth's, so the split of a triplet's answers carries information.  *t is
+ * the caller's to free. */
+static size_t answers(uint64_t seed, double *truth, Triplet **t)
+{
+    *t = malloc(TRIP * REPS * sizeof **t);
+    assert_non_null(*t);
+    return synth_responses(seed, N, D, TRIP, REPS, 0.3, truth, *t);
+}
+
 static void closer_to_the_truth(void **state)
 {
     (void)state;
     double truth[N * D];
-    Triplet *t = malloc(TRIP * REPS * sizeof *t);
-    assert_non_null(t);
-    /* Noise 0.3 of the mean squared distance: some answers differ from the
-     * truth's, so the split of a triplet's answers carries information. */
-    size_t nt = synth_responses(7, N, D, TRIP, REPS, 0.3, truth, t);
+    Triplet *t;
+    size_t nt = answers(7, truth, &t);
     AdaptiveResult plain, refined;
     fit(t, nt, 0, &plain);
     fit(t, nt, MAP_REFINE_ITERATIONS, &refined);
@@ -63,10 +71,10 @@ static void closer_to_the_truth(void **state)
     assert_true(refined.refine.iterations > 1);
     assert_true(refined.refine.logpost > refined.refine.logpost_start);
     assert_true(refined.refine.mean_loglik > refined.refine.mean_loglik_start);
-    /* The noise refitted at the refined X explains the answers better. */
+    /* The log-likelihood reported with the noise is the refined X's. */
     assert_true(refined.noise.mean_loglik > plain.noise.mean_loglik);
     double e0 = truth_error(truth, plain.X, plain.d), e1 = truth_error(truth, refined.X, refined.d);
-        assert_true(e1 < 0.8 * e0); /* 0.065 against 0.104 */
+    assert_true(e1 < 0.8 * e0); /* 0.065 against 0.104 */
     adaptive_result_clear(&plain);
     adaptive_result_clear(&refined);
     free(t);
@@ -76,9 +84,8 @@ static void principal_axes(void **state)
 {
     (void)state;
     double truth[N * D];
-    Triplet *t = malloc(TRIP * REPS * sizeof *t);
-    assert_non_null(t);
-    size_t nt = synth_responses(11, N, D, TRIP, REPS, 0.3, truth, t);
+    Triplet *t;
+    size_t nt = answers(11, truth, &t);
     AdaptiveResult r;
     fit(t, nt, MAP_REFINE_ITERATIONS, &r);
     int d = r.d;

@@ -262,12 +262,14 @@ int adaptive_step(int n, const Triplet *resp, size_t nresp, const int *asked, si
          * refinement that fails (out of memory) leaves the solver's X. */
         char *rerr = NULL;
         if (map_refine(&at, out->X, n, out->d, rec, nrec, st.refine_iterations, st.gnmds.max_cpu_seconds,
-                       &out->refine, &rerr) < 0)
+                       &out->refine, &rerr) == 0) {
+            leading_components(out->X, n, out->d, out->d_ig, Xig);
+            out->noise.mean_loglik = out->refine.mean_loglik;
+            out->noise.loglik = out->refine.mean_loglik * out->noise.weight;
+        } else {
             memset(&out->refine, 0, sizeof out->refine);
+        }
         free(rerr);
-        leading_components(out->X, n, out->d, out->d_ig, Xig);
-        out->noise.mean_loglik = out->refine.mean_loglik;
-        out->noise.loglik = out->refine.mean_loglik * out->noise.weight;
         out->t_refine = now_s() - t;
     }
     RespModel fitted = {st.model, out->noise.theta};

@@ -122,8 +122,9 @@ static json_t *metrics_json(const AdaptiveResult *r, const char *model, int resp
                                                   r->posterior.min_ess, "mean_rounds",
                                                   r->posterior.mean_rounds));
     json_object_set_new(m, "durations_ms",
-                        json_pack("{s:f, s:f, s:f, s:f, s:f, s:f}", "fit", r->t_fit * 1e3, "noise",
-                                  r->t_noise * 1e3, "posterior", r->t_posterior * 1e3, "score",
+                        json_pack("{s:f, s:f, s:f, s:f, s:f, s:f, s:f}", "fit", r->t_fit * 1e3, "noise",
+                                  r->t_noise * 1e3, "refine", r->t_refine * 1e3, "posterior",
+                                  r->t_posterior * 1e3, "score",
                                   r->t_score * 1e3, "select", r->t_select * 1e3, "total",
                                   r->t_total * 1e3));
     return m;

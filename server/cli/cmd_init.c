@@ -321,7 +321,7 @@ static json_t *config_json(const char *name, const char *title, const char *stat
     put(o, "max_iterations", json_integer(z->iterations), c);
     put(o, "min_mean_info_gain", json_real(1e-6), "Or stop when a new batch would gain less than this (bits).");
     put(o, "selector", json_string(z->iterations > 1 ? "adaptive" : "random"),
-        z->iterations > 1 ? "Batch 1 random, later batches the triplets of highest information gain (§4)."
+        z->iterations > 1 ? "Batch 1 random, later batches the most informative triplets by the ranking below (§4)."
                           : "One batch holds all the triplets there are, so there is nothing to choose "
                             "adaptively: random (adaptive needs 2 batches or more, about 20 stimuli).");
     /* The ranking rule by size, as measured (tests/README.md, "Adaptive on
@@ -332,8 +332,9 @@ static json_t *config_json(const char *name, const char *title, const char *stat
         epig ? "Up to 60 stimuli: rank candidates by what their answer tells about 500 random "
                "triplets' answers (EPIG), and take the top (sample_power 0); measured cheaper than "
                "the information gain there."
-             : "Above 60 stimuli: rank candidates by their information gain (EPIG measured behind "
-               "random early at N = 100).");
+        : z->iterations > 1 ? "Above 60 stimuli: rank candidates by their information gain (EPIG "
+                              "measured behind random early at N = 100)."
+                            : "Unused: one batch, drawn at random.");
     put(o, "sample_power", json_integer(epig ? 0 : 1),
         epig ? "0: the top of the ranking." : "1: a draw in proportion to the information gain (a diverse batch).");
     put(o, "lambda", json_integer(26),
